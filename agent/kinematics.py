@@ -1,0 +1,45 @@
+"""Differential-drive kinematics (14)-(16) and the wheel speed limit (pure numpy).
+
+(15): omega_1 = (v + b r) / R is the right wheel, omega_2 = (v - b r) / R the left one, so
+omega_1 > omega_2 turns the robot counter-clockwise. R is the wheel radius, b half the axle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class WheelGeometry:
+    wheel_radius: float  # R, metres
+    half_axle: float  # b, metres
+
+
+def body_to_wheels(v: np.ndarray, r: np.ndarray, g: WheelGeometry) -> np.ndarray:
+    """(v, r) -> (omega_1 right, omega_2 left) in rad/s, eq. (15). Shape (..., 2)."""
+    v = np.asarray(v, dtype=float)
+    r = np.asarray(r, dtype=float)
+    return np.stack([(v + g.half_axle * r) / g.wheel_radius, (v - g.half_axle * r) / g.wheel_radius], axis=-1)
+
+
+def wheels_to_body(omega: np.ndarray, g: WheelGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """(omega_1, omega_2) -> (v, r), the inverse of (15); (14) in body form."""
+    omega = np.asarray(omega, dtype=float)
+    v = g.wheel_radius * (omega[..., 0] + omega[..., 1]) / 2
+    r = g.wheel_radius * (omega[..., 0] - omega[..., 1]) / (2 * g.half_axle)
+    return v, r
+
+
+def saturate_wheels(omega: np.ndarray, limit: float) -> tuple[np.ndarray, np.ndarray]:
+    """Scale both wheels of a robot by one factor so neither exceeds ``limit`` (rad/s).
+
+    Keeps the ratio of the two wheels, hence the path's curvature. Returns the scaled speeds and a
+    boolean array telling which robots were saturated.
+    """
+    omega = np.asarray(omega, dtype=float)
+    peak = np.max(np.abs(omega), axis=-1)
+    saturated = peak > limit
+    scale = np.where(saturated, limit / np.where(saturated, peak, 1.0), 1.0)
+    return omega * scale[..., None], saturated

@@ -1,0 +1,48 @@
+"""Shared fixtures: the paper's formation and gains, and random non-colliding states."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from zswarm.agent.formation import Formation, Graph
+from zswarm.agent.law import Gains
+
+SQUARE = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+WEDGE = np.array([[0.0, 1.5], [-1.2, 0.2], [1.2, 0.2], [0.0, -1.0]])
+
+
+@pytest.fixture
+def paper_formation() -> Formation:
+    return Formation(SQUARE, eta_kinds=("expand",))
+
+
+@pytest.fixture
+def paper_gains() -> Gains:
+    return Gains(c=(0.4, 0.4), k=0.5, delta=0.1, gamma=(2.0,), d=5.0)
+
+
+@pytest.fixture
+def vector_formation() -> Formation:
+    """Expansion, rotation and a morph to a wedge: a 3-component eta, on an incomplete graph."""
+    graph = Graph.from_edges(4, [(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)])
+    return Formation(SQUARE, eta_kinds=("expand", "rotate", "morph"), target=WEDGE, graph=graph)
+
+
+@pytest.fixture
+def vector_gains() -> Gains:
+    return Gains(c=(0.45, 0.35), k=0.7, delta=0.05, gamma=(2.0, 1.0, 0.5), d=4.0)
+
+
+def random_positions(rng: np.random.Generator, n: int, spread: float = 2.0, min_sep: float = 0.25) -> np.ndarray:
+    """n points in a box, pairwise at least ``min_sep`` apart (rejection sampling)."""
+    while True:
+        q = rng.uniform(-spread, spread, size=(n, 2))
+        d = np.linalg.norm(q[:, None] - q[None, :], axis=-1) + np.eye(n) * 1e9
+        if d.min() >= min_sep:
+            return q
+
+
+@pytest.fixture
+def positions_sampler():
+    """The random non-colliding position sampler, as a fixture (tests import no helper modules)."""
+    return random_positions

@@ -1,0 +1,44 @@
+"""The ``zswarm`` command line: one sub-command per job, each with its own small module."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from zswarm.demo import run_demo
+
+    return run_demo()
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.what == "law":
+        from zswarm.bench_law import run_bench_law
+
+        return run_bench_law(repeats=args.repeats)
+    raise AssertionError(args.what)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="zswarm", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser("demo", help="run the main demonstration on embedded defaults")
+    demo.set_defaults(func=_cmd_demo)
+
+    bench = sub.add_parser("bench", help="benchmarks (speed is measured here, never in tests)")
+    bench.add_argument("what", choices=["law"], help="law: per-agent unicycle command time vs neighbours")
+    bench.add_argument("--repeats", type=int, default=2000, help="timed calls per point (default 2000)")
+    bench.set_defaults(func=_cmd_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,37 @@
+"""The one exception tree of zswarm.
+
+Every error zswarm raises on purpose derives from :class:`ZswarmError` and also from the stdlib
+base a caller would naturally catch (the python-can habit), so ``except ValueError`` still works::
+
+    ZswarmError(Exception)
+    +-- ConditionError(ZswarmError, ValueError)   a formation/gains violate Theorem 1's conditions
+    +-- ScenarioError(ZswarmError, ValueError)    a scenario file or value is malformed
+    +-- ProtocolError(ZswarmError, ValueError)    a message or CAN frame failed strict decoding
+
+Errors raised while handling another one are chained with ``raise ... from err``.
+"""
+
+from __future__ import annotations
+
+
+class ZswarmError(Exception):
+    """Base class of every deliberate zswarm error."""
+
+
+class ConditionError(ZswarmError, ValueError):
+    """A theorem condition fails; the message names the condition and the numbers.
+
+    ``violations`` holds one line per failed condition.
+    """
+
+    def __init__(self, violations: list[str]) -> None:
+        self.violations = list(violations)
+        super().__init__("; ".join(self.violations))
+
+
+class ScenarioError(ZswarmError, ValueError):
+    """A scenario file or value is malformed (the message names file, key and problem)."""
+
+
+class ProtocolError(ZswarmError, ValueError):
+    """A wire message or CAN frame failed strict decoding or encoding."""
