@@ -1,0 +1,215 @@
+"""Load scenario TOML files (schema: ``docs/scenarios.md``) and built-in presets; write them back.
+
+``load_scenario("paper-unicycle")`` takes a preset by name, ``load_scenario("my.toml")`` a file.
+Every problem raises one :class:`~zswarm.errors.ScenarioError` naming the file, key and problem;
+unknown keys are errors. A scenario failing the theorem's conditions is refused with the law's
+message (unless ``allow_violations = true``).
+"""
+
+from __future__ import annotations
+
+import itertools
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+from zswarm.agent.formation import ETA_KINDS, Formation, FormationError, Graph
+from zswarm.agent.law import Gains
+from zswarm.scenarios.model import MODELS, U_D_KINDS, DesiredVelocity, EtaSchedule, RobotSpec, Scenario
+from zswarm.scenarios.reader import TableReader
+
+from zswarm.errors import ConditionError, ScenarioError
+
+PRESET_DIR = Path(__file__).resolve().parent / "presets"
+
+
+def preset_names() -> list[str]:
+    return sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
+
+
+def resolve_path(name_or_path: str | Path) -> Path:
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ScenarioError(f"{path}: no such scenario file")
+        return path
+    preset = PRESET_DIR / f"{name_or_path}.toml"
+    if preset.is_file():
+        return preset
+    raise ScenarioError(f"{name_or_path}: neither a scenario file nor a preset (presets: {', '.join(preset_names())})")
+
+
+def load_scenario(name_or_path: str | Path, *, check: bool = True) -> Scenario:
+    path = resolve_path(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"{path}: not valid TOML: {err}") from err
+    except (OSError, UnicodeDecodeError) as err:
+        raise ScenarioError(f"{path}: cannot read: {err}") from err
+    return parse_scenario(data, str(path), check=check)
+
+
+def _robot(r: TableReader | None) -> RobotSpec:
+    if r is None:
+        return RobotSpec()
+    d = RobotSpec()
+    spec = RobotSpec(**{
+        key: r.number(key, getattr(d, key), positive=True)
+        for key in ("body_radius", "mass", "wheel_radius", "half_axle", "wheel_speed_limit",
+                    "motor_time_constant", "watchdog_timeout")
+    })
+    r.finish()
+    return spec
+
+
+def _formation(f: TableReader) -> tuple[Formation, np.ndarray, EtaSchedule]:
+    shape = f.points("shape")
+    n = len(shape)
+    if n < 2:
+        raise f.error("shape", "a formation needs at least 2 robots")
+    kinds = f.raw("eta", ["expand"])
+    if not isinstance(kinds, list) or not all(isinstance(k, str) and k in ETA_KINDS for k in kinds):
+        raise f.error("eta", f"expected an array of eta kinds from {list(ETA_KINDS)}, got {kinds!r}")
+    target = f.points("target", count=n) if "morph" in kinds else None
+    if "morph" not in kinds and f.has("target"):
+        raise f.error("target", "a morph target is given but 'morph' is not in formation.eta")
+    edges_raw = f.raw("edges", None)
+    if edges_raw is None:
+        graph = Graph.complete(n)
+    else:
+        if not isinstance(edges_raw, list) or not all(
+            isinstance(e, list) and len(e) == 2 and all(isinstance(x, int) and not isinstance(x, bool) for x in e)
+            for e in edges_raw
+        ):
+            raise f.error("edges", f"expected an array of [i, j] robot numbers (from 1), got {edges_raw!r}")
+        try:
+            graph = Graph.from_edges(n, [(i - 1, j - 1) for i, j in edges_raw])
+        except FormationError as err:
+            raise f.error("edges", f"{err} (robots are numbered from 1)") from err
+    m = len(kinds)
+    eta0 = f.numbers("eta0", [0.0] * m, length=m)
+    try:
+        formation = Formation(shape, eta_kinds=tuple(kinds), target=target,
+                              expand_rate=f.number("expand_rate", 1.0 / 3.0), graph=graph)
+    except FormationError as err:
+        raise f.error("shape", str(err)) from err
+    entries = f.tables("schedule")
+    if not entries:
+        schedule = EtaSchedule(np.zeros(1), eta0[None, :].copy())
+    else:
+        times, targets = [], []
+        for e in entries:
+            times.append(e.number("t", nonneg=True))
+            targets.append(e.numbers("eta_f", length=m))
+            e.finish()
+        if times[0] != 0.0:
+            raise entries[0].error("t", f"the first schedule entry must start at t = 0, got {times[0]}")
+        if any(b <= a for a, b in itertools.pairwise(times)):
+            raise f.error("schedule", f"entry times must increase strictly, got {times}")
+        schedule = EtaSchedule(np.array(times), np.array(targets).reshape(len(times), m))
+    f.finish()
+    return formation, eta0, schedule
+
+
+def _gains(g: TableReader, m: int, unicycle: bool) -> Gains:
+    c = g.numbers("c", length=2)
+    gains = Gains(
+        c=(float(c[0]), float(c[1])), k=g.number("k"), delta=g.number("delta"),
+        gamma=tuple(float(x) for x in g.numbers("gamma", [2.0] * m, length=m)),
+        d=g.number("d", 5.0),  # the heading gain of (31); unused by the point-mass law
+    )
+    g.finish()
+    return gains
+
+
+def _u_d(u: TableReader) -> DesiredVelocity:
+    kind = u.string("kind", choices=U_D_KINDS)
+    if kind == "constant":
+        value = u.numbers("value", length=2)
+        spec = DesiredVelocity("constant", value=(float(value[0]), float(value[1])))
+    else:
+        spec = DesiredVelocity("circular", amplitude=u.number("amplitude", positive=True),
+                               frequency=u.number("frequency"), phase=u.number("phase", 0.0))
+    u.finish()
+    return spec
+
+
+def parse_scenario(data: dict[str, Any], source: str = "<scenario>", *, check: bool = True) -> Scenario:
+    top = TableReader(source, data)
+    model = top.string("model", choices=MODELS)
+    unicycle = model == "unicycle"
+    formation, eta0, schedule = _formation(top.sub("formation"))  # type: ignore[arg-type]
+    n = formation.n_robots
+    init = top.sub("initial")
+    assert init is not None
+    positions = init.points("positions", count=n)
+    if unicycle:
+        headings = init.numbers("headings", length=n)
+    else:
+        if init.has("headings"):
+            raise init.error("headings", "point-mass robots have no heading")
+        headings = np.zeros(n)
+    init.finish()
+    scenario = Scenario(
+        name=top.string("name", Path(source).stem),
+        description=top.string("description", ""),
+        model=model,
+        duration=top.number("duration", positive=True),
+        robot=_robot(top.sub("robot", required=False)),
+        formation=formation,
+        eta0=eta0,
+        schedule=schedule,
+        gains=_gains(top.sub("gains"), formation.n_eta, unicycle),  # type: ignore[arg-type]
+        u_d=_u_d(top.sub("u_d")),  # type: ignore[arg-type]
+        initial_positions=positions,
+        initial_headings=headings,
+        allow_violations=top.boolean("allow_violations", False),
+        source=source,
+    )
+    top.finish()
+    if check:
+        try:
+            scenario.check()
+        except ConditionError as err:
+            raise ScenarioError(f"{source}: the theorem's conditions fail: {err}") from err
+    return scenario
+
+
+def scenario_to_dict(s: Scenario) -> dict[str, Any]:
+    """The resolved scenario (every default filled in) as plain TOML-ready data."""
+    f = s.formation
+    formation: dict[str, Any] = {
+        "shape": f.base.tolist(), "eta": list(f.eta_kinds), "expand_rate": f.expand_rate,
+        "eta0": s.eta0.tolist(),
+        "edges": [[int(i) + 1, int(j) + 1] for i, j in f.graph.edges],
+        "schedule": [{"t": float(t), "eta_f": e.tolist()} for t, e in zip(s.schedule.times, s.schedule.eta_f,
+                                                                          strict=True)],
+    }
+    if f.target is not None:
+        formation["target"] = f.target.tolist()
+    u_d: dict[str, Any] = {"kind": s.u_d.kind}
+    if s.u_d.kind == "constant":
+        u_d["value"] = list(s.u_d.value)
+    else:
+        u_d.update(amplitude=s.u_d.amplitude, frequency=s.u_d.frequency, phase=s.u_d.phase)
+    initial: dict[str, Any] = {"positions": s.initial_positions.tolist()}
+    if s.unicycle:
+        initial["headings"] = s.initial_headings.tolist()
+    r = s.robot
+    return {
+        "name": s.name, "description": s.description, "model": s.model, "duration": s.duration,
+        "allow_violations": s.allow_violations,
+        "robot": {k: getattr(r, k) for k in RobotSpec.__dataclass_fields__},
+        "formation": formation,
+        "gains": {"c": list(s.gains.c), "k": s.gains.k, "delta": s.gains.delta, "gamma": list(s.gains.gamma),
+                  "d": s.gains.d},
+        "u_d": u_d,
+        "initial": initial,
+    }
+
+
+def scenario_to_toml(s: Scenario) -> str:
+    return tomli_w.dumps(scenario_to_dict(s))

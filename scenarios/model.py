@@ -1,0 +1,134 @@
+"""Typed scenario: robot, formation with its eta schedule, gains, u_d(t), initial state, duration."""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from zswarm.agent.closed_loop import MissionFunctions
+from zswarm.agent.conditions import ConditionReport, check_conditions
+from zswarm.agent.formation import Formation
+from zswarm.agent.kinematics import WheelGeometry
+from zswarm.agent.law import Gains
+
+MODELS = ("unicycle", "point_mass")
+U_D_KINDS = ("constant", "circular")
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """The physical robot (the presets' one: ``shared/notes/control-law.md``)."""
+
+    body_radius: float = 0.1  # m
+    mass: float = 1.0  # kg
+    wheel_radius: float = 0.05  # R, m
+    half_axle: float = 0.1  # b, m
+    wheel_speed_limit: float = 100.0  # rad/s at the wheel
+    motor_time_constant: float = 0.02  # s, first-order lag of the wheel speed
+    watchdog_timeout: float = 0.2  # s, axis watchdog
+
+    @property
+    def geometry(self) -> WheelGeometry:
+        return WheelGeometry(self.wheel_radius, self.half_axle)
+
+    @property
+    def top_speed(self) -> float:
+        """Linear speed with both wheels at the limit, R * omega_max (m/s)."""
+        return self.wheel_radius * self.wheel_speed_limit
+
+
+@dataclass(frozen=True)
+class DesiredVelocity:
+    """u_d(t): ``constant`` (value) or ``circular``: amplitude * (sin(w t + phase), cos(w t + phase))."""
+
+    kind: str
+    value: tuple[float, float] = (0.0, 0.0)
+    amplitude: float = 1.0
+    frequency: float = 0.5  # rad/s
+    phase: float = 0.0  # rad
+
+    def at(self, t: float) -> np.ndarray:
+        if self.kind == "constant":
+            return np.array(self.value, dtype=float)
+        a = self.frequency * t + self.phase
+        return self.amplitude * np.array([np.sin(a), np.cos(a)])
+
+    def rate(self, t: float) -> np.ndarray:
+        if self.kind == "constant":
+            return np.zeros(2)
+        a = self.frequency * t + self.phase
+        return self.amplitude * self.frequency * np.array([np.cos(a), -np.sin(a)])
+
+
+@dataclass(frozen=True, eq=False)
+class EtaSchedule:
+    """eta_f(t), piecewise constant: ``eta_f[k]`` holds from ``times[k]`` on (times[0] == 0)."""
+
+    times: np.ndarray  # (K,)
+    eta_f: np.ndarray  # (K, m)
+
+    def at(self, t: float) -> np.ndarray:
+        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        return self.eta_f[max(k, 0)].copy()
+
+    def switch_times(self, duration: float) -> list[float]:
+        return [float(t) for t in self.times[1:] if t < duration]
+
+    def eta_path(self, eta0: np.ndarray, gamma: np.ndarray, duration: float, samples: int = 400) -> np.ndarray:
+        """Every eta the exact solution of eta_dot = -Gamma (eta - eta_f(t)) visits on [0, duration]."""
+        out = [np.asarray(eta0, dtype=float)]
+        bounds = [0.0, *self.switch_times(duration), duration]
+        eta = np.asarray(eta0, dtype=float)
+        for t0, t1 in itertools.pairwise(bounds):
+            target = self.at(t0)
+            tau = np.linspace(0.0, t1 - t0, samples)[:, None]
+            seg = target + (eta - target) * np.exp(-gamma * tau)
+            out.extend(seg)
+            eta = seg[-1]
+            out.append(target)  # where it is heading: check the limit too
+        return np.array(out)
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    name: str
+    description: str
+    model: str
+    duration: float
+    robot: RobotSpec
+    formation: Formation
+    eta0: np.ndarray
+    schedule: EtaSchedule
+    gains: Gains
+    u_d: DesiredVelocity
+    initial_positions: np.ndarray  # (N, 2)
+    initial_headings: np.ndarray  # (N,), zeros for point mass
+    allow_violations: bool = False
+    source: str = "<built>"
+
+    @property
+    def n_robots(self) -> int:
+        return self.formation.n_robots
+
+    @property
+    def unicycle(self) -> bool:
+        return self.model == "unicycle"
+
+    @property
+    def gamma(self) -> np.ndarray:
+        return np.asarray(self.gains.gamma, dtype=float)
+
+    def mission(self) -> MissionFunctions:
+        return MissionFunctions(u_d=self.u_d.at, u_d_dot=self.u_d.rate, eta_f=self.schedule.at)
+
+    def eta_path(self) -> np.ndarray:
+        return self.schedule.eta_path(self.eta0, self.gamma, self.duration)
+
+    def check(self) -> ConditionReport:
+        """Theorem conditions over the whole eta range and mission; raises ConditionError on failure."""
+        u_samples = np.array([self.u_d.at(t) for t in np.linspace(0.0, self.duration, 1001)])
+        return check_conditions(
+            self.formation, self.gains, self.eta_path(), unicycle=self.unicycle, u_d_samples=u_samples,
+            initial_positions=self.initial_positions, allow_violations=self.allow_violations,
+        )

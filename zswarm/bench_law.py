@@ -1,0 +1,68 @@
+"""``zswarm bench law``: per-agent unicycle command time against neighbour count.
+
+Measured side by side in one run (interleaved batches, so machine noise hits both alike) with a bare
+numpy evaluation of sum_j Omega_ij, the irreducible core of the law. Reports the median of the
+batch medians in microseconds per call, and the ratio.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from zswarm.agent.law import Gains, unicycle_command
+
+NEIGHBOUR_COUNTS = (4, 16, 64, 256)
+
+
+def _bare_omega_sum(q_i: np.ndarray, q_nb: np.ndarray, l_nb: np.ndarray, delta: float, k: float) -> np.ndarray:
+    d = q_i - q_nb
+    b = 0.5 * np.einsum("ij,ij->i", d, d)
+    bl = 0.5 * np.einsum("ij,ij->i", l_nb, l_nb)
+    f = delta * k * (bl ** (-2 * k) * b ** (k - 1) - b ** (-k - 1))
+    return (d - l_nb + f[:, None] * d).sum(axis=0)
+
+
+def _time_batch(fn: Callable[[], object], calls: int) -> float:
+    start = time.perf_counter_ns()
+    for _ in range(calls):
+        fn()
+    return (time.perf_counter_ns() - start) / calls / 1e3
+
+
+def run_bench_law(repeats: int = 2000, batches: int = 10) -> int:
+    gains = Gains()
+    rng = np.random.default_rng(0)
+    print(f"machine: {platform.machine()} {platform.processor() or ''} {os.cpu_count()} cpus, "
+          f"Python {platform.python_version()}, numpy {np.__version__}")
+    print(f"{'neighbours':>10} {'command us':>11} {'bare sum us':>12} {'ratio':>6}")
+    calls = max(1, repeats // batches)
+    for m in NEIGHBOUR_COUNTS:
+        angles = np.linspace(0, 2 * np.pi, m + 1)
+        radius = max(2.0, m / 4)
+        ring = radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        q_i, q_nb = ring[0], ring[1:] + rng.normal(scale=0.05, size=(m, 2))
+        l_nb = ring[0] - ring[1:]
+        v_nb, ldot = rng.normal(size=(m, 2)), np.zeros((m, 2))
+        s_terms, s_rates = rng.uniform(0, 1, m), rng.normal(size=m)
+        u_d, u_d_dot = np.array([1.0, 0.2]), np.array([0.0, 0.1])
+
+        def command() -> object:
+            return unicycle_command(q_i, 0.3, q_nb, v_nb, l_nb, ldot, s_terms, s_rates, u_d, u_d_dot, gains)  # noqa: B023
+
+        def bare() -> object:
+            return _bare_omega_sum(q_i, q_nb, l_nb, gains.delta, gains.k)  # noqa: B023
+
+        command(), bare()  # warm-up
+        cmd_t, bare_t = [], []
+        for _ in range(batches):
+            cmd_t.append(_time_batch(command, calls))
+            bare_t.append(_time_batch(bare, calls))
+        c, b = statistics.median(cmd_t), statistics.median(bare_t)
+        print(f"{m:>10} {c:>11.1f} {b:>12.1f} {c / b:>6.1f}")
+    return 0
