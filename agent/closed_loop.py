@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+
 from zswarm.agent.formation import Formation
 from zswarm.agent.kinematics import WheelGeometry, body_to_wheels, saturate_wheels, wheels_to_body
 from zswarm.agent.law import Gains, eta_rate, unicycle_velocity

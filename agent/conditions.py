@@ -17,9 +17,9 @@ import warnings
 from dataclasses import asdict, dataclass
 
 import numpy as np
+
 from zswarm.agent.formation import Formation
 from zswarm.agent.law import Gains
-
 from zswarm.errors import ConditionError
 
 N_DIM = 2

@@ -15,12 +15,12 @@ from typing import Any
 
 import numpy as np
 import tomli_w
+
 from zswarm.agent.formation import ETA_KINDS, Formation, FormationError, Graph
 from zswarm.agent.law import Gains
+from zswarm.errors import ConditionError, ScenarioError
 from zswarm.scenarios.model import MODELS, U_D_KINDS, DesiredVelocity, EtaSchedule, RobotSpec, Scenario
 from zswarm.scenarios.reader import TableReader
-
-from zswarm.errors import ConditionError, ScenarioError
 
 PRESET_DIR = Path(__file__).resolve().parent / "presets"
 

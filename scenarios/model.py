@@ -6,6 +6,7 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
+
 from zswarm.agent.closed_loop import MissionFunctions
 from zswarm.agent.conditions import ConditionReport, check_conditions
 from zswarm.agent.formation import Formation

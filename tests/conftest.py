@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from zswarm.agent.formation import Formation, Graph
 from zswarm.agent.law import Gains
 

@@ -7,9 +7,9 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+
 from zswarm.agent.conditions import ConditionWarning, check_conditions, delta_bound
 from zswarm.agent.formation import Formation
-
 from zswarm.errors import ConditionError, ZswarmError
 
 ETA_PATH = np.linspace(0.0, 3.0, 31)[:, None]

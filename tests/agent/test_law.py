@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+
 from zswarm.agent.closed_loop import MissionFunctions, point_mass_rhs, split_state, unicycle_rhs
 from zswarm.agent.formation import Formation
 from zswarm.agent.law import (

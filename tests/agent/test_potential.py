@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from zswarm.agent.formation import Formation
 from zswarm.agent.law import Gains, agent_omega_sum
 from zswarm.agent.potential import omega, omega_jacobian, omega_rate, pair_potential, psi

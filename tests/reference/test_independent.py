@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-from zswarm.scenarios.loader import load_scenario
 
 from zswarm.reference.integrate import integrate_reference
+from zswarm.scenarios.loader import load_scenario
 
 P = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
 Q0 = np.array([[0.10, 0.20], [-0.30, 0.15], [-0.05, -0.35], [0.30, -0.10]])

@@ -6,12 +6,12 @@ import json
 
 import numpy as np
 import pytest
-from zswarm.scenarios.loader import load_scenario, parse_scenario
 
 from zswarm.cli import main
 from zswarm.reference.integrate import integrate_reference
 from zswarm.reference.metrics import settle_time
 from zswarm.reference.run import reference_summary
+from zswarm.scenarios.loader import load_scenario, parse_scenario
 
 SUMMARY_KEYS = {"min_distance", "min_distance_time", "final_formation_error", "settle_time", "eta_final",
                 "saturated_time", "conditions"}

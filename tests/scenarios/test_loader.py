@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from zswarm.scenarios.loader import load_scenario, parse_scenario, preset_names, scenario_to_dict, scenario_to_toml
 
 from zswarm.errors import ScenarioError
+from zswarm.scenarios.loader import load_scenario, parse_scenario, preset_names, scenario_to_dict, scenario_to_toml
 
 PAPER_Q0 = [[0.10, 0.20], [-0.30, 0.15], [-0.05, -0.35], [0.30, -0.10]]
 
