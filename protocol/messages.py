@@ -1,0 +1,327 @@
+"""Binary message codecs for everything that crosses Zenoh (pure: bytes in, dataclasses out).
+
+Every message starts with a 4-byte header; all fields are little-endian, floats are IEEE-754 and
+must be finite; reserved bits must be zero. Decoding anything else raises
+:class:`~zswarm.errors.ProtocolError` (never another exception).
+
+Header (4 bytes): ``0 u8 magic 0x5A ('Z') | 1 u8 version (1) | 2 u8 type | 3 u8 reserved (0)``
+
+| type | message | body after the header (offset: field) | size |
+|---|---|---|---|
+| 1 | AgentState | 0 u16 robot_id, 2 u32 seq, 6 f64 mission_time, 14 f64 x, 22 f64 y, 30 f64 theta, 38 f64 vx, 46 f64 vy, 54 f64 s_term = \\|O_i\\|^2, 62 f64 s_rate = d\\|O_i\\|^2/dt, 70 u8 flags, 71 u8 m, 72 f64[m] eta | 76 + 8m |
+| 2 | RobotPose | 0 u16 robot_id, 2 u32 seq, 6 f64 stamp (mission time), 14 f64 x, 22 f64 y, 30 f64 theta, 38 f64 v, 46 f64 r, 54 u8 flags | 59 |
+| 3 | Mission | 0 f64 start_epoch (Unix s), 8 u32 mission_seq, 12 u32 n, 16 u8[n] scenario TOML (UTF-8) | 20 + n |
+| 4 | AgentDiagnostics | 0 u16 robot_id, 2 u32 seq, 6 f64 mission_time, 14 f64 tick_mean, 22 f64 tick_max (s), 30 u32 ticks, 34 u32 missed, 38 u32 dropped, 42 f64 formation_error, 50 u8 flags, 51 u8 k, 52 {u16 id, f32 age}[k] (age -1: never heard) | 56 + 6k |
+| 5 | WorldDiagnostics | 0 u32 seq, 4 f64 mission_time, 12 f64 real_time_factor, 20 u32 steps, 24 u32 overruns, 28 u32 contacts, 32 u8 k, 33 {u16 a, u16 b, f64 t, f64 impulse}[k] | 37 + 20k |
+
+Flags: AgentState bit 0 ``FAILSAFE`` (no own pose: wheels commanded to zero); AgentDiagnostics bit 0
+``FAILSAFE``, bit 1 ``UNREACHABLE`` (no axis heartbeat); RobotPose none yet.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+from zswarm.errors import ProtocolError
+
+MAGIC = 0x5A
+VERSION = 1
+HEADER = struct.Struct("<BBBB")
+MAX_ETA = 8
+MAX_ROBOT_ID = 65535
+
+FLAG_FAILSAFE = 0x01
+FLAG_UNREACHABLE = 0x02
+
+Bytes = bytes | bytearray | memoryview
+
+
+def _finite(name: str, values: tuple[float, ...] | list[float]) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise ProtocolError(f"{name}: field is {v!r}, must be finite")
+
+
+def _header(kind: int) -> bytes:
+    return HEADER.pack(MAGIC, VERSION, kind, 0)
+
+
+def _body(payload: Bytes, kind: int, name: str) -> memoryview:
+    if not isinstance(payload, bytes | bytearray | memoryview):
+        raise ProtocolError(f"{name}: payload must be bytes, got {type(payload).__name__}")
+    view = memoryview(payload).cast("B") if isinstance(payload, memoryview) else memoryview(payload)
+    if len(view) < HEADER.size:
+        raise ProtocolError(f"{name}: {len(view)} bytes is shorter than the {HEADER.size}-byte header")
+    magic, version, got, reserved = HEADER.unpack_from(view)
+    if magic != MAGIC:
+        raise ProtocolError(f"{name}: bad magic 0x{magic:02X} (expected 0x{MAGIC:02X})")
+    if version != VERSION:
+        raise ProtocolError(f"{name}: unsupported version {version} (this build speaks {VERSION})")
+    if got != kind:
+        raise ProtocolError(f"{name}: message type {got}, expected {kind}")
+    if reserved:
+        raise ProtocolError(f"{name}: reserved header byte is {reserved}, must be 0")
+    return view[HEADER.size :]
+
+
+def _expect_size(name: str, body: memoryview, size: int) -> None:
+    if len(body) != size:
+        raise ProtocolError(f"{name}: body is {len(body)} bytes, expected {size}")
+
+
+def _check_robot(name: str, robot_id: int, expected: int | None) -> None:
+    if robot_id == 0:
+        raise ProtocolError(f"{name}: robot id 0 is not valid (ids start at 1)")
+    if expected is not None and robot_id != expected:
+        raise ProtocolError(f"{name}: robot id {robot_id} disagrees with the key's id {expected}")
+
+
+def _check_flags(name: str, flags: int, allowed: int) -> None:
+    if flags & ~allowed:
+        raise ProtocolError(f"{name}: reserved flag bits set (0x{flags:02X})")
+
+
+@dataclass(frozen=True)
+class AgentState:
+    """What an agent shares every tick (type 1)."""
+
+    TYPE: ClassVar[int] = 1
+    _S: ClassVar[struct.Struct] = struct.Struct("<HIddddddddBB")
+    robot_id: int
+    seq: int
+    mission_time: float
+    x: float
+    y: float
+    theta: float
+    vx: float
+    vy: float
+    s_term: float
+    s_rate: float
+    eta: tuple[float, ...] = ()
+    flags: int = 0
+
+    def encode(self) -> bytes:
+        if len(self.eta) > MAX_ETA:
+            raise ProtocolError(f"AgentState: {len(self.eta)} eta components exceed {MAX_ETA}")
+        floats = (self.mission_time, self.x, self.y, self.theta, self.vx, self.vy, self.s_term, self.s_rate)
+        _finite("AgentState", [*floats, *self.eta])
+        _check_robot("AgentState", self.robot_id, None)
+        _check_flags("AgentState", self.flags, FLAG_FAILSAFE)
+        try:
+            return (_header(self.TYPE) + self._S.pack(self.robot_id, self.seq, *floats, self.flags, len(self.eta))
+                    + struct.pack(f"<{len(self.eta)}d", *self.eta))
+        except struct.error as err:
+            raise ProtocolError(f"AgentState: cannot encode: {err}") from err
+
+    @classmethod
+    def decode(cls, payload: Bytes, robot_id: int | None = None) -> AgentState:
+        body = _body(payload, cls.TYPE, "AgentState")
+        if len(body) < cls._S.size:
+            raise ProtocolError(f"AgentState: body is {len(body)} bytes, shorter than {cls._S.size}")
+        rid, seq, *floats, flags, m = cls._S.unpack_from(body)
+        if m > MAX_ETA:
+            raise ProtocolError(f"AgentState: {m} eta components exceed {MAX_ETA}")
+        _expect_size("AgentState", body, cls._S.size + 8 * m)
+        eta = struct.unpack_from(f"<{m}d", body, cls._S.size)
+        _finite("AgentState", [*floats, *eta])
+        _check_flags("AgentState", flags, FLAG_FAILSAFE)
+        _check_robot("AgentState", rid, robot_id)
+        return cls(rid, seq, *floats, eta=tuple(eta), flags=flags)
+
+
+@dataclass(frozen=True)
+class RobotPose:
+    """A robot's pose as its localisation publishes it (type 2)."""
+
+    TYPE: ClassVar[int] = 2
+    _S: ClassVar[struct.Struct] = struct.Struct("<HIddddddB")
+    robot_id: int
+    seq: int
+    stamp: float
+    x: float
+    y: float
+    theta: float
+    v: float = 0.0
+    r: float = 0.0
+    flags: int = 0
+
+    def encode(self) -> bytes:
+        floats = (self.stamp, self.x, self.y, self.theta, self.v, self.r)
+        _finite("RobotPose", floats)
+        _check_robot("RobotPose", self.robot_id, None)
+        _check_flags("RobotPose", self.flags, 0)
+        try:
+            return _header(self.TYPE) + self._S.pack(self.robot_id, self.seq, *floats, self.flags)
+        except struct.error as err:
+            raise ProtocolError(f"RobotPose: cannot encode: {err}") from err
+
+    @classmethod
+    def decode(cls, payload: Bytes, robot_id: int | None = None) -> RobotPose:
+        body = _body(payload, cls.TYPE, "RobotPose")
+        _expect_size("RobotPose", body, cls._S.size)
+        rid, seq, *floats, flags = cls._S.unpack_from(body)
+        _finite("RobotPose", floats)
+        _check_flags("RobotPose", flags, 0)
+        _check_robot("RobotPose", rid, robot_id)
+        return cls(rid, seq, *floats, flags=flags)
+
+
+@dataclass(frozen=True)
+class Mission:
+    """The mission every agent runs (type 3): the resolved scenario TOML and the start epoch.
+
+    ``start_epoch`` is the Unix time of mission time 0, on which every agent's clock agrees.
+    Decoding parses the scenario strictly; a bad one is a ProtocolError naming the problem.
+    """
+
+    TYPE: ClassVar[int] = 3
+    _S: ClassVar[struct.Struct] = struct.Struct("<dII")
+    MAX_TEXT: ClassVar[int] = 1 << 20
+    start_epoch: float
+    mission_seq: int
+    scenario_toml: str
+
+    def encode(self) -> bytes:
+        _finite("Mission", (self.start_epoch,))
+        text = self.scenario_toml.encode("utf-8")
+        if len(text) > self.MAX_TEXT:
+            raise ProtocolError(f"Mission: scenario of {len(text)} bytes exceeds {self.MAX_TEXT}")
+        try:
+            return _header(self.TYPE) + self._S.pack(self.start_epoch, self.mission_seq, len(text)) + text
+        except struct.error as err:
+            raise ProtocolError(f"Mission: cannot encode: {err}") from err
+
+    @classmethod
+    def decode(cls, payload: Bytes) -> Mission:
+        body = _body(payload, cls.TYPE, "Mission")
+        if len(body) < cls._S.size:
+            raise ProtocolError(f"Mission: body is {len(body)} bytes, shorter than {cls._S.size}")
+        epoch, seq, n = cls._S.unpack_from(body)
+        _finite("Mission", (epoch,))
+        if n > cls.MAX_TEXT:
+            raise ProtocolError(f"Mission: scenario of {n} bytes exceeds {cls.MAX_TEXT}")
+        _expect_size("Mission", body, cls._S.size + n)
+        try:
+            text = bytes(body[cls._S.size :]).decode("utf-8")
+        except UnicodeDecodeError as err:
+            raise ProtocolError(f"Mission: scenario text is not UTF-8: {err}") from err
+        mission = cls(epoch, seq, text)
+        mission.scenario()  # strict: the scenario must parse and pass its conditions
+        return mission
+
+    def scenario(self):  # -> Scenario (imported lazily: the loader pulls in the law)
+        import tomllib
+
+        from zswarm.errors import ScenarioError
+        from zswarm.scenarios.loader import parse_scenario
+
+        try:
+            return parse_scenario(tomllib.loads(self.scenario_toml), "mission")
+        except (tomllib.TOMLDecodeError, ScenarioError) as err:
+            raise ProtocolError(f"Mission: scenario is invalid: {err}") from err
+
+
+@dataclass(frozen=True)
+class AgentDiagnostics:
+    """An agent's periodic tick statistics (type 4). ``neighbour_ages``: (id, age s; -1 = never heard)."""
+
+    TYPE: ClassVar[int] = 4
+    _S: ClassVar[struct.Struct] = struct.Struct("<HIdddIIIdBB")
+    _NB: ClassVar[struct.Struct] = struct.Struct("<Hf")
+    robot_id: int
+    seq: int
+    mission_time: float
+    tick_mean: float
+    tick_max: float
+    ticks: int
+    missed: int
+    dropped: int
+    formation_error: float
+    flags: int = 0
+    neighbour_ages: tuple[tuple[int, float], ...] = field(default=())
+
+    def encode(self) -> bytes:
+        floats = (self.mission_time, self.tick_mean, self.tick_max, self.formation_error)
+        _finite("AgentDiagnostics", [*floats, *(a for _, a in self.neighbour_ages)])
+        _check_robot("AgentDiagnostics", self.robot_id, None)
+        _check_flags("AgentDiagnostics", self.flags, FLAG_FAILSAFE | FLAG_UNREACHABLE)
+        if len(self.neighbour_ages) > 255:
+            raise ProtocolError("AgentDiagnostics: more than 255 neighbours")
+        try:
+            head = self._S.pack(self.robot_id, self.seq, self.mission_time, self.tick_mean, self.tick_max,
+                                self.ticks, self.missed, self.dropped, self.formation_error, self.flags,
+                                len(self.neighbour_ages))
+            return _header(self.TYPE) + head + b"".join(self._NB.pack(i, a) for i, a in self.neighbour_ages)
+        except struct.error as err:
+            raise ProtocolError(f"AgentDiagnostics: cannot encode: {err}") from err
+
+    @classmethod
+    def decode(cls, payload: Bytes, robot_id: int | None = None) -> AgentDiagnostics:
+        body = _body(payload, cls.TYPE, "AgentDiagnostics")
+        if len(body) < cls._S.size:
+            raise ProtocolError(f"AgentDiagnostics: body is {len(body)} bytes, shorter than {cls._S.size}")
+        rid, seq, t, mean, peak, ticks, missed, dropped, err, flags, k = cls._S.unpack_from(body)
+        _expect_size("AgentDiagnostics", body, cls._S.size + k * cls._NB.size)
+        ages = tuple(cls._NB.unpack_from(body, cls._S.size + i * cls._NB.size) for i in range(k))
+        _finite("AgentDiagnostics", [t, mean, peak, err, *(a for _, a in ages)])
+        _check_flags("AgentDiagnostics", flags, FLAG_FAILSAFE | FLAG_UNREACHABLE)
+        _check_robot("AgentDiagnostics", rid, robot_id)
+        return cls(rid, seq, t, mean, peak, ticks, missed, dropped, err, flags, ages)
+
+
+@dataclass(frozen=True)
+class WorldDiagnostics:
+    """The world's periodic report (type 5). ``recent_contacts``: (robot a, robot b, time, impulse)."""
+
+    TYPE: ClassVar[int] = 5
+    _S: ClassVar[struct.Struct] = struct.Struct("<IddIIIB")
+    _C: ClassVar[struct.Struct] = struct.Struct("<HHdd")
+    seq: int
+    mission_time: float
+    real_time_factor: float
+    steps: int
+    overruns: int
+    contacts: int
+    recent_contacts: tuple[tuple[int, int, float, float], ...] = field(default=())
+
+    def encode(self) -> bytes:
+        _finite("WorldDiagnostics", [self.mission_time, self.real_time_factor,
+                                     *(x for c in self.recent_contacts for x in c[2:])])
+        if len(self.recent_contacts) > 255:
+            raise ProtocolError("WorldDiagnostics: more than 255 recent contacts")
+        try:
+            head = self._S.pack(self.seq, self.mission_time, self.real_time_factor, self.steps, self.overruns,
+                                self.contacts, len(self.recent_contacts))
+            return _header(self.TYPE) + head + b"".join(self._C.pack(*c) for c in self.recent_contacts)
+        except struct.error as err:
+            raise ProtocolError(f"WorldDiagnostics: cannot encode: {err}") from err
+
+    @classmethod
+    def decode(cls, payload: Bytes) -> WorldDiagnostics:
+        body = _body(payload, cls.TYPE, "WorldDiagnostics")
+        if len(body) < cls._S.size:
+            raise ProtocolError(f"WorldDiagnostics: body is {len(body)} bytes, shorter than {cls._S.size}")
+        seq, t, rtf, steps, overruns, contacts, k = cls._S.unpack_from(body)
+        _expect_size("WorldDiagnostics", body, cls._S.size + k * cls._C.size)
+        recent = tuple(cls._C.unpack_from(body, cls._S.size + i * cls._C.size) for i in range(k))
+        _finite("WorldDiagnostics", [t, rtf, *(x for c in recent for x in c[2:])])
+        for a, b, *_ in recent:
+            if a == 0 or b == 0:
+                raise ProtocolError("WorldDiagnostics: contact names robot 0 (ids start at 1)")
+        return cls(seq, t, rtf, steps, overruns, contacts, recent)
+
+
+MESSAGE_TYPES = {cls.TYPE: cls for cls in (AgentState, RobotPose, Mission, AgentDiagnostics, WorldDiagnostics)}
+
+
+def message_type(payload: Bytes) -> type:
+    """The message class a payload's header names (for recorders); ProtocolError if none."""
+    if not isinstance(payload, bytes | bytearray | memoryview) or len(payload) < HEADER.size:
+        raise ProtocolError("payload is shorter than the header")
+    magic, version, kind, _ = HEADER.unpack_from(payload)
+    if magic != MAGIC or version != VERSION or kind not in MESSAGE_TYPES:
+        raise ProtocolError(f"unknown message header {bytes(payload[:4]).hex()}")
+    return MESSAGE_TYPES[kind]

@@ -1,0 +1,189 @@
+"""ODrive CAN Simple frames, encoded and decoded strictly through the DBC with cantools.
+
+11-bit id = ``(node_id << 5) | cmd``; little-endian payloads (``shared/notes/can-and-hil.md``):
+
+| cmd | frame | dlc | layout | sent by |
+|---|---|---|---|---|
+| 0x01 | Heartbeat | 8 | u32 axis error, u8 axis state, u8 procedure result, u8 trajectory-done flags, u8 unused | axis, every 100 ms |
+| 0x07 | Set_Axis_State | 4 | u32 requested state (1 IDLE, 8 CLOSED_LOOP_CONTROL) | controller |
+| 0x09 | Get_Encoder_Estimates | 8 | f32 position (rev), f32 velocity (rev/s) | axis, every 10 ms |
+| 0x0B | Set_Controller_Mode | 8 | u32 control mode (2 velocity), u32 input mode (1 passthrough) | controller |
+| 0x0D | Set_Input_Vel | 8 | f32 velocity (rev/s), f32 torque feed-forward (Nm) | controller |
+| 0x18 | Clear_Errors | 1 | u8 identify | controller |
+
+Frames are plain ``(arbitration_id, data)`` pairs here (no python-can import: the bus adapter converts).
+Anything malformed -- unknown command, wrong length, extended or remote frame, NaN, a value outside
+the DBC range or not in its value table -- raises :class:`CanFrameError`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import ClassVar
+
+import cantools
+from cantools.database.errors import Error as CantoolsError
+
+from zswarm.errors import ProtocolError
+from zswarm.protocol.dbc import CHOICES, DBC_PATH
+from zswarm.protocol.odrive_enums import AxisState, Cmd, ControlMode, InputMode
+
+MAX_NODE = 63
+
+
+class CanFrameError(ProtocolError):
+    """A CAN frame that is not a valid ODrive CAN Simple frame of ours."""
+
+
+@lru_cache(maxsize=1)
+def database() -> cantools.database.Database:
+    """The DBC, loaded once (package data)."""
+    return cantools.database.load_file(str(DBC_PATH), strict=True)
+
+
+@lru_cache(maxsize=None)
+def _template(cmd: int):
+    return database().get_message_by_frame_id(int(cmd))  # node 0 holds the layout of every node
+
+
+def frame_id(node_id: int, cmd: Cmd | int) -> int:
+    if isinstance(node_id, bool) or not isinstance(node_id, int) or not 0 <= node_id <= MAX_NODE:
+        raise CanFrameError(f"node id {node_id!r} must be an integer in 0..{MAX_NODE}")
+    return (node_id << 5) | int(cmd)
+
+
+def split_id(arbitration_id: int) -> tuple[int, int]:
+    return arbitration_id >> 5, arbitration_id & 0x1F
+
+
+@dataclass(frozen=True)
+class Frame:
+    """Base of the decoded frames; ``node_id`` is the axis."""
+
+    CMD: ClassVar[Cmd]
+    node_id: int
+
+    def signals(self) -> dict[str, float | int]:
+        raise NotImplementedError
+
+    def encode(self) -> tuple[int, bytes]:
+        """(arbitration id, data) through the DBC, strict (range, value set, finiteness)."""
+        values = self.signals()
+        for name, value in values.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                raise CanFrameError(f"{type(self).__name__}.{name} is {value!r}, must be finite")
+        try:
+            data = _template(self.CMD).encode(values, scaling=True, strict=True)
+        except (CantoolsError, ValueError, KeyError) as err:
+            raise CanFrameError(f"cannot encode {type(self).__name__}: {err}") from err
+        return frame_id(self.node_id, self.CMD), bytes(data)
+
+
+@dataclass(frozen=True)
+class SetAxisState(Frame):
+    CMD: ClassVar[Cmd] = Cmd.SET_AXIS_STATE
+    state: AxisState
+
+    def signals(self):
+        return {"Axis_Requested_State": int(self.state)}
+
+
+@dataclass(frozen=True)
+class SetControllerMode(Frame):
+    CMD: ClassVar[Cmd] = Cmd.SET_CONTROLLER_MODE
+    control_mode: ControlMode = ControlMode.VELOCITY_CONTROL
+    input_mode: InputMode = InputMode.PASSTHROUGH
+
+    def signals(self):
+        return {"Control_Mode": int(self.control_mode), "Input_Mode": int(self.input_mode)}
+
+
+@dataclass(frozen=True)
+class SetInputVel(Frame):
+    CMD: ClassVar[Cmd] = Cmd.SET_INPUT_VEL
+    velocity: float  # rev/s at the motor
+    torque_ff: float = 0.0  # Nm
+
+    def signals(self):
+        return {"Input_Vel": float(self.velocity), "Input_Torque_FF": float(self.torque_ff)}
+
+
+@dataclass(frozen=True)
+class ClearErrors(Frame):
+    CMD: ClassVar[Cmd] = Cmd.CLEAR_ERRORS
+    identify: int = 0
+
+    def signals(self):
+        return {"Identify": int(self.identify)}
+
+
+@dataclass(frozen=True)
+class Heartbeat(Frame):
+    CMD: ClassVar[Cmd] = Cmd.HEARTBEAT
+    axis_error: int
+    axis_state: AxisState
+    procedure_result: int = 0
+    trajectory_done: int = 0
+
+    def signals(self):
+        return {"Axis_Error": int(self.axis_error), "Axis_State": int(self.axis_state),
+                "Procedure_Result": int(self.procedure_result), "Trajectory_Done_Flag": int(self.trajectory_done)}
+
+
+@dataclass(frozen=True)
+class EncoderEstimates(Frame):
+    CMD: ClassVar[Cmd] = Cmd.GET_ENCODER_ESTIMATES
+    position: float  # rev
+    velocity: float  # rev/s
+
+    def signals(self):
+        return {"Pos_Estimate": float(self.position), "Vel_Estimate": float(self.velocity)}
+
+
+_BUILD = {
+    Cmd.SET_AXIS_STATE: lambda n, s: SetAxisState(n, AxisState(s["Axis_Requested_State"])),
+    Cmd.SET_CONTROLLER_MODE: lambda n, s: SetControllerMode(n, ControlMode(s["Control_Mode"]),
+                                                            InputMode(s["Input_Mode"])),
+    Cmd.SET_INPUT_VEL: lambda n, s: SetInputVel(n, float(s["Input_Vel"]), float(s["Input_Torque_FF"])),
+    Cmd.CLEAR_ERRORS: lambda n, s: ClearErrors(n, int(s["Identify"])),
+    Cmd.HEARTBEAT: lambda n, s: Heartbeat(n, int(s["Axis_Error"]), AxisState(s["Axis_State"]),
+                                          int(s["Procedure_Result"]), int(s["Trajectory_Done_Flag"])),
+    Cmd.GET_ENCODER_ESTIMATES: lambda n, s: EncoderEstimates(n, float(s["Pos_Estimate"]), float(s["Vel_Estimate"])),
+}
+
+
+def decode_frame(arbitration_id: int, data: bytes | bytearray, *, is_extended_id: bool = False,
+                 is_remote_frame: bool = False) -> Frame:
+    """Strictly decode one frame; CanFrameError for anything that is not exactly one of ours."""
+    if is_extended_id:
+        raise CanFrameError(f"frame 0x{arbitration_id:X}: extended ids are not CAN Simple")
+    if is_remote_frame:
+        raise CanFrameError(f"frame 0x{arbitration_id:03X}: remote frames are not used")
+    if not isinstance(arbitration_id, int) or not 0 <= arbitration_id <= 0x7FF:
+        raise CanFrameError(f"arbitration id {arbitration_id!r} is not an 11-bit id")
+    node, cmd = split_id(arbitration_id)
+    try:
+        command = Cmd(cmd)
+    except ValueError:
+        raise CanFrameError(f"frame 0x{arbitration_id:03X}: command 0x{cmd:02X} is not one zswarm speaks") from None
+    template = _template(command)
+    data = bytes(data)
+    if len(data) != template.length:
+        raise CanFrameError(f"frame 0x{arbitration_id:03X} ({command.name}): {len(data)} bytes, "
+                            f"expected {template.length}")
+    try:
+        signals = template.decode(data, decode_choices=False, scaling=True)
+    except (CantoolsError, ValueError) as err:
+        raise CanFrameError(f"frame 0x{arbitration_id:03X} ({command.name}): {err}") from err
+    for sig in template.signals:
+        value = signals[sig.name]
+        if isinstance(value, float) and not math.isfinite(value):
+            raise CanFrameError(f"frame 0x{arbitration_id:03X}: {sig.name} is {value!r}")
+        if (sig.minimum is not None and value < sig.minimum) or (sig.maximum is not None and value > sig.maximum):
+            raise CanFrameError(f"frame 0x{arbitration_id:03X}: {sig.name} = {value!r} outside "
+                                f"[{sig.minimum:g}, {sig.maximum:g}]")
+        if sig.name in CHOICES and int(value) not in {int(v) for v in CHOICES[sig.name]}:
+            raise CanFrameError(f"frame 0x{arbitration_id:03X}: {sig.name} = {value!r} is not a known value")
+    return _BUILD[command](node, signals)
