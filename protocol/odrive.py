@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache, lru_cache
 from typing import ClassVar
 
 import cantools
@@ -43,7 +43,7 @@ def database() -> cantools.database.Database:
     return cantools.database.load_file(str(DBC_PATH), strict=True)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _template(cmd: int):
     return database().get_message_by_frame_id(int(cmd))  # node 0 holds the layout of every node
 

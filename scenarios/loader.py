@@ -19,6 +19,7 @@ import tomli_w
 from zswarm.agent.formation import ETA_KINDS, Formation, FormationError, Graph
 from zswarm.agent.law import Gains
 from zswarm.errors import ConditionError, ScenarioError
+from zswarm.protocol.wheels import AxisConfig
 from zswarm.scenarios.model import MODELS, U_D_KINDS, DesiredVelocity, EtaSchedule, RobotSpec, Scenario
 from zswarm.scenarios.reader import TableReader
 
@@ -52,17 +53,36 @@ def load_scenario(name_or_path: str | Path, *, check: bool = True) -> Scenario:
     return parse_scenario(data, str(path), check=check)
 
 
+ROBOT_NUMBERS = ("body_radius", "mass", "wheel_radius", "half_axle", "wheel_speed_limit",
+                 "motor_time_constant", "watchdog_timeout")
+
+
+def _axis(r: TableReader, key: str, default: AxisConfig) -> AxisConfig:
+    a = r.sub(key, required=False)
+    if a is None:
+        return default
+    node = a.raw("node_id", default.node_id)
+    if isinstance(node, bool) or not isinstance(node, int) or not 0 <= node <= 63:
+        raise a.error("node_id", f"expected an integer CAN node id in 0..63, got {node!r}")
+    direction = a.raw("direction", default.direction)
+    if direction not in (1, -1) or isinstance(direction, bool):
+        raise a.error("direction", f"expected 1 or -1 (-1: motor mounted mirrored), got {direction!r}")
+    axis = AxisConfig(node, direction, a.number("gear_ratio", default.gear_ratio, positive=True))
+    a.finish()
+    return axis
+
+
 def _robot(r: TableReader | None) -> RobotSpec:
     if r is None:
         return RobotSpec()
     d = RobotSpec()
-    spec = RobotSpec(**{
-        key: r.number(key, getattr(d, key), positive=True)
-        for key in ("body_radius", "mass", "wheel_radius", "half_axle", "wheel_speed_limit",
-                    "motor_time_constant", "watchdog_timeout")
-    })
+    values: dict[str, Any] = {key: r.number(key, getattr(d, key), positive=True) for key in ROBOT_NUMBERS}
+    values["right_axis"] = _axis(r, "right_axis", d.right_axis)
+    values["left_axis"] = _axis(r, "left_axis", d.left_axis)
+    if values["right_axis"].node_id == values["left_axis"].node_id:
+        raise r.error("left_axis.node_id", f"both axes use node id {values['left_axis'].node_id}")
     r.finish()
-    return spec
+    return RobotSpec(**values)
 
 
 def _formation(f: TableReader) -> tuple[Formation, np.ndarray, EtaSchedule]:
@@ -202,7 +222,9 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     return {
         "name": s.name, "description": s.description, "model": s.model, "duration": s.duration,
         "allow_violations": s.allow_violations,
-        "robot": {k: getattr(r, k) for k in RobotSpec.__dataclass_fields__},
+        "robot": {**{k: getattr(r, k) for k in ROBOT_NUMBERS},
+                  **{side: {"node_id": a.node_id, "direction": a.direction, "gear_ratio": a.gear_ratio}
+                     for side, a in (("right_axis", r.right_axis), ("left_axis", r.left_axis))}},
         "formation": formation,
         "gains": {"c": list(s.gains.c), "k": s.gains.k, "delta": s.gains.delta, "gamma": list(s.gains.gamma),
                   "d": s.gains.d},

@@ -12,8 +12,11 @@ from zswarm.agent.conditions import ConditionReport, check_conditions
 from zswarm.agent.formation import Formation
 from zswarm.agent.kinematics import WheelGeometry
 from zswarm.agent.law import Gains
+from zswarm.protocol.wheels import AxisConfig, DriveConfig
 
 MODELS = ("unicycle", "point_mass")
+RIGHT_AXIS = AxisConfig(node_id=0, direction=1)
+LEFT_AXIS = AxisConfig(node_id=1, direction=-1)  # the left motor is mounted mirrored
 U_D_KINDS = ("constant", "circular")
 
 
@@ -28,6 +31,12 @@ class RobotSpec:
     wheel_speed_limit: float = 100.0  # rad/s at the wheel
     motor_time_constant: float = 0.02  # s, first-order lag of the wheel speed
     watchdog_timeout: float = 0.2  # s, axis watchdog
+    right_axis: AxisConfig = RIGHT_AXIS
+    left_axis: AxisConfig = LEFT_AXIS
+
+    @property
+    def drive(self) -> DriveConfig:
+        return DriveConfig(self.geometry, self.wheel_speed_limit, self.right_axis, self.left_axis)
 
     @property
     def geometry(self) -> WheelGeometry:

@@ -29,6 +29,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from zswarm.bench_law import run_bench_law
 
         return run_bench_law(repeats=args.repeats)
+    if args.what == "protocol":
+        from zswarm.bench_protocol import run_bench_protocol
+
+        return run_bench_protocol()
     if args.what == "reference":
         from zswarm.bench_reference import run_bench_reference
 
@@ -52,9 +56,10 @@ def build_parser() -> argparse.ArgumentParser:
     ref.set_defaults(func=_cmd_reference)
 
     bench = sub.add_parser("bench", help="benchmarks (speed is measured here, never in tests)")
-    bench.add_argument("what", choices=["law", "reference"],
+    bench.add_argument("what", choices=["law", "reference", "protocol"],
                        help="law: per-agent unicycle command time vs neighbours; "
-                            "reference: real-time factor of the reference for 4, 16, 64 unicycles")
+                            "reference: real-time factor of the reference for 4, 16, 64 unicycles; "
+                            "protocol: codec time per message and CAN frame vs plain struct")
     bench.add_argument("--repeats", type=int, default=2000, help="timed calls per point (default 2000)")
     bench.set_defaults(func=_cmd_bench)
     return parser

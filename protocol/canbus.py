@@ -1,0 +1,119 @@
+"""The one place that opens a CAN bus, for every interface (adapter: imports python-can).
+
+| interface | where | channel |
+|---|---|---|
+| ``socketcan`` | a kernel with CAN: a robot's ``can0``, a developer's ``vcan0`` | interface name, may contain ``{id}`` |
+| ``zswarm_udp`` | a kernel without CAN (this machine): a bus between processes on loopback | bus number, default ``{id}`` |
+| ``virtual`` | inside one process (unit tests) | any name, default ``zswarm{id}`` |
+
+Configuration is layered like python-can's: CLI flags > environment (``ZSWARM_CAN_INTERFACE``,
+``ZSWARM_CAN_CHANNEL``) > a config file's values > defaults. ``{id}`` in a channel is the robot id,
+so one setting serves every robot of a simulation (each robot has its own bus).
+"""
+
+from __future__ import annotations
+
+import argparse
+import errno
+import os
+import socket
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import can
+
+from zswarm.errors import ZswarmError
+from zswarm.protocol.odrive import Frame, decode_frame
+
+INTERFACES = ("socketcan", "zswarm_udp", "virtual")
+DEFAULT_CHANNELS = {"socketcan": "can0", "zswarm_udp": "{id}", "virtual": "zswarm{id}"}
+
+
+class CanBusError(ZswarmError, OSError):
+    """A CAN bus cannot be opened as configured (the message says why and what to use instead)."""
+
+
+@dataclass(frozen=True)
+class CanConfig:
+    interface: str = "zswarm_udp"
+    channel: str | None = None  # None: the interface's default
+
+    def __post_init__(self) -> None:
+        if self.interface not in INTERFACES:
+            raise CanBusError(f"CAN interface {self.interface!r} is not one of {', '.join(INTERFACES)}")
+
+    def channel_for(self, robot_id: int) -> str:
+        template = self.channel if self.channel is not None else DEFAULT_CHANNELS[self.interface]
+        return template.replace("{id}", str(robot_id))
+
+
+def can_config(cli: argparse.Namespace | None = None, env: Mapping[str, str] | None = None,
+               file_values: Mapping[str, Any] | None = None) -> CanConfig:
+    """CLI > env > file > defaults."""
+    env = os.environ if env is None else env
+    layers: list[Mapping[str, Any]] = [
+        {k: v for k, v in {"interface": getattr(cli, "can_interface", None),
+                           "channel": getattr(cli, "can_channel", None)}.items() if v is not None},
+        {k: v for k, v in {"interface": env.get("ZSWARM_CAN_INTERFACE"),
+                           "channel": env.get("ZSWARM_CAN_CHANNEL")}.items() if v},
+        dict(file_values or {}),
+    ]
+    merged: dict[str, Any] = {}
+    for layer in reversed(layers):
+        merged.update(layer)
+    unknown = set(merged) - {"interface", "channel"}
+    if unknown:
+        raise CanBusError(f"unknown CAN setting(s): {', '.join(sorted(unknown))}")
+    return CanConfig(**merged)
+
+
+def add_can_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("CAN bus")
+    group.add_argument("--can-interface", choices=INTERFACES, default=None,
+                       help="socketcan (a kernel with CAN), zswarm_udp (processes on this machine; default), "
+                            "virtual (one process). Env: ZSWARM_CAN_INTERFACE")
+    group.add_argument("--can-channel", default=None,
+                       help="channel; '{id}' becomes the robot id (default: can0 / {id} / zswarm{id}). "
+                            "Env: ZSWARM_CAN_CHANNEL")
+
+
+def socketcan_unavailable_reason() -> str | None:
+    """None when this kernel can open AF_CAN sockets, else why not."""
+    family = getattr(socket, "AF_CAN", None)
+    if family is None:
+        return "this Python has no AF_CAN support"
+    try:
+        socket.socket(family, socket.SOCK_RAW, socket.CAN_RAW).close()
+    except OSError as err:
+        if err.errno in (errno.EAFNOSUPPORT, errno.EPROTONOSUPPORT):
+            return f"this kernel has no CAN support (AF_CAN: {os.strerror(err.errno)})"
+        return f"AF_CAN socket failed: {err}"
+    return None
+
+
+def open_bus(config: CanConfig, robot_id: int, **kwargs: Any) -> can.BusABC:
+    """Open robot ``robot_id``'s bus. Raises CanBusError with the reason and the alternatives."""
+    channel = config.channel_for(robot_id)
+    if config.interface == "socketcan":
+        reason = socketcan_unavailable_reason()
+        if reason is not None:
+            raise CanBusError(
+                f"cannot open socketcan channel {channel!r}: {reason}. On this machine use "
+                "--can-interface zswarm_udp (between processes, loopback only) or virtual (one process); "
+                "a real bus needs a kernel with CAN (see docs: the QEMU VM for hardware-in-the-loop tests)")
+    try:
+        return can.Bus(interface=config.interface, channel=channel, **kwargs)
+    except (can.CanError, OSError, ValueError) as err:
+        raise CanBusError(f"cannot open {config.interface} channel {channel!r}: {err}") from err
+
+
+def to_message(frame: Frame) -> can.Message:
+    arbitration_id, data = frame.encode()
+    return can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
+
+
+def from_message(msg: can.Message) -> Frame:
+    """Strict: raises CanFrameError (a ProtocolError) for anything that is not one of our frames."""
+    return decode_frame(msg.arbitration_id, bytes(msg.data), is_extended_id=msg.is_extended_id,
+                        is_remote_frame=msg.is_remote_frame or msg.is_error_frame)

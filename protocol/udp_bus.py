@@ -1,0 +1,142 @@
+"""``zswarm_udp``: a python-can interface that is a CAN bus between processes on one machine.
+
+For kernels without CAN (this one). Frames travel as UDP multicast datagrams that never leave the
+host: the socket sends with ``IP_MULTICAST_IF = 127.0.0.1`` and TTL 0 and joins its group on
+127.0.0.1, so the kernel routes the group over loopback, needs no root and no route, and nothing goes
+out of eth0 (python-can's own ``udp_multicast`` exposes none of these options and uses eth0 by default).
+Registered through python-can's ``can.interface`` entry point, so ``can.Bus(interface="zswarm_udp")``
+works like any other interface.
+
+Channel: ``"N"`` (bus number N, port 47400 + N on group 239.74.163.1) or ``"GROUP:PORT"``.
+Every process on the same channel sees every frame (a broadcast bus, like CAN); a bus does not
+receive its own frames unless ``receive_own_messages=True``.
+
+Datagram (little-endian, 27 + n bytes): ``0 2s magic b"ZC" | 2 u8 version 1 | 3 u8 flags (bit 0
+extended id, bit 1 remote, bit 2 error frame) | 4 u64 sender | 12 f64 timestamp | 20 u32 arbitration
+id | 24 u8 dlc | 25 u8 n | 26 u8[n] data | 26+n u8 0``. Malformed datagrams are counted in
+``bus.dropped`` and ignored.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import socket
+import struct
+import time
+from typing import Any
+
+import can
+
+DEFAULT_GROUP = "239.74.163.1"
+BASE_PORT = 47400
+_HEAD = struct.Struct("<2sBBQdIBB")
+MAGIC = b"ZC"
+VERSION = 1
+
+
+def parse_channel(channel: Any) -> tuple[str, int]:
+    text = str(channel)
+    if ":" in text:
+        group, _, port = text.rpartition(":")
+    else:
+        group, port = DEFAULT_GROUP, str(BASE_PORT + int(text)) if text.isdigit() else ""
+    try:
+        port_n = int(port)
+        packed = socket.inet_aton(group)
+    except (ValueError, OSError):
+        raise can.CanInterfaceNotImplementedError(
+            f"zswarm_udp channel {text!r}: expected a bus number or GROUP:PORT") from None
+    if not (224 <= packed[0] <= 239) or not 0 < port_n < 65536:
+        raise can.CanInterfaceNotImplementedError(
+            f"zswarm_udp channel {text!r}: group must be IPv4 multicast, port 1..65535")
+    return group, port_n
+
+
+def encode_datagram(msg: can.Message, sender: int) -> bytes:
+    data = bytes(msg.data or b"")
+    flags = (1 if msg.is_extended_id else 0) | (2 if msg.is_remote_frame else 0) | (4 if msg.is_error_frame else 0)
+    return _HEAD.pack(MAGIC, VERSION, flags, sender, msg.timestamp or time.time(), msg.arbitration_id,
+                      msg.dlc, len(data)) + data + b"\x00"
+
+
+def decode_datagram(raw: bytes) -> tuple[int, can.Message] | None:
+    if len(raw) < _HEAD.size + 1:
+        return None
+    magic, version, flags, sender, stamp, arb, dlc, n = _HEAD.unpack_from(raw)
+    if magic != MAGIC or version != VERSION or flags & ~7 or n > 64 or len(raw) != _HEAD.size + n + 1:
+        return None
+    if raw[-1] != 0 or arb > 0x1FFFFFFF or (not flags & 1 and arb > 0x7FF) or dlc > 64:
+        return None
+    msg = can.Message(timestamp=stamp, arbitration_id=arb, is_extended_id=bool(flags & 1),
+                      is_remote_frame=bool(flags & 2), is_error_frame=bool(flags & 4), dlc=dlc,
+                      data=raw[_HEAD.size : _HEAD.size + n], check=False)
+    return sender, msg
+
+
+class LoopbackMulticastBus(can.BusABC):
+    """A CAN bus over loopback-only UDP multicast (see the module docstring)."""
+
+    def __init__(self, channel: Any = 0, receive_own_messages: bool = False, **kwargs: Any) -> None:
+        self.group, self.port = parse_channel(channel)
+        self.channel_info = f"zswarm_udp {self.group}:{self.port} (loopback only)"
+        self.receive_own_messages = receive_own_messages
+        self._sender = int.from_bytes(os.urandom(8), "little")
+        self.dropped = 0
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            if hasattr(socket, "SO_REUSEPORT"):
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+            sock.bind((self.group, self.port))
+            loopback = socket.inet_aton("127.0.0.1")
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, socket.inet_aton(self.group) + loopback)
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, loopback)
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 0)
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+            sock.setblocking(False)
+        except OSError as err:
+            sock.close()
+            raise can.CanInitializationError(f"zswarm_udp {self.group}:{self.port}: {err}") from err
+        self._sock = sock
+        super().__init__(channel=channel, **kwargs)
+
+    def fileno(self) -> int:
+        return self._sock.fileno()
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        try:
+            self._sock.sendto(encode_datagram(msg, self._sender), (self.group, self.port))
+        except OSError as err:
+            raise can.CanOperationError(f"zswarm_udp send failed: {err}") from err
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+            try:
+                ready, _, _ = select.select([self._sock], [], [], remaining)
+            except (OSError, ValueError):  # closed underneath us during shutdown
+                return None, False
+            if not ready:
+                return None, False
+            try:
+                raw = self._sock.recv(256)
+            except BlockingIOError:
+                continue
+            except OSError:
+                return None, False
+            parsed = decode_datagram(raw)
+            if parsed is None:
+                self.dropped += 1
+                continue
+            sender, msg = parsed
+            if sender == self._sender and not self.receive_own_messages:
+                continue
+            msg.channel = self.channel_info
+            return msg, False
+
+    def shutdown(self) -> None:
+        if not self._is_shutdown:
+            self._sock.close()
+        super().shutdown()

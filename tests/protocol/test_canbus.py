@@ -1,0 +1,167 @@
+"""Opening buses (config layering, clear socketcan refusal) and the loopback multi-process bus."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+
+import can
+import pytest
+
+from zswarm.protocol.canbus import (
+    CanBusError,
+    CanConfig,
+    can_config,
+    from_message,
+    open_bus,
+    socketcan_unavailable_reason,
+    to_message,
+)
+from zswarm.protocol.odrive import SetInputVel
+from zswarm.protocol.udp_bus import decode_datagram, encode_datagram
+
+INTERFACES = ["virtual", "zswarm_udp"] + ([] if socketcan_unavailable_reason() else ["socketcan"])
+
+
+def test_layering_cli_over_env_over_file() -> None:
+    file_values = {"interface": "virtual", "channel": "f{id}"}
+    assert can_config(None, {}, file_values) == CanConfig("virtual", "f{id}")
+    env = {"ZSWARM_CAN_INTERFACE": "zswarm_udp", "ZSWARM_CAN_CHANNEL": "9"}
+    assert can_config(None, env, file_values) == CanConfig("zswarm_udp", "9")
+    cli = argparse.Namespace(can_interface="virtual", can_channel=None)
+    assert can_config(cli, env, file_values) == CanConfig("virtual", "9")
+    assert can_config(None, {}, None).channel_for(3) == "3"
+    assert CanConfig("socketcan", "vcan{id}").channel_for(2) == "vcan2"
+    with pytest.raises(CanBusError, match="not one of"):
+        can_config(None, {"ZSWARM_CAN_INTERFACE": "slcan"})
+    with pytest.raises(CanBusError, match="unknown CAN setting"):
+        can_config(None, {}, {"bitrate": 500000})
+
+
+@pytest.mark.skipif(socketcan_unavailable_reason() is None, reason="this kernel has CAN; the refusal cannot happen")
+def test_socketcan_without_kernel_support_says_so_and_names_the_alternatives() -> None:
+    with pytest.raises(CanBusError) as err:
+        open_bus(CanConfig("socketcan", "vcan0"), 1)
+    text = str(err.value)
+    assert "no CAN support" in text and "zswarm_udp" in text and "virtual" in text
+
+
+@pytest.mark.parametrize("interface", INTERFACES)
+class TestBackToBack:
+    """The same exchange on every interface this machine has (python-can's back2back habit)."""
+
+    def test_frames_cross_between_two_buses(self, interface: str) -> None:
+        config = CanConfig(interface, "vcan0" if interface == "socketcan" else f"{os.getpid() % 500 + 100}")
+        a, b = open_bus(config, 1), open_bus(config, 1)
+        try:
+            frames = [SetInputVel(1, v / 4, 0.0) for v in range(-8, 9)]
+            for f in frames:
+                a.send(to_message(f))
+            got = [from_message(b.recv(1.0)) for _ in frames]
+            assert got == frames
+            assert a.recv(0.05) is None  # no echo of one's own frames
+        finally:
+            a.shutdown()
+            b.shutdown()
+
+
+def test_robots_have_separate_buses() -> None:
+    config = CanConfig("zswarm_udp", None)
+    a, b = open_bus(config, 201), open_bus(config, 202)
+    try:
+        a.send(to_message(SetInputVel(0, 1.0)))
+        assert b.recv(0.2) is None
+    finally:
+        a.shutdown()
+        b.shutdown()
+
+
+def test_malformed_datagrams_are_counted_and_dropped() -> None:
+    bus = can.Bus(interface="zswarm_udp", channel="203")
+    try:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton("127.0.0.1"))
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 0)
+        good = encode_datagram(can.Message(arbitration_id=0x2D, data=bytes(8), is_extended_id=False), 7)
+        for junk in [b"", b"garbage", good[:-1], b"XX" + good[2:]]:
+            sock.sendto(junk, (bus.group, bus.port))
+        sock.sendto(good, (bus.group, bus.port))
+        msg = bus.recv(1.0)
+        assert msg is not None and msg.arbitration_id == 0x2D
+        assert bus.dropped == 4
+        sock.close()
+    finally:
+        bus.shutdown()
+    assert decode_datagram(good)[0] == 7
+
+
+SENDER = textwrap.dedent("""
+    import sys, time, can
+    from zswarm.protocol.canbus import CanConfig, open_bus, to_message
+    from zswarm.protocol.odrive import SetInputVel
+    bus = open_bus(CanConfig("zswarm_udp", sys.argv[1]), 1)
+    time.sleep(0.3)
+    for i in range(200):
+        bus.send(to_message(SetInputVel(1, i / 10.0)))
+        time.sleep(0.001)
+    bus.shutdown()
+""")
+
+
+def _sniff(stop: threading.Event, seen: dict[str, int], port: int) -> None:
+    """Count UDP datagrams to our port per interface with an AF_PACKET socket (root)."""
+    s = socket.socket(socket.AF_PACKET, socket.SOCK_RAW, socket.htons(0x0003))
+    s.settimeout(0.1)
+    try:
+        while not stop.is_set():
+            try:
+                pkt, addr = s.recvfrom(65535)
+            except TimeoutError:
+                continue
+            ifname = addr[0]
+            off = 14 if ifname != "lo" or pkt[12:14] == b"\x08\x00" else 0
+            ip = pkt[off:]
+            if len(ip) < 28 or ip[0] >> 4 != 4 or ip[9] != 17:
+                continue
+            ihl = (ip[0] & 0xF) * 4
+            if int.from_bytes(ip[ihl + 2 : ihl + 4], "big") == port:
+                seen[ifname] = seen.get(ifname, 0) + 1
+    finally:
+        s.close()
+
+
+def test_two_processes_exchange_frames_and_nothing_leaves_the_machine() -> None:
+    channel = str(os.getpid() % 500 + 700)
+    port = 47400 + int(channel)
+    seen: dict[str, int] = {}
+    stop = threading.Event()
+    sniffer = None
+    if os.geteuid() == 0:
+        sniffer = threading.Thread(target=_sniff, args=(stop, seen, port), daemon=True)
+        sniffer.start()
+    bus = open_bus(CanConfig("zswarm_udp", channel), 1)
+    try:
+        proc = subprocess.Popen([sys.executable, "-c", SENDER, channel])
+        got = []
+        deadline = time.monotonic() + 15
+        while len(got) < 200 and time.monotonic() < deadline:
+            msg = bus.recv(0.5)
+            if msg is not None:
+                got.append(from_message(msg).velocity)
+        assert proc.wait(10) == 0
+    finally:
+        bus.shutdown()
+        stop.set()
+        if sniffer:
+            sniffer.join(2)
+    assert got == pytest.approx([i / 10.0 for i in range(200)], abs=1e-6)
+    if sniffer is None:
+        pytest.skip("frames crossed between processes; proving none left the machine needs root (AF_PACKET)")
+    assert seen.get("lo", 0) >= 200, f"the sniffer saw {seen}"
+    assert set(seen) == {"lo"}, f"datagrams left through {set(seen) - {'lo'}}"
