@@ -1,0 +1,61 @@
+"""Publishing and fetching the mission over Zenoh (adapter).
+
+The holder (the launcher) puts the mission on ``zswarm/<swarm>/mission`` and answers ``get`` on it
+with a queryable, so a process that starts late asks once and then follows updates by subscription.
+Replies are decoded strictly; a malformed one is skipped and counted, never crashes the caller.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import zenoh
+
+from zswarm.errors import ProtocolError
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.messages import Mission
+
+
+class MissionServer:
+    """Holds the current mission: ``update`` re-publishes; the queryable always answers the latest."""
+
+    def __init__(self, session: zenoh.Session, keys: KeySpace, mission: Mission) -> None:
+        self._session, self._key = session, keys.mission
+        self._payload = mission.encode()
+        self._queryable = session.declare_queryable(self._key, self._answer)
+        session.put(self._key, self._payload)
+
+    def _answer(self, query: zenoh.Query) -> None:
+        query.reply(self._key, self._payload)
+
+    def update(self, mission: Mission) -> None:
+        self._payload = mission.encode()
+        self._session.put(self._key, self._payload)
+
+    def close(self) -> None:
+        self._queryable.undeclare()
+
+
+@dataclass
+class FetchResult:
+    mission: Mission | None
+    malformed: int
+    errors: list[str]
+
+
+def fetch_mission(session: zenoh.Session, keys: KeySpace, timeout: float = 2.0) -> FetchResult:
+    """Ask for the current mission; the newest valid reply wins (by mission_seq)."""
+    best: Mission | None = None
+    malformed, errors = 0, []
+    for reply in session.get(keys.mission, timeout=timeout):
+        if reply.ok is None:
+            continue
+        try:
+            mission = Mission.decode(reply.ok.payload.to_bytes())
+        except ProtocolError as err:
+            malformed += 1
+            errors.append(str(err))
+            continue
+        if best is None or mission.mission_seq > best.mission_seq:
+            best = mission
+    return FetchResult(best, malformed, errors)
