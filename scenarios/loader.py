@@ -54,7 +54,7 @@ def load_scenario(name_or_path: str | Path, *, check: bool = True) -> Scenario:
 
 
 ROBOT_NUMBERS = ("body_radius", "mass", "wheel_radius", "half_axle", "wheel_speed_limit",
-                 "motor_time_constant", "watchdog_timeout")
+                 "motor_time_constant", "watchdog_timeout", "wheel_accel_limit")
 
 
 def _axis(r: TableReader, key: str, default: AxisConfig) -> AxisConfig:
@@ -145,6 +145,16 @@ def _gains(g: TableReader, m: int, unicycle: bool) -> Gains:
     return gains
 
 
+def _arena(a: TableReader | None) -> tuple[float, float, float, float] | None:
+    if a is None:
+        return None
+    b = a.numbers("bounds", length=4)
+    if not (b[0] < b[2] and b[1] < b[3]):
+        raise a.error("bounds", f"expected [xmin, ymin, xmax, ymax] with xmin < xmax and ymin < ymax, got {b.tolist()}")
+    a.finish()
+    return (float(b[0]), float(b[1]), float(b[2]), float(b[3]))
+
+
 def _u_d(u: TableReader) -> DesiredVelocity:
     kind = u.string("kind", choices=U_D_KINDS)
     if kind == "constant":
@@ -188,6 +198,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", *, check: b
         initial_headings=headings,
         allow_violations=top.boolean("allow_violations", False),
         source=source,
+        arena=_arena(top.sub("arena", required=False)),
     )
     top.finish()
     if check:
@@ -219,6 +230,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     if s.unicycle:
         initial["headings"] = s.initial_headings.tolist()
     r = s.robot
+    extra: dict[str, Any] = {} if s.arena is None else {"arena": {"bounds": list(s.arena)}}
     return {
         "name": s.name, "description": s.description, "model": s.model, "duration": s.duration,
         "allow_violations": s.allow_violations,
@@ -230,6 +242,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
                   "d": s.gains.d},
         "u_d": u_d,
         "initial": initial,
+        **extra,
     }
 
 

@@ -31,6 +31,7 @@ class RobotSpec:
     wheel_speed_limit: float = 100.0  # rad/s at the wheel
     motor_time_constant: float = 0.02  # s, first-order lag of the wheel speed
     watchdog_timeout: float = 0.2  # s, axis watchdog
+    wheel_accel_limit: float = 1.0e4  # rad/s^2 at the wheel (above the lag's own 100/0.02 = 5000)
     right_axis: AxisConfig = RIGHT_AXIS
     left_axis: AxisConfig = LEFT_AXIS
 
@@ -116,6 +117,7 @@ class Scenario:
     initial_headings: np.ndarray  # (N,), zeros for point mass
     allow_violations: bool = False
     source: str = "<built>"
+    arena: tuple[float, float, float, float] | None = None  # (xmin, ymin, xmax, ymax) walls, metres
 
     @property
     def n_robots(self) -> int:

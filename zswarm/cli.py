@@ -24,6 +24,25 @@ def _cmd_reference(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sim(args: argparse.Namespace) -> int:
+    import json
+    import logging
+
+    from zswarm.protocol.canbus import can_config
+    from zswarm.protocol.zenoh_session import zenoh_settings
+    from zswarm.scenarios.loader import load_scenario
+    from zswarm.sim_bridge.runner import SimOptions, install_signal_handlers, run_sim
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    scenario = load_scenario(args.scenario)
+    options = SimOptions(rate=args.rate, pose_rate=args.pose_rate, duration=args.duration,
+                         start_epoch=args.start_epoch, swarm=args.swarm, view=args.view)
+    install_signal_handlers(options.stop)
+    result = run_sim(scenario, can_config(args), zenoh_settings(args), options)
+    print(json.dumps({k: v for k, v in result.items() if k != "contacts"} | {"contacts": len(result["contacts"])}))
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.what == "law":
         from zswarm.bench_law import run_bench_law
@@ -41,6 +60,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from zswarm.protocol.canbus import add_can_arguments
+    from zswarm.protocol.zenoh_session import add_zenoh_arguments
+
     parser = argparse.ArgumentParser(prog="zswarm", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -54,6 +76,18 @@ def build_parser() -> argparse.ArgumentParser:
                      help="add the scenario robot's wheel speed limit and motor lag")
     ref.add_argument("--quiet", action="store_true", help="no progress bar")
     ref.set_defaults(func=_cmd_reference)
+
+    sim = sub.add_parser("sim", help="run the pymunk world: CAN wheel commands in, poses out over Zenoh")
+    sim.add_argument("scenario", help="a preset name or a scenario .toml file")
+    sim.add_argument("--rate", type=float, default=200.0, help="physics rate in Hz (default 200)")
+    sim.add_argument("--pose-rate", type=float, default=100.0, help="pose publication rate in Hz (default 100)")
+    sim.add_argument("--duration", type=float, default=None, help="mission seconds to run (default: scenario's)")
+    sim.add_argument("--start-epoch", type=float, default=None, help="Unix time of mission t = 0 (default: now)")
+    sim.add_argument("--swarm", default="default", help="swarm name (the Zenoh key prefix)")
+    sim.add_argument("--view", action="store_true", help="live window of robots and desired formation")
+    add_can_arguments(sim)
+    add_zenoh_arguments(sim)
+    sim.set_defaults(func=_cmd_sim)
 
     bench = sub.add_parser("bench", help="benchmarks (speed is measured here, never in tests)")
     bench.add_argument("what", choices=["law", "reference", "protocol"],

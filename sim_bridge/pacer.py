@@ -1,0 +1,40 @@
+"""Drift-free pacing on absolute deadlines (pure; the clock and sleep are injected for tests).
+
+Step k is due at ``start + k * period``; the loop never accumulates sleep errors. A step that starts
+more than one period after its deadline is an overrun; the loop then runs without sleeping until it
+has caught up (the mission clock is never slowed down).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+
+class Pacer:
+    def __init__(self, period: float, clock: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep) -> None:
+        self.period, self.clock, self.sleep = period, clock, sleep
+        self.start = clock()
+        self.k = 0
+        self.overruns = 0
+        self.max_lateness = 0.0
+
+    def deadline(self, k: int | None = None) -> float:
+        return self.start + (self.k if k is None else k) * self.period
+
+    def wait(self) -> None:
+        """Sleep until the next step's deadline (or count an overrun), then advance."""
+        self.k += 1
+        due = self.deadline()
+        now = self.clock()
+        if now < due:
+            self.sleep(due - now)
+        else:
+            late = now - due
+            self.max_lateness = max(self.max_lateness, late)
+            if late > self.period:
+                self.overruns += 1
+
+    def elapsed(self) -> float:
+        return self.clock() - self.start

@@ -1,0 +1,107 @@
+"""``zswarm sim``: the world in real time on the mission clock, CAN in, poses out over Zenoh.
+
+Physics at ``rate`` Hz (default 200) on absolute deadlines; poses at ``pose_rate`` Hz (default 100)
+stamped with mission time; world diagnostics once a second. SIGINT/SIGTERM stop the loop; buses and
+the Zenoh session are always closed.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+import time
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from typing import Any
+
+from zswarm.protocol.canbus import CanConfig, open_bus
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.messages import RobotPose, WorldDiagnostics
+from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.scenarios.model import Scenario
+from zswarm.sim_bridge.can_side import RobotCanPort
+from zswarm.sim_bridge.pacer import Pacer
+from zswarm.sim_bridge.world import World
+
+log = logging.getLogger("zswarm.sim")
+
+
+@dataclass
+class SimOptions:
+    rate: float = 200.0
+    pose_rate: float = 100.0
+    duration: float | None = None  # mission seconds; default: the scenario's
+    start_epoch: float | None = None  # Unix time of mission t = 0; default: now
+    swarm: str = "default"
+    view: bool = False
+    stop: threading.Event = field(default_factory=threading.Event)
+
+
+def install_signal_handlers(stop: threading.Event) -> None:
+    def handler(signum: int, frame: Any) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, options: SimOptions) -> dict[str, Any]:
+    world = World(scenario, options.rate)
+    keys = KeySpace(options.swarm)
+    start_epoch = time.time() if options.start_epoch is None else options.start_epoch
+    duration = scenario.duration if options.duration is None else options.duration
+    pose_every = max(1, round(options.rate / options.pose_rate))
+    diag_every = max(1, round(options.rate))
+    with ExitStack() as stack:
+        ports = []
+        for robot in world.robots:
+            bus = open_bus(can_config, robot.id)
+            stack.callback(bus.shutdown)
+            ports.append(RobotCanPort(robot, bus))
+        session = stack.enter_context(open_session(zenoh))
+        pose_pubs = [session.declare_publisher(keys.pose(r.id)) for r in world.robots]
+        diag_pub = session.declare_publisher(keys.world_diag)
+        view = None
+        if options.view:
+            from zswarm.sim_bridge.view import LiveView
+
+            view = LiveView(world)
+        world.time = time.time() - start_epoch  # mission time now (negative before the start)
+        pacer = Pacer(world.dt)
+        sim_start = world.time
+        seq = 0
+        while not options.stop.is_set() and world.time < duration:
+            for port in ports:
+                port.poll(world.time)
+            world.step()
+            for port in ports:
+                port.publish(world.time)
+            if world.steps % pose_every == 0:
+                seq += 1
+                for robot, pub in zip(world.robots, pose_pubs, strict=True):
+                    v, r = robot.body_speeds()
+                    x, y, th = robot.pose
+                    pub.put(RobotPose(robot.id, seq, world.time, x, y, th, v, r).encode())
+            if world.steps % diag_every == 0:
+                rtf = (world.time - sim_start) / max(pacer.elapsed(), 1e-9)
+                recent = tuple((c.a, c.b, c.start, c.peak_impulse) for c in world.log.contacts[-16:])
+                diag_pub.put(WorldDiagnostics(world.steps, world.time, rtf, world.steps, pacer.overruns,
+                                              len(world.log.contacts), recent).encode())
+                log.info("t=%.1f s rtf=%.3f overruns=%d contacts=%d", world.time, rtf, pacer.overruns,
+                         len(world.log.contacts))
+            if view is not None and world.steps % max(1, round(options.rate / 20)) == 0:
+                view.update()
+            pacer.wait()
+        wall = pacer.elapsed()
+    return {
+        "steps": world.steps,
+        "mission_time": world.time,
+        "real_time_factor": (world.time - sim_start) / max(wall, 1e-9),
+        "overruns": pacer.overruns,
+        "max_lateness": pacer.max_lateness,
+        "contacts": [dict(vars(c)) for c in world.log.contacts],
+        "wall_touches": world.log.wall_touches,
+        "can": {f"robot{p.robot.id}": {"received": p.received, "malformed": p.malformed, "foreign": p.foreign,
+                                        "sent": p.sent} for p in ports},
+    }

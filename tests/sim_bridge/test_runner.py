@@ -1,0 +1,144 @@
+"""The real-time runner: drift-free pacing, poses out over Zenoh, CAN in, clean shutdown on SIGINT."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from zswarm.protocol.canbus import open_bus, to_message
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.messages import RobotPose, WorldDiagnostics
+from zswarm.protocol.odrive import SetAxisState, SetControllerMode, SetInputVel
+from zswarm.protocol.odrive_enums import AxisState
+from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.scenarios.loader import load_scenario
+from zswarm.sim_bridge.pacer import Pacer
+from zswarm.sim_bridge.runner import SimOptions, run_sim
+from zswarm.sim_bridge.view import LiveView
+from zswarm.sim_bridge.world import World
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+    def sleep(self, dt: float) -> None:
+        self.t += dt * 1.03 + 0.0004  # a sleep that always oversleeps a little
+
+
+def test_pacer_keeps_absolute_deadlines_without_drift() -> None:
+    clock = FakeClock()
+    pacer = Pacer(0.005, clock=clock, sleep=clock.sleep)
+    for _ in range(2000):
+        clock.t += 0.001  # the work of one step
+        pacer.wait()
+    # after 10 s of steps the clock is within one step of the 2000th deadline: no accumulated error
+    assert abs(clock.t - (100.0 + 2000 * 0.005)) < 0.005
+    assert pacer.overruns == 0
+    clock.t += 0.02  # a 20 ms stall
+    pacer.wait()
+    assert pacer.overruns == 1
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_poses_go_out_over_zenoh_and_can_commands_drive_the_robots(virtual_can) -> None:
+    port = _free_port()
+    scenario = load_scenario("paper-unicycle")
+    keys = KeySpace("simtest")
+    options = SimOptions(duration=1.3, swarm="simtest")
+    poses: dict[int, list[RobotPose]] = {i: [] for i in range(1, 5)}
+    diags: list[WorldDiagnostics] = []
+    result: dict = {}
+    ctrl = open_bus(virtual_can, 4)  # robot 4 has a clear path ahead
+    try:
+        with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))) as sub_session:
+            sub_session.declare_subscriber(keys.all_poses, lambda s: poses[keys.robot_id_of(str(s.key_expr), "pose")]
+                                           .append(RobotPose.decode(s.payload.to_bytes())))
+            sub_session.declare_subscriber(keys.world_diag, lambda s: diags.append(
+                WorldDiagnostics.decode(s.payload.to_bytes())))
+            enable = (SetControllerMode(0), SetControllerMode(1), SetAxisState(0, AxisState.CLOSED_LOOP_CONTROL),
+                      SetAxisState(1, AxisState.CLOSED_LOOP_CONTROL))
+
+            def feeder() -> None:  # (a virtual bus drops frames sent before the world opens its end)
+                start = time.monotonic()
+                while not options.stop.is_set():
+                    if time.monotonic() - start < 0.5:
+                        for f in enable:
+                            ctrl.send(to_message(f))
+                    ctrl.send(to_message(SetInputVel(0, 1.0)))
+                    ctrl.send(to_message(SetInputVel(1, -1.0)))
+                    time.sleep(0.02)
+
+            runner = threading.Thread(target=lambda: result.update(run_sim(
+                scenario, virtual_can, ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",)), options)))
+            feed = threading.Thread(target=feeder, daemon=True)
+            runner.start()
+            feed.start()
+            runner.join(20)
+            options.stop.set()
+            time.sleep(0.2)
+    finally:
+        ctrl.shutdown()
+    assert result["mission_time"] >= 1.3
+    for rid, got in poses.items():
+        assert len(got) >= 100, f"robot {rid}: {len(got)} poses in 1.3 s at 100 Hz"
+        assert all(p.robot_id == rid for p in got)
+        stamps = [p.stamp for p in got]
+        assert stamps == sorted(stamps)
+    moved = poses[4][-1].x - poses[4][0].x
+    assert moved > 0.1  # robot 4 drove forward at 2 pi * 0.05 = 0.31 m/s
+    assert abs(poses[1][-1].x - poses[1][0].x) < 1e-12  # robot 1 was never enabled
+    assert result["can"]["robot4"]["received"] > 0
+    assert len(diags) == 1 and diags[0].contacts == 0  # once a second of steps
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_zswarm_sim_stops_cleanly_on_a_signal(sig) -> None:
+    port = _free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "zswarm.cli", "sim", "paper-unicycle", "--duration", "60", "--can-interface",
+         "virtual", "--zenoh-listen", f"tcp/127.0.0.1:{port}"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    try:
+        deadline = time.monotonic() + 30
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            if "t=1.0 s" in line or time.monotonic() > deadline:
+                break
+        proc.send_signal(sig)
+        out, _ = proc.communicate(timeout=15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert 1.0 <= summary["mission_time"] < 30 and summary["contacts"] == 0
+
+
+def test_the_live_view_draws_robots_and_the_desired_formation_headless() -> None:
+    world = World(load_scenario("paper-unicycle"))
+    view = LiveView(world, interactive=False)
+    view.update()
+    assert len(view.ax.patches) >= 4 + 4  # four bodies, four heading arrows
+    assert view.ax.get_title().startswith("t = 0.00 s")
