@@ -52,6 +52,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from zswarm.bench_protocol import run_bench_protocol
 
         return run_bench_protocol()
+    if args.what == "world":
+        from zswarm.bench_world import run_bench_world
+
+        return run_bench_world()
     if args.what == "reference":
         from zswarm.bench_reference import run_bench_reference
 
@@ -90,10 +94,11 @@ def build_parser() -> argparse.ArgumentParser:
     sim.set_defaults(func=_cmd_sim)
 
     bench = sub.add_parser("bench", help="benchmarks (speed is measured here, never in tests)")
-    bench.add_argument("what", choices=["law", "reference", "protocol"],
+    bench.add_argument("what", choices=["law", "reference", "protocol", "world"],
                        help="law: per-agent unicycle command time vs neighbours; "
                             "reference: real-time factor of the reference for 4, 16, 64 unicycles; "
-                            "protocol: codec time per message and CAN frame vs plain struct")
+                            "protocol: codec time per message and CAN frame vs plain struct; "
+                            "world: physics steps/s with axes and CAN vs bare pymunk")
     bench.add_argument("--repeats", type=int, default=2000, help="timed calls per point (default 2000)")
     bench.set_defaults(func=_cmd_bench)
     return parser
