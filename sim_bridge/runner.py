@@ -49,7 +49,6 @@ def install_signal_handlers(stop: threading.Event) -> None:
 def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, options: SimOptions) -> dict[str, Any]:
     world = World(scenario, options.rate)
     keys = KeySpace(options.swarm)
-    start_epoch = time.time() if options.start_epoch is None else options.start_epoch
     duration = scenario.duration if options.duration is None else options.duration
     pose_every = max(1, round(options.rate / options.pose_rate))
     diag_every = max(1, round(options.rate))
@@ -67,7 +66,10 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
             from zswarm.sim_bridge.view import LiveView
 
             view = LiveView(world)
-        world.time = time.time() - start_epoch  # mission time now (negative before the start)
+        # mission time now (negative before the start); by default the mission starts as the loop does,
+        # after the buses and the session are open
+        start_epoch = time.time() if options.start_epoch is None else options.start_epoch
+        world.time = time.time() - start_epoch
         pacer = Pacer(world.dt)
         sim_start = world.time
         seq = 0
