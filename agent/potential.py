@@ -77,3 +77,28 @@ def omega_jacobian(q: np.ndarray, l: np.ndarray, delta: float, k: float) -> np.n
     df_dbeta = delta * k * ((k - 1) * beta_l ** (-2 * k) * beta ** (k - 2) + (k + 1) * beta ** (-k - 2))
     eye = np.eye(2)
     return (1 + f)[..., None, None] * eye + df_dbeta[..., None, None] * (q[..., :, None] * q[..., None, :])
+
+
+def obstacle_gradient(q: np.ndarray, delta: float, k: float, radius: float) -> np.ndarray:
+    """Gradient w.r.t. q_i of the repulsive part of (6) kept for a *lost* neighbour (an obstacle).
+
+    Not in the paper: a neighbour that stopped talking is still a body, so an agent keeps the
+    collision term delta * beta^-k of (6) for its last known position and drops the goal terms. The
+    term is cut off smoothly at distance ``radius`` (beta_c = radius^2 / 2) so that a far obstacle does
+    not bend the formation: psi = delta (beta^-k - beta_c^-k + k beta_c^(-k-1) (beta - beta_c)) for
+    beta < beta_c, else 0 (continuous with its gradient at the cut-off). Shape (..., 2).
+    """
+    beta = 0.5 * np.sum(q * q, axis=-1)
+    beta_c = 0.5 * radius * radius
+    g = np.where(beta < beta_c, delta * k * (beta_c ** (-k - 1) - beta ** (-k - 1)), 0.0)
+    return g[..., None] * q
+
+
+def obstacle_gradient_rate(q: np.ndarray, q_dot: np.ndarray, delta: float, k: float, radius: float) -> np.ndarray:
+    """d/dt of :func:`obstacle_gradient` for relative velocity ``q_dot`` (the obstacle is at rest)."""
+    beta = 0.5 * np.sum(q * q, axis=-1)
+    beta_c = 0.5 * radius * radius
+    inside = beta < beta_c
+    c = np.where(inside, delta * k * (beta_c ** (-k - 1) - beta ** (-k - 1)), 0.0)
+    dc = np.where(inside, delta * k * (k + 1) * beta ** (-k - 2), 0.0)
+    return c[..., None] * q_dot + (dc * np.sum(q * q_dot, axis=-1))[..., None] * q

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,6 +86,19 @@ class EtaSchedule:
 
     def switch_times(self, duration: float) -> list[float]:
         return [float(t) for t in self.times[1:] if t < duration]
+
+    def eta_at(self, eta0: np.ndarray, gamma: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(eta(t), eta_dot(t)): the exact solution of eta_dot = -Gamma (eta - eta_f(t)) from eta(0) = eta0.
+
+        Every agent evaluates it on the shared mission clock, so all agree on eta without sharing it.
+        """
+        eta = np.asarray(eta0, dtype=float).copy()
+        t = max(t, 0.0)
+        bounds = [0.0, *[s for s in self.switch_times(math.inf) if s < t], t]
+        for t0, t1 in itertools.pairwise(bounds):
+            target = self.at(t0)
+            eta = target + (eta - target) * np.exp(-gamma * (t1 - t0))
+        return eta, -gamma * (eta - self.at(t))
 
     def eta_path(self, eta0: np.ndarray, gamma: np.ndarray, duration: float, samples: int = 400) -> np.ndarray:
         """Every eta the exact solution of eta_dot = -Gamma (eta - eta_f(t)) visits on [0, duration]."""

@@ -43,6 +43,27 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_agent(args: argparse.Namespace) -> int:
+    import logging
+
+    from zswarm.agent.core import AgentSettings
+    from zswarm.agent.neighbours import NeighbourPolicy
+    from zswarm.agent.process import AgentOptions, AgentProcess
+    from zswarm.protocol.canbus import can_config
+    from zswarm.protocol.zenoh_session import zenoh_settings
+    from zswarm.scenarios.loader import load_scenario
+    from zswarm.sim_bridge.runner import install_signal_handlers
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    settings = AgentSettings(rate=args.rate, pose_timeout=args.pose_timeout, alpha_dot=args.alpha_dot,
+                             policy=NeighbourPolicy(stale_after=args.stale_after, horizon=args.horizon))
+    options = AgentOptions(robot_id=args.id, swarm=args.swarm, start_epoch=args.start_epoch, settings=settings,
+                           duration=args.duration)
+    install_signal_handlers(options.stop)
+    agent = AgentProcess(load_scenario(args.scenario), options, can_config(args), zenoh_settings(args))
+    return agent.run()
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.what == "law":
         from zswarm.bench_law import run_bench_law
@@ -92,6 +113,23 @@ def build_parser() -> argparse.ArgumentParser:
     add_can_arguments(sim)
     add_zenoh_arguments(sim)
     sim.set_defaults(func=_cmd_sim)
+
+    agent = sub.add_parser("agent", help="run one robot's decentralised agent")
+    agent.add_argument("--id", type=int, required=True, help="robot id (from 1)")
+    agent.add_argument("scenario", help="a preset name or a scenario .toml file (the mission on Zenoh wins)")
+    agent.add_argument("--rate", type=float, default=50.0, help="control rate in Hz (default 50)")
+    agent.add_argument("--alpha-dot", choices=["analytic", "numerical"], default="analytic",
+                       help="analytic from shared terms (default) or filtered numerical derivative")
+    agent.add_argument("--start-epoch", type=float, default=None,
+                       help="Unix time of mission t = 0 (default: from the mission on Zenoh)")
+    agent.add_argument("--duration", type=float, default=None, help="stop at this mission time")
+    agent.add_argument("--pose-timeout", type=float, default=0.2, help="own pose age before fail-safe (s)")
+    agent.add_argument("--stale-after", type=float, default=0.1, help="neighbour state age counted stale (s)")
+    agent.add_argument("--horizon", type=float, default=0.5, help="neighbour state age counted lost (s)")
+    agent.add_argument("--swarm", default="default", help="swarm name (the Zenoh key prefix)")
+    add_can_arguments(agent)
+    add_zenoh_arguments(agent)
+    agent.set_defaults(func=_cmd_agent)
 
     bench = sub.add_parser("bench", help="benchmarks (speed is measured here, never in tests)")
     bench.add_argument("what", choices=["law", "reference", "protocol", "world"],

@@ -1,0 +1,145 @@
+"""One agent's tick, free of any network or bus: poses and states in, a command and a state out (pure).
+
+The adapter (:mod:`zswarm.agent.process`) feeds it received messages and sends what it returns. The
+law is the per-agent one of :mod:`zswarm.agent.law`, unchanged.
+
+alpha_dot: ``analytic`` (default) from what the others share -- their velocities (vx, vy) and
+d|O_j|^2/dt -- with this robot's *measured* velocity, exactly the form the reference with robot limits
+integrates; or ``numerical``: the agent's own successive alpha values, unwrapped across +-pi, differenced
+and low-pass filtered (time constant ``alpha_filter``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from zswarm.agent.law import UnicycleCommand, unicycle_command, wrap_angle
+from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable, View
+from zswarm.agent.potential import obstacle_gradient, obstacle_gradient_rate
+from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose
+from zswarm.protocol.wheels import WheelSetpoints, wheel_setpoints
+from zswarm.scenarios.model import Scenario
+
+ALPHA_DOT_MODES = ("analytic", "numerical")
+
+
+@dataclass(frozen=True)
+class AgentSettings:
+    rate: float = 50.0  # Hz
+    pose_timeout: float = 0.2  # s without an own pose -> fail-safe
+    policy: NeighbourPolicy = field(default_factory=NeighbourPolicy)
+    alpha_dot: str = "analytic"
+    alpha_filter: float = 0.04  # s, numerical alpha_dot low-pass
+    obstacle_radius: float = 1.0  # m, influence of a lost neighbour's last position
+
+    def __post_init__(self) -> None:
+        if self.alpha_dot not in ALPHA_DOT_MODES:
+            raise ValueError(f"alpha_dot must be one of {ALPHA_DOT_MODES}, got {self.alpha_dot!r}")
+
+
+@dataclass
+class TickOutput:
+    now: float
+    failsafe: bool
+    reason: str
+    setpoints: WheelSetpoints
+    state: AgentState | None
+    command: UnicycleCommand | None
+    formation_error: float
+    view: View | None
+
+
+class AgentCore:
+    def __init__(self, scenario: Scenario, robot_id: int, settings: AgentSettings) -> None:
+        if not 1 <= robot_id <= scenario.n_robots:
+            raise ValueError(f"robot id {robot_id} is not in the scenario's 1..{scenario.n_robots}")
+        self.id, self.settings = robot_id, settings
+        self.scenario = scenario
+        self.table = NeighbourTable(robot_id, scenario.n_robots, settings.policy)
+        self.pose: RobotPose | None = None
+        self.seq = 0
+        self._alpha_prev: tuple[float, float] | None = None
+        self._alpha_dot_filtered = 0.0
+        self._graph = {int(j) + 1 for j in scenario.formation.graph.neighbours(robot_id - 1)}
+
+    def on_pose(self, pose: RobotPose) -> None:
+        if self.pose is None or pose.stamp >= self.pose.stamp:
+            self.pose = pose
+
+    def on_state(self, state: AgentState) -> bool:
+        return self.table.update(state)
+
+    def _zero(self, now: float, reason: str, view: View | None = None) -> TickOutput:
+        zero = wheel_setpoints(0.0, 0.0, self.scenario.robot.drive)
+        state = None
+        if self.pose is not None:
+            self.seq += 1
+            p = self.pose
+            eta, _ = self.scenario.schedule.eta_at(self.scenario.eta0, self.scenario.gamma, now)
+            state = AgentState(self.id, self.seq, now, p.x, p.y, p.theta, 0.0, 0.0, 0.0, 0.0,
+                               eta=tuple(float(e) for e in eta), flags=FLAG_FAILSAFE if reason != "waiting" else 0)
+        return TickOutput(now, reason != "waiting", reason, zero, state, None, math.nan, view)
+
+    def tick(self, now: float) -> TickOutput:
+        """One control step at mission time ``now``."""
+        s, g = self.scenario, self.scenario.gains
+        if self.pose is None:
+            return self._zero(now, "no pose of its own yet")
+        age = now - self.pose.stamp
+        if age > self.settings.pose_timeout:
+            return self._zero(now, f"no pose of its own for {age:.2f} s")
+        p = self.pose
+        age = max(age, 0.0)
+        theta = p.theta + p.r * age
+        q_i = np.array([p.x, p.y]) + p.v * age * np.array([math.cos(p.theta + 0.5 * p.r * age),
+                                                           math.sin(p.theta + 0.5 * p.r * age)])
+        vel_i = p.v * np.array([math.cos(theta), math.sin(theta)])
+        view = self.table.view(now, self._graph)
+        if now < 0.0:
+            return self._zero(now, "waiting", view)
+        eta, eta_dot = s.schedule.eta_at(s.eta0, s.gamma, now)
+        positions = s.formation.positions(eta)
+        pdot = s.formation.positions_jacobian(eta) @ eta_dot
+        nb = [k for k, rid in enumerate(view.ids) if rid in self._graph]
+        nb_ids = np.array([view.ids[k] - 1 for k in nb], dtype=int)
+        l_nb = positions[self.id - 1] - positions[nb_ids]
+        ldot_nb = pdot[self.id - 1] - pdot[nb_ids]
+        extra = None
+        if len(view.obstacles):
+            rel = q_i - view.obstacles
+            radius = self.settings.obstacle_radius
+            grad = obstacle_gradient(rel, g.delta, g.k, radius).sum(axis=0)
+            extra = (grad, lambda v: obstacle_gradient_rate(rel, np.broadcast_to(v, rel.shape), g.delta, g.k,
+                                                            radius).sum(axis=0))
+        numeric = None
+        if self.settings.alpha_dot == "numerical":
+            numeric = self._alpha_dot_filtered
+        u_d, u_d_dot = s.u_d.at(now), s.u_d.rate(now)
+        cmd = unicycle_command(q_i, theta, view.positions[nb], view.velocities[nb], l_nb, ldot_nb,
+                               view.s_terms, view.s_rates, u_d, u_d_dot, g, own_velocity=vel_i,
+                               alpha_dot=numeric, extra=extra)
+        if self.settings.alpha_dot == "numerical":
+            self._update_numeric(now, cmd.alpha)
+        setpoints = wheel_setpoints(cmd.v, cmd.r, s.robot.drive)
+        self.seq += 1
+        state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), float(wrap_angle(theta)),
+                           float(vel_i[0]), float(vel_i[1]), cmd.s_term, cmd.s_rate,
+                           eta=tuple(float(e) for e in eta))
+        err = math.nan
+        if len(nb):
+            diff = q_i - view.positions[nb] - l_nb
+            err = float(np.sqrt(np.mean(np.sum(diff * diff, axis=1))))
+        return TickOutput(now, False, "", setpoints, state, cmd, err, view)
+
+    def _update_numeric(self, now: float, alpha: float) -> None:
+        if self._alpha_prev is not None:
+            t0, a0 = self._alpha_prev
+            dt = now - t0
+            if dt > 0:
+                raw = float(wrap_angle(alpha - a0)) / dt  # unwrap across +-pi
+                w = dt / (self.settings.alpha_filter + dt)
+                self._alpha_dot_filtered += w * (raw - self._alpha_dot_filtered)
+        self._alpha_prev = (now, alpha)

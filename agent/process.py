@@ -1,0 +1,264 @@
+"""``zswarm agent``: one robot's decentralised agent as its own OS process (adapter: zenoh, python-can).
+
+Poses in (its own robot's pose key), the others' shared states in, the mission in; the per-agent
+unicycle law at a fixed rate on drift-free absolute deadlines of the mission clock; its state out
+every tick; its two axes driven with ODrive CAN Simple frames. Malformed traffic is counted, logged
+at most once a second per key kind, and dropped. SIGINT/SIGTERM: wheels to zero, axes IDLE, session
+closed, exit 0.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections import Counter
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+
+import can
+import zenoh
+
+from zswarm.agent.axes import AxisMonitor, enable_frames
+from zswarm.agent.core import AgentCore, AgentSettings, TickOutput
+from zswarm.errors import ProtocolError
+from zswarm.protocol.canbus import CanConfig, from_message, open_bus, to_message
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_UNREACHABLE, AgentDiagnostics, AgentState, Mission, RobotPose
+from zswarm.protocol.mission_service import fetch_mission
+from zswarm.protocol.odrive import SetAxisState, SetInputVel
+from zswarm.protocol.odrive_enums import AxisState
+from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.scenarios.model import Scenario
+from zswarm.sim_bridge.pacer import Pacer
+
+log = logging.getLogger("zswarm.agent")
+
+
+@dataclass
+class AgentOptions:
+    robot_id: int
+    swarm: str = "default"
+    start_epoch: float | None = None  # None: take it from the mission on Zenoh
+    settings: AgentSettings = field(default_factory=AgentSettings)
+    diag_period: float = 1.0
+    log_period: float = 5.0
+    heartbeat_timeout: float = 0.5
+    duration: float | None = None  # mission seconds after which the agent stops (None: run until stopped)
+    stop: threading.Event = field(default_factory=threading.Event)
+
+
+class RateLimitedLog:
+    def __init__(self, period: float = 1.0) -> None:
+        self.period, self.last = period, Counter[str]()
+        self._last_time: dict[str, float] = {}
+
+    def warn(self, kind: str, message: str) -> None:
+        now = time.monotonic()
+        if now - self._last_time.get(kind, -math.inf) >= self.period:
+            self._last_time[kind] = now
+            log.warning(message)
+
+
+class AgentProcess:
+    def __init__(self, scenario: Scenario, options: AgentOptions, can_config: CanConfig,
+                 zenoh_settings: ZenohSettings) -> None:
+        self.options, self.can_config, self.zenoh_settings = options, can_config, zenoh_settings
+        self.keys = KeySpace(options.swarm)
+        self.core = AgentCore(scenario, options.robot_id, options.settings)
+        self.lock = threading.Lock()
+        self.dropped = Counter[str]()
+        self.mission: Mission | None = None
+        self.start_epoch = options.start_epoch
+        self.limited = RateLimitedLog()
+        self.frames_sent = 0
+        self.last_output: TickOutput | None = None
+
+    # --- callbacks (zenoh threads) ------------------------------------------------------------
+
+    def _drop(self, kind: str, err: Exception) -> None:
+        self.dropped[kind] += 1
+        self.limited.warn(kind, f"dropped a malformed {kind} message ({self.dropped[kind]} so far): {err}")
+
+    def _on_pose(self, sample: zenoh.Sample) -> None:
+        try:
+            pose = RobotPose.decode(sample.payload.to_bytes(), robot_id=self.options.robot_id)
+        except ProtocolError as err:
+            self._drop("pose", err)
+            return
+        with self.lock:
+            self.core.on_pose(pose)
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        try:
+            rid = self.keys.robot_id_of(str(sample.key_expr), "state")
+            if rid == self.options.robot_id:
+                return
+            state = AgentState.decode(sample.payload.to_bytes(), robot_id=rid)
+        except ProtocolError as err:
+            self._drop("state", err)
+            return
+        with self.lock:
+            if not self.core.on_state(state):
+                self._drop("state", ProtocolError(f"robot {state.robot_id} is not in the scenario"))
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        try:
+            rid = self.keys.robot_id_of(str(sample.key_expr), "alive")
+        except ProtocolError as err:
+            self._drop("alive", err)
+            return
+        alive = sample.kind == zenoh.SampleKind.PUT
+        with self.lock:
+            self.core.table.set_alive(rid, alive)
+        if not alive:
+            log.info("robot %d's agent left (liveliness token gone): now avoided as an obstacle", rid)
+
+    def _on_mission(self, sample: zenoh.Sample) -> None:
+        try:
+            mission = Mission.decode(sample.payload.to_bytes())
+        except ProtocolError as err:
+            self._drop("mission", err)
+            return
+        self._adopt(mission)
+
+    def _adopt(self, mission: Mission) -> None:
+        if self.mission is not None and mission.mission_seq <= self.mission.mission_seq:
+            return
+        scenario = mission.scenario()
+        if scenario.n_robots != self.core.scenario.n_robots:
+            self._drop("mission", ProtocolError(f"mission has {scenario.n_robots} robots, "
+                                                f"this agent's scenario {self.core.scenario.n_robots}"))
+            return
+        with self.lock:
+            self.mission = mission
+            self.core.scenario = scenario
+            self.start_epoch = mission.start_epoch
+        log.info("mission %d (%s) starts at epoch %.3f", mission.mission_seq, scenario.name, mission.start_epoch)
+
+    # --- main loop -------------------------------------------------------------------------------
+
+    def _send(self, bus: can.BusABC, frames) -> None:
+        for f in frames:
+            try:
+                bus.send(to_message(f))
+                self.frames_sent += 1
+            except can.CanError as err:
+                self.limited.warn("can-send", f"CAN send failed: {err}")
+
+    def _drain_can(self, bus: can.BusABC, monitor: AxisMonitor, now: float) -> None:
+        for _ in range(256):
+            msg = bus.recv(0.0)
+            if msg is None:
+                return
+            try:
+                frame = from_message(msg)
+            except ProtocolError as err:
+                self._drop("can", err)
+                continue
+            monitor.on_frame(frame, now)
+
+    def run(self) -> int:
+        opts, keys = self.options, self.keys
+        rid = opts.robot_id
+        drive = self.core.scenario.robot.drive
+        with ExitStack() as stack:
+            bus = open_bus(self.can_config, rid)
+            stack.callback(bus.shutdown)
+            session = stack.enter_context(open_session(self.zenoh_settings))
+            token = session.liveliness().declare_token(keys.alive(rid))
+            stack.callback(token.undeclare)
+            session.declare_subscriber(keys.pose(rid), self._on_pose)
+            session.declare_subscriber(keys.all_states, self._on_state)
+            session.declare_subscriber(keys.mission, self._on_mission)
+            session.liveliness().declare_subscriber(keys.all_alive, self._on_alive, history=True)
+            state_pub = session.declare_publisher(keys.state(rid), express=True)
+            diag_pub = session.declare_publisher(keys.agent_diag(rid))
+            if self.start_epoch is None:
+                self._wait_for_mission(session)
+                if self.start_epoch is None:
+                    return 0  # stopped while waiting
+            assert self.start_epoch is not None
+            try:
+                self._loop(bus, state_pub, diag_pub, drive)
+            finally:
+                # wheels first: zero velocity, then IDLE, on every exit path
+                self._send(bus, [SetInputVel(a.node_id, 0.0) for a in (drive.right, drive.left)])
+                self._send(bus, [SetAxisState(a.node_id, AxisState.IDLE) for a in (drive.right, drive.left)])
+                log.info("robot %d: wheels stopped, axes IDLE, closing", rid)
+        return 0
+
+    def _wait_for_mission(self, session: zenoh.Session) -> None:
+        log.info("robot %d: waiting for the mission on %s", self.options.robot_id, self.keys.mission)
+        while not self.options.stop.is_set() and self.start_epoch is None:
+            result = fetch_mission(session, self.keys, timeout=1.0)
+            for err in result.errors:
+                self._drop("mission", ProtocolError(err))
+            if result.mission is not None:
+                self._adopt(result.mission)
+
+    def _loop(self, bus: can.BusABC, state_pub, diag_pub, drive) -> None:
+        opts, settings = self.options, self.options.settings
+        rid = opts.robot_id
+        now = time.time() - self.start_epoch  # type: ignore[operator]
+        monitor = AxisMonitor(drive, now, opts.heartbeat_timeout)
+        self._send(bus, [f for a in (drive.right, drive.left) for f in enable_frames(a.node_id, clear=True)])
+        pacer = Pacer(1.0 / settings.rate)
+        durations: list[float] = []
+        ticks = 0
+        next_diag = now + opts.diag_period
+        next_log = now + opts.log_period
+        diag_seq = 0
+        was_failsafe, was_unreachable = False, False
+        while not opts.stop.is_set():
+            work_start = time.perf_counter()
+            now = time.time() - self.start_epoch  # type: ignore[operator]
+            if opts.duration is not None and now >= opts.duration:
+                break
+            self._drain_can(bus, monitor, now)
+            with self.lock:
+                out = self.core.tick(now)
+            self.last_output = out
+            sp = out.setpoints
+            self._send(bus, [SetInputVel(drive.right.node_id, sp.right_rev_s),
+                             SetInputVel(drive.left.node_id, sp.left_rev_s)])
+            if not out.failsafe:
+                self._send(bus, monitor.actions(now))
+            for event in monitor.events:
+                log.warning("robot %d: %s", rid, event)
+            monitor.events.clear()
+            unreachable = monitor.unreachable(now)
+            if out.state is not None:
+                state_pub.put(out.state.encode())
+            if out.failsafe != was_failsafe:
+                (log.warning if out.failsafe else log.info)(
+                    "robot %d: %s", rid, f"FAIL-SAFE, wheels commanded to zero: {out.reason}" if out.failsafe
+                    else "own pose is back: resuming the formation")
+                was_failsafe = out.failsafe
+            if bool(unreachable) != was_unreachable:
+                (log.warning if unreachable else log.info)(
+                    "robot %d: %s", rid, f"UNREACHABLE: no heartbeat from axes {unreachable} for "
+                    f"{opts.heartbeat_timeout} s" if unreachable else "axes answer again")
+                was_unreachable = bool(unreachable)
+            ticks += 1
+            durations.append(time.perf_counter() - work_start)
+            if now >= next_diag:
+                diag_seq += 1
+                flags = (FLAG_FAILSAFE if out.failsafe else 0) | (FLAG_UNREACHABLE if unreachable else 0)
+                ages = tuple((k, float(v)) for k, v in sorted((out.view.ages if out.view else {}).items()))
+                mean = sum(durations) / len(durations)
+                err = out.formation_error if math.isfinite(out.formation_error) else -1.0
+                diag_pub.put(AgentDiagnostics(rid, diag_seq, now, mean, max(durations), ticks, pacer.overruns,
+                                              sum(self.dropped.values()), err, flags, ages).encode())
+                if now >= next_log:
+                    worst = max((a for _, a in ages), default=math.nan)
+                    log.info("robot %d t=%.1f ticks=%d missed=%d tick=%.2f/%.2f ms oldest-neighbour=%.3f s "
+                             "formation-error=%.4f m dropped=%d", rid, now, ticks, pacer.overruns, 1e3 * mean,
+                             1e3 * max(durations), worst, out.formation_error, sum(self.dropped.values()))
+                    next_log += opts.log_period
+                durations.clear()
+                next_diag += opts.diag_period
+            pacer.wait()
+        self.missed = pacer.overruns
+        self.ticks = ticks
