@@ -73,6 +73,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from zswarm.bench_protocol import run_bench_protocol
 
         return run_bench_protocol()
+    if args.what == "alpha-dot":
+        from zswarm.bench_alpha_dot import run_bench_alpha_dot
+
+        return run_bench_alpha_dot()
+    if args.what == "agent":
+        from zswarm.bench_agent import run_bench_agent
+
+        return run_bench_agent()
     if args.what == "world":
         from zswarm.bench_world import run_bench_world
 
@@ -132,11 +140,13 @@ def build_parser() -> argparse.ArgumentParser:
     agent.set_defaults(func=_cmd_agent)
 
     bench = sub.add_parser("bench", help="benchmarks (speed is measured here, never in tests)")
-    bench.add_argument("what", choices=["law", "reference", "protocol", "world"],
+    bench.add_argument("what", choices=["law", "reference", "protocol", "world", "agent", "alpha-dot"],
                        help="law: per-agent unicycle command time vs neighbours; "
                             "reference: real-time factor of the reference for 4, 16, 64 unicycles; "
                             "protocol: codec time per message and CAN frame vs plain struct; "
-                            "world: physics steps/s with axes and CAN vs bare pymunk")
+                            "world: physics steps/s with axes and CAN vs bare pymunk; "
+                            "agent: tick cost vs neighbours, state latency vs raw Zenoh; "
+                            "alpha-dot: analytic vs numerical alpha_dot against the limited reference")
     bench.add_argument("--repeats", type=int, default=2000, help="timed calls per point (default 2000)")
     bench.set_defaults(func=_cmd_bench)
     return parser

@@ -1,0 +1,127 @@
+"""The agent's tick: the per-agent law unchanged, obstacles for lost neighbours, fail-safe, sampled loop."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from zswarm.agent.core import AgentCore, AgentSettings
+from zswarm.agent.law import unicycle_command
+from zswarm.agent.potential import obstacle_gradient, obstacle_gradient_rate
+from zswarm.agent.sampled import simulate_sampled
+from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose
+from zswarm.protocol.wheels import wheel_setpoints
+from zswarm.reference.integrate import integrate_reference
+from zswarm.reference.metrics import formation_errors, summarise
+from zswarm.scenarios.loader import load_scenario
+
+Q = np.array([[0.6, 0.9], [-0.1, 1.1], [-0.9, -0.7], [1.2, -0.8]])
+TH = np.array([0.3, -0.2, 1.0, 2.5])
+
+
+def _cores(scenario, t: float):
+    cores = [AgentCore(scenario, i + 1, AgentSettings()) for i in range(4)]
+    for i, c in enumerate(cores):
+        c.on_pose(RobotPose(i + 1, 1, t, Q[i, 0], Q[i, 1], TH[i], 0.0, 0.0))
+    return cores
+
+
+def test_a_tick_is_the_per_agent_law_on_what_the_agent_received() -> None:
+    s = load_scenario("paper-unicycle")
+    t = 3.0
+    cores = _cores(s, t)
+    first = [c.tick(t).state for c in cores]
+    for c in cores:
+        for st in first:
+            c.on_state(st)
+    l = s.formation.offsets(s.eta0)
+    for i, c in enumerate(cores):
+        out = c.tick(t)
+        others = [j for j in range(4) if j != i]
+        expect = unicycle_command(Q[i], TH[i], Q[others], np.zeros((3, 2)), l[i, others], np.zeros((3, 2)),
+                                  [first[j].s_term for j in others], [first[j].s_rate for j in others],
+                                  s.u_d.at(t), s.u_d.rate(t), s.gains, own_velocity=np.zeros(2))
+        assert out.command.v == pytest.approx(expect.v, rel=1e-12)
+        assert out.command.r == pytest.approx(expect.r, rel=1e-12)
+        assert out.state.s_term == pytest.approx(expect.s_term, rel=1e-12)
+        assert out.setpoints == wheel_setpoints(expect.v, expect.r, s.robot.drive)
+
+
+def test_a_lost_neighbour_is_left_out_of_the_formation_but_avoided() -> None:
+    s = load_scenario("paper-unicycle")
+    cores = _cores(s, 3.0)
+    states = [c.tick(3.0).state for c in cores]
+    core = cores[0]
+    for st in states[1:]:
+        core.on_state(st)
+    # robot 2 stops talking: 1 s later it is lost; the others keep talking
+    later = 4.0
+    core.on_pose(RobotPose(1, 2, later, Q[0, 0], Q[0, 1], TH[0], 0.0, 0.0))
+    for j in (2, 3):
+        core.on_state(dataclasses.replace(states[j], mission_time=later))
+    out = core.tick(later)
+    assert out.view.ids == [3, 4]
+    np.testing.assert_allclose(out.view.obstacles, [Q[1]])
+    l = s.formation.offsets(s.eta0)
+    from zswarm.agent.law import agent_omega_sum
+
+    formation_only = agent_omega_sum(Q[0], Q[[2, 3]], l[0, [2, 3]], s.gains)
+    obstacle = obstacle_gradient(Q[0] - Q[1], s.gains.delta, s.gains.k, 1.0)
+    np.testing.assert_allclose(out.command.omega_sum, formation_only + obstacle, rtol=1e-12)
+    assert np.linalg.norm(Q[0] - Q[1]) < 1.0  # inside the influence radius: the term is not zero
+    assert np.dot(-obstacle, Q[0] - Q[1]) > 0  # -O points away from the lost robot
+
+
+def test_obstacle_term_is_the_gradient_of_its_potential_and_vanishes_beyond_the_radius() -> None:
+    delta, k, radius = 0.1, 0.5, 1.0
+    bc = radius**2 / 2
+
+    def psi(q):
+        b = 0.5 * q @ q
+        return delta * (b**-k - bc**-k + k * bc ** (-k - 1) * (b - bc)) if b < bc else 0.0
+
+    q, h = np.array([0.3, -0.4]), 1e-6
+    fd = [(psi(q + h * e) - psi(q - h * e)) / (2 * h) for e in np.eye(2)]
+    np.testing.assert_allclose(obstacle_gradient(q, delta, k, radius), fd, rtol=1e-6)
+    assert np.all(obstacle_gradient(np.array([0.8, 0.7]), delta, k, radius) == 0)
+    qd = np.array([0.2, 0.5])
+    fd_rate = (obstacle_gradient(q + h * qd, delta, k, radius)
+               - obstacle_gradient(q - h * qd, delta, k, radius)) / (2 * h)
+    np.testing.assert_allclose(obstacle_gradient_rate(q, qd, delta, k, radius), fd_rate, rtol=1e-6)
+
+
+def test_losing_its_own_pose_stops_the_wheels_and_says_so() -> None:
+    s = load_scenario("paper-unicycle")
+    core = AgentCore(s, 1, AgentSettings(pose_timeout=0.2))
+    out = core.tick(1.0)
+    assert out.failsafe and out.state is None and out.setpoints.right_rev_s == 0.0
+    core.on_pose(RobotPose(1, 1, 1.0, 0.1, 0.2, 0.3, 0.5, 0.0))
+    assert not core.tick(1.1).failsafe
+    out = core.tick(1.25)
+    assert out.failsafe and "no pose of its own for 0.25 s" in out.reason
+    assert out.setpoints.right_rev_s == 0.0 and out.setpoints.left_rev_s == 0.0
+    assert out.state.flags & FLAG_FAILSAFE
+
+
+def test_before_the_mission_starts_the_agent_holds_and_shares() -> None:
+    s = load_scenario("paper-unicycle")
+    core = AgentCore(s, 2, AgentSettings())
+    core.on_pose(RobotPose(2, 1, -1.0, 0.1, 0.2, 0.3))
+    out = core.tick(-0.9)
+    assert not out.failsafe and out.setpoints.right_rev_s == 0.0
+    assert isinstance(out.state, AgentState) and out.state.flags == 0
+
+
+@pytest.mark.parametrize("mode", ["analytic", "numerical"])
+def test_sampled_agents_at_50_hz_converge_like_the_limited_reference(mode: str) -> None:
+    s = load_scenario("paper-unicycle")
+    run = simulate_sampled(s, AgentSettings(alpha_dot=mode), duration=15.0)
+    e = formation_errors(s, run.q, run.eta)
+    assert np.max(e[run.t >= 10.0]) < 1e-3
+    summary = summarise(s, run.t, run.q, run.eta, run.theta, run.saturated)
+    assert summary["min_distance"] > 2 * s.robot.body_radius
+    ref = integrate_reference(dataclasses.replace(s, duration=15.0), robot_limits=True)
+    ref_settle = summarise(s, ref.t, ref.q, ref.eta, ref.theta, ref.saturated)["settle_time"]
+    assert summary["settle_time"] == pytest.approx(ref_settle, abs=0.5)

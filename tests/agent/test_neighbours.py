@@ -1,0 +1,54 @@
+"""The neighbour policy: fresh, stale (predicted), lost (avoided), unknown; liveliness; rejoin."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable, Standing
+from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState
+
+
+def _state(rid: int, t: float, x: float = 1.0, vx: float = 0.5, flags: int = 0) -> AgentState:
+    return AgentState(rid, 1, t, x, 2.0, 0.0, vx, 0.0, 0.25, 0.1, eta=(0.0,), flags=flags)
+
+
+def test_ages_drive_the_standing_and_prediction() -> None:
+    table = NeighbourTable(1, 4, NeighbourPolicy(stale_after=0.1, horizon=0.5))
+    table.update(_state(2, 10.0))
+    table.update(_state(3, 9.7))
+    table.update(_state(4, 9.0))
+    v = table.view(10.05)
+    assert v.standing == {2: Standing.FRESH, 3: Standing.STALE, 4: Standing.LOST}
+    assert v.ids == [2, 3]
+    np.testing.assert_allclose(v.positions, [[1.0 + 0.5 * 0.05, 2.0], [1.0 + 0.5 * 0.35, 2.0]])
+    np.testing.assert_allclose(v.s_terms, [0.25, 0.25])
+    np.testing.assert_allclose(v.obstacles, [[1.0, 2.0]])  # lost: its last position, not predicted
+    assert v.ages[4] == pytest.approx(1.05)
+
+
+def test_never_heard_is_unknown_and_neither_used_nor_avoided() -> None:
+    v = NeighbourTable(2, 3, NeighbourPolicy()).view(1.0)
+    assert v.standing == {1: Standing.UNKNOWN, 3: Standing.UNKNOWN}
+    assert v.ids == [] and len(v.obstacles) == 0
+
+
+def test_liveliness_loss_is_immediate_and_a_returning_agent_rejoins() -> None:
+    table = NeighbourTable(1, 2, NeighbourPolicy())
+    table.update(_state(2, 5.0))
+    table.set_alive(2, False)
+    assert table.standing(2, 5.01) is Standing.LOST
+    table.set_alive(2, True)
+    table.update(_state(2, 5.02))
+    assert table.standing(2, 5.03) is Standing.FRESH
+
+
+def test_fail_safe_neighbours_are_obstacles_and_old_states_never_replace_new_ones() -> None:
+    table = NeighbourTable(1, 3, NeighbourPolicy())
+    table.update(_state(2, 5.0, flags=FLAG_FAILSAFE))
+    assert table.standing(2, 5.0) is Standing.LOST
+    table.update(_state(3, 5.0, x=3.0))
+    table.update(_state(3, 4.0, x=9.0))  # arrives late, older
+    assert table.entries[3].state.x == 3.0
+    assert not table.update(_state(1, 5.0))  # our own id
+    assert not table.update(_state(7, 5.0))  # not in the scenario

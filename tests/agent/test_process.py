@@ -1,0 +1,198 @@
+"""The agent process with real in-process Zenoh peers and the virtual CAN bus (and one real subprocess)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from zswarm.agent.core import AgentSettings
+from zswarm.agent.law import unicycle_command
+from zswarm.agent.process import AgentOptions, AgentProcess
+from zswarm.protocol.canbus import CanConfig, from_message, open_bus
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose
+from zswarm.protocol.odrive import SetAxisState, SetInputVel
+from zswarm.protocol.odrive_enums import AxisState
+from zswarm.protocol.wheels import wheel_setpoints
+from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.scenarios.loader import load_scenario
+
+REPO = Path(__file__).resolve().parents[2]
+Q = np.array([[0.6, 0.9], [-0.9, 1.1], [-0.9, -0.7], [1.2, -0.8]])
+TH = np.array([0.3, -0.2, 1.0, 2.5])
+S_TERMS = [0.5, 0.25, 0.75]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Feeder:
+    """Publishes robot 1's pose at 100 Hz and robots 2-4's states at 50 Hz, stamped on the mission clock."""
+
+    def __init__(self, session, keys: KeySpace, epoch: float) -> None:
+        self.session, self.keys, self.epoch = session, keys, epoch
+        self.poses = threading.Event()
+        self.poses.set()
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        k = 0
+        while not self.stop.is_set():
+            now = time.time() - self.epoch
+            if self.poses.is_set():
+                self.session.put(self.keys.pose(1), RobotPose(1, k + 1, now, Q[0, 0], Q[0, 1], TH[0]).encode())
+            if k % 2 == 0:
+                for j in (1, 2, 3):
+                    st = AgentState(j + 1, k + 1, now, Q[j, 0], Q[j, 1], TH[j], 0.0, 0.0, S_TERMS[j - 1], 0.0, (0.0,))
+                    self.session.put(self.keys.state(j + 1), st.encode())
+            k += 1
+            time.sleep(0.01)
+
+
+@pytest.fixture
+def rig():
+    port = _free_port()
+    keys = KeySpace(f"agenttest{port}")
+    epoch = time.time() - 5.0
+    scenario = load_scenario("square-constant")  # constant u_d: the command does not depend on the tick time
+    can_config = CanConfig("virtual", f"agenttest{port}-{{id}}")
+    listener = open_bus(can_config, 1)
+    states: list[AgentState] = []
+    with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))) as hub:
+        hub.declare_subscriber(keys.state(1), lambda s: states.append(AgentState.decode(s.payload.to_bytes(), 1)))
+        feeder = Feeder(hub, keys, epoch)
+        feeder.thread.start()
+        options = AgentOptions(robot_id=1, swarm=keys.swarm, start_epoch=epoch, settings=AgentSettings())
+        agent = AgentProcess(scenario, options, can_config, ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",)))
+        result: dict = {}
+        thread = threading.Thread(target=lambda: result.update(rc=agent.run()))
+        thread.start()
+        try:
+            yield SimpleNamespace(agent=agent, hub=hub, keys=keys, states=states, listener=listener,
+                                  feeder=feeder, scenario=scenario)
+        finally:
+            options.stop.set()
+            thread.join(10)
+            feeder.stop.set()
+            listener.shutdown()
+    assert result.get("rc") == 0
+
+
+def _frames(bus, seconds: float) -> list:
+    out, end = [], time.monotonic() + seconds
+    while time.monotonic() < end:
+        msg = bus.recv(0.05)
+        if msg is not None:
+            out.append(from_message(msg))
+    return out
+
+
+def test_an_agent_fed_synthetic_poses_publishes_the_law_and_drives_its_wheels(rig) -> None:
+    frames = _frames(rig.listener, 1.5)
+    assert len(rig.states) >= 40
+    last = rig.states[-1]
+    l = rig.scenario.formation.offsets(rig.scenario.eta0)
+    expect = unicycle_command(Q[0], TH[0], Q[1:], np.zeros((3, 2)), l[0, 1:], np.zeros((3, 2)), S_TERMS,
+                              [0.0, 0.0, 0.0], rig.scenario.u_d.at(0), rig.scenario.u_d.rate(0), rig.scenario.gains,
+                              own_velocity=np.zeros(2))
+    assert last.s_term == pytest.approx(expect.s_term, rel=1e-9)
+    assert (last.x, last.y) == pytest.approx((Q[0, 0], Q[0, 1]))
+    sp = wheel_setpoints(expect.v, expect.r, rig.scenario.robot.drive)
+    vel = [f for f in frames if isinstance(f, SetInputVel)]
+    assert len(vel) >= 2 * 60  # two axes at 50 Hz for 1.5 s
+    right = [f.velocity for f in vel if f.node_id == 0][-1]
+    left = [f.velocity for f in vel if f.node_id == 1][-1]
+    assert right == pytest.approx(sp.right_rev_s, rel=1e-6)  # Set_Input_Vel carries float32
+    assert left == pytest.approx(sp.left_rev_s, rel=1e-6)
+    enable = [f for f in frames if isinstance(f, SetAxisState)]
+    assert {f.node_id for f in enable} == {0, 1} and all(f.state == AxisState.CLOSED_LOOP_CONTROL for f in enable)
+
+
+def test_losing_its_own_pose_stops_the_wheels_then_resumes(rig) -> None:
+    _frames(rig.listener, 0.8)
+    rig.feeder.poses.clear()
+    frames = _frames(rig.listener, 0.8)
+    vel = [f for f in frames if isinstance(f, SetInputVel)]
+    assert vel[-1].velocity == 0.0 and vel[-2].velocity == 0.0
+    assert rig.states[-1].flags & FLAG_FAILSAFE
+    rig.feeder.poses.set()
+    frames = _frames(rig.listener, 0.5)
+    assert [f for f in frames if isinstance(f, SetInputVel)][-1].velocity != 0.0
+    assert not rig.states[-1].flags & FLAG_FAILSAFE
+
+
+def test_garbage_on_every_subscribed_key_is_counted_and_survived(rig) -> None:
+    time.sleep(0.5)
+    good = AgentState(3, 1, 0.0, 0, 0, 0, 0, 0, 0, 0, (0.0,)).encode()
+    for payload in [b"", b"garbage", b"\x5a\x01\x01\x00" + bytes(10)]:
+        rig.hub.put(rig.keys.pose(1), payload)
+        rig.hub.put(rig.keys.state(2), payload)
+        rig.hub.put(rig.keys.mission, payload)
+    rig.hub.put(rig.keys.state(2), good)  # robot 3's state on robot 2's key
+    rig.hub.put(rig.keys.pose(1), RobotPose(2, 1, 0.0, 0, 0, 0).encode())  # robot 2's pose on robot 1's key
+    rig.hub.put(f"zswarm/{rig.keys.swarm}/agent/x/state", good)  # a key that names no robot
+    token = rig.hub.liveliness().declare_token(f"zswarm/{rig.keys.swarm}/agent/zero/alive")
+    time.sleep(0.6)
+    token.undeclare()
+    n = len(rig.states)
+    time.sleep(0.4)
+    assert len(rig.states) > n + 10  # still ticking at 50 Hz
+    d = rig.agent.dropped
+    assert d["pose"] == 4 and d["state"] == 5 and d["mission"] == 3 and d["alive"] >= 1
+
+
+def test_sigterm_stops_the_wheels_and_exits_cleanly() -> None:
+    port = _free_port()
+    keys = KeySpace(f"sigterm{port}")
+    epoch = time.time() - 5.0
+    channel = str(port % 500 + 1000)
+    bus = open_bus(CanConfig("zswarm_udp", channel), 1)
+    with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))) as hub:
+        feeder = Feeder(hub, keys, epoch)
+        feeder.thread.start()
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "zswarm.cli", "agent", "--id", "1", "square-constant", "--swarm", keys.swarm,
+             "--start-epoch", repr(epoch), "--can-interface", "zswarm_udp", "--can-channel", channel,
+             "--zenoh-connect", f"tcp/127.0.0.1:{port}"], cwd=REPO, stderr=subprocess.PIPE, text=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        try:
+            driving = False
+            deadline = time.monotonic() + 30
+            while not driving and time.monotonic() < deadline:
+                msg = bus.recv(0.5)
+                if msg is not None:
+                    f = from_message(msg)
+                    driving = isinstance(f, SetInputVel) and f.velocity != 0.0
+            assert driving, "the agent never drove its wheels"
+            proc.send_signal(signal.SIGTERM)
+            tail = []
+            while True:
+                msg = bus.recv(2.0)
+                if msg is None:
+                    break
+                tail.append(from_message(msg))
+            assert proc.wait(15) == 0
+        finally:
+            feeder.stop.set()
+            if proc.poll() is None:
+                proc.kill()
+            bus.shutdown()
+    last_vel = [f for f in tail if isinstance(f, SetInputVel)][-2:]
+    assert {f.node_id for f in last_vel} == {0, 1} and all(f.velocity == 0.0 for f in last_vel)
+    idle = [f for f in tail if isinstance(f, SetAxisState)]
+    assert {f.node_id for f in idle} == {0, 1} and all(f.state == AxisState.IDLE for f in idle)
+    assert tail.index(idle[0]) > tail.index(last_vel[-1])  # zero velocity first, then IDLE
