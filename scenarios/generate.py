@@ -38,5 +38,5 @@ def ring_scenario(n: int, *, hops: int = 2, delta: float = 0.01, duration: float
         formation=Formation(radius * unit, eta_kinds=("expand",), graph=graph),
         eta0=np.zeros(1), schedule=EtaSchedule(np.zeros(1), np.zeros((1, 1))), gains=gains,
         u_d=DesiredVelocity("constant", value=(speed, 0.0)), initial_positions=q0,
-        initial_headings=rng.uniform(-0.5, 0.5, n), source="<generated>",
+        initial_headings=rng.uniform(-0.5, 0.5, n), source=f"ring-{n}",
     )

@@ -9,6 +9,7 @@ message (unless ``allow_violations = true``).
 from __future__ import annotations
 
 import itertools
+import re
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -39,10 +40,26 @@ def resolve_path(name_or_path: str | Path) -> Path:
     preset = PRESET_DIR / f"{name_or_path}.toml"
     if preset.is_file():
         return preset
-    raise ScenarioError(f"{name_or_path}: neither a scenario file nor a preset (presets: {', '.join(preset_names())})")
+    raise ScenarioError(f"{name_or_path}: neither a scenario file nor a preset (presets: {', '.join(preset_names())}; "
+                        "generated: ring-N)")
+
+
+GENERATED = re.compile(r"^ring-(\d+)$")
 
 
 def load_scenario(name_or_path: str | Path, *, check: bool = True) -> Scenario:
+    """A preset (``paper-unicycle``), a generated ring (``ring-12``: :mod:`.generate`) or a file."""
+    match = GENERATED.match(str(name_or_path))
+    if match and not Path(name_or_path).exists():
+        from zswarm.scenarios.generate import ring_scenario
+
+        n = int(match.group(1))
+        if not 2 <= n <= 1024:
+            raise ScenarioError(f"{name_or_path}: a generated ring needs 2..1024 robots")
+        scenario = ring_scenario(n)
+        if check:
+            scenario.check()
+        return scenario
     path = resolve_path(name_or_path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))

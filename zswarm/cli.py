@@ -39,7 +39,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
                          start_epoch=args.start_epoch, swarm=args.swarm, view=args.view)
     install_signal_handlers(options.stop)
     result = run_sim(scenario, can_config(args), zenoh_settings(args), options)
-    print(json.dumps({k: v for k, v in result.items() if k != "contacts"} | {"contacts": len(result["contacts"])}))
+    print(json.dumps(result), flush=True)
     return 0
 
 
@@ -62,6 +62,42 @@ def _cmd_agent(args: argparse.Namespace) -> int:
     install_signal_handlers(options.stop)
     agent = AgentProcess(load_scenario(args.scenario), options, can_config(args), zenoh_settings(args))
     return agent.run()
+
+
+def _cmd_router(args: argparse.Namespace) -> int:
+    import threading
+
+    from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+    from zswarm.sim_bridge.runner import install_signal_handlers
+
+    stop = threading.Event()
+    install_signal_handlers(stop)
+    settings = ZenohSettings(config_file=Path(args.zenoh_config) if args.zenoh_config else None, mode="router",
+                             listen=tuple(args.listen.split(",")) if args.listen else None)
+    with open_session(settings):
+        print(f"zswarm router listening on {args.listen or '(config file endpoints)'}", flush=True)
+        stop.wait()
+    return 0
+
+
+def _cmd_launch(args: argparse.Namespace) -> int:
+    import logging
+
+    from zswarm.deploy.launcher import Fault, LaunchOptions, describe_launch, launch
+    from zswarm.scenarios.loader import load_scenario
+    from zswarm.sim_bridge.runner import install_signal_handlers
+
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
+    scenario = load_scenario(args.scenario)
+    agents = list(range(1, args.agents + 1)) if args.agents else None
+    faults = [Fault.parse("kill", f) for f in args.kill_agent] + [Fault.parse("restart", f) for f in args.restart_agent]
+    agent_args = ["--alpha-dot", args.alpha_dot, "--rate", str(args.rate)]
+    options = LaunchOptions(out=args.out, duration=args.duration, agents=agents, swarm=args.swarm, faults=faults,
+                            agent_args=agent_args, progress=not args.quiet)
+    install_signal_handlers(options.stop)
+    summary = launch(scenario, options)
+    print(describe_launch(summary, args.out))
+    return 0
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -138,6 +174,26 @@ def build_parser() -> argparse.ArgumentParser:
     add_can_arguments(agent)
     add_zenoh_arguments(agent)
     agent.set_defaults(func=_cmd_agent)
+
+    router = sub.add_parser("router", help="a Python-hosted Zenoh router (no zenohd needed)")
+    router.add_argument("--listen", default="tcp/127.0.0.1:7447", help="endpoints, comma-separated")
+    router.add_argument("--zenoh-config", default=None, help="router config file (json5)")
+    router.set_defaults(func=_cmd_router)
+
+    launch = sub.add_parser("launch", help="run the whole swarm: router, world, one process per agent")
+    launch.add_argument("scenario", help="a preset name, ring-N, or a scenario .toml file")
+    launch.add_argument("--duration", type=float, default=None, help="mission seconds (default: scenario's)")
+    launch.add_argument("--out", type=Path, default=Path("results") / "launch", help="results folder")
+    launch.add_argument("--agents", type=int, default=None, help="agent processes for robots 1..N only")
+    launch.add_argument("--swarm", default=None, help="swarm name (default: unique per run)")
+    launch.add_argument("--rate", type=float, default=50.0, help="agents' control rate in Hz")
+    launch.add_argument("--alpha-dot", choices=["analytic", "numerical"], default="analytic")
+    launch.add_argument("--kill-agent", action="append", default=[], metavar="ID@T",
+                        help="SIGKILL agent ID at mission time T (repeatable)")
+    launch.add_argument("--restart-agent", action="append", default=[], metavar="ID@T",
+                        help="restart agent ID at mission time T (repeatable)")
+    launch.add_argument("--quiet", action="store_true", help="no progress bar")
+    launch.set_defaults(func=_cmd_launch)
 
     bench = sub.add_parser("bench", help="benchmarks (speed is measured here, never in tests)")
     bench.add_argument("what", choices=["law", "reference", "protocol", "world", "agent", "alpha-dot"],

@@ -133,7 +133,7 @@ def test_zswarm_sim_stops_cleanly_on_a_signal(sig) -> None:
             proc.kill()
     assert proc.returncode == 0
     summary = json.loads(out.strip().splitlines()[-1])
-    assert 1.0 <= summary["mission_time"] < 30 and summary["contacts"] == 0
+    assert 1.0 <= summary["mission_time"] < 30 and summary["contacts"] == []
 
 
 def test_the_live_view_draws_robots_and_the_desired_formation_headless() -> None:

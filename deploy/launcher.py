@@ -1,0 +1,225 @@
+"""``zswarm launch``: the embedded router, the world and one OS process per agent, as one run.
+
+Order: a Python-hosted Zenoh router on 127.0.0.1 (no zenohd), the launcher's own client session
+(mission put + queryable, recorder), the world, then the agents (which take the mission and its start
+epoch from Zenoh). CAN stays on this machine (``zswarm_udp``: loopback-only multicast, one group per
+robot). Children are supervised: one that exits unexpectedly is reported with its exit code and last
+log lines. At the end, and on Ctrl-C, agents stop first (they zero their wheels), then the world, then
+the router. Faults for experiments: ``--kill-agent ID@T`` (SIGKILL) and ``--restart-agent ID@T``.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from zswarm.deploy.processes import Child, stop_in_order, zswarm_command
+from zswarm.deploy.recorder import Recorder
+from zswarm.deploy.results import compute_results, read_world_summary
+from zswarm.errors import ZswarmError
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.messages import Mission
+from zswarm.protocol.mission_service import MissionServer
+from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.reference.outputs import write_scenario
+from zswarm.scenarios.loader import scenario_to_toml
+from zswarm.scenarios.model import Scenario
+
+log = logging.getLogger("zswarm.launch")
+
+
+@dataclass(frozen=True)
+class Fault:
+    kind: str  # "kill" | "restart"
+    robot_id: int
+    at: float  # mission time
+
+    @classmethod
+    def parse(cls, kind: str, text: str) -> Fault:
+        try:
+            rid, _, at = text.partition("@")
+            return cls(kind, int(rid), float(at))
+        except ValueError:
+            raise ZswarmError(f"--{kind}-agent {text!r}: expected ID@SECONDS, e.g. 2@10") from None
+
+
+@dataclass
+class LaunchOptions:
+    out: Path
+    duration: float | None = None
+    agents: list[int] | None = None  # robot ids that get an agent (default: all)
+    swarm: str | None = None
+    lead: float = 4.0  # s between the mission publication and its t = 0 (processes start meanwhile)
+    agent_args: list[str] = field(default_factory=list)
+    faults: list[Fault] = field(default_factory=list)
+    progress: bool = True
+    reference: bool = True
+    stop: threading.Event = field(default_factory=threading.Event)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _wait_for_port(port: int, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return True
+        time.sleep(0.05)
+    return False
+
+
+def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
+    out = options.out
+    out.mkdir(parents=True, exist_ok=True)
+    logs = out / "logs"
+    duration = scenario.duration if options.duration is None else options.duration
+    agents = options.agents or list(range(1, scenario.n_robots + 1))
+    for a in agents:
+        if not 1 <= a <= scenario.n_robots:
+            raise ZswarmError(f"--agents names robot {a}, the scenario has 1..{scenario.n_robots}")
+    port = _free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    swarm = options.swarm or f"run{port}"
+    keys = KeySpace(swarm)
+    can_channel = f"239.74.163.{{id}}:{20000 + port % 20000}"
+    scenario_file = out / "scenario.toml"
+    write_scenario(scenario_file, scenario)
+    client = ["--zenoh-mode", "client", "--zenoh-connect", endpoint]
+    can = ["--can-interface", "zswarm_udp", "--can-channel", can_channel]
+
+    router = Child("router", zswarm_command("router", "--listen", endpoint), logs / "router.log")
+    router.start()
+    if not _wait_for_port(port, 20):
+        router.signal(signal.SIGKILL)
+        raise ZswarmError(f"the embedded Zenoh router did not listen on {endpoint}: {''.join(router.last_lines())}")
+    crashes: list[dict[str, Any]] = []
+    events: list[str] = []
+    world: Child | None = None
+    agent_children: dict[int, Child] = {}
+    recorder: Recorder | None = None
+    end_time = 0.0
+    try:
+        with open_session(ZenohSettings(mode="client", connect=(endpoint,))) as session:
+            recorder = Recorder(session, keys, out)
+            epoch = time.time() + options.lead
+            server = MissionServer(session, keys, Mission(epoch, 1, scenario_to_toml(scenario)))
+            world = Child("world", zswarm_command(
+                "sim", str(scenario_file), "--start-epoch", repr(epoch), "--duration", f"{duration + 1.0}",
+                "--swarm", swarm, *client, *can), logs / "world.log")
+            world.start()
+            for rid in agents:
+                agent_children[rid] = Child(f"agent{rid}", zswarm_command(
+                    "agent", "--id", str(rid), str(scenario_file), "--swarm", swarm, *client, *can,
+                    *options.agent_args), logs / f"agent{rid}.log")
+                agent_children[rid].start()
+            pending = sorted(options.faults, key=lambda f: f.at)
+            bar = tqdm(total=duration, unit="s", disable=not options.progress, desc=f"launch {scenario.name}", mininterval=1.0,
+                       bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s mission [{elapsed}<{remaining}]")
+            shown = 0.0
+            try:
+                while not options.stop.is_set():
+                    now = time.time() - epoch
+                    if now >= duration:
+                        break
+                    while pending and now >= pending[0].at:
+                        fault = pending.pop(0)
+                        child = agent_children.get(fault.robot_id)
+                        if child is None:
+                            events.append(f"t={now:.2f}: fault {fault} names a robot without an agent")
+                        elif fault.kind == "kill":
+                            child.kill9()
+                            events.append(f"t={now:.2f}: SIGKILL agent {fault.robot_id}")
+                        else:
+                            child.collect()
+                            child.start()
+                            events.append(f"t={now:.2f}: restarted agent {fault.robot_id}")
+                        log.info(events[-1])
+                    for child in [world, *agent_children.values()]:
+                        code = child.collect() if not child.running else None
+                        if code is not None and not child.expected_exit and child.reported and \
+                                not any(c["name"] == child.name and c["at"] == child.exit_codes[-1:] for c in crashes):
+                            crash = {"name": child.name, "exit_code": code, "mission_time": round(now, 3),
+                                     "last_lines": child.last_lines(), "at": child.exit_codes[-1:]}
+                            crashes.append(crash)
+                            child.expected_exit = True  # report once
+                            tqdm.write(f"{child.name} exited with code {code} at t={now:.2f} s:\n"
+                                       + "".join(crash["last_lines"]))
+                    if world.proc is not None and world.proc.poll() is not None:
+                        break  # without the world there is nothing left to run
+                    if not router.running:
+                        crashes.append({"name": "router", "exit_code": router.collect(),
+                                        "mission_time": round(now, 3), "last_lines": router.last_lines()})
+                        break
+                    if now > shown:
+                        bar.update(min(duration, now) - shown)
+                        shown = min(duration, now)
+                    time.sleep(0.1)
+            finally:
+                bar.close()
+                end_time = min(duration, time.time() - epoch)
+                stop_in_order([list(agent_children.values()), [world]])
+                server.close()
+                recorder.close()
+    finally:
+        for child in [*agent_children.values(), *([world] if world else [])]:
+            if child.running:
+                child.kill9()
+        stop_in_order([[router]])
+    world_summary = read_world_summary(logs / "world.log") if world else None
+    extra = {
+        "contacts": world_summary["contacts"] if world_summary else None,
+        "wall_touches": world_summary.get("wall_touches") if world_summary else None,
+        "world": {k: world_summary[k] for k in ("real_time_factor", "overruns", "steps")} if world_summary else None,
+        "agents": {
+            str(rid): {
+                "exit_codes": c.exit_codes,
+                "missed_ticks": recorder.agent_diag[rid].missed if recorder and rid in recorder.agent_diag else None,
+                "ticks": recorder.agent_diag[rid].ticks if recorder and rid in recorder.agent_diag else None,
+                "dropped_messages": recorder.agent_diag[rid].dropped if recorder and rid in recorder.agent_diag
+                else None,
+            } for rid, c in agent_children.items()
+        },
+        "exit_codes": {"router": router.exit_codes, "world": world.exit_codes if world else None,
+                       **{f"agent{rid}": c.exit_codes for rid, c in agent_children.items()}},
+        "crashes": [{k: v for k, v in c.items() if k != "at"} for c in crashes],
+        "events": events,
+        "interrupted": options.stop.is_set(),
+        "zenoh": {"router": endpoint, "swarm": swarm, "dropped_by_recorder": recorder.dropped if recorder else 0},
+        "can": {"interface": "zswarm_udp", "channel": can_channel},
+    }
+    poses = recorder.poses if recorder else {}
+    return compute_results(out, scenario, poses, end_time, extra, reference=options.reference)
+
+
+def describe_launch(summary: dict[str, Any], out: Path) -> str:
+    comp = summary.get("comparison", {})
+    settle = summary["settle_time"]
+    ref_settle = comp.get("settle_time", {}).get("reference")
+    contacts = summary.get("contacts")
+    missed = {k: v["missed_ticks"] for k, v in summary["agents"].items()}
+    lines = [
+        f"{summary['scenario']}: {summary['n_robots']} robots, {len(summary['agents'])} agent processes, "
+        f"{summary['duration']:.1f} s of mission",
+        f"  formation error {summary['final_formation_error']:.2e} m at the end; settled below "
+        f"{summary['settle_threshold']:g} m at {'never' if settle is None else f'{settle:.2f} s'}"
+        + (f" (limited reference: {ref_settle:.2f} s)" if ref_settle is not None else ""),
+        f"  minimum distance {summary['min_distance']:.3f} m; contacts: "
+        f"{'unknown (no world summary)' if contacts is None else len(contacts)}; missed ticks per agent: {missed}",
+    ]
+    if summary["crashes"]:
+        lines.append(f"  crashes: {[(c['name'], c['exit_code']) for c in summary['crashes']]}")
+    lines.append(f"  results in {out}/ (summary.json, trajectory.csv, *.png, logs/)")
+    return "\n".join(lines)

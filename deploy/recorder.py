@@ -1,0 +1,80 @@
+"""The launcher's recorder: every robot's pose and the diagnostics, from Zenoh, kept and streamed to disk.
+
+Poses are appended to ``poses.csv`` (flushed every half second), so a crashed launcher still leaves
+what it saw. Malformed messages are counted and dropped.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import zenoh
+
+from zswarm.errors import ProtocolError
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.messages import AgentDiagnostics, RobotPose, WorldDiagnostics
+
+
+class Recorder:
+    def __init__(self, session: zenoh.Session, keys: KeySpace, out: Path) -> None:
+        self.keys = keys
+        self.lock = threading.Lock()
+        self.poses: dict[int, list[tuple[float, float, float, float, float, float]]] = defaultdict(list)
+        self.agent_diag: dict[int, AgentDiagnostics] = {}
+        self.world_diag: WorldDiagnostics | None = None
+        self.dropped = 0
+        self._file = (out / "poses.csv").open("w", encoding="utf-8")
+        self._file.write("robot,t,x,y,theta,v,r\n")
+        self._last_flush = time.monotonic()
+        self._subs = [
+            session.declare_subscriber(keys.all_poses, self._on_pose),
+            session.declare_subscriber(f"{keys.prefix}/diag/agent/*", self._on_agent_diag),
+            session.declare_subscriber(keys.world_diag, self._on_world_diag),
+        ]
+
+    def _on_pose(self, sample: zenoh.Sample) -> None:
+        try:
+            rid = self.keys.robot_id_of(str(sample.key_expr), "pose")
+            p = RobotPose.decode(sample.payload.to_bytes(), robot_id=rid)
+        except ProtocolError:
+            self.dropped += 1
+            return
+        row = (p.stamp, p.x, p.y, p.theta, p.v, p.r)
+        with self.lock:
+            self.poses[rid].append(row)
+            self._file.write(f"{rid},{p.stamp:.6f},{p.x:.9g},{p.y:.9g},{p.theta:.9g},{p.v:.9g},{p.r:.9g}\n")
+            if time.monotonic() - self._last_flush > 0.5:
+                self._file.flush()
+                self._last_flush = time.monotonic()
+
+    def _on_agent_diag(self, sample: zenoh.Sample) -> None:
+        try:
+            rid = self.keys.robot_id_of(str(sample.key_expr), "diag")
+            d = AgentDiagnostics.decode(sample.payload.to_bytes(), robot_id=rid)
+        except ProtocolError:
+            self.dropped += 1
+            return
+        with self.lock:
+            self.agent_diag[rid] = d
+
+    def _on_world_diag(self, sample: zenoh.Sample) -> None:
+        try:
+            d = WorldDiagnostics.decode(sample.payload.to_bytes())
+        except ProtocolError:
+            self.dropped += 1
+            return
+        with self.lock:
+            self.world_diag = d
+
+    def latest_time(self) -> float:
+        with self.lock:
+            return max((rows[-1][0] for rows in self.poses.values() if rows), default=float("-inf"))
+
+    def close(self) -> None:
+        for s in self._subs:
+            s.undeclare()
+        with self.lock:
+            self._file.close()

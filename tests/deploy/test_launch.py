@@ -1,0 +1,98 @@
+"""End to end: router, world and one OS process per agent over Zenoh and the multi-process CAN bus.
+
+Each run is short (the suite stays under ten minutes); tolerances are stated where they are used.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from zswarm.deploy.launcher import Fault, LaunchOptions, launch
+from zswarm.reference.outputs import read_trajectory_csv
+from zswarm.scenarios.loader import load_scenario
+
+SETTLE_TOLERANCE = 1.0  # s: a networked settle time within this of the limited reference's
+
+
+def _run(tmp_path_factory, name: str, duration: float, faults=()):
+    out = tmp_path_factory.mktemp(name)
+    scenario = load_scenario(name)
+    summary = launch(scenario, LaunchOptions(out=out, duration=duration, faults=list(faults), progress=False))
+    return scenario, summary, out
+
+
+def _errors(out):
+    d = np.loadtxt(out / "formation_error.csv", delimiter=",", skiprows=1)
+    return d[:, 0], d[:, 1]
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory):
+    return _run(tmp_path_factory, "paper-unicycle", 15.0)
+
+
+def test_paper_unicycle_with_four_agent_processes_converges_like_the_limited_reference(paper_run) -> None:
+    scenario, s, out = paper_run
+    t, e = _errors(out)
+    assert t[-1] > 14.5
+    assert np.max(e[t >= 10.0]) < 0.05
+    assert s["contacts"] == []
+    assert s["min_distance"] > 2 * scenario.robot.body_radius
+    ref = s["comparison"]["settle_time"]["reference"]
+    assert s["settle_time"] is not None and abs(s["settle_time"] - ref) < SETTLE_TOLERANCE
+    assert all(codes == [0] for codes in s["exit_codes"].values()), s["exit_codes"]
+    assert s["crashes"] == []
+    assert set(s["agents"]) == {"1", "2", "3", "4"}
+    assert all(a["ticks"] and a["ticks"] > 400 for a in s["agents"].values())
+
+
+def test_the_run_leaves_the_reference_files_and_figures(paper_run) -> None:
+    scenario, s, out = paper_run
+    header, data = read_trajectory_csv(out / "trajectory.csv")
+    assert header == ["t", "eta"] + [f"{c}{i}" for i in range(1, 5) for c in ("x", "y", "theta")]
+    assert np.allclose(np.diff(data[:, 0]), 0.01)
+    saved = json.loads((out / "summary.json").read_text())
+    assert {"min_distance", "settle_time", "contacts", "agents", "exit_codes", "comparison"} <= set(saved)
+    for fig in ["paths", "control", "distances", "headings", "formation_error"]:
+        assert (out / f"{fig}.png").stat().st_size > 10_000
+    assert (out / "logs" / "world.log").exists() and (out / "logs" / "agent1.log").exists()
+
+
+def test_eight_robots_converge_the_same_way(tmp_path_factory) -> None:
+    scenario, s, out = _run(tmp_path_factory, "circle-8", 12.0)
+    t, e = _errors(out)
+    assert np.max(e[t >= 8.0]) < 0.05
+    assert s["contacts"] == [] and s["min_distance"] > 2 * scenario.robot.body_radius
+    assert all(codes == [0] for codes in s["exit_codes"].values()), s["exit_codes"]
+
+
+def test_a_killed_agent_stops_by_watchdog_is_avoided_and_rejoins_when_restarted(tmp_path_factory) -> None:
+    kill, restart, duration = 6.0, 11.0, 24.0
+    scenario, s, out = _run(tmp_path_factory, "square-constant", duration,
+                            [Fault("kill", 2, kill), Fault("restart", 2, restart)])
+    header, data = read_trajectory_csv(out / "trajectory.csv")
+    t = data[:, 0]
+    q = np.stack([data[:, [header.index(f"x{i}"), header.index(f"y{i}")]] for i in range(1, 5)], axis=1)
+    # robot 2 stops within the watchdog timeout (0.2 s) plus the pose and tick periods, and stays put
+    stopped = (t >= kill + 0.5) & (t <= restart)
+    assert np.ptp(q[stopped, 1], axis=0).max() < 1e-6
+    # the other three keep their part of the square meanwhile
+    l = scenario.formation.offsets(scenario.eta0)
+    others = [0, 2, 3]
+    window = (t >= kill + 3.0) & (t <= restart)
+    sub = [np.sqrt(np.mean([np.sum((q[k, i] - q[k, j] - l[i, j]) ** 2) for i in others for j in others if i != j]))
+           for k in np.flatnonzero(window)]
+    assert max(sub) < 0.05
+    # and never touch it
+    assert s["contacts"] == []
+    gaps = np.linalg.norm(q[:, others] - q[:, [1]], axis=-1)
+    assert gaps.min() > 2 * scenario.robot.body_radius
+    # restarted, it rejoins the formation
+    te, e = _errors(out)
+    assert np.max(e[te >= duration - 3.0]) < 0.05
+    assert s["exit_codes"]["agent2"] == [-9, 0]
+    assert s["crashes"] == []  # a deliberate kill is an event, not a crash
+    assert any("SIGKILL agent 2" in ev for ev in s["events"])
