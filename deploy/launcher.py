@@ -34,6 +34,7 @@ from zswarm.scenarios.loader import scenario_to_toml
 from zswarm.scenarios.model import Scenario
 
 log = logging.getLogger("zswarm.launch")
+BAR_FORMAT = "{l_bar}{bar}| {n:.1f}/{total:.1f} s mission [{elapsed}<{remaining}]"
 
 
 @dataclass(frozen=True)
@@ -126,8 +127,8 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
                     *options.agent_args), logs / f"agent{rid}.log")
                 agent_children[rid].start()
             pending = sorted(options.faults, key=lambda f: f.at)
-            bar = tqdm(total=duration, unit="s", disable=not options.progress, desc=f"launch {scenario.name}", mininterval=1.0,
-                       bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s mission [{elapsed}<{remaining}]")
+            bar = tqdm(total=duration, unit="s", disable=not options.progress, desc=f"launch {scenario.name}",
+                       mininterval=1.0, bar_format=BAR_FORMAT)
             shown = 0.0
             try:
                 while not options.stop.is_set():
@@ -148,13 +149,13 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
                             events.append(f"t={now:.2f}: restarted agent {fault.robot_id}")
                         log.info(events[-1])
                     for child in [world, *agent_children.values()]:
-                        code = child.collect() if not child.running else None
-                        if code is not None and not child.expected_exit and child.reported and \
-                                not any(c["name"] == child.name and c["at"] == child.exit_codes[-1:] for c in crashes):
+                        if child.running or child.reported:
+                            continue
+                        code = child.collect()
+                        if code is not None and not child.expected_exit:
                             crash = {"name": child.name, "exit_code": code, "mission_time": round(now, 3),
-                                     "last_lines": child.last_lines(), "at": child.exit_codes[-1:]}
+                                     "last_lines": child.last_lines()}
                             crashes.append(crash)
-                            child.expected_exit = True  # report once
                             tqdm.write(f"{child.name} exited with code {code} at t={now:.2f} s:\n"
                                        + "".join(crash["last_lines"]))
                     if world.proc is not None and world.proc.poll() is not None:
@@ -194,7 +195,7 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
         },
         "exit_codes": {"router": router.exit_codes, "world": world.exit_codes if world else None,
                        **{f"agent{rid}": c.exit_codes for rid, c in agent_children.items()}},
-        "crashes": [{k: v for k, v in c.items() if k != "at"} for c in crashes],
+        "crashes": crashes,
         "events": events,
         "interrupted": options.stop.is_set(),
         "zenoh": {"router": endpoint, "swarm": swarm, "dropped_by_recorder": recorder.dropped if recorder else 0},

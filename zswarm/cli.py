@@ -109,6 +109,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from zswarm.bench_protocol import run_bench_protocol
 
         return run_bench_protocol()
+    if args.what == "latency":
+        from zswarm.bench_latency import run_bench_latency
+
+        return run_bench_latency()
+    if args.what == "swarm":
+        from zswarm.bench_swarm import run_bench_swarm
+
+        return run_bench_swarm()
     if args.what == "alpha-dot":
         from zswarm.bench_alpha_dot import run_bench_alpha_dot
 
@@ -196,13 +204,15 @@ def build_parser() -> argparse.ArgumentParser:
     launch.set_defaults(func=_cmd_launch)
 
     bench = sub.add_parser("bench", help="benchmarks (speed is measured here, never in tests)")
-    bench.add_argument("what", choices=["law", "reference", "protocol", "world", "agent", "alpha-dot"],
+    benches = ["law", "reference", "protocol", "world", "agent", "alpha-dot", "latency", "swarm"]
+    bench.add_argument("what", choices=benches,
                        help="law: per-agent unicycle command time vs neighbours; "
                             "reference: real-time factor of the reference for 4, 16, 64 unicycles; "
                             "protocol: codec time per message and CAN frame vs plain struct; "
                             "world: physics steps/s with axes and CAN vs bare pymunk; "
                             "agent: tick cost vs neighbours, state latency vs raw Zenoh; "
-                            "alpha-dot: analytic vs numerical alpha_dot against the limited reference")
+                            "alpha-dot: analytic vs numerical alpha_dot against the limited reference; "
+                            "latency: pose-to-wheel latency with 4 agents; swarm: agents sustained at 50 Hz")
     bench.add_argument("--repeats", type=int, default=2000, help="timed calls per point (default 2000)")
     bench.set_defaults(func=_cmd_bench)
     return parser

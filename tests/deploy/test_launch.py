@@ -50,7 +50,7 @@ def test_paper_unicycle_with_four_agent_processes_converges_like_the_limited_ref
 
 
 def test_the_run_leaves_the_reference_files_and_figures(paper_run) -> None:
-    scenario, s, out = paper_run
+    out = paper_run[2]
     header, data = read_trajectory_csv(out / "trajectory.csv")
     assert header == ["t", "eta"] + [f"{c}{i}" for i in range(1, 5) for c in ("x", "y", "theta")]
     assert np.allclose(np.diff(data[:, 0]), 0.01)
