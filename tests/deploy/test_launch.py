@@ -96,3 +96,14 @@ def test_a_killed_agent_stops_by_watchdog_is_avoided_and_rejoins_when_restarted(
     assert s["exit_codes"]["agent2"] == [-9, 0]
     assert s["crashes"] == []  # a deliberate kill is an event, not a crash
     assert any("SIGKILL agent 2" in ev for ev in s["events"])
+
+
+def test_a_crashing_agent_is_reported_with_its_exit_code_and_last_lines(tmp_path) -> None:
+    scenario = load_scenario("square-constant")
+    s = launch(scenario, LaunchOptions(out=tmp_path, duration=3.0, agents=[1, 2], progress=False, reference=False,
+                                       agent_args=["--alpha-dot", "bogus"]))
+    crashed = {c["name"]: c for c in s["crashes"]}
+    assert set(crashed) == {"agent1", "agent2"}
+    assert crashed["agent1"]["exit_code"] == 2
+    assert any("invalid choice: 'bogus'" in line for line in crashed["agent1"]["last_lines"])
+    assert s["exit_codes"]["world"] == [0] and s["exit_codes"]["router"] == [0]
