@@ -7,15 +7,10 @@ batch medians in microseconds per call, and the ratio.
 
 from __future__ import annotations
 
-import os
-import platform
-import statistics
-import time
-from collections.abc import Callable
-
 import numpy as np
 
 from zswarm.agent.law import Gains, unicycle_command
+from zswarm.benchtools import machine_line, side_by_side
 
 NEIGHBOUR_COUNTS = (4, 16, 64, 256)
 
@@ -28,20 +23,11 @@ def _bare_omega_sum(q_i: np.ndarray, q_nb: np.ndarray, l_nb: np.ndarray, delta: 
     return (d - l_nb + f[:, None] * d).sum(axis=0)
 
 
-def _time_batch(fn: Callable[[], object], calls: int) -> float:
-    start = time.perf_counter_ns()
-    for _ in range(calls):
-        fn()
-    return (time.perf_counter_ns() - start) / calls / 1e3
-
-
 def run_bench_law(repeats: int = 2000, batches: int = 10) -> int:
     gains = Gains()
     rng = np.random.default_rng(0)
-    print(f"machine: {platform.machine()} {platform.processor() or ''} {os.cpu_count()} cpus, "
-          f"Python {platform.python_version()}, numpy {np.__version__}")
+    print(f"{machine_line()}, numpy {np.__version__}")
     print(f"{'neighbours':>10} {'command us':>11} {'bare sum us':>12} {'ratio':>6}")
-    calls = max(1, repeats // batches)
     for m in NEIGHBOUR_COUNTS:
         angles = np.linspace(0, 2 * np.pi, m + 1)
         radius = max(2.0, m / 4)
@@ -58,11 +44,6 @@ def run_bench_law(repeats: int = 2000, batches: int = 10) -> int:
         def bare() -> object:
             return _bare_omega_sum(q_i, q_nb, l_nb, gains.delta, gains.k)  # noqa: B023
 
-        command(), bare()  # warm-up
-        cmd_t, bare_t = [], []
-        for _ in range(batches):
-            cmd_t.append(_time_batch(command, calls))
-            bare_t.append(_time_batch(bare, calls))
-        c, b = statistics.median(cmd_t), statistics.median(bare_t)
+        c, b = side_by_side(command, bare, repeats, batches)
         print(f"{m:>10} {c:>11.1f} {b:>12.1f} {c / b:>6.1f}")
     return 0

@@ -6,22 +6,11 @@ the floor any codec of this layout has. Median of batch medians, microseconds pe
 
 from __future__ import annotations
 
-import os
-import platform
-import statistics
 import struct
-import time
-from collections.abc import Callable
 
+from zswarm.benchtools import machine_line, side_by_side
 from zswarm.protocol.messages import AgentState
 from zswarm.protocol.odrive import SetInputVel, decode_frame
-
-
-def _per_call_us(fn: Callable[[], object], calls: int) -> float:
-    start = time.perf_counter_ns()
-    for _ in range(calls):
-        fn()
-    return (time.perf_counter_ns() - start) / calls / 1e3
 
 
 def run_bench_protocol(calls: int = 2000, batches: int = 10) -> int:
@@ -38,15 +27,9 @@ def run_bench_protocol(calls: int = 2000, batches: int = 10) -> int:
         "Set_Input_Vel encode": (frame.encode, lambda: ((1 << 5) | 0x0D, vel.pack(-2.5, 0.25))),
         "Set_Input_Vel decode": (lambda: decode_frame(arb, data), lambda: vel.unpack(data)),
     }
-    print(f"machine: {platform.machine()} {os.cpu_count()} cpus, Python {platform.python_version()}")
+    print(machine_line())
     print(f"{'operation':<22} {'zswarm us':>10} {'struct us':>10} {'ratio':>6}")
-    per_batch = max(1, calls // batches)
     for name, (ours, floor) in cases.items():
-        ours(), floor()
-        a, b = [], []
-        for _ in range(batches):
-            a.append(_per_call_us(ours, per_batch))
-            b.append(_per_call_us(floor, per_batch))
-        x, y = statistics.median(a), statistics.median(b)
+        x, y = side_by_side(ours, floor, calls, batches)
         print(f"{name:<22} {x:>10.2f} {y:>10.2f} {x / y:>6.1f}")
     return 0
