@@ -63,6 +63,7 @@ class LaunchOptions:
     faults: list[Fault] = field(default_factory=list)
     progress: bool = True
     reference: bool = True
+    record: bool = False  # MCAP of everything on Zenoh + candump log of every robot's bus
     stop: threading.Event = field(default_factory=threading.Event)
 
 
@@ -111,11 +112,20 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
     world: Child | None = None
     agent_children: dict[int, Child] = {}
     recorder: Recorder | None = None
+    mcap_rec = can_rec = None
+    recording: dict[str, Any] = {}
     end_time = 0.0
     try:
         with open_session(ZenohSettings(mode="client", connect=(endpoint,))) as session:
             recorder = Recorder(session, keys, out)
             epoch = time.time() + options.lead
+            if options.record:
+                from zswarm.deploy.recording import CanRecording, McapRecording
+                from zswarm.protocol.canbus import CanConfig
+
+                mcap_rec = McapRecording(out / "recording.mcap", session, keys, scenario.n_robots, epoch)
+                can_rec = CanRecording(out / "can.log", CanConfig("zswarm_udp", can_channel),
+                                       list(range(1, scenario.n_robots + 1)))
             server = MissionServer(session, keys, Mission(epoch, 1, scenario_to_toml(scenario)))
             world = Child("world", zswarm_command(
                 "sim", str(scenario_file), "--start-epoch", repr(epoch), "--duration", f"{duration + 1.0}",
@@ -174,6 +184,14 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
                 stop_in_order([list(agent_children.values()), [world]])
                 server.close()
                 recorder.close()
+                if mcap_rec is not None:
+                    mcap_rec.close()
+                    recording = {"mcap": "recording.mcap", "messages": dict(sorted(mcap_rec.counts.items())),
+                                 "dropped": mcap_rec.dropped}
+                if can_rec is not None:
+                    can_rec.close()
+                    recording["can_log"] = "can.log"
+                    recording["can_frames"] = can_rec.count
     finally:
         for child in [*agent_children.values(), *([world] if world else [])]:
             if child.running:
@@ -200,6 +218,8 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
         "interrupted": options.stop.is_set(),
         "zenoh": {"router": endpoint, "swarm": swarm, "dropped_by_recorder": recorder.dropped if recorder else 0},
         "can": {"interface": "zswarm_udp", "channel": can_channel},
+        "recording": recording,
+        "end_time": end_time,
     }
     poses = recorder.poses if recorder else {}
     return compute_results(out, scenario, poses, end_time, extra, reference=options.reference)

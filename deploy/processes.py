@@ -12,6 +12,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM when the launcher dies, even by SIGKILL (Linux prctl PR_SET_PDEATHSIG)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass  # not Linux: children outlive a SIGKILLed launcher
+
+
 def zswarm_command(*args: str) -> list[str]:
     return [sys.executable, "-m", "zswarm.cli", *args]
 
@@ -31,7 +41,8 @@ class Child:
         log = self.log_path.open("ab")
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         self.proc = subprocess.Popen(self.args, stdout=log, stderr=subprocess.STDOUT, env=env,
-                                     start_new_session=True)  # Ctrl-C reaches the launcher only
+                                     start_new_session=True,  # Ctrl-C reaches the launcher only
+                                     preexec_fn=_die_with_parent)
         log.close()
         self.expected_exit = False
         self.reported = False

@@ -45,7 +45,7 @@ class Recorder:
         row = (p.stamp, p.x, p.y, p.theta, p.v, p.r)
         with self.lock:
             self.poses[rid].append(row)
-            self._file.write(f"{rid},{p.stamp:.6f},{p.x:.9g},{p.y:.9g},{p.theta:.9g},{p.v:.9g},{p.r:.9g}\n")
+            self._file.write(f"{rid},{p.stamp!r},{p.x!r},{p.y!r},{p.theta!r},{p.v!r},{p.r!r}\n")  # exact
             if time.monotonic() - self._last_flush > 0.5:
                 self._file.flush()
                 self._last_flush = time.monotonic()
@@ -72,6 +72,23 @@ class Recorder:
     def latest_time(self) -> float:
         with self.lock:
             return max((rows[-1][0] for rows in self.poses.values() if rows), default=float("-inf"))
+
+    @staticmethod
+    def read_poses(path: Path) -> dict[int, list[tuple[float, ...]]]:
+        """Read a ``poses.csv`` back exactly as it was recorded (a killed run's last line may be cut)."""
+        poses: dict[int, list[tuple[float, ...]]] = defaultdict(list)
+        with path.open(encoding="utf-8") as fh:
+            next(fh, None)
+            for line in fh:
+                parts = line.strip().split(",")
+                if len(parts) != 7:
+                    continue
+                try:
+                    rid, *values = int(parts[0]), *map(float, parts[1:])
+                except ValueError:
+                    continue
+                poses[rid].append(tuple(values))
+        return poses
 
     def close(self) -> None:
         for s in self._subs:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -93,10 +94,30 @@ def _cmd_launch(args: argparse.Namespace) -> int:
     faults = [Fault.parse("kill", f) for f in args.kill_agent] + [Fault.parse("restart", f) for f in args.restart_agent]
     agent_args = ["--alpha-dot", args.alpha_dot, "--rate", str(args.rate)]
     options = LaunchOptions(out=args.out, duration=args.duration, agents=agents, swarm=args.swarm, faults=faults,
-                            agent_args=agent_args, progress=not args.quiet)
+                            agent_args=agent_args, progress=not args.quiet, record=args.record)
     install_signal_handlers(options.stop)
     summary = launch(scenario, options)
     print(describe_launch(summary, args.out))
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from zswarm.deploy.launcher import describe_launch
+    from zswarm.deploy.replay import plot_results
+
+    out = args.out or args.folder
+    summary = plot_results(args.folder, out)
+    print(describe_launch(summary, out) if "agents" in summary else json.dumps(summary, indent=2))
+    return 0
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from zswarm.deploy.replay import replay
+    from zswarm.protocol.zenoh_session import open_session, zenoh_settings
+
+    with open_session(zenoh_settings(args)) as session:
+        n = replay(args.file, session, speed=args.speed, swarm=args.swarm)
+    print(f"replayed {n} messages from {args.file}")
     return 0
 
 
@@ -200,8 +221,22 @@ def build_parser() -> argparse.ArgumentParser:
                         help="SIGKILL agent ID at mission time T (repeatable)")
     launch.add_argument("--restart-agent", action="append", default=[], metavar="ID@T",
                         help="restart agent ID at mission time T (repeatable)")
+    launch.add_argument("--record", action="store_true",
+                        help="MCAP of everything on Zenoh (Foxglove) and a candump log of every robot's bus")
     launch.add_argument("--quiet", action="store_true", help="no progress bar")
     launch.set_defaults(func=_cmd_launch)
+
+    plot = sub.add_parser("plot", help="redraw a results folder's figures and summary from its recording")
+    plot.add_argument("folder", type=Path, help="a launch results folder (poses.csv or recording.mcap)")
+    plot.add_argument("--out", type=Path, default=None, help="write there instead of into the folder")
+    plot.set_defaults(func=_cmd_plot)
+
+    rep = sub.add_parser("replay", help="re-publish a recording on Zenoh at recorded pace")
+    rep.add_argument("file", type=Path, help="a recording.mcap")
+    rep.add_argument("--speed", type=float, default=1.0, help="pace factor (2 = twice as fast)")
+    rep.add_argument("--swarm", default=None, help="publish under this swarm name instead of the recorded one")
+    add_zenoh_arguments(rep)
+    rep.set_defaults(func=_cmd_replay)
 
     bench = sub.add_parser("bench", help="benchmarks (speed is measured here, never in tests)")
     benches = ["law", "reference", "protocol", "world", "agent", "alpha-dot", "latency", "swarm"]

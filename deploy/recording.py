@@ -1,0 +1,197 @@
+"""Recordings people can open: everything that crossed Zenoh into MCAP, and the CAN traffic as candump logs.
+
+MCAP (written with the Foxglove SDK, so the Foxglove app opens it): per robot ``/robot<i>/pose``
+(``foxglove.PoseInFrame`` in frame ``world``) and ``/tf`` (``foxglove.FrameTransform`` world -> robot<i>), so
+robots show in the 3-D panel; and, decoded into typed JSON fields, ``/robot<i>/pose_raw``,
+``/agent<i>/state``, ``/agent<i>/diagnostics``, ``/world/diagnostics`` and ``/mission``. Each JSON channel
+carries its Zenoh key and message type in its metadata, which is what ``zswarm replay`` re-publishes.
+Small chunks (32 KiB) and a flush every half second keep a killed run's file readable up to the last
+half second (:func:`read_mcap` reads a file without its summary, as a killed writer leaves it).
+
+CAN: every robot's bus is listened to and logged with python-can's own candump writer (``can.log``,
+interface names ``can<i>``), flushed every half second, so ``python -m cantools decode`` with our DBC reads it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import can
+import foxglove
+import zenoh
+from foxglove.channels import FrameTransformChannel, PoseInFrameChannel
+from foxglove.mcap import MCAPWriteOptions
+from foxglove.messages import FrameTransform, Pose, PoseInFrame, Quaternion, Timestamp, Vector3
+
+from zswarm.errors import ProtocolError
+from zswarm.protocol.canbus import CanConfig, open_bus
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.messages import MESSAGE_TYPES, AgentDiagnostics, AgentState, Mission, RobotPose, message_type
+
+FLUSH_PERIOD = 0.5
+
+
+def _stamp(seconds: float) -> Timestamp:
+    sec = math.floor(seconds)
+    return Timestamp(sec=int(sec), nsec=int((seconds - sec) * 1e9))
+
+
+def _fields(msg: Any) -> dict[str, Any]:
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(msg).items()}
+
+
+class McapRecording:
+    def __init__(self, path: Path, session: zenoh.Session, keys: KeySpace, n_robots: int, epoch: float) -> None:
+        self.keys, self.epoch, self.path = keys, epoch, path
+        self.context = foxglove.Context()
+        self.writer = foxglove.open_mcap(str(path), allow_overwrite=True, context=self.context,
+                                         writer_options=MCAPWriteOptions(chunk_size=32 * 1024))
+        self.lock = threading.Lock()
+        self.counts: dict[str, int] = {}
+        self.dropped = 0
+        self._tf = FrameTransformChannel("/tf", context=self.context)
+        self._poses = {i: PoseInFrameChannel(f"/robot{i}/pose", context=self.context) for i in range(1, n_robots + 1)}
+        self._json: dict[str, foxglove.Channel] = {}
+        self._last_flush = time.monotonic()
+        self._closed = False
+        self._sub = session.declare_subscriber(keys.everything, self._on_sample)
+
+    def _channel(self, topic: str, key: str, kind: str) -> foxglove.Channel:
+        ch = self._json.get(topic)
+        if ch is None:
+            ch = foxglove.Channel(topic, message_encoding="json", context=self.context,
+                                  metadata={"zenoh_key": key, "message": kind})
+            self._json[topic] = ch
+        return ch
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        payload = sample.payload.to_bytes()
+        now_ns = time.time_ns()
+        try:
+            cls = message_type(payload)
+            if cls is RobotPose:
+                rid = self.keys.robot_id_of(key, "pose")
+                msg: Any = RobotPose.decode(payload, rid)
+                topic = f"/robot{rid}/pose_raw"
+            elif cls is AgentState:
+                rid = self.keys.robot_id_of(key, "state")
+                msg = AgentState.decode(payload, rid)
+                topic = f"/agent{rid}/state"
+            elif cls is AgentDiagnostics:
+                rid = self.keys.robot_id_of(key, "diag")
+                msg = AgentDiagnostics.decode(payload, rid)
+                topic = f"/agent{rid}/diagnostics"
+            elif cls is Mission:
+                msg = Mission.decode(payload)
+                topic = "/mission"
+            else:
+                msg = cls.decode(payload)
+                topic = "/world/diagnostics"
+        except ProtocolError:
+            with self.lock:
+                self.dropped += 1
+            return
+        with self.lock:
+            if self._closed:
+                return
+            self._channel(topic, key, type(msg).__name__).log(json.dumps(_fields(msg)), log_time=now_ns)
+            self.counts[topic] = self.counts.get(topic, 0) + 1
+            if isinstance(msg, RobotPose):
+                ts = _stamp(self.epoch + msg.stamp)
+                half = msg.theta / 2
+                rot = Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half))
+                self._poses[msg.robot_id].log(PoseInFrame(timestamp=ts, frame_id="world", pose=Pose(
+                    position=Vector3(x=msg.x, y=msg.y, z=0.0), orientation=rot)), log_time=now_ns)
+                tf = FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id=f"robot{msg.robot_id}",
+                                    translation=Vector3(x=msg.x, y=msg.y, z=0.0), rotation=rot)
+                self._tf.log(tf, log_time=now_ns)
+            if time.monotonic() - self._last_flush > FLUSH_PERIOD:
+                self.writer.flush()
+                self._last_flush = time.monotonic()
+
+    def close(self) -> None:
+        self._sub.undeclare()
+        with self.lock:
+            self._closed = True
+            self.writer.close()
+
+
+class _ChannelNamer(can.Listener):
+    def __init__(self, writer: can.Listener, name: str) -> None:
+        self.writer, self.name = writer, name
+
+    def on_message_received(self, msg: can.Message) -> None:
+        msg.channel = self.name
+        self.writer.on_message_received(msg)
+
+
+class CanRecording:
+    """Every robot's bus, logged by python-can's candump writer into one ``can.log``."""
+
+    def __init__(self, path: Path, config: CanConfig, robot_ids: list[int]) -> None:
+        self.buses = [open_bus(config, rid, receive_own_messages=False) for rid in robot_ids]
+        self.writer = can.Logger(str(path))
+        self._lock = threading.Lock()
+        self.count = 0
+        self._last_flush = time.monotonic()
+        listeners = [_ChannelNamer(self, f"can{rid}") for rid in robot_ids]
+        self.notifiers = [can.Notifier(bus, [lst], timeout=0.1) for bus, lst in zip(self.buses, listeners, strict=True)]
+
+    def on_message_received(self, msg: can.Message) -> None:
+        with self._lock:
+            self.writer.on_message_received(msg)
+            self.count += 1
+            if time.monotonic() - self._last_flush > FLUSH_PERIOD:
+                self.writer.file.flush()
+                self._last_flush = time.monotonic()
+
+    def close(self) -> None:
+        for n in self.notifiers:
+            n.stop()
+        for b in self.buses:
+            b.shutdown()
+        with self._lock:
+            self.writer.stop()
+
+
+def read_mcap(path: Path) -> Iterator[tuple[str, dict[str, str], int, bytes]]:
+    """(topic, channel metadata, log_time ns, data) of every complete message, in file order.
+
+    Reads record by record without needing the summary a killed writer never wrote; stops quietly at
+    a truncated last chunk.
+    """
+    from mcap.exceptions import McapError
+    from mcap.stream_reader import StreamReader
+
+    channels: dict[int, Any] = {}
+    with path.open("rb") as fh:
+        reader = StreamReader(fh, skip_magic=False, emit_chunks=False)
+        try:
+            for record in reader.records:
+                kind = type(record).__name__
+                if kind == "Channel":
+                    channels[record.id] = record
+                elif kind == "Message":
+                    ch = channels.get(record.channel_id)
+                    if ch is not None:
+                        yield ch.topic, dict(ch.metadata), record.log_time, record.data
+        except (McapError, EOFError, ValueError, OSError):
+            return
+
+
+def message_of(kind: str, data: bytes) -> Any:
+    """Rebuild a typed message from its recorded JSON fields (exact: JSON floats round-trip)."""
+    cls = {c.__name__: c for c in MESSAGE_TYPES.values()}[kind]
+    fields = json.loads(data)
+    for name in ("eta", "neighbour_ages", "recent_contacts"):
+        if name in fields:
+            fields[name] = tuple(tuple(x) if isinstance(x, list) else x for x in fields[name])
+    return cls(**fields)

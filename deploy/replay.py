@@ -1,0 +1,99 @@
+"""``zswarm plot DIR`` and ``zswarm replay FILE``: results again from what a run left behind.
+
+``plot`` recomputes the summary and figures from ``poses.csv`` (exact floats; or the MCAP's
+``/robot<i>/pose_raw`` when only the recording is left), the resolved ``scenario.toml`` and, for what
+poses cannot tell (contacts, exit codes, missed ticks), the run's own ``summary.json`` or, after a
+killed launcher, the last diagnostics in the MCAP. The same code computes them as at the end of a
+launch, so a complete folder's summary comes out identical.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from zswarm.deploy.recorder import Recorder
+from zswarm.deploy.recording import message_of, read_mcap
+from zswarm.deploy.results import compute_results
+from zswarm.errors import ZswarmError
+from zswarm.scenarios.loader import load_scenario
+
+LAUNCH_ONLY = ("contacts", "wall_touches", "world", "agents", "exit_codes", "crashes", "events", "interrupted",
+               "zenoh", "can", "recording", "end_time")
+
+
+def _from_mcap(path: Path) -> tuple[dict[int, list[tuple[float, ...]]], dict[str, Any]]:
+    poses: dict[int, list[tuple[float, ...]]] = defaultdict(list)
+    agents: dict[str, dict[str, Any]] = {}
+    world: dict[str, Any] | None = None
+    for _topic, meta, _, data in read_mcap(path):
+        kind = meta.get("message")
+        if kind == "RobotPose":
+            p = message_of(kind, data)
+            poses[p.robot_id].append((p.stamp, p.x, p.y, p.theta, p.v, p.r))
+        elif kind == "AgentDiagnostics":
+            d = message_of(kind, data)
+            agents[str(d.robot_id)] = {"exit_codes": None, "missed_ticks": d.missed, "ticks": d.ticks,
+                                       "dropped_messages": d.dropped}
+        elif kind == "WorldDiagnostics":
+            world = json.loads(data)
+    extra = {"contacts": None if world is None else [{"count": world["contacts"]}], "agents": agents,
+             "world": world, "recovered_from": path.name}
+    return poses, extra
+
+
+def plot_results(folder: Path, out: Path | None = None) -> dict[str, Any]:
+    out = folder if out is None else out
+    scenario_file = folder / "scenario.toml"
+    if not scenario_file.is_file():
+        raise ZswarmError(f"{folder}: no scenario.toml; not a zswarm results folder")
+    scenario = load_scenario(scenario_file)
+    previous: dict[str, Any] = {}
+    if (folder / "summary.json").is_file():
+        previous = json.loads((folder / "summary.json").read_text())
+    if (folder / "poses.csv").is_file():
+        poses = Recorder.read_poses(folder / "poses.csv")
+        extra = {k: previous[k] for k in LAUNCH_ONLY if k in previous}
+        if not previous and (folder / "recording.mcap").is_file():
+            extra = _from_mcap(folder / "recording.mcap")[1]
+    elif (folder / "recording.mcap").is_file():
+        poses, extra = _from_mcap(folder / "recording.mcap")
+        extra.update({k: previous[k] for k in LAUNCH_ONLY if k in previous})
+    else:
+        raise ZswarmError(f"{folder}: neither poses.csv nor recording.mcap to plot from")
+    if not poses:
+        raise ZswarmError(f"{folder}: the recording holds no poses")
+    end = extra.get("end_time")
+    if end is None:
+        end = max(rows[-1][0] for rows in poses.values())
+        extra["end_time"] = end
+    return compute_results(out, scenario, dict(poses), float(end), extra)
+
+
+def replay(path: Path, session: zenoh.Session, speed: float = 1.0, swarm: str | None = None) -> int:
+    """Re-publish a recording's messages on their Zenoh keys at the recorded pace; returns how many."""
+    if speed <= 0:
+        raise ZswarmError(f"--speed must be positive, got {speed}")
+    first: int | None = None
+    start = time.monotonic()
+    count = 0
+    for _, meta, log_time, data in read_mcap(path):
+        key, kind = meta.get("zenoh_key"), meta.get("message")
+        if not key or not kind:
+            continue  # the Foxglove views (/tf, /robot<i>/pose) are derived, not re-published
+        if swarm is not None:
+            parts = key.split("/")
+            key = "/".join([parts[0], swarm, *parts[2:]])
+        first = log_time if first is None else first
+        due = start + (log_time - first) / 1e9 / speed
+        delay = due - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        session.put(key, message_of(kind, data).encode())
+        count += 1
+    return count
