@@ -64,6 +64,7 @@ class LaunchOptions:
     progress: bool = True
     reference: bool = True
     record: bool = False  # MCAP of everything on Zenoh + candump log of every robot's bus
+    view: bool = False  # the world's live window
     stop: threading.Event = field(default_factory=threading.Event)
 
 
@@ -129,7 +130,7 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
             server = MissionServer(session, keys, Mission(epoch, 1, scenario_to_toml(scenario)))
             world = Child("world", zswarm_command(
                 "sim", str(scenario_file), "--start-epoch", repr(epoch), "--duration", f"{duration + 1.0}",
-                "--swarm", swarm, *client, *can), logs / "world.log")
+                "--swarm", swarm, *client, *can, *(["--view"] if options.view else [])), logs / "world.log")
             world.start()
             for rid in agents:
                 agent_children[rid] = Child(f"agent{rid}", zswarm_command(
@@ -230,9 +231,9 @@ def describe_launch(summary: dict[str, Any], out: Path) -> str:
     settle = summary["settle_time"]
     ref_settle = comp.get("settle_time", {}).get("reference")
     contacts = summary.get("contacts")
-    missed = {k: v["missed_ticks"] for k, v in summary["agents"].items()}
+    missed = {k: v["missed_ticks"] for k, v in summary.get("agents", {}).items()}
     lines = [
-        f"{summary['scenario']}: {summary['n_robots']} robots, {len(summary['agents'])} agent processes, "
+        f"{summary['scenario']}: {summary['n_robots']} robots, {len(summary.get('agents', {}))} agent processes, "
         f"{summary['duration']:.1f} s of mission",
         f"  formation error {summary['final_formation_error']:.2e} m at the end; settled below "
         f"{summary['settle_threshold']:g} m at {'never' if settle is None else f'{settle:.2f} s'}"
@@ -240,7 +241,9 @@ def describe_launch(summary: dict[str, Any], out: Path) -> str:
         f"  minimum distance {summary['min_distance']:.3f} m; contacts: "
         f"{'unknown (no world summary)' if contacts is None else len(contacts)}; missed ticks per agent: {missed}",
     ]
-    if summary["crashes"]:
+    if summary.get("recovered_from"):
+        lines.append(f"  recovered from {summary['recovered_from']} (the run did not end cleanly)")
+    if summary.get("crashes"):
         lines.append(f"  crashes: {[(c['name'], c['exit_code']) for c in summary['crashes']]}")
     lines.append(f"  results in {out}/ (summary.json, trajectory.csv, *.png, logs/)")
     return "\n".join(lines)

@@ -42,8 +42,11 @@ def _from_mcap(path: Path) -> tuple[dict[int, list[tuple[float, ...]]], dict[str
                                        "dropped_messages": d.dropped}
         elif kind == "WorldDiagnostics":
             world = json.loads(data)
-    extra = {"contacts": None if world is None else [{"count": world["contacts"]}], "agents": agents,
-             "world": world, "recovered_from": path.name}
+    contacts = None
+    if world is not None:  # the world reports every contact's count and the last 16 in full
+        contacts = [{"a": a, "b": b, "start": t, "peak_impulse": imp} for a, b, t, imp in world["recent_contacts"]]
+    extra = {"contacts": contacts, "contacts_total": None if world is None else world["contacts"],
+             "agents": agents, "world": world, "recovered_from": path.name}
     return poses, extra
 
 
@@ -72,7 +75,8 @@ def plot_results(folder: Path, out: Path | None = None) -> dict[str, Any]:
     if end is None:
         end = max(rows[-1][0] for rows in poses.values())
         extra["end_time"] = end
-    return compute_results(out, scenario, dict(poses), float(end), extra)
+    reference = "comparison" in previous or not previous  # as the run itself did
+    return compute_results(out, scenario, dict(poses), float(end), extra, reference=reference)
 
 
 def replay(path: Path, session: zenoh.Session, speed: float = 1.0, swarm: str | None = None) -> int:

@@ -94,7 +94,7 @@ def _cmd_launch(args: argparse.Namespace) -> int:
     faults = [Fault.parse("kill", f) for f in args.kill_agent] + [Fault.parse("restart", f) for f in args.restart_agent]
     agent_args = ["--alpha-dot", args.alpha_dot, "--rate", str(args.rate)]
     options = LaunchOptions(out=args.out, duration=args.duration, agents=agents, swarm=args.swarm, faults=faults,
-                            agent_args=agent_args, progress=not args.quiet, record=args.record)
+                            agent_args=agent_args, progress=not args.quiet, record=args.record, view=args.view)
     install_signal_handlers(options.stop)
     summary = launch(scenario, options)
     print(describe_launch(summary, args.out))
@@ -223,6 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="restart agent ID at mission time T (repeatable)")
     launch.add_argument("--record", action="store_true",
                         help="MCAP of everything on Zenoh (Foxglove) and a candump log of every robot's bus")
+    launch.add_argument("--view", action="store_true",
+                        help="the world's live window: robots, headings, desired formation, contacts (needs a display)")
     launch.add_argument("--quiet", action="store_true", help="no progress bar")
     launch.set_defaults(func=_cmd_launch)
 
