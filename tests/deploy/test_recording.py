@@ -104,6 +104,14 @@ def test_replay_republishes_the_recording_on_zenoh(recorded) -> None:
     assert elapsed > 0.5  # paced (about 8 s of recording at 8x), not dumped at once
 
 
+def _last_stamp(poses: Path) -> float:
+    try:
+        lines = poses.read_text().strip().splitlines()
+        return float(lines[-2].split(",")[1]) if len(lines) > 2 else -1e9
+    except (OSError, ValueError, IndexError):
+        return -1e9
+
+
 def test_a_sigkilled_launcher_leaves_a_readable_recording_and_no_orphans(tmp_path) -> None:
     swarm = f"killed{os.getpid()}"
     proc = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "launch", "square-constant", "--duration", "60",
@@ -111,7 +119,7 @@ def test_a_sigkilled_launcher_leaves_a_readable_recording_and_no_orphans(tmp_pat
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     poses = tmp_path / "poses.csv"
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and (not poses.exists() or poses.stat().st_size < 150_000):
+    while time.monotonic() < deadline and _last_stamp(poses) < 3.0:  # 3 s into the mission
         time.sleep(0.2)
     killed_at = time.time()
     proc.send_signal(signal.SIGKILL)
