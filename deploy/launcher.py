@@ -65,6 +65,7 @@ class LaunchOptions:
     reference: bool = True
     record: bool = False  # MCAP of everything on Zenoh + candump log of every robot's bus
     view: bool = False  # the world's live window
+    netns: str | None = None  # run each process in its own namespace of this prefix (deploy/netns.py)
     stop: threading.Event = field(default_factory=threading.Event)
 
 
@@ -74,11 +75,11 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _wait_for_port(port: int, timeout: float) -> bool:
+def _wait_for_port(port: int, timeout: float, host: str = "127.0.0.1") -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
+            if s.connect_ex((host, port)) == 0:
                 return True
         time.sleep(0.05)
     return False
@@ -93,19 +94,32 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
     for a in agents:
         if not 1 <= a <= scenario.n_robots:
             raise ZswarmError(f"--agents names robot {a}, the scenario has 1..{scenario.n_robots}")
-    port = _free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
+    topo = None
+    if options.netns:
+        from zswarm.deploy.netns import ROUTER_PORT, Topology
+
+        topo = Topology(options.netns, scenario.n_robots)
+        port, router_host = ROUTER_PORT, topo.address("router")
+    else:
+        port, router_host = _free_port(), "127.0.0.1"
+    endpoint = f"tcp/{router_host}:{port}"
     swarm = options.swarm or f"run{port}"
     keys = KeySpace(swarm)
     can_channel = f"239.74.163.{{id}}:{20000 + port % 20000}"
+
+    def place(role: str, command: list[str]) -> list[str]:
+        return command if topo is None else topo.wrap(role, command)
+
+    def can_for(role: str) -> list[str]:
+        suffix = "" if topo is None else f"@{topo.address(role)}"
+        return ["--can-interface", "zswarm_udp", "--can-channel", can_channel + suffix]
     scenario_file = out / "scenario.toml"
     write_scenario(scenario_file, scenario)
     client = ["--zenoh-mode", "client", "--zenoh-connect", endpoint]
-    can = ["--can-interface", "zswarm_udp", "--can-channel", can_channel]
 
-    router = Child("router", zswarm_command("router", "--listen", endpoint), logs / "router.log")
+    router = Child("router", place("router", zswarm_command("router", "--listen", endpoint)), logs / "router.log")
     router.start()
-    if not _wait_for_port(port, 20):
+    if not _wait_for_port(port, 20, router_host):
         router.signal(signal.SIGKILL)
         raise ZswarmError(f"the embedded Zenoh router did not listen on {endpoint}: {''.join(router.last_lines())}")
     crashes: list[dict[str, Any]] = []
@@ -125,17 +139,19 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
                 from zswarm.protocol.canbus import CanConfig
 
                 mcap_rec = McapRecording(out / "recording.mcap", session, keys, scenario.n_robots, epoch)
-                can_rec = CanRecording(out / "can.log", CanConfig("zswarm_udp", can_channel),
+                ctl = "" if topo is None else f"@{topo.address('ctl')}"
+                can_rec = CanRecording(out / "can.log", CanConfig("zswarm_udp", can_channel + ctl),
                                        list(range(1, scenario.n_robots + 1)))
             server = MissionServer(session, keys, Mission(epoch, 1, scenario_to_toml(scenario)))
-            world = Child("world", zswarm_command(
+            world = Child("world", place("world", zswarm_command(
                 "sim", str(scenario_file), "--start-epoch", repr(epoch), "--duration", f"{duration + 1.0}",
-                "--swarm", swarm, *client, *can, *(["--view"] if options.view else [])), logs / "world.log")
+                "--swarm", swarm, *client, *can_for("world"), *(["--view"] if options.view else []))),
+                logs / "world.log")
             world.start()
             for rid in agents:
-                agent_children[rid] = Child(f"agent{rid}", zswarm_command(
-                    "agent", "--id", str(rid), str(scenario_file), "--swarm", swarm, *client, *can,
-                    *options.agent_args), logs / f"agent{rid}.log")
+                agent_children[rid] = Child(f"agent{rid}", place(f"agent{rid}", zswarm_command(
+                    "agent", "--id", str(rid), str(scenario_file), "--swarm", swarm, *client, *can_for(f"agent{rid}"),
+                    *options.agent_args)), logs / f"agent{rid}.log")
                 agent_children[rid].start()
             pending = sorted(options.faults, key=lambda f: f.at)
             bar = tqdm(total=duration, unit="s", disable=not options.progress, desc=f"launch {scenario.name}",

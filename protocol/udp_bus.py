@@ -7,7 +7,9 @@ out of eth0 (python-can's own ``udp_multicast`` exposes none of these options an
 Registered through python-can's ``can.interface`` entry point, so ``can.Bus(interface="zswarm_udp")``
 works like any other interface.
 
-Channel: ``"N"`` (bus number N, port 47400 + N on group 239.74.163.1) or ``"GROUP:PORT"``.
+Channel: ``"N"`` (bus number N, port 47400 + N on group 239.74.163.1) or ``"GROUP:PORT"``, optionally
+``"...@ADDR"``: send and join on the interface with IPv4 address ADDR instead of loopback (TTL 1), for
+hosts on one link such as the project's own network namespaces over a bridge.
 Every process on the same channel sees every frame (a broadcast bus, like CAN); a bus does not
 receive its own frames unless ``receive_own_messages=True``.
 
@@ -35,8 +37,9 @@ MAGIC = b"ZC"
 VERSION = 1
 
 
-def parse_channel(channel: Any) -> tuple[str, int]:
-    text = str(channel)
+def parse_channel(channel: Any) -> tuple[str, int, str]:
+    text, _, address = str(channel).partition("@")
+    address = address or "127.0.0.1"
     if ":" in text:
         group, _, port = text.rpartition(":")
     else:
@@ -44,13 +47,14 @@ def parse_channel(channel: Any) -> tuple[str, int]:
     try:
         port_n = int(port)
         packed = socket.inet_aton(group)
+        socket.inet_aton(address)
     except (ValueError, OSError):
         raise can.CanInterfaceNotImplementedError(
-            f"zswarm_udp channel {text!r}: expected a bus number or GROUP:PORT") from None
+            f"zswarm_udp channel {channel!r}: expected a bus number or GROUP:PORT, optionally @ADDR") from None
     if not (224 <= packed[0] <= 239) or not 0 < port_n < 65536:
         raise can.CanInterfaceNotImplementedError(
             f"zswarm_udp channel {text!r}: group must be IPv4 multicast, port 1..65535")
-    return group, port_n
+    return group, port_n, address
 
 
 def encode_datagram(msg: can.Message, sender: int) -> bytes:
@@ -78,8 +82,10 @@ class LoopbackMulticastBus(can.BusABC):
     """A CAN bus over loopback-only UDP multicast (see the module docstring)."""
 
     def __init__(self, channel: Any = 0, receive_own_messages: bool = False, **kwargs: Any) -> None:
-        self.group, self.port = parse_channel(channel)
-        self.channel_info = f"zswarm_udp {self.group}:{self.port} (loopback only)"
+        self.group, self.port, self.address = parse_channel(channel)
+        loopback = self.address == "127.0.0.1"
+        where = "loopback only" if loopback else f"on the link of {self.address}"
+        self.channel_info = f"zswarm_udp {self.group}:{self.port} ({where})"
         self.receive_own_messages = receive_own_messages
         self._sender = int.from_bytes(os.urandom(8), "little")
         self.dropped = 0
@@ -89,10 +95,10 @@ class LoopbackMulticastBus(can.BusABC):
             if hasattr(socket, "SO_REUSEPORT"):
                 sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
             sock.bind((self.group, self.port))
-            loopback = socket.inet_aton("127.0.0.1")
-            sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, socket.inet_aton(self.group) + loopback)
-            sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, loopback)
-            sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 0)
+            iface = socket.inet_aton(self.address)
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, socket.inet_aton(self.group) + iface)
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, iface)
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 0 if loopback else 1)
             sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
             sock.setblocking(False)
         except OSError as err:

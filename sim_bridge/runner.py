@@ -39,7 +39,18 @@ class SimOptions:
 
 
 def install_signal_handlers(stop: threading.Event) -> None:
+    """SIGINT/SIGTERM set ``stop``, once.
+
+    A second signal that lands while the first handler is inside ``Event.set`` (which takes a lock)
+    would deadlock the main thread on that lock -- seen when a SIGKILLed launcher's PR_SET_PDEATHSIG
+    SIGTERM and a second SIGTERM arrived together. Later signals therefore return at once.
+    """
+    fired = [False]
+
     def handler(signum: int, frame: Any) -> None:
+        if fired[0]:
+            return
+        fired[0] = True
         stop.set()
 
     signal.signal(signal.SIGINT, handler)

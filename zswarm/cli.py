@@ -94,7 +94,8 @@ def _cmd_launch(args: argparse.Namespace) -> int:
     faults = [Fault.parse("kill", f) for f in args.kill_agent] + [Fault.parse("restart", f) for f in args.restart_agent]
     agent_args = ["--alpha-dot", args.alpha_dot, "--rate", str(args.rate)]
     options = LaunchOptions(out=args.out, duration=args.duration, agents=agents, swarm=args.swarm, faults=faults,
-                            agent_args=agent_args, progress=not args.quiet, record=args.record, view=args.view)
+                            agent_args=agent_args, progress=not args.quiet, record=args.record, view=args.view,
+                            netns=args.netns)
     install_signal_handlers(options.stop)
     summary = launch(scenario, options)
     print(describe_launch(summary, args.out))
@@ -118,6 +119,20 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     with open_session(zenoh_settings(args)) as session:
         n = replay(args.file, session, speed=args.speed, swarm=args.swarm)
     print(f"replayed {n} messages from {args.file}")
+    return 0
+
+
+def _cmd_netns(args: argparse.Namespace) -> int:
+    from zswarm.deploy import netns
+
+    topo = netns.Topology(args.prefix, args.agents)
+    if args.action == "up":
+        netns.up(topo)
+        print(f"namespaces {', '.join(topo.namespaces())} are up; router at {topo.router_endpoint}.\n"
+              f"Run: ip netns exec {topo.ns('ctl')} zswarm launch SCENARIO --netns {args.prefix}")
+    else:
+        netns.down(topo)
+        print(f"namespaces of {args.prefix} removed")
     return 0
 
 
@@ -225,6 +240,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="MCAP of everything on Zenoh (Foxglove) and a candump log of every robot's bus")
     launch.add_argument("--view", action="store_true",
                         help="the world's live window: robots, headings, desired formation, contacts (needs a display)")
+    launch.add_argument("--netns", default=None, metavar="PREFIX",
+                        help="each process in its own network namespace PREFIX-* (zswarm netns up); "
+                             "run the launcher itself in PREFIX-ctl")
     launch.add_argument("--quiet", action="store_true", help="no progress bar")
     launch.set_defaults(func=_cmd_launch)
 
@@ -239,6 +257,12 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--swarm", default=None, help="publish under this swarm name instead of the recorded one")
     add_zenoh_arguments(rep)
     rep.set_defaults(func=_cmd_replay)
+
+    ns = sub.add_parser("netns", help="create or remove the multi-host topology in network namespaces (root)")
+    ns.add_argument("action", choices=["up", "down"])
+    ns.add_argument("--prefix", default="zsw", help="namespace name prefix (default zsw)")
+    ns.add_argument("--agents", type=int, default=4, help="agent hosts (default 4)")
+    ns.set_defaults(func=_cmd_netns)
 
     bench = sub.add_parser("bench", help="benchmarks (speed is measured here, never in tests)")
     benches = ["law", "reference", "protocol", "world", "agent", "alpha-dot", "latency", "swarm"]

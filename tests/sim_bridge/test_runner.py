@@ -142,3 +142,27 @@ def test_the_live_view_draws_robots_and_the_desired_formation_headless() -> None
     view.update()
     assert len(view.ax.patches) >= 4 + 4  # four bodies, four heading arrows
     assert view.ax.get_title().startswith("t = 0.00 s")
+
+
+def test_a_second_signal_inside_the_first_handler_cannot_deadlock() -> None:
+    from zswarm.sim_bridge.runner import install_signal_handlers
+
+    class Reentrant(threading.Event):
+        calls = 0
+
+        def set(self) -> None:
+            Reentrant.calls += 1
+            os.kill(os.getpid(), signal.SIGTERM)  # lands while we are inside set()
+            time.sleep(0.01)  # the nested handler runs at a bytecode boundary here
+            super().set()
+
+    old = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    stop = Reentrant()
+    try:
+        install_signal_handlers(stop)
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)
+    finally:
+        signal.signal(signal.SIGINT, old[0])
+        signal.signal(signal.SIGTERM, old[1])
+    assert stop.is_set() and Reentrant.calls == 1
