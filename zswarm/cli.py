@@ -36,8 +36,19 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     scenario = load_scenario(args.scenario)
+    start_epoch = args.start_epoch
+    if args.mission:
+        from zswarm.protocol.keys import KeySpace
+        from zswarm.protocol.mission_service import fetch_mission
+        from zswarm.protocol.zenoh_session import open_session
+
+        with open_session(zenoh_settings(args)) as session:
+            while start_epoch is None:
+                got = fetch_mission(session, KeySpace(args.swarm), timeout=1.0).mission
+                if got is not None:
+                    scenario, start_epoch = got.scenario(), got.start_epoch
     options = SimOptions(rate=args.rate, pose_rate=args.pose_rate, duration=args.duration,
-                         start_epoch=args.start_epoch, swarm=args.swarm, view=args.view)
+                         start_epoch=start_epoch, swarm=args.swarm, view=args.view)
     install_signal_handlers(options.stop)
     result = run_sim(scenario, can_config(args), zenoh_settings(args), options)
     print(json.dumps(result), flush=True)
@@ -136,6 +147,29 @@ def _cmd_netns(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_mission(args: argparse.Namespace) -> int:
+    import threading
+    import time
+
+    from zswarm.protocol.keys import KeySpace
+    from zswarm.protocol.messages import Mission
+    from zswarm.protocol.mission_service import MissionServer
+    from zswarm.protocol.zenoh_session import open_session, zenoh_settings
+    from zswarm.scenarios.loader import load_scenario, scenario_to_toml
+    from zswarm.sim_bridge.runner import install_signal_handlers
+
+    stop = threading.Event()
+    install_signal_handlers(stop)
+    scenario = load_scenario(args.scenario)
+    epoch = args.start_epoch if args.start_epoch is not None else time.time() + args.lead
+    with open_session(zenoh_settings(args)) as session:
+        server = MissionServer(session, KeySpace(args.swarm), Mission(epoch, args.seq, scenario_to_toml(scenario)))
+        print(f"mission {args.seq} ({scenario.name}) on swarm {args.swarm!r} starts at epoch {epoch:.3f}", flush=True)
+        stop.wait()
+        server.close()
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.what == "law":
         from zswarm.bench_law import run_bench_law
@@ -198,6 +232,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--start-epoch", type=float, default=None, help="Unix time of mission t = 0 (default: now)")
     sim.add_argument("--swarm", default="default", help="swarm name (the Zenoh key prefix)")
     sim.add_argument("--view", action="store_true", help="live window of robots and desired formation")
+    sim.add_argument("--mission", action="store_true",
+                     help="take the scenario and start epoch from the mission on Zenoh (waits for it)")
     add_can_arguments(sim)
     add_zenoh_arguments(sim)
     sim.set_defaults(func=_cmd_sim)
@@ -257,6 +293,15 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--swarm", default=None, help="publish under this swarm name instead of the recorded one")
     add_zenoh_arguments(rep)
     rep.set_defaults(func=_cmd_replay)
+
+    mission = sub.add_parser("mission", help="publish a mission (put + queryable) until stopped")
+    mission.add_argument("scenario", help="a preset name, ring-N, or a scenario .toml file")
+    mission.add_argument("--swarm", default="default", help="swarm name (the Zenoh key prefix)")
+    mission.add_argument("--lead", type=float, default=5.0, help="seconds from now to mission t = 0 (default 5)")
+    mission.add_argument("--start-epoch", type=float, default=None, help="Unix time of mission t = 0")
+    mission.add_argument("--seq", type=int, default=1, help="mission sequence number (a higher one replaces)")
+    add_zenoh_arguments(mission)
+    mission.set_defaults(func=_cmd_mission)
 
     ns = sub.add_parser("netns", help="create or remove the multi-host topology in network namespaces (root)")
     ns.add_argument("action", choices=["up", "down"])

@@ -1,0 +1,96 @@
+"""The deploy files: every command they run is a valid command of the real CLI, every file they name exists.
+
+Docker cannot run on this machine, so the compose file is parsed and each service's command is parsed
+by zswarm's own argument parser (the dry run); configs it mounts must load as Zenoh configs.
+"""
+
+from __future__ import annotations
+
+import configparser
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from zswarm.cli import build_parser
+from zswarm.protocol.zenoh_session import ZenohSettings, build_config
+from zswarm.scenarios.loader import load_scenario
+
+DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
+REPO = DEPLOY.parent
+
+
+def _compose() -> dict:
+    return yaml.safe_load((DEPLOY / "docker-compose.yml").read_text())
+
+
+def _host_path(container_path: str, volumes: list[str]) -> Path:
+    for vol in volumes:
+        host, target, *_ = vol.split(":")
+        if container_path.startswith(target.rstrip("/") + "/"):
+            return (DEPLOY / host / container_path[len(target.rstrip("/")) + 1 :]).resolve()
+    raise AssertionError(f"{container_path} is not under a mounted volume {volumes}")
+
+
+def test_every_compose_service_runs_a_valid_zswarm_command() -> None:
+    compose = _compose()
+    services = compose["services"]
+    parser = build_parser()
+    agent_ids = []
+    for name, svc in services.items():
+        args = parser.parse_args(svc["command"])  # SystemExit (a failed test) on any bad option
+        if args.command == "agent":
+            agent_ids.append(args.id)
+            assert name == f"agent{args.id}"
+        if getattr(args, "zenoh_config", None):
+            config = _host_path(args.zenoh_config, svc["volumes"])
+            build_config(ZenohSettings(config_file=config))  # loads as a Zenoh config
+        for dep in svc.get("depends_on", []):
+            assert dep in services, f"{name} depends on a missing service {dep}"
+        mode = svc.get("network_mode", "")
+        if mode.startswith("service:"):
+            assert mode.split(":", 1)[1] in services
+    scenario = load_scenario(services["agent1"]["command"][3])
+    assert sorted(agent_ids) == list(range(1, scenario.n_robots + 1))  # one service per robot
+    assert {"router", "world", "mission"} <= set(services)
+
+
+def test_compose_commands_answer_help_through_the_real_cli() -> None:
+    for svc in _compose()["services"].values():
+        sub = svc["command"][0]
+        out = subprocess.run([sys.executable, "-m", "zswarm.cli", sub, "--help"], capture_output=True, text=True,
+                             cwd=REPO)
+        assert out.returncode == 0 and "usage: zswarm " + sub in out.stdout
+
+
+def test_the_dockerfile_copies_what_exists_and_installs_the_project() -> None:
+    text = (DEPLOY / "Dockerfile").read_text()
+    for src in re.findall(r"^COPY (\S+)", text, flags=re.M):
+        assert (REPO / src).exists(), f"Dockerfile copies a missing {src}"
+    assert "pip install" in text and 'ENTRYPOINT ["zswarm"]' in text
+
+
+def test_the_systemd_unit_runs_a_valid_agent_command() -> None:
+    unit = configparser.ConfigParser(strict=False, interpolation=None)
+    unit.optionxform = str
+    unit.read(DEPLOY / "systemd" / "zswarm-agent@.service")
+    exec_start = unit["Service"]["ExecStart"].replace("%i", "3").replace("${SCENARIO}", "paper-unicycle")
+    argv = shlex.split(exec_start)
+    assert argv[0].endswith("zswarm")
+    args = build_parser().parse_args(argv[1:])
+    assert args.command == "agent" and args.id == 3
+    assert unit["Service"]["KillSignal"] == "SIGTERM"
+    envs = unit["Service"]["Environment"]
+    assert "ZSWARM_CAN_INTERFACE=socketcan" in envs or "socketcan" in (DEPLOY / "systemd" / "zswarm-agent@.service"
+                                                                         ).read_text()
+
+
+@pytest.mark.parametrize("name", ["router.json5", "agent.json5", "world.json5", "local-router.json5"])
+def test_zenoh_configs_load_and_turn_multicast_scouting_off(name: str) -> None:
+    path = DEPLOY / "zenoh" / name
+    build_config(ZenohSettings(config_file=path))
+    assert re.search(r"multicast:\s*\{\s*enabled:\s*false", path.read_text())

@@ -1,0 +1,53 @@
+"""The multi-host topology in network namespaces: paper-unicycle converges with every process on its own host."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from zswarm.deploy import netns
+
+REPO = Path(__file__).resolve().parents[2]
+REASON = netns.unavailable_reason()
+
+
+@pytest.mark.skipif(REASON is not None, reason=REASON or "")
+def test_paper_unicycle_converges_across_namespaces(tmp_path) -> None:
+    topo = netns.Topology(f"zt{os.getpid() % 1000}", 4)
+    try:
+        netns.up(topo)
+        for ns in topo.namespaces():
+            routes = subprocess.run(["ip", "-n", ns, "route"], capture_output=True, text=True).stdout
+            assert "default" not in routes  # nothing can leave the project's namespaces
+        links = subprocess.run(["ip", "-n", topo.ns("hub"), "-o", "link"], capture_output=True, text=True).stdout
+        assert all(("veth" in line or "bridge" in line or "lo:" in line or " br0" in line) for line in
+                   links.strip().splitlines())
+        run = subprocess.run(topo.wrap("ctl", [sys.executable, "-m", "zswarm.cli", "launch", "paper-unicycle",
+                                               "--duration", "12", "--netns", topo.prefix, "--out", str(tmp_path),
+                                               "--quiet"]), cwd=REPO, capture_output=True, text=True, timeout=240)
+        assert run.returncode == 0, run.stdout + run.stderr
+        stats = subprocess.run(["ip", "-n", topo.ns("hub"), "-s", "-j", "link", "show", "br0"],
+                               capture_output=True, text=True).stdout
+        bridged = json.loads(stats)[0]["stats64"]["rx"]["packets"]
+    finally:
+        netns.down(topo)
+    assert not set(topo.namespaces()) & netns.existing()  # removed, also on failure
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    d = np.loadtxt(tmp_path / "formation_error.csv", delimiter=",", skiprows=1)
+    assert np.max(d[d[:, 0] >= 10.0, 1]) < 0.05
+    assert summary["contacts"] == [] and summary["crashes"] == []
+    assert summary["zenoh"]["router"] == topo.router_endpoint
+    assert bridged > 1000  # the processes really talked across the bridge, host to host
+
+
+def test_without_root_the_topology_explains_itself(monkeypatch) -> None:
+    monkeypatch.setattr(os, "geteuid", lambda: 1000)
+    assert "need root" in netns.unavailable_reason()
+    with pytest.raises(netns.NetnsError, match="need root"):
+        netns.up(netns.Topology("zx", 1))
