@@ -139,6 +139,7 @@ class LoopbackMulticastBus(can.BusABC):
             sender, msg = parsed
             if sender == self._sender and not self.receive_own_messages:
                 continue
+            msg.timestamp = time.time()  # a receive timestamp, as socketcan gives
             msg.channel = self.channel_info
             return msg, False
 

@@ -2,15 +2,23 @@
 
 Incoming frames are decoded strictly; malformed or unknown frames are counted and ignored, frames
 for other node ids are counted as foreign, and frames only axes send (heartbeat, encoder) are ignored.
+
+Commands take effect at their *arrival* time on the mission clock (the bus's receive timestamp), not
+at the physics step that happens to read them: when the world falls behind the wall clock (a stalled
+machine) and catches up, each command is applied at the simulated instant it really arrived, as on a
+real axis that runs in real time. Otherwise the catch-up squeezes the gaps between commands and trips
+the emulated watchdog although the controller never stopped sending.
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import can
 
 from zswarm.errors import ProtocolError
 from zswarm.protocol.canbus import from_message, to_message
-from zswarm.protocol.odrive import EncoderEstimates, Heartbeat
+from zswarm.protocol.odrive import EncoderEstimates, Frame, Heartbeat
 from zswarm.sim_bridge.world import Robot
 
 MAX_FRAMES_PER_POLL = 256
@@ -24,24 +32,32 @@ class RobotCanPort:
         self.foreign = 0
         self.sent = 0
         self.send_errors = 0
+        self._pending: deque[tuple[float, Frame]] = deque()
 
-    def poll(self, now: float) -> None:
-        """Apply every frame waiting on the bus (commands take effect at ``now``)."""
+    def poll(self, now: float, epoch: float | None = None) -> None:
+        """Take every frame waiting on the bus; apply those that had arrived by mission time ``now``.
+
+        ``epoch`` (Unix time of mission t = 0) turns receive timestamps into arrival times; without it
+        (unit tests stepping faster than real time) every frame takes effect at ``now``.
+        """
         for _ in range(MAX_FRAMES_PER_POLL):
             msg = self.bus.recv(0.0)
             if msg is None:
-                return
+                break
             self.received += 1
             try:
                 frame = from_message(msg)
             except ProtocolError:
                 self.malformed += 1
                 continue
-            axis = self.robot.axes.get(frame.node_id)
-            if axis is None or isinstance(frame, Heartbeat | EncoderEstimates):
+            if self.robot.axes.get(frame.node_id) is None or isinstance(frame, Heartbeat | EncoderEstimates):
                 self.foreign += 1
                 continue
-            axis.handle(frame, now)
+            arrival = now if epoch is None or not msg.timestamp else msg.timestamp - epoch
+            self._pending.append((arrival, frame))
+        while self._pending and self._pending[0][0] <= now:
+            arrival, frame = self._pending.popleft()
+            self.robot.axes[frame.node_id].handle(frame, arrival)
 
     def publish(self, now: float) -> None:
         """Send the heartbeats and encoder estimates that are due."""

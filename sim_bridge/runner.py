@@ -86,7 +86,7 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
         seq = 0
         while not options.stop.is_set() and world.time < duration:
             for port in ports:
-                port.poll(world.time)
+                port.poll(world.time, start_epoch)
             world.step()
             for port in ports:
                 port.publish(world.time)
