@@ -89,6 +89,8 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
     out = options.out
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
+    for old in logs.glob("*.log"):  # a reused results folder starts with fresh logs (a restart appends)
+        old.unlink()
     duration = scenario.duration if options.duration is None else options.duration
     agents = options.agents or list(range(1, scenario.n_robots + 1))
     for a in agents:
