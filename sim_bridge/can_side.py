@@ -34,11 +34,13 @@ class RobotCanPort:
         self.send_errors = 0
         self._pending: deque[tuple[float, Frame]] = deque()
 
-    def poll(self, now: float, epoch: float | None = None) -> None:
-        """Take every frame waiting on the bus; apply those that had arrived by mission time ``now``.
+    def poll(self, now: float, epoch: float | None = None, step: float = 0.0) -> None:
+        """Take every frame waiting on the bus; apply those that arrive before the coming step ends.
 
-        ``epoch`` (Unix time of mission t = 0) turns receive timestamps into arrival times; without it
-        (unit tests stepping faster than real time) every frame takes effect at ``now``.
+        The coming physics step covers mission time (``now``, ``now + step``]; a command that arrived in
+        it or before takes effect at the step's start (a zero-order hold, as before any catch-up), later
+        ones wait for their step. ``epoch`` (Unix time of mission t = 0) turns receive timestamps into
+        arrival times; without it (unit tests stepping faster than real time) every frame applies now.
         """
         for _ in range(MAX_FRAMES_PER_POLL):
             msg = self.bus.recv(0.0)
@@ -55,9 +57,9 @@ class RobotCanPort:
                 continue
             arrival = now if epoch is None or not msg.timestamp else msg.timestamp - epoch
             self._pending.append((arrival, frame))
-        while self._pending and self._pending[0][0] <= now:
+        while self._pending and self._pending[0][0] <= now + step:
             arrival, frame = self._pending.popleft()
-            self.robot.axes[frame.node_id].handle(frame, arrival)
+            self.robot.axes[frame.node_id].handle(frame, min(arrival, now + step))
 
     def publish(self, now: float) -> None:
         """Send the heartbeats and encoder estimates that are due."""
