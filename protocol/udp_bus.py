@@ -25,6 +25,7 @@ import os
 import select
 import socket
 import struct
+import sys
 import time
 from typing import Any
 
@@ -35,6 +36,21 @@ BASE_PORT = 47400
 _HEAD = struct.Struct("<2sBBQdIBB")
 MAGIC = b"ZC"
 VERSION = 1
+
+
+# Linux's SO_TIMESTAMP (29; Python's socket module does not export it): a struct timeval per datagram
+SO_TIMESTAMP = getattr(socket, "SO_TIMESTAMP", 29 if sys.platform.startswith("linux") else None)
+_ANCILLARY = socket.CMSG_SPACE(16)
+_TIMEVAL = struct.Struct("@ll")
+
+
+def _kernel_time(ancillary: list[tuple[int, int, bytes]]) -> float:
+    """The kernel's SO_TIMESTAMP of a datagram (time.time() when the platform gives none)."""
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMP and len(data) >= _TIMEVAL.size:
+            sec, usec = _TIMEVAL.unpack_from(data)
+            return sec + usec * 1e-6
+    return time.time()
 
 
 def parse_channel(channel: Any) -> tuple[str, int, str]:
@@ -100,6 +116,8 @@ class LoopbackMulticastBus(can.BusABC):
             sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, iface)
             sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 0 if loopback else 1)
             sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+            if SO_TIMESTAMP is not None:  # kernel receive timestamps, as socketcan gives
+                sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMP, 1)
             sock.setblocking(False)
         except OSError as err:
             sock.close()
@@ -127,11 +145,12 @@ class LoopbackMulticastBus(can.BusABC):
             if not ready:
                 return None, False
             try:
-                raw = self._sock.recv(256)
+                raw, ancillary, _, _ = self._sock.recvmsg(256, _ANCILLARY)
             except BlockingIOError:
                 continue
             except OSError:
                 return None, False
+            received = _kernel_time(ancillary)
             parsed = decode_datagram(raw)
             if parsed is None:
                 self.dropped += 1
@@ -139,7 +158,7 @@ class LoopbackMulticastBus(can.BusABC):
             sender, msg = parsed
             if sender == self._sender and not self.receive_own_messages:
                 continue
-            msg.timestamp = time.time()  # a receive timestamp, as socketcan gives
+            msg.timestamp = received  # when the frame reached this host, not when we read it
             msg.channel = self.channel_info
             return msg, False
 

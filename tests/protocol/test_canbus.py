@@ -165,3 +165,17 @@ def test_two_processes_exchange_frames_and_nothing_leaves_the_machine() -> None:
         pytest.skip("frames crossed between processes; proving none left the machine needs root (AF_PACKET)")
     assert seen.get("lo", 0) >= 200, f"the sniffer saw {seen}"
     assert set(seen) == {"lo"}, f"datagrams left through {set(seen) - {'lo'}}"
+
+
+def test_zswarm_udp_stamps_frames_when_they_reach_the_host_not_when_they_are_read() -> None:
+    config = CanConfig("zswarm_udp", str(os.getpid() % 500 + 1600))
+    a, b = open_bus(config, 1), open_bus(config, 1)
+    try:
+        a.send(to_message(SetInputVel(1, 1.0)))
+        sent = time.time()
+        time.sleep(0.3)  # the reader is late, as a stalled world is
+        msg = b.recv(1.0)
+        assert msg is not None and abs(msg.timestamp - sent) < 0.05
+    finally:
+        a.shutdown()
+        b.shutdown()
