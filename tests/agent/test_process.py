@@ -143,7 +143,10 @@ def test_losing_its_own_pose_stops_the_wheels_then_resumes(rig) -> None:
 
 
 def test_garbage_on_every_subscribed_key_is_counted_and_survived(rig) -> None:
-    time.sleep(0.5)
+    deadline = time.monotonic() + 20
+    while not rig.states and time.monotonic() < deadline:  # ticking means its subscribers are declared
+        time.sleep(0.05)
+    time.sleep(0.3)
     good = AgentState(3, 1, 0.0, 0, 0, 0, 0, 0, 0, 0, (0.0,)).encode()
     for payload in [b"", b"garbage", b"\x5a\x01\x01\x00" + bytes(10)]:
         rig.hub.put(rig.keys.pose(1), payload)
