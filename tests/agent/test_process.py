@@ -130,7 +130,8 @@ def test_an_agent_fed_synthetic_poses_publishes_the_law_and_drives_its_wheels(ri
 
 
 def test_losing_its_own_pose_stops_the_wheels_then_resumes(rig) -> None:
-    _frames(rig.listener, 0.8)
+    _wait_until_ticking(rig)
+    _frames(rig.listener, 0.5)
     rig.feeder.poses.clear()
     frames = _frames(rig.listener, 0.8)
     vel = [f for f in frames if isinstance(f, SetInputVel)]
@@ -142,11 +143,16 @@ def test_losing_its_own_pose_stops_the_wheels_then_resumes(rig) -> None:
     assert not rig.states[-1].flags & FLAG_FAILSAFE
 
 
-def test_garbage_on_every_subscribed_key_is_counted_and_survived(rig) -> None:
+def _wait_until_ticking(rig) -> None:
+    """The agent starts slowly on a loaded machine; ticking means its subscribers are declared."""
     deadline = time.monotonic() + 20
-    while not rig.states and time.monotonic() < deadline:  # ticking means its subscribers are declared
+    while not rig.states and time.monotonic() < deadline:
         time.sleep(0.05)
     time.sleep(0.3)
+
+
+def test_garbage_on_every_subscribed_key_is_counted_and_survived(rig) -> None:
+    _wait_until_ticking(rig)
     good = AgentState(3, 1, 0.0, 0, 0, 0, 0, 0, 0, 0, (0.0,)).encode()
     for payload in [b"", b"garbage", b"\x5a\x01\x01\x00" + bytes(10)]:
         rig.hub.put(rig.keys.pose(1), payload)
