@@ -77,6 +77,7 @@ def _cmd_agent(args: argparse.Namespace) -> int:
 
 
 def _cmd_router(args: argparse.Namespace) -> int:
+    import os
     import threading
 
     from zswarm.protocol.zenoh_session import ZenohSettings, open_session
@@ -86,9 +87,14 @@ def _cmd_router(args: argparse.Namespace) -> int:
     install_signal_handlers(stop)
     settings = ZenohSettings(config_file=Path(args.zenoh_config) if args.zenoh_config else None, mode="router",
                              listen=tuple(args.listen.split(",")) if args.listen else None)
+    parent = os.getppid()
     with open_session(settings):
         print(f"zswarm router listening on {args.listen or '(config file endpoints)'}", flush=True)
-        stop.wait()
+        # a launcher's router also ends when it is orphaned, in case its parent-death signal was missed
+        while not stop.wait(0.5):
+            if os.getppid() != parent:
+                print("zswarm router: parent process gone, stopping", flush=True)
+                break
     return 0
 
 
