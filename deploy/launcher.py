@@ -21,7 +21,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from zswarm.deploy.processes import Child, stop_in_order, zswarm_command
+from zswarm.deploy.processes import Child, free_port, stop_in_order, zswarm_command
 from zswarm.deploy.recorder import Recorder
 from zswarm.deploy.results import compute_results, read_world_summary
 from zswarm.errors import ZswarmError
@@ -69,12 +69,6 @@ class LaunchOptions:
     stop: threading.Event = field(default_factory=threading.Event)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _wait_for_port(port: int, timeout: float, host: str = "127.0.0.1") -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -103,7 +97,7 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
         topo = Topology(options.netns, scenario.n_robots)
         port, router_host = ROUTER_PORT, topo.address("router")
     else:
-        port, router_host = _free_port(), "127.0.0.1"
+        port, router_host = free_port(), "127.0.0.1"
     endpoint = f"tcp/{router_host}:{port}"
     swarm = options.swarm or f"run{port}"
     keys = KeySpace(swarm)

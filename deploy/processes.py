@@ -22,6 +22,15 @@ def _die_with_parent() -> None:
         pass  # not Linux: children outlive a SIGKILLed launcher
 
 
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that is free right now (the kernel picks it)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
 def zswarm_command(*args: str) -> list[str]:
     return [sys.executable, "-m", "zswarm.cli", *args]
 

@@ -18,8 +18,8 @@ import time
 
 import numpy as np
 
-from zswarm.deploy.launcher import _free_port, _wait_for_port
-from zswarm.deploy.processes import Child, stop_in_order, zswarm_command
+from zswarm.deploy.launcher import _wait_for_port
+from zswarm.deploy.processes import Child, free_port, stop_in_order, zswarm_command
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus, to_message
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import Mission, RobotPose
@@ -43,7 +43,7 @@ def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str 
     scenario = load_scenario("square-constant")
     scenario_file = out / "scenario.toml"
     write_scenario(scenario_file, scenario)
-    port = _free_port()
+    port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     keys = KeySpace(f"latency{port}")
     channel = f"239.74.163.{{id}}:{20000 + port % 20000}"

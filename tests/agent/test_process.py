@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -18,6 +17,7 @@ import pytest
 from zswarm.agent.core import AgentSettings
 from zswarm.agent.law import unicycle_command
 from zswarm.agent.process import AgentOptions, AgentProcess
+from zswarm.deploy.processes import free_port
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose
@@ -31,12 +31,6 @@ REPO = Path(__file__).resolve().parents[2]
 Q = np.array([[0.6, 0.9], [-0.9, 1.1], [-0.9, -0.7], [1.2, -0.8]])
 TH = np.array([0.3, -0.2, 1.0, 2.5])
 S_TERMS = [0.5, 0.25, 0.75]
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Feeder:
@@ -65,7 +59,7 @@ class Feeder:
 
 @pytest.fixture
 def rig():
-    port = _free_port()
+    port = free_port()
     keys = KeySpace(f"agenttest{port}")
     epoch = time.time() - 5.0
     scenario = load_scenario("square-constant")  # constant u_d: the command does not depend on the tick time
@@ -172,7 +166,7 @@ def test_garbage_on_every_subscribed_key_is_counted_and_survived(rig) -> None:
 
 
 def test_sigterm_stops_the_wheels_and_exits_cleanly() -> None:
-    port = _free_port()
+    port = free_port()
     keys = KeySpace(f"sigterm{port}")
     epoch = time.time() - 5.0
     channel = str(port % 500 + 1000)

@@ -4,22 +4,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import time
 
 import pytest
 
+from zswarm.deploy.processes import free_port
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer, fetch_mission
 from zswarm.protocol.zenoh_session import ZenohConfigError, ZenohSettings, open_session, zenoh_settings
 from zswarm.scenarios.loader import load_scenario, scenario_to_toml
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_settings_layering(tmp_path) -> None:
@@ -44,14 +38,14 @@ def test_bad_config_files_are_named(tmp_path) -> None:
 
 
 def test_a_client_without_router_gets_a_clear_error() -> None:
-    port = _free_port()
+    port = free_port()
     with pytest.raises(ZenohConfigError, match="needs a running router"), \
             open_session(ZenohSettings(mode="client", connect=(f"tcp/127.0.0.1:{port}",))):
         pass
 
 
 def test_a_late_process_gets_the_current_mission(tmp_path) -> None:
-    port = _free_port()
+    port = free_port()
     keys = KeySpace("latejoin")
     toml = scenario_to_toml(load_scenario("paper-unicycle"))
     config = tmp_path / "holder.json5"
@@ -77,7 +71,7 @@ def test_a_late_process_gets_the_current_mission(tmp_path) -> None:
 
 
 def test_a_malformed_mission_reply_is_counted_not_raised() -> None:
-    port = _free_port()
+    port = free_port()
     keys = KeySpace("junk")
     with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))) as holder:
         q = holder.declare_queryable(keys.mission, lambda query: query.reply(keys.mission, b"\x5a\x01\x03\x00junk"))

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -14,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from zswarm.deploy.processes import free_port
 from zswarm.protocol.canbus import open_bus, to_message
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import RobotPose, WorldDiagnostics
@@ -54,14 +54,8 @@ def test_pacer_keeps_absolute_deadlines_without_drift() -> None:
     assert pacer.overruns == 1
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_poses_go_out_over_zenoh_and_can_commands_drive_the_robots(virtual_can) -> None:
-    port = _free_port()
+    port = free_port()
     scenario = load_scenario("paper-unicycle")
     keys = KeySpace("simtest")
     options = SimOptions(duration=1.3, swarm="simtest")
@@ -113,7 +107,7 @@ def test_poses_go_out_over_zenoh_and_can_commands_drive_the_robots(virtual_can) 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_zswarm_sim_stops_cleanly_on_a_signal(sig) -> None:
-    port = _free_port()
+    port = free_port()
     proc = subprocess.Popen(
         [sys.executable, "-m", "zswarm.cli", "sim", "paper-unicycle", "--duration", "60", "--can-interface",
          "virtual", "--zenoh-listen", f"tcp/127.0.0.1:{port}"],
