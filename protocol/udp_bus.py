@@ -17,6 +17,11 @@ Datagram (little-endian, 27 + n bytes): ``0 2s magic b"ZC" | 2 u8 version 1 | 3 
 extended id, bit 1 remote, bit 2 error frame) | 4 u64 sender | 12 f64 timestamp | 20 u32 arbitration
 id | 24 u8 dlc | 25 u8 n | 26 u8[n] data | 26+n u8 0``. Malformed datagrams are counted in
 ``bus.dropped`` and ignored.
+
+Received frames carry the kernel's receive time (SO_TIMESTAMP), as socketcan's do, so a reader that
+was stalled still knows when each frame arrived. Linux switches receive timestamping on for the host
+from a deferred work item when the first socket asks for it; frames that arrive before it has run are
+stamped when read (the first milliseconds after the first bus on an otherwise idle host opens).
 """
 
 from __future__ import annotations

@@ -167,15 +167,26 @@ def test_two_processes_exchange_frames_and_nothing_leaves_the_machine() -> None:
     assert set(seen) == {"lo"}, f"datagrams left through {set(seen) - {'lo'}}"
 
 
+def _lateness_of_stamp(a: can.BusABC, b: can.BusABC, late: float) -> float:
+    """Send a frame on a, read it on b ``late`` seconds later; how far its stamp is from the send time."""
+    a.send(to_message(SetInputVel(1, 1.0)))
+    sent = time.time()
+    time.sleep(late)  # the reader is late, as a stalled world is
+    msg = b.recv(1.0)
+    assert msg is not None
+    return abs(msg.timestamp - sent)
+
+
 def test_zswarm_udp_stamps_frames_when_they_reach_the_host_not_when_they_are_read() -> None:
     config = CanConfig("zswarm_udp", str(os.getpid() % 500 + 1600))
     a, b = open_bus(config, 1), open_bus(config, 1)
     try:
-        a.send(to_message(SetInputVel(1, 1.0)))
-        sent = time.time()
-        time.sleep(0.3)  # the reader is late, as a stalled world is
-        msg = b.recv(1.0)
-        assert msg is not None and abs(msg.timestamp - sent) < 0.05
+        # Linux turns receive timestamping on for the whole host from a deferred work item when the
+        # first socket asks (net_enable_timestamp); until it has run, frames are stamped when read.
+        deadline = time.monotonic() + 5.0
+        while _lateness_of_stamp(a, b, 0.05) > 0.03 and time.monotonic() < deadline:
+            pass
+        assert _lateness_of_stamp(a, b, 0.3) < 0.05
     finally:
         a.shutdown()
         b.shutdown()
