@@ -21,6 +21,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from zswarm.deploy import disturbances
 from zswarm.deploy.processes import Child, free_port, stop_in_order, zswarm_command
 from zswarm.deploy.recorder import Recorder
 from zswarm.deploy.results import compute_results, read_world_summary
@@ -214,7 +215,10 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
     extra = {
         "contacts": world_summary["contacts"] if world_summary else None,
         "wall_touches": world_summary.get("wall_touches") if world_summary else None,
-        "world": {k: world_summary[k] for k in ("real_time_factor", "overruns", "steps")} if world_summary else None,
+        "world": {k: world_summary.get(k) for k in ("real_time_factor", "overruns", "steps", "max_lateness")}
+        if world_summary else None,
+        "disturbances": disturbances.collect(world_summary, recorder.failsafe if recorder else {},
+                                             scenario.robot.watchdog_timeout),
         "agents": {
             str(rid): {
                 "exit_codes": c.exit_codes,
@@ -253,6 +257,8 @@ def describe_launch(summary: dict[str, Any], out: Path) -> str:
         f"  minimum distance {summary['min_distance']:.3f} m; contacts: "
         f"{'unknown (no world summary)' if contacts is None else len(contacts)}; missed ticks per agent: {missed}",
     ]
+    if summary.get("disturbances"):
+        lines.append(f"  {disturbances.describe(summary['disturbances'])}")
     if summary.get("recovered_from"):
         lines.append(f"  recovered from {summary['recovered_from']} (the run did not end cleanly)")
     if summary.get("crashes"):

@@ -1,7 +1,8 @@
 """The launcher's recorder: every robot's pose and the diagnostics, from Zenoh, kept and streamed to disk.
 
 Poses are appended to ``poses.csv`` (flushed every half second), so a crashed launcher still leaves
-what it saw. Malformed messages are counted and dropped.
+what it saw. From the agents' states it keeps each agent's fail-safe episodes (mission time from, to).
+Malformed messages are counted and dropped.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import zenoh
 
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
-from zswarm.protocol.messages import AgentDiagnostics, RobotPose, WorldDiagnostics
+from zswarm.protocol.messages import FLAG_FAILSAFE, AgentDiagnostics, AgentState, RobotPose, WorldDiagnostics
 
 
 class Recorder:
@@ -25,6 +26,8 @@ class Recorder:
         self.poses: dict[int, list[tuple[float, float, float, float, float, float]]] = defaultdict(list)
         self.agent_diag: dict[int, AgentDiagnostics] = {}
         self.world_diag: WorldDiagnostics | None = None
+        self.failsafe: dict[int, list[list[float]]] = defaultdict(list)  # per agent: [from, to] mission times
+        self._in_failsafe: set[int] = set()
         self.dropped = 0
         self._file = (out / "poses.csv").open("w", encoding="utf-8")
         self._file.write("robot,t,x,y,theta,v,r\n")
@@ -33,6 +36,7 @@ class Recorder:
             session.declare_subscriber(keys.all_poses, self._on_pose),
             session.declare_subscriber(f"{keys.prefix}/diag/agent/*", self._on_agent_diag),
             session.declare_subscriber(keys.world_diag, self._on_world_diag),
+            session.declare_subscriber(keys.all_states, self._on_state),
         ]
 
     def _on_pose(self, sample: zenoh.Sample) -> None:
@@ -49,6 +53,23 @@ class Recorder:
             if time.monotonic() - self._last_flush > 0.5:
                 self._file.flush()
                 self._last_flush = time.monotonic()
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        try:
+            rid = self.keys.robot_id_of(str(sample.key_expr), "state")
+            st = AgentState.decode(sample.payload.to_bytes(), robot_id=rid)
+        except ProtocolError:
+            self.dropped += 1
+            return
+        with self.lock:
+            if st.flags & FLAG_FAILSAFE:
+                if rid in self._in_failsafe:
+                    self.failsafe[rid][-1][1] = max(self.failsafe[rid][-1][1], st.mission_time)
+                else:
+                    self._in_failsafe.add(rid)
+                    self.failsafe[rid].append([st.mission_time, st.mission_time])
+            else:
+                self._in_failsafe.discard(rid)
 
     def _on_agent_diag(self, sample: zenoh.Sample) -> None:
         try:

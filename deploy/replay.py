@@ -23,8 +23,8 @@ from zswarm.deploy.results import compute_results
 from zswarm.errors import ZswarmError
 from zswarm.scenarios.loader import load_scenario
 
-LAUNCH_ONLY = ("contacts", "wall_touches", "world", "agents", "exit_codes", "crashes", "events", "interrupted",
-               "zenoh", "can", "recording", "end_time")
+LAUNCH_ONLY = ("contacts", "wall_touches", "world", "disturbances", "agents", "exit_codes", "crashes", "events",
+               "interrupted", "zenoh", "can", "recording", "end_time")
 
 
 def _from_mcap(path: Path) -> tuple[dict[int, list[tuple[float, ...]]], dict[str, Any]]:

@@ -51,6 +51,7 @@ class EmulatedAxis:
         self.velocity = 0.0  # rev/s, actual
         self.position = 0.0  # rev
         self.last_command = -math.inf
+        self.watchdog_trips: list[float] = []  # times the watchdog expired (reported by the run)
         self._next_heartbeat = 0.0
         self._next_encoder = 0.0
 
@@ -86,6 +87,7 @@ class EmulatedAxis:
         if self.state == AxisState.CLOSED_LOOP_CONTROL and now - self.last_command > self.motor.watchdog_timeout:
             self.error |= AxisError.WATCHDOG_TIMER_EXPIRED
             self.state = AxisState.IDLE
+            self.watchdog_trips.append(now)
         running = self.state == AxisState.CLOSED_LOOP_CONTROL and self.control_mode == ControlMode.VELOCITY_CONTROL
         if not running:
             self.velocity = 0.0

@@ -2,7 +2,9 @@
 
 Step k is due at ``start + k * period``; the loop never accumulates sleep errors. A step that starts
 more than one period after its deadline is an overrun; the loop then runs without sleeping until it
-has caught up (the mission clock is never slowed down).
+has caught up (the mission clock is never slowed down). A step later than ``stall_threshold`` starts a
+*stall*, recorded once as (deadline since start, lateness): the loop -- or the whole machine -- was frozen
+for that long, which the run reports rather than hides.
 """
 
 from __future__ import annotations
@@ -13,8 +15,10 @@ from collections.abc import Callable
 
 class Pacer:
     def __init__(self, period: float, clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+                 sleep: Callable[[float], None] = time.sleep, stall_threshold: float = 0.1) -> None:
         self.period, self.clock, self.sleep = period, clock, sleep
+        self.stall_threshold = stall_threshold
+        self.stalls: list[tuple[float, float]] = []  # (deadline - start, lateness), one per stall
         self.start = clock()
         self.k = 0
         self.overruns = 0
@@ -35,6 +39,9 @@ class Pacer:
             self.max_lateness = max(self.max_lateness, late)
             if late > self.period:
                 self.overruns += 1
+            since = due - self.start
+            if late > self.stall_threshold and (not self.stalls or since > sum(self.stalls[-1])):
+                self.stalls.append((since, late))
 
     def elapsed(self) -> float:
         return self.clock() - self.start

@@ -8,7 +8,6 @@ the Zenoh session are always closed.
 from __future__ import annotations
 
 import logging
-import signal
 import threading
 import time
 from contextlib import ExitStack
@@ -36,25 +35,6 @@ class SimOptions:
     swarm: str = "default"
     view: bool = False
     stop: threading.Event = field(default_factory=threading.Event)
-
-
-def install_signal_handlers(stop: threading.Event) -> None:
-    """SIGINT/SIGTERM set ``stop``, once.
-
-    A second signal that lands while the first handler is inside ``Event.set`` (which takes a lock)
-    would deadlock the main thread on that lock -- seen when a SIGKILLed launcher's PR_SET_PDEATHSIG
-    SIGTERM and a second SIGTERM arrived together. Later signals therefore return at once.
-    """
-    fired = [False]
-
-    def handler(signum: int, frame: Any) -> None:
-        if fired[0]:
-            return
-        fired[0] = True
-        stop.set()
-
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
 
 
 def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, options: SimOptions) -> dict[str, Any]:
@@ -113,6 +93,9 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
         "real_time_factor": (world.time - sim_start) / max(wall, 1e-9),
         "overruns": pacer.overruns,
         "max_lateness": pacer.max_lateness,
+        "stalls": [[sim_start + since, late] for since, late in pacer.stalls[:1000]],
+        "watchdog_trips": {str(r.id): sorted({t for axis in r.axes.values() for t in axis.watchdog_trips})
+                           for r in world.robots},
         "contacts": [dict(vars(c)) for c in world.log.contacts],
         "wall_touches": world.log.wall_touches,
         "can": {f"robot{p.robot.id}": {"received": p.received, "malformed": p.malformed, "foreign": p.foreign,

@@ -29,10 +29,11 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     import json
     import logging
 
+    from zswarm.lifecycle import install_signal_handlers
     from zswarm.protocol.canbus import can_config
     from zswarm.protocol.zenoh_session import zenoh_settings
     from zswarm.scenarios.loader import load_scenario
-    from zswarm.sim_bridge.runner import SimOptions, install_signal_handlers, run_sim
+    from zswarm.sim_bridge.runner import SimOptions, run_sim
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     scenario = load_scenario(args.scenario)
@@ -61,10 +62,10 @@ def _cmd_agent(args: argparse.Namespace) -> int:
     from zswarm.agent.core import AgentSettings
     from zswarm.agent.neighbours import NeighbourPolicy
     from zswarm.agent.process import AgentOptions, AgentProcess
+    from zswarm.lifecycle import install_signal_handlers
     from zswarm.protocol.canbus import can_config
     from zswarm.protocol.zenoh_session import zenoh_settings
     from zswarm.scenarios.loader import load_scenario
-    from zswarm.sim_bridge.runner import install_signal_handlers
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     settings = AgentSettings(rate=args.rate, pose_timeout=args.pose_timeout, alpha_dot=args.alpha_dot,
@@ -77,24 +78,18 @@ def _cmd_agent(args: argparse.Namespace) -> int:
 
 
 def _cmd_router(args: argparse.Namespace) -> int:
-    import os
     import threading
 
+    from zswarm.lifecycle import install_signal_handlers
     from zswarm.protocol.zenoh_session import ZenohSettings, open_session
-    from zswarm.sim_bridge.runner import install_signal_handlers
 
     stop = threading.Event()
     install_signal_handlers(stop)
     settings = ZenohSettings(config_file=Path(args.zenoh_config) if args.zenoh_config else None, mode="router",
                              listen=tuple(args.listen.split(",")) if args.listen else None)
-    parent = os.getppid()
     with open_session(settings):
         print(f"zswarm router listening on {args.listen or '(config file endpoints)'}", flush=True)
-        # a launcher's router also ends when it is orphaned, in case its parent-death signal was missed
-        while not stop.wait(0.5):
-            if os.getppid() != parent:
-                print("zswarm router: parent process gone, stopping", flush=True)
-                break
+        stop.wait()
     return 0
 
 
@@ -102,8 +97,8 @@ def _cmd_launch(args: argparse.Namespace) -> int:
     import logging
 
     from zswarm.deploy.launcher import Fault, LaunchOptions, describe_launch, launch
+    from zswarm.lifecycle import install_signal_handlers
     from zswarm.scenarios.loader import load_scenario
-    from zswarm.sim_bridge.runner import install_signal_handlers
 
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
     scenario = load_scenario(args.scenario)
@@ -157,12 +152,12 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     import threading
     import time
 
+    from zswarm.lifecycle import install_signal_handlers
     from zswarm.protocol.keys import KeySpace
     from zswarm.protocol.messages import Mission
     from zswarm.protocol.mission_service import MissionServer
     from zswarm.protocol.zenoh_session import open_session, zenoh_settings
     from zswarm.scenarios.loader import load_scenario, scenario_to_toml
-    from zswarm.sim_bridge.runner import install_signal_handlers
 
     stop = threading.Event()
     install_signal_handlers(stop)

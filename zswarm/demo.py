@@ -11,8 +11,8 @@ import threading
 from pathlib import Path
 
 from zswarm.deploy.launcher import LaunchOptions, describe_launch, launch
+from zswarm.lifecycle import install_signal_handlers
 from zswarm.scenarios.loader import load_scenario
-from zswarm.sim_bridge.runner import install_signal_handlers
 
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "results" / "demo"
 

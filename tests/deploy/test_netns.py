@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from zswarm.deploy import netns
+from zswarm.deploy.disturbances import RECOVERY_TIME, judge
 
 REPO = Path(__file__).resolve().parents[2]
 REASON = netns.unavailable_reason()
@@ -40,7 +41,8 @@ def test_paper_unicycle_converges_across_namespaces(tmp_path) -> None:
     assert not set(topo.namespaces()) & netns.existing()  # removed, also on failure
     summary = json.loads((tmp_path / "summary.json").read_text())
     d = np.loadtxt(tmp_path / "formation_error.csv", delimiter=",", skiprows=1)
-    assert np.max(d[d[:, 0] >= 10.0, 1]) < 0.05
+    j = judge(d[:, 0], d[:, 1], summary["disturbances"], after=8.0, bound=0.05)  # see test_launch.py
+    assert j.undisturbed_fraction >= 0.5 and j.max_error < 0.05 and j.worst_recovery <= RECOVERY_TIME, str(j)
     assert summary["contacts"] == [] and summary["crashes"] == []
     assert summary["zenoh"]["router"] == topo.router_endpoint
     assert bridged > 1000  # the processes really talked across the bridge, host to host

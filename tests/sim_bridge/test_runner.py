@@ -54,6 +54,24 @@ def test_pacer_keeps_absolute_deadlines_without_drift() -> None:
     assert pacer.overruns == 1
 
 
+def test_a_freeze_is_recorded_once_as_a_stall_with_its_length() -> None:
+    clock = FakeClock()
+    pacer = Pacer(0.005, clock=clock, sleep=clock.sleep)
+    for _ in range(100):
+        pacer.wait()
+    clock.t += 0.05  # late, but under the 0.1 s stall threshold
+    for _ in range(100):
+        pacer.wait()
+    assert pacer.stalls == []
+    frozen_at = clock.t - pacer.start
+    clock.t += 0.3  # the machine froze
+    for _ in range(200):  # the catch-up steps are late too, but belong to the same stall
+        pacer.wait()
+    assert len(pacer.stalls) == 1
+    since, late = pacer.stalls[0]
+    assert abs(since - frozen_at) < 0.006 and 0.29 < late < 0.31
+
+
 def test_poses_go_out_over_zenoh_and_can_commands_drive_the_robots(virtual_can) -> None:
     port = free_port()
     scenario = load_scenario("paper-unicycle")
@@ -139,7 +157,7 @@ def test_the_live_view_draws_robots_and_the_desired_formation_headless() -> None
 
 
 def test_a_second_signal_inside_the_first_handler_cannot_deadlock() -> None:
-    from zswarm.sim_bridge.runner import install_signal_handlers
+    from zswarm.lifecycle import install_signal_handlers
 
     class Reentrant(threading.Event):
         calls = 0
