@@ -15,6 +15,10 @@ from typing import Any
 import numpy as np
 
 RECOVERY_TIME = 1.5  # s after a disturbance ends: the paper-unicycle law settles from rest in about 2.5 s
+# A world frozen this long (three quarters of the default 0.2 s pose and watchdog timeouts) has had the
+# agents steering on poses that old; shorter stalls are within the loop's tolerance and only listed in
+# the world's own summary (``world.stalls``, every one over 0.1 s).
+STALL_DISTURBANCE = 0.15  # s
 
 
 def collect(world: Mapping[str, Any] | None, failsafe: Mapping[int, Sequence[Sequence[float]]],
@@ -22,6 +26,8 @@ def collect(world: Mapping[str, Any] | None, failsafe: Mapping[int, Sequence[Seq
     """Disturbances from the world's summary (stalls, watchdog trips) and the agents' fail-safe episodes."""
     out: list[dict[str, Any]] = []
     for start, late in (world or {}).get("stalls", []):
+        if late < STALL_DISTURBANCE:
+            continue
         out.append({"from": start, "to": start + late, "what": f"world frozen for {late:.2f} s"})
     for rid, trips in (world or {}).get("watchdog_trips", {}).items():
         for t in trips:  # the last command arrived one timeout before the trip
@@ -70,14 +76,15 @@ class Judgement:
     max_error: float  # m, largest formation error at undisturbed samples from ``after`` on
     max_error_time: float
     undisturbed_fraction: float  # of the samples from ``after`` on
+    undisturbed_time: float  # s of them
     worst_recovery: float  # s, longest return under the bound after a disturbance (0: none to judge)
     settle_time: float | None  # first time after which e < threshold at every undisturbed sample
     disturbances: str  # ``describe`` of them
 
     def __str__(self) -> str:
         return (f"max e {self.max_error:.4f} m at t={self.max_error_time:.2f} s outside disturbances, "
-                f"{self.undisturbed_fraction:.0%} of the window undisturbed, worst recovery "
-                f"{self.worst_recovery:.2f} s, settle {self.settle_time} s; {self.disturbances}")
+                f"{self.undisturbed_time:.2f} s ({self.undisturbed_fraction:.0%}) of the window undisturbed, "
+                f"worst recovery {self.worst_recovery:.2f} s, settle {self.settle_time} s; {self.disturbances}")
 
 
 def judge(t: np.ndarray, e: np.ndarray, disturbances: Sequence[Mapping[str, Any]], after: float, bound: float,
@@ -93,6 +100,7 @@ def judge(t: np.ndarray, e: np.ndarray, disturbances: Sequence[Mapping[str, Any]
         max_error=float(e[worst]) if worst is not None else float("nan"),
         max_error_time=float(t[worst]) if worst is not None else float("nan"),
         undisturbed_fraction=float(judged.sum() / max(window.sum(), 1)),
+        undisturbed_time=float(judged.sum() * np.median(np.diff(t))) if len(t) > 1 else 0.0,
         worst_recovery=worst_recovery(t, e, disturbances, bound, after=after - recovery, before=t[-1] - recovery),
         settle_time=settle,
         disturbances=describe(disturbances),

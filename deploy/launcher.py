@@ -66,6 +66,7 @@ class LaunchOptions:
     reference: bool = True
     record: bool = False  # MCAP of everything on Zenoh + candump log of every robot's bus
     view: bool = False  # the world's live window
+    live_port: int | None = None  # the Foxglove live WebSocket on 127.0.0.1 (0: any free port)
     netns: str | None = None  # run each process in its own namespace of this prefix (deploy/netns.py)
     stop: threading.Event = field(default_factory=threading.Event)
 
@@ -131,11 +132,18 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
         with open_session(ZenohSettings(mode="client", connect=(endpoint,))) as session:
             recorder = Recorder(session, keys, out)
             epoch = time.time() + options.lead
+            if options.record or options.live_port is not None:
+                from zswarm.deploy.recording import FoxgloveBridge
+
+                mcap_rec = FoxgloveBridge(session, keys, epoch, live_port=options.live_port,
+                                          mcap=out / "recording.mcap" if options.record else None)
+                if mcap_rec.live_port is not None:
+                    print(f"Foxglove live view: open ws://127.0.0.1:{mcap_rec.live_port} in the Foxglove app",
+                          flush=True)
             if options.record:
-                from zswarm.deploy.recording import CanRecording, McapRecording
+                from zswarm.deploy.recording import CanRecording
                 from zswarm.protocol.canbus import CanConfig
 
-                mcap_rec = McapRecording(out / "recording.mcap", session, keys, scenario.n_robots, epoch)
                 ctl = "" if topo is None else f"@{topo.address('ctl')}"
                 can_rec = CanRecording(out / "can.log", CanConfig("zswarm_udp", can_channel + ctl),
                                        list(range(1, scenario.n_robots + 1)))
@@ -200,8 +208,9 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
                 recorder.close()
                 if mcap_rec is not None:
                     mcap_rec.close()
-                    recording = {"mcap": "recording.mcap", "messages": dict(sorted(mcap_rec.counts.items())),
-                                 "dropped": mcap_rec.dropped}
+                    if options.record:
+                        recording = {"mcap": "recording.mcap", "messages": dict(sorted(mcap_rec.counts.items())),
+                                     "dropped": mcap_rec.dropped}
                 if can_rec is not None:
                     can_rec.close()
                     recording["can_log"] = "can.log"

@@ -1,6 +1,8 @@
 """Recordings people can open: everything that crossed Zenoh into MCAP, and the CAN traffic as candump logs.
 
-MCAP (written with the Foxglove SDK, so the Foxglove app opens it): per robot ``/robot<i>/pose``
+One Foxglove SDK context (:class:`FoxgloveBridge`) feeds two optional sinks: an MCAP file, and the SDK's
+live WebSocket server on 127.0.0.1, which the Foxglove app opens with "Open connection"
+(``ws://127.0.0.1:8765``). Both carry the same topics: per robot ``/robot<i>/pose``
 (``foxglove.PoseInFrame`` in frame ``world``) and ``/tf`` (``foxglove.FrameTransform`` world -> robot<i>), so
 robots show in the 3-D panel; and, decoded into typed JSON fields, ``/robot<i>/pose_raw``,
 ``/agent<i>/state``, ``/agent<i>/diagnostics``, ``/world/diagnostics`` and ``/mission``. Each JSON channel
@@ -47,21 +49,37 @@ def _fields(msg: Any) -> dict[str, Any]:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(msg).items()}
 
 
-class McapRecording:
-    def __init__(self, path: Path, session: zenoh.Session, keys: KeySpace, n_robots: int, epoch: float) -> None:
-        self.keys, self.epoch, self.path = keys, epoch, path
+class FoxgloveBridge:
+    """Everything on a swarm's Zenoh keys, as Foxglove topics, into an MCAP file and/or a live WebSocket.
+
+    ``epoch`` (Unix time of mission t = 0) stamps the poses; left None, it is taken from the first
+    mission message seen. Robots' pose channels are made as robots appear.
+    """
+
+    def __init__(self, session: zenoh.Session, keys: KeySpace, epoch: float | None = None,
+                 mcap: Path | None = None, live_port: int | None = None, live_host: str = "127.0.0.1") -> None:
+        if mcap is None and live_port is None:
+            raise ValueError("FoxgloveBridge needs an MCAP path, a live port, or both")
+        self.keys, self.epoch, self.path = keys, epoch, mcap
         self.context = foxglove.Context()
-        self.writer = foxglove.open_mcap(str(path), allow_overwrite=True, context=self.context,
-                                         writer_options=MCAPWriteOptions(chunk_size=32 * 1024))
+        self.writer = None if mcap is None else foxglove.open_mcap(
+            str(mcap), allow_overwrite=True, context=self.context,
+            writer_options=MCAPWriteOptions(chunk_size=32 * 1024))
+        self.server = None if live_port is None else foxglove.start_server(
+            name=f"zswarm {keys.swarm}", host=live_host, port=live_port, context=self.context)
         self.lock = threading.Lock()
         self.counts: dict[str, int] = {}
         self.dropped = 0
         self._tf = FrameTransformChannel("/tf", context=self.context)
-        self._poses = {i: PoseInFrameChannel(f"/robot{i}/pose", context=self.context) for i in range(1, n_robots + 1)}
+        self._poses: dict[int, PoseInFrameChannel] = {}
         self._json: dict[str, foxglove.Channel] = {}
         self._last_flush = time.monotonic()
         self._closed = False
         self._sub = session.declare_subscriber(keys.everything, self._on_sample)
+
+    @property
+    def live_port(self) -> int | None:
+        return None if self.server is None else self.server.port
 
     def _channel(self, topic: str, key: str, kind: str) -> foxglove.Channel:
         ch = self._json.get(topic)
@@ -92,6 +110,8 @@ class McapRecording:
             elif cls is Mission:
                 msg = Mission.decode(payload)
                 topic = "/mission"
+                if self.epoch is None:
+                    self.epoch = msg.start_epoch
             else:
                 msg = cls.decode(payload)
                 topic = "/world/diagnostics"
@@ -105,15 +125,17 @@ class McapRecording:
             self._channel(topic, key, type(msg).__name__).log(json.dumps(_fields(msg)), log_time=now_ns)
             self.counts[topic] = self.counts.get(topic, 0) + 1
             if isinstance(msg, RobotPose):
-                ts = _stamp(self.epoch + msg.stamp)
+                ts = _stamp(now_ns * 1e-9 if self.epoch is None else self.epoch + msg.stamp)
                 half = msg.theta / 2
                 rot = Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half))
+                if msg.robot_id not in self._poses:
+                    self._poses[msg.robot_id] = PoseInFrameChannel(f"/robot{msg.robot_id}/pose", context=self.context)
                 self._poses[msg.robot_id].log(PoseInFrame(timestamp=ts, frame_id="world", pose=Pose(
                     position=Vector3(x=msg.x, y=msg.y, z=0.0), orientation=rot)), log_time=now_ns)
                 tf = FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id=f"robot{msg.robot_id}",
                                     translation=Vector3(x=msg.x, y=msg.y, z=0.0), rotation=rot)
                 self._tf.log(tf, log_time=now_ns)
-            if time.monotonic() - self._last_flush > FLUSH_PERIOD:
+            if self.writer is not None and time.monotonic() - self._last_flush > FLUSH_PERIOD:
                 self.writer.flush()
                 self._last_flush = time.monotonic()
 
@@ -121,7 +143,10 @@ class McapRecording:
         self._sub.undeclare()
         with self.lock:
             self._closed = True
-            self.writer.close()
+            if self.writer is not None:
+                self.writer.close()
+            if self.server is not None:
+                self.server.stop()
 
 
 class _ChannelNamer(can.Listener):

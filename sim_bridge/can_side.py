@@ -13,6 +13,7 @@ the emulated watchdog although the controller never stopped sending.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 
 import can
 
@@ -25,8 +26,11 @@ MAX_FRAMES_PER_POLL = 256
 
 
 class RobotCanPort:
-    def __init__(self, robot: Robot, bus: can.BusABC) -> None:
-        self.robot, self.bus = robot, bus
+    """``on_apply(robot, frame, t)``, if given, sees every command as it takes effect (benchmarks, experiments)."""
+
+    def __init__(self, robot: Robot, bus: can.BusABC,
+                 on_apply: Callable[[Robot, Frame, float], None] | None = None) -> None:
+        self.robot, self.bus, self.on_apply = robot, bus, on_apply
         self.received = 0
         self.malformed = 0
         self.foreign = 0
@@ -59,7 +63,10 @@ class RobotCanPort:
             self._pending.append((arrival, frame))
         while self._pending and self._pending[0][0] <= now + step:
             arrival, frame = self._pending.popleft()
-            self.robot.axes[frame.node_id].handle(frame, min(arrival, now + step))
+            at = min(arrival, now + step)
+            self.robot.axes[frame.node_id].handle(frame, at)
+            if self.on_apply is not None:
+                self.on_apply(self.robot, frame, at)
 
     def publish(self, now: float) -> None:
         """Send the heartbeats and encoder estimates that are due."""

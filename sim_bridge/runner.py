@@ -1,8 +1,9 @@
 """``zswarm sim``: the world in real time on the mission clock, CAN in, poses out over Zenoh.
 
 Physics at ``rate`` Hz (default 200) on absolute deadlines; poses at ``pose_rate`` Hz (default 100)
-stamped with mission time; world diagnostics once a second. SIGINT/SIGTERM stop the loop; buses and
-the Zenoh session are always closed.
+stamped with mission time; world diagnostics once a second. A step computes the world at t + dt;
+its poses, encoder estimates and heartbeats go out once the clock has reached t + dt, never ahead of
+it. SIGINT/SIGTERM stop the loop; buses and the Zenoh session are always closed.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,13 +19,27 @@ from typing import Any
 from zswarm.protocol.canbus import CanConfig, open_bus
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import RobotPose, WorldDiagnostics
+from zswarm.protocol.odrive import Frame
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.scenarios.model import Scenario
 from zswarm.sim_bridge.can_side import RobotCanPort
 from zswarm.sim_bridge.pacer import Pacer
-from zswarm.sim_bridge.world import World
+from zswarm.sim_bridge.world import Robot, World
 
 log = logging.getLogger("zswarm.sim")
+
+
+@dataclass
+class SimHooks:
+    """Where a benchmark or an experiment looks into (or pokes) the running world; all optional.
+
+    ``before_step(world)`` runs before each physics step, ``after_poses(world)`` after each pose
+    publication, ``on_apply(robot, frame, t)`` as each CAN command takes effect.
+    """
+
+    before_step: Callable[[World], None] | None = None
+    after_poses: Callable[[World], None] | None = None
+    on_apply: Callable[[Robot, Frame, float], None] | None = None
 
 
 @dataclass
@@ -35,6 +51,7 @@ class SimOptions:
     swarm: str = "default"
     view: bool = False
     stop: threading.Event = field(default_factory=threading.Event)
+    hooks: SimHooks = field(default_factory=SimHooks)
 
 
 def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, options: SimOptions) -> dict[str, Any]:
@@ -48,7 +65,7 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
         for robot in world.robots:
             bus = open_bus(can_config, robot.id)
             stack.callback(bus.shutdown)
-            ports.append(RobotCanPort(robot, bus))
+            ports.append(RobotCanPort(robot, bus, options.hooks.on_apply))
         session = stack.enter_context(open_session(zenoh))
         pose_pubs = [session.declare_publisher(keys.pose(r.id)) for r in world.robots]
         diag_pub = session.declare_publisher(keys.world_diag)
@@ -67,7 +84,10 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
         while not options.stop.is_set() and world.time < duration:
             for port in ports:
                 port.poll(world.time, start_epoch)
+            if options.hooks.before_step is not None:
+                options.hooks.before_step(world)
             world.step()
+            pacer.wait()  # the step's results go out at the time they describe, never ahead of it
             for port in ports:
                 port.publish(world.time)
             if world.steps % pose_every == 0:
@@ -76,6 +96,8 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
                     v, r = robot.body_speeds()
                     x, y, th = robot.pose
                     pub.put(RobotPose(robot.id, seq, world.time, x, y, th, v, r).encode())
+                if options.hooks.after_poses is not None:
+                    options.hooks.after_poses(world)
             if world.steps % diag_every == 0:
                 rtf = (world.time - sim_start) / max(pacer.elapsed(), 1e-9)
                 recent = tuple((c.a, c.b, c.start, c.peak_impulse) for c in world.log.contacts[-16:])
@@ -85,7 +107,6 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
                          len(world.log.contacts))
             if view is not None and world.steps % max(1, round(options.rate / 20)) == 0:
                 view.update()
-            pacer.wait()
         wall = pacer.elapsed()
     return {
         "steps": world.steps,

@@ -5,8 +5,9 @@ in a launch. Every second, after the formation has settled, one robot's heading 
 at a known physics step. Its agent sees the kick in its next pose and answers with a heading-rate
 change of about d * 0.6 = 3 rad/s, i.e. a Set_Input_Vel jump of about 1 rev/s at each wheel. The latency
 is the time from the first pose publication that carries the kick to the physics step at which the
-world applies the first Set_Input_Vel reflecting it: pose publication, Zenoh via the router, the
-agent's tick phase (0-20 ms at 50 Hz), the law, CAN over the loopback bus, the world's poll.
+world applies the first Set_Input_Vel reflecting it (its arrival on the world's bus): pose publication,
+Zenoh via the router, the agent's tick phase (0-20 ms at 50 Hz), the law, CAN over the loopback bus.
+The world is ``zswarm sim``'s own loop (``run_sim``), watched and kicked through its ``SimHooks``.
 """
 
 from __future__ import annotations
@@ -20,19 +21,56 @@ import numpy as np
 
 from zswarm.deploy.launcher import _wait_for_port
 from zswarm.deploy.processes import Child, free_port, stop_in_order, zswarm_command
-from zswarm.protocol.canbus import CanConfig, from_message, open_bus, to_message
+from zswarm.protocol.canbus import CanConfig
 from zswarm.protocol.keys import KeySpace
-from zswarm.protocol.messages import Mission, RobotPose
+from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer
-from zswarm.protocol.odrive import SetInputVel
+from zswarm.protocol.odrive import Frame, SetInputVel
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.reference.outputs import write_scenario
 from zswarm.scenarios.loader import load_scenario, scenario_to_toml
-from zswarm.sim_bridge.pacer import Pacer
-from zswarm.sim_bridge.world import World
+from zswarm.sim_bridge.runner import SimHooks, SimOptions, run_sim
+from zswarm.sim_bridge.world import Robot, World
 
 KICK = 0.6
 THRESHOLD = 0.4  # rev/s
+
+
+class KickWatch:
+    """Kicks one robot's heading about every second after ``settle``; times the first wheel command answering it.
+
+    Each kick lands at a random phase of the agents' 20 ms tick grid (seeded), so the tick phase is
+    sampled uniformly instead of at one phase locked to the mission clock.
+    """
+
+    def __init__(self, settle: float, seed: int = 1) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.next_kick, self.k = settle + self.rng.uniform(0.0, 0.02), 0
+        self.kick: dict | None = None
+        self.last_cmd: dict[int, float] = {}
+        self.samples: list[float] = []
+
+    def before_step(self, world: World) -> None:
+        if world.time >= self.next_kick and self.kick is None:
+            robot = world.robots[self.k % len(world.robots)]
+            robot.body.angle += KICK
+            self.kick = {"robot": robot.id, "published": None}
+            self.k += 1
+            self.next_kick = float(np.floor(self.next_kick)) + 1.0 + self.rng.uniform(0.0, 0.02)
+
+    def after_poses(self, world: World) -> None:
+        if self.kick is not None and self.kick["published"] is None:
+            self.kick["published"] = world.time
+
+    def on_apply(self, robot: Robot, frame: Frame, t: float) -> None:
+        if not isinstance(frame, SetInputVel) or frame.node_id != robot.right.node_id:
+            return
+        kick = self.kick
+        if (kick is not None and kick["robot"] == robot.id and kick["published"] is not None
+                and abs(frame.velocity - self.last_cmd.get(robot.id, 0.0)) > THRESHOLD):
+            self.samples.append(t - kick["published"])
+            self.kick = None
+        self.last_cmd[robot.id] = frame.velocity
 
 
 def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str = "/tmp/zswarm-bench-latency") -> int:
@@ -45,15 +83,16 @@ def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str 
     write_scenario(scenario_file, scenario)
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
+    client = ZenohSettings(mode="client", connect=(endpoint,))
     keys = KeySpace(f"latency{port}")
     channel = f"239.74.163.{{id}}:{20000 + port % 20000}"
     router = Child("router", zswarm_command("router", "--listen", endpoint), out / "router.log")
     router.start()
     _wait_for_port(port, 20)
     agents: list[Child] = []
-    samples: list[float] = []
+    watch = KickWatch(settle)
     try:
-        with open_session(ZenohSettings(mode="client", connect=(endpoint,))) as session:
+        with open_session(client) as session:
             epoch = time.time() + 4.0
             server = MissionServer(session, keys, Mission(epoch, 1, scenario_to_toml(scenario)))
             for rid in range(1, 5):
@@ -62,54 +101,12 @@ def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str 
                     "--zenoh-connect", endpoint, "--can-interface", "zswarm_udp", "--can-channel", channel),
                     out / f"agent{rid}.log"))
                 agents[-1].start()
-            world = World(scenario)
-            buses = [open_bus(CanConfig("zswarm_udp", channel), r.id) for r in world.robots]
-            pubs = [session.declare_publisher(keys.pose(r.id)) for r in world.robots]
-            last_cmd = {r.id: 0.0 for r in world.robots}
-            kick: dict | None = None
-            world.time = time.time() - epoch
-            pacer = Pacer(world.dt)
-            next_kick, k = settle, 0
-            seq = 0
             try:
-                while world.time < duration:
-                    for robot, bus in zip(world.robots, buses, strict=True):
-                        for _ in range(64):
-                            msg = bus.recv(0.0)
-                            if msg is None:
-                                break
-                            frame = from_message(msg)
-                            axis = robot.axes.get(frame.node_id)
-                            if axis is None:
-                                continue
-                            axis.handle(frame, world.time)
-                            if isinstance(frame, SetInputVel) and frame.node_id == robot.right.node_id:
-                                if (kick is not None and kick["robot"] == robot.id and kick["published"] is not None
-                                        and abs(frame.velocity - last_cmd[robot.id]) > THRESHOLD):
-                                    samples.append(world.time - kick["published"])
-                                    kick = None
-                                last_cmd[robot.id] = frame.velocity
-                    if world.time >= next_kick and kick is None:
-                        robot = world.robots[k % 4]
-                        robot.body.angle += KICK
-                        kick = {"robot": robot.id, "published": None}
-                        k += 1
-                        next_kick += 1.0
-                    world.step()
-                    for robot, bus in zip(world.robots, buses, strict=True):  # heartbeats keep agents content
-                        for f in robot.right.due_frames(world.time) + robot.left.due_frames(world.time):
-                            bus.send(to_message(f))
-                    if world.steps % 2 == 0:
-                        seq += 1
-                        for robot, pub in zip(world.robots, pubs, strict=True):
-                            v, r = robot.body_speeds()
-                            pub.put(RobotPose(robot.id, seq, world.time, *robot.pose, v, r).encode())
-                        if kick is not None and kick["published"] is None:
-                            kick["published"] = world.time
-                    pacer.wait()
+                hooks = SimHooks(before_step=watch.before_step, after_poses=watch.after_poses,
+                                 on_apply=watch.on_apply)
+                world = run_sim(scenario, CanConfig("zswarm_udp", channel), client,
+                                SimOptions(duration=duration, start_epoch=epoch, swarm=keys.swarm, hooks=hooks))
             finally:
-                for bus in buses:
-                    bus.shutdown()
                 stop_in_order([agents])
                 server.close()
     finally:
@@ -117,10 +114,14 @@ def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str 
             if a.running:
                 a.signal(signal.SIGKILL)
         stop_in_order([[router]])
-    lat = np.array(samples) * 1e3
+    lat = np.array(watch.samples) * 1e3
     print(f"machine: {platform.machine()} {os.cpu_count()} cpus, Python {platform.python_version()}")
-    print("pose-in-world -> wheel-applied-in-world latency, 4 agents at 50 Hz, world at 200 Hz, via the router:")
+    print("pose-in-world -> wheel-command-in-world latency, 4 agents at 50 Hz, world at 200 Hz, via the router:")
+    if len(lat) == 0:
+        print(f"  no kick was answered (see the agents' logs in {out})")
+        return 1
     print(f"  {len(lat)} kicks: p50 {np.percentile(lat, 50):.1f} ms, p99 {np.percentile(lat, 99):.1f} ms, "
           f"min {lat.min():.1f} ms, max {lat.max():.1f} ms")
-    print("  (includes the agent's tick phase, uniform in 0..20 ms at 50 Hz, and the world's 5 ms step)")
+    print("  (includes the agent's tick phase, uniform in 0..20 ms at 50 Hz, and the pose period of 10 ms)")
+    print(f"  world: real-time factor {world['real_time_factor']:.3f}, {len(world['stalls'])} stalls over 0.1 s")
     return 0

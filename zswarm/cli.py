@@ -107,10 +107,32 @@ def _cmd_launch(args: argparse.Namespace) -> int:
     agent_args = ["--alpha-dot", args.alpha_dot, "--rate", str(args.rate)]
     options = LaunchOptions(out=args.out, duration=args.duration, agents=agents, swarm=args.swarm, faults=faults,
                             agent_args=agent_args, progress=not args.quiet, record=args.record, view=args.view,
-                            netns=args.netns)
+                            netns=args.netns, live_port=args.live)
     install_signal_handlers(options.stop)
     summary = launch(scenario, options)
     print(describe_launch(summary, args.out))
+    return 0
+
+
+def _cmd_live(args: argparse.Namespace) -> int:
+    import threading
+
+    from zswarm.deploy.recording import FoxgloveBridge
+    from zswarm.lifecycle import install_signal_handlers
+    from zswarm.protocol.keys import KeySpace
+    from zswarm.protocol.zenoh_session import open_session, zenoh_settings
+
+    stop = threading.Event()
+    install_signal_handlers(stop)
+    with open_session(zenoh_settings(args)) as session:
+        bridge = FoxgloveBridge(session, KeySpace(args.swarm), live_port=args.port, mcap=args.mcap)
+        try:
+            where = f"ws://127.0.0.1:{bridge.live_port}"
+            print(f"zswarm live: swarm {args.swarm!r} on {where} (Foxglove: Open connection)", flush=True)
+            stop.wait()
+        finally:
+            bridge.close()
+    print(f"zswarm live: {sum(bridge.counts.values())} messages bridged, {bridge.dropped} malformed dropped")
     return 0
 
 
@@ -277,6 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="MCAP of everything on Zenoh (Foxglove) and a candump log of every robot's bus")
     launch.add_argument("--view", action="store_true",
                         help="the world's live window: robots, headings, desired formation, contacts (needs a display)")
+    launch.add_argument("--live", type=int, nargs="?", const=8765, default=None, metavar="PORT",
+                        help="Foxglove live WebSocket on 127.0.0.1:PORT (default 8765; 0 picks a free port)")
     launch.add_argument("--netns", default=None, metavar="PREFIX",
                         help="each process in its own network namespace PREFIX-* (zswarm netns up); "
                              "run the launcher itself in PREFIX-ctl")
@@ -287,6 +311,13 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("folder", type=Path, help="a launch results folder (poses.csv or recording.mcap)")
     plot.add_argument("--out", type=Path, default=None, help="write there instead of into the folder")
     plot.set_defaults(func=_cmd_plot)
+
+    live = sub.add_parser("live", help="a running swarm, live in Foxglove (WebSocket on 127.0.0.1), until stopped")
+    live.add_argument("--swarm", default="default", help="swarm name (the Zenoh key prefix)")
+    live.add_argument("--port", type=int, default=8765, help="WebSocket port on 127.0.0.1 (0: any free port)")
+    live.add_argument("--mcap", type=Path, default=None, help="also record what is bridged into this MCAP file")
+    add_zenoh_arguments(live)
+    live.set_defaults(func=_cmd_live)
 
     rep = sub.add_parser("replay", help="re-publish a recording on Zenoh at recorded pace")
     rep.add_argument("file", type=Path, help="a recording.mcap")

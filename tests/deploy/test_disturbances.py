@@ -8,7 +8,7 @@ from zswarm.deploy.disturbances import RECOVERY_TIME, collect, describe, judge, 
 
 
 def test_stalls_watchdog_trips_and_failsafe_episodes_are_collected_in_time_order() -> None:
-    world = {"stalls": [[7.5, 0.27]], "watchdog_trips": {"7": [7.95], "2": []}}
+    world = {"stalls": [[3.0, 0.12], [7.5, 0.27]], "watchdog_trips": {"7": [7.95], "2": []}}  # 0.12 s: tolerated
     found = collect(world, {3: [[7.7, 7.76]]}, watchdog_timeout=0.2)
     assert [d["what"] for d in found] == ["world frozen for 0.27 s", "agent 3: fail-safe, no pose of its own",
                                           "robot 7: axis watchdog expired"]
@@ -41,6 +41,7 @@ def test_a_run_is_judged_outside_its_disturbances_and_by_its_recoveries() -> Non
     j = judge(t, e, d, after=10.0, bound=0.05)
     assert j.max_error < 0.05 and j.settle_time is not None and abs(j.settle_time - 1.70) < 0.011
     assert abs(j.worst_recovery - 0.33) < 0.011 and 0.63 < j.undisturbed_fraction < 0.66  # 11.0-12.77 of 10-15 s
+    assert abs(j.undisturbed_time - 3.22) < 0.02
     blind = judge(t, e, [], after=10.0, bound=0.05)  # unreported, the same bump is a failure
     assert blind.max_error == 0.08 and abs(blind.max_error_time - 11.01) < 0.011 and blind.settle_time > 11.5
     assert "1 disturbance(s)" in str(j)

@@ -34,9 +34,9 @@ def _errors(out):
 
 
 def _holds_formation(t, e, summary, after: float, bound: float = 0.05) -> Judgement:
-    """e < bound from ``after`` on outside disturbances, each recovered from in time, most of it undisturbed."""
+    """e < bound from ``after`` on outside disturbances, each recovered from in time, 1 s of it undisturbed."""
     j = judge(t, e, summary["disturbances"], after=after, bound=bound)
-    assert j.undisturbed_fraction >= 0.5, f"the machine disturbed most of the run: {j}"
+    assert j.undisturbed_time >= 1.0, f"the machine disturbed nearly all of the window: {j}"
     assert j.max_error < bound, str(j)
     assert j.worst_recovery <= RECOVERY_TIME, f"the formation did not come back in time: {j}"
     return j

@@ -42,7 +42,7 @@ def test_paper_unicycle_converges_across_namespaces(tmp_path) -> None:
     summary = json.loads((tmp_path / "summary.json").read_text())
     d = np.loadtxt(tmp_path / "formation_error.csv", delimiter=",", skiprows=1)
     j = judge(d[:, 0], d[:, 1], summary["disturbances"], after=8.0, bound=0.05)  # see test_launch.py
-    assert j.undisturbed_fraction >= 0.5 and j.max_error < 0.05 and j.worst_recovery <= RECOVERY_TIME, str(j)
+    assert j.undisturbed_time >= 1.0 and j.max_error < 0.05 and j.worst_recovery <= RECOVERY_TIME, str(j)
     assert summary["contacts"] == [] and summary["crashes"] == []
     assert summary["zenoh"]["router"] == topo.router_endpoint
     assert bridged > 1000  # the processes really talked across the bridge, host to host

@@ -1,0 +1,73 @@
+"""The Foxglove live view: a swarm's Zenoh traffic served on the Foxglove WebSocket protocol, read by a client."""
+
+from __future__ import annotations
+
+import json
+import struct
+import threading
+
+import pytest
+from websockets.sync.client import connect
+
+from zswarm.deploy.processes import free_port
+from zswarm.deploy.recording import FoxgloveBridge
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.messages import RobotPose
+from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+
+# the Foxglove WebSocket protocol (github.com/foxglove/ws-protocol, docs/spec.md); the SDK's server
+# names it foxglove.sdk.v1, the protocol's own servers foxglove.websocket.v1; a client offers both
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+
+
+def test_robots_appear_live_with_their_poses_and_frames() -> None:
+    keys = KeySpace("livetest")
+    stop = threading.Event()
+    with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{free_port()}",))) as session:
+        bridge = FoxgloveBridge(session, keys, epoch=1.7e9, live_port=0)
+        pub = session.declare_publisher(keys.pose(2))
+
+        def publish() -> None:
+            seq = 0
+            while not stop.wait(0.02):
+                seq += 1
+                pub.put(RobotPose(2, seq, seq * 0.02, 1.5, -0.5, 0.3, 0.2, 0.0).encode())
+
+        feeder = threading.Thread(target=publish, daemon=True)
+        feeder.start()
+        try:
+            with connect(f"ws://127.0.0.1:{bridge.live_port}", subprotocols=SUBPROTOCOLS, open_timeout=5) as ws:
+                assert ws.subprotocol in SUBPROTOCOLS
+                channels: dict[str, dict] = {}
+                info = None
+                while not {"/robot2/pose_raw", "/robot2/pose", "/tf"} <= set(channels):
+                    msg = json.loads(ws.recv(timeout=5))
+                    if msg["op"] == "serverInfo":
+                        info = msg
+                    elif msg["op"] == "advertise":
+                        channels.update({c["topic"]: c for c in msg["channels"]})
+                assert info is not None and info["name"] == "zswarm livetest"
+                assert channels["/robot2/pose"]["schemaName"] == "foxglove.PoseInFrame"
+                assert channels["/tf"]["schemaName"] == "foxglove.FrameTransform"
+                raw = channels["/robot2/pose_raw"]
+                assert raw["encoding"] == "json"
+                ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": raw["id"]}]}))
+                while True:
+                    frame = ws.recv(timeout=5)
+                    if isinstance(frame, bytes) and frame[0] == 0x01:  # message data
+                        sub_id, _log_time = struct.unpack_from("<IQ", frame, 1)
+                        assert sub_id == 7
+                        fields = json.loads(frame[13:])
+                        break
+                assert fields["robot_id"] == 2 and fields["x"] == 1.5 and fields["theta"] == 0.3
+        finally:
+            stop.set()
+            feeder.join(2)
+            bridge.close()
+    assert bridge.counts["/robot2/pose_raw"] > 0 and bridge.dropped == 0
+
+
+def test_a_bridge_without_a_sink_is_refused() -> None:
+    with (open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{free_port()}",))) as session,
+          pytest.raises(ValueError, match="an MCAP path, a live port, or both")):
+        FoxgloveBridge(session, KeySpace("x"))
