@@ -24,6 +24,7 @@ demo: $(STAMP)
 	$(VENV)/bin/zswarm demo
 
 test: $(STAMP)
+	$(VENV)/bin/ruff check .
 	$(VENV)/bin/python -m pytest -q
 
 lint: $(STAMP)

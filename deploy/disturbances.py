@@ -35,7 +35,8 @@ def collect(world: Mapping[str, Any] | None, failsafe: Mapping[int, Sequence[Seq
     for rid, episodes in failsafe.items():
         for a, b in episodes:
             out.append({"from": a, "to": b, "what": f"agent {rid}: fail-safe, no pose of its own"})
-    return sorted(out, key=lambda d: (d["from"], d["what"]))
+    # before the mission starts nothing moves: agents waiting for their first pose are not disturbed
+    return sorted((d for d in out if d["to"] >= 0.0), key=lambda d: (d["from"], d["what"]))
 
 
 def undisturbed(t: np.ndarray, disturbances: Sequence[Mapping[str, Any]],

@@ -9,7 +9,7 @@ from zswarm.deploy.disturbances import RECOVERY_TIME, collect, describe, judge, 
 
 def test_stalls_watchdog_trips_and_failsafe_episodes_are_collected_in_time_order() -> None:
     world = {"stalls": [[3.0, 0.12], [7.5, 0.27]], "watchdog_trips": {"7": [7.95], "2": []}}  # 0.12 s: tolerated
-    found = collect(world, {3: [[7.7, 7.76]]}, watchdog_timeout=0.2)
+    found = collect(world, {3: [[-1.8, -1.7], [7.7, 7.76]]}, watchdog_timeout=0.2)  # -1.8: before the start
     assert [d["what"] for d in found] == ["world frozen for 0.27 s", "agent 3: fail-safe, no pose of its own",
                                           "robot 7: axis watchdog expired"]
     assert found[0]["to"] == 7.5 + 0.27 and abs(found[2]["from"] - 7.75) < 1e-12
