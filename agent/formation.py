@@ -143,6 +143,14 @@ class Formation:
         rot, _ = _rotation(rho)
         return (1.0 + self.expand_rate * e) * self._shape(mu) @ rot.T
 
+    def placed(self, eta: Sequence[float] | np.ndarray, centroid: np.ndarray) -> np.ndarray:
+        """p_i(eta) moved so their centroid is ``centroid``: where the robots should be, shape (N, 2).
+
+        The law fixes only the shape (every term is relative), so a view draws it at the robots' centroid.
+        """
+        p = self.positions(eta)
+        return p - p.mean(axis=0) + np.asarray(centroid, dtype=float)
+
     def positions_jacobian(self, eta: Sequence[float] | np.ndarray) -> np.ndarray:
         """dp_i/deta, shape (N, 2, m)."""
         e, rho, mu = self._split(eta)

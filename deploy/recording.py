@@ -2,11 +2,16 @@
 
 One Foxglove SDK context (:class:`FoxgloveBridge`) feeds two optional sinks: an MCAP file, and the SDK's
 live WebSocket server on 127.0.0.1, which the Foxglove app opens with "Open connection"
-(``ws://127.0.0.1:8765``). Both carry the same topics: per robot ``/robot<i>/pose``
-(``foxglove.PoseInFrame`` in frame ``world``) and ``/tf`` (``foxglove.FrameTransform`` world -> robot<i>), so
-robots show in the 3-D panel; and, decoded into typed JSON fields, ``/robot<i>/pose_raw``,
-``/agent<i>/state``, ``/agent<i>/diagnostics``, ``/world/diagnostics`` and ``/mission``. Each JSON channel
-carries its Zenoh key and message type in its metadata, which is what ``zswarm replay`` re-publishes.
+(``ws://127.0.0.1:8765``). Both carry the same topics:
+
+- per robot ``/robot<i>/pose`` (``foxglove.PoseInFrame`` in frame ``world``) and ``/tf``
+  (``foxglove.FrameTransform`` world -> robot<i>), so robots show in the 3-D panel;
+- ``/formation/desired`` (``foxglove.PosesInFrame``): p_i(eta(t)) of the mission's scenario placed at the
+  robots' centroid, headings along u_d, once per complete set of poses;
+- decoded into typed JSON fields: ``/robot<i>/pose_raw``, ``/agent<i>/state``, ``/agent<i>/diagnostics``,
+  ``/world/diagnostics`` (with the contacts) and ``/mission``. Each JSON channel carries its Zenoh key
+  and message type in its metadata, which is what ``zswarm replay`` re-publishes.
+
 Small chunks (32 KiB) and a flush every half second keep a killed run's file readable up to the last
 half second (:func:`read_mcap` reads a file without its summary, as a killed writer leaves it).
 
@@ -28,9 +33,9 @@ from typing import Any
 import can
 import foxglove
 import zenoh
-from foxglove.channels import FrameTransformChannel, PoseInFrameChannel
+from foxglove.channels import FrameTransformChannel, PoseInFrameChannel, PosesInFrameChannel
 from foxglove.mcap import MCAPWriteOptions
-from foxglove.messages import FrameTransform, Pose, PoseInFrame, Quaternion, Timestamp, Vector3
+from foxglove.messages import FrameTransform, Pose, PoseInFrame, PosesInFrame, Quaternion, Timestamp, Vector3
 
 from zswarm.errors import ProtocolError
 from zswarm.protocol.canbus import CanConfig, open_bus
@@ -72,6 +77,10 @@ class FoxgloveBridge:
         self.dropped = 0
         self._tf = FrameTransformChannel("/tf", context=self.context)
         self._poses: dict[int, PoseInFrameChannel] = {}
+        self._desired = PosesInFrameChannel("/formation/desired", context=self.context)
+        self._scenario: Any = None  # the latest mission's, for the desired formation
+        self._mission_seq = -1
+        self._latest: dict[int, RobotPose] = {}
         self._json: dict[str, foxglove.Channel] = {}
         self._last_flush = time.monotonic()
         self._closed = False
@@ -112,6 +121,8 @@ class FoxgloveBridge:
                 topic = "/mission"
                 if self.epoch is None:
                     self.epoch = msg.start_epoch
+                if msg.mission_seq > self._mission_seq:
+                    self._mission_seq, self._scenario = msg.mission_seq, msg.scenario()
             else:
                 msg = cls.decode(payload)
                 topic = "/world/diagnostics"
@@ -135,9 +146,30 @@ class FoxgloveBridge:
                 tf = FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id=f"robot{msg.robot_id}",
                                     translation=Vector3(x=msg.x, y=msg.y, z=0.0), rotation=rot)
                 self._tf.log(tf, log_time=now_ns)
+                self._latest[msg.robot_id] = msg
+                self._log_desired(msg, ts, now_ns)
             if self.writer is not None and time.monotonic() - self._last_flush > FLUSH_PERIOD:
                 self.writer.flush()
                 self._last_flush = time.monotonic()
+
+    def _log_desired(self, last: RobotPose, ts: Timestamp, now_ns: int) -> None:
+        """Once the last robot's pose of a round is in, where the formation wants every robot to be."""
+        sc = self._scenario
+        if sc is None or last.robot_id != sc.n_robots or len(self._latest) < sc.n_robots:
+            return
+        poses = [self._latest.get(i) for i in range(1, sc.n_robots + 1)]
+        if any(p is None for p in poses):
+            return
+        t = max(last.stamp, 0.0)
+        eta, _ = sc.schedule.eta_at(sc.eta0, sc.gamma, t)
+        centroid = [sum(p.x for p in poses) / len(poses), sum(p.y for p in poses) / len(poses)]
+        u = sc.u_d.at(t)
+        half = math.atan2(float(u[1]), float(u[0])) / 2
+        rot = Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half))
+        desired = sc.formation.placed(eta, centroid)
+        self._desired.log(PosesInFrame(timestamp=ts, frame_id="world", poses=[
+            Pose(position=Vector3(x=float(x), y=float(y), z=0.0), orientation=rot) for x, y in desired]),
+            log_time=now_ns)
 
     def close(self) -> None:
         self._sub.undeclare()

@@ -34,9 +34,9 @@ class LiveView:
         ax.clear()
         poses = w.poses()
         touching = {i for c in w.log.contacts if c.end is None for i in (c.a, c.b)}
-        eta = w.scenario.schedule.at(max(w.time, 0.0))
-        desired = w.scenario.formation.positions(eta)
-        desired = desired - desired.mean(axis=0) + poses[:, :2].mean(axis=0)
+        sc = w.scenario
+        eta, _ = sc.schedule.eta_at(sc.eta0, sc.gamma, max(w.time, 0.0))
+        desired = sc.formation.placed(eta, poses[:, :2].mean(axis=0))
         ax.plot(desired[:, 0], desired[:, 1], "x", color="0.5", label="desired formation")
         radius = w.scenario.robot.body_radius
         for robot, (x, y, th) in zip(w.robots, poses, strict=True):

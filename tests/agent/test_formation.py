@@ -63,3 +63,10 @@ def test_formation_error_is_zero_in_formation_and_ignores_translation(paper_form
     assert formation_error(q, paper_formation.offsets(eta), adj) == pytest.approx(0.0, abs=1e-14)
     q[0] += [0.3, 0.4]  # one robot 0.5 m off: 6 of the 12 ordered pairs see it
     assert formation_error(q, paper_formation.offsets(eta), adj) == pytest.approx(np.sqrt(6 * 0.25 / 12))
+
+
+def test_placed_keeps_the_shape_and_moves_its_centroid(paper_formation) -> None:
+    placed = paper_formation.placed([1.0], np.array([3.0, -2.0]))
+    np.testing.assert_allclose(placed.mean(axis=0), [3.0, -2.0], atol=1e-12)
+    p = paper_formation.positions([1.0])
+    np.testing.assert_allclose(placed[:, None] - placed[None], p[:, None] - p[None], atol=1e-12)
