@@ -37,12 +37,16 @@ from foxglove.channels import FrameTransformChannel, PoseInFrameChannel, PosesIn
 from foxglove.mcap import MCAPWriteOptions
 from foxglove.messages import FrameTransform, Pose, PoseInFrame, PosesInFrame, Quaternion, Timestamp, Vector3
 
-from zswarm.errors import ProtocolError
+from zswarm.errors import ProtocolError, ZswarmError
 from zswarm.protocol.canbus import CanConfig, open_bus
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import MESSAGE_TYPES, AgentDiagnostics, AgentState, Mission, RobotPose, message_type
 
 FLUSH_PERIOD = 0.5
+
+
+class LiveViewError(ZswarmError, OSError):
+    """The Foxglove live WebSocket could not be served (the port is taken, ...)."""
 
 
 def _stamp(seconds: float) -> Timestamp:
@@ -70,8 +74,16 @@ class FoxgloveBridge:
         self.writer = None if mcap is None else foxglove.open_mcap(
             str(mcap), allow_overwrite=True, context=self.context,
             writer_options=MCAPWriteOptions(chunk_size=32 * 1024))
-        self.server = None if live_port is None else foxglove.start_server(
-            name=f"zswarm {keys.swarm}", host=live_host, port=live_port, context=self.context)
+        self.server = None
+        if live_port is not None:
+            try:
+                self.server = foxglove.start_server(name=f"zswarm {keys.swarm}", host=live_host, port=live_port,
+                                                    context=self.context)
+            except RuntimeError as err:
+                if self.writer is not None:
+                    self.writer.close()
+                raise LiveViewError(f"Foxglove live view on {live_host}:{live_port}: {err} "
+                                    "(choose another port, or 0 for any free one)") from err
         self.lock = threading.Lock()
         self.counts: dict[str, int] = {}
         self.dropped = 0

@@ -357,8 +357,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one subcommand; a deliberate zswarm error is one line on stderr and exit status 2."""
+    from zswarm.errors import ZswarmError
+
     args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except ZswarmError as err:
+        print(f"zswarm: error: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -7,6 +7,13 @@ base a caller would naturally catch (the python-can habit), so ``except ValueErr
     +-- ConditionError(ZswarmError, ValueError)   a formation/gains violate Theorem 1's conditions
     +-- ScenarioError(ZswarmError, ValueError)    a scenario file or value is malformed
     +-- ProtocolError(ZswarmError, ValueError)    a message or CAN frame failed strict decoding
+    |   +-- CanFrameError                         (protocol/odrive.py) a CAN Simple frame
+    +-- CanBusError(ZswarmError, OSError)         (protocol/canbus.py) a bus cannot be opened
+    +-- ZenohConfigError(ZswarmError, ValueError) (protocol/zenoh_session.py) a Zenoh config file or flag
+    +-- NetnsError(ZswarmError, OSError)          (deploy/netns.py) the namespace topology
+    +-- LiveViewError(ZswarmError, OSError)       (deploy/recording.py) the Foxglove live WebSocket
+
+The command line prints a deliberate error as one line (``zswarm: error: ...``) and exits with status 2.
 
 Errors raised while handling another one are chained with ``raise ... from err``.
 """

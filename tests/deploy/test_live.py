@@ -79,3 +79,16 @@ def test_a_bridge_without_a_sink_is_refused() -> None:
     with (open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{free_port()}",))) as session,
           pytest.raises(ValueError, match="an MCAP path, a live port, or both")):
         FoxgloveBridge(session, KeySpace("x"))
+
+
+def test_a_taken_port_is_one_clear_error() -> None:
+    import socket
+
+    from zswarm.deploy.recording import LiveViewError
+
+    with socket.socket() as taken, open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{free_port()}",))) as session:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(LiveViewError, match=f"127.0.0.1:{port}.*choose another port"):
+            FoxgloveBridge(session, KeySpace("x"), live_port=port)

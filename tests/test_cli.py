@@ -1,0 +1,20 @@
+"""The command line: a deliberate zswarm error is one line on stderr and exit status 2, not a traceback."""
+
+from __future__ import annotations
+
+from zswarm.cli import main
+
+
+def test_a_missing_scenario_is_one_line_and_status_2(tmp_path, capsys) -> None:
+    missing = tmp_path / "nope.toml"
+    assert main(["reference", str(missing), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err == f"zswarm: error: {missing}: no such scenario file\n"
+
+
+def test_a_bad_scenario_value_names_file_and_key(tmp_path, capsys) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nmodel = "tricycle"\n', encoding="utf-8")
+    assert main(["reference", str(bad), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"zswarm: error: {bad}") and "model" in err and "Traceback" not in err
