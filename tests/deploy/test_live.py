@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import json
+import re
+import signal
+import socket
 import struct
+import subprocess
+import sys
 import threading
 
 import pytest
 from websockets.sync.client import connect
 
 from zswarm.deploy.processes import free_port
-from zswarm.deploy.recording import FoxgloveBridge
+from zswarm.deploy.recording import FoxgloveBridge, LiveViewError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import Mission, RobotPose
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
@@ -82,13 +87,29 @@ def test_a_bridge_without_a_sink_is_refused() -> None:
 
 
 def test_a_taken_port_is_one_clear_error() -> None:
-    import socket
-
-    from zswarm.deploy.recording import LiveViewError
-
     with socket.socket() as taken, open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{free_port()}",))) as session:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
         with pytest.raises(LiveViewError, match=f"127.0.0.1:{port}.*choose another port"):
             FoxgloveBridge(session, KeySpace("x"), live_port=port)
+
+
+def test_zswarm_live_serves_until_sigterm_then_exits_cleanly() -> None:
+    proc = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "live", "--swarm", "clitest", "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        match = re.search(r"ws://127\.0\.0\.1:(\d+)", line)
+        assert match, line
+        with connect(match.group(0), subprotocols=SUBPROTOCOLS, open_timeout=5) as ws:
+            info = json.loads(ws.recv(timeout=5))
+        assert info["op"] == "serverInfo" and info["name"] == "zswarm clitest"
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert "0 messages bridged, 0 malformed dropped" in out
