@@ -52,8 +52,10 @@ class EmulatedAxis:
         self.position = 0.0  # rev
         self.last_command = -math.inf
         self.watchdog_trips: list[float] = []  # times the watchdog expired (reported by the run)
-        self._next_heartbeat = 0.0
-        self._next_encoder = 0.0
+        # periodic frames from the first step on, as a controller sends them from power-on (also before
+        # mission time 0: an agent must see its axes, and re-arm a tripped one, before the mission starts)
+        self._next_heartbeat = -math.inf
+        self._next_encoder = -math.inf
 
     @property
     def node_id(self) -> int:

@@ -359,13 +359,17 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one subcommand; a deliberate zswarm error is one line on stderr and exit status 2."""
     from zswarm.errors import ZswarmError
+    from zswarm.lifecycle import finished
 
     args = build_parser().parse_args(argv)
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
     except ZswarmError as err:
         print(f"zswarm: error: {err}", file=sys.stderr)
-        return 2
+        code = 2
+    if argv is None:  # a zswarm process, not a caller's: see lifecycle.finished
+        finished()
+    return code
 
 
 if __name__ == "__main__":

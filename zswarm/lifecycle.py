@@ -71,3 +71,14 @@ def stop_with_launcher(stop: threading.Event, env: Mapping[str, str] = os.enviro
     thread = threading.Thread(target=watch, name="launcher-watch", daemon=True)
     thread.start()
     return thread
+
+
+def finished() -> None:
+    """The work is done and reported: a stop signal arriving now has nothing left to stop.
+
+    Python restores the default handlers while the interpreter shuts down, so a launcher's SIGTERM
+    landing then would turn a clean exit into death by signal (exit -15, seen under load when the world
+    ended its own run just as the launcher stopped it). Ignoring them from here keeps the exit status true.
+    """
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

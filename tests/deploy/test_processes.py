@@ -58,3 +58,14 @@ def test_a_process_started_by_hand_is_not_watched_and_a_bad_pid_is_named() -> No
     stop.set()
     watch.join(1.0)
     assert not watch.is_alive()
+
+
+def test_a_stop_signal_after_the_work_is_done_keeps_the_clean_exit(tmp_path) -> None:
+    # a zswarm command finishes its work; a SIGTERM then lands while the interpreter shuts down
+    code = ("import atexit, os, runpy, signal, sys; "
+            "atexit.register(lambda: os.kill(os.getpid(), signal.SIGTERM)); "
+            f"sys.argv = ['zswarm', 'reference', 'paper-linear', '--out', {str(tmp_path)!r}]; "
+            "runpy.run_module('zswarm.cli', run_name='__main__')")
+    done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "summary.json").exists()

@@ -105,3 +105,16 @@ def test_wheel_speed_goes_through_direction_and_gear() -> None:
     axis = _enabled()
     _run(axis, 0, 1.0, feed=2.0)
     assert axis.wheel_speed == pytest.approx(-2.0 * 2 * math.pi / 2.0)
+
+
+def test_heartbeats_start_with_the_first_step_even_before_mission_time_zero() -> None:
+    axis = EmulatedAxis(AxisConfig(3), MOTOR)
+    frames = []
+    t = -3.0  # the world runs before the mission starts
+    for _ in range(40):
+        t += DT
+        axis.step(DT, t)
+        frames += [(t, f) for f in axis.due_frames(t)]
+    beats = [t for t, f in frames if isinstance(f, Heartbeat)]
+    assert beats and beats[0] == pytest.approx(-3.0 + DT) and len(beats) == 2  # then every 100 ms
+    assert sum(isinstance(f, EncoderEstimates) for _, f in frames) == 20
