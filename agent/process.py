@@ -197,6 +197,8 @@ class AgentProcess:
                 self._drop("mission", ProtocolError(err))
             if result.mission is not None:
                 self._adopt(result.mission)
+            elif self.start_epoch is None:
+                self.options.stop.wait(0.1)  # nobody answers yet: ask again shortly, without spinning
 
     def _loop(self, bus: can.BusABC, state_pub, diag_pub, drive) -> None:
         opts, settings = self.options, self.options.settings

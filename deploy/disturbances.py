@@ -79,13 +79,36 @@ class Judgement:
     undisturbed_fraction: float  # of the samples from ``after`` on
     undisturbed_time: float  # s of them
     worst_recovery: float  # s, longest return under the bound after a disturbance (0: none to judge)
-    settle_time: float | None  # first time after which e < threshold at every undisturbed sample
+    settle_time: float | None  # see :func:`settle_time`
     disturbances: str  # ``describe`` of them
 
     def __str__(self) -> str:
         return (f"max e {self.max_error:.4f} m at t={self.max_error_time:.2f} s outside disturbances, "
                 f"{self.undisturbed_time:.2f} s ({self.undisturbed_fraction:.0%}) of the window undisturbed, "
                 f"worst recovery {self.worst_recovery:.2f} s, settle {self.settle_time} s; {self.disturbances}")
+
+
+SETTLE_HOLD = 1.0  # s below the threshold, undisturbed, for a crossing to count as settled
+
+
+def settle_time(t: np.ndarray, e: np.ndarray, disturbances: Sequence[Mapping[str, Any]],
+                threshold: float = 1e-2, hold: float = SETTLE_HOLD) -> float | None:
+    """When the formation first settled: the first time e went (or was) below ``threshold`` and stayed
+    there until the next disturbance began (or the run ended), for at least ``hold`` seconds.
+
+    Without disturbances this is the reference's settle time (below from then on). A disturbance later
+    in the run does not move it: how the formation recovers is judged separately.
+    """
+    starts = np.sort(np.array([d["from"] for d in disturbances], dtype=float))
+    below = e < threshold
+    crossings = np.flatnonzero(below & ~np.concatenate(([False], below[:-1])))
+    for k in crossings:
+        later = starts[starts > t[k]]
+        until = float(later[0]) if len(later) else np.inf
+        segment = (t >= t[k]) & (t < until)
+        if below[segment].all() and (until == np.inf or until - t[k] >= hold):
+            return float(t[k])
+    return None
 
 
 def judge(t: np.ndarray, e: np.ndarray, disturbances: Sequence[Mapping[str, Any]], after: float, bound: float,
@@ -95,8 +118,7 @@ def judge(t: np.ndarray, e: np.ndarray, disturbances: Sequence[Mapping[str, Any]
     judged = ok & window
     idx = np.flatnonzero(judged)
     worst = int(idx[np.argmax(e[idx])]) if len(idx) else None
-    above = np.flatnonzero(ok & (e >= settle_threshold))
-    settle = float(t[0]) if len(above) == 0 else (None if above[-1] == len(t) - 1 else float(t[above[-1] + 1]))
+    settle = settle_time(t, e, disturbances, settle_threshold)
     return Judgement(
         max_error=float(e[worst]) if worst is not None else float("nan"),
         max_error_time=float(t[worst]) if worst is not None else float("nan"),

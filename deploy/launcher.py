@@ -1,11 +1,13 @@
 """``zswarm launch``: the embedded router, the world and one OS process per agent, as one run.
 
 Order: a Python-hosted Zenoh router on 127.0.0.1 (no zenohd), the launcher's own client session
-(mission put + queryable, recorder), the world, then the agents (which take the mission and its start
-epoch from Zenoh). CAN stays on this machine (``zswarm_udp``: loopback-only multicast, one group per
-robot). Children are supervised: one that exits unexpectedly is reported with its exit code and last
-log lines. At the end, and on Ctrl-C, agents stop first (they zero their wheels), then the world, then
-the router. Faults for experiments: ``--kill-agent ID@T`` (SIGKILL) and ``--restart-agent ID@T``.
+(recorder), the world and the agents, which all wait for the mission; once each has declared its
+liveliness token (however long a loaded machine takes to start them), the mission goes out (put +
+queryable) with its t = 0 ``lead`` seconds ahead. CAN stays on this machine (``zswarm_udp``:
+loopback-only multicast, one group per robot). Children are supervised: one that exits unexpectedly
+is reported with its exit code and last log lines. At the end, and on Ctrl-C, agents stop first (they
+zero their wheels), then the world, then the router. Faults for experiments: ``--kill-agent ID@T``
+(SIGKILL) and ``--restart-agent ID@T``.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import zenoh
 from tqdm import tqdm
 
 from zswarm.deploy import disturbances
@@ -59,7 +62,8 @@ class LaunchOptions:
     duration: float | None = None
     agents: list[int] | None = None  # robot ids that get an agent (default: all)
     swarm: str | None = None
-    lead: float = 4.0  # s between the mission publication and its t = 0 (processes start meanwhile)
+    lead: float = 2.0  # s from the mission's publication (every process ready) to its t = 0
+    ready_timeout: float = 60.0  # s to wait for the world's and every agent's liveliness token
     agent_args: list[str] = field(default_factory=list)
     faults: list[Fault] = field(default_factory=list)
     progress: bool = True
@@ -79,6 +83,24 @@ def _wait_for_port(port: int, timeout: float, host: str = "127.0.0.1") -> bool:
                 return True
         time.sleep(0.05)
     return False
+
+
+def wait_until_ready(session: zenoh.Session, keys: KeySpace, world: Child, agents: dict[int, Child],
+                     timeout: float, stop: threading.Event) -> list[str]:
+    """Wait until the world and every agent that is still running have declared their liveliness tokens.
+
+    Returns the names of those that were not ready in time (empty: all ready). A child that has already
+    exited is not waited for; the supervisor reports it as a crash.
+    """
+    expected = {keys.world_alive: world, **{keys.alive(rid): child for rid, child in agents.items()}}
+    deadline = time.monotonic() + timeout
+    while True:
+        present = {str(r.ok.key_expr) for r in session.liveliness().get(f"{keys.prefix}/**", timeout=1.0)
+                   if r.ok is not None}
+        missing = [child.name for key, child in expected.items() if key not in present and child.running]
+        if not missing or stop.is_set() or time.monotonic() > deadline:
+            return missing
+        stop.wait(0.1)
 
 
 def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
@@ -131,6 +153,21 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
     try:
         with open_session(ZenohSettings(mode="client", connect=(endpoint,))) as session:
             recorder = Recorder(session, keys, out)
+            world = Child("world", place("world", zswarm_command(
+                "sim", str(scenario_file), "--mission", "--duration", f"{duration + 1.0}",
+                "--swarm", swarm, *client, *can_for("world"), *(["--view"] if options.view else []))),
+                logs / "world.log")
+            world.start()
+            for rid in agents:
+                agent_children[rid] = Child(f"agent{rid}", place(f"agent{rid}", zswarm_command(
+                    "agent", "--id", str(rid), str(scenario_file), "--swarm", swarm, *client, *can_for(f"agent{rid}"),
+                    *options.agent_args)), logs / f"agent{rid}.log")
+                agent_children[rid].start()
+            missing = wait_until_ready(session, keys, world, agent_children, options.ready_timeout, options.stop)
+            if missing:
+                events.append(f"the mission started without {', '.join(missing)}: not ready after "
+                              f"{options.ready_timeout:g} s")
+                log.warning(events[-1])
             epoch = time.time() + options.lead
             if options.record or options.live_port is not None:
                 from zswarm.deploy.recording import FoxgloveBridge
@@ -148,16 +185,6 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
                 can_rec = CanRecording(out / "can.log", CanConfig("zswarm_udp", can_channel + ctl),
                                        list(range(1, scenario.n_robots + 1)))
             server = MissionServer(session, keys, Mission(epoch, 1, scenario_to_toml(scenario)))
-            world = Child("world", place("world", zswarm_command(
-                "sim", str(scenario_file), "--start-epoch", repr(epoch), "--duration", f"{duration + 1.0}",
-                "--swarm", swarm, *client, *can_for("world"), *(["--view"] if options.view else []))),
-                logs / "world.log")
-            world.start()
-            for rid in agents:
-                agent_children[rid] = Child(f"agent{rid}", place(f"agent{rid}", zswarm_command(
-                    "agent", "--id", str(rid), str(scenario_file), "--swarm", swarm, *client, *can_for(f"agent{rid}"),
-                    *options.agent_args)), logs / f"agent{rid}.log")
-                agent_children[rid].start()
             pending = sorted(options.faults, key=lambda f: f.at)
             bar = tqdm(total=duration, unit="s", disable=not options.progress, desc=f"launch {scenario.name}",
                        mininterval=1.0, bar_format=BAR_FORMAT)

@@ -4,6 +4,7 @@
 |---|---|---|---|
 | ``zswarm/<swarm>/agent/<id>/state`` | agent ``id`` | :class:`~zswarm.protocol.messages.AgentState` | pose, velocity, S term and its rate, eta, mission time, seq |
 | ``zswarm/<swarm>/agent/<id>/alive`` | agent ``id`` | liveliness token | present while the agent runs |
+| ``zswarm/<swarm>/world/alive`` | the world | liveliness token | present while the world runs (also while it waits for its mission) |
 | ``zswarm/<swarm>/robot/<id>/pose`` | the robot's localisation (the world) | :class:`~zswarm.protocol.messages.RobotPose` | ground truth / mocap / odometry |
 | ``zswarm/<swarm>/mission`` | the launcher (put + queryable) | :class:`~zswarm.protocol.messages.Mission` | scenario, schedule, u_d, start epoch |
 | ``zswarm/<swarm>/diag/agent/<id>`` | agent ``id`` | :class:`~zswarm.protocol.messages.AgentDiagnostics` | tick statistics |
@@ -65,6 +66,10 @@ class KeySpace:
     @property
     def mission(self) -> str:
         return f"{self.prefix}/mission"
+
+    @property
+    def world_alive(self) -> str:
+        return f"{self.prefix}/world/alive"
 
     @property
     def world_diag(self) -> str:

@@ -67,6 +67,8 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
             stack.callback(bus.shutdown)
             ports.append(RobotCanPort(robot, bus, options.hooks.on_apply))
         session = stack.enter_context(open_session(zenoh))
+        token = session.liveliness().declare_token(keys.world_alive)
+        stack.callback(token.undeclare)
         pose_pubs = [session.declare_publisher(keys.pose(r.id)) for r in world.robots]
         diag_pub = session.declare_publisher(keys.world_diag)
         view = None

@@ -37,20 +37,26 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     scenario = load_scenario(args.scenario)
-    start_epoch = args.start_epoch
+    options = SimOptions(rate=args.rate, pose_rate=args.pose_rate, duration=args.duration,
+                         start_epoch=args.start_epoch, swarm=args.swarm, view=args.view)
+    install_signal_handlers(options.stop)
     if args.mission:
         from zswarm.protocol.keys import KeySpace
         from zswarm.protocol.mission_service import fetch_mission
         from zswarm.protocol.zenoh_session import open_session
 
+        keys = KeySpace(args.swarm)
         with open_session(zenoh_settings(args)) as session:
-            while start_epoch is None:
-                got = fetch_mission(session, KeySpace(args.swarm), timeout=1.0).mission
+            token = session.liveliness().declare_token(keys.world_alive)  # ready: launchers wait for it
+            while options.start_epoch is None and not options.stop.is_set():
+                got = fetch_mission(session, keys, timeout=1.0).mission
                 if got is not None:
-                    scenario, start_epoch = got.scenario(), got.start_epoch
-    options = SimOptions(rate=args.rate, pose_rate=args.pose_rate, duration=args.duration,
-                         start_epoch=start_epoch, swarm=args.swarm, view=args.view)
-    install_signal_handlers(options.stop)
+                    scenario, options.start_epoch = got.scenario(), got.start_epoch
+                else:
+                    options.stop.wait(0.1)  # nobody answers yet: ask again shortly, without spinning
+            token.undeclare()
+        if options.start_epoch is None:
+            return 0  # stopped while waiting
     result = run_sim(scenario, can_config(args), zenoh_settings(args), options)
     print(json.dumps(result), flush=True)
     return 0

@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from zswarm.deploy.disturbances import RECOVERY_TIME, collect, describe, judge, undisturbed, worst_recovery
+from zswarm.deploy.disturbances import (
+    RECOVERY_TIME,
+    collect,
+    describe,
+    judge,
+    settle_time,
+    undisturbed,
+    worst_recovery,
+)
 
 
 def test_stalls_watchdog_trips_and_failsafe_episodes_are_collected_in_time_order() -> None:
@@ -45,3 +53,15 @@ def test_a_run_is_judged_outside_its_disturbances_and_by_its_recoveries() -> Non
     blind = judge(t, e, [], after=10.0, bound=0.05)  # unreported, the same bump is a failure
     assert blind.max_error == 0.08 and abs(blind.max_error_time - 11.01) < 0.011 and blind.settle_time > 11.5
     assert "1 disturbance(s)" in str(j)
+
+
+def test_a_late_disturbance_does_not_move_the_settle_time_but_an_unsettled_run_has_none() -> None:
+    t = np.arange(0.0, 15.0, 0.01)
+    e = 0.3 * np.exp(-2.0 * t)
+    e[t > 11.0] = 0.08 * np.exp(-1.0 * (t[t > 11.0] - 11.0))  # slow recovery: above 1 cm for 2 s
+    d = [{"from": 11.0, "to": 11.27, "what": "world frozen for 0.27 s"}]
+    assert abs(settle_time(t, e, d) - 1.70) < 0.011
+    assert settle_time(t, e, []) > 13.0  # unreported, the bump is where it settled
+    assert settle_time(t, np.full_like(t, 0.02), d) is None
+    wobble = np.where(t < 5.0, 0.005, 0.02)  # below early, but it did not stay there
+    assert settle_time(t, wobble, []) is None

@@ -21,16 +21,26 @@ from zswarm.scenarios.loader import load_scenario
 SETTLE_TOLERANCE = 1.0  # s: a networked settle time within this of the limited reference's
 
 
-def _run(tmp_path_factory, name: str, duration: float, faults=()):
-    out = tmp_path_factory.mktemp(name)
-    scenario = load_scenario(name)
-    summary = launch(scenario, LaunchOptions(out=out, duration=duration, faults=list(faults), progress=False))
-    return scenario, summary, out
-
-
 def _errors(out):
     d = np.loadtxt(out / "formation_error.csv", delimiter=",", skiprows=1)
     return d[:, 0], d[:, 1]
+
+
+def _run(tmp_path_factory, name: str, duration: float, faults=(), judged_after: float | None = None):
+    """One launch; run once more if the machine froze so often that less than 1 s from ``judged_after``
+    on is undisturbed (nothing can be judged from such a run). A second such run fails the test."""
+    scenario = load_scenario(name)
+    for attempt in range(2):
+        out = tmp_path_factory.mktemp(name)
+        summary = launch(scenario, LaunchOptions(out=out, duration=duration, faults=list(faults), progress=False))
+        if judged_after is None or attempt == 1:
+            break
+        t, e = _errors(out)
+        j = judge(t, e, summary["disturbances"], after=judged_after, bound=0.05)
+        if j.undisturbed_time >= 1.0:
+            break
+        print(f"{name}: too disturbed to judge, running again: {j}")
+    return scenario, summary, out
 
 
 def _holds_formation(t, e, summary, after: float, bound: float = 0.05) -> Judgement:
@@ -44,7 +54,7 @@ def _holds_formation(t, e, summary, after: float, bound: float = 0.05) -> Judgem
 
 @pytest.fixture(scope="module")
 def paper_run(tmp_path_factory):
-    return _run(tmp_path_factory, "paper-unicycle", 15.0)
+    return _run(tmp_path_factory, "paper-unicycle", 15.0, judged_after=10.0)
 
 
 def test_paper_unicycle_with_four_agent_processes_converges_like_the_limited_reference(paper_run) -> None:
@@ -75,7 +85,7 @@ def test_the_run_leaves_the_reference_files_and_figures(paper_run) -> None:
 
 
 def test_eight_robots_converge_the_same_way(tmp_path_factory) -> None:
-    scenario, s, out = _run(tmp_path_factory, "circle-8", 12.0)
+    scenario, s, out = _run(tmp_path_factory, "circle-8", 12.0, judged_after=8.0)
     t, e = _errors(out)
     _holds_formation(t, e, s, after=8.0)
     assert s["contacts"] == [] and s["min_distance"] > 2 * scenario.robot.body_radius
@@ -85,7 +95,7 @@ def test_eight_robots_converge_the_same_way(tmp_path_factory) -> None:
 def test_a_killed_agent_stops_by_watchdog_is_avoided_and_rejoins_when_restarted(tmp_path_factory) -> None:
     kill, restart, duration = 6.0, 11.0, 24.0
     scenario, s, out = _run(tmp_path_factory, "square-constant", duration,
-                            [Fault("kill", 2, kill), Fault("restart", 2, restart)])
+                            [Fault("kill", 2, kill), Fault("restart", 2, restart)], judged_after=duration - 3.0)
     header, data = read_trajectory_csv(out / "trajectory.csv")
     t = data[:, 0]
     q = np.stack([data[:, [header.index(f"x{i}"), header.index(f"y{i}")]] for i in range(1, 5)], axis=1)
