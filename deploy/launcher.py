@@ -281,6 +281,7 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
 def describe_launch(summary: dict[str, Any], out: Path) -> str:
     comp = summary.get("comparison", {})
     settle = summary["settle_time"]
+    first = summary.get("settle_time_undisturbed")
     ref_settle = comp.get("settle_time", {}).get("reference")
     contacts = summary.get("contacts")
     missed = {k: v["missed_ticks"] for k, v in summary.get("agents", {}).items()}
@@ -289,6 +290,7 @@ def describe_launch(summary: dict[str, Any], out: Path) -> str:
         f"{summary['duration']:.1f} s of mission",
         f"  formation error {summary['final_formation_error']:.2e} m at the end; settled below "
         f"{summary['settle_threshold']:g} m at {'never' if settle is None else f'{settle:.2f} s'}"
+        + (f", first at {first:.2f} s (then disturbed)" if first is not None and first != settle else "")
         + (f" (limited reference: {ref_settle:.2f} s)" if ref_settle is not None else ""),
         f"  minimum distance {summary['min_distance']:.3f} m; contacts: "
         f"{'unknown (no world summary)' if contacts is None else len(contacts)}; missed ticks per agent: {missed}",

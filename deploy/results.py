@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from zswarm.agent.kinematics import body_to_wheels, saturate_wheels
+from zswarm.deploy.disturbances import settle_time
 from zswarm.reference import figures
 from zswarm.reference.integrate import sample_times
 from zswarm.reference.metrics import formation_errors, summarise
@@ -56,6 +57,8 @@ def compute_results(out: Path, scenario: Scenario, poses: dict[int, list[tuple]]
     summary["saturated_note"] = "time with a wheel at its speed limit (from the world's measured speeds)"
     summary.update(extra)
     e = formation_errors(scenario, q, eta)
+    if extra.get("disturbances") is not None:  # when it first settled, not moved by later disturbances
+        summary["settle_time_undisturbed"] = settle_time(t, e, extra["disturbances"], summary["settle_threshold"])
     curves = {"networked run": (t, e)}
     if reference:
         ref_s = dataclasses.replace(scenario, duration=float(t[-1]))

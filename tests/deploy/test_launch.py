@@ -66,6 +66,7 @@ def test_paper_unicycle_with_four_agent_processes_converges_like_the_limited_ref
     assert s["min_distance"] > 2 * scenario.robot.body_radius
     ref = s["comparison"]["settle_time"]["reference"]
     assert j.settle_time is not None and abs(j.settle_time - ref) < SETTLE_TOLERANCE, str(j)
+    assert s["settle_time_undisturbed"] == j.settle_time  # what the run reports is what is judged
     assert all(codes == [0] for codes in s["exit_codes"].values()), s["exit_codes"]
     assert s["crashes"] == []
     assert set(s["agents"]) == {"1", "2", "3", "4"}
