@@ -9,11 +9,12 @@ formation must come back within ``RECOVERY_TIME`` after every one.
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import pytest
 
-from zswarm.deploy.disturbances import RECOVERY_TIME, Judgement, judge, undisturbed
+from zswarm.deploy.disturbances import RECOVERY_TIME, Judgement, describe, judge, undisturbed
 from zswarm.deploy.launcher import Fault, LaunchOptions, launch
 from zswarm.reference.outputs import read_trajectory_csv
 from zswarm.scenarios.loader import load_scenario
@@ -26,9 +27,20 @@ def _errors(out):
     return d[:, 0], d[:, 1]
 
 
-def _run(tmp_path_factory, name: str, duration: float, faults=(), judged_after: float | None = None):
-    """One launch; run once more if the machine froze so often that less than 1 s from ``judged_after``
-    on is undisturbed (nothing can be judged from such a run). A second such run fails the test."""
+def _transient_disturbed(summary) -> list[dict]:
+    """Disturbances while the formation should still be converging (before the reference's settle time
+    plus the tolerance): they slow the convergence, so the settle-time comparison cannot be made."""
+    ref = summary.get("comparison", {}).get("settle_time", {}).get("reference")
+    if ref is None:
+        return []
+    return [d for d in summary["disturbances"] if d["from"] < ref + SETTLE_TOLERANCE]
+
+
+def _run(tmp_path_factory, name: str, duration: float, faults=(), judged_after: float | None = None,
+         transient: bool = False):
+    """One launch, run once more if the machine disturbed it too much to judge: less than 1 s from
+    ``judged_after`` on undisturbed, or (``transient``) a disturbance during the initial convergence.
+    What the second run shows is then judged, whatever it is."""
     scenario = load_scenario(name)
     for attempt in range(2):
         out = tmp_path_factory.mktemp(name)
@@ -37,7 +49,7 @@ def _run(tmp_path_factory, name: str, duration: float, faults=(), judged_after: 
             break
         t, e = _errors(out)
         j = judge(t, e, summary["disturbances"], after=judged_after, bound=0.05)
-        if j.undisturbed_time >= 1.0:
+        if j.undisturbed_time >= 1.0 and not (transient and _transient_disturbed(summary)):
             break
         print(f"{name}: too disturbed to judge, running again: {j}")
     return scenario, summary, out
@@ -54,7 +66,7 @@ def _holds_formation(t, e, summary, after: float, bound: float = 0.05) -> Judgem
 
 @pytest.fixture(scope="module")
 def paper_run(tmp_path_factory):
-    return _run(tmp_path_factory, "paper-unicycle", 15.0, judged_after=10.0)
+    return _run(tmp_path_factory, "paper-unicycle", 15.0, judged_after=10.0, transient=True)
 
 
 def test_paper_unicycle_with_four_agent_processes_converges_like_the_limited_reference(paper_run) -> None:
@@ -65,8 +77,14 @@ def test_paper_unicycle_with_four_agent_processes_converges_like_the_limited_ref
     assert s["contacts"] == []
     assert s["min_distance"] > 2 * scenario.robot.body_radius
     ref = s["comparison"]["settle_time"]["reference"]
-    assert j.settle_time is not None and abs(j.settle_time - ref) < SETTLE_TOLERANCE, str(j)
+    assert j.settle_time is not None, str(j)
     assert s["settle_time_undisturbed"] == j.settle_time  # what the run reports is what is judged
+    early = _transient_disturbed(s)
+    if early:  # twice in a row the machine froze while the formation converged: say so, loudly
+        warnings.warn(f"settle time {j.settle_time:.2f} s not compared with the reference's {ref:.2f} s: "
+                      f"{describe(early)}", stacklevel=1)
+    else:
+        assert abs(j.settle_time - ref) < SETTLE_TOLERANCE, str(j)
     assert all(codes == [0] for codes in s["exit_codes"].values()), s["exit_codes"]
     assert s["crashes"] == []
     assert set(s["agents"]) == {"1", "2", "3", "4"}
