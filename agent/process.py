@@ -26,7 +26,7 @@ from zswarm.errors import ProtocolError
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus, to_message
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_UNREACHABLE, AgentDiagnostics, AgentState, Mission, RobotPose
-from zswarm.protocol.mission_service import fetch_mission
+from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.odrive import SetAxisState, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
@@ -191,14 +191,12 @@ class AgentProcess:
 
     def _wait_for_mission(self, session: zenoh.Session) -> None:
         log.info("robot %d: waiting for the mission on %s", self.options.robot_id, self.keys.mission)
-        while not self.options.stop.is_set() and self.start_epoch is None:
-            result = fetch_mission(session, self.keys, timeout=1.0)
-            for err in result.errors:
-                self._drop("mission", ProtocolError(err))
-            if result.mission is not None:
-                self._adopt(result.mission)
-            elif self.start_epoch is None:
-                self.options.stop.wait(0.1)  # nobody answers yet: ask again shortly, without spinning
+        def take(mission: Mission) -> bool:
+            self._adopt(mission)
+            return self.start_epoch is not None  # (the subscriber may have adopted one meanwhile)
+
+        wait_for_mission(session, self.keys, self.options.stop, take,
+                         on_error=lambda err: self._drop("mission", ProtocolError(err)))
 
     def _loop(self, bus: can.BusABC, state_pub, diag_pub, drive) -> None:
         opts, settings = self.options, self.options.settings

@@ -11,12 +11,15 @@ import threading
 import time
 from collections import defaultdict
 from pathlib import Path
+from typing import TypeVar
 
 import zenoh
 
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentDiagnostics, AgentState, RobotPose, WorldDiagnostics
+
+T = TypeVar("T")
 
 
 class Recorder:
@@ -39,13 +42,21 @@ class Recorder:
             session.declare_subscriber(keys.all_states, self._on_state),
         ]
 
-    def _on_pose(self, sample: zenoh.Sample) -> None:
+    def _decode(self, sample: zenoh.Sample, kind: str, cls: type[T]) -> tuple[int, T] | None:
+        """(robot id, message) of a sample on a per-robot key of ``kind``; None (counted) if malformed."""
         try:
-            rid = self.keys.robot_id_of(str(sample.key_expr), "pose")
-            p = RobotPose.decode(sample.payload.to_bytes(), robot_id=rid)
+            rid = self.keys.robot_id_of(str(sample.key_expr), kind)
+            return rid, cls.decode(sample.payload.to_bytes(), robot_id=rid)  # type: ignore[attr-defined]
         except ProtocolError:
-            self.dropped += 1
+            with self.lock:
+                self.dropped += 1
+            return None
+
+    def _on_pose(self, sample: zenoh.Sample) -> None:
+        got = self._decode(sample, "pose", RobotPose)
+        if got is None:
             return
+        rid, p = got
         row = (p.stamp, p.x, p.y, p.theta, p.v, p.r)
         with self.lock:
             self.poses[rid].append(row)
@@ -55,12 +66,10 @@ class Recorder:
                 self._last_flush = time.monotonic()
 
     def _on_state(self, sample: zenoh.Sample) -> None:
-        try:
-            rid = self.keys.robot_id_of(str(sample.key_expr), "state")
-            st = AgentState.decode(sample.payload.to_bytes(), robot_id=rid)
-        except ProtocolError:
-            self.dropped += 1
+        got = self._decode(sample, "state", AgentState)
+        if got is None:
             return
+        rid, st = got
         with self.lock:
             if st.flags & FLAG_FAILSAFE:
                 if rid in self._in_failsafe:
@@ -72,20 +81,17 @@ class Recorder:
                 self._in_failsafe.discard(rid)
 
     def _on_agent_diag(self, sample: zenoh.Sample) -> None:
-        try:
-            rid = self.keys.robot_id_of(str(sample.key_expr), "diag")
-            d = AgentDiagnostics.decode(sample.payload.to_bytes(), robot_id=rid)
-        except ProtocolError:
-            self.dropped += 1
-            return
-        with self.lock:
-            self.agent_diag[rid] = d
+        got = self._decode(sample, "diag", AgentDiagnostics)
+        if got is not None:
+            with self.lock:
+                self.agent_diag[got[0]] = got[1]
 
     def _on_world_diag(self, sample: zenoh.Sample) -> None:
         try:
             d = WorldDiagnostics.decode(sample.payload.to_bytes())
         except ProtocolError:
-            self.dropped += 1
+            with self.lock:
+                self.dropped += 1
             return
         with self.lock:
             self.world_diag = d

@@ -7,6 +7,8 @@ Replies are decoded strictly; a malformed one is skipped and counted, never cras
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import zenoh
@@ -59,3 +61,21 @@ def fetch_mission(session: zenoh.Session, keys: KeySpace, timeout: float = 2.0) 
         if best is None or mission.mission_seq > best.mission_seq:
             best = mission
     return FetchResult(best, malformed, errors)
+
+
+def wait_for_mission(session: zenoh.Session, keys: KeySpace, stop: threading.Event,
+                     take: Callable[[Mission], bool], on_error: Callable[[str], None] = lambda err: None,
+                     poll: float = 0.1) -> bool:
+    """Ask for the mission until ``take`` accepts one (returns True) or ``stop`` is set; True if taken.
+
+    Between unanswered or refused asks it waits ``poll`` seconds: a get that nobody answers returns at
+    once, so asking in a bare loop spins (measured: about 3500 queries/s).
+    """
+    while not stop.is_set():
+        result = fetch_mission(session, keys, timeout=1.0)
+        for err in result.errors:
+            on_error(err)
+        if result.mission is not None and take(result.mission):
+            return True
+        stop.wait(poll)
+    return False

@@ -40,22 +40,23 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     options = SimOptions(rate=args.rate, pose_rate=args.pose_rate, duration=args.duration,
                          start_epoch=args.start_epoch, swarm=args.swarm, view=args.view)
     install_signal_handlers(options.stop)
-    if args.mission:
+    if args.mission and options.start_epoch is None:
         from zswarm.protocol.keys import KeySpace
-        from zswarm.protocol.mission_service import fetch_mission
+        from zswarm.protocol.messages import Mission
+        from zswarm.protocol.mission_service import wait_for_mission
         from zswarm.protocol.zenoh_session import open_session
+
+        def take(mission: Mission) -> bool:
+            nonlocal scenario
+            scenario, options.start_epoch = mission.scenario(), mission.start_epoch
+            return True
 
         keys = KeySpace(args.swarm)
         with open_session(zenoh_settings(args)) as session:
             token = session.liveliness().declare_token(keys.world_alive)  # ready: launchers wait for it
-            while options.start_epoch is None and not options.stop.is_set():
-                got = fetch_mission(session, keys, timeout=1.0).mission
-                if got is not None:
-                    scenario, options.start_epoch = got.scenario(), got.start_epoch
-                else:
-                    options.stop.wait(0.1)  # nobody answers yet: ask again shortly, without spinning
+            taken = wait_for_mission(session, keys, options.stop, take)
             token.undeclare()
-        if options.start_epoch is None:
+        if not taken:
             return 0  # stopped while waiting
     result = run_sim(scenario, can_config(args), zenoh_settings(args), options)
     print(json.dumps(result), flush=True)
