@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from zswarm.agent.law.drive import DriveConfig
 from zswarm.protocol.odrive import (
     ClearErrors,
     EncoderEstimates,
@@ -20,7 +21,6 @@ from zswarm.protocol.odrive import (
     SetControllerMode,
 )
 from zswarm.protocol.odrive_enums import AxisError, AxisState, ControlMode, InputMode
-from zswarm.protocol.wheels import DriveConfig
 
 
 @dataclass

@@ -1,7 +1,7 @@
 """One agent's tick, free of any network or bus: poses and states in, a command and a state out (pure).
 
 The adapter (:mod:`zswarm.agent.process`) feeds it received messages and sends what it returns. The
-law is the per-agent one of :mod:`zswarm.agent.law`, unchanged.
+law is the per-agent one of :mod:`zswarm.agent.law.control`, unchanged.
 
 alpha_dot: ``analytic`` (default) from what the others share -- their velocities (vx, vy) and
 d|O_j|^2/dt -- with this robot's *measured* velocity, exactly the form the reference with robot limits
@@ -16,11 +16,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from zswarm.agent.law import UnicycleCommand, unicycle_command, wrap_angle
+from zswarm.agent.law.control import UnicycleCommand, unicycle_command, wrap_angle
+from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
+from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
 from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable, View
-from zswarm.agent.potential import obstacle_gradient, obstacle_gradient_rate
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose
-from zswarm.protocol.wheels import WheelSetpoints, wheel_setpoints
 from zswarm.scenarios.model import Scenario
 
 ALPHA_DOT_MODES = ("analytic", "numerical")

@@ -7,7 +7,7 @@ Policy for a neighbour's state of age ``a`` (mission time now minus the state's 
 - ``stale_after < a <= horizon`` (default 0.5 s): **stale**, still used, predicted forward the same way;
 - ``a > horizon``, its liveliness token disappeared, or it says it is in fail-safe: **lost** -- left
   out of the formation terms and of S, but its last known position stays an obstacle (the collision term of (6), see
-  :func:`zswarm.agent.potential.obstacle_gradient`): its robot is still a body in the world;
+  :func:`zswarm.agent.law.potential.obstacle_gradient`): its robot is still a body in the world;
 - never heard: **unknown**, neither used nor avoided (nothing is known of it).
 
 A lost neighbour rejoins as soon as a fresh state arrives while its token is present.

@@ -22,6 +22,7 @@ import zenoh
 
 from zswarm.agent.axes import AxisMonitor, enable_frames
 from zswarm.agent.core import AgentCore, AgentSettings, TickOutput
+from zswarm.agent.law.drive import DriveConfig
 from zswarm.errors import ProtocolError
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus, to_message
 from zswarm.protocol.keys import KeySpace
@@ -30,8 +31,8 @@ from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.odrive import SetAxisState, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.runtime.pacer import Pacer
 from zswarm.scenarios.model import Scenario
-from zswarm.sim_bridge.pacer import Pacer
 
 log = logging.getLogger("zswarm.agent")
 
@@ -198,19 +199,15 @@ class AgentProcess:
         wait_for_mission(session, self.keys, self.options.stop, take,
                          on_error=lambda err: self._drop("mission", ProtocolError(err)))
 
-    def _loop(self, bus: can.BusABC, state_pub, diag_pub, drive) -> None:
-        opts, settings = self.options, self.options.settings
-        rid = opts.robot_id
+    def _loop(self, bus: can.BusABC, state_pub: zenoh.Publisher, diag_pub: zenoh.Publisher,
+              drive: DriveConfig) -> None:
+        opts = self.options
         now = time.time() - self.start_epoch  # type: ignore[operator]
         monitor = AxisMonitor(drive, now, opts.heartbeat_timeout)
         self._send(bus, [f for a in (drive.right, drive.left) for f in enable_frames(a.node_id, clear=True)])
-        pacer = Pacer(1.0 / settings.rate)
-        durations: list[float] = []
-        ticks = 0
-        next_diag = now + opts.diag_period
-        next_log = now + opts.log_period
-        diag_seq = 0
-        was_failsafe, was_unreachable = False, False
+        pacer = Pacer(1.0 / opts.settings.rate)
+        stats = _TickStats(opts.robot_id, now, opts.diag_period, opts.log_period)
+        watch = _Transitions(opts.robot_id, opts.heartbeat_timeout)
         while not opts.stop.is_set():
             work_start = time.perf_counter()
             now = time.time() - self.start_epoch  # type: ignore[operator]
@@ -226,39 +223,68 @@ class AgentProcess:
             if not out.failsafe:
                 self._send(bus, monitor.actions(now))
             for event in monitor.events:
-                log.warning("robot %d: %s", rid, event)
+                log.warning("robot %d: %s", opts.robot_id, event)
             monitor.events.clear()
             unreachable = monitor.unreachable(now)
             if out.state is not None:
                 state_pub.put(out.state.encode())
-            if out.failsafe != was_failsafe:
-                (log.warning if out.failsafe else log.info)(
-                    "robot %d: %s", rid, f"FAIL-SAFE, wheels commanded to zero: {out.reason}" if out.failsafe
-                    else "own pose is back: resuming the formation")
-                was_failsafe = out.failsafe
-            if bool(unreachable) != was_unreachable:
-                (log.warning if unreachable else log.info)(
-                    "robot %d: %s", rid, f"UNREACHABLE: no heartbeat from axes {unreachable} for "
-                    f"{opts.heartbeat_timeout} s" if unreachable else "axes answer again")
-                was_unreachable = bool(unreachable)
-            ticks += 1
-            durations.append(time.perf_counter() - work_start)
-            if now >= next_diag:
-                diag_seq += 1
-                flags = (FLAG_FAILSAFE if out.failsafe else 0) | (FLAG_UNREACHABLE if unreachable else 0)
-                ages = tuple((k, float(v)) for k, v in sorted((out.view.ages if out.view else {}).items()))
-                mean = sum(durations) / len(durations)
-                err = out.formation_error if math.isfinite(out.formation_error) else -1.0
-                diag_pub.put(AgentDiagnostics(rid, diag_seq, now, mean, max(durations), ticks, pacer.overruns,
-                                              sum(self.dropped.values()), err, flags, ages).encode())
-                if now >= next_log:
-                    worst = max((a for _, a in ages), default=math.nan)
-                    log.info("robot %d t=%.1f ticks=%d missed=%d tick=%.2f/%.2f ms oldest-neighbour=%.3f s "
-                             "formation-error=%.4f m dropped=%d", rid, now, ticks, pacer.overruns, 1e3 * mean,
-                             1e3 * max(durations), worst, out.formation_error, sum(self.dropped.values()))
-                    next_log += opts.log_period
-                durations.clear()
-                next_diag += opts.diag_period
+            watch.update(out, unreachable)
+            stats.tick(time.perf_counter() - work_start)
+            if now >= stats.next_diag:
+                stats.report(diag_pub, now, out, unreachable, pacer.overruns, sum(self.dropped.values()))
             pacer.wait()
         self.missed = pacer.overruns
-        self.ticks = ticks
+        self.ticks = stats.ticks
+
+
+class _Transitions:
+    """Logs the agent entering and leaving fail-safe, and its axes becoming unreachable and back."""
+
+    def __init__(self, robot_id: int, heartbeat_timeout: float) -> None:
+        self.rid, self.timeout = robot_id, heartbeat_timeout
+        self.failsafe, self.unreachable = False, False
+
+    def update(self, out: TickOutput, unreachable: list[int]) -> None:
+        if out.failsafe != self.failsafe:
+            (log.warning if out.failsafe else log.info)(
+                "robot %d: %s", self.rid, f"FAIL-SAFE, wheels commanded to zero: {out.reason}" if out.failsafe
+                else "own pose is back: resuming the formation")
+            self.failsafe = out.failsafe
+        if bool(unreachable) != self.unreachable:
+            (log.warning if unreachable else log.info)(
+                "robot %d: %s", self.rid, f"UNREACHABLE: no heartbeat from axes {unreachable} for "
+                f"{self.timeout} s" if unreachable else "axes answer again")
+            self.unreachable = bool(unreachable)
+
+
+class _TickStats:
+    """Tick durations between reports: ``diag/agent/<id>`` every ``diag_period``, a log line every ``log_period``."""
+
+    def __init__(self, robot_id: int, now: float, diag_period: float, log_period: float) -> None:
+        self.rid, self.diag_period, self.log_period = robot_id, diag_period, log_period
+        self.next_diag, self.next_log = now + diag_period, now + log_period
+        self.durations: list[float] = []
+        self.ticks = 0
+        self.seq = 0
+
+    def tick(self, duration: float) -> None:
+        self.ticks += 1
+        self.durations.append(duration)
+
+    def report(self, diag_pub: zenoh.Publisher, now: float, out: TickOutput, unreachable: list[int],
+               missed: int, dropped: int) -> None:
+        self.seq += 1
+        flags = (FLAG_FAILSAFE if out.failsafe else 0) | (FLAG_UNREACHABLE if unreachable else 0)
+        ages = tuple((k, float(v)) for k, v in sorted((out.view.ages if out.view else {}).items()))
+        mean = sum(self.durations) / len(self.durations)
+        err = out.formation_error if math.isfinite(out.formation_error) else -1.0
+        diag_pub.put(AgentDiagnostics(self.rid, self.seq, now, mean, max(self.durations), self.ticks, missed,
+                                      dropped, err, flags, ages).encode())
+        if now >= self.next_log:
+            worst = max((a for _, a in ages), default=math.nan)
+            log.info("robot %d t=%.1f ticks=%d missed=%d tick=%.2f/%.2f ms oldest-neighbour=%.3f s "
+                     "formation-error=%.4f m dropped=%d", self.rid, now, self.ticks, missed, 1e3 * mean,
+                     1e3 * max(self.durations), worst, out.formation_error, dropped)
+            self.next_log += self.log_period
+        self.durations.clear()
+        self.next_diag += self.diag_period

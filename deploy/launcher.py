@@ -1,39 +1,34 @@
 """``zswarm launch``: the embedded router, the world and one OS process per agent, as one run.
 
-Order: a Python-hosted Zenoh router on 127.0.0.1 (no zenohd), the launcher's own client session
-(recorder), the world and the agents, which all wait for the mission; once each has declared its
+Order: a Python-hosted Zenoh router on 127.0.0.1 (no zenohd), the launcher's own client session, its
+recorders, then the world and the agents, which all wait for the mission; once each has declared its
 liveliness token (however long a loaded machine takes to start them), the mission goes out (put +
 queryable) with its t = 0 ``lead`` seconds ahead. CAN stays on this machine (``zswarm_udp``:
 loopback-only multicast, one group per robot). Children are supervised: one that exits unexpectedly
 is reported with its exit code and last log lines. At the end, and on Ctrl-C, agents stop first (they
-zero their wheels), then the world, then the router. Faults for experiments: ``--kill-agent ID@T``
-(SIGKILL) and ``--restart-agent ID@T``.
+zero their wheels), then the world, then the router -- the parts of :mod:`.parts`, unwound in reverse
+from one ``ExitStack``. Faults for experiments: ``--kill-agent ID@T`` (SIGKILL) and ``--restart-agent ID@T``.
 """
 
 from __future__ import annotations
 
 import logging
-import signal
-import socket
-import threading
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
-import zenoh
-from tqdm import tqdm
-
-from zswarm.deploy import disturbances
-from zswarm.deploy.processes import Child, free_port, stop_in_order, zswarm_command
-from zswarm.deploy.recorder import Recorder
-from zswarm.deploy.results import compute_results, read_world_summary
-from zswarm.errors import ZswarmError
-from zswarm.protocol.keys import KeySpace
+from zswarm.analysis import disturbances
+from zswarm.analysis.outputs import write_scenario
+from zswarm.deploy.parts import Capture, ChildGroup, RouterProcess, wait_until_ready
+from zswarm.deploy.plan import Fault, LaunchOptions, LaunchPlan
+from zswarm.deploy.processes import Child
+from zswarm.protocol.canbus import CanConfig
 from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
-from zswarm.reference.outputs import write_scenario
+from zswarm.recording.recorder import Recorder
+from zswarm.results.compute import compute_results, read_world_summary
 from zswarm.scenarios.loader import scenario_to_toml
 from zswarm.scenarios.model import Scenario
 
@@ -42,264 +37,143 @@ BAR_FORMAT = "{l_bar}{bar}| {n:.1f}/{total:.1f} s mission [{elapsed}<{remaining}
 
 
 @dataclass(frozen=True)
-class Fault:
-    kind: str  # "kill" | "restart"
-    robot_id: int
-    at: float  # mission time
+class Crash:
+    """A child that exited on its own, with its code, when, and its log's last lines."""
 
-    @classmethod
-    def parse(cls, kind: str, text: str) -> Fault:
-        try:
-            rid, _, at = text.partition("@")
-            return cls(kind, int(rid), float(at))
-        except ValueError:
-            raise ZswarmError(f"--{kind}-agent {text!r}: expected ID@SECONDS, e.g. 2@10") from None
+    name: str
+    exit_code: int | None
+    mission_time: float
+    last_lines: list[str]
 
 
 @dataclass
-class LaunchOptions:
-    out: Path
-    duration: float | None = None
-    agents: list[int] | None = None  # robot ids that get an agent (default: all)
-    swarm: str | None = None
-    lead: float = 2.0  # s from the mission's publication (every process ready) to its t = 0
-    ready_timeout: float = 60.0  # s to wait for the world's and every agent's liveliness token
-    agent_args: list[str] = field(default_factory=list)
-    faults: list[Fault] = field(default_factory=list)
-    progress: bool = True
-    reference: bool = True
-    record: bool = False  # MCAP of everything on Zenoh + candump log of every robot's bus
-    view: bool = False  # the world's live window
-    live_port: int | None = None  # the Foxglove live WebSocket on 127.0.0.1 (0: any free port)
-    netns: str | None = None  # run each process in its own namespace of this prefix (deploy/netns.py)
-    stop: threading.Event = field(default_factory=threading.Event)
+class Supervision:
+    """What happened to the children while the mission ran."""
+
+    world: Child
+    agents: dict[int, Child]
+    router: Child
+    pending: list[Fault]
+    crashes: list[Crash] = field(default_factory=list)
+    events: list[str] = field(default_factory=list)
+    end_time: float = 0.0
+
+    def event(self, text: str) -> None:
+        self.events.append(text)
+        log.info(text)
+
+    def apply_faults(self, now: float) -> None:
+        while self.pending and now >= self.pending[0].at:
+            fault = self.pending.pop(0)
+            child = self.agents.get(fault.robot_id)
+            if child is None:
+                self.event(f"t={now:.2f}: fault {fault} names a robot without an agent")
+            elif fault.kind == "kill":
+                child.kill9()
+                self.event(f"t={now:.2f}: SIGKILL agent {fault.robot_id}")
+            else:
+                child.collect()
+                child.start()
+                self.event(f"t={now:.2f}: restarted agent {fault.robot_id}")
+
+    def check_children(self, now: float, write: Any) -> bool:
+        """Report children that exited unexpectedly; False when the run cannot go on (world or router gone)."""
+        for child in [self.world, *self.agents.values()]:
+            if child.running or child.reported:
+                continue
+            code = child.collect()
+            if code is not None and not child.expected_exit:
+                crash = Crash(child.name, code, round(now, 3), child.last_lines())
+                self.crashes.append(crash)
+                write(f"{child.name} exited with code {code} at t={now:.2f} s:\n" + "".join(crash.last_lines))
+        if self.world.proc is not None and self.world.proc.poll() is not None:
+            return False  # without the world there is nothing left to run
+        if not self.router.running:
+            self.crashes.append(Crash("router", self.router.collect(), round(now, 3), self.router.last_lines()))
+            return False
+        return True
 
 
-def _wait_for_port(port: int, timeout: float, host: str = "127.0.0.1") -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex((host, port)) == 0:
-                return True
-        time.sleep(0.05)
-    return False
+def _supervise(sup: Supervision, epoch: float, plan: LaunchPlan) -> None:
+    from tqdm import tqdm
+
+    options, duration = plan.options, plan.duration
+    bar = tqdm(total=duration, unit="s", disable=not options.progress, desc=f"launch {plan.scenario.name}",
+               mininterval=1.0, bar_format=BAR_FORMAT)
+    shown = 0.0
+    try:
+        while not options.stop.is_set():
+            now = time.time() - epoch
+            if now >= duration:
+                break
+            sup.apply_faults(now)
+            if not sup.check_children(now, tqdm.write):
+                break
+            if now > shown:
+                bar.update(min(duration, now) - shown)
+                shown = min(duration, now)
+            time.sleep(0.1)
+    finally:
+        bar.close()
+        sup.end_time = min(duration, time.time() - epoch)
 
 
-def wait_until_ready(session: zenoh.Session, keys: KeySpace, world: Child, agents: dict[int, Child],
-                     timeout: float, stop: threading.Event) -> list[str]:
-    """Wait until the world and every agent that is still running have declared their liveliness tokens.
-
-    Returns the names of those that were not ready in time (empty: all ready). A child that has already
-    exited is not waited for; the supervisor reports it as a crash.
-    """
-    expected = {keys.world_alive: world, **{keys.alive(rid): child for rid, child in agents.items()}}
-    deadline = time.monotonic() + timeout
-    while True:
-        present = {str(r.ok.key_expr) for r in session.liveliness().get(f"{keys.prefix}/**", timeout=1.0)
-                   if r.ok is not None}
-        missing = [child.name for key, child in expected.items() if key not in present and child.running]
-        if not missing or stop.is_set() or time.monotonic() > deadline:
-            return missing
-        stop.wait(0.1)
+def _prepare(plan: LaunchPlan) -> None:
+    plan.out.mkdir(parents=True, exist_ok=True)
+    for old in plan.logs.glob("*.log"):  # a reused results folder starts with fresh logs (a restart appends)
+        old.unlink()
+    write_scenario(plan.scenario_file, plan.scenario)
 
 
 def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
-    out = options.out
-    out.mkdir(parents=True, exist_ok=True)
-    logs = out / "logs"
-    for old in logs.glob("*.log"):  # a reused results folder starts with fresh logs (a restart appends)
-        old.unlink()
-    duration = scenario.duration if options.duration is None else options.duration
-    agents = options.agents or list(range(1, scenario.n_robots + 1))
-    for a in agents:
-        if not 1 <= a <= scenario.n_robots:
-            raise ZswarmError(f"--agents names robot {a}, the scenario has 1..{scenario.n_robots}")
-    topo = None
-    if options.netns:
-        from zswarm.deploy.netns import ROUTER_PORT, Topology
+    """Run the swarm for the mission's duration (or until ``options.stop``); returns ``summary.json``'s content."""
+    plan = LaunchPlan.make(scenario, options)
+    _prepare(plan)
+    world = Child("world", plan.world_command(), plan.logs / "world.log")
+    agents = {rid: Child(f"agent{rid}", plan.agent_command(rid), plan.logs / f"agent{rid}.log") for rid in plan.agents}
+    keys = plan.keys
+    with ExitStack() as stack:
+        router = stack.enter_context(RouterProcess(plan.router_command(), plan.router_host, plan.port,
+                                                   plan.logs / "router.log"))
+        sup = Supervision(world, agents, router.child, sorted(options.faults, key=lambda f: f.at))
+        session = stack.enter_context(open_session(ZenohSettings(mode="client", connect=(plan.endpoint,))))
+        recorder = stack.enter_context(Recorder(session, keys, plan.out))
+        capture = stack.enter_context(Capture(session, keys, plan.out, options.record, options.live_port,
+                                              CanConfig("zswarm_udp", plan.can_channel_for("ctl")),
+                                              range(1, scenario.n_robots + 1)))
+        stack.enter_context(ChildGroup([world, *agents.values()], [list(agents.values()), [world]]))
+        expected = {keys.world_alive: world, **{keys.alive(rid): c for rid, c in agents.items()}}
+        missing = wait_until_ready(session, keys, expected, options.ready_timeout, options.stop)
+        if missing:
+            sup.event(f"the mission started without {', '.join(missing)}: not ready after "
+                      f"{options.ready_timeout:g} s")
+            log.warning(sup.events[-1])
+        epoch = time.time() + options.lead
+        stack.enter_context(MissionServer(session, keys, Mission(epoch, 1, scenario_to_toml(scenario))))
+        _supervise(sup, epoch, plan)
+    return compute_results(plan.out, scenario, recorder.poses, sup.end_time,
+                           _run_facts(plan, sup, recorder, capture), reference=options.reference)
 
-        topo = Topology(options.netns, scenario.n_robots)
-        port, router_host = ROUTER_PORT, topo.address("router")
-    else:
-        port, router_host = free_port(), "127.0.0.1"
-    endpoint = f"tcp/{router_host}:{port}"
-    swarm = options.swarm or f"run{port}"
-    keys = KeySpace(swarm)
-    can_channel = f"239.74.163.{{id}}:{20000 + port % 20000}"
 
-    def place(role: str, command: list[str]) -> list[str]:
-        return command if topo is None else topo.wrap(role, command)
-
-    def can_for(role: str) -> list[str]:
-        suffix = "" if topo is None else f"@{topo.address(role)}"
-        return ["--can-interface", "zswarm_udp", "--can-channel", can_channel + suffix]
-    scenario_file = out / "scenario.toml"
-    write_scenario(scenario_file, scenario)
-    client = ["--zenoh-mode", "client", "--zenoh-connect", endpoint]
-
-    router = Child("router", place("router", zswarm_command("router", "--listen", endpoint)), logs / "router.log")
-    router.start()
-    if not _wait_for_port(port, 20, router_host):
-        router.signal(signal.SIGKILL)
-        raise ZswarmError(f"the embedded Zenoh router did not listen on {endpoint}: {''.join(router.last_lines())}")
-    crashes: list[dict[str, Any]] = []
-    events: list[str] = []
-    world: Child | None = None
-    agent_children: dict[int, Child] = {}
-    recorder: Recorder | None = None
-    mcap_rec = can_rec = None
-    recording: dict[str, Any] = {}
-    end_time = 0.0
-    try:
-        with open_session(ZenohSettings(mode="client", connect=(endpoint,))) as session:
-            recorder = Recorder(session, keys, out)
-            world = Child("world", place("world", zswarm_command(
-                "sim", str(scenario_file), "--mission", "--duration", f"{duration + 1.0}",
-                "--swarm", swarm, *client, *can_for("world"), *(["--view"] if options.view else []))),
-                logs / "world.log")
-            world.start()
-            for rid in agents:
-                agent_children[rid] = Child(f"agent{rid}", place(f"agent{rid}", zswarm_command(
-                    "agent", "--id", str(rid), str(scenario_file), "--swarm", swarm, *client, *can_for(f"agent{rid}"),
-                    *options.agent_args)), logs / f"agent{rid}.log")
-                agent_children[rid].start()
-            missing = wait_until_ready(session, keys, world, agent_children, options.ready_timeout, options.stop)
-            if missing:
-                events.append(f"the mission started without {', '.join(missing)}: not ready after "
-                              f"{options.ready_timeout:g} s")
-                log.warning(events[-1])
-            epoch = time.time() + options.lead
-            if options.record or options.live_port is not None:
-                from zswarm.deploy.recording import FoxgloveBridge
-
-                mcap_rec = FoxgloveBridge(session, keys, epoch, live_port=options.live_port,
-                                          mcap=out / "recording.mcap" if options.record else None)
-                if mcap_rec.live_port is not None:
-                    print(f"Foxglove live view: open ws://127.0.0.1:{mcap_rec.live_port} in the Foxglove app",
-                          flush=True)
-            if options.record:
-                from zswarm.deploy.recording import CanRecording
-                from zswarm.protocol.canbus import CanConfig
-
-                ctl = "" if topo is None else f"@{topo.address('ctl')}"
-                can_rec = CanRecording(out / "can.log", CanConfig("zswarm_udp", can_channel + ctl),
-                                       list(range(1, scenario.n_robots + 1)))
-            server = MissionServer(session, keys, Mission(epoch, 1, scenario_to_toml(scenario)))
-            pending = sorted(options.faults, key=lambda f: f.at)
-            bar = tqdm(total=duration, unit="s", disable=not options.progress, desc=f"launch {scenario.name}",
-                       mininterval=1.0, bar_format=BAR_FORMAT)
-            shown = 0.0
-            try:
-                while not options.stop.is_set():
-                    now = time.time() - epoch
-                    if now >= duration:
-                        break
-                    while pending and now >= pending[0].at:
-                        fault = pending.pop(0)
-                        child = agent_children.get(fault.robot_id)
-                        if child is None:
-                            events.append(f"t={now:.2f}: fault {fault} names a robot without an agent")
-                        elif fault.kind == "kill":
-                            child.kill9()
-                            events.append(f"t={now:.2f}: SIGKILL agent {fault.robot_id}")
-                        else:
-                            child.collect()
-                            child.start()
-                            events.append(f"t={now:.2f}: restarted agent {fault.robot_id}")
-                        log.info(events[-1])
-                    for child in [world, *agent_children.values()]:
-                        if child.running or child.reported:
-                            continue
-                        code = child.collect()
-                        if code is not None and not child.expected_exit:
-                            crash = {"name": child.name, "exit_code": code, "mission_time": round(now, 3),
-                                     "last_lines": child.last_lines()}
-                            crashes.append(crash)
-                            tqdm.write(f"{child.name} exited with code {code} at t={now:.2f} s:\n"
-                                       + "".join(crash["last_lines"]))
-                    if world.proc is not None and world.proc.poll() is not None:
-                        break  # without the world there is nothing left to run
-                    if not router.running:
-                        crashes.append({"name": "router", "exit_code": router.collect(),
-                                        "mission_time": round(now, 3), "last_lines": router.last_lines()})
-                        break
-                    if now > shown:
-                        bar.update(min(duration, now) - shown)
-                        shown = min(duration, now)
-                    time.sleep(0.1)
-            finally:
-                bar.close()
-                end_time = min(duration, time.time() - epoch)
-                stop_in_order([list(agent_children.values()), [world]])
-                server.close()
-                recorder.close()
-                if mcap_rec is not None:
-                    mcap_rec.close()
-                    if options.record:
-                        recording = {"mcap": "recording.mcap", "messages": dict(sorted(mcap_rec.counts.items())),
-                                     "dropped": mcap_rec.dropped}
-                if can_rec is not None:
-                    can_rec.close()
-                    recording["can_log"] = "can.log"
-                    recording["can_frames"] = can_rec.count
-    finally:
-        for child in [*agent_children.values(), *([world] if world else [])]:
-            if child.running:
-                child.kill9()
-        stop_in_order([[router]])
-    world_summary = read_world_summary(logs / "world.log") if world else None
-    extra = {
-        "contacts": world_summary["contacts"] if world_summary else None,
-        "wall_touches": world_summary.get("wall_touches") if world_summary else None,
-        "world": {k: world_summary.get(k) for k in ("real_time_factor", "overruns", "steps", "max_lateness")}
+def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: Capture) -> dict[str, Any]:
+    """What the summary reports besides the poses: the world's own summary, the agents, the children, the run."""
+    world_summary = read_world_summary(plan.logs / "world.log")
+    ws = world_summary or {}
+    return {
+        "contacts": ws.get("contacts") if world_summary else None,
+        "wall_touches": ws.get("wall_touches") if world_summary else None,
+        "world": {k: ws.get(k) for k in ("real_time_factor", "overruns", "steps", "max_lateness")}
         if world_summary else None,
-        "disturbances": disturbances.collect(world_summary, recorder.failsafe if recorder else {},
-                                             scenario.robot.watchdog_timeout),
-        "agents": {
-            str(rid): {
-                "exit_codes": c.exit_codes,
-                "missed_ticks": recorder.agent_diag[rid].missed if recorder and rid in recorder.agent_diag else None,
-                "ticks": recorder.agent_diag[rid].ticks if recorder and rid in recorder.agent_diag else None,
-                "dropped_messages": recorder.agent_diag[rid].dropped if recorder and rid in recorder.agent_diag
-                else None,
-            } for rid, c in agent_children.items()
-        },
-        "exit_codes": {"router": router.exit_codes, "world": world.exit_codes if world else None,
-                       **{f"agent{rid}": c.exit_codes for rid, c in agent_children.items()}},
-        "crashes": crashes,
-        "events": events,
-        "interrupted": options.stop.is_set(),
-        "zenoh": {"router": endpoint, "swarm": swarm, "dropped_by_recorder": recorder.dropped if recorder else 0},
-        "can": {"interface": "zswarm_udp", "channel": can_channel},
-        "recording": recording,
-        "end_time": end_time,
+        "disturbances": disturbances.collect(world_summary, recorder.failsafe, plan.scenario.robot.watchdog_timeout),
+        "agents": {str(rid): {"exit_codes": c.exit_codes, **recorder.agent_counts(rid)}
+                   for rid, c in sup.agents.items()},
+        "exit_codes": {"router": sup.router.exit_codes, "world": sup.world.exit_codes,
+                       **{f"agent{rid}": c.exit_codes for rid, c in sup.agents.items()}},
+        "crashes": [vars(c) for c in sup.crashes],
+        "events": sup.events,
+        "interrupted": plan.options.stop.is_set(),
+        "zenoh": {"router": plan.endpoint, "swarm": plan.swarm, "dropped_by_recorder": recorder.dropped},
+        "can": {"interface": "zswarm_udp", "channel": plan.can_channel},
+        "recording": capture.summary(),
+        "end_time": sup.end_time,
     }
-    poses = recorder.poses if recorder else {}
-    return compute_results(out, scenario, poses, end_time, extra, reference=options.reference)
-
-
-def describe_launch(summary: dict[str, Any], out: Path) -> str:
-    comp = summary.get("comparison", {})
-    settle = summary["settle_time"]
-    first = summary.get("settle_time_undisturbed")
-    ref_settle = comp.get("settle_time", {}).get("reference")
-    contacts = summary.get("contacts")
-    missed = {k: v["missed_ticks"] for k, v in summary.get("agents", {}).items()}
-    lines = [
-        f"{summary['scenario']}: {summary['n_robots']} robots, {len(summary.get('agents', {}))} agent processes, "
-        f"{summary['duration']:.1f} s of mission",
-        f"  formation error {summary['final_formation_error']:.2e} m at the end; settled below "
-        f"{summary['settle_threshold']:g} m at {'never' if settle is None else f'{settle:.2f} s'}"
-        + (f", first at {first:.2f} s (then disturbed)" if first is not None and first != settle else "")
-        + (f" (limited reference: {ref_settle:.2f} s)" if ref_settle is not None else ""),
-        f"  minimum distance {summary['min_distance']:.3f} m; contacts: "
-        f"{'unknown (no world summary)' if contacts is None else len(contacts)}; missed ticks per agent: {missed}",
-    ]
-    if summary.get("disturbances"):
-        lines.append(f"  {disturbances.describe(summary['disturbances'])}")
-    if summary.get("recovered_from"):
-        lines.append(f"  recovered from {summary['recovered_from']} (the run did not end cleanly)")
-    if summary.get("crashes"):
-        lines.append(f"  crashes: {[(c['name'], c['exit_code']) for c in summary['crashes']]}")
-    lines.append(f"  results in {out}/ (summary.json, trajectory.csv, *.png, logs/)")
-    return "\n".join(lines)

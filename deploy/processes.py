@@ -11,7 +11,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from zswarm.lifecycle import LAUNCHER_PID_ENV
+from zswarm.runtime.lifecycle import LAUNCHER_PID_ENV
 
 
 def _die_with_parent() -> None:

@@ -7,8 +7,9 @@
 | ``virtual`` | inside one process (unit tests) | any name, default ``zswarm{id}`` |
 
 Configuration is layered like python-can's: CLI flags > environment (``ZSWARM_CAN_INTERFACE``,
-``ZSWARM_CAN_CHANNEL``) > a config file's values > defaults. ``{id}`` in a channel is the robot id,
-so one setting serves every robot of a simulation (each robot has its own bus).
+``ZSWARM_CAN_CHANNEL``) > defaults. ``{id}`` in a channel is the robot id, so one setting serves every
+robot of a simulation (each robot has its own bus). The robot's axes (node ids, direction, gear) are
+part of its scenario's ``[robot]`` table, not of the bus.
 """
 
 from __future__ import annotations
@@ -48,34 +49,12 @@ class CanConfig:
         return template.replace("{id}", str(robot_id))
 
 
-def can_config(cli: argparse.Namespace | None = None, env: Mapping[str, str] | None = None,
-               file_values: Mapping[str, Any] | None = None) -> CanConfig:
-    """CLI > env > file > defaults."""
+def can_config(cli: argparse.Namespace | None = None, env: Mapping[str, str] | None = None) -> CanConfig:
+    """CLI (``--can-interface``, ``--can-channel``) > env (``ZSWARM_CAN_INTERFACE``, ``ZSWARM_CAN_CHANNEL``) > defaults."""
     env = os.environ if env is None else env
-    layers: list[Mapping[str, Any]] = [
-        {k: v for k, v in {"interface": getattr(cli, "can_interface", None),
-                           "channel": getattr(cli, "can_channel", None)}.items() if v is not None},
-        {k: v for k, v in {"interface": env.get("ZSWARM_CAN_INTERFACE"),
-                           "channel": env.get("ZSWARM_CAN_CHANNEL")}.items() if v},
-        dict(file_values or {}),
-    ]
-    merged: dict[str, Any] = {}
-    for layer in reversed(layers):
-        merged.update(layer)
-    unknown = set(merged) - {"interface", "channel"}
-    if unknown:
-        raise CanBusError(f"unknown CAN setting(s): {', '.join(sorted(unknown))}")
-    return CanConfig(**merged)
-
-
-def add_can_arguments(parser: argparse.ArgumentParser) -> None:
-    group = parser.add_argument_group("CAN bus")
-    group.add_argument("--can-interface", choices=INTERFACES, default=None,
-                       help="socketcan (a kernel with CAN), zswarm_udp (processes on this machine; default), "
-                            "virtual (one process). Env: ZSWARM_CAN_INTERFACE")
-    group.add_argument("--can-channel", default=None,
-                       help="channel; '{id}' becomes the robot id (default: can0 / {id} / zswarm{id}). "
-                            "Env: ZSWARM_CAN_CHANNEL")
+    interface = getattr(cli, "can_interface", None) or env.get("ZSWARM_CAN_INTERFACE") or CanConfig.interface
+    channel = getattr(cli, "can_channel", None) or env.get("ZSWARM_CAN_CHANNEL") or None
+    return CanConfig(interface, channel)
 
 
 def socketcan_unavailable_reason() -> str | None:

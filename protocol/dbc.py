@@ -8,11 +8,17 @@ using each command's node-0 message as the layout template.
 
 from __future__ import annotations
 
+from importlib import resources
 from pathlib import Path
 
 from zswarm.protocol.odrive_enums import AxisState, Cmd, ControlMode, InputMode, ProcedureResult
 
-DBC_PATH = Path(__file__).resolve().parent / "odrive_cansimple.dbc"
+DBC_NAME = "odrive_cansimple.dbc"  # package data of zswarm.protocol
+
+
+def dbc_text() -> str:
+    """The committed DBC, read as package data (works from a wheel as from the source tree)."""
+    return resources.files("zswarm.protocol").joinpath(DBC_NAME).read_text(encoding="ascii")
 DBC_NODES = 8
 
 # (cmd, name, dlc, sender is axis?, [(signal, start bit, bits, signed, float, min, max, unit)])
@@ -74,6 +80,7 @@ def render() -> str:
     return "\n".join(out)
 
 
-if __name__ == "__main__":
-    DBC_PATH.write_text(render(), encoding="ascii")
-    print(f"wrote {DBC_PATH}")
+if __name__ == "__main__":  # a developer's tool: rewrites the file in the source tree
+    target = Path(__file__).resolve().parent / DBC_NAME
+    target.write_text(render(), encoding="ascii")
+    print(f"wrote {target}")

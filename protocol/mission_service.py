@@ -37,6 +37,12 @@ class MissionServer:
     def close(self) -> None:
         self._queryable.undeclare()
 
+    def __enter__(self) -> MissionServer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
 
 @dataclass
 class FetchResult:

@@ -1,6 +1,6 @@
 """ODrive CAN Simple frames, encoded and decoded strictly through the DBC with cantools.
 
-11-bit id = ``(node_id << 5) | cmd``; little-endian payloads (``shared/notes/can-and-hil.md``):
+11-bit id = ``(node_id << 5) | cmd``; little-endian payloads (``docs/can.md``):
 
 | cmd | frame | dlc | layout | sent by |
 |---|---|---|---|---|
@@ -27,7 +27,7 @@ import cantools
 from cantools.database.errors import Error as CantoolsError
 
 from zswarm.errors import ProtocolError
-from zswarm.protocol.dbc import CHOICES, DBC_PATH
+from zswarm.protocol.dbc import CHOICES, dbc_text
 from zswarm.protocol.odrive_enums import AxisState, Cmd, ControlMode, InputMode
 
 MAX_NODE = 63
@@ -40,7 +40,7 @@ class CanFrameError(ProtocolError):
 @lru_cache(maxsize=1)
 def database() -> cantools.database.Database:
     """The DBC, loaded once (package data)."""
-    return cantools.database.load_file(str(DBC_PATH), strict=True)
+    return cantools.database.load_string(dbc_text(), database_format="dbc", strict=True)
 
 
 @cache

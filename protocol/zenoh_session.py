@@ -8,8 +8,9 @@ listening on ``tcp/127.0.0.1:0`` (zenoh's own default listens on every interface
 format the router's access control and TLS settings will use) is taken as written, then overridden
 by env and flags.
 
-Sessions must be closed or the interpreter hangs at exit (``shared/notes/zenoh.md``):
-:func:`open_session` is a context manager that always closes.
+A session must be closed or the interpreter hangs at exit (zenoh runs a plain-function subscriber
+callback on a non-daemon thread; ``docs/transport.md``): :func:`open_session` is a context manager
+that always closes.
 """
 
 from __future__ import annotations
@@ -58,14 +59,6 @@ def zenoh_settings(cli: argparse.Namespace | None = None, env: Mapping[str, str]
         connect=_split(getattr(cli, "zenoh_connect", None)) or _split(env.get("ZSWARM_ZENOH_CONNECT")),
         listen=_split(getattr(cli, "zenoh_listen", None)) or _split(env.get("ZSWARM_ZENOH_LISTEN")),
     )
-
-
-def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
-    group = parser.add_argument_group("Zenoh")
-    group.add_argument("--zenoh-config", default=None, help="Zenoh config file (json5). Env: ZSWARM_ZENOH_CONFIG")
-    group.add_argument("--zenoh-mode", choices=MODES, default=None, help="peer, client or router")
-    group.add_argument("--zenoh-connect", default=None, help="endpoints to connect to, comma-separated")
-    group.add_argument("--zenoh-listen", default=None, help="endpoints to listen on, comma-separated")
 
 
 def build_config(settings: ZenohSettings) -> zenoh.Config:

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from zswarm.agent.conditions import delta_bound
-from zswarm.agent.formation import Formation, Graph
-from zswarm.agent.law import Gains
+from zswarm.agent.law.conditions import delta_bound
+from zswarm.agent.law.control import Gains
+from zswarm.agent.law.formation import Formation, Graph
 from zswarm.scenarios.model import DesiredVelocity, EtaSchedule, RobotSpec, Scenario
 
 

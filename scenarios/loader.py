@@ -11,35 +11,44 @@ from __future__ import annotations
 import itertools
 import re
 import tomllib
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import tomli_w
 
-from zswarm.agent.formation import ETA_KINDS, Formation, FormationError, Graph
-from zswarm.agent.law import Gains
+from zswarm.agent.law.control import Gains
+from zswarm.agent.law.drive import AxisConfig
+from zswarm.agent.law.formation import ETA_KINDS, Formation, FormationError, Graph
 from zswarm.errors import ConditionError, ScenarioError
-from zswarm.protocol.wheels import AxisConfig
 from zswarm.scenarios.model import MODELS, U_D_KINDS, DesiredVelocity, EtaSchedule, RobotSpec, Scenario
 from zswarm.scenarios.reader import TableReader
 
-PRESET_DIR = Path(__file__).resolve().parent / "presets"
+PRESETS = "zswarm.scenarios.presets"  # a package: its *.toml files are the presets
 
 
 def preset_names() -> list[str]:
-    return sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
+    return sorted(f.name[: -len(".toml")] for f in resources.files(PRESETS).iterdir() if f.name.endswith(".toml"))
 
 
-def resolve_path(name_or_path: str | Path) -> Path:
+def preset_text(name: str) -> str:
+    """The TOML text of a built-in preset (a starting point for a scenario file of one's own)."""
+    return resources.files(PRESETS).joinpath(f"{name}.toml").read_text(encoding="utf-8")
+
+
+def _source(name_or_path: str | Path) -> tuple[str, str]:
+    """(name for messages, TOML text) of a scenario file or a preset."""
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         if not path.is_file():
             raise ScenarioError(f"{path}: no such scenario file")
-        return path
-    preset = PRESET_DIR / f"{name_or_path}.toml"
-    if preset.is_file():
-        return preset
+        try:
+            return str(path), path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as err:
+            raise ScenarioError(f"{path}: cannot read: {err}") from err
+    if str(name_or_path) in preset_names():
+        return f"preset {name_or_path}", preset_text(str(name_or_path))
     raise ScenarioError(f"{name_or_path}: neither a scenario file nor a preset (presets: {', '.join(preset_names())}; "
                         "generated: ring-N)")
 
@@ -60,14 +69,12 @@ def load_scenario(name_or_path: str | Path, *, check: bool = True) -> Scenario:
         if check:
             scenario.check()
         return scenario
-    path = resolve_path(name_or_path)
+    source, text = _source(name_or_path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"{path}: not valid TOML: {err}") from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise ScenarioError(f"{path}: cannot read: {err}") from err
-    return parse_scenario(data, str(path), check=check)
+        raise ScenarioError(f"{source}: not valid TOML: {err}") from err
+    return parse_scenario(data, source, check=check)
 
 
 ROBOT_NUMBERS = ("body_radius", "mass", "wheel_radius", "half_axle", "wheel_speed_limit",

@@ -8,12 +8,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from zswarm.agent.closed_loop import MissionFunctions
-from zswarm.agent.conditions import ConditionReport, check_conditions
-from zswarm.agent.formation import Formation
-from zswarm.agent.kinematics import WheelGeometry
-from zswarm.agent.law import Gains
-from zswarm.protocol.wheels import AxisConfig, DriveConfig
+from zswarm.agent.law.closed_loop import MissionFunctions
+from zswarm.agent.law.conditions import ConditionReport, check_conditions
+from zswarm.agent.law.control import Gains
+from zswarm.agent.law.drive import AxisConfig, DriveConfig
+from zswarm.agent.law.formation import Formation
+from zswarm.agent.law.kinematics import WheelGeometry
 
 MODELS = ("unicycle", "point_mass")
 RIGHT_AXIS = AxisConfig(node_id=0, direction=1)
@@ -23,7 +23,7 @@ U_D_KINDS = ("constant", "circular")
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """The physical robot (the presets' one: ``shared/notes/control-law.md``)."""
+    """The physical robot (the presets' one: ``docs/control-law.md``)."""
 
     body_radius: float = 0.1  # m
     mass: float = 1.0  # kg

@@ -1,6 +1,6 @@
 """An emulated ODrive axis: the state machine, watchdog and motor response of one wheel (pure).
 
-Behaviour (ODrive CAN Simple, firmware 0.6, ``shared/notes/can-and-hil.md``):
+Behaviour (ODrive CAN Simple, firmware 0.6, ``docs/can.md``):
 
 - IDLE until ``Set_Axis_State(CLOSED_LOOP_CONTROL)``; refused (stays IDLE) while an error is latched.
 - ``Set_Controller_Mode(VELOCITY_CONTROL, ...)`` selects velocity control; ``Set_Input_Vel`` (rev/s at
@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from zswarm.agent.law.drive import AxisConfig
 from zswarm.protocol.odrive import (
     ClearErrors,
     EncoderEstimates,
@@ -27,7 +28,6 @@ from zswarm.protocol.odrive import (
     SetInputVel,
 )
 from zswarm.protocol.odrive_enums import AxisError, AxisState, ControlMode
-from zswarm.protocol.wheels import AxisConfig
 
 HEARTBEAT_PERIOD = 0.1
 ENCODER_PERIOD = 0.01

@@ -16,14 +16,17 @@ from contextlib import ExitStack
 from dataclasses import dataclass, field
 from typing import Any
 
+import zenoh
+
 from zswarm.protocol.canbus import CanConfig, open_bus
 from zswarm.protocol.keys import KeySpace
-from zswarm.protocol.messages import RobotPose, WorldDiagnostics
+from zswarm.protocol.messages import Mission, RobotPose, WorldDiagnostics
+from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.odrive import Frame
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.runtime.pacer import Pacer
 from zswarm.scenarios.model import Scenario
 from zswarm.sim_bridge.can_side import RobotCanPort
-from zswarm.sim_bridge.pacer import Pacer
 from zswarm.sim_bridge.world import Robot, World
 
 log = logging.getLogger("zswarm.sim")
@@ -54,12 +57,58 @@ class SimOptions:
     hooks: SimHooks = field(default_factory=SimHooks)
 
 
+def await_mission(zenoh: ZenohSettings, swarm: str, stop: threading.Event) -> Mission | None:
+    """``zswarm sim --mission``: declare ``world/alive`` (launchers wait for it) and wait for the mission.
+
+    Returns None when stopped while waiting.
+    """
+    keys = KeySpace(swarm)
+    taken: list[Mission] = []
+
+    def take(mission: Mission) -> bool:
+        taken.append(mission)
+        return True
+
+    with open_session(zenoh) as session:
+        token = session.liveliness().declare_token(keys.world_alive)
+        wait_for_mission(session, keys, stop, take)
+        token.undeclare()
+    return taken[-1] if taken else None
+
+
+class _Publisher:
+    """The world's Zenoh side: its liveliness token, every robot's pose, its diagnostics once a second."""
+
+    def __init__(self, session: zenoh.Session, keys: KeySpace, world: World) -> None:
+        self.world = world
+        self.token = session.liveliness().declare_token(keys.world_alive)
+        self.pose_pubs = [session.declare_publisher(keys.pose(r.id)) for r in world.robots]
+        self.diag_pub = session.declare_publisher(keys.world_diag)
+        self.seq = 0
+
+    def poses(self) -> None:
+        self.seq += 1
+        w = self.world
+        for robot, pub in zip(w.robots, self.pose_pubs, strict=True):
+            v, r = robot.body_speeds()
+            x, y, th = robot.pose
+            pub.put(RobotPose(robot.id, self.seq, w.time, x, y, th, v, r).encode())
+
+    def diagnostics(self, rtf: float, overruns: int) -> None:
+        w = self.world
+        recent = tuple((c.a, c.b, c.start, c.peak_impulse) for c in w.log.contacts[-16:])
+        self.diag_pub.put(WorldDiagnostics(w.steps, w.time, rtf, w.steps, overruns, len(w.log.contacts),
+                                           recent).encode())
+        log.info("t=%.1f s rtf=%.3f overruns=%d contacts=%d", w.time, rtf, overruns, len(w.log.contacts))
+
+    def close(self) -> None:
+        self.token.undeclare()
+
+
 def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, options: SimOptions) -> dict[str, Any]:
+    """Run the world until the mission's duration or ``options.stop``; returns its summary (printed as JSON)."""
     world = World(scenario, options.rate)
-    keys = KeySpace(options.swarm)
     duration = scenario.duration if options.duration is None else options.duration
-    pose_every = max(1, round(options.rate / options.pose_rate))
-    diag_every = max(1, round(options.rate))
     with ExitStack() as stack:
         ports = []
         for robot in world.robots:
@@ -67,10 +116,8 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
             stack.callback(bus.shutdown)
             ports.append(RobotCanPort(robot, bus, options.hooks.on_apply))
         session = stack.enter_context(open_session(zenoh))
-        token = session.liveliness().declare_token(keys.world_alive)
-        stack.callback(token.undeclare)
-        pose_pubs = [session.declare_publisher(keys.pose(r.id)) for r in world.robots]
-        diag_pub = session.declare_publisher(keys.world_diag)
+        publisher = _Publisher(session, KeySpace(options.swarm), world)
+        stack.callback(publisher.close)
         view = None
         if options.view:
             from zswarm.sim_bridge.view import LiveView
@@ -80,36 +127,41 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
         # after the buses and the session are open
         start_epoch = time.time() if options.start_epoch is None else options.start_epoch
         world.time = time.time() - start_epoch
-        pacer = Pacer(world.dt)
         sim_start = world.time
-        seq = 0
-        while not options.stop.is_set() and world.time < duration:
-            for port in ports:
-                port.poll(world.time, start_epoch)
-            if options.hooks.before_step is not None:
-                options.hooks.before_step(world)
-            world.step()
-            pacer.wait()  # the step's results go out at the time they describe, never ahead of it
-            for port in ports:
-                port.publish(world.time)
-            if world.steps % pose_every == 0:
-                seq += 1
-                for robot, pub in zip(world.robots, pose_pubs, strict=True):
-                    v, r = robot.body_speeds()
-                    x, y, th = robot.pose
-                    pub.put(RobotPose(robot.id, seq, world.time, x, y, th, v, r).encode())
-                if options.hooks.after_poses is not None:
-                    options.hooks.after_poses(world)
-            if world.steps % diag_every == 0:
-                rtf = (world.time - sim_start) / max(pacer.elapsed(), 1e-9)
-                recent = tuple((c.a, c.b, c.start, c.peak_impulse) for c in world.log.contacts[-16:])
-                diag_pub.put(WorldDiagnostics(world.steps, world.time, rtf, world.steps, pacer.overruns,
-                                              len(world.log.contacts), recent).encode())
-                log.info("t=%.1f s rtf=%.3f overruns=%d contacts=%d", world.time, rtf, pacer.overruns,
-                         len(world.log.contacts))
-            if view is not None and world.steps % max(1, round(options.rate / 20)) == 0:
-                view.update()
+        pacer = _loop(world, ports, publisher, view, options, start_epoch, duration)
         wall = pacer.elapsed()
+    return _summary(world, ports, pacer, sim_start, wall)
+
+
+def _loop(world: World, ports: list[RobotCanPort], publisher: _Publisher, view: Any, options: SimOptions,
+          start_epoch: float, duration: float) -> Pacer:
+    pose_every = max(1, round(options.rate / options.pose_rate))
+    diag_every = max(1, round(options.rate))
+    view_every = max(1, round(options.rate / 20))
+    pacer = Pacer(world.dt)
+    sim_start = world.time
+    hooks = options.hooks
+    while not options.stop.is_set() and world.time < duration:
+        for port in ports:
+            port.poll(world.time, start_epoch)
+        if hooks.before_step is not None:
+            hooks.before_step(world)
+        world.step()
+        pacer.wait()  # the step's results go out at the time they describe, never ahead of it
+        for port in ports:
+            port.publish(world.time)
+        if world.steps % pose_every == 0:
+            publisher.poses()
+            if hooks.after_poses is not None:
+                hooks.after_poses(world)
+        if world.steps % diag_every == 0:
+            publisher.diagnostics((world.time - sim_start) / max(pacer.elapsed(), 1e-9), pacer.overruns)
+        if view is not None and world.steps % view_every == 0:
+            view.update()
+    return pacer
+
+
+def _summary(world: World, ports: list[RobotCanPort], pacer: Pacer, sim_start: float, wall: float) -> dict[str, Any]:
     return {
         "steps": world.steps,
         "mission_time": world.time,

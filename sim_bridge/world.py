@@ -17,10 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pymunk
 
-from zswarm.agent.kinematics import wheels_to_body
+from zswarm.agent.law.kinematics import chord_velocity, wheels_to_body
 from zswarm.scenarios.model import RobotSpec, Scenario
 from zswarm.sim_bridge.axis import EmulatedAxis, MotorModel
-from zswarm.sim_bridge.kinematics_step import chord_velocity
 
 ROBOT_TYPE, WALL_TYPE = 1, 2
 TWO_PI = 2 * np.pi

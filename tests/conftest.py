@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zswarm.agent.formation import Formation, Graph
-from zswarm.agent.law import Gains
+from zswarm.agent.law.control import Gains
+from zswarm.agent.law.formation import Formation, Graph
 
 SQUARE = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
 WEDGE = np.array([[0.0, 1.5], [-1.2, 0.2], [1.2, 0.2], [0.0, -1.0]])

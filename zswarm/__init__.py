@@ -1,14 +1,25 @@
-"""zswarm: decentralised formation control (K.D. Do, "Formation Control of Mobile Robots").
+"""zswarm: decentralised, collision-free formation control (K.D. Do, "Formation Control of Mobile Robots").
 
-Sub-packages (each maps a top-level folder of the repository, see README "Layout"):
+The repository's folders install under this one namespace (README "Layout"):
 
-- :mod:`zswarm.agent` -- the formation law (pure numpy) and, later, the agent process.
-- :mod:`zswarm.scenarios` -- scenario files and the built-in presets.
-- :mod:`zswarm.protocol` -- Zenoh key space, message codecs, CAN frames and the DBC.
-- :mod:`zswarm.sim_bridge` -- the pymunk world and its CAN side.
+- :mod:`zswarm.agent` (``agent/``) -- the law (:mod:`zswarm.agent.law`, pure numpy) and the agent process;
+- :mod:`zswarm.protocol` (``protocol/``) -- Zenoh key space, message codecs, CAN frames and the DBC;
+- :mod:`zswarm.scenarios` (``scenarios/``) -- scenario files and the built-in presets;
+- :mod:`zswarm.sim_bridge` (``sim_bridge/``) -- the pymunk world and its CAN side;
+- :mod:`zswarm.deploy` (``deploy/``) -- the launcher and the deployment files;
+- in ``zswarm/``: :mod:`zswarm.cli` (the command line), :mod:`zswarm.runtime` (pacing, stop signals),
+  :mod:`zswarm.analysis` (metrics, disturbances, figures), :mod:`zswarm.reference` (the ideal closed
+  loop), :mod:`zswarm.recording` (what crossed the network and the buses), :mod:`zswarm.results`
+  (a launched run's results), :mod:`zswarm.bench` (benchmarks), :mod:`zswarm.errors`, :mod:`zswarm.extras`.
 """
+
+from importlib.metadata import PackageNotFoundError, version
 
 from zswarm.errors import ConditionError, ScenarioError, ZswarmError
 
-__all__ = ["ConditionError", "ScenarioError", "ZswarmError"]
-__version__ = "0.1.0"
+__all__ = ["ConditionError", "ScenarioError", "ZswarmError", "__version__"]
+
+try:
+    __version__ = version("zswarm")  # the one version source is pyproject.toml
+except PackageNotFoundError:  # imported from a source tree that was never installed
+    __version__ = "0+unknown"

@@ -1,21 +1,27 @@
 """The one exception tree of zswarm.
 
 Every error zswarm raises on purpose derives from :class:`ZswarmError` and also from the stdlib
-base a caller would naturally catch (the python-can habit), so ``except ValueError`` still works::
+base a caller would naturally catch (the python-can habit), so ``except ValueError`` still works.
+The base classes live here; each adapter defines its own next to the code that raises it::
 
     ZswarmError(Exception)
-    +-- ConditionError(ZswarmError, ValueError)   a formation/gains violate Theorem 1's conditions
-    +-- ScenarioError(ZswarmError, ValueError)    a scenario file or value is malformed
-    +-- ProtocolError(ZswarmError, ValueError)    a message or CAN frame failed strict decoding
-    |   +-- CanFrameError                         (protocol/odrive.py) a CAN Simple frame
-    +-- CanBusError(ZswarmError, OSError)         (protocol/canbus.py) a bus cannot be opened
-    +-- ZenohConfigError(ZswarmError, ValueError) (protocol/zenoh_session.py) a Zenoh config file or flag
-    +-- NetnsError(ZswarmError, OSError)          (deploy/netns.py) the namespace topology
-    +-- LiveViewError(ZswarmError, OSError)       (deploy/recording.py) the Foxglove live WebSocket
+    +-- ConditionError(ZswarmError, ValueError)     a formation/gains violate Theorem 1's conditions
+    +-- ScenarioError(ZswarmError, ValueError)      a scenario file or value is malformed
+    +-- FormationError(ZswarmError, ValueError)     (agent/law/formation.py) a formation or graph spec
+    +-- DriveError(ZswarmError, ValueError)         (agent/law/drive.py) an axis config or wheel command
+    +-- ProtocolError(ZswarmError, ValueError)      a message or CAN frame failed strict decoding
+    |   +-- CanFrameError                           (protocol/odrive.py) a CAN Simple frame
+    +-- CanBusError(ZswarmError, OSError)           (protocol/canbus.py) a bus cannot be opened
+    +-- ZenohConfigError(ZswarmError, ValueError)   (protocol/zenoh_session.py) a Zenoh config file or flag
+    +-- NetnsError(ZswarmError, OSError)            (deploy/netns.py) the namespace topology
+    +-- LiveViewError(ZswarmError, OSError)         (zswarm/recording/foxglove.py) the Foxglove live WebSocket
+    +-- MissingExtraError(ZswarmError, ImportError) (zswarm/extras.py) a command needs an extra not installed
+
+    ConditionWarning(UserWarning)                   (agent/law/conditions.py) a violation run anyway
 
 The command line prints a deliberate error as one line (``zswarm: error: ...``) and exits with status 2.
-
-Errors raised while handling another one are chained with ``raise ... from err``.
+A test keeps this tree complete. Errors raised while handling another one are chained with
+``raise ... from err``.
 """
 
 from __future__ import annotations

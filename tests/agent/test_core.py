@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from zswarm.agent.core import AgentCore, AgentSettings
-from zswarm.agent.law import unicycle_command
-from zswarm.agent.potential import obstacle_gradient, obstacle_gradient_rate
-from zswarm.agent.sampled import simulate_sampled
+from zswarm.agent.law.control import unicycle_command
+from zswarm.agent.law.drive import wheel_setpoints
+from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
+from zswarm.analysis.metrics import formation_errors, summarise
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose
-from zswarm.protocol.wheels import wheel_setpoints
 from zswarm.reference.integrate import integrate_reference
-from zswarm.reference.metrics import formation_errors, summarise
 from zswarm.scenarios.loader import load_scenario
+from zswarm.sim_bridge.sampled import simulate_sampled
 
 Q = np.array([[0.6, 0.9], [-0.1, 1.1], [-0.9, -0.7], [1.2, -0.8]])
 TH = np.array([0.3, -0.2, 1.0, 2.5])
@@ -65,7 +65,7 @@ def test_a_lost_neighbour_is_left_out_of_the_formation_but_avoided() -> None:
     assert out.view.ids == [3, 4]
     np.testing.assert_allclose(out.view.obstacles, [Q[1]])
     l = s.formation.offsets(s.eta0)
-    from zswarm.agent.law import agent_omega_sum
+    from zswarm.agent.law.control import agent_omega_sum
 
     formation_only = agent_omega_sum(Q[0], Q[[2, 3]], l[0, [2, 3]], s.gains)
     obstacle = obstacle_gradient(Q[0] - Q[1], s.gains.delta, s.gains.k, 1.0)

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from zswarm.agent.core import AgentSettings
-from zswarm.agent.law import unicycle_command
+from zswarm.agent.law.control import unicycle_command
+from zswarm.agent.law.drive import wheel_setpoints
 from zswarm.agent.process import AgentOptions, AgentProcess
 from zswarm.deploy.processes import free_port
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus
@@ -23,7 +24,6 @@ from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose
 from zswarm.protocol.odrive import SetAxisState, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
-from zswarm.protocol.wheels import wheel_setpoints
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.scenarios.loader import load_scenario
 

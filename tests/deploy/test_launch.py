@@ -14,9 +14,10 @@ import warnings
 import numpy as np
 import pytest
 
-from zswarm.deploy.disturbances import RECOVERY_TIME, Judgement, describe, judge, undisturbed
-from zswarm.deploy.launcher import Fault, LaunchOptions, launch
-from zswarm.reference.outputs import read_trajectory_csv
+from zswarm.analysis.disturbances import RECOVERY_TIME, Judgement, describe, judge, undisturbed
+from zswarm.analysis.outputs import read_trajectory_csv
+from zswarm.deploy.launcher import launch
+from zswarm.deploy.plan import Fault, LaunchOptions
 from zswarm.scenarios.loader import load_scenario
 
 SETTLE_TOLERANCE = 1.0  # s: a networked settle time within this of the limited reference's

@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from zswarm.analysis.disturbances import RECOVERY_TIME, judge
 from zswarm.deploy import netns
-from zswarm.deploy.disturbances import RECOVERY_TIME, judge
 
 REPO = Path(__file__).resolve().parents[2]
 REASON = netns.unavailable_reason()

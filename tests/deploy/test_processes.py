@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from zswarm.lifecycle import LAUNCHER_PID_ENV, stop_with_launcher
+from zswarm.runtime.lifecycle import LAUNCHER_PID_ENV, stop_with_launcher
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -29,19 +29,18 @@ from zswarm.protocol.udp_bus import decode_datagram, encode_datagram
 INTERFACES = ["virtual", "zswarm_udp"] + ([] if socketcan_unavailable_reason() else ["socketcan"])
 
 
-def test_layering_cli_over_env_over_file() -> None:
-    file_values = {"interface": "virtual", "channel": "f{id}"}
-    assert can_config(None, {}, file_values) == CanConfig("virtual", "f{id}")
-    env = {"ZSWARM_CAN_INTERFACE": "zswarm_udp", "ZSWARM_CAN_CHANNEL": "9"}
-    assert can_config(None, env, file_values) == CanConfig("zswarm_udp", "9")
-    cli = argparse.Namespace(can_interface="virtual", can_channel=None)
-    assert can_config(cli, env, file_values) == CanConfig("virtual", "9")
-    assert can_config(None, {}, None).channel_for(3) == "3"
+def test_layering_cli_over_env_over_defaults() -> None:
+    assert can_config(None, {}) == CanConfig("zswarm_udp", None)
+    env = {"ZSWARM_CAN_INTERFACE": "virtual", "ZSWARM_CAN_CHANNEL": "9"}
+    assert can_config(None, env) == CanConfig("virtual", "9")
+    cli = argparse.Namespace(can_interface="zswarm_udp", can_channel=None)
+    assert can_config(cli, env) == CanConfig("zswarm_udp", "9")
+    cli = argparse.Namespace(can_interface=None, can_channel="f{id}")
+    assert can_config(cli, env) == CanConfig("virtual", "f{id}")
+    assert can_config(None, {}).channel_for(3) == "3"
     assert CanConfig("socketcan", "vcan{id}").channel_for(2) == "vcan2"
     with pytest.raises(CanBusError, match="not one of"):
         can_config(None, {"ZSWARM_CAN_INTERFACE": "slcan"})
-    with pytest.raises(CanBusError, match="unknown CAN setting"):
-        can_config(None, {}, {"bitrate": 500000})
 
 
 @pytest.mark.skipif(socketcan_unavailable_reason() is None, reason="this kernel has CAN; the refusal cannot happen")

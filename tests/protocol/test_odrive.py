@@ -6,6 +6,7 @@ import math
 import struct
 import subprocess
 import sys
+from importlib import resources
 
 import can
 import pytest
@@ -13,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from zswarm.protocol.canbus import from_message, to_message
-from zswarm.protocol.dbc import DBC_PATH, render
+from zswarm.protocol.dbc import DBC_NAME, dbc_text, render
 from zswarm.protocol.odrive import (
     CanFrameError,
     ClearErrors,
@@ -27,6 +28,8 @@ from zswarm.protocol.odrive import (
     frame_id,
 )
 from zswarm.protocol.odrive_enums import AxisError, AxisState, ControlMode, InputMode
+
+DBC_FILE = str(resources.files("zswarm.protocol") / DBC_NAME)  # the package data file itself
 
 
 def test_worked_example_from_the_notes() -> None:
@@ -61,7 +64,7 @@ def test_dbc_encoding_is_the_documented_layout_and_round_trips(frame, packed) ->
 
 
 def test_committed_dbc_is_the_rendered_one_and_names_every_node() -> None:
-    assert DBC_PATH.read_text() == render()
+    assert dbc_text() == render()
     db = database()
     assert db.get_message_by_frame_id(frame_id(7, 0x0D)).name == "Axis7_Set_Input_Vel"
     decoded = db.decode_message(0x021, struct.pack("<IBBBx", 0x01000000, 8, 0, 0))
@@ -117,7 +120,7 @@ def test_cantools_decodes_a_candump_log_of_our_traffic(tmp_path) -> None:
             msg = to_message(frame)
             msg.channel = "can0"
             logger(msg)
-    out = subprocess.run([sys.executable, "-m", "cantools", "decode", str(DBC_PATH)], input=log.read_text(),
+    out = subprocess.run([sys.executable, "-m", "cantools", "decode", DBC_FILE], input=log.read_text(),
                          capture_output=True, text=True, check=True).stdout
     assert "Axis3_Set_Input_Vel(" in out and "Input_Vel: 12.5 rev/s" in out
     assert "Axis1_Heartbeat(" in out and "Axis_State: IDLE" in out

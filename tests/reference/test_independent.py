@@ -1,7 +1,7 @@
 """The reference agrees with an independent integration of the paper's ideal equations to 1e-3 m.
 
 The independent side shares no code with zswarm: the presets' numbers are typed in again from
-``shared/notes/control-law.md``, Omega comes straight from the corrected (9), alpha_dot is a central
+``docs/control-law.md``, Omega comes straight from the corrected (9), alpha_dot is a central
 difference of alpha along the flow (not the analytic form), and the integrator is LSODA, not DOP853.
 """
 

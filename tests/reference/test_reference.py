@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
+from zswarm.analysis.metrics import settle_time_to_end
 from zswarm.cli import main
 from zswarm.reference.integrate import integrate_reference
-from zswarm.reference.metrics import settle_time
 from zswarm.reference.run import reference_summary
 from zswarm.scenarios.loader import load_scenario, parse_scenario
 
@@ -51,9 +51,9 @@ def test_robot_limits_keep_speeds_within_the_wheel_limit_and_still_converge() ->
 
 def test_settle_time_definition() -> None:
     t = np.arange(6.0)
-    assert settle_time(t, np.array([1, 0.5, 0.001, 0.02, 0.001, 0.001])) == 4.0
-    assert settle_time(t, np.array([1, 0.5, 0.001, 0.001, 0.001, 0.02])) is None
-    assert settle_time(t, np.zeros(6)) == 0.0
+    assert settle_time_to_end(t, np.array([1, 0.5, 0.001, 0.02, 0.001, 0.001])) == 4.0
+    assert settle_time_to_end(t, np.array([1, 0.5, 0.001, 0.001, 0.001, 0.02])) is None
+    assert settle_time_to_end(t, np.zeros(6)) == 0.0
 
 
 def test_cli_writes_documented_columns_keys_and_figures(tmp_path, capsys) -> None:
@@ -88,6 +88,6 @@ def test_point_mass_and_vector_eta_columns(tmp_path) -> None:
         "u_d": {"kind": "constant", "value": [0.5, 0.0]},
         "initial": {"positions": base.initial_positions.tolist(), "headings": [0.0] * 4},
     }
-    from zswarm.reference.outputs import trajectory_header
+    from zswarm.analysis.outputs import trajectory_header
 
     assert trajectory_header(parse_scenario(data))[:3] == ["t", "eta1", "eta2"]

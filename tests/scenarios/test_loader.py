@@ -11,7 +11,14 @@ import numpy as np
 import pytest
 
 from zswarm.errors import ScenarioError
-from zswarm.scenarios.loader import load_scenario, parse_scenario, preset_names, scenario_to_dict, scenario_to_toml
+from zswarm.scenarios.loader import (
+    load_scenario,
+    parse_scenario,
+    preset_names,
+    preset_text,
+    scenario_to_dict,
+    scenario_to_toml,
+)
 
 PAPER_Q0 = [[0.10, 0.20], [-0.30, 0.15], [-0.05, -0.35], [0.30, -0.10]]
 
@@ -51,7 +58,7 @@ def test_resolved_toml_round_trips(name: str) -> None:
 
 
 def _base() -> dict:
-    return tomllib.loads(Path(load_scenario("paper-unicycle").source).read_text())
+    return tomllib.loads(preset_text("paper-unicycle"))
 
 
 def _write(tmp_path: Path, data: dict) -> Path:

@@ -20,8 +20,8 @@ from zswarm.protocol.messages import RobotPose, WorldDiagnostics
 from zswarm.protocol.odrive import SetAxisState, SetControllerMode, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.runtime.pacer import Pacer
 from zswarm.scenarios.loader import load_scenario
-from zswarm.sim_bridge.pacer import Pacer
 from zswarm.sim_bridge.runner import SimOptions, run_sim
 from zswarm.sim_bridge.view import LiveView
 from zswarm.sim_bridge.world import World
@@ -157,7 +157,7 @@ def test_the_live_view_draws_robots_and_the_desired_formation_headless() -> None
 
 
 def test_a_second_signal_inside_the_first_handler_cannot_deadlock() -> None:
-    from zswarm.lifecycle import install_signal_handlers
+    from zswarm.runtime.lifecycle import install_signal_handlers
 
     class Reentrant(threading.Event):
         calls = 0

@@ -1,1 +1,2 @@
-"""``zswarm reference``: the paper's ideal closed loop, integrated to convergence, with its figures."""
+"""``zswarm reference``: the paper's ideal closed loop integrated to convergence (:mod:`.integrate`),
+measured and drawn (:mod:`.run`). The yardstick every networked run is compared with."""

@@ -14,10 +14,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from tqdm import tqdm
 
-from zswarm.agent.closed_loop import limited_unicycle_rhs, point_mass_rhs, split_state, unicycle_rhs
-from zswarm.agent.kinematics import body_to_wheels, saturate_wheels, wheels_to_body
-from zswarm.agent.law import eta_rate, point_mass_velocity
-from zswarm.agent.swarm_law import omega_sums, unicycle_swarm
+from zswarm.agent.law.closed_loop import limited_unicycle_rhs, point_mass_rhs, split_state, unicycle_rhs
+from zswarm.agent.law.control import eta_rate, point_mass_velocity
+from zswarm.agent.law.kinematics import body_to_wheels, saturate_wheels, wheels_to_body
+from zswarm.agent.law.swarm import omega_sums, unicycle_swarm
 from zswarm.scenarios.model import Scenario
 
 SAMPLE_DT = 0.01

@@ -5,10 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from zswarm.reference import figures
+from zswarm.analysis import figures
+from zswarm.analysis.metrics import formation_errors, summarise
+from zswarm.analysis.outputs import write_scenario, write_summary, write_trajectory_csv
 from zswarm.reference.integrate import ATOL, METHOD, RTOL, SAMPLE_DT, Trajectory, integrate_reference
-from zswarm.reference.metrics import formation_errors, summarise
-from zswarm.reference.outputs import write_scenario, write_summary, write_trajectory_csv
 from zswarm.scenarios.model import Scenario
 
 

@@ -1,0 +1,96 @@
+"""Centralised closed loops of the paper, as ODE right-hand sides (pure numpy).
+
+The ideal systems the reference integrates (and the yardstick for every networked run):
+
+- point mass (12) with the eta update (10): state ``[q (N*2), eta (m)]``;
+- unicycle (16) under (23)-(31): state ``[q (N*2), theta (N), eta (m)]``;
+- unicycle with robot limits: the same plus the actual wheel speeds ``omega (N*2)`` that follow the
+  commanded ones through a first-order motor lag, after the wheel mapping (15) and a common scaling
+  of both wheels to the speed limit (see :mod:`zswarm.agent.law.kinematics`).
+
+The mission (u_d(t), its derivative, eta_f(t)) is passed in as plain callables.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from zswarm.agent.law.control import Gains, eta_rate, unicycle_velocity
+from zswarm.agent.law.formation import Formation
+from zswarm.agent.law.kinematics import WheelGeometry, body_to_wheels, saturate_wheels, wheels_to_body
+from zswarm.agent.law.swarm import point_mass_swarm, unicycle_swarm
+
+Vector = Callable[[float], np.ndarray]
+
+
+@dataclass(frozen=True)
+class MissionFunctions:
+    """u_d(t), du_d/dt(t) and eta_f(t) on the mission clock."""
+
+    u_d: Vector
+    u_d_dot: Vector
+    eta_f: Vector
+
+
+def split_state(x: np.ndarray, n: int, m: int, unicycle: bool, wheels: bool = False):
+    """Views (q (N,2), theta (N,) or None, eta (m,), omega (N,2) or None) into a state vector."""
+    q = x[: 2 * n].reshape(n, 2)
+    pos = 2 * n
+    theta = None
+    if unicycle:
+        theta = x[pos : pos + n]
+        pos += n
+    eta = x[pos : pos + m]
+    pos += m
+    omega = x[pos : pos + 2 * n].reshape(n, 2) if wheels else None
+    return q, theta, eta, omega
+
+
+def point_mass_rhs(
+    t: float, x: np.ndarray, formation: Formation, gains: Gains, mission: MissionFunctions
+) -> np.ndarray:
+    n, m = formation.n_robots, formation.n_eta
+    q, _, eta, _ = split_state(x, n, m, unicycle=False)
+    qdot = point_mass_swarm(q, formation.offsets(eta), formation.graph.adjacency, mission.u_d(t), gains)
+    return np.concatenate([qdot.ravel(), eta_rate(eta, mission.eta_f(t), gains)])
+
+
+def unicycle_rhs(
+    t: float, x: np.ndarray, formation: Formation, gains: Gains, mission: MissionFunctions
+) -> np.ndarray:
+    n, m = formation.n_robots, formation.n_eta
+    q, theta, eta, _ = split_state(x, n, m, unicycle=True)
+    eta_dot = eta_rate(eta, mission.eta_f(t), gains)
+    law = unicycle_swarm(
+        q, theta, formation.offsets(eta), formation.offsets_rate(eta, eta_dot), formation.graph.adjacency,
+        mission.u_d(t), mission.u_d_dot(t), gains,
+    )
+    return np.concatenate([unicycle_velocity(theta, law.v).ravel(), law.r, eta_dot])
+
+
+def limited_unicycle_rhs(
+    t: float,
+    x: np.ndarray,
+    formation: Formation,
+    gains: Gains,
+    mission: MissionFunctions,
+    geometry: WheelGeometry,
+    wheel_limit: float,
+    motor_tau: float,
+) -> np.ndarray:
+    """Unicycle with wheel speed limit and first-order motor lag (time constant ``motor_tau``)."""
+    n, m = formation.n_robots, formation.n_eta
+    q, theta, eta, omega = split_state(x, n, m, unicycle=True, wheels=True)
+    v_act, r_act = wheels_to_body(omega, geometry)
+    eta_dot = eta_rate(eta, mission.eta_f(t), gains)
+    qdot = unicycle_velocity(theta, v_act)
+    law = unicycle_swarm(
+        q, theta, formation.offsets(eta), formation.offsets_rate(eta, eta_dot), formation.graph.adjacency,
+        mission.u_d(t), mission.u_d_dot(t), gains, velocity=qdot,
+    )
+    cmd, _ = saturate_wheels(body_to_wheels(law.v, law.r, geometry), wheel_limit)
+    omega_dot = (cmd - omega) / motor_tau
+    return np.concatenate([qdot.ravel(), r_act, eta_dot, omega_dot.ravel()])

@@ -1,0 +1,255 @@
+"""The formation law for one agent: the point-mass law (10) and the unicycle law (23)-(31).
+
+Everything here is a plain function over numpy arrays, used unchanged by the agent process
+(one robot, its neighbours, the shared S terms) and, through :mod:`zswarm.agent.law.swarm`, by the
+vectorised simulation. The elementwise unicycle functions broadcast over leading axes.
+
+Corrected forms (``docs/control-law.md``), with ``O_i = sum_j Omega_ij`` and C = diag(c1, c2):
+
+- (23)-(24): ``S = sqrt(1 + sum_over_all_robots |O_i|^2)``, ``u_d* = S u_d``,
+  ``A = -c1 |u_d| O_x + S u_dx``, ``B = -c2 |u_d| O_y + S u_dy`` (``|u_d| cos theta_d = u_dx``);
+- (27): ``alpha_i = atan2(B, A)``; (29): ``v_i = sqrt(A^2 + B^2)``;
+- (31): ``r_i = alpha_dot_i - d theta_e - O_i^T (Lambda_i / theta_e)``, ``theta_e = wrap(theta_i - alpha_i)``.
+
+Decentralisation: S needs every agent's ``|O_i|^2`` (:func:`s_term`) and an analytic alpha_dot
+needs every agent's ``d|O_i|^2/dt`` (:func:`s_rate`); agents share both with their pose.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from zswarm.agent.law.potential import omega, omega_rate
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Control gains: C = diag(c1, c2), k, delta of (6), Gamma = diag(gamma) of (10), d_i of (31)."""
+
+    c: tuple[float, float] = (0.4, 0.4)
+    k: float = 0.5
+    delta: float = 0.1
+    gamma: tuple[float, ...] = field(default=(2.0,))
+    d: float = 5.0
+
+    @property
+    def c_vec(self) -> np.ndarray:
+        return np.asarray(self.c, dtype=float)
+
+
+def wrap_angle(x: np.ndarray | float) -> np.ndarray:
+    """Wrap to [-pi, pi)."""
+    return np.mod(np.asarray(x, dtype=float) + np.pi, 2 * np.pi) - np.pi
+
+
+# --- neighbour sums for one agent -------------------------------------------------------------
+
+
+def agent_omega_sum(q_i: np.ndarray, q_nb: np.ndarray, l_nb: np.ndarray, gains: Gains) -> np.ndarray:
+    """O_i = sum_{j in N_i} Omega_ij (9) from the agent's position, its neighbours' (M, 2) and l_ij (M, 2)."""
+    q_ij = np.asarray(q_i, dtype=float)[None, :] - np.asarray(q_nb, dtype=float)
+    return omega(q_ij, np.asarray(l_nb, dtype=float), gains.delta, gains.k).sum(axis=0)
+
+
+def agent_omega_sum_rate(
+    q_i: np.ndarray,
+    qdot_i: np.ndarray,
+    q_nb: np.ndarray,
+    qdot_nb: np.ndarray,
+    l_nb: np.ndarray,
+    ldot_nb: np.ndarray,
+    gains: Gains,
+) -> np.ndarray:
+    """dO_i/dt from the agent's and its neighbours' velocities and the offset rates dl_ij/dt (M, 2)."""
+    q_ij = np.asarray(q_i, dtype=float)[None, :] - np.asarray(q_nb, dtype=float)
+    qdot_ij = np.asarray(qdot_i, dtype=float)[None, :] - np.asarray(qdot_nb, dtype=float)
+    rate = omega_rate(q_ij, np.asarray(l_nb, float), qdot_ij, np.asarray(ldot_nb, float), gains.delta, gains.k)
+    return rate.sum(axis=0)
+
+
+def s_term(o: np.ndarray) -> np.ndarray:
+    """This agent's share |O_i|^2 of the global S (23)."""
+    o = np.asarray(o, dtype=float)
+    return np.sum(o * o, axis=-1)
+
+
+def s_rate(o: np.ndarray, o_dot: np.ndarray) -> np.ndarray:
+    """d|O_i|^2/dt = 2 O_i . dO_i/dt, what others need for dS/dt."""
+    return 2.0 * np.sum(np.asarray(o, float) * np.asarray(o_dot, float), axis=-1)
+
+
+def global_s(s_terms: Sequence[float] | np.ndarray) -> float:
+    """S = sqrt(1 + sum over ALL robots of |O_i|^2) (23).
+
+    ``math.fsum`` is correctly rounded, so every agent forms bit-for-bit the same S whatever order
+    it holds the terms in.
+    """
+    return math.sqrt(1.0 + math.fsum(np.asarray(s_terms, dtype=float).reshape(-1)))
+
+
+def global_s_rate(s: float, s_rates: Sequence[float] | np.ndarray) -> float:
+    """dS/dt = sum_j d|O_j|^2/dt / (2 S) (order-independent like :func:`global_s`)."""
+    return math.fsum(np.asarray(s_rates, dtype=float).reshape(-1)) / (2.0 * s)
+
+
+# --- point mass (10) --------------------------------------------------------------------------
+
+
+def point_mass_velocity(o: np.ndarray, u_d: np.ndarray, gains: Gains) -> np.ndarray:
+    """u_i = -C O_i + u_d (10); broadcasts over leading axes of ``o``."""
+    return -gains.c_vec * np.asarray(o, dtype=float) + np.asarray(u_d, dtype=float)
+
+
+def eta_rate(eta: np.ndarray, eta_f: np.ndarray, gains: Gains) -> np.ndarray:
+    """eta_dot = -Gamma (eta - eta_f) (10), (23), Gamma = diag(gains.gamma)."""
+    eta = np.asarray(eta, dtype=float).reshape(-1)
+    gamma = np.asarray(gains.gamma, dtype=float).reshape(-1)
+    if gamma.size == 1 and eta.size != 1:
+        gamma = np.full(eta.size, gamma[0])
+    return -gamma[: eta.size] * (eta - np.asarray(eta_f, dtype=float).reshape(-1))
+
+
+# --- unicycle (23)-(31), elementwise ----------------------------------------------------------
+
+
+def _ab(o: np.ndarray, s: np.ndarray | float, u_d: np.ndarray, gains: Gains) -> tuple[np.ndarray, np.ndarray]:
+    o = np.asarray(o, dtype=float)
+    u_d = np.asarray(u_d, dtype=float)
+    speed = np.linalg.norm(u_d)
+    c1, c2 = gains.c
+    a = -c1 * speed * o[..., 0] + s * u_d[0]
+    b = -c2 * speed * o[..., 1] + s * u_d[1]
+    return a, b
+
+
+def virtual_control(
+    o: np.ndarray, s: float, u_d: np.ndarray, gains: Gains
+) -> tuple[np.ndarray, np.ndarray]:
+    """(alpha_i, v_i) of (27) and (29): the heading and speed that realise u_i of (23)."""
+    a, b = _ab(o, s, u_d, gains)
+    return np.arctan2(b, a), np.hypot(a, b)
+
+
+def virtual_control_rate(
+    o: np.ndarray,
+    o_dot: np.ndarray,
+    s: float,
+    s_dot: float,
+    u_d: np.ndarray,
+    u_d_dot: np.ndarray,
+    gains: Gains,
+) -> np.ndarray:
+    """Analytic alpha_dot: d/dt atan2(B, A) = (A dB - B dA) / (A^2 + B^2).
+
+    dA = -c1 (d|u_d| O_x + |u_d| dO_x) + dS u_dx + S du_dx, likewise dB; d|u_d| = u_d . du_d / |u_d|.
+    """
+    o = np.asarray(o, dtype=float)
+    o_dot = np.asarray(o_dot, dtype=float)
+    u_d = np.asarray(u_d, dtype=float)
+    u_d_dot = np.asarray(u_d_dot, dtype=float)
+    speed = np.linalg.norm(u_d)
+    speed_dot = float(u_d @ u_d_dot) / speed
+    c1, c2 = gains.c
+    a, b = _ab(o, s, u_d, gains)
+    da = -c1 * (speed_dot * o[..., 0] + speed * o_dot[..., 0]) + s_dot * u_d[0] + s * u_d_dot[0]
+    db = -c2 * (speed_dot * o[..., 1] + speed * o_dot[..., 1]) + s_dot * u_d[1] + s * u_d_dot[1]
+    return (a * db - b * da) / (a * a + b * b)
+
+
+def lambda_over_theta_e(theta_e: np.ndarray, alpha: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Lambda_i / theta_e of (20), exact at theta_e = 0. Shape (..., 2).
+
+    sin(x)/x = sinc(x/pi) and (cos(x) - 1)/x = -sin(x/2) sinc(x/(2 pi)) have no division by x.
+    """
+    theta_e = np.asarray(theta_e, dtype=float)
+    sx = np.sinc(theta_e / np.pi)
+    cx = -np.sin(theta_e / 2) * np.sinc(theta_e / (2 * np.pi))
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    return np.stack([cx * ca - sx * sa, sx * ca + cx * sa], axis=-1) * np.asarray(v)[..., None]
+
+
+def heading_rate(
+    theta: np.ndarray,
+    alpha: np.ndarray,
+    v: np.ndarray,
+    alpha_dot: np.ndarray,
+    o: np.ndarray,
+    gains: Gains,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(r_i, theta_e) of (31), corrected: r = alpha_dot - d theta_e - O^T Lambda / theta_e."""
+    theta_e = wrap_angle(np.asarray(theta, dtype=float) - alpha)
+    cross = np.sum(np.asarray(o, dtype=float) * lambda_over_theta_e(theta_e, alpha, v), axis=-1)
+    return alpha_dot - gains.d * theta_e - cross, theta_e
+
+
+def unicycle_velocity(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """q_dot = v (cos theta, sin theta) of (16), shape (..., 2)."""
+    theta = np.asarray(theta, dtype=float)
+    return np.stack([np.cos(theta), np.sin(theta)], axis=-1) * np.asarray(v)[..., None]
+
+
+@dataclass(frozen=True)
+class UnicycleCommand:
+    """One agent's unicycle command and the terms it shares (S term and its rate)."""
+
+    v: float
+    r: float
+    alpha: float
+    alpha_dot: float
+    theta_e: float
+    omega_sum: np.ndarray
+    omega_sum_rate: np.ndarray
+    s_term: float
+    s_rate: float
+    s: float
+    s_dot: float
+
+
+def unicycle_command(
+    q_i: np.ndarray,
+    theta_i: float,
+    q_nb: np.ndarray,
+    qdot_nb: np.ndarray,
+    l_nb: np.ndarray,
+    ldot_nb: np.ndarray,
+    other_s_terms: Sequence[float] | np.ndarray,
+    other_s_rates: Sequence[float] | np.ndarray,
+    u_d: np.ndarray,
+    u_d_dot: np.ndarray,
+    gains: Gains,
+    *,
+    own_velocity: np.ndarray | None = None,
+    alpha_dot: float | None = None,
+    extra: tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]] | None = None,
+) -> UnicycleCommand:
+    """The unicycle law (23)-(31) for one agent, from what it knows.
+
+    ``other_s_terms``/``other_s_rates`` are the shared |O_j|^2 and d|O_j|^2/dt of every *other*
+    robot (neighbours or not). ``own_velocity`` defaults to the commanded v (cos theta, sin theta);
+    pass the measured one when wheels lag. ``alpha_dot`` overrides the analytic rate (for example an
+    agent's filtered numerical derivative). ``extra`` adds a gradient term to O_i (the agent's
+    obstacles for lost neighbours): its value and a function of the agent's velocity giving its rate.
+    """
+    o = agent_omega_sum(q_i, q_nb, l_nb, gains)
+    if extra is not None:
+        o = o + extra[0]
+    term = float(s_term(o))
+    s = global_s(np.append(np.asarray(other_s_terms, dtype=float), term))
+    alpha, v = virtual_control(o, s, u_d, gains)
+    qdot_i = unicycle_velocity(theta_i, v) if own_velocity is None else np.asarray(own_velocity, float)
+    o_dot = agent_omega_sum_rate(q_i, qdot_i, q_nb, qdot_nb, l_nb, ldot_nb, gains)
+    if extra is not None:
+        o_dot = o_dot + extra[1](qdot_i)
+    rate = float(s_rate(o, o_dot))
+    s_dot = global_s_rate(s, np.append(np.asarray(other_s_rates, dtype=float), rate))
+    if alpha_dot is None:
+        alpha_dot = float(virtual_control_rate(o, o_dot, s, s_dot, u_d, u_d_dot, gains))
+    r, theta_e = heading_rate(theta_i, alpha, v, alpha_dot, o, gains)
+    return UnicycleCommand(
+        v=float(v), r=float(r), alpha=float(alpha), alpha_dot=float(alpha_dot), theta_e=float(theta_e),
+        omega_sum=o, omega_sum_rate=o_dot, s_term=term, s_rate=rate, s=s, s_dot=s_dot,
+    )

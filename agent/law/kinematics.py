@@ -1,0 +1,63 @@
+"""Differential-drive kinematics (14)-(16), the exact arc over one step, and the wheel speed limit (pure numpy).
+
+(15): omega_1 = (v + b r) / R is the right wheel, omega_2 = (v - b r) / R the left one, so
+omega_1 > omega_2 turns the robot counter-clockwise. R is the wheel radius, b half the axle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class WheelGeometry:
+    wheel_radius: float  # R, metres
+    half_axle: float  # b, metres
+
+
+def body_to_wheels(v: np.ndarray, r: np.ndarray, g: WheelGeometry) -> np.ndarray:
+    """(v, r) -> (omega_1 right, omega_2 left) in rad/s, eq. (15). Shape (..., 2)."""
+    v = np.asarray(v, dtype=float)
+    r = np.asarray(r, dtype=float)
+    return np.stack([(v + g.half_axle * r) / g.wheel_radius, (v - g.half_axle * r) / g.wheel_radius], axis=-1)
+
+
+def wheels_to_body(omega: np.ndarray, g: WheelGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """(omega_1, omega_2) -> (v, r), the inverse of (15); (14) in body form."""
+    omega = np.asarray(omega, dtype=float)
+    v = g.wheel_radius * (omega[..., 0] + omega[..., 1]) / 2
+    r = g.wheel_radius * (omega[..., 0] - omega[..., 1]) / (2 * g.half_axle)
+    return v, r
+
+
+def saturate_wheels(omega: np.ndarray, limit: float) -> tuple[np.ndarray, np.ndarray]:
+    """Scale both wheels of a robot by one factor so neither exceeds ``limit`` (rad/s).
+
+    Keeps the ratio of the two wheels, hence the path's curvature. Returns the scaled speeds and a
+    boolean array telling which robots were saturated.
+    """
+    omega = np.asarray(omega, dtype=float)
+    peak = np.max(np.abs(omega), axis=-1)
+    saturated = peak > limit
+    scale = np.where(saturated, limit / np.where(saturated, peak, 1.0), 1.0)
+    return omega * scale[..., None], saturated
+
+
+def arc_displacement(theta: float, v: float, r: float, dt: float) -> tuple[float, float]:
+    """(dx, dy) over ``dt`` at constant (v, r): (16) integrated in closed form,
+    v/r (sin(theta + r dt) - sin theta, cos theta - cos(theta + r dt)), written as the chord
+    v dt sinc(r dt / 2) along the mean heading so it is exact and smooth at r = 0."""
+    half = 0.5 * r * dt
+    chord = v * dt * (math.sin(half) / half if abs(half) > 1e-12 else 1.0 - half * half / 6.0)
+    mean = theta + half
+    return chord * math.cos(mean), chord * math.sin(mean)
+
+
+def chord_velocity(theta: float, v: float, r: float, dt: float) -> tuple[float, float]:
+    """The constant velocity that moves a body along the exact arc's chord in ``dt``: pymunk moves a
+    body by ``velocity * dt``, so this makes its Euler step land where (14) puts the robot."""
+    dx, dy = arc_displacement(theta, v, r, dt)
+    return dx / dt, dy / dt

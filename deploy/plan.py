@@ -1,0 +1,130 @@
+"""What a launch will run, decided before anything starts: options, faults, addresses and commands.
+
+:class:`LaunchPlan` turns a scenario and :class:`LaunchOptions` into the router's endpoint, the swarm
+name, each robot's CAN channel and every child's command line -- on loopback, or in the network
+namespaces of ``--netns`` (:mod:`.netns`). Pure: nothing is started here.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from zswarm.deploy.processes import free_port, zswarm_command
+from zswarm.errors import ZswarmError
+from zswarm.protocol.keys import KeySpace
+from zswarm.scenarios.model import Scenario
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A fault injected at mission time ``at``: SIGKILL an agent (``kill``) or restart it (``restart``)."""
+
+    kind: str  # "kill" | "restart"
+    robot_id: int
+    at: float  # mission time
+
+    @classmethod
+    def parse(cls, kind: str, text: str) -> Fault:
+        try:
+            rid, _, at = text.partition("@")
+            return cls(kind, int(rid), float(at))
+        except ValueError:
+            raise ZswarmError(f"--{kind}-agent {text!r}: expected ID@SECONDS, e.g. 2@10") from None
+
+
+@dataclass
+class LaunchOptions:
+    out: Path
+    duration: float | None = None
+    agents: list[int] | None = None  # robot ids that get an agent (default: all)
+    swarm: str | None = None
+    lead: float = 2.0  # s from the mission's publication (every process ready) to its t = 0
+    ready_timeout: float = 60.0  # s to wait for the world's and every agent's liveliness token
+    agent_args: list[str] = field(default_factory=list)
+    faults: list[Fault] = field(default_factory=list)
+    progress: bool = True
+    reference: bool = True
+    record: bool = False  # MCAP of everything on Zenoh + candump log of every robot's bus
+    view: bool = False  # the world's live window
+    live_port: int | None = None  # the Foxglove live WebSocket on 127.0.0.1 (0: any free port)
+    netns: str | None = None  # run each process in its own namespace of this prefix (deploy/netns.py)
+    stop: threading.Event = field(default_factory=threading.Event)
+
+
+@dataclass(frozen=True)
+class LaunchPlan:
+    scenario: Scenario
+    options: LaunchOptions
+    duration: float
+    agents: tuple[int, ...]
+    router_host: str
+    port: int
+    swarm: str
+    netns: object | None  # a deploy.netns.Topology, or None on loopback
+
+    @classmethod
+    def make(cls, scenario: Scenario, options: LaunchOptions) -> LaunchPlan:
+        duration = scenario.duration if options.duration is None else options.duration
+        agents = tuple(options.agents or range(1, scenario.n_robots + 1))
+        for a in agents:
+            if not 1 <= a <= scenario.n_robots:
+                raise ZswarmError(f"--agents names robot {a}, the scenario has 1..{scenario.n_robots}")
+        topo = None
+        if options.netns:
+            from zswarm.deploy.netns import ROUTER_PORT, Topology
+
+            topo = Topology(options.netns, scenario.n_robots)
+            port, host = ROUTER_PORT, topo.address("router")
+        else:
+            port, host = free_port(), "127.0.0.1"
+        return cls(scenario, options, duration, agents, host, port, options.swarm or f"run{port}", topo)
+
+    @property
+    def out(self) -> Path:
+        return self.options.out
+
+    @property
+    def logs(self) -> Path:
+        return self.out / "logs"
+
+    @property
+    def scenario_file(self) -> Path:
+        return self.out / "scenario.toml"
+
+    @property
+    def endpoint(self) -> str:
+        return f"tcp/{self.router_host}:{self.port}"
+
+    @property
+    def keys(self) -> KeySpace:
+        return KeySpace(self.swarm)
+
+    @property
+    def can_channel(self) -> str:
+        """Each robot's bus: one loopback multicast group per robot id, the port derived from the router's."""
+        return f"239.74.163.{{id}}:{20000 + self.port % 20000}"
+
+    def can_channel_for(self, role: str) -> str:
+        return self.can_channel + ("" if self.netns is None else f"@{self.netns.address(role)}")  # type: ignore[attr-defined]
+
+    def place(self, role: str, command: list[str]) -> list[str]:
+        return command if self.netns is None else self.netns.wrap(role, command)  # type: ignore[attr-defined]
+
+    def _client_args(self, role: str) -> list[str]:
+        return ["--swarm", self.swarm, "--zenoh-mode", "client", "--zenoh-connect", self.endpoint,
+                "--can-interface", "zswarm_udp", "--can-channel", self.can_channel_for(role)]
+
+    def router_command(self) -> list[str]:
+        return self.place("router", zswarm_command("router", "--listen", self.endpoint))
+
+    def world_command(self) -> list[str]:
+        return self.place("world", zswarm_command(
+            "sim", str(self.scenario_file), "--mission", "--duration", f"{self.duration + 1.0}",
+            *self._client_args("world"), *(["--view"] if self.options.view else [])))
+
+    def agent_command(self, robot_id: int) -> list[str]:
+        role = f"agent{robot_id}"
+        return self.place(role, zswarm_command("agent", "--id", str(robot_id), str(self.scenario_file),
+                                               *self._client_args(role), *self.options.agent_args))

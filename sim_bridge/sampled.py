@@ -1,0 +1,84 @@
+"""In-process sampled-time closed loop: N :class:`AgentCore` ticking at their rate on a wheel-limited plant.
+
+No network and no bus: every agent gets exact poses at ``pose_rate`` and the others' states after
+``state_delay`` (0 by default), exactly as the adapters would deliver them. It is the networked
+system minus the network, for measuring what sampling and the alpha_dot choice cost against the
+continuous reference with robot limits (and the base for delay/dropout experiments).
+
+The plant: each robot's wheels follow the saturated command through the motor lag (exact first-order
+step), and its pose follows (14) exactly over 1 ms sub-steps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from zswarm.agent.core import AgentCore, AgentSettings
+from zswarm.agent.law.kinematics import arc_displacement, wheels_to_body
+from zswarm.protocol.messages import AgentState, RobotPose
+from zswarm.scenarios.model import Scenario
+
+PLANT_DT = 0.001
+
+
+@dataclass
+class SampledRun:
+    t: np.ndarray  # (T,) every 0.01 s
+    q: np.ndarray  # (T, N, 2)
+    theta: np.ndarray  # (T, N)
+    eta: np.ndarray  # (T, m)
+    saturated: np.ndarray  # (T, N)
+
+
+def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: float | None = None,
+                     state_delay: float = 0.0, pose_rate: float = 100.0) -> SampledRun:
+    n = scenario.n_robots
+    duration = scenario.duration if duration is None else duration
+    cores = [AgentCore(scenario, i + 1, settings) for i in range(n)]
+    pose = np.column_stack([scenario.initial_positions, scenario.initial_headings]).astype(float)
+    omega = np.zeros((n, 2))  # actual wheel speeds, rad/s
+    cmd = np.zeros((n, 2))
+    sat = np.zeros(n, dtype=bool)
+    robot = scenario.robot
+    lag = 1.0 - math.exp(-PLANT_DT / robot.motor_time_constant)
+    tick_every = round(1.0 / (settings.rate * PLANT_DT))
+    pose_every = round(1.0 / (pose_rate * PLANT_DT))
+    sample_every = 10
+    pending: deque[tuple[float, AgentState]] = deque()
+    ts, qs, ths, etas, sats = [], [], [], [], []
+    steps = round(duration / PLANT_DT)
+    seq = 0
+    for k in range(steps + 1):
+        t = k * PLANT_DT
+        if k % pose_every == 0:
+            seq += 1
+            v, r = wheels_to_body(omega, robot.geometry)
+            for i, core in enumerate(cores):
+                core.on_pose(RobotPose(i + 1, seq, t, *pose[i], float(v[i]), float(r[i])))
+        while pending and pending[0][0] <= t + 1e-12:
+            _, st = pending.popleft()
+            for core in cores:
+                core.on_state(st)
+        if k % tick_every == 0:
+            for i, core in enumerate(cores):
+                out = core.tick(t)
+                cmd[i] = (out.setpoints.omega_right, out.setpoints.omega_left)
+                sat[i] = out.setpoints.saturated
+                if out.state is not None:
+                    pending.append((t + state_delay, out.state))
+        if k % sample_every == 0:
+            ts.append(t)
+            qs.append(pose[:, :2].copy())
+            ths.append(pose[:, 2].copy())
+            etas.append(scenario.schedule.eta_at(scenario.eta0, scenario.gamma, t)[0])
+            sats.append(sat.copy())
+        omega += lag * (cmd - omega)
+        v, r = wheels_to_body(omega, robot.geometry)
+        for i in range(n):
+            dx, dy = arc_displacement(pose[i, 2], float(v[i]), float(r[i]), PLANT_DT)
+            pose[i] += (dx, dy, float(r[i]) * PLANT_DT)
+    return SampledRun(np.array(ts), np.array(qs), np.array(ths), np.array(etas), np.array(sats))

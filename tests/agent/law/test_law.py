@@ -1,0 +1,162 @@
+"""The unicycle and point-mass laws: per-agent == vectorised, shared S, alpha_dot, Lyapunov (33)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from zswarm.agent.law.closed_loop import MissionFunctions, point_mass_rhs, split_state, unicycle_rhs
+from zswarm.agent.law.control import (
+    Gains,
+    agent_omega_sum,
+    agent_omega_sum_rate,
+    global_s,
+    lambda_over_theta_e,
+    s_rate,
+    s_term,
+    unicycle_command,
+    unicycle_velocity,
+    virtual_control,
+    virtual_control_rate,
+)
+from zswarm.agent.law.formation import Formation
+from zswarm.agent.law.swarm import omega_sums, potentials, unicycle_lyapunov, unicycle_swarm
+
+CIRCULAR = MissionFunctions(
+    u_d=lambda t: np.array([np.sin(0.5 * t), np.cos(0.5 * t)]),
+    u_d_dot=lambda t: 0.5 * np.array([np.cos(0.5 * t), -np.sin(0.5 * t)]),
+    eta_f=lambda t: np.array([0.0]),
+)
+Q0 = np.array([[0.10, 0.20], [-0.30, 0.15], [-0.05, -0.35], [0.30, -0.10]])
+THETA0 = np.array([0.30, -0.20, 0.45, -0.40])
+
+
+def _random_state(rng, formation: Formation, sampler):
+    n, m = formation.n_robots, formation.n_eta
+    return sampler(rng, n), rng.uniform(-np.pi, np.pi, n), rng.uniform(0, 1, m), rng.normal(size=m)
+
+
+@pytest.mark.parametrize("seed", range(10))
+@pytest.mark.parametrize("which", ["paper", "vector"])
+def test_per_agent_and_vectorised_agree(seed, which, request, positions_sampler) -> None:
+    formation: Formation = request.getfixturevalue(f"{which}_formation")
+    gains: Gains = request.getfixturevalue(f"{which}_gains")
+    rng = np.random.default_rng(seed)
+    q, theta, eta, eta_dot = _random_state(rng, formation, positions_sampler)
+    u_d, u_d_dot = rng.normal(size=2) + [0.5, 0], rng.normal(size=2)
+    l, ldot, adj = formation.offsets(eta), formation.offsets_rate(eta, eta_dot), formation.graph.adjacency
+    swarm = unicycle_swarm(q, theta, l, ldot, adj, u_d, u_d_dot, gains)
+
+    # What every agent shares, computed agent by agent: |O_i|^2 first, then (knowing S) d|O_i|^2/dt.
+    n = formation.n_robots
+    nbs = [formation.graph.neighbours(i) for i in range(n)]
+    o = np.array([agent_omega_sum(q[i], q[nbs[i]], l[i, nbs[i]], gains) for i in range(n)])
+    terms = s_term(o)
+    s = global_s(terms)
+    vel = np.array([unicycle_velocity(theta[i], virtual_control(o[i], s, u_d, gains)[1]) for i in range(n)])
+    rates = np.array([
+        s_rate(o[i], agent_omega_sum_rate(q[i], vel[i], q[nbs[i]], vel[nbs[i]], l[i, nbs[i]], ldot[i, nbs[i]], gains))
+        for i in range(n)
+    ])
+    for i in range(n):
+        others = np.arange(n) != i
+        cmd = unicycle_command(q[i], theta[i], q[nbs[i]], vel[nbs[i]], l[i, nbs[i]], ldot[i, nbs[i]],
+                               terms[others], rates[others], u_d, u_d_dot, gains)
+        assert cmd.s == swarm.s  # bit-identical: fsum is order-independent
+        for name, ref in [("v", swarm.v), ("r", swarm.r), ("alpha", swarm.alpha),
+                          ("alpha_dot", swarm.alpha_dot), ("theta_e", swarm.theta_e)]:
+            assert getattr(cmd, name) == pytest.approx(ref[i], rel=1e-12, abs=1e-12), name
+        np.testing.assert_allclose(cmd.omega_sum, swarm.omega_sum[i], rtol=1e-12, atol=1e-12)
+        assert cmd.s_dot == pytest.approx(swarm.s_dot, rel=1e-12, abs=1e-12)
+
+
+def test_every_agent_forms_the_same_s(positions_sampler) -> None:
+    rng = np.random.default_rng(3)
+    terms = rng.uniform(0, 10, 64) * 10.0 ** rng.integers(-8, 8, 64)
+    values = {global_s(np.append(np.delete(terms, i), terms[i])) for i in range(64)}
+    values |= {global_s(rng.permutation(terms)) for _ in range(20)}
+    assert len(values) == 1
+
+
+def test_lambda_over_theta_e_is_exact_at_zero_and_matches_the_quotient() -> None:
+    alpha, v = 0.7, 2.0
+    np.testing.assert_allclose(lambda_over_theta_e(0.0, alpha, v), [-v * np.sin(alpha), v * np.cos(alpha)], atol=0)
+    for x in [1e-9, 1e-4, 0.3, -1.2, 3.0]:
+        lam = v * np.array([(np.cos(x) - 1) * np.cos(alpha) - np.sin(x) * np.sin(alpha),
+                            np.sin(x) * np.cos(alpha) + (np.cos(x) - 1) * np.sin(alpha)])
+        np.testing.assert_allclose(lambda_over_theta_e(x, alpha, v), lam / x, rtol=1e-7, atol=1e-12)
+
+
+def _alpha_of_state(t, x, formation, gains, mission):
+    q, _, eta, _ = split_state(x, formation.n_robots, formation.n_eta, unicycle=True)
+    o = omega_sums(q, formation.offsets(eta), formation.graph.adjacency, gains)
+    return virtual_control(o, global_s(s_term(o)), mission.u_d(t), gains)[0]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_analytic_alpha_dot_matches_a_fine_finite_difference_along_the_flow(
+    seed, vector_formation, vector_gains, positions_sampler
+) -> None:
+    rng = np.random.default_rng(seed)
+    mission = MissionFunctions(CIRCULAR.u_d, CIRCULAR.u_d_dot, lambda t: np.array([1.0, 0.5, 1.0]))
+    q, theta, eta, _ = _random_state(rng, vector_formation, positions_sampler)
+    x = np.concatenate([q.ravel(), theta, eta])
+    t = float(rng.uniform(0, 10))
+    f = unicycle_rhs(t, x, vector_formation, vector_gains, mission)
+    h = 1e-6
+    fd = (_alpha_of_state(t + h, x + h * f, vector_formation, vector_gains, mission)
+          - _alpha_of_state(t - h, x - h * f, vector_formation, vector_gains, mission)) / (2 * h)
+    eta_dot = f[-3:]
+    law = unicycle_swarm(q, theta, vector_formation.offsets(eta), vector_formation.offsets_rate(eta, eta_dot),
+                         vector_formation.graph.adjacency, mission.u_d(t), mission.u_d_dot(t), vector_gains)
+    np.testing.assert_allclose(law.alpha_dot, fd, rtol=1e-6, atol=1e-6)
+
+
+def _lyapunov_along(sol, formation, gains, mission):
+    values, rates = [], []
+    for t, x in zip(sol.t, sol.y.T, strict=True):
+        q, theta, eta, _ = split_state(x, formation.n_robots, formation.n_eta, unicycle=True)
+        l, adj = formation.offsets(eta), formation.graph.adjacency
+        law = unicycle_swarm(q, theta, l, np.zeros_like(l), adj, mission.u_d(t), mission.u_d_dot(t), gains)
+        values.append(unicycle_lyapunov(q, law.theta_e, l, adj, gains))
+        # (34) with eta constant: dV/dt = -2 (|u_d| sum O^T C O + sum d theta_e^2) / (1 + sum(phi + theta_e^2))
+        denom = 1 + potentials(q, l, adj, gains).sum() + np.sum(law.theta_e**2)
+        num = np.linalg.norm(mission.u_d(t)) * np.sum(gains.c_vec * law.omega_sum**2) + gains.d * np.sum(law.theta_e**2)
+        rates.append(-2 * num / denom)
+    return np.array(values), np.array(rates)
+
+
+def test_lyapunov_33_decreases_along_the_unicycle_closed_loop(paper_formation, paper_gains) -> None:
+    x0 = np.concatenate([Q0.ravel(), THETA0, [0.0]])
+    sol = solve_ivp(unicycle_rhs, (0, 12), x0, args=(paper_formation, paper_gains, CIRCULAR),
+                    method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True, t_eval=np.linspace(0, 12, 1201))
+    assert sol.success
+    v, dv = _lyapunov_along(sol, paper_formation, paper_gains, CIRCULAR)
+    assert np.all(np.diff(v) < 1e-12), f"V increased by up to {np.diff(v).max():.3g}"
+    assert v[-1] < 0.5 * v[0]
+    # and its rate along the solution is (34): check by a central difference of V(t)
+    fd = np.gradient(v, sol.t, edge_order=2)
+    np.testing.assert_allclose(fd[5:-5], dv[5:-5], rtol=2e-3, atol=2e-4)
+
+
+def test_point_mass_potential_decreases_with_constant_eta(paper_formation, paper_gains) -> None:
+    mission = MissionFunctions(lambda t: np.array([1.0, 0.2]), lambda t: np.zeros(2), lambda t: np.array([1.0]))
+    x0 = np.concatenate([Q0.ravel(), [1.0]])
+    sol = solve_ivp(point_mass_rhs, (0, 10), x0, args=(paper_formation, paper_gains, mission),
+                    method="DOP853", rtol=1e-10, atol=1e-12, t_eval=np.linspace(0, 10, 501))
+    phi = [potentials(x[:8].reshape(4, 2), paper_formation.offsets(x[8:]), paper_formation.graph.adjacency,
+                      paper_gains).sum() for x in sol.y.T]
+    assert np.all(np.diff(phi) < 1e-10)
+    o = omega_sums(sol.y[:8, -1].reshape(4, 2), paper_formation.offsets([1.0]), paper_formation.graph.adjacency,
+                   paper_gains)
+    assert np.abs(o).max() < 1e-6
+
+
+def test_virtual_control_rate_uses_u_d_derivative() -> None:
+    gains = Gains()
+    o, o_dot = np.array([0.2, -0.1]), np.zeros(2)
+    u = lambda t: np.array([np.cos(t), np.sin(t)])  # noqa: E731
+    h = 1e-6
+    fd = (virtual_control(o, 1.5, u(h), gains)[0] - virtual_control(o, 1.5, u(-h), gains)[0]) / (2 * h)
+    assert virtual_control_rate(o, o_dot, 1.5, 0.0, u(0), np.array([0.0, 1.0]), gains) == pytest.approx(fd, rel=1e-7)

@@ -1,0 +1,67 @@
+"""Disturbances from outside the law are collected with their times, and runs are judged around them."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from zswarm.analysis.disturbances import (
+    RECOVERY_TIME,
+    collect,
+    describe,
+    first_settle_time,
+    judge,
+    undisturbed,
+    worst_recovery,
+)
+
+
+def test_stalls_watchdog_trips_and_failsafe_episodes_are_collected_in_time_order() -> None:
+    world = {"stalls": [[3.0, 0.12], [7.5, 0.27]], "watchdog_trips": {"7": [7.95], "2": []}}  # 0.12 s: tolerated
+    found = collect(world, {3: [[-1.8, -1.7], [7.7, 7.76]]}, watchdog_timeout=0.2)  # -1.8: before the start
+    assert [d["what"] for d in found] == ["world frozen for 0.27 s", "agent 3: fail-safe, no pose of its own",
+                                          "robot 7: axis watchdog expired"]
+    assert found[0]["to"] == 7.5 + 0.27 and abs(found[2]["from"] - 7.75) < 1e-12
+    assert collect(None, {}, 0.2) == [] and describe([]) == "no disturbances"
+    assert describe(found, limit=1) == "3 disturbance(s): t=7.50: world frozen for 0.27 s; and 2 more"
+
+
+def test_undisturbed_masks_each_disturbance_and_its_recovery() -> None:
+    t = np.arange(0.0, 12.0, 0.01)
+    ok = undisturbed(t, [{"from": 5.0, "to": 5.3}])
+    assert ok[t < 4.99].all() and not ok[(t >= 5.0) & (t <= 5.3 + RECOVERY_TIME - 0.01)].any()
+    assert ok[t > 5.3 + RECOVERY_TIME + 0.01].all()
+
+
+def test_worst_recovery_measures_the_time_back_under_the_bound() -> None:
+    t = np.arange(0.0, 10.0, 0.01)
+    e = np.where((t > 4.0) & (t < 4.8), 0.1, 0.001)  # a bump that ends 0.8 s after it started
+    d = [{"from": 4.0, "to": 4.3}]
+    assert abs(worst_recovery(t, e, d, bound=0.05) - 0.5) < 0.011
+    assert worst_recovery(t, np.full_like(t, 0.1), d, bound=0.05) == float("inf")
+    assert worst_recovery(t, e, d, bound=0.05, after=5.0) == 0.0
+
+
+def test_a_run_is_judged_outside_its_disturbances_and_by_its_recoveries() -> None:
+    t = np.arange(0.0, 15.0, 0.01)
+    e = 0.3 * np.exp(-2.0 * t)  # settles below 1e-2 at 1.70 s
+    e[(t > 11.0) & (t < 11.6)] = 0.08  # knocked out of formation by a freeze at t = 11
+    d = [{"from": 11.0, "to": 11.27, "what": "world frozen for 0.27 s"}]
+    j = judge(t, e, d, after=10.0, bound=0.05)
+    assert j.max_error < 0.05 and j.settle_time is not None and abs(j.settle_time - 1.70) < 0.011
+    assert abs(j.worst_recovery - 0.33) < 0.011 and 0.63 < j.undisturbed_fraction < 0.66  # 11.0-12.77 of 10-15 s
+    assert abs(j.undisturbed_time - 3.22) < 0.02
+    blind = judge(t, e, [], after=10.0, bound=0.05)  # unreported, the same bump is a failure
+    assert blind.max_error == 0.08 and abs(blind.max_error_time - 11.01) < 0.011 and blind.settle_time > 11.5
+    assert "1 disturbance(s)" in str(j)
+
+
+def test_a_late_disturbance_does_not_move_the_settle_time_but_an_unsettled_run_has_none() -> None:
+    t = np.arange(0.0, 15.0, 0.01)
+    e = 0.3 * np.exp(-2.0 * t)
+    e[t > 11.0] = 0.08 * np.exp(-1.0 * (t[t > 11.0] - 11.0))  # slow recovery: above 1 cm for 2 s
+    d = [{"from": 11.0, "to": 11.27, "what": "world frozen for 0.27 s"}]
+    assert abs(first_settle_time(t, e, d) - 1.70) < 0.011
+    assert first_settle_time(t, e, []) > 13.0  # unreported, the bump is where it settled
+    assert first_settle_time(t, np.full_like(t, 0.02), d) is None
+    wobble = np.where(t < 5.0, 0.005, 0.02)  # below early, but it did not stay there
+    assert first_settle_time(t, wobble, []) is None

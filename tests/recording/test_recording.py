@@ -1,0 +1,149 @@
+"""Recordings: MCAP and candump read back with the right counts; SIGKILL leaves them readable; plot; replay."""
+
+from __future__ import annotations
+
+import collections
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from importlib import resources
+from pathlib import Path
+
+import can
+import pytest
+from mcap.reader import make_reader
+
+from zswarm.cli import main
+from zswarm.deploy.launcher import launch
+from zswarm.deploy.plan import LaunchOptions
+from zswarm.protocol.dbc import DBC_NAME
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.messages import RobotPose
+from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.recording.foxglove import read_mcap
+from zswarm.recording.replay import replay
+from zswarm.scenarios.loader import load_scenario
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    out = tmp_path_factory.mktemp("recorded")
+    summary = launch(load_scenario("square-constant"),
+                     LaunchOptions(out=out, duration=4.0, progress=False, reference=False, record=True))
+    return out, summary
+
+DBC_FILE = str(resources.files("zswarm.protocol") / DBC_NAME)  # the package data file itself
+
+
+def test_the_mcap_reads_back_with_the_right_counts(recorded) -> None:
+    out, summary = recorded
+    expected = summary["recording"]["messages"]
+    counts = collections.Counter(topic for topic, *_ in read_mcap(out / "recording.mcap"))
+    for topic, n in expected.items():
+        assert counts[topic] == n, topic
+    for i in range(1, 5):
+        assert counts[f"/robot{i}/pose"] == counts[f"/robot{i}/pose_raw"] > 300  # 100 Hz for 4 s and the lead
+        assert counts[f"/agent{i}/state"] > 150
+    assert counts["/tf"] == sum(counts[f"/robot{i}/pose"] for i in range(1, 5))
+    assert counts["/mission"] == 1
+    with (out / "recording.mcap").open("rb") as fh:  # the complete file has its summary: the indexed reader works
+        reader = make_reader(fh)
+        assert sum(1 for _ in reader.iter_messages()) == sum(counts.values())
+        schemas = {ch.topic: reader.get_summary().schemas[ch.schema_id].name
+                   for ch in reader.get_summary().channels.values() if ch.schema_id}
+    assert schemas["/robot1/pose"] == "foxglove.PoseInFrame" and schemas["/tf"] == "foxglove.FrameTransform"
+    first_pose = next(json.loads(d) for t, _, _, d in read_mcap(out / "recording.mcap") if t == "/robot1/pose_raw")
+    assert set(first_pose) == {"robot_id", "seq", "stamp", "x", "y", "theta", "v", "r", "flags"}
+
+
+def test_the_can_log_reads_back_with_python_can_and_cantools(recorded) -> None:
+    out, summary = recorded
+    frames = list(can.LogReader(str(out / "can.log")))
+    assert len(frames) == summary["recording"]["can_frames"] > 1000
+    assert {f.channel for f in frames} == {"can1", "can2", "can3", "can4"}
+    text = subprocess.run([sys.executable, "-m", "cantools", "decode", DBC_FILE],
+                          input=(out / "can.log").read_text(), capture_output=True, text=True, check=True).stdout
+    assert "Axis0_Set_Input_Vel(" in text and "Axis1_Heartbeat(" in text and "Axis0_Get_Encoder_Estimates(" in text
+
+
+def test_zswarm_plot_regenerates_the_summary_identically(recorded, tmp_path) -> None:
+    out, _ = recorded
+    assert main(["plot", str(out), "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "summary.json").read_bytes() == (out / "summary.json").read_bytes()
+    assert (tmp_path / "paths.png").stat().st_size > 10_000
+
+
+def test_replay_republishes_the_recording_on_zenoh(recorded) -> None:
+    out, summary = recorded
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    keys = KeySpace("replayed")
+    got: collections.Counter = collections.Counter()
+    lock = threading.Lock()
+
+    def count(sample) -> None:
+        msg = RobotPose.decode(sample.payload.to_bytes(), keys.robot_id_of(str(sample.key_expr), "pose"))
+        with lock:
+            got[msg.robot_id] += 1
+
+    with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))) as listener:
+        listener.declare_subscriber(keys.all_poses, count)
+        with open_session(ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",))) as talker:
+            time.sleep(0.3)
+            start = time.monotonic()
+            n = replay(out / "recording.mcap", talker, speed=8.0, swarm="replayed")
+            elapsed = time.monotonic() - start
+        time.sleep(0.5)
+    expected = summary["recording"]["messages"]
+    assert n == sum(expected.values())
+    assert dict(got) == {i: expected[f"/robot{i}/pose_raw"] for i in range(1, 5)}
+    assert elapsed > 0.5  # paced (about 8 s of recording at 8x), not dumped at once
+
+
+def _last_stamp(poses: Path) -> float:
+    try:
+        lines = poses.read_text().strip().splitlines()
+        return float(lines[-2].split(",")[1]) if len(lines) > 2 else -1e9
+    except (OSError, ValueError, IndexError):
+        return -1e9
+
+
+def test_a_sigkilled_launcher_leaves_a_readable_recording_and_no_orphans(tmp_path) -> None:
+    swarm = f"killed{os.getpid()}"
+    proc = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "launch", "square-constant", "--duration", "60",
+                             "--out", str(tmp_path), "--record", "--quiet", "--swarm", swarm], cwd=REPO,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    poses = tmp_path / "poses.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and _last_stamp(poses) < 3.0:  # 3 s into the mission
+        time.sleep(0.2)
+    killed_at = time.time()
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(10)
+    # its children follow it (PR_SET_PDEATHSIG): no agent, world or router is left running
+    deadline = time.monotonic() + 20
+    left = "?"
+    while time.monotonic() < deadline:
+        left = subprocess.run(["pgrep", "-f", f"--swarm {swarm}"], capture_output=True, text=True).stdout.split()
+        if not left:
+            break
+        time.sleep(0.2)
+    assert not left, f"orphans left running: {left}"
+    messages = list(read_mcap(tmp_path / "recording.mcap"))
+    assert len(messages) > 1000
+    last = max(log_time for *_, log_time, _ in messages) / 1e9
+    assert killed_at - last < 1.5  # what the recording lost is the last moment only
+    frames = list(can.LogReader(str(tmp_path / "can.log")))
+    assert frames and killed_at - frames[-1].timestamp < 1.5
+    assert not (tmp_path / "summary.json").exists()
+    assert main(["plot", str(tmp_path)]) == 0  # results computed from what it left
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["duration"] > 2.0 and summary["agents"]

@@ -1,0 +1,166 @@
+"""The code's shape: layering between packages, the exception tree, function size, docs that stand alone.
+
+Read from the source files with ``ast`` (imports inside functions count too): what a module could
+import at any time, not only at its top.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import inspect
+import re
+from collections import defaultdict
+from graphlib import CycleError, TopologicalSorter
+from pathlib import Path
+
+import pytest
+
+from zswarm.errors import ZswarmError
+
+ROOT = Path(__file__).resolve().parents[1]
+# the repository's folders and the packages they install as (pyproject.toml's package-dir)
+FOLDERS = {"zswarm": ROOT / "zswarm", "zswarm.agent": ROOT / "agent", "zswarm.sim_bridge": ROOT / "sim_bridge",
+           "zswarm.protocol": ROOT / "protocol", "zswarm.scenarios": ROOT / "scenarios",
+           "zswarm.deploy": ROOT / "deploy"}
+# the units the layering is stated over: sub-packages, and the base package's own modules
+UNITS = ["zswarm.agent.law", "zswarm.agent", "zswarm.sim_bridge", "zswarm.protocol", "zswarm.scenarios",
+         "zswarm.deploy", "zswarm.cli", "zswarm.bench", "zswarm.runtime", "zswarm.analysis", "zswarm.reference",
+         "zswarm.results", "zswarm.recording", "zswarm.errors", "zswarm.extras", "zswarm"]
+THIRD_PARTY_OF_THE_LAW = {"numpy"}
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for package, folder in FOLDERS.items():
+        for path in folder.rglob("*.py"):
+            rel = path.relative_to(folder).with_suffix("")
+            parts = [p for p in rel.parts if p != "__init__"]
+            if package == "zswarm" and parts and parts[0] in {"agent", "sim_bridge", "protocol", "scenarios"}:
+                continue
+            out[".".join([package, *parts])] = path
+    return out
+
+
+MODULES = _modules()
+
+
+def _imports(path: Path, module: str) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:  # relative: resolve against this module's package
+                base = module.split(".")
+                is_pkg = path.name == "__init__.py"
+                base = base if is_pkg else base[:-1]
+                base = base[: len(base) - node.level + 1]
+                found.add(".".join(base + ([node.module] if node.module else [])))
+            elif node.module:
+                found.add(node.module)
+                found.update(f"{node.module}.{a.name}" for a in node.names)
+    return found
+
+
+def _unit(module: str) -> str | None:
+    for unit in UNITS:
+        if module == unit or module.startswith(unit + "."):
+            return unit
+    return None
+
+
+def _graph() -> dict[str, set[str]]:
+    graph: dict[str, set[str]] = defaultdict(set)
+    for module, path in MODULES.items():
+        src = _unit(module)
+        for target in _imports(path, module):
+            dst = _unit(target) if target.startswith("zswarm") else None
+            if src and dst and dst != src and not (src == "zswarm" and module != "zswarm"):
+                graph[src].add(dst)
+    return graph
+
+
+def test_every_module_is_in_a_unit() -> None:
+    assert all(_unit(m) for m in MODULES), [m for m in MODULES if not _unit(m)]
+
+
+def test_the_law_imports_only_numpy_the_stdlib_and_its_own_errors() -> None:
+    import sys
+
+    for module, path in MODULES.items():
+        if not module.startswith("zswarm.agent.law"):
+            continue
+        for target in _imports(path, module):
+            top = target.split(".")[0]
+            if top == "zswarm":
+                assert target.startswith(("zswarm.agent.law", "zswarm.errors")), f"{module} imports {target}"
+            else:
+                assert top in sys.stdlib_module_names or top in THIRD_PARTY_OF_THE_LAW, f"{module} imports {target}"
+
+
+def test_the_agent_imports_neither_the_simulator_nor_the_launcher() -> None:
+    graph = _graph()
+    for unit in ("zswarm.agent", "zswarm.agent.law"):
+        assert not graph[unit] & {"zswarm.sim_bridge", "zswarm.deploy", "zswarm.reference", "zswarm.results",
+                                  "zswarm.recording", "zswarm.bench", "zswarm.cli"}, (unit, graph[unit])
+
+
+def test_no_import_cycle_between_packages() -> None:
+    graph = _graph()
+    try:
+        order = list(TopologicalSorter(graph).static_order())
+    except CycleError as err:
+        pytest.fail(f"import cycle between packages: {' -> '.join(err.args[1])}")
+    # what a robot's computer runs sits below everything that simulates, records or launches
+    assert order.index("zswarm.agent") < min(order.index(u) for u in ("zswarm.sim_bridge", "zswarm.deploy"))
+
+
+def test_no_function_over_60_lines() -> None:
+    long = []
+    for module, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and node.end_lineno - node.lineno + 1 > 60:
+                long.append(f"{module}.{node.name}: {node.end_lineno - node.lineno + 1} lines")
+    assert not long
+
+
+def _error_classes() -> set[type]:
+    found = set()
+    for name in MODULES:
+        if name.startswith(("zswarm.bench", "zswarm.cli")) or name.endswith("__main__"):
+            continue
+        try:
+            mod = importlib.import_module(name)
+        except ImportError:  # an optional extra is missing: its module's classes are named in the tree anyway
+            continue
+        for _, cls in inspect.getmembers(mod, inspect.isclass):
+            if issubclass(cls, ZswarmError) and cls.__module__ == mod.__name__:
+                found.add(cls)
+    return found
+
+
+def test_the_exception_tree_lists_every_error_class() -> None:
+    import zswarm.errors
+
+    doc = zswarm.errors.__doc__ or ""
+    classes = _error_classes()
+    assert len(classes) >= 12
+    for cls in classes:
+        bases = ", ".join(b.__name__ for b in cls.__bases__)
+        assert re.search(rf"\b{cls.__name__}\b", doc), f"{cls.__name__} is missing from zswarm.errors' tree"
+        if len(cls.__bases__) > 1:
+            assert f"{cls.__name__}({bases})" in doc, f"{cls.__name__}'s bases differ from the tree: {bases}"
+
+
+def test_the_project_stands_alone() -> None:
+    """Nothing shipped points outside the repository (a user has only the repository)."""
+    texts = [ROOT / "README.md", *ROOT.joinpath("docs").glob("*.md"), *MODULES.values(),
+             *ROOT.joinpath("deploy").rglob("*.json5"), ROOT / "deploy" / "Dockerfile"]
+    for path in texts:
+        text = path.read_text(encoding="utf-8")
+        assert "../shared" not in text and "shared/notes" not in text and "shared/paper" not in text, path
+        for link in re.findall(r"\]\(([^)#]+)", text) if path.suffix == ".md" else []:
+            if not link.startswith(("http://", "https://")):
+                assert (path.parent / link).exists(), f"{path.name} links to {link}, which does not exist"

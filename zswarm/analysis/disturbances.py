@@ -1,0 +1,130 @@
+"""What disturbed a run from outside the law: the machine froze the world, an axis watchdog expired,
+an agent went fail-safe. Each is reported in ``summary.json`` (``disturbances``) with its mission times.
+
+The formation law is only asked to hold the formation while its real-time assumptions hold. After a
+disturbance the law pulls the formation back by itself; ``undisturbed`` marks the samples outside every
+disturbance and its recovery time, so a run can be judged there and its recoveries judged separately.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+RECOVERY_TIME = 1.5  # s after a disturbance ends: the paper-unicycle law settles from rest in about 2.5 s
+# A world frozen this long (three quarters of the default 0.2 s pose and watchdog timeouts) has had the
+# agents steering on poses that old; shorter stalls are within the loop's tolerance and only listed in
+# the world's own summary (``world.stalls``, every one over 0.1 s).
+STALL_DISTURBANCE = 0.15  # s
+
+
+def collect(world: Mapping[str, Any] | None, failsafe: Mapping[int, Sequence[Sequence[float]]],
+            watchdog_timeout: float) -> list[dict[str, Any]]:
+    """Disturbances from the world's summary (stalls, watchdog trips) and the agents' fail-safe episodes."""
+    out: list[dict[str, Any]] = []
+    for start, late in (world or {}).get("stalls", []):
+        if late < STALL_DISTURBANCE:
+            continue
+        out.append({"from": start, "to": start + late, "what": f"world frozen for {late:.2f} s"})
+    for rid, trips in (world or {}).get("watchdog_trips", {}).items():
+        for t in trips:  # the last command arrived one timeout before the trip
+            out.append({"from": t - watchdog_timeout, "to": t, "what": f"robot {rid}: axis watchdog expired"})
+    for rid, episodes in failsafe.items():
+        for a, b in episodes:
+            out.append({"from": a, "to": b, "what": f"agent {rid}: fail-safe, no pose of its own"})
+    # before the mission starts nothing moves: agents waiting for their first pose are not disturbed
+    return sorted((d for d in out if d["to"] >= 0.0), key=lambda d: (d["from"], d["what"]))
+
+
+def undisturbed(t: np.ndarray, disturbances: Sequence[Mapping[str, Any]],
+                recovery: float = RECOVERY_TIME) -> np.ndarray:
+    """True where ``t`` lies outside every disturbance and the ``recovery`` seconds after it."""
+    ok = np.ones(len(t), dtype=bool)
+    for d in disturbances:
+        ok &= ~((t >= d["from"]) & (t <= d["to"] + recovery))
+    return ok
+
+
+def worst_recovery(t: np.ndarray, e: np.ndarray, disturbances: Sequence[Mapping[str, Any]], bound: float,
+                   after: float = -np.inf, before: float = np.inf) -> float:
+    """The longest time, after a disturbance ending in [after, before], until ``e`` is back under ``bound``.
+
+    ``inf`` when it never comes back within the run; 0 when no disturbance ends in that interval.
+    """
+    worst = 0.0
+    for d in disturbances:
+        end = d["to"]
+        if not after <= end <= min(before, t[-1]):
+            continue
+        back = np.nonzero((t >= end) & (e < bound))[0]
+        worst = max(worst, float(t[back[0]] - end) if len(back) else float("inf"))
+    return worst
+
+
+def describe(disturbances: Sequence[Mapping[str, Any]], limit: int = 4) -> str:
+    shown = "; ".join(f"t={d['from']:.2f}: {d['what']}" for d in disturbances[:limit])
+    more = f"; and {len(disturbances) - limit} more" if len(disturbances) > limit else ""
+    return f"{len(disturbances)} disturbance(s): {shown}{more}" if disturbances else "no disturbances"
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """How a run held its formation from ``after`` on, judged outside the disturbances."""
+
+    max_error: float  # m, largest formation error at undisturbed samples from ``after`` on
+    max_error_time: float
+    undisturbed_fraction: float  # of the samples from ``after`` on
+    undisturbed_time: float  # s of them
+    worst_recovery: float  # s, longest return under the bound after a disturbance (0: none to judge)
+    settle_time: float | None  # see :func:`first_settle_time`
+    disturbances: str  # ``describe`` of them
+
+    def __str__(self) -> str:
+        return (f"max e {self.max_error:.4f} m at t={self.max_error_time:.2f} s outside disturbances, "
+                f"{self.undisturbed_time:.2f} s ({self.undisturbed_fraction:.0%}) of the window undisturbed, "
+                f"worst recovery {self.worst_recovery:.2f} s, settle {self.settle_time} s; {self.disturbances}")
+
+
+SETTLE_HOLD = 1.0  # s below the threshold, undisturbed, for a crossing to count as settled
+
+
+def first_settle_time(t: np.ndarray, e: np.ndarray, disturbances: Sequence[Mapping[str, Any]],
+                threshold: float = 1e-2, hold: float = SETTLE_HOLD) -> float | None:
+    """When the formation first settled: the first time e went (or was) below ``threshold`` and stayed
+    there until the next disturbance began (or the run ended), for at least ``hold`` seconds.
+
+    Without disturbances this is :func:`zswarm.analysis.metrics.settle_time_to_end`. A disturbance later
+    in the run does not move it: how the formation recovers is judged separately.
+    """
+    starts = np.sort(np.array([d["from"] for d in disturbances], dtype=float))
+    below = e < threshold
+    crossings = np.flatnonzero(below & ~np.concatenate(([False], below[:-1])))
+    for k in crossings:
+        later = starts[starts > t[k]]
+        until = float(later[0]) if len(later) else np.inf
+        segment = (t >= t[k]) & (t < until)
+        if below[segment].all() and (until == np.inf or until - t[k] >= hold):
+            return float(t[k])
+    return None
+
+
+def judge(t: np.ndarray, e: np.ndarray, disturbances: Sequence[Mapping[str, Any]], after: float, bound: float,
+          settle_threshold: float = 1e-2, recovery: float = RECOVERY_TIME) -> Judgement:
+    ok = undisturbed(t, disturbances, recovery)
+    window = t >= after
+    judged = ok & window
+    idx = np.flatnonzero(judged)
+    worst = int(idx[np.argmax(e[idx])]) if len(idx) else None
+    settle = first_settle_time(t, e, disturbances, settle_threshold)
+    return Judgement(
+        max_error=float(e[worst]) if worst is not None else float("nan"),
+        max_error_time=float(t[worst]) if worst is not None else float("nan"),
+        undisturbed_fraction=float(judged.sum() / max(window.sum(), 1)),
+        undisturbed_time=float(judged.sum() * np.median(np.diff(t))) if len(t) > 1 else 0.0,
+        worst_recovery=worst_recovery(t, e, disturbances, bound, after=after - recovery, before=t[-1] - recovery),
+        settle_time=settle,
+        disturbances=describe(disturbances),
+    )

@@ -1,0 +1,79 @@
+"""Run metrics shared by the reference and every networked run (definitions: ``docs/control-law.md``).
+
+All take sampled arrays (t (T,), q (T, N, 2), eta (T, m), theta (T, N)) and the scenario, so a
+recording of a real run is measured by exactly the same code as the ideal one.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from zswarm.agent.law.control import wrap_angle
+from zswarm.agent.law.formation import formation_error
+from zswarm.scenarios.model import Scenario
+
+SETTLE_THRESHOLD = 1e-2  # m
+
+
+def formation_errors(scenario: Scenario, q: np.ndarray, eta: np.ndarray) -> np.ndarray:
+    f = scenario.formation
+    return np.array([formation_error(q[k], f.offsets(eta[k]), f.graph.adjacency) for k in range(len(q))])
+
+
+def pair_distances(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(T, P) distances of all unordered pairs and the (P, 2) pair indices."""
+    n = q.shape[1]
+    iu = np.triu_indices(n, 1)
+    return np.linalg.norm(q[:, iu[0]] - q[:, iu[1]], axis=-1), np.stack(iu, axis=1)
+
+
+def settle_time_to_end(t: np.ndarray, e: np.ndarray, threshold: float = SETTLE_THRESHOLD) -> float | None:
+    """The time after which the formation error stays below ``threshold`` to the end of the run (the
+    summary's ``settle_time``): just after the last sample at or above it; None if the last one is."""
+    above = np.flatnonzero(e >= threshold)
+    if len(above) == 0:
+        return float(t[0])
+    if above[-1] == len(e) - 1:
+        return None
+    return float(t[above[-1] + 1])
+
+
+def theta_d_of(scenario: Scenario, t: np.ndarray) -> np.ndarray:
+    u = np.array([scenario.u_d.at(float(x)) for x in t])
+    return np.arctan2(u[:, 1], u[:, 0])
+
+
+def summarise(
+    scenario: Scenario,
+    t: np.ndarray,
+    q: np.ndarray,
+    eta: np.ndarray,
+    theta: np.ndarray | None,
+    saturated: np.ndarray,
+) -> dict[str, Any]:
+    e = formation_errors(scenario, q, eta)
+    dist, pairs = pair_distances(q)
+    k, p = np.unravel_index(int(np.argmin(dist)), dist.shape)
+    dt = np.diff(t, append=t[-1])
+    summary: dict[str, Any] = {
+        "scenario": scenario.name,
+        "model": scenario.model,
+        "n_robots": scenario.n_robots,
+        "duration": float(t[-1]),
+        "min_distance": float(dist[k, p]),
+        "min_distance_time": float(t[k]),
+        "min_distance_pair": [int(pairs[p, 0]) + 1, int(pairs[p, 1]) + 1],
+        "body_clearance": float(dist[k, p] - 2 * scenario.robot.body_radius),
+        "final_formation_error": float(e[-1]),
+        "settle_time": settle_time_to_end(t, e),
+        "settle_threshold": SETTLE_THRESHOLD,
+        "eta_final": eta[-1].tolist(),
+        "eta_f_final": scenario.schedule.at(float(t[-1])).tolist(),
+        "saturated_time": float(np.sum(dt[np.any(saturated, axis=1)])),
+    }
+    if theta is not None:
+        heading_error = wrap_angle(theta - theta_d_of(scenario, t)[:, None])
+        summary["final_heading_error_max"] = float(np.max(np.abs(heading_error[-1])))
+    return summary

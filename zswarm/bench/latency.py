@@ -1,0 +1,125 @@
+"""``zswarm bench latency``: pose sampled in the world -> wheel speed applied in the world, 4 agents.
+
+The world runs in this process (instrumented) with the router and four ``zswarm agent`` processes as
+in a launch. Every second, after the formation has settled, one robot's heading is kicked by 0.6 rad
+at a known physics step. Its agent sees the kick in its next pose and answers with a heading-rate
+change of about d * 0.6 = 3 rad/s, i.e. a Set_Input_Vel jump of about 1 rev/s at each wheel. The latency
+is the time from the first pose publication that carries the kick to the physics step at which the
+world applies the first Set_Input_Vel reflecting it (its arrival on the world's bus): pose publication,
+Zenoh via the router, the agent's tick phase (0-20 ms at 50 Hz), the law, CAN over the loopback bus.
+The world is ``zswarm sim``'s own loop (``run_sim``), watched and kicked through its ``SimHooks``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from contextlib import ExitStack
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from zswarm.analysis.outputs import write_scenario
+from zswarm.bench.tools import machine_line
+from zswarm.deploy.parts import ChildGroup, RouterProcess
+from zswarm.deploy.plan import LaunchOptions, LaunchPlan
+from zswarm.deploy.processes import Child
+from zswarm.protocol.canbus import CanConfig
+from zswarm.protocol.messages import Mission
+from zswarm.protocol.mission_service import MissionServer
+from zswarm.protocol.odrive import Frame, SetInputVel
+from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.scenarios.loader import load_scenario, scenario_to_toml
+
+if TYPE_CHECKING:
+    from zswarm.sim_bridge.world import Robot, World
+
+HELP = "pose-to-wheel latency with 4 agent processes, the world instrumented in this process"
+EXTRAS = ("sim",)
+KICK = 0.6
+THRESHOLD = 0.4  # rev/s
+
+
+class KickWatch:
+    """Kicks one robot's heading about every second after ``settle``; times the first wheel command answering it.
+
+    Each kick lands at a random phase of the agents' 20 ms tick grid (seeded), so the tick phase is
+    sampled uniformly instead of at one phase locked to the mission clock.
+    """
+
+    def __init__(self, settle: float, seed: int = 1) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.next_kick, self.k = settle + self.rng.uniform(0.0, 0.02), 0
+        self.kick: dict | None = None
+        self.last_cmd: dict[int, float] = {}
+        self.samples: list[float] = []
+
+    def before_step(self, world: World) -> None:
+        if world.time >= self.next_kick and self.kick is None:
+            robot = world.robots[self.k % len(world.robots)]
+            robot.body.angle += KICK
+            self.kick = {"robot": robot.id, "published": None}
+            self.k += 1
+            self.next_kick = float(np.floor(self.next_kick)) + 1.0 + self.rng.uniform(0.0, 0.02)
+
+    def after_poses(self, world: World) -> None:
+        if self.kick is not None and self.kick["published"] is None:
+            self.kick["published"] = world.time
+
+    def on_apply(self, robot: Robot, frame: Frame, t: float) -> None:
+        if not isinstance(frame, SetInputVel) or frame.node_id != robot.right.node_id:
+            return
+        kick = self.kick
+        if (kick is not None and kick["robot"] == robot.id and kick["published"] is not None
+                and abs(frame.velocity - self.last_cmd.get(robot.id, 0.0)) > THRESHOLD):
+            self.samples.append(t - kick["published"])
+            self.kick = None
+        self.last_cmd[robot.id] = frame.velocity
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--duration", type=float, default=40.0, help="mission seconds (default 40)")
+
+
+def run(args: argparse.Namespace) -> int:
+    return run_bench_latency(duration=args.duration)
+
+
+def _run_world(plan: LaunchPlan, watch: KickWatch, duration: float) -> dict[str, Any]:
+    """The router and four agents as children, the world here with ``watch``'s hooks; the world's summary."""
+    from zswarm.sim_bridge.runner import SimHooks, SimOptions, run_sim
+
+    agents = [Child(f"agent{rid}", plan.agent_command(rid), plan.logs / f"agent{rid}.log") for rid in plan.agents]
+    client = ZenohSettings(mode="client", connect=(plan.endpoint,))
+    with ExitStack() as stack:
+        stack.enter_context(RouterProcess(plan.router_command(), plan.router_host, plan.port,
+                                          plan.logs / "router.log"))
+        session = stack.enter_context(open_session(client))
+        epoch = time.time() + 4.0
+        stack.enter_context(MissionServer(session, plan.keys, Mission(epoch, 1, scenario_to_toml(plan.scenario))))
+        stack.enter_context(ChildGroup(agents, [agents]))
+        hooks = SimHooks(before_step=watch.before_step, after_poses=watch.after_poses, on_apply=watch.on_apply)
+        return run_sim(plan.scenario, CanConfig("zswarm_udp", plan.can_channel), client,
+                       SimOptions(duration=duration, start_epoch=epoch, swarm=plan.swarm, hooks=hooks))
+
+
+def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str = "/tmp/zswarm-bench-latency") -> int:
+    out = Path(out_dir)
+    scenario = load_scenario("square-constant")
+    plan = LaunchPlan.make(scenario, LaunchOptions(out=out, agents=[1, 2, 3, 4]))
+    out.mkdir(parents=True, exist_ok=True)
+    write_scenario(plan.scenario_file, scenario)
+    watch = KickWatch(settle)
+    world = _run_world(plan, watch, duration)
+    lat = np.array(watch.samples) * 1e3
+    print(machine_line())
+    print("pose-in-world -> wheel-command-in-world latency, 4 agents at 50 Hz, world at 200 Hz, via the router:")
+    if len(lat) == 0:
+        print(f"  no kick was answered (see the agents' logs in {plan.logs})")
+        return 1
+    print(f"  {len(lat)} kicks: p50 {np.percentile(lat, 50):.1f} ms, p99 {np.percentile(lat, 99):.1f} ms, "
+          f"min {lat.min():.1f} ms, max {lat.max():.1f} ms")
+    print("  (includes the agent's tick phase, uniform in 0..20 ms at 50 Hz, and the pose period of 10 ms)")
+    print(f"  world: real-time factor {world['real_time_factor']:.3f}, {len(world['stalls'])} stalls over 0.1 s")
+    return 0

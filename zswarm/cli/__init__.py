@@ -1,0 +1,62 @@
+"""The ``zswarm`` command line: one sub-command per module of this package.
+
+Each command module has ``HELP`` (one line), ``EXTRAS`` (the optional parts of the install it needs,
+:mod:`zswarm.extras`), ``add_arguments(parser)`` and ``run(args) -> int``. Its top level imports only
+what building the parser needs, so ``zswarm --help`` and ``zswarm agent`` work on the base install;
+the work is imported inside ``run``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+from types import ModuleType
+
+COMMANDS = ("demo", "reference", "sim", "agent", "router", "launch", "plot", "live", "replay", "mission", "netns",
+            "bench")
+
+
+def command_module(name: str) -> ModuleType:
+    return importlib.import_module(f"zswarm.cli.{name}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="zswarm", description="Decentralised formation control (K.D. Do) over "
+                                     "Zenoh, a pymunk world and CAN wheel frames.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name in COMMANDS:
+        module = command_module(name)
+        module.add_arguments(sub.add_parser(name, help=module.HELP, description=module.HELP))
+    return parser
+
+
+def _run(args: argparse.Namespace) -> int:
+    from zswarm.extras import explain, require
+
+    module = command_module(args.command)
+    require(f"zswarm {args.command}", *module.EXTRAS)
+    try:
+        return int(module.run(args))
+    except ModuleNotFoundError as err:
+        missing = explain(f"zswarm {args.command}", err)
+        if missing is None:
+            raise
+        raise missing from err
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one subcommand; a deliberate zswarm error is one line on stderr and exit status 2."""
+    from zswarm.errors import ZswarmError
+    from zswarm.runtime.lifecycle import finished
+
+    args = build_parser().parse_args(argv)
+    try:
+        code = _run(args)
+    except ZswarmError as err:
+        print(f"zswarm: error: {err}", file=sys.stderr)
+        code = 2
+    if argv is None:  # a zswarm process, not a caller's: see lifecycle.finished
+        finished()
+    return code

@@ -1,0 +1,51 @@
+"""``zswarm agent --id I SCENARIO``: one robot's decentralised agent as its own OS process."""
+
+from __future__ import annotations
+
+import argparse
+
+from zswarm.cli.options import (
+    add_can_arguments,
+    add_control_arguments,
+    add_logging_arguments,
+    add_scenario_argument,
+    add_swarm_argument,
+    add_zenoh_arguments,
+)
+
+HELP = "run one robot's decentralised agent"
+EXTRAS = ()
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--id", type=int, required=True, help="robot id (from 1)")
+    add_scenario_argument(parser, " (the mission on Zenoh wins)")
+    add_control_arguments(parser)
+    parser.add_argument("--start-epoch", type=float, default=None,
+                        help="Unix time of mission t = 0 (default: from the mission on Zenoh)")
+    parser.add_argument("--duration", type=float, default=None, help="stop at this mission time")
+    parser.add_argument("--pose-timeout", type=float, default=0.2, help="own pose age before fail-safe (s)")
+    parser.add_argument("--stale-after", type=float, default=0.1, help="neighbour state age counted stale (s)")
+    parser.add_argument("--horizon", type=float, default=0.5, help="neighbour state age counted lost (s)")
+    add_swarm_argument(parser)
+    add_can_arguments(parser)
+    add_zenoh_arguments(parser)
+    add_logging_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from zswarm.agent.core import AgentSettings
+    from zswarm.agent.neighbours import NeighbourPolicy
+    from zswarm.agent.process import AgentOptions, AgentProcess
+    from zswarm.cli.options import setup_logging, stop_on_signals
+    from zswarm.protocol.canbus import can_config
+    from zswarm.protocol.zenoh_session import zenoh_settings
+    from zswarm.scenarios.loader import load_scenario
+
+    setup_logging(args)
+    settings = AgentSettings(rate=args.rate, pose_timeout=args.pose_timeout, alpha_dot=args.alpha_dot,
+                             policy=NeighbourPolicy(stale_after=args.stale_after, horizon=args.horizon))
+    options = AgentOptions(robot_id=args.id, swarm=args.swarm, start_epoch=args.start_epoch, settings=settings,
+                           duration=args.duration, stop=stop_on_signals())
+    agent = AgentProcess(load_scenario(args.scenario), options, can_config(args), zenoh_settings(args))
+    return agent.run()

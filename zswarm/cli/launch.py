@@ -1,0 +1,58 @@
+"""``zswarm launch SCENARIO``: the whole swarm -- embedded router, world, one OS process per agent."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from zswarm.cli.options import add_control_arguments, add_logging_arguments, add_scenario_argument, add_swarm_argument
+
+HELP = "run the whole swarm: router, world, one process per agent"
+EXTRAS = ("sim", "viz")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_argument(parser)
+    parser.add_argument("--duration", type=float, default=None, help="mission seconds (default: scenario's)")
+    parser.add_argument("--out", type=Path, default=Path("results") / "launch", help="results folder")
+    parser.add_argument("--agents", type=int, default=None, help="agent processes for robots 1..N only")
+    add_swarm_argument(parser, default=None, help_text="swarm name (default: unique per run)")
+    add_control_arguments(parser)
+    parser.add_argument("--kill-agent", action="append", default=[], metavar="ID@T",
+                        help="SIGKILL agent ID at mission time T (repeatable)")
+    parser.add_argument("--restart-agent", action="append", default=[], metavar="ID@T",
+                        help="restart agent ID at mission time T (repeatable)")
+    parser.add_argument("--record", action="store_true",
+                        help="MCAP of everything on Zenoh (Foxglove) and a candump log of every robot's bus")
+    parser.add_argument("--view", action="store_true",
+                        help="the world's live window: robots, headings, desired formation, contacts (needs a display)")
+    parser.add_argument("--live", type=int, nargs="?", const=8765, default=None, metavar="PORT",
+                        help="Foxglove live WebSocket on 127.0.0.1:PORT (default 8765; 0 picks a free port)")
+    parser.add_argument("--netns", default=None, metavar="PREFIX",
+                        help="each process in its own network namespace PREFIX-* (zswarm netns up); "
+                             "run the launcher itself in PREFIX-ctl")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_logging_arguments(parser, default="warning")
+
+
+def run(args: argparse.Namespace) -> int:
+    from zswarm.cli.options import setup_logging, stop_on_signals
+    from zswarm.deploy.launcher import launch
+    from zswarm.deploy.plan import Fault, LaunchOptions
+    from zswarm.extras import require
+    from zswarm.results.describe import describe_launch
+    from zswarm.scenarios.loader import load_scenario
+
+    if args.record or args.live is not None:
+        require("zswarm launch --record/--live", "record")
+    setup_logging(args)
+    scenario = load_scenario(args.scenario)
+    agents = list(range(1, args.agents + 1)) if args.agents else None
+    faults = [Fault.parse("kill", f) for f in args.kill_agent] + [Fault.parse("restart", f) for f in args.restart_agent]
+    options = LaunchOptions(out=args.out, duration=args.duration, agents=agents, swarm=args.swarm, faults=faults,
+                            agent_args=["--alpha-dot", args.alpha_dot, "--rate", str(args.rate)],
+                            progress=not args.quiet, record=args.record, view=args.view, netns=args.netns,
+                            live_port=args.live, stop=stop_on_signals())
+    summary = launch(scenario, options)
+    print(describe_launch(summary, args.out))
+    return 0

@@ -1,0 +1,77 @@
+"""Argument groups every command shares, defined once (python-can's ``add_bus_arguments`` habit).
+
+Each helper adds one concern to a sub-command's parser; the values are turned into typed settings by
+the one place that uses them (:func:`zswarm.protocol.zenoh_session.zenoh_settings`,
+:func:`zswarm.protocol.canbus.can_config`), which also layers the environment under the flags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import threading
+
+from zswarm.protocol.canbus import INTERFACES
+from zswarm.protocol.zenoh_session import MODES
+
+LOG_LEVELS = ("debug", "info", "warning", "error")
+
+
+def add_scenario_argument(parser: argparse.ArgumentParser, help_suffix: str = "") -> None:
+    parser.add_argument("scenario", help="a preset name (e.g. paper-unicycle), ring-N, or a scenario .toml file"
+                        + help_suffix)
+
+
+def add_swarm_argument(parser: argparse.ArgumentParser, default: str | None = "default",
+                       help_text: str = "swarm name (the Zenoh key prefix)") -> None:
+    parser.add_argument("--swarm", default=default, help=help_text)
+
+
+def add_zenoh_arguments(parser: argparse.ArgumentParser, *, router: bool = False) -> None:
+    """``--zenoh-config/-mode/-connect/-listen``; a router has no mode to choose and also takes ``--listen``."""
+    group = parser.add_argument_group("Zenoh (flags > environment ZSWARM_ZENOH_* > config file)")
+    group.add_argument("--zenoh-config", default=None, help="Zenoh config file (json5). Env: ZSWARM_ZENOH_CONFIG")
+    if not router:
+        group.add_argument("--zenoh-mode", choices=MODES, default=None, help="peer, client or router")
+        group.add_argument("--zenoh-connect", default=None, help="endpoints to connect to, comma-separated")
+    listen = ("--zenoh-listen", "--listen") if router else ("--zenoh-listen",)
+    group.add_argument(*listen, dest="zenoh_listen", default=None, help="endpoints to listen on, comma-separated"
+                       + (" (default tcp/127.0.0.1:7447 unless the config file or env names some)" if router else ""))
+
+
+def add_can_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("CAN bus (flags > environment ZSWARM_CAN_*)")
+    group.add_argument("--can-interface", choices=INTERFACES, default=None,
+                       help="socketcan (a kernel with CAN), zswarm_udp (processes on this machine; default), "
+                            "virtual (one process). Env: ZSWARM_CAN_INTERFACE")
+    group.add_argument("--can-channel", default=None,
+                       help="channel; '{id}' becomes the robot id (default: can0 / {id} / zswarm{id}). "
+                            "Env: ZSWARM_CAN_CHANNEL")
+
+
+def add_control_arguments(parser: argparse.ArgumentParser) -> None:
+    """The agents' control rate and alpha_dot choice (``zswarm agent``; ``zswarm launch`` passes them on)."""
+    from zswarm.agent.core import ALPHA_DOT_MODES
+
+    group = parser.add_argument_group("control")
+    group.add_argument("--rate", type=float, default=50.0, help="agents' control rate in Hz (default 50)")
+    group.add_argument("--alpha-dot", choices=ALPHA_DOT_MODES, default=ALPHA_DOT_MODES[0],
+                       help="analytic from shared terms (default) or filtered numerical derivative")
+
+
+def add_logging_arguments(parser: argparse.ArgumentParser, default: str = "info") -> None:
+    parser.add_argument("--log-level", choices=LOG_LEVELS, default=default, help=f"log level (default {default})")
+
+
+def setup_logging(args: argparse.Namespace) -> None:
+    level = getattr(args, "log_level", "info")
+    logging.basicConfig(level=getattr(logging, level.upper()), format="%(asctime)s %(name)s %(message)s")
+
+
+def stop_on_signals() -> threading.Event:
+    """An event that SIGINT, SIGTERM (and, for a launcher's child, the launcher's death) set."""
+    from zswarm.runtime.lifecycle import install_signal_handlers
+
+    stop = threading.Event()
+    install_signal_handlers(stop)
+    return stop

@@ -1,0 +1,28 @@
+"""``zswarm replay FILE``: a recording re-published on its Zenoh keys at the recorded pace."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from zswarm.cli.options import add_swarm_argument, add_zenoh_arguments
+
+HELP = "re-publish a recording on Zenoh at recorded pace"
+EXTRAS = ("record",)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", type=Path, help="a recording.mcap")
+    parser.add_argument("--speed", type=float, default=1.0, help="pace factor (2 = twice as fast)")
+    add_swarm_argument(parser, default=None, help_text="publish under this swarm name instead of the recorded one")
+    add_zenoh_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from zswarm.protocol.zenoh_session import open_session, zenoh_settings
+    from zswarm.recording.replay import replay
+
+    with open_session(zenoh_settings(args)) as session:
+        n = replay(args.file, session, speed=args.speed, swarm=args.swarm)
+    print(f"replayed {n} messages from {args.file}")
+    return 0

@@ -1,0 +1,57 @@
+"""``zswarm sim SCENARIO``: the pymunk world in real time -- CAN wheel commands in, poses out over Zenoh."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from zswarm.cli.options import (
+    add_can_arguments,
+    add_logging_arguments,
+    add_scenario_argument,
+    add_swarm_argument,
+    add_zenoh_arguments,
+)
+
+HELP = "run the pymunk world: CAN wheel commands in, poses out over Zenoh"
+EXTRAS = ("sim",)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_argument(parser)
+    parser.add_argument("--rate", type=float, default=200.0, help="physics rate in Hz (default 200)")
+    parser.add_argument("--pose-rate", type=float, default=100.0, help="pose publication rate in Hz (default 100)")
+    parser.add_argument("--duration", type=float, default=None, help="mission seconds to run (default: scenario's)")
+    parser.add_argument("--start-epoch", type=float, default=None, help="Unix time of mission t = 0 (default: now)")
+    add_swarm_argument(parser)
+    parser.add_argument("--view", action="store_true", help="live window of robots and desired formation")
+    parser.add_argument("--mission", action="store_true",
+                        help="take the scenario and start epoch from the mission on Zenoh (waits for it)")
+    add_can_arguments(parser)
+    add_zenoh_arguments(parser)
+    add_logging_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from zswarm.cli.options import setup_logging, stop_on_signals
+    from zswarm.extras import require
+    from zswarm.protocol.canbus import can_config
+    from zswarm.protocol.zenoh_session import zenoh_settings
+    from zswarm.scenarios.loader import load_scenario
+    from zswarm.sim_bridge.runner import SimOptions, await_mission, run_sim
+
+    if args.view:
+        require("zswarm sim --view", "viz")
+    setup_logging(args)
+    scenario = load_scenario(args.scenario)
+    options = SimOptions(rate=args.rate, pose_rate=args.pose_rate, duration=args.duration,
+                         start_epoch=args.start_epoch, swarm=args.swarm, view=args.view, stop=stop_on_signals())
+    zenoh = zenoh_settings(args)
+    if args.mission and options.start_epoch is None:
+        mission = await_mission(zenoh, args.swarm, options.stop)
+        if mission is None:
+            return 0  # stopped while waiting
+        scenario, options.start_epoch = mission.scenario(), mission.start_epoch
+    result = run_sim(scenario, can_config(args), zenoh, options)
+    print(json.dumps(result), flush=True)
+    return 0

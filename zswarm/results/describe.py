@@ -1,0 +1,35 @@
+"""A launched run in a few lines: what ``zswarm launch``, ``zswarm demo`` and ``zswarm plot`` print."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from zswarm.analysis import disturbances
+
+
+def describe_launch(summary: dict[str, Any], out: Path) -> str:
+    comp = summary.get("comparison", {})
+    settle = summary["settle_time"]
+    first = summary.get("settle_time_undisturbed")
+    ref_settle = comp.get("settle_time", {}).get("reference")
+    contacts = summary.get("contacts")
+    missed = {k: v["missed_ticks"] for k, v in summary.get("agents", {}).items()}
+    lines = [
+        f"{summary['scenario']}: {summary['n_robots']} robots, {len(summary.get('agents', {}))} agent processes, "
+        f"{summary['duration']:.1f} s of mission",
+        f"  formation error {summary['final_formation_error']:.2e} m at the end; settled below "
+        f"{summary['settle_threshold']:g} m at {'never' if settle is None else f'{settle:.2f} s'}"
+        + (f", first at {first:.2f} s (then disturbed)" if first is not None and first != settle else "")
+        + (f" (limited reference: {ref_settle:.2f} s)" if ref_settle is not None else ""),
+        f"  minimum distance {summary['min_distance']:.3f} m; contacts: "
+        f"{'unknown (no world summary)' if contacts is None else len(contacts)}; missed ticks per agent: {missed}",
+    ]
+    if summary.get("disturbances"):
+        lines.append(f"  {disturbances.describe(summary['disturbances'])}")
+    if summary.get("recovered_from"):
+        lines.append(f"  recovered from {summary['recovered_from']} (the run did not end cleanly)")
+    if summary.get("crashes"):
+        lines.append(f"  crashes: {[(c['name'], c['exit_code']) for c in summary['crashes']]}")
+    lines.append(f"  results in {out}/ (summary.json, trajectory.csv, *.png, logs/)")
+    return "\n".join(lines)
