@@ -3,6 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+WHEELS := $(VENV)/wheels
 
 .PHONY: demo test lint bench clean
 
@@ -15,9 +16,13 @@ $(PY):
 	  echo "'$(PYTHON)' has no venv/ensurepip module. On Debian: apt install python3-venv" >&2; exit 1; }
 	$(PYTHON) -m venv $(VENV)
 
+# Every dependency is fetched once into a wheelhouse, then installed from it alone: the packaging
+# test installs zswarm into fresh environments from the same wheels, offline, in seconds.
 $(STAMP): $(PY) pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip wheel --quiet --wheel-dir $(WHEELS) 'setuptools>=77' '.[dev]'
+	rm -f $(WHEELS)/zswarm-*.whl
+	$(PY) -m pip install --quiet --no-index --find-links $(WHEELS) -e '.[dev]'
 	@touch $(STAMP)
 
 demo: $(STAMP)

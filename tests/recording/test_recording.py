@@ -63,6 +63,34 @@ def test_the_mcap_reads_back_with_the_right_counts(recorded) -> None:
     assert set(first_pose) == {"robot_id", "seq", "stamp", "x", "y", "theta", "v", "r", "flags"}
 
 
+JSON_TYPES = {"number": (int, float), "integer": int, "string": str, "array": list}
+
+
+def test_json_channels_carry_named_json_schemas_with_units(recorded) -> None:
+    out, _ = recorded
+    with (out / "recording.mcap").open("rb") as fh:
+        summary = make_reader(fh).get_summary()
+    by_topic = {ch.topic: (ch, summary.schemas[ch.schema_id]) for ch in summary.channels.values()}
+    json_topics = [t for t, (ch, _) in by_topic.items() if ch.message_encoding == "json"]
+    assert {"/agent1/state", "/robot1/pose_raw", "/agent1/diagnostics", "/world/diagnostics", "/mission"} <= set(
+        json_topics)
+    first = {}
+    for topic, _, _, data in read_mcap(out / "recording.mcap"):
+        if topic in json_topics and topic not in first:
+            first[topic] = json.loads(data)
+    for topic in json_topics:
+        ch, schema = by_topic[topic]
+        assert schema.name == f"zswarm.{ch.metadata['message']}" and schema.encoding == "jsonschema", topic
+        body = json.loads(schema.data)
+        assert body["title"] == schema.name and set(body["required"]) == set(first[topic]), topic
+        for name, value in first[topic].items():  # every recorded field is described, with its JSON type
+            assert isinstance(value, JSON_TYPES[body["properties"][name]["type"]]), (topic, name)
+    state = json.loads(by_topic["/agent1/state"][1].data)["properties"]
+    assert " m " in state["x"]["description"] + " " and "m/s" in state["vx"]["description"]
+    assert "rad" in state["theta"]["description"] and "in s" in state["mission_time"]["description"]
+    assert "m^2/s" in state["s_rate"]["description"]
+
+
 def test_the_can_log_reads_back_with_python_can_and_cantools(recorded) -> None:
     out, summary = recorded
     frames = list(can.LogReader(str(out / "can.log")))

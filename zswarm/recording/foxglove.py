@@ -9,8 +9,10 @@ live WebSocket server on 127.0.0.1, which the Foxglove app opens with "Open conn
 - ``/formation/desired`` (``foxglove.PosesInFrame``): p_i(eta(t)) of the mission's scenario placed at the
   robots' centroid, headings along u_d, once per complete set of poses;
 - decoded into typed JSON fields: ``/robot<i>/pose_raw``, ``/agent<i>/state``, ``/agent<i>/diagnostics``,
-  ``/world/diagnostics`` (with the contacts) and ``/mission``. Each JSON channel carries its Zenoh key
-  and message type in its metadata, which is what ``zswarm replay`` re-publishes.
+  ``/world/diagnostics`` (with the contacts) and ``/mission``. Each JSON channel has a JSON Schema named
+  after its message (``zswarm.AgentState``, ...; :mod:`zswarm.protocol.schemas`) that gives every field
+  its unit, and carries its Zenoh key and message type in its metadata, which is what ``zswarm replay``
+  re-publishes.
 
 Small chunks (32 KiB) and a flush every half second keep a killed run's file readable up to the last
 half second (:func:`read_mcap` reads a file without its summary, as a killed writer leaves it).
@@ -36,6 +38,7 @@ from foxglove.messages import FrameTransform, Pose, PoseInFrame, PosesInFrame, Q
 from zswarm.errors import ProtocolError, ZswarmError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import MESSAGE_TYPES, AgentDiagnostics, AgentState, Mission, RobotPose, message_type
+from zswarm.protocol.schemas import json_schema_bytes, schema_name
 
 FLUSH_PERIOD = 0.5
 
@@ -100,7 +103,8 @@ class FoxgloveBridge:
     def _channel(self, topic: str, key: str, kind: str) -> foxglove.Channel:
         ch = self._json.get(topic)
         if ch is None:
-            ch = foxglove.Channel(topic, message_encoding="json", context=self.context,
+            schema = foxglove.Schema(name=schema_name(kind), encoding="jsonschema", data=json_schema_bytes(kind))
+            ch = foxglove.Channel(topic, schema=schema, message_encoding="json", context=self.context,
                                   metadata={"zenoh_key": key, "message": kind})
             self._json[topic] = ch
         return ch
