@@ -21,7 +21,7 @@ $(PY):
 $(STAMP): $(PY) pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip wheel --quiet --wheel-dir $(WHEELS) 'setuptools>=77' '.[dev]'
-	rm -f $(WHEELS)/zswarm-*.whl
+	rm -rf $(WHEELS)/zswarm-*.whl build  # zswarm itself is installed editable, not from its wheel
 	$(PY) -m pip install --quiet --no-index --find-links $(WHEELS) -e '.[dev]'
 	@touch $(STAMP)
 

@@ -171,9 +171,9 @@ class AgentProcess:
             token = session.liveliness().declare_token(keys.alive(rid))
             stack.callback(token.undeclare)
             session.declare_subscriber(keys.pose(rid), self._on_pose)
-            session.declare_subscriber(keys.all_states, self._on_state)
+            session.declare_subscriber(keys.wildcard("state"), self._on_state)
             session.declare_subscriber(keys.mission, self._on_mission)
-            session.liveliness().declare_subscriber(keys.all_alive, self._on_alive, history=True)
+            session.liveliness().declare_subscriber(keys.wildcard("alive"), self._on_alive, history=True)
             state_pub = session.declare_publisher(keys.state(rid), express=True)
             diag_pub = session.declare_publisher(keys.agent_diag(rid))
             if self.start_epoch is None:

@@ -17,7 +17,7 @@ Robot ids are 1-based (as in files and outputs). Each agent publishes only under
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from zswarm.errors import ProtocolError
 
@@ -38,75 +38,64 @@ def _check_id(robot_id: int) -> int:
     return robot_id
 
 
+# The per-robot keys, below the swarm's prefix: one table for building keys, their wildcards, and
+# reading a robot id back out of a received key.
+PER_ROBOT = {
+    "state": "agent/{id}/state",
+    "alive": "agent/{id}/alive",
+    "pose": "robot/{id}/pose",
+    "diag": "diag/agent/{id}",
+}
+# The swarm-wide keys, below the prefix; each is an attribute of a KeySpace (``keys.mission``).
+SWARM_WIDE = {"mission": "mission", "world_alive": "world/alive", "world_diag": "diag/world", "everything": "**"}
+
+
 @dataclass(frozen=True)
 class KeySpace:
     """Key expressions of one swarm."""
 
     swarm: str = "default"
+    mission: str = field(init=False, repr=False, compare=False)
+    world_alive: str = field(init=False, repr=False, compare=False)
+    world_diag: str = field(init=False, repr=False, compare=False)
+    everything: str = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         _check_swarm(self.swarm)
+        for name, tail in SWARM_WIDE.items():  # frozen: set once, here
+            object.__setattr__(self, name, f"{self.prefix}/{tail}")
 
     @property
     def prefix(self) -> str:
         return f"{ROOT}/{self.swarm}"
 
+    def key(self, kind: str, robot_id: int) -> str:
+        """Robot ``robot_id``'s key of ``kind`` (one of :data:`PER_ROBOT`)."""
+        return f"{self.prefix}/{PER_ROBOT[kind].format(id=_check_id(robot_id))}"
+
+    def wildcard(self, kind: str) -> str:
+        """Every robot's key of ``kind``, for a subscriber."""
+        return f"{self.prefix}/{PER_ROBOT[kind].format(id='*')}"
+
     def state(self, robot_id: int) -> str:
-        return f"{self.prefix}/agent/{_check_id(robot_id)}/state"
+        return self.key("state", robot_id)
 
     def alive(self, robot_id: int) -> str:
-        return f"{self.prefix}/agent/{_check_id(robot_id)}/alive"
+        return self.key("alive", robot_id)
 
     def pose(self, robot_id: int) -> str:
-        return f"{self.prefix}/robot/{_check_id(robot_id)}/pose"
+        return self.key("pose", robot_id)
 
     def agent_diag(self, robot_id: int) -> str:
-        return f"{self.prefix}/diag/agent/{_check_id(robot_id)}"
-
-    @property
-    def mission(self) -> str:
-        return f"{self.prefix}/mission"
-
-    @property
-    def world_alive(self) -> str:
-        return f"{self.prefix}/world/alive"
-
-    @property
-    def world_diag(self) -> str:
-        return f"{self.prefix}/diag/world"
-
-    # wildcards for subscribers
-    @property
-    def all_states(self) -> str:
-        return f"{self.prefix}/agent/*/state"
-
-    @property
-    def all_alive(self) -> str:
-        return f"{self.prefix}/agent/*/alive"
-
-    @property
-    def all_poses(self) -> str:
-        return f"{self.prefix}/robot/*/pose"
-
-    @property
-    def everything(self) -> str:
-        return f"{self.prefix}/**"
+        return self.key("diag", robot_id)
 
     def robot_id_of(self, key: str, kind: str) -> int:
         """The robot id in a received key of ``kind`` (state, alive, pose, diag); ProtocolError otherwise."""
-        parts = str(key).split("/")
-        patterns = {
-            "state": (5, 2, "agent", 4, "state"),
-            "alive": (5, 2, "agent", 4, "alive"),
-            "pose": (5, 2, "robot", 4, "pose"),
-            "diag": (5, 3, "agent", 2, "diag"),
-        }
-        if kind not in patterns:
+        if kind not in PER_ROBOT:
             raise ProtocolError(f"unknown key kind {kind!r}")
-        length, word_at, word, tag_at, tag = patterns[kind]
-        ok = (len(parts) == length and parts[0] == ROOT and parts[1] == self.swarm and parts[word_at] == word
-              and parts[tag_at] == tag)
-        id_at = 3 if kind != "diag" else 4
-        if not ok or not parts[id_at].isdigit():
+        before, _, after = f"{self.prefix}/{PER_ROBOT[kind]}".partition("{id}")
+        text = str(key)
+        middle = text[len(before):len(text) - len(after)] if text.startswith(before) and text.endswith(after) else ""
+        if len(text) <= len(before) + len(after) or not middle.isdigit() or not middle.isascii():
             raise ProtocolError(f"key {key!r} is not a {kind} key of swarm {self.swarm!r}")
-        return _check_id(int(parts[id_at]))
+        return _check_id(int(middle))

@@ -84,6 +84,27 @@ def _check_flags(name: str, flags: int, allowed: int) -> None:
         raise ProtocolError(f"{name}: reserved flag bits set (0x{flags:02X})")
 
 
+def _pack_with_items(name: str, kind: int, head: struct.Struct, values: tuple, item: struct.Struct,
+                     items: tuple[tuple, ...], what: str) -> bytes:
+    """Header, a fixed head whose last field is the item count, then up to 255 fixed-size items."""
+    if len(items) > 255:
+        raise ProtocolError(f"{name}: more than 255 {what}")
+    try:
+        return _header(kind) + head.pack(*values, len(items)) + b"".join(item.pack(*i) for i in items)
+    except struct.error as err:
+        raise ProtocolError(f"{name}: cannot encode: {err}") from err
+
+
+def _unpack_with_items(name: str, body: memoryview, head: struct.Struct, item: struct.Struct
+                       ) -> tuple[tuple, tuple[tuple, ...]]:
+    """The inverse of :func:`_pack_with_items` (after the header): (head fields without the count, items)."""
+    if len(body) < head.size:
+        raise ProtocolError(f"{name}: body is {len(body)} bytes, shorter than {head.size}")
+    *fields, k = head.unpack_from(body)
+    _expect_size(name, body, head.size + k * item.size)
+    return tuple(fields), tuple(item.unpack_from(body, head.size + i * item.size) for i in range(k))
+
+
 @dataclass(frozen=True)
 class AgentState:
     """What an agent shares every tick (type 1)."""
@@ -248,24 +269,16 @@ class AgentDiagnostics:
         _finite("AgentDiagnostics", [*floats, *(a for _, a in self.neighbour_ages)])
         _check_robot("AgentDiagnostics", self.robot_id, None)
         _check_flags("AgentDiagnostics", self.flags, FLAG_FAILSAFE | FLAG_UNREACHABLE)
-        if len(self.neighbour_ages) > 255:
-            raise ProtocolError("AgentDiagnostics: more than 255 neighbours")
-        try:
-            head = self._S.pack(self.robot_id, self.seq, self.mission_time, self.tick_mean, self.tick_max,
-                                self.ticks, self.missed, self.dropped, self.formation_error, self.flags,
-                                len(self.neighbour_ages))
-            return _header(self.TYPE) + head + b"".join(self._NB.pack(i, a) for i, a in self.neighbour_ages)
-        except struct.error as err:
-            raise ProtocolError(f"AgentDiagnostics: cannot encode: {err}") from err
+        values = (self.robot_id, self.seq, self.mission_time, self.tick_mean, self.tick_max, self.ticks, self.missed,
+                  self.dropped, self.formation_error, self.flags)
+        return _pack_with_items("AgentDiagnostics", self.TYPE, self._S, values, self._NB, self.neighbour_ages,
+                                "neighbours")
 
     @classmethod
     def decode(cls, payload: Bytes, robot_id: int | None = None) -> AgentDiagnostics:
         body = _body(payload, cls.TYPE, "AgentDiagnostics")
-        if len(body) < cls._S.size:
-            raise ProtocolError(f"AgentDiagnostics: body is {len(body)} bytes, shorter than {cls._S.size}")
-        rid, seq, t, mean, peak, ticks, missed, dropped, err, flags, k = cls._S.unpack_from(body)
-        _expect_size("AgentDiagnostics", body, cls._S.size + k * cls._NB.size)
-        ages = tuple(cls._NB.unpack_from(body, cls._S.size + i * cls._NB.size) for i in range(k))
+        head, ages = _unpack_with_items("AgentDiagnostics", body, cls._S, cls._NB)
+        rid, seq, t, mean, peak, ticks, missed, dropped, err, flags = head
         _finite("AgentDiagnostics", [t, mean, peak, err, *(a for _, a in ages)])
         _check_flags("AgentDiagnostics", flags, FLAG_FAILSAFE | FLAG_UNREACHABLE)
         _check_robot("AgentDiagnostics", rid, robot_id)
@@ -290,23 +303,14 @@ class WorldDiagnostics:
     def encode(self) -> bytes:
         _finite("WorldDiagnostics", [self.mission_time, self.real_time_factor,
                                      *(x for c in self.recent_contacts for x in c[2:])])
-        if len(self.recent_contacts) > 255:
-            raise ProtocolError("WorldDiagnostics: more than 255 recent contacts")
-        try:
-            head = self._S.pack(self.seq, self.mission_time, self.real_time_factor, self.steps, self.overruns,
-                                self.contacts, len(self.recent_contacts))
-            return _header(self.TYPE) + head + b"".join(self._C.pack(*c) for c in self.recent_contacts)
-        except struct.error as err:
-            raise ProtocolError(f"WorldDiagnostics: cannot encode: {err}") from err
+        values = (self.seq, self.mission_time, self.real_time_factor, self.steps, self.overruns, self.contacts)
+        return _pack_with_items("WorldDiagnostics", self.TYPE, self._S, values, self._C, self.recent_contacts,
+                                "recent contacts")
 
     @classmethod
     def decode(cls, payload: Bytes) -> WorldDiagnostics:
         body = _body(payload, cls.TYPE, "WorldDiagnostics")
-        if len(body) < cls._S.size:
-            raise ProtocolError(f"WorldDiagnostics: body is {len(body)} bytes, shorter than {cls._S.size}")
-        seq, t, rtf, steps, overruns, contacts, k = cls._S.unpack_from(body)
-        _expect_size("WorldDiagnostics", body, cls._S.size + k * cls._C.size)
-        recent = tuple(cls._C.unpack_from(body, cls._S.size + i * cls._C.size) for i in range(k))
+        (seq, t, rtf, steps, overruns, contacts), recent = _unpack_with_items("WorldDiagnostics", body, cls._S, cls._C)
         _finite("WorldDiagnostics", [t, rtf, *(x for c in recent for x in c[2:])])
         for a, b, *_ in recent:
             if a == 0 or b == 0:

@@ -16,9 +16,10 @@ import zenoh
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import Mission
+from zswarm.runtime.closing import Closing
 
 
-class MissionServer:
+class MissionServer(Closing):
     """Holds the current mission: ``update`` re-publishes; the queryable always answers the latest."""
 
     def __init__(self, session: zenoh.Session, keys: KeySpace, mission: Mission) -> None:
@@ -37,11 +38,6 @@ class MissionServer:
     def close(self) -> None:
         self._queryable.undeclare()
 
-    def __enter__(self) -> MissionServer:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 @dataclass

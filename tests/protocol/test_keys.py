@@ -13,7 +13,7 @@ def test_every_key_is_under_the_swarm_prefix() -> None:
     assert len(set(keys)) == len(keys)
     assert a.state(1) != b.state(1)
     assert a.state(12) == "zswarm/alpha/agent/12/state"
-    assert a.all_states == "zswarm/alpha/agent/*/state"
+    assert a.wildcard("state") == "zswarm/alpha/agent/*/state"
 
 
 @pytest.mark.parametrize("kind", ["state", "alive", "pose", "diag"])

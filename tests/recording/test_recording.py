@@ -123,7 +123,7 @@ def test_replay_republishes_the_recording_on_zenoh(recorded) -> None:
             got[msg.robot_id] += 1
 
     with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))) as listener:
-        listener.declare_subscriber(keys.all_poses, count)
+        listener.declare_subscriber(keys.wildcard("pose"), count)
         with open_session(ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",))) as talker:
             time.sleep(0.3)
             start = time.monotonic()

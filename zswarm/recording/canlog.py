@@ -13,6 +13,7 @@ from pathlib import Path
 import can
 
 from zswarm.protocol.canbus import CanConfig, open_bus
+from zswarm.runtime.closing import Closing
 
 FLUSH_PERIOD = 0.5  # s
 
@@ -26,7 +27,7 @@ class _ChannelNamer(can.Listener):
         self.writer.on_message_received(msg)
 
 
-class CanRecording:
+class CanRecording(Closing):
     """Every robot's bus, logged by python-can's candump writer into one ``can.log``."""
 
     def __init__(self, path: Path, config: CanConfig, robot_ids: list[int]) -> None:
@@ -54,8 +55,3 @@ class CanRecording:
         with self._lock:
             self.writer.stop()
 
-    def __enter__(self) -> CanRecording:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

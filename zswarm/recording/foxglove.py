@@ -39,6 +39,7 @@ from zswarm.errors import ProtocolError, ZswarmError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import MESSAGE_TYPES, AgentDiagnostics, AgentState, Mission, RobotPose, message_type
 from zswarm.protocol.schemas import json_schema_bytes, schema_name
+from zswarm.runtime.closing import Closing
 
 FLUSH_PERIOD = 0.5
 
@@ -56,7 +57,7 @@ def _fields(msg: Any) -> dict[str, Any]:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(msg).items()}
 
 
-class FoxgloveBridge:
+class FoxgloveBridge(Closing):
     """Everything on a swarm's Zenoh keys, as Foxglove topics, into an MCAP file and/or a live WebSocket.
 
     ``epoch`` (Unix time of mission t = 0) stamps the poses; left None, it is taken from the first
@@ -191,11 +192,6 @@ class FoxgloveBridge:
             if self.server is not None:
                 self.server.stop()
 
-    def __enter__(self) -> FoxgloveBridge:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 def read_mcap(path: Path) -> Iterator[tuple[str, dict[str, str], int, bytes]]:

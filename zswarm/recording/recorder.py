@@ -18,11 +18,12 @@ import zenoh
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentDiagnostics, AgentState, RobotPose, WorldDiagnostics
+from zswarm.runtime.closing import Closing
 
 T = TypeVar("T")
 
 
-class Recorder:
+class Recorder(Closing):
     def __init__(self, session: zenoh.Session, keys: KeySpace, out: Path) -> None:
         self.keys = keys
         self.lock = threading.Lock()
@@ -36,10 +37,10 @@ class Recorder:
         self._file.write("robot,t,x,y,theta,v,r\n")
         self._last_flush = time.monotonic()
         self._subs = [
-            session.declare_subscriber(keys.all_poses, self._on_pose),
-            session.declare_subscriber(f"{keys.prefix}/diag/agent/*", self._on_agent_diag),
+            session.declare_subscriber(keys.wildcard("pose"), self._on_pose),
+            session.declare_subscriber(keys.wildcard("diag"), self._on_agent_diag),
             session.declare_subscriber(keys.world_diag, self._on_world_diag),
-            session.declare_subscriber(keys.all_states, self._on_state),
+            session.declare_subscriber(keys.wildcard("state"), self._on_state),
         ]
 
     def _decode(self, sample: zenoh.Sample, kind: str, cls: type[T]) -> tuple[int, T] | None:
@@ -130,8 +131,3 @@ class Recorder:
         with self.lock:
             self._file.close()
 
-    def __enter__(self) -> Recorder:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
