@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 from zswarm.agent.law.drive import AxisConfig
+from zswarm.agent.law.motor import MotorLag
 from zswarm.protocol.odrive import (
     ClearErrors,
     EncoderEstimates,
@@ -44,6 +45,7 @@ class MotorModel:
 class EmulatedAxis:
     def __init__(self, config: AxisConfig, motor: MotorModel) -> None:
         self.config, self.motor = config, motor
+        self._lag = MotorLag(motor.time_constant)
         self.state = AxisState.IDLE
         self.error = AxisError.NONE
         self.control_mode = ControlMode.POSITION_CONTROL  # the power-on default; we need velocity
@@ -94,7 +96,7 @@ class EmulatedAxis:
         if not running:
             self.velocity = 0.0
             return
-        target = self.velocity + (1.0 - math.exp(-dt / self.motor.time_constant)) * (self.setpoint - self.velocity)
+        target = self._lag.step(self.velocity, self.setpoint, dt)  # the shared wheel model, then the clamps
         max_dv = self.motor.accel_limit * dt
         target = self.velocity + max(-max_dv, min(max_dv, target - self.velocity))
         new = max(-self.motor.speed_limit, min(self.motor.speed_limit, target))

@@ -11,7 +11,6 @@ step), and its pose follows (14) exactly over 1 ms sub-steps.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -19,6 +18,7 @@ import numpy as np
 
 from zswarm.agent.core import AgentCore, AgentSettings
 from zswarm.agent.law.kinematics import arc_displacement, wheels_to_body
+from zswarm.agent.law.motor import MotorLag
 from zswarm.protocol.messages import AgentState, RobotPose
 from zswarm.scenarios.model import Scenario
 
@@ -44,7 +44,7 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
     cmd = np.zeros((n, 2))
     sat = np.zeros(n, dtype=bool)
     robot = scenario.robot
-    lag = 1.0 - math.exp(-PLANT_DT / robot.motor_time_constant)
+    motor = MotorLag(robot.motor_time_constant)  # the shared wheel model: zswarm.agent.law.motor
     tick_every = round(1.0 / (settings.rate * PLANT_DT))
     pose_every = round(1.0 / (pose_rate * PLANT_DT))
     sample_every = 10
@@ -76,7 +76,7 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
             ths.append(pose[:, 2].copy())
             etas.append(scenario.schedule.eta_at(scenario.eta0, scenario.gamma, t)[0])
             sats.append(sat.copy())
-        omega += lag * (cmd - omega)
+        omega = motor.step(omega, cmd, PLANT_DT)
         v, r = wheels_to_body(omega, robot.geometry)
         for i in range(n):
             dx, dy = arc_displacement(pose[i, 2], float(v[i]), float(r[i]), PLANT_DT)

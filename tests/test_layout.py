@@ -164,3 +164,26 @@ def test_the_project_stands_alone() -> None:
         for link in re.findall(r"\]\(([^)#]+)", text) if path.suffix == ".md" else []:
             if not link.startswith(("http://", "https://")):
                 assert (path.parent / link).exists(), f"{path.name} links to {link}, which does not exist"
+
+
+def _readme_layout() -> dict[str, str]:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Layout", 1)[1].split("\n## ", 1)[0]
+    return {m.group(1): m.group(2) for m in re.finditer(r"^\| `([^`]+)/` \|[^|]*\| (.*) \|$", section, flags=re.M)}
+
+
+def test_the_readme_layout_table_matches_the_tree() -> None:
+    import subprocess
+
+    rows = _readme_layout()
+    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True)
+    if tracked.returncode != 0:
+        pytest.skip("not a git checkout: the tracked tree is unknown")
+    folders = {Path(f).parts[0] for f in tracked.stdout.split() if len(Path(f).parts) > 1}
+    folders -= {".ci"}
+    assert set(rows) == folders, f"README rows {sorted(rows)} vs folders {sorted(folders)}"
+    subpackages = {p.name for p in (ROOT / "zswarm").iterdir() if (p / "__init__.py").is_file()}
+    for name in subpackages:
+        assert f"`{name}/`" in rows["zswarm"], f"README's zswarm/ row does not name {name}/"
+    for name in ("law", ):
+        assert f"`agent/{name}/`" in rows["agent"]

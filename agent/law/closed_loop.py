@@ -21,6 +21,7 @@ import numpy as np
 from zswarm.agent.law.control import Gains, eta_rate, unicycle_velocity
 from zswarm.agent.law.formation import Formation
 from zswarm.agent.law.kinematics import WheelGeometry, body_to_wheels, saturate_wheels, wheels_to_body
+from zswarm.agent.law.motor import MotorLag
 from zswarm.agent.law.swarm import point_mass_swarm, unicycle_swarm
 
 Vector = Callable[[float], np.ndarray]
@@ -92,5 +93,5 @@ def limited_unicycle_rhs(
         mission.u_d(t), mission.u_d_dot(t), gains, velocity=qdot,
     )
     cmd, _ = saturate_wheels(body_to_wheels(law.v, law.r, geometry), wheel_limit)
-    omega_dot = (cmd - omega) / motor_tau
+    omega_dot = MotorLag(motor_tau).rate(omega, cmd)
     return np.concatenate([qdot.ravel(), r_act, eta_dot, omega_dot.ravel()])

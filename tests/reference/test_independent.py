@@ -1,4 +1,4 @@
-"""The reference agrees with an independent integration of the paper's ideal equations to 1e-3 m.
+"""The reference agrees with an independent integration of the paper's ideal equations to 1e-8 m.
 
 The independent side shares no code with zswarm: the presets' numbers are typed in again from
 ``docs/control-law.md``, Omega comes straight from the corrected (9), alpha_dot is a central
@@ -99,7 +99,8 @@ def test_reference_matches_an_independent_integration(name: str) -> None:
     other = independent(name, traj.t)
     assert other.shape[0] == len(traj.t)
     deviation = np.max(np.abs(other[:, :8].reshape(-1, 4, 2) - traj.q))
-    assert deviation < 1e-3, f"{name}: positions differ by up to {deviation:.3g} m"
+    # measured 0.5-1.6e-9 m and 1.9e-9 rad (both solvers at rtol 1e-10): the bound leaves a factor of about 6
+    assert deviation < 1e-8, f"{name}: positions differ by up to {deviation:.3g} m"
     if scenario.unicycle:
         heading = np.max(np.abs(np.angle(np.exp(1j * (other[:, 8:12] - traj.theta)))))
-        assert heading < 1e-3
+        assert heading < 1e-8, f"{name}: headings differ by up to {heading:.3g} rad"

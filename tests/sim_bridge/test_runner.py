@@ -85,7 +85,8 @@ def test_poses_go_out_over_zenoh_and_can_commands_drive_the_robots(virtual_can) 
         with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))) as sub_session:
             sub_session.declare_subscriber(
                 keys.wildcard("pose"),
-                lambda s: poses[keys.robot_id_of(str(s.key_expr), "pose")].append(RobotPose.decode(s.payload.to_bytes())))
+                lambda s: poses[keys.robot_id_of(str(s.key_expr), "pose")].append(
+                    RobotPose.decode(s.payload.to_bytes())))
             sub_session.declare_subscriber(keys.world_diag, lambda s: diags.append(
                 WorldDiagnostics.decode(s.payload.to_bytes())))
             enable = (SetControllerMode(0), SetControllerMode(1), SetAxisState(0, AxisState.CLOSED_LOOP_CONTROL),

@@ -1,0 +1,47 @@
+"""The wheel motor: a first-order lag from the commanded to the actual wheel speed (pure).
+
+zswarm has three plants, and they share this one model of a motor, in the form each needs:
+
+- the reference with robot limits (:func:`zswarm.agent.law.closed_loop.limited_unicycle_rhs`) takes
+  :meth:`MotorLag.rate` inside its ODE;
+- the sampled agents (:mod:`zswarm.sim_bridge.sampled`) take :meth:`MotorLag.step`, exact over 1 ms;
+- the world's emulated axis (:mod:`zswarm.sim_bridge.axis`) takes :meth:`MotorLag.step` over a physics
+  step, then adds what a real controller has: acceleration and speed clamps, the axis state machine
+  and watchdog, and motor units (rev/s through gear ratio and direction).
+
+They cannot be one plant class: the reference is integrated by an adaptive solver (DOP853) whose
+error control needs a right-hand side that is smooth between eta_f switches, so it takes the lag's
+derivative and leaves out the acceleration clamp (non-smooth); the sampled model and the axis step
+in discrete time, where the lag is solved exactly for a held command. All three apply the wheel
+speed limit to the *command*, both wheels of a robot scaled by one factor (:func:`saturate_wheels`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class MotorLag:
+    """``d omega / dt = (command - omega) / time_constant``."""
+
+    time_constant: float  # s
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.time_constant) and self.time_constant > 0):
+            raise ValueError(f"motor time constant {self.time_constant!r} must be a positive number of seconds")
+
+    def rate(self, speed: np.ndarray, command: np.ndarray) -> np.ndarray:
+        """The continuous-time derivative (for an ODE solver)."""
+        return (command - speed) / self.time_constant
+
+    def gain(self, dt: float) -> float:
+        """The fraction of the gap closed in ``dt`` under a held command: ``1 - exp(-dt / tau)``."""
+        return 1.0 - math.exp(-dt / self.time_constant)
+
+    def step(self, speed: np.ndarray | float, command: np.ndarray | float, dt: float) -> np.ndarray | float:
+        """The speed after ``dt`` with the command held (the exact solution of :meth:`rate`)."""
+        return speed + self.gain(dt) * (command - speed)
