@@ -23,6 +23,7 @@ import zenoh
 from zswarm.agent.axes import AxisMonitor, enable_frames
 from zswarm.agent.core import AgentCore, AgentSettings, TickOutput
 from zswarm.agent.law.drive import DriveConfig
+from zswarm.agent.mission_gate import MissionGate
 from zswarm.errors import ProtocolError
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus, to_message
 from zswarm.protocol.keys import KeySpace
@@ -70,8 +71,9 @@ class AgentProcess:
         self.core = AgentCore(scenario, options.robot_id, options.settings)
         self.lock = threading.Lock()
         self.dropped = Counter[str]()
-        self.mission: Mission | None = None
+        self.gate = MissionGate(options.swarm, options.robot_id)
         self.start_epoch = options.start_epoch
+        self._alive: dict[int, bool] = {}  # liveliness seen so far, replayed into a rebuilt core
         self.limited = RateLimitedLog()
         self.frames_sent = 0
         self.last_output: TickOutput | None = None
@@ -112,6 +114,7 @@ class AgentProcess:
             return
         alive = sample.kind == zenoh.SampleKind.PUT
         with self.lock:
+            self._alive[rid] = alive
             self.core.table.set_alive(rid, alive)
         if not alive:
             log.info("robot %d's agent left (liveliness token gone): now avoided as an obstacle", rid)
@@ -125,18 +128,25 @@ class AgentProcess:
         self._adopt(mission)
 
     def _adopt(self, mission: Mission) -> None:
-        if self.mission is not None and mission.mission_seq <= self.mission.mission_seq:
+        """Offer a mission to the gate; an accepted one rebuilds the core (graph, table, drive) from its scenario."""
+        if self.options.start_epoch is not None:
+            self._drop("mission", ProtocolError(f"mission {mission.mission_seq} ignored: this agent runs its "
+                                                "file's scenario from --start-epoch"))
             return
-        scenario = mission.scenario()
-        if scenario.n_robots != self.core.scenario.n_robots:
-            self._drop("mission", ProtocolError(f"mission has {scenario.n_robots} robots, "
-                                                f"this agent's scenario {self.core.scenario.n_robots}"))
+        verdict = self.gate.offer(mission)
+        if verdict.refused is not None:
+            self._drop("mission", ProtocolError(verdict.refused))
             return
+        if verdict.scenario is None:
+            return  # the running mission again
+        core = AgentCore(verdict.scenario, self.options.robot_id, self.options.settings)
         with self.lock:
-            self.mission = mission
-            self.core.scenario = scenario
+            for rid, alive in self._alive.items():
+                core.table.set_alive(rid, alive)
+            self.core = core
             self.start_epoch = mission.start_epoch
-        log.info("mission %d (%s) starts at epoch %.3f", mission.mission_seq, scenario.name, mission.start_epoch)
+        log.info("mission %d (%s, %d robots) starts at epoch %.3f", mission.mission_seq, verdict.scenario.name,
+                 verdict.scenario.n_robots, mission.start_epoch)
 
     # --- main loop -------------------------------------------------------------------------------
 
@@ -163,7 +173,6 @@ class AgentProcess:
     def run(self) -> int:
         opts, keys = self.options, self.keys
         rid = opts.robot_id
-        drive = self.core.scenario.robot.drive
         with ExitStack() as stack:
             bus = open_bus(self.can_config, rid)
             stack.callback(bus.shutdown)
@@ -181,6 +190,7 @@ class AgentProcess:
                 if self.start_epoch is None:
                     return 0  # stopped while waiting
             assert self.start_epoch is not None
+            drive = self.core.scenario.robot.drive  # the mission's robot, not the file's
             try:
                 self._loop(bus, state_pub, diag_pub, drive)
             finally:

@@ -149,7 +149,7 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
                       f"{options.ready_timeout:g} s")
             log.warning(sup.events[-1])
         epoch = time.time() + options.lead
-        stack.enter_context(MissionServer(session, keys, Mission(epoch, 1, scenario_to_toml(scenario))))
+        stack.enter_context(MissionServer(session, keys, Mission(epoch, 1, scenario_to_toml(scenario), plan.swarm)))
         _supervise(sup, epoch, plan)
     return compute_results(plan.out, scenario, recorder.poses, sup.end_time,
                            _run_facts(plan, sup, recorder, capture), reference=options.reference)

@@ -22,12 +22,18 @@ from dataclasses import dataclass, field
 from zswarm.errors import ProtocolError
 
 ROOT = "zswarm"
-_CHUNK = re.compile(r"^[A-Za-z0-9_\-.]+$")
+_CHUNK = re.compile(r"[A-Za-z0-9_\-.]+")  # matched with fullmatch (a trailing newline is no chunk)
+_CANONICAL_ID = re.compile(r"[1-9][0-9]{0,4}")  # ASCII digits, no leading zero (fullmatch)
 MAX_ROBOT_ID = 65535
 
 
+def valid_swarm_name(swarm: object) -> bool:
+    """One key chunk of letters, digits, '_', '-' or '.' (not '.' or '..'), at most 255 characters."""
+    return isinstance(swarm, str) and len(swarm) <= 255 and bool(_CHUNK.fullmatch(swarm)) and swarm not in {".", ".."}
+
+
 def _check_swarm(swarm: str) -> str:
-    if not _CHUNK.match(swarm) or swarm in {".", ".."}:
+    if not valid_swarm_name(swarm):
         raise ProtocolError(f"swarm name {swarm!r} must be one key chunk of letters, digits, '_', '-' or '.'")
     return swarm
 
@@ -96,6 +102,6 @@ class KeySpace:
         before, _, after = f"{self.prefix}/{PER_ROBOT[kind]}".partition("{id}")
         text = str(key)
         middle = text[len(before):len(text) - len(after)] if text.startswith(before) and text.endswith(after) else ""
-        if len(text) <= len(before) + len(after) or not middle.isdigit() or not middle.isascii():
+        if len(text) <= len(before) + len(after) or not _CANONICAL_ID.fullmatch(middle):
             raise ProtocolError(f"key {key!r} is not a {kind} key of swarm {self.swarm!r}")
         return _check_id(int(middle))

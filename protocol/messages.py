@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 from zswarm.errors import ProtocolError
+from zswarm.protocol.keys import valid_swarm_name
 
 MAGIC = 0x5A
 VERSION = 1
@@ -77,6 +78,13 @@ def _check_robot(name: str, robot_id: int, expected: int | None) -> None:
         raise ProtocolError(f"{name}: robot id 0 is not valid (ids start at 1)")
     if expected is not None and robot_id != expected:
         raise ProtocolError(f"{name}: robot id {robot_id} disagrees with the key's id {expected}")
+
+
+def _swarm_bytes(swarm: str) -> bytes:
+    """A swarm name as it is on the wire: one Zenoh key chunk (the key space's rule), at most 255 bytes."""
+    if not valid_swarm_name(swarm):
+        raise ProtocolError(f"Mission: swarm name {swarm!r} must be one key chunk of letters, digits, '_', '-' or '.'")
+    return swarm.encode("ascii")
 
 
 def _check_flags(name: str, flags: int, allowed: int) -> None:
@@ -192,57 +200,51 @@ class RobotPose:
 
 @dataclass(frozen=True)
 class Mission:
-    """The mission every agent runs (type 3): the resolved scenario TOML and the start epoch.
+    """The mission every agent runs (type 3): the swarm it is for, the resolved scenario TOML, the start epoch.
 
-    ``start_epoch`` is the Unix time of mission time 0, on which every agent's clock agrees.
-    Decoding parses the scenario strictly; a bad one is a ProtocolError naming the problem.
+    ``start_epoch`` is the Unix time of mission time 0, on which every agent's clock agrees. Decoding
+    decodes (sizes, UTF-8, a valid swarm name); whether the scenario parses and passes the theorem's
+    conditions is decided once, where a mission is accepted (:func:`zswarm.scenarios.loader.parse_scenario_text`).
     """
 
     TYPE: ClassVar[int] = 3
-    _S: ClassVar[struct.Struct] = struct.Struct("<dII")
+    _S: ClassVar[struct.Struct] = struct.Struct("<dIBI")
     MAX_TEXT: ClassVar[int] = 1 << 20
     start_epoch: float
     mission_seq: int
     scenario_toml: str
+    swarm: str
 
     def encode(self) -> bytes:
         _finite("Mission", (self.start_epoch,))
         text = self.scenario_toml.encode("utf-8")
+        swarm = _swarm_bytes(self.swarm)
         if len(text) > self.MAX_TEXT:
             raise ProtocolError(f"Mission: scenario of {len(text)} bytes exceeds {self.MAX_TEXT}")
         try:
-            return _header(self.TYPE) + self._S.pack(self.start_epoch, self.mission_seq, len(text)) + text
+            head = self._S.pack(self.start_epoch, self.mission_seq, len(swarm), len(text))
         except struct.error as err:
             raise ProtocolError(f"Mission: cannot encode: {err}") from err
+        return _header(self.TYPE) + head + swarm + text
 
     @classmethod
     def decode(cls, payload: Bytes) -> Mission:
         body = _body(payload, cls.TYPE, "Mission")
         if len(body) < cls._S.size:
             raise ProtocolError(f"Mission: body is {len(body)} bytes, shorter than {cls._S.size}")
-        epoch, seq, n = cls._S.unpack_from(body)
+        epoch, seq, n_swarm, n = cls._S.unpack_from(body)
         _finite("Mission", (epoch,))
         if n > cls.MAX_TEXT:
             raise ProtocolError(f"Mission: scenario of {n} bytes exceeds {cls.MAX_TEXT}")
-        _expect_size("Mission", body, cls._S.size + n)
+        _expect_size("Mission", body, cls._S.size + n_swarm + n)
+        at = cls._S.size + n_swarm
         try:
-            text = bytes(body[cls._S.size :]).decode("utf-8")
+            swarm = bytes(body[cls._S.size : at]).decode("ascii")
+            text = bytes(body[at:]).decode("utf-8")
         except UnicodeDecodeError as err:
-            raise ProtocolError(f"Mission: scenario text is not UTF-8: {err}") from err
-        mission = cls(epoch, seq, text)
-        mission.scenario()  # strict: the scenario must parse and pass its conditions
-        return mission
-
-    def scenario(self):  # -> Scenario (imported lazily: the loader pulls in the law)
-        import tomllib
-
-        from zswarm.errors import ScenarioError
-        from zswarm.scenarios.loader import parse_scenario
-
-        try:
-            return parse_scenario(tomllib.loads(self.scenario_toml), "mission")
-        except (tomllib.TOMLDecodeError, ScenarioError) as err:
-            raise ProtocolError(f"Mission: scenario is invalid: {err}") from err
+            raise ProtocolError(f"Mission: text is not UTF-8: {err}") from err
+        _swarm_bytes(swarm)
+        return cls(epoch, seq, text, swarm)
 
 
 @dataclass(frozen=True)

@@ -51,6 +51,7 @@ FIELDS: dict[str, dict[str, dict[str, Any]]] = {
         "start_epoch": _num("Unix time in s of mission time 0"),
         "mission_seq": _int("mission number; a higher one replaces the running mission"),
         "scenario_toml": {"type": "string", "description": "the resolved scenario (schema: docs/scenarios.md)"},
+        "swarm": {"type": "string", "description": "the swarm the mission is for (its Zenoh key prefix)"},
     },
     "AgentDiagnostics": {
         "robot_id": _ROBOT_ID, "seq": _SEQ, "mission_time": _MISSION_TIME,

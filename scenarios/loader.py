@@ -70,6 +70,11 @@ def load_scenario(name_or_path: str | Path, *, check: bool = True) -> Scenario:
             scenario.check()
         return scenario
     source, text = _source(name_or_path)
+    return parse_scenario_text(text, source, check=check)
+
+
+def parse_scenario_text(text: str, source: str, *, check: bool = True) -> Scenario:
+    """A scenario from TOML text (a file's, or a mission's); ``source`` names it in every error."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:

@@ -18,6 +18,7 @@ from typing import Any
 
 import zenoh
 
+from zswarm.agent.mission_gate import MissionGate
 from zswarm.protocol.canbus import CanConfig, open_bus
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import Mission, RobotPose, WorldDiagnostics
@@ -57,17 +58,23 @@ class SimOptions:
     hooks: SimHooks = field(default_factory=SimHooks)
 
 
-def await_mission(zenoh: ZenohSettings, swarm: str, stop: threading.Event) -> Mission | None:
+def await_mission(zenoh: ZenohSettings, swarm: str, stop: threading.Event) -> tuple[Mission, Scenario] | None:
     """``zswarm sim --mission``: declare ``world/alive`` (launchers wait for it) and wait for the mission.
 
-    Returns None when stopped while waiting.
+    The first mission the gate accepts (for this swarm, its scenario valid) is the world's; refusals are
+    logged. Returns None when stopped while waiting.
     """
     keys = KeySpace(swarm)
-    taken: list[Mission] = []
+    gate = MissionGate(swarm)
+    taken: list[tuple[Mission, Scenario]] = []
 
     def take(mission: Mission) -> bool:
-        taken.append(mission)
-        return True
+        verdict = gate.offer(mission)
+        if verdict.refused is not None:
+            log.warning("mission refused: %s", verdict.refused)
+        elif verdict.scenario is not None:
+            taken.append((mission, verdict.scenario))
+        return bool(taken)
 
     with open_session(zenoh) as session:
         token = session.liveliness().declare_token(keys.world_alive)

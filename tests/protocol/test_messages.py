@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from zswarm.errors import ProtocolError
+from zswarm.errors import ProtocolError, ScenarioError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import (
     AgentDiagnostics,
@@ -20,7 +20,7 @@ from zswarm.protocol.messages import (
     WorldDiagnostics,
     message_type,
 )
-from zswarm.scenarios.loader import load_scenario, scenario_to_toml
+from zswarm.scenarios.loader import load_scenario, parse_scenario_text, scenario_to_toml
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 f32 = st.floats(allow_nan=False, allow_infinity=False, width=32)
@@ -35,7 +35,7 @@ agent_diags = st.builds(AgentDiagnostics, rid, u32, finite, finite, finite, u32,
                         neighbour_ages=st.lists(st.tuples(rid, f32), max_size=20).map(tuple))
 world_diags = st.builds(WorldDiagnostics, u32, finite, finite, u32, u32, u32,
                         st.lists(st.tuples(rid, rid, finite, finite), max_size=10).map(tuple))
-MISSION = Mission(1.7e9, 3, scenario_to_toml(load_scenario("paper-unicycle")))
+MISSION = Mission(1.7e9, 3, scenario_to_toml(load_scenario("paper-unicycle")), "alpha")
 
 
 def _decode_any(payload: bytes) -> object:
@@ -51,7 +51,7 @@ def test_round_trip(msg) -> None:
 def test_mission_round_trip_and_scenario() -> None:
     again = Mission.decode(MISSION.encode())
     assert again == MISSION
-    assert again.scenario().name == "paper-unicycle"
+    assert parse_scenario_text(again.scenario_toml, "mission").name == "paper-unicycle"
 
 
 def test_documented_sizes() -> None:
@@ -59,7 +59,7 @@ def test_documented_sizes() -> None:
     assert len(RobotPose(1, 0, 0, 0, 0, 0).encode()) == 59
     assert len(AgentDiagnostics(1, 0, 0, 0, 0, 0, 0, 0, 0, neighbour_ages=((2, 0.1),)).encode()) == 56 + 6
     assert len(WorldDiagnostics(0, 0, 1, 0, 0, 1, ((1, 2, 0.5, 0.1),)).encode()) == 37 + 20
-    assert len(MISSION.encode()) == 20 + len(MISSION.scenario_toml.encode())
+    assert len(MISSION.encode()) == 21 + len("alpha") + len(MISSION.scenario_toml.encode())
 
 
 STATE = AgentState(2, 5, 1.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, eta=(0.0,))
@@ -102,12 +102,16 @@ def test_encoding_refuses_nan() -> None:
         RobotPose(1, 0, 0, math.nan, 0, 0).encode()
 
 
-def test_mission_with_a_bad_scenario_is_a_protocol_error() -> None:
-    bad = Mission(1.0, 1, MISSION.scenario_toml.replace("delta = 0.1", "delta = 0.6"))
-    with pytest.raises(ProtocolError, match=r"delta = 0\.6 exceeds the bound"):
-        Mission.decode(bad.encode())
+def test_mission_decoding_decodes_and_acceptance_validates() -> None:
+    bad = Mission(1.0, 1, MISSION.scenario_toml.replace("delta = 0.1", "delta = 0.6"), "alpha")
+    decoded = Mission.decode(bad.encode())  # decoding decodes: the theorem's checks are the acceptor's
+    assert decoded == bad
+    with pytest.raises(ScenarioError, match=r"mission 1: the theorem's conditions fail: delta = 0\.6 exceeds"):
+        parse_scenario_text(decoded.scenario_toml, "mission 1")
+    with pytest.raises(ProtocolError, match="swarm name"):
+        Mission(1.0, 1, MISSION.scenario_toml, "a/b").encode()
     raw = bytearray(MISSION.encode())
-    raw[20] = 0xFF  # not UTF-8
+    raw[21 + len("alpha")] = 0xFF  # not UTF-8
     with pytest.raises(ProtocolError, match="not UTF-8"):
         Mission.decode(bytes(raw))
 

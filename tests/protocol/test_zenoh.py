@@ -13,7 +13,7 @@ from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer, fetch_mission
 from zswarm.protocol.zenoh_session import ZenohConfigError, ZenohSettings, open_session, zenoh_settings
-from zswarm.scenarios.loader import load_scenario, scenario_to_toml
+from zswarm.scenarios.loader import load_scenario, parse_scenario_text, scenario_to_toml
 
 
 def test_settings_layering(tmp_path) -> None:
@@ -52,8 +52,8 @@ def test_a_late_process_gets_the_current_mission(tmp_path) -> None:
     config.write_text(json.dumps({"mode": "peer", "listen": {"endpoints": [f"tcp/127.0.0.1:{port}"]},
                                   "scouting": {"multicast": {"enabled": False}}}))
     with open_session(ZenohSettings(config_file=config)) as holder:
-        server = MissionServer(holder, keys, Mission(1.7e9, 1, toml))
-        server.update(Mission(1.7e9 + 5, 2, toml))
+        server = MissionServer(holder, keys, Mission(1.7e9, 1, toml, keys.swarm))
+        server.update(Mission(1.7e9 + 5, 2, toml, keys.swarm))
         time.sleep(0.2)  # the late process starts after both puts
         with open_session(ZenohSettings(mode="peer", connect=(f"tcp/127.0.0.1:{port}",))) as late:
             result = None
@@ -64,7 +64,7 @@ def test_a_late_process_gets_the_current_mission(tmp_path) -> None:
                 time.sleep(0.1)
             assert result is not None and result.mission is not None
             assert result.mission.mission_seq == 2 and result.mission.start_epoch == 1.7e9 + 5
-            assert result.mission.scenario().name == "paper-unicycle"
+            assert parse_scenario_text(result.mission.scenario_toml, "mission").name == "paper-unicycle"
             # another swarm on the same peers sees nothing
             assert fetch_mission(late, KeySpace("other"), timeout=0.3).mission is None
         server.close()

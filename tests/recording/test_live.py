@@ -31,7 +31,8 @@ def test_robots_appear_live_with_their_poses_and_frames() -> None:
     stop = threading.Event()
     with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{free_port()}",))) as session:
         bridge = FoxgloveBridge(session, keys, live_port=0)  # the epoch comes with the mission
-        session.put(keys.mission, Mission(1.7e9, 1, scenario_to_toml(load_scenario("paper-unicycle"))).encode())
+        mission = Mission(1.7e9, 1, scenario_to_toml(load_scenario("paper-unicycle")), keys.swarm)
+        session.put(keys.mission, mission.encode())
         pubs = {i: session.declare_publisher(keys.pose(i)) for i in range(1, 5)}
 
         def publish() -> None:

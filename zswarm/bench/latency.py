@@ -97,7 +97,8 @@ def _run_world(plan: LaunchPlan, watch: KickWatch, duration: float) -> dict[str,
                                           plan.logs / "router.log"))
         session = stack.enter_context(open_session(client))
         epoch = time.time() + 4.0
-        stack.enter_context(MissionServer(session, plan.keys, Mission(epoch, 1, scenario_to_toml(plan.scenario))))
+        mission = Mission(epoch, 1, scenario_to_toml(plan.scenario), plan.swarm)
+        stack.enter_context(MissionServer(session, plan.keys, mission))
         stack.enter_context(ChildGroup(agents, [agents]))
         hooks = SimHooks(before_step=watch.before_step, after_poses=watch.after_poses, on_apply=watch.on_apply)
         return run_sim(plan.scenario, CanConfig("zswarm_udp", plan.can_channel), client,

@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     stop = stop_on_signals()
     scenario = load_scenario(args.scenario)
     epoch = args.start_epoch if args.start_epoch is not None else time.time() + args.lead
-    mission = Mission(epoch, args.seq, scenario_to_toml(scenario))
+    mission = Mission(epoch, args.seq, scenario_to_toml(scenario), args.swarm)
     with open_session(zenoh_settings(args)) as session, MissionServer(session, KeySpace(args.swarm), mission):
         print(f"mission {args.seq} ({scenario.name}) on swarm {args.swarm!r} starts at epoch {epoch:.3f}", flush=True)
         stop.wait()

@@ -48,10 +48,11 @@ def run(args: argparse.Namespace) -> int:
                          start_epoch=args.start_epoch, swarm=args.swarm, view=args.view, stop=stop_on_signals())
     zenoh = zenoh_settings(args)
     if args.mission and options.start_epoch is None:
-        mission = await_mission(zenoh, args.swarm, options.stop)
-        if mission is None:
+        taken = await_mission(zenoh, args.swarm, options.stop)
+        if taken is None:
             return 0  # stopped while waiting
-        scenario, options.start_epoch = mission.scenario(), mission.start_epoch
+        mission, scenario = taken
+        options.start_epoch = mission.start_epoch
     result = run_sim(scenario, can_config(args), zenoh, options)
     print(json.dumps(result), flush=True)
     return 0

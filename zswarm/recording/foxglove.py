@@ -35,11 +35,12 @@ from foxglove.channels import FrameTransformChannel, PoseInFrameChannel, PosesIn
 from foxglove.mcap import MCAPWriteOptions
 from foxglove.messages import FrameTransform, Pose, PoseInFrame, PosesInFrame, Quaternion, Timestamp, Vector3
 
-from zswarm.errors import ProtocolError, ZswarmError
+from zswarm.errors import ProtocolError, ScenarioError, ZswarmError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import MESSAGE_TYPES, AgentDiagnostics, AgentState, Mission, RobotPose, message_type
 from zswarm.protocol.schemas import json_schema_bytes, schema_name
 from zswarm.runtime.closing import Closing
+from zswarm.scenarios.loader import parse_scenario_text
 
 FLUSH_PERIOD = 0.5
 
@@ -134,7 +135,7 @@ class FoxgloveBridge(Closing):
                 if self.epoch is None:
                     self.epoch = msg.start_epoch
                 if msg.mission_seq > self._mission_seq:
-                    self._mission_seq, self._scenario = msg.mission_seq, msg.scenario()
+                    self._take_mission(msg)
             else:
                 msg = cls.decode(payload)
                 topic = "/world/diagnostics"
@@ -163,6 +164,16 @@ class FoxgloveBridge(Closing):
             if self.writer is not None and time.monotonic() - self._last_flush > FLUSH_PERIOD:
                 self.writer.flush()
                 self._last_flush = time.monotonic()
+
+    def _take_mission(self, mission: Mission) -> None:
+        """The newest valid mission's scenario draws the desired formation (an invalid one is counted, not drawn)."""
+        try:
+            scenario = parse_scenario_text(mission.scenario_toml, f"mission {mission.mission_seq}")
+        except ScenarioError:
+            with self.lock:
+                self.dropped += 1
+            return
+        self._mission_seq, self._scenario = mission.mission_seq, scenario
 
     def _log_desired(self, last: RobotPose, ts: Timestamp, now_ns: int) -> None:
         """Once the last robot's pose of a round is in, where the formation wants every robot to be."""

@@ -3,12 +3,14 @@ so live tools (``zswarm live``, Foxglove, an agent) see the run again."""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
 import zenoh
 
 from zswarm.errors import ZswarmError
+from zswarm.protocol.messages import Mission
 from zswarm.recording.foxglove import message_of, read_mcap
 
 
@@ -31,6 +33,9 @@ def replay(path: Path, session: zenoh.Session, speed: float = 1.0, swarm: str | 
         delay = due - time.monotonic()
         if delay > 0:
             time.sleep(delay)
-        session.put(key, message_of(kind, data).encode())
+        msg = message_of(kind, data)
+        if swarm is not None and isinstance(msg, Mission):  # the mission names its swarm too
+            msg = dataclasses.replace(msg, swarm=swarm)
+        session.put(key, msg.encode())
         count += 1
     return count

@@ -1,0 +1,64 @@
+"""Which mission a process takes, decided once, where it is accepted (pure: no network).
+
+A decoded :class:`~zswarm.protocol.messages.Mission` is only well-formed. :meth:`MissionGate.offer`
+decides whether to run it:
+
+- it must name this process's swarm (a mission put on our key for another swarm is refused);
+- its scenario must parse and pass the theorem's conditions, and hold this robot (agents);
+- once a mission has been accepted, it is *the one running*: the same mission offered again (a
+  re-put, the queryable's answer) changes nothing, and any other one -- an older or newer start, other
+  robots, another graph, other gains -- is refused and reported, the running one kept. A swarm changes
+  its mission by a new launch, never under way: the world, which took the first mission, would not
+  follow, and a mission is not something a stray or mutated message may change.
+
+Everything the process runs is then rebuilt from the accepted scenario (graph, neighbour table,
+drive), not from the file it was started with.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from zswarm.errors import ScenarioError
+from zswarm.protocol.messages import Mission
+from zswarm.scenarios.loader import parse_scenario_text
+from zswarm.scenarios.model import Scenario
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The outcome of an offer: ``scenario`` to adopt (None: nothing to adopt), or why it was ``refused``."""
+
+    scenario: Scenario | None = None
+    refused: str | None = None
+
+
+class MissionGate:
+    def __init__(self, swarm: str, robot_id: int | None = None) -> None:
+        self.swarm, self.robot_id = swarm, robot_id
+        self.running: Mission | None = None
+        self.refusals = 0
+
+    def _refuse(self, reason: str) -> Verdict:
+        self.refusals += 1
+        return Verdict(refused=reason)
+
+    def offer(self, mission: Mission) -> Verdict:
+        seq = mission.mission_seq
+        if mission.swarm != self.swarm:
+            return self._refuse(f"mission {seq} is for swarm {mission.swarm!r}, this is swarm {self.swarm!r}")
+        if self.running is not None:
+            if mission == self.running:
+                return Verdict()
+            return self._refuse(f"mission {seq} (start epoch {mission.start_epoch:.3f}) refused: this swarm runs "
+                                f"mission {self.running.mission_seq} (start epoch {self.running.start_epoch:.3f}); "
+                                "a new mission needs a new launch")
+        try:
+            scenario = parse_scenario_text(mission.scenario_toml, f"mission {seq}")
+        except ScenarioError as err:
+            return self._refuse(str(err))
+        if self.robot_id is not None and not 1 <= self.robot_id <= scenario.n_robots:
+            return self._refuse(f"mission {seq} has robots 1..{scenario.n_robots}, not this agent's robot "
+                                f"{self.robot_id}")
+        self.running = mission
+        return Verdict(scenario=scenario)
