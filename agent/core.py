@@ -20,7 +20,9 @@ from zswarm.agent.law.control import UnicycleCommand, unicycle_command, wrap_ang
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
 from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable, View
-from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose
+from zswarm.agent.plausibility import Limits
+from zswarm.errors import ScenarioError
+from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose, next_seq
 from zswarm.scenarios.model import Scenario
 
 ALPHA_DOT_MODES = ("analytic", "numerical")
@@ -34,6 +36,7 @@ class AgentSettings:
     alpha_dot: str = "analytic"
     alpha_filter: float = 0.04  # s, numerical alpha_dot low-pass
     obstacle_radius: float = 1.0  # m, influence of a lost neighbour's last position
+    plausibility: bool = True  # refuse poses and states a robot cannot have (zswarm.agent.plausibility)
 
     def __post_init__(self) -> None:
         if self.alpha_dot not in ALPHA_DOT_MODES:
@@ -55,28 +58,41 @@ class TickOutput:
 class AgentCore:
     def __init__(self, scenario: Scenario, robot_id: int, settings: AgentSettings) -> None:
         if not 1 <= robot_id <= scenario.n_robots:
-            raise ValueError(f"robot id {robot_id} is not in the scenario's 1..{scenario.n_robots}")
+            raise ScenarioError(f"robot id {robot_id} is not in scenario {scenario.name}'s robots "
+                                f"1..{scenario.n_robots}")
         self.id, self.settings = robot_id, settings
         self.scenario = scenario
-        self.table = NeighbourTable(robot_id, scenario.n_robots, settings.policy)
+        self.limits = Limits.of(scenario) if settings.plausibility else None
+        self.table = NeighbourTable(robot_id, scenario.n_robots, settings.policy, self.limits)
         self.pose: RobotPose | None = None
         self.seq = 0
         self._alpha_prev: tuple[float, float] | None = None
         self._alpha_dot_filtered = 0.0
         self._graph = {int(j) + 1 for j in scenario.formation.graph.neighbours(robot_id - 1)}
 
-    def on_pose(self, pose: RobotPose) -> None:
-        if self.pose is None or pose.stamp >= self.pose.stamp:
-            self.pose = pose
+    def on_pose(self, pose: RobotPose, now: float | None = None) -> str | None:
+        """Take the robot's pose if it is newer and plausible; why it was refused, or None."""
+        if pose.robot_id != self.id:
+            return f"a pose of robot {pose.robot_id} is not this robot's ({self.id})"
+        if self.pose is not None and pose.stamp <= self.pose.stamp:
+            return None  # older, or a duplicate
+        if self.limits is not None:
+            reason = self.limits.check_pose(pose, self.pose, now)
+            if reason is not None:
+                return f"own pose: {reason}"
+        self.pose = pose
+        return None
 
-    def on_state(self, state: AgentState) -> bool:
-        return self.table.update(state)
+    def on_state(self, state: AgentState, now: float | None = None) -> str | None:
+        """Take a neighbour's state if it is newer and plausible; why it was refused, or None."""
+        return self.table.update(state, now)
 
-    def _zero(self, now: float, reason: str, view: View | None = None) -> TickOutput:
+    def stopped(self, now: float, reason: str, view: View | None = None) -> TickOutput:
+        """Zero wheel speed; fail-safe (flagged in the state) unless the mission has not started ("waiting")."""
         zero = wheel_setpoints(0.0, 0.0, self.scenario.robot.drive)
         state = None
         if self.pose is not None:
-            self.seq += 1
+            self.seq = next_seq(self.seq)
             p = self.pose
             eta, _ = self.scenario.schedule.eta_at(self.scenario.eta0, self.scenario.gamma, now)
             state = AgentState(self.id, self.seq, now, p.x, p.y, p.theta, 0.0, 0.0, 0.0, 0.0,
@@ -87,19 +103,14 @@ class AgentCore:
         """One control step at mission time ``now``."""
         s, g = self.scenario, self.scenario.gains
         if self.pose is None:
-            return self._zero(now, "no pose of its own yet")
+            return self.stopped(now, "no pose of its own yet")
         age = now - self.pose.stamp
         if age > self.settings.pose_timeout:
-            return self._zero(now, f"no pose of its own for {age:.2f} s")
-        p = self.pose
-        age = max(age, 0.0)
-        theta = p.theta + p.r * age
-        q_i = np.array([p.x, p.y]) + p.v * age * np.array([math.cos(p.theta + 0.5 * p.r * age),
-                                                           math.sin(p.theta + 0.5 * p.r * age)])
-        vel_i = p.v * np.array([math.cos(theta), math.sin(theta)])
+            return self.stopped(now, f"no pose of its own for {age:.2f} s")
+        q_i, theta, vel_i = self._own_motion(now)
         view = self.table.view(now, self._graph)
         if now < 0.0:
-            return self._zero(now, "waiting", view)
+            return self.stopped(now, "waiting", view)
         eta, eta_dot = s.schedule.eta_at(s.eta0, s.gamma, now)
         positions = s.formation.positions(eta)
         pdot = s.formation.positions_jacobian(eta) @ eta_dot
@@ -107,24 +118,18 @@ class AgentCore:
         nb_ids = np.array([view.ids[k] - 1 for k in nb], dtype=int)
         l_nb = positions[self.id - 1] - positions[nb_ids]
         ldot_nb = pdot[self.id - 1] - pdot[nb_ids]
-        extra = None
-        if len(view.obstacles):
-            rel = q_i - view.obstacles
-            radius = self.settings.obstacle_radius
-            grad = obstacle_gradient(rel, g.delta, g.k, radius).sum(axis=0)
-            extra = (grad, lambda v: obstacle_gradient_rate(rel, np.broadcast_to(v, rel.shape), g.delta, g.k,
-                                                            radius).sum(axis=0))
-        numeric = None
-        if self.settings.alpha_dot == "numerical":
-            numeric = self._alpha_dot_filtered
+        numeric = self._alpha_dot_filtered if self.settings.alpha_dot == "numerical" else None
         u_d, u_d_dot = s.u_d.at(now), s.u_d.rate(now)
         cmd = unicycle_command(q_i, theta, view.positions[nb], view.velocities[nb], l_nb, ldot_nb,
                                view.s_terms, view.s_rates, u_d, u_d_dot, g, own_velocity=vel_i,
-                               alpha_dot=numeric, extra=extra)
+                               alpha_dot=numeric, extra=self._obstacles(q_i, view))
+        if not all(math.isfinite(x) for x in (cmd.v, cmd.r, cmd.s_term, cmd.s_rate)):
+            return self.stopped(now, f"the law's command is not finite (v={cmd.v}, r={cmd.r}, |O|^2={cmd.s_term})",
+                              view)
         if self.settings.alpha_dot == "numerical":
             self._update_numeric(now, cmd.alpha)
         setpoints = wheel_setpoints(cmd.v, cmd.r, s.robot.drive)
-        self.seq += 1
+        self.seq = next_seq(self.seq)
         state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), float(wrap_angle(theta)),
                            float(vel_i[0]), float(vel_i[1]), cmd.s_term, cmd.s_rate,
                            eta=tuple(float(e) for e in eta))
@@ -133,6 +138,26 @@ class AgentCore:
             diff = q_i - view.positions[nb] - l_nb
             err = float(np.sqrt(np.mean(np.sum(diff * diff, axis=1))))
         return TickOutput(now, False, "", setpoints, state, cmd, err, view)
+
+    def _own_motion(self, now: float) -> tuple[np.ndarray, float, np.ndarray]:
+        """This robot's position, heading and velocity predicted from its last pose to ``now`` (16)."""
+        p = self.pose
+        assert p is not None
+        age = max(now - p.stamp, 0.0)
+        theta = p.theta + p.r * age
+        mid = p.theta + 0.5 * p.r * age
+        q_i = np.array([p.x, p.y]) + p.v * age * np.array([math.cos(mid), math.sin(mid)])
+        return q_i, theta, p.v * np.array([math.cos(theta), math.sin(theta)])
+
+    def _obstacles(self, q_i: np.ndarray, view: View):
+        """The lost neighbours' last positions as obstacles: (gradient, its rate as a function of our velocity)."""
+        if not len(view.obstacles):
+            return None
+        g, radius = self.scenario.gains, self.settings.obstacle_radius
+        rel = q_i - view.obstacles
+        grad = obstacle_gradient(rel, g.delta, g.k, radius).sum(axis=0)
+        return grad, lambda v: obstacle_gradient_rate(rel, np.broadcast_to(v, rel.shape), g.delta, g.k,
+                                                      radius).sum(axis=0)
 
     def _update_numeric(self, now: float, alpha: float) -> None:
         if self._alpha_prev is not None:

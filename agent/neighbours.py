@@ -11,6 +11,10 @@ Policy for a neighbour's state of age ``a`` (mission time now minus the state's 
 - never heard: **unknown**, neither used nor avoided (nothing is known of it).
 
 A lost neighbour rejoins as soon as a fresh state arrives while its token is present.
+
+A state is kept only if it is newer than the one held (by its stamp: an equal stamp is a duplicate)
+and, given :class:`~zswarm.agent.plausibility.Limits`, plausible after it; each sender's smallest
+observed age is kept for diagnostics (negative: its clock runs ahead of ours).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from enum import Enum
 
 import numpy as np
 
+from zswarm.agent.plausibility import Limits
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState
 
 
@@ -42,6 +47,7 @@ class Entry:
     state: AgentState | None = None
     alive: bool = True  # until a liveliness DELETE says otherwise
     token_seen: bool = False
+    min_age: float = math.inf  # smallest age observed (s)
 
 
 @dataclass
@@ -54,23 +60,33 @@ class View:
     s_terms: np.ndarray  # (M,)
     s_rates: np.ndarray  # (M,)
     obstacles: np.ndarray  # (K, 2) last known positions of lost robots
-    ages: dict[int, float] = field(default_factory=dict)  # every robot ever heard: age in s
+    ages: dict[int, float] = field(default_factory=dict)  # every robot ever heard: age in s (negative: ahead)
+    min_ages: dict[int, float] = field(default_factory=dict)  # every robot ever heard: smallest age seen
     standing: dict[int, Standing] = field(default_factory=dict)
 
 
 class NeighbourTable:
-    def __init__(self, own_id: int, n_robots: int, policy: NeighbourPolicy) -> None:
-        self.own_id, self.n, self.policy = own_id, n_robots, policy
+    def __init__(self, own_id: int, n_robots: int, policy: NeighbourPolicy, limits: Limits | None = None) -> None:
+        self.own_id, self.n, self.policy, self.limits = own_id, n_robots, policy, limits
         self.entries = {i: Entry() for i in range(1, n_robots + 1) if i != own_id}
 
-    def update(self, state: AgentState) -> bool:
-        """Keep the newest state per robot (by its stamp). False for our own id or an unknown robot."""
+    def update(self, state: AgentState, now: float | None = None) -> str | None:
+        """Keep the newest plausible state per robot; why it was refused (None: kept, or older than the held one).
+
+        ``now`` (mission time) lets a state stamped in the future be refused; None trusts the stamp.
+        """
         entry = self.entries.get(state.robot_id)
         if entry is None:
-            return False
-        if entry.state is None or state.mission_time >= entry.state.mission_time:
-            entry.state = state
-        return True
+            return f"robot {state.robot_id} is not a neighbour of robot {self.own_id} in the scenario"
+        held = entry.state
+        if held is not None and state.mission_time <= held.mission_time:
+            return None  # older or a duplicate: the newer one stays
+        if self.limits is not None:
+            reason = self.limits.check_state(state, held, now)
+            if reason is not None:
+                return f"robot {state.robot_id}'s state: {reason}"
+        entry.state = state
+        return None
 
     def set_alive(self, robot_id: int, alive: bool) -> None:
         entry = self.entries.get(robot_id)
@@ -97,8 +113,10 @@ class NeighbourTable:
             if entry.state is None:
                 continue
             s = entry.state
-            age = max(0.0, now - s.mission_time)
-            ages[rid] = age
+            raw = now - s.mission_time
+            entry.min_age = min(entry.min_age, raw)
+            ages[rid] = raw
+            age = max(0.0, raw)  # a stamp ahead of our clock is not predicted backwards
             if st is Standing.LOST:
                 if formation_ids is None or rid in formation_ids:
                     obstacles.append((s.x, s.y))
@@ -108,9 +126,10 @@ class NeighbourTable:
             vel.append((s.vx, s.vy))
             terms.append(s.s_term)
             rates.append(s.s_rate)
+        min_ages = {rid: self.entries[rid].min_age for rid in ages}
         return View(ids, np.array(pos, float).reshape(-1, 2), np.array(vel, float).reshape(-1, 2),
                     np.array(terms, float), np.array(rates, float), np.array(obstacles, float).reshape(-1, 2),
-                    ages, standing)
+                    ages=ages, min_ages=min_ages, standing=standing)
 
 
 def oldest_age(view: View) -> float:

@@ -14,6 +14,7 @@ import math
 import threading
 import time
 from collections import Counter
+from collections.abc import Iterable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 
@@ -27,15 +28,28 @@ from zswarm.agent.mission_gate import MissionGate
 from zswarm.errors import ProtocolError
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus, to_message
 from zswarm.protocol.keys import KeySpace
-from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_UNREACHABLE, AgentDiagnostics, AgentState, Mission, RobotPose
+from zswarm.protocol.messages import (
+    FLAG_FAILSAFE,
+    FLAG_UNREACHABLE,
+    AgentDiagnostics,
+    AgentState,
+    Mission,
+    RobotPose,
+    next_seq,
+    u32,
+)
 from zswarm.protocol.mission_service import wait_for_mission
-from zswarm.protocol.odrive import SetAxisState, SetInputVel
+from zswarm.protocol.odrive import Frame, SetAxisState, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.runtime.pacer import Pacer
 from zswarm.scenarios.model import Scenario
 
 log = logging.getLogger("zswarm.agent")
+# A state stamped this far ahead of the receiver's clock says the clocks disagree: one host's processes
+# share a clock (microseconds apart), NTP keeps a LAN within about a millisecond, and a delay only ever
+# makes an age larger. 20 ms is well above both and well below what would move a robot visibly.
+CLOCK_AHEAD = 0.02  # s
 
 
 @dataclass
@@ -80,9 +94,12 @@ class AgentProcess:
 
     # --- callbacks (zenoh threads) ------------------------------------------------------------
 
-    def _drop(self, kind: str, err: Exception) -> None:
+    def _drop(self, kind: str, err: Exception | str) -> None:
         self.dropped[kind] += 1
-        self.limited.warn(kind, f"dropped a malformed {kind} message ({self.dropped[kind]} so far): {err}")
+        self.limited.warn(kind, f"dropped a {kind} message ({self.dropped[kind]} so far): {err}")
+
+    def _mission_time(self) -> float | None:
+        return None if self.start_epoch is None else time.time() - self.start_epoch
 
     def _on_pose(self, sample: zenoh.Sample) -> None:
         try:
@@ -91,7 +108,9 @@ class AgentProcess:
             self._drop("pose", err)
             return
         with self.lock:
-            self.core.on_pose(pose)
+            refused = self.core.on_pose(pose, self._mission_time())
+        if refused is not None:
+            self._drop("implausible-pose", refused)
 
     def _on_state(self, sample: zenoh.Sample) -> None:
         try:
@@ -103,8 +122,9 @@ class AgentProcess:
             self._drop("state", err)
             return
         with self.lock:
-            if not self.core.on_state(state):
-                self._drop("state", ProtocolError(f"robot {state.robot_id} is not in the scenario"))
+            refused = self.core.on_state(state, self._mission_time())
+        if refused is not None:
+            self._drop("implausible-state", refused)
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         try:
@@ -150,13 +170,18 @@ class AgentProcess:
 
     # --- main loop -------------------------------------------------------------------------------
 
-    def _send(self, bus: can.BusABC, frames) -> None:
+    def _send(self, bus: can.BusABC, frames: Iterable[Frame]) -> bool:
+        """Send frames; False if one could not be (counted and logged: a bus error or a frame out of range)."""
+        ok = True
         for f in frames:
             try:
                 bus.send(to_message(f))
                 self.frames_sent += 1
-            except can.CanError as err:
-                self.limited.warn("can-send", f"CAN send failed: {err}")
+            except (can.CanError, ProtocolError) as err:
+                ok = False
+                self.dropped["can-send"] += 1
+                self.limited.warn("can-send", f"CAN send failed ({self.dropped['can-send']} so far): {err}")
+        return ok
 
     def _drain_can(self, bus: can.BusABC, monitor: AxisMonitor, now: float) -> None:
         for _ in range(256):
@@ -200,6 +225,19 @@ class AgentProcess:
                 log.info("robot %d: wheels stopped, axes IDLE, closing", rid)
         return 0
 
+    def _tick(self, now: float) -> TickOutput:
+        """The core's tick; an unexpected error in it is a fail-safe episode (wheels to zero), not an exit."""
+        with self.lock:
+            try:
+                out = self.core.tick(now)
+            except Exception as err:  # a defect must stop the robot, not kill the process with wheels turning
+                self.dropped["tick-error"] += 1
+                self.limited.warn("tick-error", f"tick failed ({self.dropped['tick-error']} so far), "
+                                                f"wheels to zero: {type(err).__name__}: {err}")
+                out = self.core.stopped(now, f"the tick failed: {type(err).__name__}: {err}")
+        self.last_output = out
+        return out
+
     def _wait_for_mission(self, session: zenoh.Session) -> None:
         log.info("robot %d: waiting for the mission on %s", self.options.robot_id, self.keys.mission)
         def take(mission: Mission) -> bool:
@@ -224,12 +262,11 @@ class AgentProcess:
             if opts.duration is not None and now >= opts.duration:
                 break
             self._drain_can(bus, monitor, now)
-            with self.lock:
-                out = self.core.tick(now)
-            self.last_output = out
+            out = self._tick(now)
             sp = out.setpoints
-            self._send(bus, [SetInputVel(drive.right.node_id, sp.right_rev_s),
-                             SetInputVel(drive.left.node_id, sp.left_rev_s)])
+            if not self._send(bus, [SetInputVel(drive.right.node_id, sp.right_rev_s),
+                                    SetInputVel(drive.left.node_id, sp.left_rev_s)]):
+                self._send(bus, [SetInputVel(a.node_id, 0.0) for a in (drive.right, drive.left)])
             if not out.failsafe:
                 self._send(bus, monitor.actions(now))
             for event in monitor.events:
@@ -276,6 +313,7 @@ class _TickStats:
         self.durations: list[float] = []
         self.ticks = 0
         self.seq = 0
+        self.warned_ahead: set[int] = set()
 
     def tick(self, duration: float) -> None:
         self.ticks += 1
@@ -283,18 +321,30 @@ class _TickStats:
 
     def report(self, diag_pub: zenoh.Publisher, now: float, out: TickOutput, unreachable: list[int],
                missed: int, dropped: int) -> None:
-        self.seq += 1
+        self.seq = next_seq(self.seq)
         flags = (FLAG_FAILSAFE if out.failsafe else 0) | (FLAG_UNREACHABLE if unreachable else 0)
-        ages = tuple((k, float(v)) for k, v in sorted((out.view.ages if out.view else {}).items()))
+        view_ages = out.view.ages if out.view else {}
+        view_min = out.view.min_ages if out.view else {}
+        ages = tuple((k, float(v), float(view_min.get(k, v))) for k, v in sorted(view_ages.items()))
+        self._clock_warnings(ages)
         mean = sum(self.durations) / len(self.durations)
         err = out.formation_error if math.isfinite(out.formation_error) else -1.0
-        diag_pub.put(AgentDiagnostics(self.rid, self.seq, now, mean, max(self.durations), self.ticks, missed,
-                                      dropped, err, flags, ages).encode())
+        diag_pub.put(AgentDiagnostics(self.rid, self.seq, now, mean, max(self.durations), u32(self.ticks), u32(missed),
+                                      u32(dropped), err, flags, ages).encode())
         if now >= self.next_log:
-            worst = max((a for _, a in ages), default=math.nan)
+            worst = max((a for _, a, _ in ages), default=math.nan)
             log.info("robot %d t=%.1f ticks=%d missed=%d tick=%.2f/%.2f ms oldest-neighbour=%.3f s "
                      "formation-error=%.4f m dropped=%d", self.rid, now, self.ticks, missed, 1e3 * mean,
                      1e3 * max(self.durations), worst, out.formation_error, dropped)
             self.next_log += self.log_period
         self.durations.clear()
         self.next_diag += self.diag_period
+
+    def _clock_warnings(self, ages: tuple[tuple[int, float, float], ...]) -> None:
+        """A sender seen ahead of this clock by more than CLOCK_AHEAD: its clock (or ours) is off; said once each."""
+        for rid, _, lowest in ages:
+            if lowest < -CLOCK_AHEAD and rid not in self.warned_ahead:
+                self.warned_ahead.add(rid)
+                log.warning("robot %d: robot %d's states arrive stamped up to %.3f s ahead of this clock: the two "
+                            "clocks disagree (check their time sync); delays alone never make an age negative",
+                            self.rid, rid, -lowest)

@@ -49,6 +49,16 @@ LAYOUTS = [
     ]),
 ]
 
+def signal_range(frame: str, signal: str) -> tuple[float, float]:
+    """(min, max) of a signal as the DBC declares it (what the strict codec accepts)."""
+    for _, name, _, _, signals in LAYOUTS:
+        if name == frame:
+            for sig, _, _, _, _, lo, hi, _ in signals:
+                if sig == signal:
+                    return float(lo), float(hi)
+    raise KeyError(f"{frame}.{signal}")
+
+
 CHOICES = {
     "Axis_State": AxisState,
     "Axis_Requested_State": AxisState,

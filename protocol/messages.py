@@ -4,18 +4,23 @@ Every message starts with a 4-byte header; all fields are little-endian, floats 
 must be finite; reserved bits must be zero. Decoding anything else raises
 :class:`~zswarm.errors.ProtocolError` (never another exception).
 
-Header (4 bytes): ``0 u8 magic 0x5A ('Z') | 1 u8 version (1) | 2 u8 type | 3 u8 reserved (0)``
+Header (4 bytes): ``0 u8 magic 0x5A ('Z') | 1 u8 version (2) | 2 u8 type | 3 u8 reserved (0)``
 
 | type | message | body after the header (offset: field) | size |
 |---|---|---|---|
 | 1 | AgentState | 0 u16 robot_id, 2 u32 seq, 6 f64 mission_time, 14 f64 x, 22 f64 y, 30 f64 theta, 38 f64 vx, 46 f64 vy, 54 f64 s_term = \\|O_i\\|^2, 62 f64 s_rate = d\\|O_i\\|^2/dt, 70 u8 flags, 71 u8 m, 72 f64[m] eta | 76 + 8m |
 | 2 | RobotPose | 0 u16 robot_id, 2 u32 seq, 6 f64 stamp (mission time), 14 f64 x, 22 f64 y, 30 f64 theta, 38 f64 v, 46 f64 r, 54 u8 flags | 59 |
-| 3 | Mission | 0 f64 start_epoch (Unix s), 8 u32 mission_seq, 12 u32 n, 16 u8[n] scenario TOML (UTF-8) | 20 + n |
-| 4 | AgentDiagnostics | 0 u16 robot_id, 2 u32 seq, 6 f64 mission_time, 14 f64 tick_mean, 22 f64 tick_max (s), 30 u32 ticks, 34 u32 missed, 38 u32 dropped, 42 f64 formation_error, 50 u8 flags, 51 u8 k, 52 {u16 id, f32 age}[k] (age -1: never heard) | 56 + 6k |
+| 3 | Mission | 0 f64 start_epoch (Unix s), 8 u32 mission_seq, 12 u8 s, 13 u32 n, 17 u8[s] swarm (ASCII key chunk), 17+s u8[n] scenario TOML (UTF-8) | 21 + s + n |
+| 4 | AgentDiagnostics | 0 u16 robot_id, 2 u32 seq, 6 f64 mission_time, 14 f64 tick_mean, 22 f64 tick_max (s), 30 u32 ticks, 34 u32 missed, 38 u32 dropped, 42 f64 formation_error, 50 u8 flags, 51 u8 k, 52 {u16 id, f64 age, f64 min_age}[k] (s; -1: never heard) | 56 + 18k |
 | 5 | WorldDiagnostics | 0 u32 seq, 4 f64 mission_time, 12 f64 real_time_factor, 20 u32 steps, 24 u32 overruns, 28 u32 contacts, 32 u8 k, 33 {u16 a, u16 b, f64 t, f64 impulse}[k] | 37 + 20k |
 
 Flags: AgentState bit 0 ``FAILSAFE`` (no own pose: wheels commanded to zero); AgentDiagnostics bit 0
 ``FAILSAFE``, bit 1 ``UNREACHABLE`` (no axis heartbeat); RobotPose none yet.
+
+Counters and sequence numbers are u32 and wrap (:func:`next_seq`, :func:`seq_after`: serial-number
+arithmetic, RFC 1982); a sender never fails because it has run long. Every round trip is exact:
+``decode(encode(m)) == m`` for every message that encodes, ``encode(decode(b)) == b`` for every ``b``
+that decodes (the tests fuzz both).
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import valid_swarm_name
 
 MAGIC = 0x5A
-VERSION = 1
+VERSION = 2  # 2: Mission names its swarm; AgentDiagnostics ages are f64 with each sender's minimum
 HEADER = struct.Struct("<BBBB")
 MAX_ETA = 8
 MAX_ROBOT_ID = 65535
@@ -38,6 +43,22 @@ FLAG_FAILSAFE = 0x01
 FLAG_UNREACHABLE = 0x02
 
 Bytes = bytes | bytearray | memoryview
+U32 = 1 << 32
+
+
+def next_seq(seq: int) -> int:
+    """The sequence number after ``seq``, wrapping at 2**32."""
+    return (seq + 1) % U32
+
+
+def seq_after(a: int, b: int) -> bool:
+    """True when ``a`` comes after ``b`` in wrapping u32 sequence space (RFC 1982 serial numbers)."""
+    return a != b and (a - b) % U32 < U32 // 2
+
+
+def u32(count: int) -> int:
+    """A counter as it goes on the wire: modulo 2**32 (it wraps, it never fails to encode)."""
+    return count % U32
 
 
 def _finite(name: str, values: tuple[float, ...] | list[float]) -> None:
@@ -87,6 +108,12 @@ def _swarm_bytes(swarm: str) -> bytes:
     return swarm.encode("ascii")
 
 
+def _check_contacts(contacts: tuple[tuple, ...]) -> None:
+    for a, b, *_ in contacts:
+        if a == 0 or b == 0:
+            raise ProtocolError("WorldDiagnostics: contact names robot 0 (ids start at 1)")
+
+
 def _check_flags(name: str, flags: int, allowed: int) -> None:
     if flags & ~allowed:
         raise ProtocolError(f"{name}: reserved flag bits set (0x{flags:02X})")
@@ -99,7 +126,7 @@ def _pack_with_items(name: str, kind: int, head: struct.Struct, values: tuple, i
         raise ProtocolError(f"{name}: more than 255 {what}")
     try:
         return _header(kind) + head.pack(*values, len(items)) + b"".join(item.pack(*i) for i in items)
-    except struct.error as err:
+    except (struct.error, OverflowError) as err:
         raise ProtocolError(f"{name}: cannot encode: {err}") from err
 
 
@@ -142,7 +169,7 @@ class AgentState:
         try:
             return (_header(self.TYPE) + self._S.pack(self.robot_id, self.seq, *floats, self.flags, len(self.eta))
                     + struct.pack(f"<{len(self.eta)}d", *self.eta))
-        except struct.error as err:
+        except (struct.error, OverflowError) as err:
             raise ProtocolError(f"AgentState: cannot encode: {err}") from err
 
     @classmethod
@@ -184,7 +211,7 @@ class RobotPose:
         _check_flags("RobotPose", self.flags, 0)
         try:
             return _header(self.TYPE) + self._S.pack(self.robot_id, self.seq, *floats, self.flags)
-        except struct.error as err:
+        except (struct.error, OverflowError) as err:
             raise ProtocolError(f"RobotPose: cannot encode: {err}") from err
 
     @classmethod
@@ -223,7 +250,7 @@ class Mission:
             raise ProtocolError(f"Mission: scenario of {len(text)} bytes exceeds {self.MAX_TEXT}")
         try:
             head = self._S.pack(self.start_epoch, self.mission_seq, len(swarm), len(text))
-        except struct.error as err:
+        except (struct.error, OverflowError) as err:
             raise ProtocolError(f"Mission: cannot encode: {err}") from err
         return _header(self.TYPE) + head + swarm + text
 
@@ -249,11 +276,15 @@ class Mission:
 
 @dataclass(frozen=True)
 class AgentDiagnostics:
-    """An agent's periodic tick statistics (type 4). ``neighbour_ages``: (id, age s; -1 = never heard)."""
+    """An agent's periodic tick statistics (type 4).
+
+    ``neighbour_ages``: (id, age of its latest state, smallest age seen since the agent started), in s; -1 =
+    never heard. A negative minimum means that sender's clock runs ahead of this agent's.
+    """
 
     TYPE: ClassVar[int] = 4
     _S: ClassVar[struct.Struct] = struct.Struct("<HIdddIIIdBB")
-    _NB: ClassVar[struct.Struct] = struct.Struct("<Hf")
+    _NB: ClassVar[struct.Struct] = struct.Struct("<Hdd")
     robot_id: int
     seq: int
     mission_time: float
@@ -264,11 +295,11 @@ class AgentDiagnostics:
     dropped: int
     formation_error: float
     flags: int = 0
-    neighbour_ages: tuple[tuple[int, float], ...] = field(default=())
+    neighbour_ages: tuple[tuple[int, float, float], ...] = field(default=())
 
     def encode(self) -> bytes:
         floats = (self.mission_time, self.tick_mean, self.tick_max, self.formation_error)
-        _finite("AgentDiagnostics", [*floats, *(a for _, a in self.neighbour_ages)])
+        _finite("AgentDiagnostics", [*floats, *(a for _, *ages in self.neighbour_ages for a in ages)])
         _check_robot("AgentDiagnostics", self.robot_id, None)
         _check_flags("AgentDiagnostics", self.flags, FLAG_FAILSAFE | FLAG_UNREACHABLE)
         values = (self.robot_id, self.seq, self.mission_time, self.tick_mean, self.tick_max, self.ticks, self.missed,
@@ -281,7 +312,7 @@ class AgentDiagnostics:
         body = _body(payload, cls.TYPE, "AgentDiagnostics")
         head, ages = _unpack_with_items("AgentDiagnostics", body, cls._S, cls._NB)
         rid, seq, t, mean, peak, ticks, missed, dropped, err, flags = head
-        _finite("AgentDiagnostics", [t, mean, peak, err, *(a for _, a in ages)])
+        _finite("AgentDiagnostics", [t, mean, peak, err, *(a for _, *pair in ages for a in pair)])
         _check_flags("AgentDiagnostics", flags, FLAG_FAILSAFE | FLAG_UNREACHABLE)
         _check_robot("AgentDiagnostics", rid, robot_id)
         return cls(rid, seq, t, mean, peak, ticks, missed, dropped, err, flags, ages)
@@ -305,6 +336,7 @@ class WorldDiagnostics:
     def encode(self) -> bytes:
         _finite("WorldDiagnostics", [self.mission_time, self.real_time_factor,
                                      *(x for c in self.recent_contacts for x in c[2:])])
+        _check_contacts(self.recent_contacts)
         values = (self.seq, self.mission_time, self.real_time_factor, self.steps, self.overruns, self.contacts)
         return _pack_with_items("WorldDiagnostics", self.TYPE, self._S, values, self._C, self.recent_contacts,
                                 "recent contacts")
@@ -314,9 +346,7 @@ class WorldDiagnostics:
         body = _body(payload, cls.TYPE, "WorldDiagnostics")
         (seq, t, rtf, steps, overruns, contacts), recent = _unpack_with_items("WorldDiagnostics", body, cls._S, cls._C)
         _finite("WorldDiagnostics", [t, rtf, *(x for c in recent for x in c[2:])])
-        for a, b, *_ in recent:
-            if a == 0 or b == 0:
-                raise ProtocolError("WorldDiagnostics: contact names robot 0 (ids start at 1)")
+        _check_contacts(recent)
         return cls(seq, t, rtf, steps, overruns, contacts, recent)
 
 

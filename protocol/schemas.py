@@ -61,7 +61,8 @@ FIELDS: dict[str, dict[str, dict[str, Any]]] = {
         "dropped": _int("malformed or refused messages dropped"),
         "formation_error": _num("formation error in m as this agent sees it (-1: not known)"),
         "flags": _int("bit 0: FAILSAFE, bit 1: UNREACHABLE (no axis heartbeat)"),
-        "neighbour_ages": {"type": "array", "description": "[robot id, age of its latest state in s] per neighbour",
+        "neighbour_ages": {"type": "array", "description": "[robot id, age of its latest state in s, smallest age "
+                           "seen in s (negative: the sender's clock is ahead)] per neighbour; -1: never heard",
                            "items": {"type": "array", "items": {"type": "number"}}},
     },
     "WorldDiagnostics": {

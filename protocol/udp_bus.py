@@ -15,8 +15,10 @@ receive its own frames unless ``receive_own_messages=True``.
 
 Datagram (little-endian, 27 + n bytes): ``0 2s magic b"ZC" | 2 u8 version 1 | 3 u8 flags (bit 0
 extended id, bit 1 remote, bit 2 error frame) | 4 u64 sender | 12 f64 timestamp | 20 u32 arbitration
-id | 24 u8 dlc | 25 u8 n | 26 u8[n] data | 26+n u8 0``. Malformed datagrams are counted in
-``bus.dropped`` and ignored.
+id | 24 u8 dlc | 25 u8 n | 26 u8[n] data | 26+n u8 0``: classic CAN, a data frame's dlc equal to its
+n <= 8 data bytes, a remote frame without data. Malformed datagrams are counted in ``bus.dropped``
+and ignored; a socket error while receiving is counted in ``bus.receive_errors`` (the world and the
+agents report both).
 
 Received frames carry the kernel's receive time (SO_TIMESTAMP), as socketcan's do, so a reader that
 was stalled still knows when each frame arrived. Linux switches receive timestamping on for the host
@@ -91,8 +93,10 @@ def decode_datagram(raw: bytes) -> tuple[int, can.Message] | None:
     magic, version, flags, sender, stamp, arb, dlc, n = _HEAD.unpack_from(raw)
     if magic != MAGIC or version != VERSION or flags & ~7 or n > 64 or len(raw) != _HEAD.size + n + 1:
         return None
-    if raw[-1] != 0 or arb > 0x1FFFFFFF or (not flags & 1 and arb > 0x7FF) or dlc > 64:
-        return None
+    if raw[-1] != 0 or arb > 0x1FFFFFFF or (not flags & 1 and arb > 0x7FF) or dlc > 8 or n > 8:
+        return None  # classic CAN: at most 8 data bytes
+    if (flags & 2 and n != 0) or (not flags & 6 and dlc != n):
+        return None  # a remote frame carries no data; a data frame's dlc is its data's length
     msg = can.Message(timestamp=stamp, arbitration_id=arb, is_extended_id=bool(flags & 1),
                       is_remote_frame=bool(flags & 2), is_error_frame=bool(flags & 4), dlc=dlc,
                       data=raw[_HEAD.size : _HEAD.size + n], check=False)
@@ -109,7 +113,9 @@ class LoopbackMulticastBus(can.BusABC):
         self.channel_info = f"zswarm_udp {self.group}:{self.port} ({where})"
         self.receive_own_messages = receive_own_messages
         self._sender = int.from_bytes(os.urandom(8), "little")
-        self.dropped = 0
+        self.dropped = 0  # malformed datagrams
+        self.receive_errors = 0  # OSErrors from the socket while open (reported by the bus's users)
+        self.last_receive_error: str | None = None
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
         try:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -153,7 +159,13 @@ class LoopbackMulticastBus(can.BusABC):
                 raw, ancillary, _, _ = self._sock.recvmsg(256, _ANCILLARY)
             except BlockingIOError:
                 continue
-            except OSError:
+            except OSError as err:
+                if self._is_shutdown:
+                    return None, False
+                self.receive_errors += 1  # counted, never mistaken for "no frame" silently
+                self.last_receive_error = str(err)
+                # a socket that keeps failing stays readable: back off instead of spinning until the timeout
+                time.sleep(0.1 if remaining is None else min(remaining, 0.1))
                 return None, False
             received = _kernel_time(ancillary)
             parsed = decode_datagram(raw)

@@ -9,6 +9,7 @@ message (unless ``allow_violations = true``).
 from __future__ import annotations
 
 import itertools
+import math
 import re
 import tomllib
 from importlib import resources
@@ -22,6 +23,7 @@ from zswarm.agent.law.control import Gains
 from zswarm.agent.law.drive import AxisConfig
 from zswarm.agent.law.formation import ETA_KINDS, Formation, FormationError, Graph
 from zswarm.errors import ConditionError, ScenarioError
+from zswarm.protocol.dbc import signal_range
 from zswarm.scenarios.model import MODELS, U_D_KINDS, DesiredVelocity, EtaSchedule, RobotSpec, Scenario
 from zswarm.scenarios.reader import TableReader
 
@@ -110,8 +112,20 @@ def _robot(r: TableReader | None) -> RobotSpec:
     values["left_axis"] = _axis(r, "left_axis", d.left_axis)
     if values["right_axis"].node_id == values["left_axis"].node_id:
         raise r.error("left_axis.node_id", f"both axes use node id {values['left_axis'].node_id}")
+    for side in ("right_axis", "left_axis"):
+        _check_motor_range(r, side, values[side], values["wheel_speed_limit"])
     r.finish()
     return RobotSpec(**values)
+
+
+def _check_motor_range(r: TableReader, side: str, axis: AxisConfig, wheel_limit: float) -> None:
+    """The wheel limit through the gear must fit Set_Input_Vel's range, or the strict encoder refuses the command."""
+    _, top = signal_range("Set_Input_Vel", "Input_Vel")
+    motor = wheel_limit * axis.gear_ratio / (2 * math.pi)
+    if motor > top:
+        raise r.error(f"{side}.gear_ratio", f"gear ratio {axis.gear_ratio:g} at the wheel speed limit of "
+                      f"{wheel_limit:g} rad/s asks {motor:.0f} rev/s of the motor, beyond Set_Input_Vel's "
+                      f"+-{top:g} rev/s (lower the gear ratio or the wheel_speed_limit)")
 
 
 def _formation(f: TableReader) -> tuple[Formation, np.ndarray, EtaSchedule]:

@@ -21,7 +21,7 @@ import zenoh
 from zswarm.agent.mission_gate import MissionGate
 from zswarm.protocol.canbus import CanConfig, open_bus
 from zswarm.protocol.keys import KeySpace
-from zswarm.protocol.messages import Mission, RobotPose, WorldDiagnostics
+from zswarm.protocol.messages import Mission, RobotPose, WorldDiagnostics, next_seq, u32
 from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.odrive import Frame
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
@@ -94,7 +94,7 @@ class _Publisher:
         self.seq = 0
 
     def poses(self) -> None:
-        self.seq += 1
+        self.seq = next_seq(self.seq)
         w = self.world
         for robot, pub in zip(w.robots, self.pose_pubs, strict=True):
             v, r = robot.body_speeds()
@@ -104,8 +104,8 @@ class _Publisher:
     def diagnostics(self, rtf: float, overruns: int) -> None:
         w = self.world
         recent = tuple((c.a, c.b, c.start, c.peak_impulse) for c in w.log.contacts[-16:])
-        self.diag_pub.put(WorldDiagnostics(w.steps, w.time, rtf, w.steps, overruns, len(w.log.contacts),
-                                           recent).encode())
+        self.diag_pub.put(WorldDiagnostics(u32(w.steps), w.time, rtf, u32(w.steps), u32(overruns),
+                                           u32(len(w.log.contacts)), recent).encode())
         log.info("t=%.1f s rtf=%.3f overruns=%d contacts=%d", w.time, rtf, overruns, len(w.log.contacts))
 
     def close(self) -> None:
@@ -181,5 +181,6 @@ def _summary(world: World, ports: list[RobotCanPort], pacer: Pacer, sim_start: f
         "contacts": [dict(vars(c)) for c in world.log.contacts],
         "wall_touches": world.log.wall_touches,
         "can": {f"robot{p.robot.id}": {"received": p.received, "malformed": p.malformed, "foreign": p.foreign,
-                                        "sent": p.sent} for p in ports},
+                                        "sent": p.sent, "bus_dropped": getattr(p.bus, "dropped", 0),
+                                        "receive_errors": getattr(p.bus, "receive_errors", 0)} for p in ports},
     }

@@ -19,7 +19,7 @@ import numpy as np
 from zswarm.agent.core import AgentCore, AgentSettings
 from zswarm.agent.law.kinematics import arc_displacement, wheels_to_body
 from zswarm.agent.law.motor import MotorLag
-from zswarm.protocol.messages import AgentState, RobotPose
+from zswarm.protocol.messages import AgentState, RobotPose, next_seq
 from zswarm.scenarios.model import Scenario
 
 PLANT_DT = 0.001
@@ -55,7 +55,7 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
     for k in range(steps + 1):
         t = k * PLANT_DT
         if k % pose_every == 0:
-            seq += 1
+            seq = next_seq(seq)
             v, r = wheels_to_body(omega, robot.geometry)
             for i, core in enumerate(cores):
                 core.on_pose(RobotPose(i + 1, seq, t, *pose[i], float(v[i]), float(r[i])))

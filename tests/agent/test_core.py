@@ -60,7 +60,7 @@ def test_a_lost_neighbour_is_left_out_of_the_formation_but_avoided() -> None:
     later = 4.0
     core.on_pose(RobotPose(1, 2, later, Q[0, 0], Q[0, 1], TH[0], 0.0, 0.0))
     for j in (2, 3):
-        core.on_state(dataclasses.replace(states[j], mission_time=later))
+        core.on_state(dataclasses.replace(states[j], mission_time=later, seq=states[j].seq + 1))
     out = core.tick(later)
     assert out.view.ids == [3, 4]
     np.testing.assert_allclose(out.view.obstacles, [Q[1]])

@@ -50,5 +50,5 @@ def test_fail_safe_neighbours_are_obstacles_and_old_states_never_replace_new_one
     table.update(_state(3, 5.0, x=3.0))
     table.update(_state(3, 4.0, x=9.0))  # arrives late, older
     assert table.entries[3].state.x == 3.0
-    assert not table.update(_state(1, 5.0))  # our own id
-    assert not table.update(_state(7, 5.0))  # not in the scenario
+    assert "not a neighbour" in table.update(_state(1, 5.0))  # our own id
+    assert "not a neighbour" in table.update(_state(7, 5.0))  # not in the scenario

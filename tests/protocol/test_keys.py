@@ -24,13 +24,15 @@ def test_robot_id_round_trip(kind: str) -> None:
 
 
 @pytest.mark.parametrize("key", ["zswarm/other/agent/3/state", "zswarm/s/agent/x/state", "zswarm/s/agent/3/pose",
-                                 "zswarm/s/agent/0/state", "zswarm/s/agent/3/state/extra"])
+                                 "zswarm/s/agent/0/state", "zswarm/s/agent/3/state/extra",
+                                 "zswarm/s/agent/\u00b2/state", "zswarm/s/agent/007/state", "zswarm/s/agent/7\n/state",
+                                 "zswarm/s/agent/+7/state", "zswarm/s/agent/ 7/state", "zswarm/s/agent/99999999/state"])
 def test_foreign_or_bad_keys_are_refused(key: str) -> None:
     with pytest.raises(ProtocolError):
         KeySpace("s").robot_id_of(key, "state")
 
 
-@pytest.mark.parametrize("name", ["", "a/b", "a*", "$x", "two words", ".."])
+@pytest.mark.parametrize("name", ["", "a/b", "a*", "$x", "two words", "..", "abc\n", "x" * 256])
 def test_bad_swarm_names(name: str) -> None:
     with pytest.raises(ProtocolError, match="swarm name"):
         KeySpace(name)

@@ -23,7 +23,7 @@ from zswarm.protocol.messages import (
 from zswarm.scenarios.loader import load_scenario, parse_scenario_text, scenario_to_toml
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
-f32 = st.floats(allow_nan=False, allow_infinity=False, width=32)
+f64 = st.floats(allow_nan=False, allow_infinity=False)
 rid = st.integers(1, 65535)
 u32 = st.integers(0, 2**32 - 1)
 
@@ -32,7 +32,7 @@ states = st.builds(AgentState, rid, u32, finite, finite, finite, finite, finite,
 poses = st.builds(RobotPose, rid, u32, finite, finite, finite, finite, finite, finite)
 agent_diags = st.builds(AgentDiagnostics, rid, u32, finite, finite, finite, u32, u32, u32, finite,
                         flags=st.integers(0, 3),
-                        neighbour_ages=st.lists(st.tuples(rid, f32), max_size=20).map(tuple))
+                        neighbour_ages=st.lists(st.tuples(rid, f64, f64), max_size=20).map(tuple))
 world_diags = st.builds(WorldDiagnostics, u32, finite, finite, u32, u32, u32,
                         st.lists(st.tuples(rid, rid, finite, finite), max_size=10).map(tuple))
 MISSION = Mission(1.7e9, 3, scenario_to_toml(load_scenario("paper-unicycle")), "alpha")
@@ -57,7 +57,7 @@ def test_mission_round_trip_and_scenario() -> None:
 def test_documented_sizes() -> None:
     assert len(AgentState(1, 0, 0, 0, 0, 0, 0, 0, 0, 0, eta=(0.0, 1.0)).encode()) == 76 + 16
     assert len(RobotPose(1, 0, 0, 0, 0, 0).encode()) == 59
-    assert len(AgentDiagnostics(1, 0, 0, 0, 0, 0, 0, 0, 0, neighbour_ages=((2, 0.1),)).encode()) == 56 + 6
+    assert len(AgentDiagnostics(1, 0, 0, 0, 0, 0, 0, 0, 0, neighbour_ages=((2, 0.1, 0.05),)).encode()) == 56 + 18
     assert len(WorldDiagnostics(0, 0, 1, 0, 0, 1, ((1, 2, 0.5, 0.1),)).encode()) == 37 + 20
     assert len(MISSION.encode()) == 21 + len("alpha") + len(MISSION.scenario_toml.encode())
 
@@ -72,7 +72,7 @@ STATE = AgentState(2, 5, 1.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, eta=(0.0,))
         (STATE.encode()[:-1], "body is 79 bytes, expected 80"),
         (STATE.encode() + b"\x00", "body is 81 bytes, expected 80"),
         (b"\x00" + STATE.encode()[1:], "bad magic"),
-        (STATE.encode()[:1] + b"\x02" + STATE.encode()[2:], "unsupported version 2"),
+        (STATE.encode()[:1] + b"\x01" + STATE.encode()[2:], "unsupported version 1"),
         (RobotPose(2, 0, 0, 0, 0, 0).encode(), "message type 2, expected 1"),
         (STATE.encode()[:3] + b"\x01" + STATE.encode()[4:], "reserved header byte"),
         (STATE.encode()[:18] + struct.pack("<d", math.nan) + STATE.encode()[26:], "must be finite"),
@@ -129,7 +129,7 @@ def test_random_bytes_only_ever_raise_protocol_error(raw: bytes) -> None:
 
 
 VALID = [STATE.encode(), RobotPose(1, 2, 3.0, 4, 5, 6, 7, 8).encode(), MISSION.encode(),
-         AgentDiagnostics(1, 2, 3, 4, 5, 6, 7, 8, 9, 1, ((2, 0.5), (3, -1.0))).encode(),
+         AgentDiagnostics(1, 2, 3, 4, 5, 6, 7, 8, 9, 1, ((2, 0.5, 0.25), (3, -1.0, -1.0))).encode(),
          WorldDiagnostics(1, 2, 3, 4, 5, 6, ((1, 2, 3.0, 4.0),)).encode()]
 
 

@@ -18,6 +18,7 @@ from zswarm.agent.law.closed_loop import limited_unicycle_rhs, point_mass_rhs, s
 from zswarm.agent.law.control import eta_rate, point_mass_velocity
 from zswarm.agent.law.kinematics import body_to_wheels, saturate_wheels, wheels_to_body
 from zswarm.agent.law.swarm import omega_sums, unicycle_swarm
+from zswarm.errors import ZswarmError
 from zswarm.scenarios.model import Scenario
 
 SAMPLE_DT = 0.01
@@ -87,7 +88,7 @@ def integrate_states(scenario: Scenario, robot_limits: bool = False, progress: b
             t_eval = np.unique(np.append(inside, t1))
             sol = solve_ivp(rhs, (t0, t1), x, method=METHOD, rtol=rtol, atol=atol, t_eval=t_eval)
             if not sol.success:
-                raise RuntimeError(f"integration of {scenario.name} failed at t = {sol.t[-1]:.4f}: {sol.message}")
+                raise ZswarmError(f"integration of {scenario.name} failed at t = {sol.t[-1]:.4f}: {sol.message}")
             nfev += sol.nfev
             keep = np.isin(sol.t, inside)
             out_t.append(sol.t[keep])

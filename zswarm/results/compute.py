@@ -15,6 +15,7 @@ from zswarm.analysis import figures
 from zswarm.analysis.disturbances import first_settle_time
 from zswarm.analysis.metrics import formation_errors, summarise
 from zswarm.analysis.outputs import write_scenario, write_summary, write_trajectory_csv
+from zswarm.errors import ZswarmError
 from zswarm.reference.integrate import sample_times
 from zswarm.reference.run import reference_summary
 from zswarm.scenarios.model import Scenario
@@ -47,7 +48,7 @@ def compute_results(out: Path, scenario: Scenario, poses: dict[int, list[tuple]]
     q, theta, vr = resample(poses, n, t)
     valid = ~np.isnan(q).any(axis=(1, 2)) & ~np.isnan(theta).any(axis=1)
     if not valid.any():
-        raise RuntimeError(f"no complete pose set was recorded for the {n} robots; see the logs in {out}/logs")
+        raise ZswarmError(f"no complete pose set was recorded for the {n} robots; see the logs in {out}/logs")
     t, q, theta, vr = t[valid], q[valid], theta[valid], vr[valid]
     eta = np.array([scenario.schedule.eta_at(scenario.eta0, scenario.gamma, float(x))[0] for x in t])
     eta = eta.reshape(len(t), -1)
