@@ -50,6 +50,7 @@ class LaunchOptions:
     view: bool = False  # the world's live window
     live_port: int | None = None  # the Foxglove live WebSocket on 127.0.0.1 (0: any free port)
     netns: str | None = None  # run each process in its own namespace of this prefix (deploy/netns.py)
+    router_port: int | None = None  # the embedded router's port on 127.0.0.1 (None: a free one)
     stop: threading.Event = field(default_factory=threading.Event)
 
 
@@ -78,7 +79,7 @@ class LaunchPlan:
             topo = Topology(options.netns, scenario.n_robots)
             port, host = ROUTER_PORT, topo.address("router")
         else:
-            port, host = free_port(), "127.0.0.1"
+            port, host = options.router_port or free_port(), "127.0.0.1"
         return cls(scenario, options, duration, agents, host, port, options.swarm or f"run{port}", topo)
 
     @property
@@ -121,7 +122,7 @@ class LaunchPlan:
 
     def world_command(self) -> list[str]:
         return self.place("world", zswarm_command(
-            "sim", str(self.scenario_file), "--mission", "--duration", f"{self.duration + 1.0}",
+            "sim", str(self.scenario_file), "--mission", "--duration", f"{self.duration + 1.0}", "--out", str(self.out),
             *self._client_args("world"), *(["--view"] if self.options.view else [])))
 
     def agent_command(self, robot_id: int) -> list[str]:

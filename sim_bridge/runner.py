@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import zenoh
@@ -28,6 +29,7 @@ from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.runtime.pacer import Pacer
 from zswarm.scenarios.model import Scenario
 from zswarm.sim_bridge.can_side import RobotCanPort
+from zswarm.sim_bridge.truth import TruthRecord
 from zswarm.sim_bridge.world import Robot, World
 
 log = logging.getLogger("zswarm.sim")
@@ -54,6 +56,7 @@ class SimOptions:
     start_epoch: float | None = None  # Unix time of mission t = 0; default: now
     swarm: str = "default"
     view: bool = False
+    out: Path | None = None  # folder of the world's ground-truth record (truth.csv); None: none
     stop: threading.Event = field(default_factory=threading.Event)
     hooks: SimHooks = field(default_factory=SimHooks)
 
@@ -92,6 +95,7 @@ class _Publisher:
         self.pose_pubs = [session.declare_publisher(keys.pose(r.id)) for r in world.robots]
         self.diag_pub = session.declare_publisher(keys.world_diag)
         self.seq = 0
+        self.truth: TruthRecord | None = None
 
     def poses(self) -> None:
         self.seq = next_seq(self.seq)
@@ -100,6 +104,8 @@ class _Publisher:
             v, r = robot.body_speeds()
             x, y, th = robot.pose
             pub.put(RobotPose(robot.id, self.seq, w.time, x, y, th, v, r).encode())
+        if self.truth is not None:
+            self.truth.write(w)
 
     def diagnostics(self, rtf: float, overruns: int) -> None:
         w = self.world
@@ -125,6 +131,8 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
         session = stack.enter_context(open_session(zenoh))
         publisher = _Publisher(session, KeySpace(options.swarm), world)
         stack.callback(publisher.close)
+        if options.out is not None:
+            publisher.truth = stack.enter_context(TruthRecord(options.out / "truth.csv"))
         view = None
         if options.view:
             from zswarm.sim_bridge.view import LiveView

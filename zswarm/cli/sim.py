@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from zswarm.cli.options import (
     add_can_arguments,
@@ -25,6 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start-epoch", type=float, default=None, help="Unix time of mission t = 0 (default: now)")
     add_swarm_argument(parser)
     parser.add_argument("--view", action="store_true", help="live window of robots and desired formation")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="folder for the world's ground-truth record (truth.csv: every pose it publishes)")
     parser.add_argument("--mission", action="store_true",
                         help="take the scenario and start epoch from the mission on Zenoh (waits for it)")
     add_can_arguments(parser)
@@ -45,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
     setup_logging(args)
     scenario = load_scenario(args.scenario)
     options = SimOptions(rate=args.rate, pose_rate=args.pose_rate, duration=args.duration,
-                         start_epoch=args.start_epoch, swarm=args.swarm, view=args.view, stop=stop_on_signals())
+                         start_epoch=args.start_epoch, swarm=args.swarm, view=args.view, out=args.out,
+                         stop=stop_on_signals())
     zenoh = zenoh_settings(args)
     if args.mission and options.start_epoch is None:
         taken = await_mission(zenoh, args.swarm, options.stop)
