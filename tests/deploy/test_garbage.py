@@ -11,6 +11,7 @@ under 0.05 m, outside only what the machine itself did (world loop stalls it mea
 
 from __future__ import annotations
 
+import contextlib
 import struct
 import threading
 import time
@@ -24,6 +25,7 @@ from zswarm.analysis.metrics import formation_errors
 from zswarm.deploy.launcher import launch
 from zswarm.deploy.plan import LaunchOptions
 from zswarm.deploy.processes import free_port
+from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import RobotPose
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
@@ -59,10 +61,8 @@ class Fuzzer:
             if len(copies) > 64:
                 del copies[: len(copies) - 64]
         if "/robot/" in key:
-            try:
+            with contextlib.suppress(ProtocolError):  # garbage of ours comes back too
                 self.latest_stamp = max(self.latest_stamp, RobotPose.decode(payload).stamp)
-            except Exception:  # our own garbage comes back too
-                pass
 
     def mutate(self, raw: bytes, copies: list[bytes]) -> bytes:
         rng, data = self.rng, bytearray(raw)
