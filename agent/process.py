@@ -17,6 +17,7 @@ from collections import Counter
 from collections.abc import Iterable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
+from typing import Any
 
 import can
 import zenoh
@@ -90,7 +91,17 @@ class AgentProcess:
         self._alive: dict[int, bool] = {}  # liveliness seen so far, replayed into a rebuilt core
         self.limited = RateLimitedLog()
         self.frames_sent = 0
+        self.states_sent = 0
+        self.ticks = self.missed = 0
+        self.stalls: list[list[float]] = []  # [mission time, lateness] of every loop stall over 0.1 s
         self.last_output: TickOutput | None = None
+
+    def summary(self) -> dict[str, Any]:
+        """What the agent prints as its last line (JSON): its own counts, which no network can alter."""
+        running = self.gate.running
+        return {"robot": self.options.robot_id, "mission": None if running is None else running.mission_seq,
+                "ticks": self.ticks, "missed": self.missed, "stalls": self.stalls, "states_sent": self.states_sent,
+                "frames_sent": self.frames_sent, "dropped": dict(sorted(self.dropped.items()))}
 
     # --- callbacks (zenoh threads) ------------------------------------------------------------
 
@@ -254,6 +265,7 @@ class AgentProcess:
         monitor = AxisMonitor(drive, now, opts.heartbeat_timeout)
         self._send(bus, [f for a in (drive.right, drive.left) for f in enable_frames(a.node_id, clear=True)])
         pacer = Pacer(1.0 / opts.settings.rate)
+        loop_start = now
         stats = _TickStats(opts.robot_id, now, opts.diag_period, opts.log_period)
         watch = _Transitions(opts.robot_id, opts.heartbeat_timeout)
         while not opts.stop.is_set():
@@ -275,6 +287,7 @@ class AgentProcess:
             unreachable = monitor.unreachable(now)
             if out.state is not None:
                 state_pub.put(out.state.encode())
+                self.states_sent += 1
             watch.update(out, unreachable)
             stats.tick(time.perf_counter() - work_start)
             if now >= stats.next_diag:
@@ -282,6 +295,7 @@ class AgentProcess:
             pacer.wait()
         self.missed = pacer.overruns
         self.ticks = stats.ticks
+        self.stalls = [[loop_start + since, late] for since, late in pacer.stalls[:1000]]
 
 
 class _Transitions:

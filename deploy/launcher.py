@@ -28,7 +28,7 @@ from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.recording.recorder import Recorder
-from zswarm.results.compute import compute_results, read_world_summary
+from zswarm.results.compute import compute_results, read_exit_summary
 from zswarm.scenarios.loader import scenario_to_toml
 from zswarm.scenarios.model import Scenario
 
@@ -155,17 +155,29 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
                            _run_facts(plan, sup, recorder, capture), reference=options.reference)
 
 
+def _agent_counts(own: dict[str, Any] | None, recorder: Recorder, rid: int) -> dict[str, Any]:
+    """An agent's ticks, missed ticks and drops: its own exit summary when it printed one (a killed agent did
+    not), else its last diagnostics as the recorder received them."""
+    if own is None:
+        return {**recorder.agent_counts(rid), "source": "diagnostics"}
+    return {"missed_ticks": own["missed"], "ticks": own["ticks"], "dropped_messages": sum(own["dropped"].values()),
+            "dropped": own["dropped"], "states_sent": own["states_sent"], "stalls": len(own["stalls"]),
+            "source": "exit summary"}
+
+
 def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: Capture) -> dict[str, Any]:
     """What the summary reports besides the poses: the world's own summary, the agents, the children, the run."""
-    world_summary = read_world_summary(plan.logs / "world.log")
+    world_summary = read_exit_summary(plan.logs / "world.log")
+    agent_summaries = {rid: read_exit_summary(plan.logs / f"agent{rid}.log") for rid in sup.agents}
     ws = world_summary or {}
     return {
         "contacts": ws.get("contacts") if world_summary else None,
         "wall_touches": ws.get("wall_touches") if world_summary else None,
         "world": {k: ws.get(k) for k in ("real_time_factor", "overruns", "steps", "max_lateness")}
         if world_summary else None,
-        "disturbances": disturbances.collect(world_summary, recorder.failsafe, plan.scenario.robot.watchdog_timeout),
-        "agents": {str(rid): {"exit_codes": c.exit_codes, **recorder.agent_counts(rid)}
+        "disturbances": disturbances.collect(world_summary, agent_summaries),
+        "reactions": disturbances.reactions(world_summary, recorder.failsafe, plan.scenario.robot.watchdog_timeout),
+        "agents": {str(rid): {"exit_codes": c.exit_codes, **_agent_counts(agent_summaries[rid], recorder, rid)}
                    for rid, c in sup.agents.items()},
         "exit_codes": {"router": sup.router.exit_codes, "world": sup.world.exit_codes,
                        **{f"agent{rid}": c.exit_codes for rid, c in sup.agents.items()}},

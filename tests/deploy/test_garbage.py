@@ -151,8 +151,7 @@ def test_garbage_on_every_key_moves_no_robot(tmp_path, seed: int) -> None:
     t, e = _truth_errors(scenario, tmp_path)
     keep = t <= DURATION  # the world runs a second longer than the agents, which stop their wheels at the end
     t, e = t[keep], e[keep]
-    stalls = [d for d in summary["disturbances"] if d["what"].startswith("world frozen")]
-    j = judge(t, e, stalls, after=ATTACK_FROM, bound=0.05)
+    j = judge(t, e, summary["disturbances"], after=ATTACK_FROM, bound=0.05)  # machine evidence only
     assert j.undisturbed_time > 6.0, f"the machine disturbed the window: {j}"
     print(f"seed {seed}: {j}; puts {sum(fuzzer.puts.values())}")
     assert j.max_error < 0.05, f"seed {seed}: {j}"

@@ -2,8 +2,12 @@
 
 Each run is short (the suite stays under ten minutes); tolerances are stated where they are used.
 This machine freezes whole processes now and then (up to ~0.3 s, longer than the 0.2 s watchdog and pose
-timeouts); a run reports each such disturbance, the formation criteria are judged outside them, and the
-formation must come back within ``RECOVERY_TIME`` after every one.
+timeouts). Only machine evidence excuses a window: a world or agent loop that did not run for over 0.1 s,
+measured by that process on its monotonic clock (``disturbances``); the system's own reactions (fail-safe
+episodes, watchdog trips) never do. The formation criteria are judged outside the disturbances, the
+formation must come back within ``RECOVERY_TIME`` after every one, and every agent must keep time (missed
+ticks at most ``MAX_MISSED``). A run too disturbed to judge is run once more, said in a warning with the
+reason; a second one fails the test.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from zswarm.deploy.plan import Fault, LaunchOptions
 from zswarm.scenarios.loader import load_scenario
 
 SETTLE_TOLERANCE = 1.0  # s: a networked settle time within this of the limited reference's
+MAX_MISSED = 0.05  # of an agent's ticks: a stuck agent misses nearly all, a slow machine a few per cent
 
 
 def _errors(out):
@@ -41,19 +46,31 @@ def _run(tmp_path_factory, name: str, duration: float, faults=(), judged_after: 
          transient: bool = False):
     """One launch, run once more if the machine disturbed it too much to judge: less than 1 s from
     ``judged_after`` on undisturbed, or (``transient``) a disturbance during the initial convergence.
-    What the second run shows is then judged, whatever it is."""
+    The rerun is said in a warning; a second run too disturbed to judge fails."""
     scenario = load_scenario(name)
     for attempt in range(2):
         out = tmp_path_factory.mktemp(name)
         summary = launch(scenario, LaunchOptions(out=out, duration=duration, faults=list(faults), progress=False))
-        if judged_after is None or attempt == 1:
+        _agents_kept_time(summary)
+        if judged_after is None:
             break
         t, e = _errors(out)
         j = judge(t, e, summary["disturbances"], after=judged_after, bound=0.05)
-        if j.undisturbed_time >= 1.0 and not (transient and _transient_disturbed(summary)):
+        early = _transient_disturbed(summary) if transient else []
+        if j.undisturbed_time >= 1.0 and not early:
             break
-        print(f"{name}: too disturbed to judge, running again: {j}")
+        reason = f"{name}: the machine disturbed the run too much to judge ({describe(early) if early else j})"
+        if attempt == 1:
+            pytest.fail(f"{reason}, twice in a row")
+        warnings.warn(f"{reason}: running it again", stacklevel=1)
     return scenario, summary, out
+
+
+def _agents_kept_time(summary) -> None:
+    """Every agent missed at most MAX_MISSED of its ticks (its own count, from its exit summary)."""
+    for rid, a in summary["agents"].items():
+        assert a["ticks"], f"agent {rid} reported no ticks: {a}"
+        assert a["missed_ticks"] <= MAX_MISSED * a["ticks"], f"agent {rid} missed {a['missed_ticks']} of {a['ticks']}"
 
 
 def _holds_formation(t, e, summary, after: float, bound: float = 0.05) -> Judgement:
@@ -80,16 +97,13 @@ def test_paper_unicycle_with_four_agent_processes_converges_like_the_limited_ref
     ref = s["comparison"]["settle_time"]["reference"]
     assert j.settle_time is not None, str(j)
     assert s["settle_time_undisturbed"] == j.settle_time  # what the run reports is what is judged
-    early = _transient_disturbed(s)
-    if early:  # twice in a row the machine froze while the formation converged: say so, loudly
-        warnings.warn(f"settle time {j.settle_time:.2f} s not compared with the reference's {ref:.2f} s: "
-                      f"{describe(early)}", stacklevel=1)
-    else:
-        assert abs(j.settle_time - ref) < SETTLE_TOLERANCE, str(j)
+    assert not _transient_disturbed(s)  # (_run reran or failed a run disturbed while converging)
+    assert abs(j.settle_time - ref) < SETTLE_TOLERANCE, str(j)
     assert all(codes == [0] for codes in s["exit_codes"].values()), s["exit_codes"]
     assert s["crashes"] == []
     assert set(s["agents"]) == {"1", "2", "3", "4"}
-    assert all(a["ticks"] and a["ticks"] > 400 for a in s["agents"].values())
+    assert all(a["ticks"] and a["ticks"] > 400 and a["source"] == "exit summary" for a in s["agents"].values())
+    assert all(a["dropped_messages"] == 0 for a in s["agents"].values()), s["agents"]  # no false refusals
 
 
 def test_the_run_leaves_the_reference_files_and_figures(paper_run) -> None:

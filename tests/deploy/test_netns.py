@@ -44,6 +44,8 @@ def test_paper_unicycle_converges_across_namespaces(tmp_path) -> None:
     j = judge(d[:, 0], d[:, 1], summary["disturbances"], after=8.0, bound=0.05)  # see test_launch.py
     assert j.undisturbed_time >= 1.0 and j.max_error < 0.05 and j.worst_recovery <= RECOVERY_TIME, str(j)
     assert summary["contacts"] == [] and summary["crashes"] == []
+    for rid, a in summary["agents"].items():  # every agent kept time (as in test_launch.py: at most 5 % missed)
+        assert a["ticks"] and a["missed_ticks"] <= 0.05 * a["ticks"], (rid, a)
     assert summary["zenoh"]["router"] == topo.router_endpoint
     assert bridged > 1000  # the processes really talked across the bridge, host to host
 

@@ -37,6 +37,8 @@ def recorded(tmp_path_factory):
     out = tmp_path_factory.mktemp("recorded")
     summary = launch(load_scenario("square-constant"),
                      LaunchOptions(out=out, duration=4.0, progress=False, reference=False, record=True))
+    for rid, a in summary["agents"].items():  # every agent kept time (as in test_launch.py: at most 5 % missed)
+        assert a["ticks"] and a["missed_ticks"] <= 0.05 * a["ticks"], (rid, a)
     return out, summary
 
 DBC_FILE = str(resources.files("zswarm.protocol") / DBC_NAME)  # the package data file itself

@@ -1,5 +1,11 @@
-"""What disturbed a run from outside the law: the machine froze the world, an axis watchdog expired,
-an agent went fail-safe. Each is reported in ``summary.json`` (``disturbances``) with its mission times.
+"""What disturbed a run from outside the law, told apart from how the system reacted.
+
+- ``disturbances`` are *machine evidence* only: a loop that did not run for longer than its stall
+  threshold (0.1 s), measured by that process against its own monotonic clock -- the world's physics
+  loop, or an agent's control loop. The machine (or the OS) froze it; the law cannot be blamed.
+- ``reactions`` are what the system did about something: an agent's fail-safe episodes, an axis
+  watchdog expiring. They are reported with their mission times, but they never excuse a window of a
+  judgement: an agent bug produces them as well as a frozen machine does.
 
 The formation law is only asked to hold the formation while its real-time assumptions hold. After a
 disturbance the law pulls the formation back by itself; ``undisturbed`` marks the samples outside every
@@ -15,28 +21,35 @@ from typing import Any
 import numpy as np
 
 RECOVERY_TIME = 1.5  # s after a disturbance ends: the paper-unicycle law settles from rest in about 2.5 s
-# A world frozen this long (three quarters of the default 0.2 s pose and watchdog timeouts) has had the
-# agents steering on poses that old; shorter stalls are within the loop's tolerance and only listed in
-# the world's own summary (``world.stalls``, every one over 0.1 s).
-STALL_DISTURBANCE = 0.15  # s
 
 
-def collect(world: Mapping[str, Any] | None, failsafe: Mapping[int, Sequence[Sequence[float]]],
-            watchdog_timeout: float) -> list[dict[str, Any]]:
-    """Disturbances from the world's summary (stalls, watchdog trips) and the agents' fail-safe episodes."""
+def _starts_after_zero(items: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    # before the mission starts nothing moves: what happens while waiting disturbs nothing
+    return sorted((d for d in items if d["to"] >= 0.0), key=lambda d: (d["from"], d["what"]))
+
+
+def collect(world: Mapping[str, Any] | None, agents: Mapping[int, Mapping[str, Any] | None]) -> list[dict[str, Any]]:
+    """Machine evidence: the world's and each agent's loop stalls, from their own exit summaries."""
     out: list[dict[str, Any]] = []
     for start, late in (world or {}).get("stalls", []):
-        if late < STALL_DISTURBANCE:
-            continue
         out.append({"from": start, "to": start + late, "what": f"world frozen for {late:.2f} s"})
+    for rid, summary in agents.items():
+        for start, late in (summary or {}).get("stalls", []):
+            out.append({"from": start, "to": start + late, "what": f"agent {rid} frozen for {late:.2f} s"})
+    return _starts_after_zero(out)
+
+
+def reactions(world: Mapping[str, Any] | None, failsafe: Mapping[int, Sequence[Sequence[float]]],
+              watchdog_timeout: float) -> list[dict[str, Any]]:
+    """The system's own reactions: axis watchdog expiries (the world's summary) and agents' fail-safe episodes."""
+    out: list[dict[str, Any]] = []
     for rid, trips in (world or {}).get("watchdog_trips", {}).items():
         for t in trips:  # the last command arrived one timeout before the trip
             out.append({"from": t - watchdog_timeout, "to": t, "what": f"robot {rid}: axis watchdog expired"})
     for rid, episodes in failsafe.items():
         for a, b in episodes:
-            out.append({"from": a, "to": b, "what": f"agent {rid}: fail-safe, no pose of its own"})
-    # before the mission starts nothing moves: agents waiting for their first pose are not disturbed
-    return sorted((d for d in out if d["to"] >= 0.0), key=lambda d: (d["from"], d["what"]))
+            out.append({"from": a, "to": b, "what": f"agent {rid}: fail-safe"})
+    return _starts_after_zero(out)
 
 
 def undisturbed(t: np.ndarray, disturbances: Sequence[Mapping[str, Any]],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 
 from zswarm.cli.options import (
     add_can_arguments,
@@ -48,4 +49,6 @@ def run(args: argparse.Namespace) -> int:
     options = AgentOptions(robot_id=args.id, swarm=args.swarm, start_epoch=args.start_epoch, settings=settings,
                            duration=args.duration, stop=stop_on_signals())
     agent = AgentProcess(load_scenario(args.scenario), options, can_config(args), zenoh_settings(args))
-    return agent.run()
+    code = agent.run()
+    print(json.dumps(agent.summary()), flush=True)  # the launcher reads the agent's own counts from this line
+    return code

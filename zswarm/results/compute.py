@@ -98,8 +98,8 @@ def compute_results(out: Path, scenario: Scenario, poses: dict[int, list[tuple]]
     return summary
 
 
-def read_world_summary(log_path: Path) -> dict[str, Any] | None:
-    """The world prints one JSON line at its clean exit: the last parseable one in its log."""
+def read_exit_summary(log_path: Path) -> dict[str, Any] | None:
+    """The world and each agent print one JSON line at a clean exit: the last parseable one in the log."""
     try:
         lines = log_path.read_text(encoding="utf-8", errors="replace").splitlines()
     except OSError:

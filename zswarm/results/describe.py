@@ -27,6 +27,9 @@ def describe_launch(summary: dict[str, Any], out: Path) -> str:
     ]
     if summary.get("disturbances"):
         lines.append(f"  {disturbances.describe(summary['disturbances'])}")
+    if summary.get("reactions"):
+        said = disturbances.describe(summary["reactions"]).replace("disturbance(s)", "event(s)")
+        lines.append(f"  the system's reactions: {said}")
     if summary.get("recovered_from"):
         lines.append(f"  recovered from {summary['recovered_from']} (the run did not end cleanly)")
     if summary.get("crashes"):

@@ -20,8 +20,8 @@ from zswarm.recording.recorder import Recorder
 from zswarm.results.compute import compute_results
 from zswarm.scenarios.loader import load_scenario
 
-LAUNCH_ONLY = ("contacts", "wall_touches", "world", "disturbances", "agents", "exit_codes", "crashes", "events",
-               "interrupted", "zenoh", "can", "recording", "end_time")
+LAUNCH_ONLY = ("contacts", "wall_touches", "world", "disturbances", "reactions", "agents", "exit_codes", "crashes",
+               "events", "interrupted", "zenoh", "can", "recording", "end_time")
 
 
 def _from_mcap(path: Path) -> tuple[dict[int, list[tuple[float, ...]]], dict[str, Any]]:
