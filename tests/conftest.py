@@ -47,3 +47,17 @@ def random_positions(rng: np.random.Generator, n: int, spread: float = 2.0, min_
 def positions_sampler():
     """The random non-colliding position sampler, as a fixture (tests import no helper modules)."""
     return random_positions
+
+
+def _free_udp_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture
+def udp_channel():
+    """A ``zswarm_udp`` channel no other test (or concurrent run) draws: a UDP port the kernel picked as free."""
+    return lambda: f"239.74.163.1:{_free_udp_port()}"

@@ -137,39 +137,50 @@ def test_losing_its_own_pose_stops_the_wheels_then_resumes(rig) -> None:
     assert not rig.states[-1].flags & FLAG_FAILSAFE
 
 
+def _wait_for(condition, timeout: float = 20.0, poll: float = 0.02) -> bool:
+    """Wait until ``condition()`` holds (True) or ``timeout`` s pass (False): what a test means, not a guess."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(poll)
+    return True
+
+
 def _wait_until_ticking(rig) -> None:
     """The agent starts slowly on a loaded machine; ticking means its subscribers are declared."""
-    deadline = time.monotonic() + 20
-    while not rig.states and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.3)
+    assert _wait_for(lambda: len(rig.states) >= 3), "the agent never ticked"
 
 
 def test_garbage_on_every_subscribed_key_is_counted_and_survived(rig) -> None:
     _wait_until_ticking(rig)
+    d = rig.agent.dropped
+    # the mission key carries nothing here: wait until the hub knows the agent's subscriber to it
+    mission_pub = rig.hub.declare_publisher(rig.keys.mission)
+    assert _wait_for(lambda: mission_pub.matching_status.matching), "the agent's mission subscriber never matched"
+    base = dict(d)
     good = AgentState(3, 1, 0.0, 0, 0, 0, 0, 0, 0, 0, (0.0,)).encode()
-    for payload in [b"", b"garbage", b"\x5a\x01\x01\x00" + bytes(10)]:
+    for payload in [b"", b"garbage", b"\x5a\x02\x01\x00" + bytes(10)]:
         rig.hub.put(rig.keys.pose(1), payload)
         rig.hub.put(rig.keys.state(2), payload)
-        rig.hub.put(rig.keys.mission, payload)
+        mission_pub.put(payload)
     rig.hub.put(rig.keys.state(2), good)  # robot 3's state on robot 2's key
     rig.hub.put(rig.keys.pose(1), RobotPose(2, 1, 0.0, 0, 0, 0).encode())  # robot 2's pose on robot 1's key
     rig.hub.put(f"zswarm/{rig.keys.swarm}/agent/x/state", good)  # a key that names no robot
     token = rig.hub.liveliness().declare_token(f"zswarm/{rig.keys.swarm}/agent/zero/alive")
-    time.sleep(0.6)
+    expected = {"pose": 4, "state": 5, "mission": 3}
+    assert _wait_for(lambda: all(d[k] - base.get(k, 0) >= n for k, n in expected.items()) and d["alive"] >= 1)
     token.undeclare()
     n = len(rig.states)
-    time.sleep(0.4)
-    assert len(rig.states) > n + 10  # still ticking at 50 Hz
-    d = rig.agent.dropped
-    assert d["pose"] == 4 and d["state"] == 5 and d["mission"] == 3 and d["alive"] >= 1
+    assert _wait_for(lambda: len(rig.states) > n + 10)  # still ticking at 50 Hz
+    assert {k: d[k] - base.get(k, 0) for k in expected} == expected
 
 
-def test_sigterm_stops_the_wheels_and_exits_cleanly() -> None:
+def test_sigterm_stops_the_wheels_and_exits_cleanly(udp_channel) -> None:
     port = free_port()
     keys = KeySpace(f"sigterm{port}")
     epoch = time.time() - 5.0
-    channel = str(port % 500 + 1000)
+    channel = udp_channel()
     bus = open_bus(CanConfig("zswarm_udp", channel), 1)
     with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))) as hub:
         feeder = Feeder(hub, keys, epoch)

@@ -55,8 +55,9 @@ def test_socketcan_without_kernel_support_says_so_and_names_the_alternatives() -
 class TestBackToBack:
     """The same exchange on every interface this machine has (python-can's back2back habit)."""
 
-    def test_frames_cross_between_two_buses(self, interface: str) -> None:
-        config = CanConfig(interface, "vcan0" if interface == "socketcan" else f"{os.getpid() % 500 + 100}")
+    def test_frames_cross_between_two_buses(self, interface: str, udp_channel) -> None:
+        channel = {"socketcan": "vcan0", "zswarm_udp": udp_channel(), "virtual": f"b2b{os.getpid()}"}[interface]
+        config = CanConfig(interface, channel)
         a, b = open_bus(config, 1), open_bus(config, 1)
         try:
             frames = [SetInputVel(1, v / 4, 0.0) for v in range(-8, 9)]
@@ -70,8 +71,9 @@ class TestBackToBack:
             b.shutdown()
 
 
-def test_robots_have_separate_buses() -> None:
-    config = CanConfig("zswarm_udp", None)
+def test_robots_have_separate_buses(udp_channel) -> None:
+    port = udp_channel().rpartition(":")[2]
+    config = CanConfig("zswarm_udp", f"239.74.163.{{id}}:{port}")  # the launcher's template: a group per robot
     a, b = open_bus(config, 201), open_bus(config, 202)
     try:
         a.send(to_message(SetInputVel(0, 1.0)))
@@ -81,8 +83,8 @@ def test_robots_have_separate_buses() -> None:
         b.shutdown()
 
 
-def test_malformed_datagrams_are_counted_and_dropped() -> None:
-    bus = can.Bus(interface="zswarm_udp", channel="203")
+def test_malformed_datagrams_are_counted_and_dropped(udp_channel) -> None:
+    bus = can.Bus(interface="zswarm_udp", channel=udp_channel())
     try:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton("127.0.0.1"))
@@ -135,9 +137,9 @@ def _sniff(stop: threading.Event, seen: dict[str, int], port: int) -> None:
         s.close()
 
 
-def test_two_processes_exchange_frames_and_nothing_leaves_the_machine() -> None:
-    channel = str(os.getpid() % 500 + 700)
-    port = 47400 + int(channel)
+def test_two_processes_exchange_frames_and_nothing_leaves_the_machine(udp_channel) -> None:
+    channel = udp_channel()
+    port = int(channel.rpartition(":")[2])
     seen: dict[str, int] = {}
     stop = threading.Event()
     sniffer = None
@@ -176,8 +178,8 @@ def _lateness_of_stamp(a: can.BusABC, b: can.BusABC, late: float) -> float:
     return abs(msg.timestamp - sent)
 
 
-def test_zswarm_udp_stamps_frames_when_they_reach_the_host_not_when_they_are_read() -> None:
-    config = CanConfig("zswarm_udp", str(os.getpid() % 500 + 1600))
+def test_zswarm_udp_stamps_frames_when_they_reach_the_host_not_when_they_are_read(udp_channel) -> None:
+    config = CanConfig("zswarm_udp", udp_channel())
     a, b = open_bus(config, 1), open_bus(config, 1)
     try:
         # Linux turns receive timestamping on for the whole host from a deferred work item when the

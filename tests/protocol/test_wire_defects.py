@@ -56,9 +56,10 @@ def test_a_datagram_whose_dlc_disagrees_with_its_data_is_refused() -> None:
     assert decode_datagram(good)[1].dlc == 3
 
 
-def test_a_receive_error_is_counted_not_mistaken_for_silence() -> None:
-    bus = can.Bus(interface="zswarm_udp", channel="233")
-    sender = can.Bus(interface="zswarm_udp", channel="233")
+def test_a_receive_error_is_counted_not_mistaken_for_silence(udp_channel) -> None:
+    channel = udp_channel()
+    bus = can.Bus(interface="zswarm_udp", channel=channel)
+    sender = can.Bus(interface="zswarm_udp", channel=channel)
     real = bus._sock
     try:
         sender.send(can.Message(arbitration_id=0x2D, data=bytes(8), is_extended_id=False))  # something to read

@@ -53,8 +53,7 @@ def test_a_late_process_gets_the_current_mission(tmp_path) -> None:
                                   "scouting": {"multicast": {"enabled": False}}}))
     with open_session(ZenohSettings(config_file=config)) as holder:
         server = MissionServer(holder, keys, Mission(1.7e9, 1, toml, keys.swarm))
-        server.update(Mission(1.7e9 + 5, 2, toml, keys.swarm))
-        time.sleep(0.2)  # the late process starts after both puts
+        server.update(Mission(1.7e9 + 5, 2, toml, keys.swarm))  # the late process starts after both puts
         with open_session(ZenohSettings(mode="peer", connect=(f"tcp/127.0.0.1:{port}",))) as late:
             result = None
             for _ in range(20):

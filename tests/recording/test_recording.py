@@ -127,12 +127,18 @@ def test_replay_republishes_the_recording_on_zenoh(recorded) -> None:
     with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))) as listener:
         listener.declare_subscriber(keys.wildcard("pose"), count)
         with open_session(ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",))) as talker:
-            time.sleep(0.3)
+            probe = talker.declare_publisher(keys.pose(1))  # wait until the listener's subscriber is known here
+            deadline = time.monotonic() + 10
+            while not probe.matching_status.matching and time.monotonic() < deadline:
+                time.sleep(0.02)
             start = time.monotonic()
             n = replay(out / "recording.mcap", talker, speed=8.0, swarm="replayed")
             elapsed = time.monotonic() - start
-        time.sleep(0.5)
-    expected = summary["recording"]["messages"]
+        expected = summary["recording"]["messages"]
+        total = sum(expected[f"/robot{i}/pose_raw"] for i in range(1, 5))
+        deadline = time.monotonic() + 10
+        while sum(got.values()) < total and time.monotonic() < deadline:  # until every pose has arrived
+            time.sleep(0.02)
     assert n == sum(expected.values())
     assert dict(got) == {i: expected[f"/robot{i}/pose_raw"] for i in range(1, 5)}
     assert elapsed > 0.5  # paced (about 8 s of recording at 8x), not dumped at once

@@ -109,7 +109,7 @@ def test_poses_go_out_over_zenoh_and_can_commands_drive_the_robots(virtual_can) 
             feed.start()
             runner.join(20)
             options.stop.set()
-            time.sleep(0.2)
+            feed.join(2)  # the feeder sees the stop before its bus is shut down
     finally:
         ctrl.shutdown()
     assert result["mission_time"] >= 1.3
