@@ -14,7 +14,7 @@ import math
 import threading
 import time
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from typing import Any
@@ -112,30 +112,31 @@ class AgentProcess:
     def _mission_time(self) -> float | None:
         return None if self.start_epoch is None else time.time() - self.start_epoch
 
-    def _on_pose(self, sample: zenoh.Sample) -> None:
+    def _take(self, kind: str, decode: Callable[[], Any], accept: Callable[[Any, float | None], str | None]) -> None:
+        """Decode a sample (malformed: counted as ``kind``), then offer it to the core under the lock (refused as
+        implausible: counted as ``implausible-<kind>``). ``decode`` returning None means: not for us, ignore."""
         try:
-            pose = RobotPose.decode(sample.payload.to_bytes(), robot_id=self.options.robot_id)
+            msg = decode()
         except ProtocolError as err:
-            self._drop("pose", err)
+            self._drop(kind, err)
+            return
+        if msg is None:
             return
         with self.lock:
-            refused = self.core.on_pose(pose, self._mission_time())
+            refused = accept(msg, self._mission_time())
         if refused is not None:
-            self._drop("implausible-pose", refused)
+            self._drop(f"implausible-{kind}", refused)
+
+    def _on_pose(self, sample: zenoh.Sample) -> None:
+        self._take("pose", lambda: RobotPose.decode(sample.payload.to_bytes(), robot_id=self.options.robot_id),
+                   lambda pose, now: self.core.on_pose(pose, now))
 
     def _on_state(self, sample: zenoh.Sample) -> None:
-        try:
+        def decode() -> AgentState | None:
             rid = self.keys.robot_id_of(str(sample.key_expr), "state")
-            if rid == self.options.robot_id:
-                return
-            state = AgentState.decode(sample.payload.to_bytes(), robot_id=rid)
-        except ProtocolError as err:
-            self._drop("state", err)
-            return
-        with self.lock:
-            refused = self.core.on_state(state, self._mission_time())
-        if refused is not None:
-            self._drop("implausible-state", refused)
+            return None if rid == self.options.robot_id else AgentState.decode(sample.payload.to_bytes(), robot_id=rid)
+
+        self._take("state", decode, lambda state, now: self.core.on_state(state, now))
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         try:
