@@ -90,6 +90,7 @@ class AgentProcess:
         self.start_epoch = options.start_epoch
         self._alive: dict[int, bool] = {}  # liveliness seen so far, replayed into a rebuilt core
         self.limited = RateLimitedLog()
+        self.bus: can.BusABC | None = None
         self.frames_sent = 0
         self.states_sent = 0
         self.ticks = self.missed = 0
@@ -101,7 +102,9 @@ class AgentProcess:
         running = self.gate.running
         return {"robot": self.options.robot_id, "mission": None if running is None else running.mission_seq,
                 "ticks": self.ticks, "missed": self.missed, "stalls": self.stalls, "states_sent": self.states_sent,
-                "frames_sent": self.frames_sent, "dropped": dict(sorted(self.dropped.items()))}
+                "frames_sent": self.frames_sent, "dropped": dict(sorted(self.dropped.items())),
+                "can_receive_errors": getattr(self.bus, "receive_errors", 0),
+                "can_malformed": getattr(self.bus, "dropped", 0)}
 
     # --- callbacks (zenoh threads) ------------------------------------------------------------
 
@@ -211,7 +214,7 @@ class AgentProcess:
         opts, keys = self.options, self.keys
         rid = opts.robot_id
         with ExitStack() as stack:
-            bus = open_bus(self.can_config, rid)
+            bus = self.bus = open_bus(self.can_config, rid)
             stack.callback(bus.shutdown)
             session = stack.enter_context(open_session(self.zenoh_settings))
             token = session.liveliness().declare_token(keys.alive(rid))

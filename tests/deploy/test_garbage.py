@@ -147,6 +147,9 @@ def test_garbage_on_every_key_moves_no_robot(tmp_path, seed: int) -> None:
     assert sum(fuzzer.puts.values()) >= PUTS and len(fuzzer.puts) >= 14
     assert all(codes == [0] for codes in summary["exit_codes"].values()), summary["exit_codes"]
     assert summary["crashes"] == []
+    for rid, a in summary["agents"].items():  # every agent kept time under the load (at most 5 % missed)
+        assert a["source"] == "exit summary" and a["missed_ticks"] <= 0.05 * a["ticks"], (rid, a)
+        assert a["dropped"].get("implausible-pose", 0) > 0, (rid, a)  # garbage reached it and was refused
     assert summary["contacts"] == []  # from the world's own summary, not from the network
     t, e = _truth_errors(scenario, tmp_path)
     keep = t <= DURATION  # the world runs a second longer than the agents, which stop their wheels at the end
