@@ -19,13 +19,12 @@ import numpy as np
 from zswarm.agent.law.control import UnicycleCommand, unicycle_command, wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
+from zswarm.agent.modes import ALPHA_DOT_MODES
 from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable, View
 from zswarm.agent.plausibility import Limits
 from zswarm.errors import ScenarioError
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose, next_seq
 from zswarm.scenarios.model import Scenario
-
-ALPHA_DOT_MODES = ("analytic", "numerical")
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from typing import Any
@@ -76,7 +77,7 @@ class Supervision:
                 child.start()
                 self.event(f"t={now:.2f}: restarted agent {fault.robot_id}")
 
-    def check_children(self, now: float, write: Any) -> bool:
+    def check_children(self, now: float, write: Callable[[str], None]) -> bool:
         """Report children that exited unexpectedly; False when the run cannot go on (world or router gone)."""
         for child in [self.world, *self.agents.values()]:
             if child.running or child.reported:

@@ -19,7 +19,6 @@ import threading
 import time
 from collections.abc import Iterable
 from pathlib import Path
-from types import TracebackType
 from typing import Any
 
 import zenoh
@@ -28,6 +27,7 @@ from zswarm.deploy.processes import Child, stop_in_order
 from zswarm.errors import ZswarmError
 from zswarm.protocol.canbus import CanConfig
 from zswarm.protocol.keys import KeySpace
+from zswarm.runtime.closing import Closing
 
 
 def wait_for_port(port: int, timeout: float, host: str = "127.0.0.1") -> bool:
@@ -97,7 +97,7 @@ def wait_until_ready(session: zenoh.Session, keys: KeySpace, expected: dict[str,
         stop.wait(0.1)
 
 
-class Capture:
+class Capture(Closing):
     """The optional recordings of a launch: the Foxglove bridge (MCAP and/or live WebSocket) and the CAN log.
 
     Entered before the mission goes out: the bridge takes the mission's start epoch from the mission itself.
@@ -126,8 +126,7 @@ class Capture:
             self.can_log = CanRecording(self.out / "can.log", self.can, self.robot_ids)
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def close(self) -> None:
         try:
             if self.bridge is not None:
                 self.bridge.close()

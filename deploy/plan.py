@@ -11,6 +11,7 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from zswarm.deploy.netns import ROUTER_PORT, Topology
 from zswarm.deploy.processes import free_port, zswarm_command
 from zswarm.errors import ZswarmError
 from zswarm.protocol.keys import KeySpace
@@ -63,7 +64,7 @@ class LaunchPlan:
     router_host: str
     port: int
     swarm: str
-    netns: object | None  # a deploy.netns.Topology, or None on loopback
+    netns: Topology | None  # the namespaces of --netns, or None on loopback
 
     @classmethod
     def make(cls, scenario: Scenario, options: LaunchOptions) -> LaunchPlan:
@@ -74,8 +75,6 @@ class LaunchPlan:
                 raise ZswarmError(f"--agents names robot {a}, the scenario has 1..{scenario.n_robots}")
         topo = None
         if options.netns:
-            from zswarm.deploy.netns import ROUTER_PORT, Topology
-
             topo = Topology(options.netns, scenario.n_robots)
             port, host = ROUTER_PORT, topo.address("router")
         else:
@@ -108,10 +107,10 @@ class LaunchPlan:
         return f"239.74.163.{{id}}:{20000 + self.port % 20000}"
 
     def can_channel_for(self, role: str) -> str:
-        return self.can_channel + ("" if self.netns is None else f"@{self.netns.address(role)}")  # type: ignore[attr-defined]
+        return self.can_channel + ("" if self.netns is None else f"@{self.netns.address(role)}")
 
     def place(self, role: str, command: list[str]) -> list[str]:
-        return command if self.netns is None else self.netns.wrap(role, command)  # type: ignore[attr-defined]
+        return command if self.netns is None else self.netns.wrap(role, command)
 
     def _client_args(self, role: str) -> list[str]:
         return ["--swarm", self.swarm, "--zenoh-mode", "client", "--zenoh-connect", self.endpoint,

@@ -61,3 +61,21 @@ def _free_udp_port() -> int:
 def udp_channel():
     """A ``zswarm_udp`` channel no other test (or concurrent run) draws: a UDP port the kernel picked as free."""
     return lambda: f"239.74.163.1:{_free_udp_port()}"
+
+
+def _wait_for(condition, timeout: float = 20.0, poll: float = 0.02) -> bool:
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(poll)
+    return True
+
+
+@pytest.fixture
+def wait_for():
+    """``wait_for(condition, timeout=20)``: True once ``condition()`` holds, False after ``timeout`` s -- what a
+    test means, instead of a sleep that guesses how long it takes."""
+    return _wait_for

@@ -155,12 +155,16 @@ def test_the_exception_tree_lists_every_error_class() -> None:
 
 
 def test_the_project_stands_alone() -> None:
-    """Nothing shipped points outside the repository (a user has only the repository)."""
+    """Every document a shipped file points at is in the repository (a user has only the repository): no
+    path climbs out of it, every ``*.md`` named in code or docs exists, and so does every Markdown link."""
     texts = [ROOT / "README.md", *ROOT.joinpath("docs").glob("*.md"), *MODULES.values(),
              *ROOT.joinpath("deploy").rglob("*.json5"), ROOT / "deploy" / "Dockerfile"]
     for path in texts:
         text = path.read_text(encoding="utf-8")
-        assert "../shared" not in text and "shared/notes" not in text and "shared/paper" not in text, path
+        for ref in re.findall(r"(?:\.\./)+[\w./-]+", text):  # a relative path that climbs
+            assert (path.parent / ref).resolve().is_relative_to(ROOT), f"{path.name} points outside: {ref}"
+        for ref in re.findall(r"[\w./-]+/[\w.-]+\.md\b", text):  # a document named by its path
+            assert (ROOT / ref).exists() or (path.parent / ref).exists(), f"{path.name} names {ref}, not in the repo"
         for link in re.findall(r"\]\(([^)#]+)", text) if path.suffix == ".md" else []:
             if not link.startswith(("http://", "https://")):
                 assert (path.parent / link).exists(), f"{path.name} links to {link}, which does not exist"

@@ -13,13 +13,19 @@ The repository's folders install under this one namespace (README "Layout"):
   (a launched run's results), :mod:`zswarm.bench` (benchmarks), :mod:`zswarm.errors`, :mod:`zswarm.extras`.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
 from zswarm.errors import ConditionError, ScenarioError, ZswarmError
 
 __all__ = ["ConditionError", "ScenarioError", "ZswarmError", "__version__"]
 
-try:
-    __version__ = version("zswarm")  # the one version source is pyproject.toml
-except PackageNotFoundError:  # imported from a source tree that was never installed
-    __version__ = "0+unknown"
+
+def __getattr__(name: str) -> str:
+    """``zswarm.__version__``, read from the installed metadata when asked (the one version source is
+    pyproject.toml); importing importlib.metadata costs every zswarm process ~30 ms at start-up otherwise."""
+    if name != "__version__":
+        raise AttributeError(f"module 'zswarm' has no attribute {name!r}")
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("zswarm")
+    except PackageNotFoundError:  # imported from a source tree that was never installed
+        return "0+unknown"

@@ -123,8 +123,8 @@ def test_an_agent_fed_synthetic_poses_publishes_the_law_and_drives_its_wheels(ri
     assert {f.node_id for f in enable} == {0, 1} and all(f.state == AxisState.CLOSED_LOOP_CONTROL for f in enable)
 
 
-def test_losing_its_own_pose_stops_the_wheels_then_resumes(rig) -> None:
-    _wait_until_ticking(rig)
+def test_losing_its_own_pose_stops_the_wheels_then_resumes(rig, wait_for) -> None:
+    _wait_until_ticking(rig, wait_for)
     _frames(rig.listener, 0.5)
     rig.feeder.poses.clear()
     frames = _frames(rig.listener, 0.8)
@@ -137,27 +137,17 @@ def test_losing_its_own_pose_stops_the_wheels_then_resumes(rig) -> None:
     assert not rig.states[-1].flags & FLAG_FAILSAFE
 
 
-def _wait_for(condition, timeout: float = 20.0, poll: float = 0.02) -> bool:
-    """Wait until ``condition()`` holds (True) or ``timeout`` s pass (False): what a test means, not a guess."""
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(poll)
-    return True
-
-
-def _wait_until_ticking(rig) -> None:
+def _wait_until_ticking(rig, wait_for) -> None:
     """The agent starts slowly on a loaded machine; ticking means its subscribers are declared."""
-    assert _wait_for(lambda: len(rig.states) >= 3), "the agent never ticked"
+    assert wait_for(lambda: len(rig.states) >= 3), "the agent never ticked"
 
 
-def test_garbage_on_every_subscribed_key_is_counted_and_survived(rig) -> None:
-    _wait_until_ticking(rig)
+def test_garbage_on_every_subscribed_key_is_counted_and_survived(rig, wait_for) -> None:
+    _wait_until_ticking(rig, wait_for)
     d = rig.agent.dropped
     # the mission key carries nothing here: wait until the hub knows the agent's subscriber to it
     mission_pub = rig.hub.declare_publisher(rig.keys.mission)
-    assert _wait_for(lambda: mission_pub.matching_status.matching), "the agent's mission subscriber never matched"
+    assert wait_for(lambda: mission_pub.matching_status.matching), "the agent's mission subscriber never matched"
     base = dict(d)
     good = AgentState(3, 1, 0.0, 0, 0, 0, 0, 0, 0, 0, (0.0,)).encode()
     for payload in [b"", b"garbage", b"\x5a\x02\x01\x00" + bytes(10)]:
@@ -169,10 +159,10 @@ def test_garbage_on_every_subscribed_key_is_counted_and_survived(rig) -> None:
     rig.hub.put(f"zswarm/{rig.keys.swarm}/agent/x/state", good)  # a key that names no robot
     token = rig.hub.liveliness().declare_token(f"zswarm/{rig.keys.swarm}/agent/zero/alive")
     expected = {"pose": 4, "state": 5, "mission": 3}
-    assert _wait_for(lambda: all(d[k] - base.get(k, 0) >= n for k, n in expected.items()) and d["alive"] >= 1)
+    assert wait_for(lambda: all(d[k] - base.get(k, 0) >= n for k, n in expected.items()) and d["alive"] >= 1)
     token.undeclare()
     n = len(rig.states)
-    assert _wait_for(lambda: len(rig.states) > n + 10)  # still ticking at 50 Hz
+    assert wait_for(lambda: len(rig.states) > n + 10)  # still ticking at 50 Hz
     assert {k: d[k] - base.get(k, 0) for k in expected} == expected
 
 

@@ -110,7 +110,7 @@ def test_zswarm_plot_regenerates_the_summary_identically(recorded, tmp_path) -> 
     assert (tmp_path / "paths.png").stat().st_size > 10_000
 
 
-def test_replay_republishes_the_recording_on_zenoh(recorded) -> None:
+def test_replay_republishes_the_recording_on_zenoh(recorded, wait_for) -> None:
     out, summary = recorded
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -128,17 +128,13 @@ def test_replay_republishes_the_recording_on_zenoh(recorded) -> None:
         listener.declare_subscriber(keys.wildcard("pose"), count)
         with open_session(ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",))) as talker:
             probe = talker.declare_publisher(keys.pose(1))  # wait until the listener's subscriber is known here
-            deadline = time.monotonic() + 10
-            while not probe.matching_status.matching and time.monotonic() < deadline:
-                time.sleep(0.02)
+            assert wait_for(lambda: probe.matching_status.matching, timeout=10)
             start = time.monotonic()
             n = replay(out / "recording.mcap", talker, speed=8.0, swarm="replayed")
             elapsed = time.monotonic() - start
         expected = summary["recording"]["messages"]
         total = sum(expected[f"/robot{i}/pose_raw"] for i in range(1, 5))
-        deadline = time.monotonic() + 10
-        while sum(got.values()) < total and time.monotonic() < deadline:  # until every pose has arrived
-            time.sleep(0.02)
+        wait_for(lambda: sum(got.values()) >= total, timeout=10)  # until every pose has arrived
     assert n == sum(expected.values())
     assert dict(got) == {i: expected[f"/robot{i}/pose_raw"] for i in range(1, 5)}
     assert elapsed > 0.5  # paced (about 8 s of recording at 8x), not dumped at once

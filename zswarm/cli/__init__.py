@@ -22,14 +22,24 @@ def command_module(name: str) -> ModuleType:
     return importlib.import_module(f"zswarm.cli.{name}")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The whole command line, or (``only``) every command listed but only that one's arguments added:
+    a process started as ``zswarm agent`` does not import what ``zswarm bench`` needs to describe itself."""
     parser = argparse.ArgumentParser(prog="zswarm", description="Decentralised formation control (K.D. Do) over "
                                      "Zenoh, a pymunk world and CAN wheel frames.")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
         module = command_module(name)
-        module.add_arguments(sub.add_parser(name, help=module.HELP, description=module.HELP))
+        command = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        if only is None or only == name:
+            module.add_arguments(command)
     return parser
+
+
+def _command_in(argv: Sequence[str]) -> str | None:
+    """The sub-command named on the command line (its first word), if it is one of ours."""
+    first = next((a for a in argv if not a.startswith("-")), None)
+    return first if first in COMMANDS else None
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -51,7 +61,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from zswarm.errors import ZswarmError
     from zswarm.runtime.lifecycle import finished
 
-    args = build_parser().parse_args(argv)
+    words = sys.argv[1:] if argv is None else list(argv)
+    command = _command_in(words)
+    args = build_parser(command).parse_args(words)
     try:
         code = _run(args)
     except ZswarmError as err:

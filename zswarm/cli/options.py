@@ -51,7 +51,7 @@ def add_can_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_control_arguments(parser: argparse.ArgumentParser) -> None:
     """The agents' control rate and alpha_dot choice (``zswarm agent``; ``zswarm launch`` passes them on)."""
-    from zswarm.agent.core import ALPHA_DOT_MODES
+    from zswarm.agent.modes import ALPHA_DOT_MODES
 
     group = parser.add_argument_group("control")
     group.add_argument("--rate", type=float, default=50.0, help="agents' control rate in Hz (default 50)")
