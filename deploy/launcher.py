@@ -30,8 +30,10 @@ from zswarm.protocol.mission_service import MissionServer
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.recording.recorder import Recorder
 from zswarm.results.compute import compute_results, read_exit_summary
+from zswarm.results.sources import assemble, network_facts, truth_facts
 from zswarm.scenarios.loader import scenario_to_toml
 from zswarm.scenarios.model import Scenario
+from zswarm.sim_bridge.truth import read_truth
 
 log = logging.getLogger("zswarm.launch")
 BAR_FORMAT = "{l_bar}{bar}| {n:.1f}/{total:.1f} s mission [{elapsed}<{remaining}]"
@@ -138,7 +140,7 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
                                                    plan.logs / "router.log"))
         sup = Supervision(world, agents, router.child, sorted(options.faults, key=lambda f: f.at))
         session = stack.enter_context(open_session(ZenohSettings(mode="client", connect=(plan.endpoint,))))
-        recorder = stack.enter_context(Recorder(session, keys, plan.out))
+        recorder = stack.enter_context(Recorder(session, keys, plan.out, loss=options.recorder_loss))
         capture = stack.enter_context(Capture(session, keys, plan.out, options.record, options.live_port,
                                               CanConfig("zswarm_udp", plan.can_channel_for("ctl")),
                                               range(1, scenario.n_robots + 1)))
@@ -152,8 +154,12 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
         epoch = time.time() + options.lead
         stack.enter_context(MissionServer(session, keys, Mission(epoch, 1, scenario_to_toml(scenario), plan.swarm)))
         _supervise(sup, epoch, plan)
-    return compute_results(plan.out, scenario, recorder.poses, sup.end_time,
-                           _run_facts(plan, sup, recorder, capture), reference=options.reference)
+    truth = read_truth(plan.out)  # the world's own record of the run, once every process has stopped
+    facts = truth_facts(truth)
+    launch_facts = _run_facts(plan, sup, recorder, capture, facts)
+    network = network_facts(plan.out, truth, sup.end_time, launch_facts["agents"])
+    return compute_results(plan.out, scenario, truth.poses(), sup.end_time, assemble(facts, launch_facts, network),
+                           reference=options.reference)
 
 
 def _agent_counts(own: dict[str, Any] | None, recorder: Recorder, rid: int) -> dict[str, Any]:
@@ -166,18 +172,22 @@ def _agent_counts(own: dict[str, Any] | None, recorder: Recorder, rid: int) -> d
             "source": "exit summary"}
 
 
-def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: Capture) -> dict[str, Any]:
-    """What the summary reports besides the poses: the world's own summary, the agents, the children, the run."""
+def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: Capture,
+               truth: dict[str, Any]) -> dict[str, Any]:
+    """What the summary reports besides the truth: the world's and agents' own summaries, the children, the run.
+
+    The world's loop stalls and watchdog trips come from its ground truth (``truth``: also there when the
+    world was killed); its timing from its exit summary.
+    """
     world_summary = read_exit_summary(plan.logs / "world.log")
     agent_summaries = {rid: read_exit_summary(plan.logs / f"agent{rid}.log") for rid in sup.agents}
     ws = world_summary or {}
+    world_truth = {"stalls": truth["world_stalls"], "watchdog_trips": truth["watchdog_trips"]}
     return {
-        "contacts": ws.get("contacts") if world_summary else None,
-        "wall_touches": ws.get("wall_touches") if world_summary else None,
         "world": {k: ws.get(k) for k in ("real_time_factor", "overruns", "steps", "max_lateness")}
         if world_summary else None,
-        "disturbances": disturbances.collect(world_summary, agent_summaries),
-        "reactions": disturbances.reactions(world_summary, recorder.failsafe, plan.scenario.robot.watchdog_timeout),
+        "disturbances": disturbances.collect(world_truth, agent_summaries),
+        "reactions": disturbances.reactions(world_truth, recorder.failsafe, plan.scenario.robot.watchdog_timeout),
         "agents": {str(rid): {"exit_codes": c.exit_codes, **_agent_counts(agent_summaries[rid], recorder, rid)}
                    for rid, c in sup.agents.items()},
         "exit_codes": {"router": sup.router.exit_codes, "world": sup.world.exit_codes,
@@ -185,7 +195,7 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
         "crashes": [vars(c) for c in sup.crashes],
         "events": sup.events,
         "interrupted": plan.options.stop.is_set(),
-        "zenoh": {"router": plan.endpoint, "swarm": plan.swarm, "dropped_by_recorder": recorder.dropped},
+        "zenoh": {"router": plan.endpoint, "swarm": plan.swarm},
         "can": {"interface": "zswarm_udp", "channel": plan.can_channel},
         "recording": capture.summary(),
         "end_time": sup.end_time,

@@ -52,6 +52,7 @@ class LaunchOptions:
     live_port: int | None = None  # the Foxglove live WebSocket on 127.0.0.1 (0: any free port)
     netns: str | None = None  # run each process in its own namespace of this prefix (deploy/netns.py)
     router_port: int | None = None  # the embedded router's port on 127.0.0.1 (None: a free one)
+    recorder_loss: float = 0.0  # share of what the recorder receives that it drops (seeded): an impaired view
     stop: threading.Event = field(default_factory=threading.Event)
 
 

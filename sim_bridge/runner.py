@@ -56,7 +56,7 @@ class SimOptions:
     start_epoch: float | None = None  # Unix time of mission t = 0; default: now
     swarm: str = "default"
     view: bool = False
-    out: Path | None = None  # folder of the world's ground-truth record (truth.csv); None: none
+    out: Path | None = None  # folder of the world's ground-truth record (truth.npy, events, meta); None: none
     stop: threading.Event = field(default_factory=threading.Event)
     hooks: SimHooks = field(default_factory=SimHooks)
 
@@ -95,17 +95,19 @@ class _Publisher:
         self.pose_pubs = [session.declare_publisher(keys.pose(r.id)) for r in world.robots]
         self.diag_pub = session.declare_publisher(keys.world_diag)
         self.seq = 0
-        self.truth: TruthRecord | None = None
 
-    def poses(self) -> None:
-        self.seq = next_seq(self.seq)
+    def poses(self) -> list[tuple]:
+        """Publish every robot's pose now; returns the rows the truth record keeps (see ``TRUTH_DTYPE``)."""
+        self.seq = seq = next_seq(self.seq)
         w = self.world
+        t = w.time
+        rows = []
         for robot, pub in zip(w.robots, self.pose_pubs, strict=True):
             v, r = robot.body_speeds()
             x, y, th = robot.pose
-            pub.put(RobotPose(robot.id, self.seq, w.time, x, y, th, v, r).encode())
-        if self.truth is not None:
-            self.truth.write(w)
+            pub.put(RobotPose(robot.id, seq, t, x, y, th, v, r).encode())
+            rows.append((t, seq, robot.id, x, y, th, v, r, robot.right.wheel_speed, robot.left.wheel_speed))
+        return rows
 
     def diagnostics(self, rtf: float, overruns: int) -> None:
         w = self.world
@@ -131,8 +133,6 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
         session = stack.enter_context(open_session(zenoh))
         publisher = _Publisher(session, KeySpace(options.swarm), world)
         stack.callback(publisher.close)
-        if options.out is not None:
-            publisher.truth = stack.enter_context(TruthRecord(options.out / "truth.csv"))
         view = None
         if options.view:
             from zswarm.sim_bridge.view import LiveView
@@ -143,13 +143,24 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
         start_epoch = time.time() if options.start_epoch is None else options.start_epoch
         world.time = time.time() - start_epoch
         sim_start = world.time
-        pacer = _loop(world, ports, publisher, view, options, start_epoch, duration)
+        truth = None
+        if options.out is not None:
+            truth = stack.enter_context(TruthRecord(options.out, world, _truth_meta(scenario, options, start_epoch)))
+        pacer = _loop(world, ports, publisher, truth, view, options, start_epoch, duration)
         wall = pacer.elapsed()
     return _summary(world, ports, pacer, sim_start, wall)
 
 
-def _loop(world: World, ports: list[RobotCanPort], publisher: _Publisher, view: Any, options: SimOptions,
-          start_epoch: float, duration: float) -> Pacer:
+def _truth_meta(scenario: Scenario, options: SimOptions, start_epoch: float) -> dict[str, Any]:
+    from zswarm.scenarios.loader import scenario_to_toml
+
+    return {"swarm": options.swarm, "start_epoch": start_epoch, "rate": options.rate, "pose_rate": options.pose_rate,
+            "robots": list(range(1, scenario.n_robots + 1)), "scenario_name": scenario.name,
+            "scenario": scenario_to_toml(scenario)}
+
+
+def _loop(world: World, ports: list[RobotCanPort], publisher: _Publisher, truth: TruthRecord | None, view: Any,
+          options: SimOptions, start_epoch: float, duration: float) -> Pacer:
     pose_every = max(1, round(options.rate / options.pose_rate))
     diag_every = max(1, round(options.rate))
     view_every = max(1, round(options.rate / 20))
@@ -166,7 +177,11 @@ def _loop(world: World, ports: list[RobotCanPort], publisher: _Publisher, view: 
         for port in ports:
             port.publish(world.time)
         if world.steps % pose_every == 0:
-            publisher.poses()
+            rows = publisher.poses()
+            if truth is not None:
+                if len(truth.stalls) != len(pacer.stalls):
+                    truth.stalls = [(sim_start + since, late) for since, late in pacer.stalls]
+                truth.poses(rows)
             if hooks.after_poses is not None:
                 hooks.after_poses(world)
         if world.steps % diag_every == 0:

@@ -1,68 +1,179 @@
 """The world's own record of what the robots did: ground truth, written locally, never over the network.
 
-``truth.csv`` in the folder given to ``zswarm sim --out`` (the launcher passes its results folder): one
-row per robot at every pose publication (the instants and values the world publishes), with the
-wheels' measured speeds, flushed every half second so a killed run keeps all but its last moments.
-Columns: ``t`` (mission s), ``robot``, ``x``, ``y`` (m), ``theta`` (rad), ``v`` (m/s), ``r`` (rad/s),
-``omega_right``, ``omega_left`` (rad/s at the wheels). Read it with ``pandas.read_csv`` or
-:func:`read_truth`. What crossed the network is the recorder's view (``poses.csv``, the MCAP); this is
-what happened.
+In the folder given to ``zswarm sim --out`` (the launcher passes its results folder):
+
+- ``truth.npy`` -- one row per robot at every pose publication (the instants, sequence numbers and values
+  the world publishes), with the wheels' measured speeds: ``t`` (mission s), ``seq``, ``robot``, ``x``,
+  ``y`` (m), ``theta`` (rad), ``v`` (m/s), ``r`` (rad/s), ``omega_right``, ``omega_left`` (rad/s at the
+  wheels). A growing ``.npy`` (:mod:`zswarm.recording.npylog`): ``pandas.DataFrame(numpy.load(path))``.
+- ``truth_events.jsonl`` -- one JSON object per event, ``t`` in mission seconds: ``contact_begin`` and
+  ``contact_end`` (``robots`` [a, b]; the end adds ``start``, ``peak_impulse``, ``total_impulse`` in N s),
+  ``wall_touch`` (``robot``), ``watchdog_trip`` (``robot``, ``axis`` node id), ``stall`` (the world's loop
+  was ``late`` seconds behind its clock). ``pandas.read_json(path, lines=True)``.
+- ``truth.json`` -- what the record is of: the swarm, the mission's start epoch (Unix time of t = 0), the
+  rates, the scenario as the world ran it, and ``closed`` (false until the world exits cleanly).
+
+Both streams are flushed every half second, so a killed world leaves all but its last moments. What
+crossed the network is the recorder's view (``network_poses.npy``, the MCAP); this is what happened.
 """
 
 from __future__ import annotations
 
-import time
-from collections import defaultdict
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
+from zswarm.errors import ZswarmError
+from zswarm.recording.npylog import NpyLog, read_log
 from zswarm.runtime.closing import Closing
-from zswarm.sim_bridge.world import World
 
-HEADER = "t,robot,x,y,theta,v,r,omega_right,omega_left\n"
+if TYPE_CHECKING:  # reading a record back needs no physics engine
+    from zswarm.sim_bridge.world import Contact, World
+
+TRUTH_FILE, EVENTS_FILE, META_FILE = "truth.npy", "truth_events.jsonl", "truth.json"
+TRUTH_DTYPE = np.dtype([("t", "<f8"), ("seq", "<u4"), ("robot", "<u2"), ("x", "<f8"), ("y", "<f8"),
+                        ("theta", "<f8"), ("v", "<f8"), ("r", "<f8"), ("omega_right", "<f8"),
+                        ("omega_left", "<f8")])
 FLUSH_PERIOD = 0.5  # s
 
 
-class TruthRecord(Closing):
-    def __init__(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.path = path
-        self._file = path.open("w", encoding="utf-8")
-        self._file.write(HEADER)
-        self._last_flush = time.monotonic()
-        self.rows = 0
+def _write_json(path: Path, content: dict[str, Any]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(content, indent=1) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
 
-    def write(self, world: World) -> None:
-        """Every robot's pose and wheel speeds now (called as the world publishes its poses)."""
-        t = repr(world.time)
-        lines = []
-        for robot in world.robots:
-            x, y, th = robot.pose
-            v, r = robot.body_speeds()
-            lines.append(f"{t},{robot.id},{x!r},{y!r},{th!r},{v!r},{r!r},{robot.right.wheel_speed!r},"
-                         f"{robot.left.wheel_speed!r}\n")
-        self._file.write("".join(lines))
-        self.rows += len(lines)
-        if time.monotonic() - self._last_flush > FLUSH_PERIOD:
-            self._file.flush()
-            self._last_flush = time.monotonic()
+
+class TruthRecord(Closing):
+    """Writes a run's ground truth into ``folder``: :meth:`poses` at every publication, events as they happen."""
+
+    def __init__(self, folder: Path, world: World, meta: dict[str, Any]) -> None:
+        folder.mkdir(parents=True, exist_ok=True)
+        self.folder, self.world = folder, world
+        self.meta = {"format": "zswarm-truth/1", **meta, "closed": False}
+        _write_json(folder / META_FILE, self.meta)
+        self.log = NpyLog(folder / TRUTH_FILE, TRUTH_DTYPE, FLUSH_PERIOD)
+        self._events = (folder / EVENTS_FILE).open("w", encoding="utf-8")
+        self._contacts = self._walls = self._stalls = 0
+        self._open: list[Contact] = []
+        self._trips = {(r.id, node): 0 for r in world.robots for node in r.axes}
+        self.stalls: Sequence[tuple[float, float]] = ()  # (mission time, lateness), kept up to date by the runner
+        self.events = 0
+
+    def poses(self, rows: list[tuple]) -> None:
+        """One publication's rows ``(t, seq, robot, x, y, theta, v, r, omega_right, omega_left)``."""
+        self.log.extend(rows)
+        if self.log.due():
+            self.flush()
+
+    def _emit(self, event: dict[str, Any]) -> None:
+        self._events.write(json.dumps(event) + "\n")
+        self.events += 1
+
+    def _poll_events(self) -> None:
+        log = self.world.log
+        for c in log.contacts[self._contacts:]:
+            self._emit({"t": c.start, "event": "contact_begin", "robots": [c.a, c.b]})
+            self._open.append(c)
+        self._contacts = len(log.contacts)
+        for c in [c for c in self._open if c.end is not None]:
+            self._emit({"t": c.end, "event": "contact_end", "robots": [c.a, c.b], "start": c.start,
+                        "peak_impulse": c.peak_impulse, "total_impulse": c.total_impulse})
+            self._open.remove(c)
+        for robot, t in log.walls[self._walls:]:
+            self._emit({"t": t, "event": "wall_touch", "robot": robot})
+        self._walls = len(log.walls)
+        for robot in self.world.robots:
+            for node, axis in robot.axes.items():
+                seen = self._trips[(robot.id, node)]
+                for t in axis.watchdog_trips[seen:]:
+                    self._emit({"t": t, "event": "watchdog_trip", "robot": robot.id, "axis": node})
+                self._trips[(robot.id, node)] = len(axis.watchdog_trips)
+        for t, late in self.stalls[self._stalls:]:
+            self._emit({"t": t, "event": "stall", "late": late})
+        self._stalls = len(self.stalls)
+
+    def flush(self) -> None:
+        self._poll_events()
+        self._events.flush()
+        self.log.flush()
 
     def close(self) -> None:
-        if not self._file.closed:
-            self._file.close()
+        if self._events.closed:
+            return
+        self.flush()
+        self.log.close()
+        self._events.close()
+        self.meta.update(closed=True, rows=self.log.rows, events=self.events, mission_time=self.world.time)
+        _write_json(self.folder / META_FILE, self.meta)
 
 
-def read_truth(path: Path) -> dict[int, list[tuple[float, ...]]]:
-    """Per robot, rows ``(t, x, y, theta, v, r, omega_right, omega_left)`` in time order (a cut line is skipped)."""
-    rows: dict[int, list[tuple[float, ...]]] = defaultdict(list)
-    with path.open(encoding="utf-8") as fh:
-        next(fh, None)
-        for line in fh:
-            parts = line.rstrip("\n").split(",")
-            if len(parts) != 9:
+@dataclass(frozen=True)
+class Truth:
+    """A ground-truth record read back: ``rows`` (``TRUTH_DTYPE``, by time then robot), ``events``, ``meta``."""
+
+    rows: np.ndarray
+    events: list[dict[str, Any]]
+    meta: dict[str, Any]
+
+    @property
+    def robots(self) -> list[int]:
+        return sorted({int(r) for r in np.unique(self.rows["robot"])})
+
+    def of(self, robot: int) -> np.ndarray:
+        return self.rows[self.rows["robot"] == robot]
+
+    def poses(self) -> dict[int, np.ndarray]:
+        """Per robot, an array (T, 6) of (t, x, y, theta, v, r) in time order."""
+        cols = ["t", "x", "y", "theta", "v", "r"]
+        return {rid: np.column_stack([self.of(rid)[c] for c in cols]) for rid in self.robots}
+
+    def contacts(self, until: float | None = None) -> list[dict[str, Any]]:
+        """Every robot-robot contact that began by ``until``: a, b, start, end (None: still touching), impulses."""
+        ends = {(tuple(e["robots"]), e["start"]): e for e in self.events if e["event"] == "contact_end"}
+        out = []
+        for e in self.events:
+            if e["event"] != "contact_begin" or (until is not None and e["t"] > until):
                 continue
+            a, b = e["robots"]
+            end = ends.get(((a, b), e["t"]))
+            out.append({"a": a, "b": b, "start": e["t"], "end": None if end is None else end["t"],
+                        "peak_impulse": 0.0 if end is None else end["peak_impulse"],
+                        "total_impulse": 0.0 if end is None else end["total_impulse"]})
+        return out
+
+    def of_kind(self, kind: str, until: float | None = None) -> list[dict[str, Any]]:
+        return [e for e in self.events if e["event"] == kind and (until is None or e["t"] <= until)]
+
+
+def _read_events(path: Path) -> list[dict[str, Any]]:
+    events = []
+    if path.is_file():
+        for line in path.read_text(encoding="utf-8").splitlines():
             try:
-                t, rid, *rest = float(parts[0]), int(parts[1]), *map(float, parts[2:])
-            except ValueError:
-                continue
-            rows[rid].append((t, *rest))
-    return dict(rows)
+                events.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue  # a killed world's last line may be cut
+    return sorted(events, key=lambda e: e["t"])
+
+
+def has_truth(folder: Path) -> bool:
+    return (folder / TRUTH_FILE).is_file()
+
+
+def read_truth(folder: Path) -> Truth:
+    """The record in ``folder``, as far as it was written (a killed world's last half second may be missing)."""
+    try:
+        rows = read_log(folder / TRUTH_FILE)
+        meta = json.loads((folder / META_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise ZswarmError(f"{folder}: cannot read the world's ground truth: {err}") from err
+    if rows.dtype != TRUTH_DTYPE:
+        raise ZswarmError(f"{folder / TRUTH_FILE}: fields {rows.dtype.names}, expected {TRUTH_DTYPE.names}")
+    n = len(meta.get("robots", [])) or len(np.unique(rows["robot"]))
+    whole = len(rows) - len(rows) % n if n else 0  # a publication is written whole; drop a cut one
+    return Truth(rows[:whole], _read_events(folder / EVENTS_FILE), meta)

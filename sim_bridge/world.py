@@ -40,7 +40,7 @@ class Contact:
 @dataclass
 class ContactLog:
     contacts: list[Contact] = field(default_factory=list)
-    wall_touches: int = 0
+    walls: list[tuple[int, float]] = field(default_factory=list)  # (robot, mission time) of every wall touch
     _open: dict[tuple[int, int], Contact] = field(default_factory=dict)
 
     def begin(self, a: int, b: int, now: float) -> None:
@@ -60,6 +60,13 @@ class ContactLog:
         c = self._open.pop((min(a, b), max(a, b)), None)
         if c is not None:
             c.end = now
+
+    def wall(self, robot: int, now: float) -> None:
+        self.walls.append((robot, now))
+
+    @property
+    def wall_touches(self) -> int:
+        return len(self.walls)
 
 
 def motor_model(robot: RobotSpec, gear_ratio: float) -> MotorModel:
@@ -150,7 +157,8 @@ class World:
         self.log.separate(*self._ids(arbiter), self.time)
 
     def _wall(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        self.log.wall_touches += 1
+        robot = next(s.robot_id for s in arbiter.shapes if s.collision_type == ROBOT_TYPE)  # type: ignore[attr-defined]
+        self.log.wall(robot, self.time)
 
     def robot(self, robot_id: int) -> Robot:
         return self.robots[robot_id - 1]

@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--netns", default=None, metavar="PREFIX",
                         help="each process in its own network namespace PREFIX-* (zswarm netns up); "
                              "run the launcher itself in PREFIX-ctl")
+    parser.add_argument("--recorder-loss", type=float, default=0.0, metavar="SHARE",
+                        help="the recorder drops this share of what it receives (seeded): the results, computed "
+                             "from the world's ground truth, stay the same; the summary reports the loss")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_logging_arguments(parser, default="warning")
 
@@ -52,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     options = LaunchOptions(out=args.out, duration=args.duration, agents=agents, swarm=args.swarm, faults=faults,
                             agent_args=["--alpha-dot", args.alpha_dot, "--rate", str(args.rate)],
                             progress=not args.quiet, record=args.record, view=args.view, netns=args.netns,
-                            live_port=args.live, stop=stop_on_signals())
+                            live_port=args.live, recorder_loss=args.recorder_loss, stop=stop_on_signals())
     summary = launch(scenario, options)
     print(describe_launch(summary, args.out))
     return 0

@@ -27,7 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_swarm_argument(parser)
     parser.add_argument("--view", action="store_true", help="live window of robots and desired formation")
     parser.add_argument("--out", type=Path, default=None,
-                        help="folder for the world's ground-truth record (truth.csv: every pose it publishes)")
+                        help="folder for the world's ground-truth record (truth.npy: every pose it publishes, "
+                             "truth_events.jsonl: contacts, wall touches, watchdog trips, stalls; truth.json)")
     parser.add_argument("--mission", action="store_true",
                         help="take the scenario and start epoch from the mission on Zenoh (waits for it)")
     add_can_arguments(parser)

@@ -1,47 +1,81 @@
-"""The launcher's recorder: every robot's pose and the diagnostics, from Zenoh, kept and streamed to disk.
+"""The recorder: what reached it over Zenoh -- every pose and state, the diagnostics -- streamed to disk.
 
-Poses are appended to ``poses.csv`` (flushed every half second), so a crashed launcher still leaves
-what it saw. From the agents' states it keeps each agent's fail-safe episodes (mission time from, to).
-Malformed messages are counted and dropped.
+This is the network's view, not the run's truth (that is the world's own record, ``truth.npy``): results
+are computed from the truth, and this view is compared with it to say how lossy the run's network was
+(:mod:`zswarm.analysis.network`). In the results folder, flushed every half second so a crashed launcher
+still leaves what it saw:
+
+- ``network_poses.npy`` -- every pose received on ``robot/<id>/pose``: ``rx`` (Unix time of receipt),
+  ``robot``, ``seq``, ``stamp``, ``x``, ``y``, ``theta``, ``v``, ``r`` as decoded (exact floats);
+- ``network_states.npy`` -- every agent state received on ``agent/<id>/state``: ``rx``, ``robot``, ``seq``,
+  ``mission_time``, ``flags``;
+- ``network.json`` -- what it refused (malformed messages, by key kind) and what it dropped on purpose.
+
+From the states it keeps each agent's fail-safe episodes (mission time from, to). ``loss`` drops that
+share of every message it receives (seeded), before looking at it: an impaired recorder, to show that
+the results do not depend on what it saw.
 """
 
 from __future__ import annotations
 
+import json
+import os
+import random
 import threading
 import time
 from collections import defaultdict
 from pathlib import Path
 from typing import TypeVar
 
+import numpy as np
 import zenoh
 
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentDiagnostics, AgentState, RobotPose, WorldDiagnostics
+from zswarm.recording.npylog import NpyLog
 from zswarm.runtime.closing import Closing
 
 T = TypeVar("T")
+POSES_FILE, STATES_FILE, COUNTS_FILE = "network_poses.npy", "network_states.npy", "network.json"
+POSE_DTYPE = np.dtype([("rx", "<f8"), ("robot", "<u2"), ("seq", "<u4"), ("stamp", "<f8"), ("x", "<f8"),
+                       ("y", "<f8"), ("theta", "<f8"), ("v", "<f8"), ("r", "<f8")])
+STATE_DTYPE = np.dtype([("rx", "<f8"), ("robot", "<u2"), ("seq", "<u4"), ("mission_time", "<f8"), ("flags", "<u1")])
 
 
 class Recorder(Closing):
-    def __init__(self, session: zenoh.Session, keys: KeySpace, out: Path) -> None:
-        self.keys = keys
+    def __init__(self, session: zenoh.Session, keys: KeySpace, out: Path, loss: float = 0.0, seed: int = 0) -> None:
+        if not 0.0 <= loss < 1.0:
+            raise ValueError(f"recorder loss {loss!r}: a share in [0, 1)")
+        self.keys, self.out = keys, out
         self.lock = threading.Lock()
-        self.poses: dict[int, list[tuple[float, float, float, float, float, float]]] = defaultdict(list)
         self.agent_diag: dict[int, AgentDiagnostics] = {}
         self.world_diag: WorldDiagnostics | None = None
         self.failsafe: dict[int, list[list[float]]] = defaultdict(list)  # per agent: [from, to] mission times
         self._in_failsafe: set[int] = set()
-        self.dropped = 0
-        self._file = (out / "poses.csv").open("w", encoding="utf-8")
-        self._file.write("robot,t,x,y,theta,v,r\n")
-        self._last_flush = time.monotonic()
+        self.malformed: dict[str, int] = defaultdict(int)
+        self.loss, self._rng, self.dropped_on_purpose = loss, random.Random(seed), 0
+        self.poses_log = NpyLog(out / POSES_FILE, POSE_DTYPE)
+        self.states_log = NpyLog(out / STATES_FILE, STATE_DTYPE)
+        self._write_counts()
         self._subs = [
             session.declare_subscriber(keys.wildcard("pose"), self._on_pose),
             session.declare_subscriber(keys.wildcard("diag"), self._on_agent_diag),
             session.declare_subscriber(keys.world_diag, self._on_world_diag),
             session.declare_subscriber(keys.wildcard("state"), self._on_state),
         ]
+
+    @property
+    def dropped(self) -> int:
+        """Malformed messages refused, all kinds."""
+        return sum(self.malformed.values())
+
+    def _lost(self) -> bool:
+        """An impaired recorder drops this message (counted). Called with the lock held."""
+        if self.loss and self._rng.random() < self.loss:
+            self.dropped_on_purpose += 1
+            return True
+        return False
 
     def _decode(self, sample: zenoh.Sample, kind: str, cls: type[T]) -> tuple[int, T] | None:
         """(robot id, message) of a sample on a per-robot key of ``kind``; None (counted) if malformed."""
@@ -50,28 +84,40 @@ class Recorder(Closing):
             return rid, cls.decode(sample.payload.to_bytes(), robot_id=rid)  # type: ignore[attr-defined]
         except ProtocolError:
             with self.lock:
-                self.dropped += 1
+                self.malformed[kind] += 1
             return None
 
+    def _flush_if_due(self) -> None:
+        """Called with the lock held."""
+        if self.poses_log.due():
+            self.poses_log.flush()
+            self.states_log.flush()
+            self._write_counts()
+
     def _on_pose(self, sample: zenoh.Sample) -> None:
+        rx = time.time()
+        with self.lock:
+            if self._lost():
+                return
         got = self._decode(sample, "pose", RobotPose)
         if got is None:
             return
         rid, p = got
-        row = (p.stamp, p.x, p.y, p.theta, p.v, p.r)
         with self.lock:
-            self.poses[rid].append(row)
-            self._file.write(f"{rid},{p.stamp!r},{p.x!r},{p.y!r},{p.theta!r},{p.v!r},{p.r!r}\n")  # exact
-            if time.monotonic() - self._last_flush > 0.5:
-                self._file.flush()
-                self._last_flush = time.monotonic()
+            self.poses_log.append((rx, rid, p.seq, p.stamp, p.x, p.y, p.theta, p.v, p.r))
+            self._flush_if_due()
 
     def _on_state(self, sample: zenoh.Sample) -> None:
+        rx = time.time()
+        with self.lock:
+            if self._lost():
+                return
         got = self._decode(sample, "state", AgentState)
         if got is None:
             return
         rid, st = got
         with self.lock:
+            self.states_log.append((rx, rid, st.seq, st.mission_time, st.flags))
             if st.flags & FLAG_FAILSAFE:
                 if rid in self._in_failsafe:
                     self.failsafe[rid][-1][1] = max(self.failsafe[rid][-1][1], st.mission_time)
@@ -80,19 +126,26 @@ class Recorder(Closing):
                     self.failsafe[rid].append([st.mission_time, st.mission_time])
             else:
                 self._in_failsafe.discard(rid)
+            self._flush_if_due()
 
     def _on_agent_diag(self, sample: zenoh.Sample) -> None:
+        with self.lock:
+            if self._lost():
+                return
         got = self._decode(sample, "diag", AgentDiagnostics)
         if got is not None:
             with self.lock:
                 self.agent_diag[got[0]] = got[1]
 
     def _on_world_diag(self, sample: zenoh.Sample) -> None:
+        with self.lock:
+            if self._lost():
+                return
         try:
             d = WorldDiagnostics.decode(sample.payload.to_bytes())
         except ProtocolError:
             with self.lock:
-                self.dropped += 1
+                self.malformed["world-diag"] += 1
             return
         with self.lock:
             self.world_diag = d
@@ -104,30 +157,18 @@ class Recorder(Closing):
         return {"missed_ticks": None if d is None else d.missed, "ticks": None if d is None else d.ticks,
                 "dropped_messages": None if d is None else d.dropped}
 
-    def latest_time(self) -> float:
-        with self.lock:
-            return max((rows[-1][0] for rows in self.poses.values() if rows), default=float("-inf"))
-
-    @staticmethod
-    def read_poses(path: Path) -> dict[int, list[tuple[float, ...]]]:
-        """Read a ``poses.csv`` back exactly as it was recorded (a killed run's last line may be cut)."""
-        poses: dict[int, list[tuple[float, ...]]] = defaultdict(list)
-        with path.open(encoding="utf-8") as fh:
-            next(fh, None)
-            for line in fh:
-                parts = line.strip().split(",")
-                if len(parts) != 7:
-                    continue
-                try:
-                    rid, *values = int(parts[0]), *map(float, parts[1:])
-                except ValueError:
-                    continue
-                poses[rid].append(tuple(values))
-        return poses
+    def _write_counts(self) -> None:
+        content = {"malformed": dict(sorted(self.malformed.items())), "loss": self.loss,
+                   "dropped_on_purpose": self.dropped_on_purpose, "poses": self.poses_log.rows,
+                   "states": self.states_log.rows}
+        tmp = self.out / (COUNTS_FILE + ".tmp")
+        tmp.write_text(json.dumps(content) + "\n", encoding="utf-8")
+        os.replace(tmp, self.out / COUNTS_FILE)
 
     def close(self) -> None:
         for s in self._subs:
             s.undeclare()
         with self.lock:
-            self._file.close()
-
+            self.poses_log.close()
+            self.states_log.close()
+            self._write_counts()

@@ -1,5 +1,9 @@
 """A launched run's results: the reference's files and figures, plus contacts, missed ticks, exit codes,
-and a comparison by shape with the reference run *with robot limits* of the same scenario."""
+and a comparison by shape with the reference run *with robot limits* of the same scenario.
+
+The poses are the world's ground truth (:mod:`zswarm.results.sources`); what the network delivered is
+reported beside them (``network``), never used in their place.
+"""
 
 from __future__ import annotations
 
@@ -20,17 +24,19 @@ from zswarm.reference.integrate import sample_times
 from zswarm.reference.run import reference_summary
 from zswarm.scenarios.model import Scenario
 
+Poses = dict[int, np.ndarray]  # per robot, rows (t, x, y, theta, v, r)
 
-def resample(poses: dict[int, list[tuple]], n: int, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Poses (stamp, x, y, theta, v, r) per robot -> (q (T, N, 2), theta (T, N), speeds (T, N, 2)) on ``t``."""
+
+def resample(poses: Poses, n: int, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Poses (t, x, y, theta, v, r) per robot -> (q (T, N, 2), theta (T, N), speeds (T, N, 2)) on ``t``."""
     q = np.full((len(t), n, 2), np.nan)
     th = np.full((len(t), n), np.nan)
     vr = np.full((len(t), n, 2), np.nan)
     for rid in range(1, n + 1):
-        rows = sorted(poses.get(rid, []))
-        if len(rows) < 2:
+        a = np.asarray(poses.get(rid, np.empty((0, 6))), dtype=float).reshape(-1, 6)
+        if len(a) < 2:
             continue
-        a = np.array(rows)
+        a = a[np.argsort(a[:, 0], kind="stable")]
         stamps = a[:, 0]
         inside = (t >= stamps[0]) & (t <= stamps[-1])
         for k, col in ((0, 1), (1, 2)):
@@ -41,14 +47,15 @@ def resample(poses: dict[int, list[tuple]], n: int, t: np.ndarray) -> tuple[np.n
     return q, th, vr
 
 
-def compute_results(out: Path, scenario: Scenario, poses: dict[int, list[tuple]], end_time: float,
+def compute_results(out: Path, scenario: Scenario, poses: Poses, end_time: float,
                     extra: dict[str, Any], reference: bool = True) -> dict[str, Any]:
+    """Results of ``poses`` up to ``end_time``, with ``extra`` (the run's facts) added to the summary as given."""
     n = scenario.n_robots
     t = sample_times(max(end_time, 0.01))
     q, theta, vr = resample(poses, n, t)
     valid = ~np.isnan(q).any(axis=(1, 2)) & ~np.isnan(theta).any(axis=1)
     if not valid.any():
-        raise ZswarmError(f"no complete pose set was recorded for the {n} robots; see the logs in {out}/logs")
+        raise ZswarmError(f"no complete pose set of the {n} robots was recorded; see the logs in {out}/logs")
     t, q, theta, vr = t[valid], q[valid], theta[valid], vr[valid]
     eta = np.array([scenario.schedule.eta_at(scenario.eta0, scenario.gamma, float(x))[0] for x in t])
     eta = eta.reshape(len(t), -1)

@@ -25,6 +25,11 @@ def describe_launch(summary: dict[str, Any], out: Path) -> str:
         f"  minimum distance {summary['min_distance']:.3f} m; contacts: "
         f"{'unknown (no world summary)' if contacts is None else len(contacts)}; missed ticks per agent: {missed}",
     ]
+    network = summary.get("network")
+    if network:
+        lines.append(f"  network: {describe_network(network)}")
+    if summary.get("results_source", "").startswith("network"):
+        lines.append(f"  results from the {summary['results_source']}")
     if summary.get("disturbances"):
         lines.append(f"  {disturbances.describe(summary['disturbances'])}")
     if summary.get("reactions"):
@@ -36,3 +41,19 @@ def describe_launch(summary: dict[str, Any], out: Path) -> str:
         lines.append(f"  crashes: {[(c['name'], c['exit_code']) for c in summary['crashes']]}")
     lines.append(f"  results in {out}/ (summary.json, trajectory.csv, *.png, logs/)")
     return "\n".join(lines)
+
+
+def describe_network(network: dict[str, Any]) -> str:
+    """The network's view against the truth in one line: poses received, gaps, states lost, foreign poses."""
+    p, f = network["poses"], network["foreign_poses"]
+    gap = p["largest_gap"]
+    text = (f"{p['received']}/{p['published']} poses received ({p['gaps']} gaps"
+            + (f", largest {gap['poses']} poses = {gap['seconds']:.2f} s, robot {gap['robot']}" if gap else "") + ")")
+    states = network.get("states") or {}
+    if states:
+        sent = sum(s["sent"] for s in states.values())
+        lost = sum(s["lost"] for s in states.values())
+        text += f"; states lost {lost}/{sent}"
+    if f["count"]:
+        text += f"; FOREIGN poses {f['count']} (first at t={f['first_time']:.2f} s), not used"
+    return text
