@@ -4,7 +4,7 @@ A local client joins a ``paper-unicycle`` launch's router, keeps copies of what 
 key (four states, four poses, four agent diagnostics, the world's, the mission), and once the formation
 has converged puts mutated copies back for 10 s: bit flips, truncation, extension, NaN, infinities,
 1e30 and -3e38 written at float offsets, random bytes, stale copies -- at least 10,000 puts over every
-key, seeded. Judged on the world's own ground truth (``truth.csv``, written locally, never over the
+key, seeded. Judged on the world's own ground truth (``truth.npy``, written locally, never over the
 network) and the world's own contact log: no contact, every process survives, and the shape error stays
 under 0.05 m, outside only what the machine itself did (world loop stalls it measured on its clock).
 """
@@ -107,9 +107,9 @@ class Fuzzer:
 
 
 def _truth_errors(scenario, out) -> tuple[np.ndarray, np.ndarray]:
-    rows = read_truth(out / "truth.csv")
-    t = np.array([r[0] for r in rows[1]])
-    q = np.stack([np.array([r[1:3] for r in rows[i]]) for i in range(1, scenario.n_robots + 1)], axis=1)
+    rows = read_truth(out).rows.reshape(-1, scenario.n_robots)  # one row per robot at every publication
+    t = rows["t"][:, 0]
+    q = np.stack([rows["x"], rows["y"]], axis=-1)
     eta = np.array([scenario.schedule.eta_at(scenario.eta0, scenario.gamma, float(x))[0] for x in t])
     return t, formation_errors(scenario, q, eta.reshape(len(t), -1))
 

@@ -26,8 +26,11 @@ from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import RobotPose
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.recording.foxglove import read_mcap
+from zswarm.recording.npylog import read_log
+from zswarm.recording.recorder import POSES_FILE
 from zswarm.recording.replay import replay
 from zswarm.scenarios.loader import load_scenario
+from zswarm.sim_bridge.truth import read_truth
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -142,10 +145,10 @@ def test_replay_republishes_the_recording_on_zenoh(recorded, wait_for) -> None:
 
 def _last_stamp(poses: Path) -> float:
     try:
-        lines = poses.read_text().strip().splitlines()
-        return float(lines[-2].split(",")[1]) if len(lines) > 2 else -1e9
-    except (OSError, ValueError, IndexError):
+        rows = read_log(poses)
+    except (OSError, ValueError):
         return -1e9
+    return float(rows["stamp"].max()) if len(rows) else -1e9
 
 
 def test_a_sigkilled_launcher_leaves_a_readable_recording_and_no_orphans(tmp_path) -> None:
@@ -153,7 +156,7 @@ def test_a_sigkilled_launcher_leaves_a_readable_recording_and_no_orphans(tmp_pat
     proc = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "launch", "square-constant", "--duration", "60",
                              "--out", str(tmp_path), "--record", "--quiet", "--swarm", swarm], cwd=REPO,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    poses = tmp_path / "poses.csv"
+    poses = tmp_path / POSES_FILE
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and _last_stamp(poses) < 3.0:  # 3 s into the mission
         time.sleep(0.2)
@@ -179,3 +182,7 @@ def test_a_sigkilled_launcher_leaves_a_readable_recording_and_no_orphans(tmp_pat
     assert main(["plot", str(tmp_path)]) == 0  # results computed from what it left
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["duration"] > 2.0 and summary["agents"]
+    truth = read_truth(tmp_path)  # the world's own record survived too, and the results are from it
+    assert killed_at - (truth.meta["start_epoch"] + truth.rows["t"][-1]) < 1.5
+    assert summary["results_source"].startswith("ground truth") and summary["recovered_from"] == "recording.mcap"
+    assert summary["network"]["poses"]["received"] > 1000

@@ -93,16 +93,15 @@ def pose_report(truth: np.ndarray, received: np.ndarray, start_epoch: float, unt
 
 def _incarnations(seq: np.ndarray) -> list[np.ndarray]:
     """An agent's state numbers in order of receipt, split where it started again."""
-    if not len(seq):
-        return []
-    s = seq.astype(np.int64)
-    running_max = np.maximum.accumulate(s)
-    starts = np.flatnonzero(s[1:] < running_max[:-1] - RESTART_DROP) + 1
-    parts, begin = [], 0
-    for at in [*starts.tolist(), len(s)]:
-        parts.append(s[begin:at])
-        begin = at
-    return parts
+    parts: list[list[int]] = []
+    top = -1
+    for number in seq.tolist():
+        if not parts or number < top - RESTART_DROP:
+            parts.append([])
+            top = -1
+        parts[-1].append(number)
+        top = max(top, number)
+    return [np.array(p, dtype=np.int64) for p in parts]
 
 
 def state_report(states: np.ndarray, sent: dict[int, int | None], robots: list[int]) -> dict[str, Any]:

@@ -1,0 +1,80 @@
+"""The network's view against the truth: lost poses in gaps, duplicates, foreign poses, states lost per start."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from zswarm.analysis.network import pose_report, state_report
+from zswarm.recording.recorder import POSE_DTYPE, STATE_DTYPE
+from zswarm.sim_bridge.truth import TRUTH_DTYPE
+
+EPOCH = 1_700_000_000.0
+
+
+def _truth(pubs: int = 100) -> np.ndarray:
+    rows = np.zeros(2 * pubs, dtype=TRUTH_DTYPE)
+    rows["seq"] = np.repeat(np.arange(1, pubs + 1), 2)
+    rows["t"] = rows["seq"] * 0.01
+    rows["robot"] = np.tile([1, 2], pubs)
+    rows["x"] = rows["t"] * rows["robot"]
+    rows["theta"] = 0.1
+    return rows
+
+
+def _received(truth: np.ndarray) -> np.ndarray:
+    out = np.zeros(len(truth), dtype=POSE_DTYPE)
+    out["stamp"] = truth["t"]
+    for name in ("robot", "seq", "x", "y", "theta", "v", "r"):
+        out[name] = truth[name]
+    out["rx"] = EPOCH + truth["t"] + 0.002
+    return out
+
+
+def test_lost_duplicated_and_foreign_poses_are_told_apart() -> None:
+    truth = _truth()
+    rec = _received(truth)
+    lost = ((rec["robot"] == 1) & (rec["seq"] >= 10) & (rec["seq"] < 15)) | ((rec["robot"] == 2) & (rec["seq"] == 50))
+    rec = rec[~lost]
+    replay = rec[:1].copy()  # an exact copy of a real pose: the world's, twice
+    forged = rec[100:102].copy()
+    forged["x"] = 3e244  # a real key with other values: foreign
+    forged["rx"] = EPOCH + 4.5
+    unknown = rec[:1].copy()
+    unknown["seq"] = 10**6  # a number the world never used
+    unknown["rx"] = EPOCH + 7.0
+    report = pose_report(truth, np.concatenate([rec, replay, forged, unknown]), EPOCH, until=10.0, pose_rate=100.0)
+    p, f = report["poses"], report["foreign_poses"]
+    assert (p["published"], p["received"], p["missing"], p["duplicates"], p["gaps"]) == (200, 194, 6, 1, 2)
+    assert p["largest_gap"] == {"robot": 1, "poses": 5, "seconds": 0.05, "from": 0.1}
+    assert p["per_robot"]["2"]["missing"] == 1 and p["per_robot"]["2"]["largest_gap"]["poses"] == 1
+    assert f["count"] == 3 and f["first_time"] == 4.5
+
+
+def test_only_poses_up_to_the_end_of_the_run_count_as_published() -> None:
+    truth = _truth()
+    rec = _received(truth)
+    report = pose_report(truth, rec[truth["t"] <= 0.5], EPOCH, until=0.5, pose_rate=100.0)
+    assert report["poses"]["published"] == report["poses"]["received"] == 100
+    assert report["poses"]["missing"] == 0 and report["foreign_poses"]["count"] == 0
+
+
+def _states(robot: int, seqs: list[int]) -> np.ndarray:
+    out = np.zeros(len(seqs), dtype=STATE_DTYPE)
+    out["robot"], out["seq"] = robot, seqs
+    out["rx"] = EPOCH + np.arange(len(seqs)) * 0.02
+    return out
+
+
+def test_states_lost_are_counted_per_start_against_the_agents_own_count() -> None:
+    one = [s for s in range(1, 101) if s not in (7, 8, 50)]
+    two = list(range(1, 61)) + list(range(1, 41)) + [40]  # killed after 60, restarted, one duplicate
+    states = np.concatenate([_states(1, one), _states(2, two)])
+    report = state_report(states, {1: 102, 2: 40}, [1, 2, 3])
+    assert report["1"] == {"sent": 102, "sent_source": "exit summary", "received": 97, "lost": 5, "starts": 1,
+                           "duplicates": 0}
+    assert report["2"]["sent"] == 100 and report["2"]["received"] == 100 and report["2"]["starts"] == 2
+    assert report["2"]["lost"] == 0 and report["2"]["duplicates"] == 1
+    assert report["3"] == {"sent": 0, "sent_source": "none received", "received": 0, "lost": 0, "starts": 0,
+                           "duplicates": 0}
+    without_own = state_report(states, {}, [1])
+    assert without_own["1"]["sent"] == 100 and without_own["1"]["sent_source"] == "highest number received"
