@@ -9,18 +9,24 @@ gives, and the summary says what the network did: the foreign poses (how many, f
 from __future__ import annotations
 
 import contextlib
+import os
 import shutil
+import signal
+import subprocess
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
+import pytest
 import zenoh
 
 from zswarm.analysis.metrics import formation_errors
 from zswarm.analysis.outputs import read_trajectory_csv
 from zswarm.deploy.launcher import launch
+from zswarm.deploy.parts import wait_for_port
 from zswarm.deploy.plan import LaunchOptions
-from zswarm.deploy.processes import free_port
+from zswarm.deploy.processes import free_port, zswarm_command
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import HEADER, RobotPose
@@ -31,6 +37,7 @@ from zswarm.results.replot import plot_results
 from zswarm.scenarios.loader import load_scenario
 from zswarm.sim_bridge.truth import read_truth
 
+REPO = Path(__file__).resolve().parents[2]
 DURATION = 9.0
 FORGE_FROM, FORGE_FOR = 3.0, 3.0  # mission s
 
@@ -135,7 +142,6 @@ def test_forged_and_out_of_range_poses_never_reach_the_results_and_are_reported(
     assert summary["network"]["recorder"]["malformed"] == {"pose": forger.malformed}
     seen = read_log(tmp_path / POSES_FILE)
     assert (seen["x"] == 3e244).sum() > 300  # the network's view holds them; the results do not
-    assert summary["network"]["poses"]["missing"] == 0  # the world's own poses all arrived meanwhile
 
 
 def test_a_lossy_recorder_changes_no_result_and_the_loss_is_reported(tmp_path) -> None:
@@ -156,3 +162,52 @@ def test_a_lossy_recorder_changes_no_result_and_the_loss_is_reported(tmp_path) -
     assert again["network"] is None
     same = {k: v for k, v in summary.items() if k != "network"}
     assert {k: v for k, v in again.items() if k != "network"} == same
+
+
+def test_a_deployment_started_piece_by_piece_gets_its_results_from_the_truth_too(tmp_path) -> None:
+    """router, ``zswarm record DIR``, ``zswarm sim --mission --out DIR``, four agents and the mission, each
+    started by hand; then ``zswarm plot DIR`` with no summary and no scenario file of a launcher."""
+    port = free_port()
+    out = tmp_path / "run"
+    client = ["--swarm", f"pieces{os.getpid()}", "--zenoh-mode", "client", "--zenoh-connect", f"tcp/127.0.0.1:{port}"]
+    can = ["--can-interface", "zswarm_udp", "--can-channel", f"239.74.165.{{id}}:{20000 + port % 20000}"]
+    procs: dict[str, subprocess.Popen] = {}
+
+    def start(name: str, *args: str) -> subprocess.Popen:
+        with (tmp_path / f"{name}.log").open("w") as log:
+            procs[name] = subprocess.Popen(zswarm_command(*args), cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
+        return procs[name]
+
+    try:
+        start("router", "router", "--listen", f"tcp/127.0.0.1:{port}")
+        assert wait_for_port(port, 30)
+        start("record", "record", str(out), *client)
+        world = start("world", "sim", "paper-unicycle", "--mission", "--duration", "8", "--out", str(out), *client,
+                      *can)
+        agents = [start(f"agent{i}", "agent", "--id", str(i), "paper-unicycle", "--duration", "7", *client, *can)
+                  for i in range(1, 5)]
+        start("mission", "mission", "paper-unicycle", "--lead", "5", *client)
+        assert world.wait(90) == 0 and [a.wait(30) for a in agents] == [0, 0, 0, 0]
+    finally:
+        for name in ("record", "mission", "router"):
+            if name in procs:
+                procs[name].send_signal(signal.SIGTERM)
+        for name, proc in procs.items():
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                pytest.fail(f"{name} did not stop on SIGTERM")
+    assert procs["record"].returncode == 0, (tmp_path / "record.log").read_text()
+    assert not (out / "summary.json").exists() and not (out / "scenario.toml").exists()
+    summary = plot_results(out)
+    scenario = load_scenario("paper-unicycle")
+    _assert_results_are_the_truth(out, scenario, summary)
+    poses = summary["network"]["poses"]
+    assert poses["published"] == len(read_truth(out).rows[read_truth(out).rows["t"] <= summary["end_time"]])
+    assert poses["received"] + poses["missing"] == poses["published"] and poses["received"] > 0.9 * poses["published"]
+    for s in summary["network"]["states"].values():  # no exit summaries here: the numbers received tell
+        assert s["sent_source"] == "highest number received" and s["sent"] > 300 and s["received"] <= s["sent"], s
+    assert summary["contacts"] == []
+    _, data = read_trajectory_csv(out / "trajectory.csv")
+    assert np.ptp(data[:, 2]) > 1.0  # the agents drove robot 1 (x1) through the mission

@@ -47,6 +47,11 @@ def test_paper_unicycle_converges_across_namespaces(tmp_path) -> None:
     for rid, a in summary["agents"].items():  # every agent kept time (as in test_launch.py: at most 5 % missed)
         assert a["ticks"] and a["missed_ticks"] <= 0.05 * a["ticks"], (rid, a)
     assert summary["zenoh"]["router"] == topo.router_endpoint
+    # results from the world's ground truth, written in its own namespace; the network's view beside it
+    assert summary["results_source"].startswith("ground truth") and summary["truth"]["world_closed_cleanly"]
+    poses = summary["network"]["poses"]
+    assert poses["received"] + poses["missing"] == poses["published"] > 4 * 100 * 12
+    assert summary["network"]["foreign_poses"]["count"] == 0
     assert bridged > 1000  # the processes really talked across the bridge, host to host
 
 

@@ -14,8 +14,8 @@ import sys
 from collections.abc import Sequence
 from types import ModuleType
 
-COMMANDS = ("demo", "reference", "sim", "agent", "router", "launch", "plot", "live", "replay", "mission", "netns",
-            "bench")
+COMMANDS = ("demo", "reference", "sim", "agent", "router", "launch", "record", "plot", "live", "replay", "mission",
+            "netns", "bench")
 
 
 def command_module(name: str) -> ModuleType:
