@@ -1,10 +1,16 @@
-"""``zswarm bench world``: physics steps per second for 4, 16 and 64 robots with axes and CAN traffic.
+"""``zswarm bench world``: physics steps per second for 4, 16 and 64 robots with axes and CAN traffic,
+and what the world's ground-truth record costs.
 
 Side by side in one run with bare pymunk stepping of the same bodies (same space, shapes and masses,
 no axes, no CAN, no velocity function): the floor of the physics engine. CAN traffic is what a run
 has: every axis commanded with Set_Input_Vel at 50 Hz over python-can's virtual bus, and the world
 sending heartbeats (10 Hz) and encoder estimates (100 Hz) per axis. The real-time factor is
 steps per second / 200 (the default physics rate).
+
+The ground-truth record (``truth.npy`` and its events, into a temporary folder on the same disk) is
+timed in CPU time (``time.process_time``) per pose instant -- the rows handed over, packed, flushed
+every half second -- and given as a share of one core at the 100 Hz pose rate; beside it, the same
+rows written as exact CSV (``repr`` of every float, what a ``truth.csv`` would cost).
 """
 
 from __future__ import annotations
@@ -36,7 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    return run_bench_world(steps=args.steps, rounds=args.rounds)
+    code = run_bench_world(steps=args.steps, rounds=args.rounds)
+    return code or run_bench_truth(instants=args.steps, rounds=args.rounds)
 
 
 def _bare_space(world: World) -> pymunk.Space:
@@ -120,4 +127,64 @@ def run_bench_world(sizes: tuple[int, ...] = (4, 16, 64), steps: int = 2000, rou
             bare.append(_bench_bare(n, steps))
         w, b = max(world), max(bare)
         print(f"{n:>6} {w:>14.0f} {b:>20.0f} {b / w:>6.1f} {w / RATE:>18.2f}")
+    return 0
+
+
+def _truth_rows(world: World, seq: int) -> list[tuple]:
+    t = world.time
+    rows = []
+    for r in world.robots:
+        x, y, th = r.pose
+        v, w = r.body_speeds()
+        rows.append((t, seq, r.id, x, y, th, v, w, r.right.wheel_speed, r.left.wheel_speed))
+    return rows
+
+
+def _time_truth(n: int, instants: int, csv: bool) -> float:
+    """CPU seconds per pose instant of the truth record (or an exact CSV of the same rows)."""
+    import tempfile
+    from pathlib import Path
+
+    from zswarm.sim_bridge.truth import TruthRecord
+    from zswarm.sim_bridge.world import World
+
+    world = World(ring_scenario(n), RATE)
+    batches = []
+    for k in range(1, 201):  # real rows of a moving world, reused
+        world.step()
+        world.step()
+        batches.append(_truth_rows(world, k))
+    with tempfile.TemporaryDirectory() as folder:
+        if csv:
+            fh = (Path(folder) / "truth.csv").open("w", encoding="utf-8")
+            last = time.monotonic()
+            start = time.process_time()
+            for k in range(instants):
+                fh.write("".join([",".join(map(repr, row)) + "\n" for row in batches[k % len(batches)]]))
+                if time.monotonic() - last > 0.5:
+                    fh.flush()
+                    last = time.monotonic()
+            fh.close()
+            return (time.process_time() - start) / instants
+        record = TruthRecord(Path(folder), world, {"robots": list(range(1, n + 1))})
+        start = time.process_time()
+        for k in range(instants):
+            record.poses(batches[k % len(batches)])
+        record.close()
+        return (time.process_time() - start) / instants
+
+
+def run_bench_truth(sizes: tuple[int, ...] = (4, 16, 32, 64), instants: int = 2000, rounds: int = 3,
+                    pose_rate: float = 100.0) -> int:
+    print(f"\nground-truth record, CPU time per pose instant (best of {rounds} interleaved rounds of {instants})")
+    print(f"{'robots':>6} {'truth.npy us':>13} {'core @100 Hz':>13} {'exact CSV us':>13} {'core @100 Hz':>13} "
+          f"{'CSV/npy':>8}")
+    for n in sizes:
+        npy, csv = [], []
+        for _ in range(rounds):
+            npy.append(_time_truth(n, instants, csv=False))
+            csv.append(_time_truth(n, instants, csv=True))
+        a, b = min(npy), min(csv)
+        print(f"{n:>6} {a * 1e6:>13.1f} {a * pose_rate:>12.2%} {b * 1e6:>13.1f} {b * pose_rate:>12.2%} "
+              f"{b / a:>8.1f}")
     return 0
