@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from zswarm.agent.law.control import UnicycleCommand, unicycle_command, wrap_angle
+from zswarm.agent.law.command import UnicycleCommand, unicycle_command
+from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
 from zswarm.agent.modes import ALPHA_DOT_MODES

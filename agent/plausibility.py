@@ -42,8 +42,8 @@ from zswarm.scenarios.model import Scenario
 class Limits:
     max_speed: float  # m/s at the wheel limit
     max_turn_rate: float  # rad/s at the wheel limit
-    start: np.ndarray  # (N, 2) initial positions
-    eta_at: Callable[[float], np.ndarray]  # the mission's eta(t)
+    start: list[tuple[float, float]]  # initial positions, robot 1 first
+    eta_at: Callable[[float], tuple[float, ...]]  # the mission's eta(t)
     max_ahead: float = 0.05  # s
     speed_factor: float = 1.1
     position_margin: float = 0.25  # m, between accepted messages
@@ -55,8 +55,9 @@ class Limits:
     def of(cls, scenario: Scenario) -> Limits:
         robot = scenario.robot
         rim = robot.wheel_speed_limit * robot.wheel_radius
-        return cls(max_speed=rim, max_turn_rate=rim / robot.half_axle, start=np.asarray(scenario.initial_positions),
-                   eta_at=lambda t: scenario.schedule.eta_at(scenario.eta0, scenario.gamma, t)[0])
+        clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
+        start = [(float(x), float(y)) for x, y in np.asarray(scenario.initial_positions, dtype=float)]
+        return cls(max_speed=rim, max_turn_rate=rim / robot.half_axle, start=start, eta_at=lambda t: clock(t)[0])
 
     def _timing(self, stamp: float, seq: int, prev_seq: int | None, now: float | None) -> str | None:
         if now is not None and stamp - now > self.max_ahead:
@@ -115,8 +116,8 @@ class Limits:
     def _eta(self, state: AgentState) -> str | None:
         if state.mission_time < 0:
             return None  # waiting agents share the schedule's start
-        expected = np.asarray(self.eta_at(state.mission_time), dtype=float)
-        got = np.asarray(state.eta, dtype=float)
-        if got.shape != expected.shape or np.any(np.abs(got - expected) > self.eta_tolerance * (1 + np.abs(expected))):
-            return f"eta {tuple(state.eta)} is not the mission's eta(t = {state.mission_time:.3f}) = {tuple(expected)}"
+        expected = self.eta_at(state.mission_time)
+        got, tol = state.eta, self.eta_tolerance
+        if len(got) != len(expected) or any(abs(a - b) > tol * (1 + abs(b)) for a, b in zip(got, expected)):  # noqa: B905
+            return f"eta {tuple(got)} is not the mission's eta(t = {state.mission_time:.3f}) = {tuple(expected)}"
         return None

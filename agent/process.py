@@ -41,7 +41,7 @@ from zswarm.protocol.messages import (
 )
 from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.odrive import Frame, SetAxisState, SetInputVel
-from zswarm.protocol.odrive_enums import AxisState
+from zswarm.protocol.odrive_enums import AxisState, Cmd
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.runtime.pacer import Pacer
 from zswarm.scenarios.model import Scenario
@@ -51,6 +51,8 @@ log = logging.getLogger("zswarm.agent")
 # share a clock (microseconds apart), NTP keeps a LAN within about a millisecond, and a delay only ever
 # makes an age larger. 20 ms is well above both and well below what would move a robot visibly.
 CLOCK_AHEAD = 0.02  # s
+POSE_QUEUE = 64  # poses: 100 Hz, drained at 50 Hz; room for a 0.6 s freeze
+STATE_QUEUE = 32  # states per robot of the swarm, likewise
 
 
 @dataclass
@@ -94,6 +96,7 @@ class AgentProcess:
         self.frames_sent = 0
         self.states_sent = 0
         self.ticks = self.missed = 0
+        self.received = Counter[str]()  # samples taken from each receive queue
         self.stalls: list[list[float]] = []  # [mission time, lateness] of every loop stall over 0.1 s
         self.last_output: TickOutput | None = None
 
@@ -102,7 +105,9 @@ class AgentProcess:
         running = self.gate.running
         return {"robot": self.options.robot_id, "mission": None if running is None else running.mission_seq,
                 "ticks": self.ticks, "missed": self.missed, "stalls": self.stalls, "states_sent": self.states_sent,
-                "frames_sent": self.frames_sent, "dropped": dict(sorted(self.dropped.items())),
+                "frames_sent": self.frames_sent, "received": {k.removeprefix("_on_"): v for k, v in
+                                                              sorted(self.received.items())},
+                "dropped": dict(sorted(self.dropped.items())),
                 "can_receive_errors": getattr(self.bus, "receive_errors", 0),
                 "can_malformed": getattr(self.bus, "dropped", 0)}
 
@@ -140,6 +145,15 @@ class AgentProcess:
             return None if rid == self.options.robot_id else AgentState.decode(sample.payload.to_bytes(), robot_id=rid)
 
         self._take("state", decode, lambda state, now: self.core.on_state(state, now))
+
+    def _drain(self, queue: Any, take: Callable[[zenoh.Sample], None]) -> int:
+        """Everything a receive queue holds, taken in arrival order, on the loop's thread; how many."""
+        n = 0
+        while (sample := queue.try_recv()) is not None:
+            take(sample)
+            n += 1
+        self.received[take.__name__] += n
+        return n
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         try:
@@ -199,10 +213,16 @@ class AgentProcess:
         return ok
 
     def _drain_can(self, bus: can.BusABC, monitor: AxisMonitor, now: float) -> None:
+        """Take what the axes sent: heartbeats (state, errors) decoded strictly; encoder estimates, which the
+        law does not use (it has the robot's pose), only counted -- two thirds of the frames, not decoded."""
         for _ in range(256):
             msg = bus.recv(0.0)
             if msg is None:
                 return
+            if msg.arbitration_id & 0x1F == Cmd.GET_ENCODER_ESTIMATES and not msg.is_extended_id:
+                self.received["can-encoder"] += 1
+                continue
+            self.received["can"] += 1
             try:
                 frame = from_message(msg)
             except ProtocolError as err:
@@ -219,8 +239,13 @@ class AgentProcess:
             session = stack.enter_context(open_session(self.zenoh_settings))
             token = session.liveliness().declare_token(keys.alive(rid))
             stack.callback(token.undeclare)
-            session.declare_subscriber(keys.pose(rid), self._on_pose)
-            session.declare_subscriber(keys.wildcard("state"), self._on_state)
+            # poses and states wait in ring queues that the loop drains before each tick: no Python thread
+            # wakes per message, and a queue that overflows loses its oldest (a newer one supersedes it anyway)
+            poses = session.declare_subscriber(keys.pose(rid), zenoh.handlers.RingChannel(POSE_QUEUE))
+            states = session.declare_subscriber(keys.wildcard("state"),
+                                                zenoh.handlers.RingChannel(STATE_QUEUE * max(self.core.scenario.n_robots, 16)),
+                                                allowed_origin=zenoh.Locality.REMOTE)  # not our own state back
+            self.queues = [(poses, self._on_pose), (states, self._on_state)]
             session.declare_subscriber(keys.mission, self._on_mission)
             session.liveliness().declare_subscriber(keys.wildcard("alive"), self._on_alive, history=True)
             state_pub = session.declare_publisher(keys.state(rid), express=True)
@@ -278,6 +303,8 @@ class AgentProcess:
             if opts.duration is not None and now >= opts.duration:
                 break
             self._drain_can(bus, monitor, now)
+            for queue, take in self.queues:
+                self._drain(queue, take)
             out = self._tick(now)
             sp = out.setpoints
             if not self._send(bus, [SetInputVel(drive.right.node_id, sp.right_rev_s),

@@ -13,6 +13,7 @@ from one ``ExitStack``. Faults for experiments: ``--kill-agent ID@T`` (SIGKILL) 
 from __future__ import annotations
 
 import logging
+import os
 import time
 from collections.abc import Callable
 from contextlib import ExitStack
@@ -21,6 +22,7 @@ from typing import Any
 
 from zswarm.analysis import disturbances
 from zswarm.analysis.outputs import write_scenario
+from zswarm.deploy import cpu
 from zswarm.deploy.parts import Capture, ChildGroup, RouterProcess, wait_until_ready
 from zswarm.deploy.plan import Fault, LaunchOptions, LaunchPlan
 from zswarm.deploy.processes import Child
@@ -60,6 +62,23 @@ class Supervision:
     crashes: list[Crash] = field(default_factory=list)
     events: list[str] = field(default_factory=list)
     end_time: float = 0.0
+    cost_from: float = 2.0  # mission s: the CPU window opens here (after the start transient) ...
+    cost_first: cpu.Sample | None = None
+    cost_last: cpu.Sample | None = None  # ... and closes at the end, before anything is stopped
+    memories: dict[str, Any] = field(default_factory=dict)
+
+    def _pids(self) -> dict[str, int | None]:
+        children = {"router": self.router, "world": self.world, **{f"agent{r}": c for r, c in self.agents.items()}}
+        pids = {name: c.proc.pid if c.proc is not None and c.running else None for name, c in children.items()}
+        return {**pids, "launcher": os.getpid()}
+
+    def measure_cost(self, now: float, last: bool = False) -> None:
+        """Sample every process's CPU time when the window opens and when the run ends (memory then too)."""
+        if last:
+            self.cost_last = cpu.sample(self._pids())
+            self.memories = {name: cpu.memory(pid) for name, pid in self._pids().items() if pid is not None}
+        elif self.cost_first is None and now >= self.cost_from:
+            self.cost_first = cpu.sample(self._pids())
 
     def event(self, text: str) -> None:
         self.events.append(text)
@@ -110,6 +129,7 @@ def _supervise(sup: Supervision, epoch: float, plan: LaunchPlan) -> None:
             if now >= duration:
                 break
             sup.apply_faults(now)
+            sup.measure_cost(now)
             if not sup.check_children(now, tqdm.write):
                 break
             if now > shown:
@@ -119,6 +139,7 @@ def _supervise(sup: Supervision, epoch: float, plan: LaunchPlan) -> None:
     finally:
         bar.close()
         sup.end_time = min(duration, time.time() - epoch)
+        sup.measure_cost(sup.end_time, last=True)
 
 
 def _prepare(plan: LaunchPlan) -> None:
@@ -198,5 +219,6 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
         "zenoh": {"router": plan.endpoint, "swarm": plan.swarm},
         "can": {"interface": "zswarm_udp", "channel": plan.can_channel},
         "recording": capture.summary(),
+        "cost": cpu.report(sup.cost_first, sup.cost_last, sup.memories),
         "end_time": sup.end_time,
     }

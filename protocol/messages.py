@@ -67,6 +67,21 @@ def _finite(name: str, values: tuple[float, ...] | list[float]) -> None:
             raise ProtocolError(f"{name}: field is {v!r}, must be finite")
 
 
+def _all_finite(values: tuple[float, ...]) -> bool:
+    return all(map(math.isfinite, values))
+
+
+def _fast_fields(payload: Bytes, whole: struct.Struct, kind: int) -> tuple | None:
+    """Header and fixed body of a ``bytes`` payload in one unpack, if its header is exactly ours; else None
+    (the caller then takes the strict path, which says what is wrong)."""
+    if type(payload) is not bytes or len(payload) < whole.size:
+        return None
+    fields = whole.unpack_from(payload)
+    if fields[0] != MAGIC or fields[1] != VERSION or fields[2] != kind or fields[3]:
+        return None
+    return fields
+
+
 def _header(kind: int) -> bytes:
     return HEADER.pack(MAGIC, VERSION, kind, 0)
 
@@ -174,6 +189,19 @@ class AgentState:
 
     @classmethod
     def decode(cls, payload: Bytes, robot_id: int | None = None) -> AgentState:
+        fast = _fast_fields(payload, _STATE_WHOLE, cls.TYPE)  # a well-formed message in one unpack (~2 us) ...
+        if fast is not None:
+            rid, seq, flags, m = fast[4], fast[5], fast[14], fast[15]
+            if m <= MAX_ETA and len(payload) == _STATE_WHOLE.size + 8 * m and not flags & ~FLAG_FAILSAFE \
+                    and rid and (robot_id is None or rid == robot_id):
+                eta = _ETA[m].unpack_from(payload, _STATE_WHOLE.size)
+                floats = fast[6:14]
+                if _all_finite(floats) and _all_finite(eta):
+                    return cls(rid, seq, *floats, eta=eta, flags=flags)
+        return cls._decode_strictly(payload, robot_id)  # ... anything else: the checks that name what is wrong
+
+    @classmethod
+    def _decode_strictly(cls, payload: Bytes, robot_id: int | None) -> AgentState:
         body = _body(payload, cls.TYPE, "AgentState")
         if len(body) < cls._S.size:
             raise ProtocolError(f"AgentState: body is {len(body)} bytes, shorter than {cls._S.size}")
@@ -186,6 +214,10 @@ class AgentState:
         _check_flags("AgentState", flags, FLAG_FAILSAFE)
         _check_robot("AgentState", rid, robot_id)
         return cls(rid, seq, *floats, eta=tuple(eta), flags=flags)
+
+
+_STATE_WHOLE = struct.Struct("<BBBB" + AgentState._S.format[1:])  # header and fixed body
+_ETA = [struct.Struct(f"<{m}d") for m in range(MAX_ETA + 1)]
 
 
 @dataclass(frozen=True)
@@ -216,6 +248,11 @@ class RobotPose:
 
     @classmethod
     def decode(cls, payload: Bytes, robot_id: int | None = None) -> RobotPose:
+        fast = _fast_fields(payload, _POSE_WHOLE, cls.TYPE)
+        if fast is not None and len(payload) == _POSE_WHOLE.size:
+            rid, floats, flags = fast[4], fast[6:12], fast[12]
+            if not flags and rid and (robot_id is None or rid == robot_id) and _all_finite(floats):
+                return cls(rid, fast[5], *floats)
         body = _body(payload, cls.TYPE, "RobotPose")
         _expect_size("RobotPose", body, cls._S.size)
         rid, seq, *floats, flags = cls._S.unpack_from(body)
@@ -223,6 +260,9 @@ class RobotPose:
         _check_flags("RobotPose", flags, 0)
         _check_robot("RobotPose", rid, robot_id)
         return cls(rid, seq, *floats, flags=flags)
+
+
+_POSE_WHOLE = struct.Struct("<BBBB" + RobotPose._S.format[1:])
 
 
 @dataclass(frozen=True)

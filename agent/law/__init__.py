@@ -4,7 +4,8 @@
 |---|---|---|
 | :mod:`.formation` | desired positions p_i(eta), their Jacobian, the graph, the formation error | Def. 1 |
 | :mod:`.potential` | pair potential, Omega_ij, Psi_ij, their rates; the obstacle term | (4)-(9) |
-| :mod:`.control` | one agent's law: gains, S, point mass, unicycle with alpha_dot | (10), (23)-(31) |
+| :mod:`.control` | the law's elementwise terms: gains, S, point mass, unicycle with alpha_dot | (10), (23)-(31) |
+| :mod:`.command` | one agent's unicycle command, fused for an agent's tick | (23)-(31) |
 | :mod:`.swarm` | the same for all robots at once (vectorised), the Lyapunov function | (10), (23)-(33) |
 | :mod:`.conditions` | Theorem 1's conditions, checked over the eta range | (28), (59) |
 | :mod:`.kinematics` | wheels <-> (v, r), the exact arc, the wheel speed limit | (14)-(16) |

@@ -18,7 +18,7 @@ needs every agent's ``d|O_i|^2/dt`` (:func:`s_rate`); agents share both with the
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -190,66 +190,3 @@ def unicycle_velocity(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
     """q_dot = v (cos theta, sin theta) of (16), shape (..., 2)."""
     theta = np.asarray(theta, dtype=float)
     return np.stack([np.cos(theta), np.sin(theta)], axis=-1) * np.asarray(v)[..., None]
-
-
-@dataclass(frozen=True)
-class UnicycleCommand:
-    """One agent's unicycle command and the terms it shares (S term and its rate)."""
-
-    v: float
-    r: float
-    alpha: float
-    alpha_dot: float
-    theta_e: float
-    omega_sum: np.ndarray
-    omega_sum_rate: np.ndarray
-    s_term: float
-    s_rate: float
-    s: float
-    s_dot: float
-
-
-def unicycle_command(
-    q_i: np.ndarray,
-    theta_i: float,
-    q_nb: np.ndarray,
-    qdot_nb: np.ndarray,
-    l_nb: np.ndarray,
-    ldot_nb: np.ndarray,
-    other_s_terms: Sequence[float] | np.ndarray,
-    other_s_rates: Sequence[float] | np.ndarray,
-    u_d: np.ndarray,
-    u_d_dot: np.ndarray,
-    gains: Gains,
-    *,
-    own_velocity: np.ndarray | None = None,
-    alpha_dot: float | None = None,
-    extra: tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]] | None = None,
-) -> UnicycleCommand:
-    """The unicycle law (23)-(31) for one agent, from what it knows.
-
-    ``other_s_terms``/``other_s_rates`` are the shared |O_j|^2 and d|O_j|^2/dt of every *other*
-    robot (neighbours or not). ``own_velocity`` defaults to the commanded v (cos theta, sin theta);
-    pass the measured one when wheels lag. ``alpha_dot`` overrides the analytic rate (for example an
-    agent's filtered numerical derivative). ``extra`` adds a gradient term to O_i (the agent's
-    obstacles for lost neighbours): its value and a function of the agent's velocity giving its rate.
-    """
-    o = agent_omega_sum(q_i, q_nb, l_nb, gains)
-    if extra is not None:
-        o = o + extra[0]
-    term = float(s_term(o))
-    s = global_s(np.append(np.asarray(other_s_terms, dtype=float), term))
-    alpha, v = virtual_control(o, s, u_d, gains)
-    qdot_i = unicycle_velocity(theta_i, v) if own_velocity is None else np.asarray(own_velocity, float)
-    o_dot = agent_omega_sum_rate(q_i, qdot_i, q_nb, qdot_nb, l_nb, ldot_nb, gains)
-    if extra is not None:
-        o_dot = o_dot + extra[1](qdot_i)
-    rate = float(s_rate(o, o_dot))
-    s_dot = global_s_rate(s, np.append(np.asarray(other_s_rates, dtype=float), rate))
-    if alpha_dot is None:
-        alpha_dot = float(virtual_control_rate(o, o_dot, s, s_dot, u_d, u_d_dot, gains))
-    r, theta_e = heading_rate(theta_i, alpha, v, alpha_dot, o, gains)
-    return UnicycleCommand(
-        v=float(v), r=float(r), alpha=float(alpha), alpha_dot=float(alpha_dot), theta_e=float(theta_e),
-        omega_sum=o, omega_sum_rate=o_dot, s_term=term, s_rate=rate, s=s, s_dot=s_dot,
-    )

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from zswarm.agent.core import AgentCore, AgentSettings
-from zswarm.agent.law.control import unicycle_command
+from zswarm.agent.law.command import unicycle_command
 from zswarm.agent.law.drive import wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
 from zswarm.analysis.metrics import formation_errors, summarise

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from zswarm.agent.core import AgentSettings
-from zswarm.agent.law.control import unicycle_command
+from zswarm.agent.law.command import unicycle_command
 from zswarm.agent.law.drive import wheel_setpoints
 from zswarm.agent.process import AgentOptions, AgentProcess
 from zswarm.deploy.processes import free_port

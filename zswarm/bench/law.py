@@ -11,7 +11,8 @@ import argparse
 
 import numpy as np
 
-from zswarm.agent.law.control import Gains, unicycle_command
+from zswarm.agent.law.command import unicycle_command
+from zswarm.agent.law.control import Gains
 from zswarm.bench.tools import machine_line, side_by_side
 
 HELP = "per-agent unicycle command time vs neighbours, side by side with a bare Omega sum"

@@ -29,7 +29,7 @@ from zswarm.scenarios.model import Scenario
 from zswarm.sim_bridge.truth import META_FILE, TRUTH_FILE, has_truth, read_truth
 
 LAUNCH_ONLY = ("world", "disturbances", "reactions", "agents", "exit_codes", "crashes", "events", "interrupted",
-               "zenoh", "can", "recording", "end_time")
+               "zenoh", "can", "recording", "cost", "end_time")
 NETWORK_VIEW = "network view (recording.mcap): this folder has no ground truth (run the world with --out)"
 
 

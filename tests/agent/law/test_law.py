@@ -7,6 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from zswarm.agent.law.closed_loop import MissionFunctions, point_mass_rhs, split_state, unicycle_rhs
+from zswarm.agent.law.command import unicycle_command
 from zswarm.agent.law.control import (
     Gains,
     agent_omega_sum,
@@ -15,7 +16,6 @@ from zswarm.agent.law.control import (
     lambda_over_theta_e,
     s_rate,
     s_term,
-    unicycle_command,
     unicycle_velocity,
     virtual_control,
     virtual_control_rate,
@@ -59,16 +59,24 @@ def test_per_agent_and_vectorised_agree(seed, which, request, positions_sampler)
         s_rate(o[i], agent_omega_sum_rate(q[i], vel[i], q[nbs[i]], vel[nbs[i]], l[i, nbs[i]], ldot[i, nbs[i]], gains))
         for i in range(n)
     ])
+    # each agent shares the |O_i|^2 its own command computes (it does not depend on the others' terms)
+    shared = np.array([unicycle_command(q[i], theta[i], q[nbs[i]], vel[nbs[i]], l[i, nbs[i]], ldot[i, nbs[i]],
+                                        np.zeros(n - 1), np.zeros(n - 1), u_d, u_d_dot, gains).s_term
+                       for i in range(n)])
+    np.testing.assert_allclose(shared, terms, rtol=1e-12)
+    s_seen = set()
     for i in range(n):
         others = np.arange(n) != i
         cmd = unicycle_command(q[i], theta[i], q[nbs[i]], vel[nbs[i]], l[i, nbs[i]], ldot[i, nbs[i]],
-                               terms[others], rates[others], u_d, u_d_dot, gains)
-        assert cmd.s == swarm.s  # bit-identical: fsum is order-independent
+                               shared[others], rates[others], u_d, u_d_dot, gains)
+        s_seen.add(cmd.s)
+        assert cmd.s_term == shared[i] and cmd.s == pytest.approx(swarm.s, rel=1e-14)
         for name, ref in [("v", swarm.v), ("r", swarm.r), ("alpha", swarm.alpha),
                           ("alpha_dot", swarm.alpha_dot), ("theta_e", swarm.theta_e)]:
             assert getattr(cmd, name) == pytest.approx(ref[i], rel=1e-12, abs=1e-12), name
         np.testing.assert_allclose(cmd.omega_sum, swarm.omega_sum[i], rtol=1e-12, atol=1e-12)
         assert cmd.s_dot == pytest.approx(swarm.s_dot, rel=1e-12, abs=1e-12)
+    assert len(s_seen) == 1  # every agent forms bit for bit the same S from the shared terms: fsum is exact
 
 
 def test_every_agent_forms_the_same_s(positions_sampler) -> None:
