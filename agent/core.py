@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from zswarm.agent.law.command import UnicycleCommand, unicycle_command
+from zswarm.agent.law.command import UnicycleCommand, unicycle_command, wrap
 from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
@@ -69,6 +69,8 @@ class AgentCore:
         self._alpha_prev: tuple[float, float] | None = None
         self._alpha_dot_filtered = 0.0
         self._graph = {int(j) + 1 for j in scenario.formation.graph.neighbours(robot_id - 1)}
+        self._eta_clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
+        self._desired_at: tuple[tuple, np.ndarray, np.ndarray] | None = None
 
     def on_pose(self, pose: RobotPose, now: float | None = None) -> str | None:
         """Take the robot's pose if it is newer and plausible; why it was refused, or None."""
@@ -94,9 +96,9 @@ class AgentCore:
         if self.pose is not None:
             self.seq = next_seq(self.seq)
             p = self.pose
-            eta, _ = self.scenario.schedule.eta_at(self.scenario.eta0, self.scenario.gamma, now)
+            eta, _ = self._eta_clock(now)
             state = AgentState(self.id, self.seq, now, p.x, p.y, p.theta, 0.0, 0.0, 0.0, 0.0,
-                               eta=tuple(float(e) for e in eta), flags=FLAG_FAILSAFE if reason != "waiting" else 0)
+                               eta=eta, flags=FLAG_FAILSAFE if reason != "waiting" else 0)
         return TickOutput(now, reason != "waiting", reason, zero, state, None, math.nan, view)
 
     def tick(self, now: float) -> TickOutput:
@@ -111,11 +113,10 @@ class AgentCore:
         view = self.table.view(now, self._graph)
         if now < 0.0:
             return self.stopped(now, "waiting", view)
-        eta, eta_dot = s.schedule.eta_at(s.eta0, s.gamma, now)
-        positions = s.formation.positions(eta)
-        pdot = s.formation.positions_jacobian(eta) @ eta_dot
+        eta, eta_dot = self._eta_clock(now)
+        positions, pdot = self._desired(eta, eta_dot)
         nb = [k for k, rid in enumerate(view.ids) if rid in self._graph]
-        nb_ids = np.array([view.ids[k] - 1 for k in nb], dtype=int)
+        nb_ids = [view.ids[k] - 1 for k in nb]
         l_nb = positions[self.id - 1] - positions[nb_ids]
         ldot_nb = pdot[self.id - 1] - pdot[nb_ids]
         numeric = self._alpha_dot_filtered if self.settings.alpha_dot == "numerical" else None
@@ -130,14 +131,22 @@ class AgentCore:
             self._update_numeric(now, cmd.alpha)
         setpoints = wheel_setpoints(cmd.v, cmd.r, s.robot.drive)
         self.seq = next_seq(self.seq)
-        state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), float(wrap_angle(theta)),
-                           float(vel_i[0]), float(vel_i[1]), cmd.s_term, cmd.s_rate,
-                           eta=tuple(float(e) for e in eta))
+        state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta),
+                           float(vel_i[0]), float(vel_i[1]), cmd.s_term, cmd.s_rate, eta=eta)
         err = math.nan
         if len(nb):
             diff = q_i - view.positions[nb] - l_nb
             err = float(np.sqrt(np.mean(np.sum(diff * diff, axis=1))))
         return TickOutput(now, False, "", setpoints, state, cmd, err, view)
+
+    def _desired(self, eta: tuple[float, ...], eta_dot: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """The desired positions p(eta) and their rate (N, 2), kept while eta stands still."""
+        if self._desired_at is None or self._desired_at[0] != (eta, eta_dot):
+            f = self.scenario.formation
+            eta_v = np.array(eta)
+            pdot = f.positions_jacobian(eta_v) @ np.array(eta_dot) if any(eta_dot) else np.zeros((f.n_robots, 2))
+            self._desired_at = ((eta, eta_dot), f.positions(eta_v), pdot)
+        return self._desired_at[1], self._desired_at[2]
 
     def _own_motion(self, now: float) -> tuple[np.ndarray, float, np.ndarray]:
         """This robot's position, heading and velocity predicted from its last pose to ``now`` (16)."""

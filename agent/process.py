@@ -242,8 +242,8 @@ class AgentProcess:
             # poses and states wait in ring queues that the loop drains before each tick: no Python thread
             # wakes per message, and a queue that overflows loses its oldest (a newer one supersedes it anyway)
             poses = session.declare_subscriber(keys.pose(rid), zenoh.handlers.RingChannel(POSE_QUEUE))
-            states = session.declare_subscriber(keys.wildcard("state"),
-                                                zenoh.handlers.RingChannel(STATE_QUEUE * max(self.core.scenario.n_robots, 16)),
+            room = STATE_QUEUE * max(self.core.scenario.n_robots, 16)
+            states = session.declare_subscriber(keys.wildcard("state"), zenoh.handlers.RingChannel(room),
                                                 allowed_origin=zenoh.Locality.REMOTE)  # not our own state back
             self.queues = [(poses, self._on_pose), (states, self._on_state)]
             session.declare_subscriber(keys.mission, self._on_mission)

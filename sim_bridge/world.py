@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pymunk
 
-from zswarm.agent.law.kinematics import chord_velocity, wheels_to_body
+from zswarm.agent.law.kinematics import body_pair, chord_velocity
 from zswarm.scenarios.model import RobotSpec, Scenario
 from zswarm.sim_bridge.axis import EmulatedAxis, MotorModel
 
@@ -105,8 +105,7 @@ class Robot:
 
     def body_speeds(self) -> tuple[float, float]:
         """(v, r) from the actual wheel speeds, (14)."""
-        v, r = wheels_to_body(np.array([self.right.wheel_speed, self.left.wheel_speed]), self.spec.geometry)
-        return float(v), float(r)
+        return body_pair(self.right.wheel_speed, self.left.wheel_speed, self.spec.geometry)
 
     def _velocity_func(self, body: pymunk.Body, gravity: object, damping: float, dt: float) -> None:
         v, r = self.body_speeds()

@@ -80,7 +80,7 @@ class _Pairs:
         return (float(one_f @ dqx + g @ qx - dlx.sum()), float(one_f @ dqy + g @ qy - dly.sum()))
 
 
-def _wrap(x: float) -> float:
+def wrap(x: float) -> float:
     """Wrap to [-pi, pi), as :func:`zswarm.agent.law.control.wrap_angle`."""
     return (x + math.pi) % TWO_PI - math.pi
 
@@ -148,7 +148,7 @@ def unicycle_command(
         da = -c1 * (speed_dot * ox + speed * odx) + s_dot * ux + s * dux
         db = -c2 * (speed_dot * oy + speed * ody) + s_dot * uy + s * duy
         alpha_dot = (a * db - b * da) / (a * a + b * b)
-    theta_e = _wrap(float(theta_i) - alpha)
+    theta_e = wrap(float(theta_i) - alpha)
     lx, ly = _lambda_over_theta_e(theta_e, alpha, v)
     r = alpha_dot - gains.d * theta_e - (ox * lx + oy * ly)  # (31), corrected
     return UnicycleCommand(v=v, r=r, alpha=alpha, alpha_dot=float(alpha_dot), theta_e=theta_e,

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from zswarm.agent.law.kinematics import WheelGeometry, body_to_wheels, saturate_wheels, wheels_to_body
+from zswarm.agent.law.kinematics import WheelGeometry, body_pair, wheel_pair
 from zswarm.errors import ZswarmError
 
 TWO_PI = 2.0 * math.pi
@@ -71,12 +71,14 @@ def wheel_setpoints(v: float, r: float, drive: DriveConfig) -> WheelSetpoints:
     """(v, r) -> saturated wheel speeds -> motor setpoints for Set_Input_Vel."""
     if not (math.isfinite(v) and math.isfinite(r)):
         raise DriveError(f"wheel command (v={v!r}, r={r!r}) must be finite")
-    omega, saturated = saturate_wheels(body_to_wheels(v, r, drive.geometry), drive.wheel_speed_limit)
-    w1, w2 = float(omega[0]), float(omega[1])
-    return WheelSetpoints(drive.right.to_motor(w1), drive.left.to_motor(w2), w1, w2, bool(saturated))
+    w1, w2 = wheel_pair(v, r, drive.geometry)
+    peak, limit = max(abs(w1), abs(w2)), drive.wheel_speed_limit
+    saturated = peak > limit  # both scaled by one factor, as saturate_wheels: the path's curvature is kept
+    if saturated:
+        w1, w2 = w1 * (limit / peak), w2 * (limit / peak)
+    return WheelSetpoints(drive.right.to_motor(w1), drive.left.to_motor(w2), w1, w2, saturated)
 
 
 def body_from_motors(right_rev_s: float, left_rev_s: float, drive: DriveConfig) -> tuple[float, float]:
     """Motor speeds (rev/s, e.g. encoder estimates) -> (v, r) of the robot through (14)."""
-    v, r = wheels_to_body([drive.right.to_wheel(right_rev_s), drive.left.to_wheel(left_rev_s)], drive.geometry)
-    return float(v), float(r)
+    return body_pair(drive.right.to_wheel(right_rev_s), drive.left.to_wheel(left_rev_s), drive.geometry)

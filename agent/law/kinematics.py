@@ -33,6 +33,17 @@ def wheels_to_body(omega: np.ndarray, g: WheelGeometry) -> tuple[np.ndarray, np.
     return v, r
 
 
+def wheel_pair(v: float, r: float, g: WheelGeometry) -> tuple[float, float]:
+    """:func:`body_to_wheels` for one robot in floats (the same arithmetic, ~20x cheaper than on arrays)."""
+    return (v + g.half_axle * r) / g.wheel_radius, (v - g.half_axle * r) / g.wheel_radius
+
+
+def body_pair(omega_right: float, omega_left: float, g: WheelGeometry) -> tuple[float, float]:
+    """:func:`wheels_to_body` for one robot in floats: (v, r) of (14)."""
+    return (g.wheel_radius * (omega_right + omega_left) / 2,
+            g.wheel_radius * (omega_right - omega_left) / (2 * g.half_axle))
+
+
 def saturate_wheels(omega: np.ndarray, limit: float) -> tuple[np.ndarray, np.ndarray]:
     """Scale both wheels of a robot by one factor so neither exceeds ``limit`` (rad/s).
 
