@@ -14,7 +14,7 @@ import math
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from typing import Any
@@ -40,7 +40,7 @@ from zswarm.protocol.messages import (
     u32,
 )
 from zswarm.protocol.mission_service import wait_for_mission
-from zswarm.protocol.odrive import Frame, SetAxisState, SetInputVel
+from zswarm.protocol.odrive import Frame, SetAxisState, SetInputVel, frame_id
 from zswarm.protocol.odrive_enums import AxisState, Cmd
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.runtime.pacer import Pacer
@@ -91,6 +91,7 @@ class AgentProcess:
         self.gate = MissionGate(options.swarm, options.robot_id)
         self.start_epoch = options.start_epoch
         self._alive: dict[int, bool] = {}  # liveliness seen so far, replayed into a rebuilt core
+        self._key_ids = {kind: {self.keys.key(kind, i): i for i in range(1, 256)} for kind in ("pose", "state")}
         self.limited = RateLimitedLog()
         self.bus: can.BusABC | None = None
         self.frames_sent = 0
@@ -105,8 +106,7 @@ class AgentProcess:
         running = self.gate.running
         return {"robot": self.options.robot_id, "mission": None if running is None else running.mission_seq,
                 "ticks": self.ticks, "missed": self.missed, "stalls": self.stalls, "states_sent": self.states_sent,
-                "frames_sent": self.frames_sent, "received": {k.removeprefix("_on_"): v for k, v in
-                                                              sorted(self.received.items())},
+                "frames_sent": self.frames_sent, "received": dict(sorted(self.received.items())),
                 "dropped": dict(sorted(self.dropped.items())),
                 "can_receive_errors": getattr(self.bus, "receive_errors", 0),
                 "can_malformed": getattr(self.bus, "dropped", 0)}
@@ -117,42 +117,29 @@ class AgentProcess:
         self.dropped[kind] += 1
         self.limited.warn(kind, f"dropped a {kind} message ({self.dropped[kind]} so far): {err}")
 
-    def _mission_time(self) -> float | None:
-        return None if self.start_epoch is None else time.time() - self.start_epoch
-
-    def _take(self, kind: str, decode: Callable[[], Any], accept: Callable[[Any, float | None], str | None]) -> None:
-        """Decode a sample (malformed: counted as ``kind``), then offer it to the core under the lock (refused as
-        implausible: counted as ``implausible-<kind>``). ``decode`` returning None means: not for us, ignore."""
-        try:
-            msg = decode()
-        except ProtocolError as err:
-            self._drop(kind, err)
-            return
-        if msg is None:
-            return
-        with self.lock:
-            refused = accept(msg, self._mission_time())
-        if refused is not None:
-            self._drop(f"implausible-{kind}", refused)
-
-    def _on_pose(self, sample: zenoh.Sample) -> None:
-        self._take("pose", lambda: RobotPose.decode(sample.payload.to_bytes(), robot_id=self.options.robot_id),
-                   lambda pose, now: self.core.on_pose(pose, now))
-
-    def _on_state(self, sample: zenoh.Sample) -> None:
-        def decode() -> AgentState | None:
-            rid = self.keys.robot_id_of(str(sample.key_expr), "state")
-            return None if rid == self.options.robot_id else AgentState.decode(sample.payload.to_bytes(), robot_id=rid)
-
-        self._take("state", decode, lambda state, now: self.core.on_state(state, now))
-
-    def _drain(self, queue: Any, take: Callable[[zenoh.Sample], None]) -> int:
-        """Everything a receive queue holds, taken in arrival order, on the loop's thread; how many."""
+    def _drain(self, queue: Any, kind: str, cls: type[RobotPose] | type[AgentState], now: float) -> int:
+        """Everything a receive queue holds, on the loop's thread, before the tick: each sample's key and payload
+        decoded strictly (malformed: counted as ``kind``), then offered to the core (refused as implausible:
+        counted as ``implausible-<kind>``); arrival order, one lock for the lot. How many were taken."""
         n = 0
-        while (sample := queue.try_recv()) is not None:
-            take(sample)
-            n += 1
-        self.received[take.__name__] += n
+        ids, own = self._key_ids[kind], self.options.robot_id
+        with self.lock:
+            offer = self.core.on_pose if kind == "pose" else self.core.on_state
+            while (sample := queue.try_recv()) is not None:
+                n += 1
+                key = str(sample.key_expr)
+                try:
+                    rid = ids.get(key) or self.keys.robot_id_of(key, kind)  # the swarm's own keys: a dict lookup
+                    msg = cls.decode(sample.payload.to_bytes(), robot_id=rid)
+                except ProtocolError as err:
+                    self._drop(kind, err)
+                    continue
+                if kind == "state" and rid == own:
+                    continue  # (another session of this process: not a neighbour)
+                refused = offer(msg, now)  # type: ignore[arg-type]
+                if refused is not None:
+                    self._drop(f"implausible-{kind}", refused)
+        self.received[kind] += n
         return n
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
@@ -213,15 +200,13 @@ class AgentProcess:
         return ok
 
     def _drain_can(self, bus: can.BusABC, monitor: AxisMonitor, now: float) -> None:
-        """Take what the axes sent: heartbeats (state, errors) decoded strictly; encoder estimates, which the
-        law does not use (it has the robot's pose), only counted -- two thirds of the frames, not decoded."""
+        """Take what the axes sent: the bus passes only their heartbeats (state, errors), decoded strictly here;
+        encoder estimates, which the law does not use (it has the robot's pose), are filtered out by the bus
+        (SocketCAN: in the kernel) -- 200 of the 220 frames a second."""
         for _ in range(256):
             msg = bus.recv(0.0)
             if msg is None:
                 return
-            if msg.arbitration_id & 0x1F == Cmd.GET_ENCODER_ESTIMATES and not msg.is_extended_id:
-                self.received["can-encoder"] += 1
-                continue
             self.received["can"] += 1
             try:
                 frame = from_message(msg)
@@ -245,10 +230,10 @@ class AgentProcess:
             room = STATE_QUEUE * max(self.core.scenario.n_robots, 16)
             states = session.declare_subscriber(keys.wildcard("state"), zenoh.handlers.RingChannel(room),
                                                 allowed_origin=zenoh.Locality.REMOTE)  # not our own state back
-            self.queues = [(poses, self._on_pose), (states, self._on_state)]
+            self.queues = [(poses, "pose", RobotPose), (states, "state", AgentState)]
             session.declare_subscriber(keys.mission, self._on_mission)
             session.liveliness().declare_subscriber(keys.wildcard("alive"), self._on_alive, history=True)
-            state_pub = session.declare_publisher(keys.state(rid), express=True)
+            state_pub = session.declare_publisher(keys.state(rid), express=False)
             diag_pub = session.declare_publisher(keys.agent_diag(rid))
             if self.start_epoch is None:
                 self._wait_for_mission(session)
@@ -292,6 +277,7 @@ class AgentProcess:
         opts = self.options
         now = time.time() - self.start_epoch  # type: ignore[operator]
         monitor = AxisMonitor(drive, now, opts.heartbeat_timeout)
+        bus.set_filters(heartbeat_filters(drive))  # the mission's axes
         self._send(bus, [f for a in (drive.right, drive.left) for f in enable_frames(a.node_id, clear=True)])
         pacer = Pacer(1.0 / opts.settings.rate)
         loop_start = now
@@ -303,8 +289,8 @@ class AgentProcess:
             if opts.duration is not None and now >= opts.duration:
                 break
             self._drain_can(bus, monitor, now)
-            for queue, take in self.queues:
-                self._drain(queue, take)
+            for queue, kind, cls in self.queues:
+                self._drain(queue, kind, cls, now)
             out = self._tick(now)
             sp = out.setpoints
             if not self._send(bus, [SetInputVel(drive.right.node_id, sp.right_rev_s),
@@ -393,3 +379,9 @@ class _TickStats:
                 log.warning("robot %d: robot %d's states arrive stamped up to %.3f s ahead of this clock: the two "
                             "clocks disagree (check their time sync); delays alone never make an age negative",
                             self.rid, rid, -lowest)
+
+
+def heartbeat_filters(drive: DriveConfig) -> list[dict[str, Any]]:
+    """python-can filters that pass only the heartbeats of this robot's two axes."""
+    return [{"can_id": frame_id(a.node_id, Cmd.HEARTBEAT), "can_mask": 0x7FF, "extended": False}
+            for a in (drive.right, drive.left)]

@@ -20,6 +20,9 @@ n <= 8 data bytes, a remote frame without data. Malformed datagrams are counted 
 and ignored; a socket error while receiving is counted in ``bus.receive_errors`` (the world and the
 agents report both).
 
+Filters (``can_filters``) are applied to each datagram's id before a Message is made, as SocketCAN applies
+them in the kernel; what they drop is counted in ``bus.filtered``.
+
 Received frames carry the kernel's receive time (SO_TIMESTAMP), as socketcan's do, so a reader that
 was stalled still knows when each frame arrived. Linux switches receive timestamping on for the host
 from a deferred work item when the first socket asks for it; frames that arrive before it has run are
@@ -41,6 +44,7 @@ import can
 DEFAULT_GROUP = "239.74.163.1"
 BASE_PORT = 47400
 _HEAD = struct.Struct("<2sBBQdIBB")
+_ID = struct.Struct("<I")
 MAGIC = b"ZC"
 VERSION = 1
 
@@ -115,6 +119,7 @@ class LoopbackMulticastBus(can.BusABC):
         self._sender = int.from_bytes(os.urandom(8), "little")
         self.dropped = 0  # malformed datagrams
         self.receive_errors = 0  # OSErrors from the socket while open (reported by the bus's users)
+        self.filtered = 0  # datagrams the filters dropped
         self.last_receive_error: str | None = None
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
         try:
@@ -167,6 +172,9 @@ class LoopbackMulticastBus(can.BusABC):
                 # a socket that keeps failing stays readable: back off instead of spinning until the timeout
                 time.sleep(0.1 if remaining is None else min(remaining, 0.1))
                 return None, False
+            if self._filters is not None and not self._id_passes(raw):
+                self.filtered += 1  # as a kernel filter would: never made into a Message
+                continue
             received = _kernel_time(ancillary)
             parsed = decode_datagram(raw)
             if parsed is None:
@@ -177,7 +185,20 @@ class LoopbackMulticastBus(can.BusABC):
                 continue
             msg.timestamp = received  # when the frame reached this host, not when we read it
             msg.channel = self.channel_info
-            return msg, False
+            return msg, self._filters is not None
+
+    def _id_passes(self, raw: bytes) -> bool:
+        """python-can's filter rule (``BusABC._matches_filters``) on a datagram's id, before any decoding; a
+        datagram too short to hold one passes, to be counted as malformed."""
+        if len(raw) < _HEAD.size:
+            return True
+        arb, extended = _ID.unpack_from(raw, 20)[0], bool(raw[3] & 1)
+        for f in self._filters or ():
+            if "extended" in f and f["extended"] != extended:
+                continue
+            if (f["can_id"] ^ arb) & f["can_mask"] == 0:
+                return True
+        return False
 
     def shutdown(self) -> None:
         if not self._is_shutdown:
