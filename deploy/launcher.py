@@ -183,6 +183,26 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
                            reference=options.reference)
 
 
+OVERLOAD = 0.01  # of an agent's ticks missed, or of the world's steps overrun: more, and the machine is overloaded
+
+
+def overload_warnings(agents: dict[str, dict[str, Any]], world: dict[str, Any] | None) -> list[str]:
+    """What says this machine could not carry this swarm at its rates (said in the summary and logged)."""
+    out = []
+    over = {rid: a["missed_ticks"] / a["ticks"] for rid, a in agents.items()
+            if a.get("ticks") and a.get("missed_ticks") is not None and a["missed_ticks"] > OVERLOAD * a["ticks"]}
+    if over:
+        worst = max(over, key=over.__getitem__)
+        out.append(f"{len(over)} of {len(agents)} agents missed more than {OVERLOAD:.0%} of their ticks (worst: agent "
+                   f"{worst}, {over[worst]:.1%}): this machine cannot carry this swarm at this rate")
+    if world and world.get("steps") and world.get("overruns", 0) > OVERLOAD * world["steps"]:
+        out.append(f"the world overran {world['overruns']} of {world['steps']} physics steps "
+                   f"({world['overruns'] / world['steps']:.1%}): it could not keep real time")
+    for text in out:
+        log.warning(text)
+    return out
+
+
 def _agent_counts(own: dict[str, Any] | None, recorder: Recorder, rid: int) -> dict[str, Any]:
     """An agent's ticks, missed ticks and drops: its own exit summary when it printed one (a killed agent did
     not), else its last diagnostics as the recorder received them."""
@@ -190,7 +210,7 @@ def _agent_counts(own: dict[str, Any] | None, recorder: Recorder, rid: int) -> d
         return {**recorder.agent_counts(rid), "source": "diagnostics"}
     return {"missed_ticks": own["missed"], "ticks": own["ticks"], "dropped_messages": sum(own["dropped"].values()),
             "dropped": own["dropped"], "states_sent": own["states_sent"], "stalls": len(own["stalls"]),
-            "source": "exit summary"}
+            "received": own.get("received"), "source": "exit summary"}
 
 
 def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: Capture,
@@ -204,13 +224,15 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
     agent_summaries = {rid: read_exit_summary(plan.logs / f"agent{rid}.log") for rid in sup.agents}
     ws = world_summary or {}
     world_truth = {"stalls": truth["world_stalls"], "watchdog_trips": truth["watchdog_trips"]}
+    agents = {str(rid): {"exit_codes": c.exit_codes, **_agent_counts(agent_summaries[rid], recorder, rid)}
+              for rid, c in sup.agents.items()}
     return {
         "world": {k: ws.get(k) for k in ("real_time_factor", "overruns", "steps", "max_lateness")}
         if world_summary else None,
         "disturbances": disturbances.collect(world_truth, agent_summaries),
         "reactions": disturbances.reactions(world_truth, recorder.failsafe, plan.scenario.robot.watchdog_timeout),
-        "agents": {str(rid): {"exit_codes": c.exit_codes, **_agent_counts(agent_summaries[rid], recorder, rid)}
-                   for rid, c in sup.agents.items()},
+        "agents": agents,
+        "overload": overload_warnings(agents, world_summary),
         "exit_codes": {"router": sup.router.exit_codes, "world": sup.world.exit_codes,
                        **{f"agent{rid}": c.exit_codes for rid, c in sup.agents.items()}},
         "crashes": [vars(c) for c in sup.crashes],

@@ -19,6 +19,7 @@ the DBC range or not in its value table -- raises :class:`CanFrameError`.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 from functools import cache, lru_cache
 from typing import ClassVar
@@ -27,7 +28,7 @@ import cantools
 from cantools.database.errors import Error as CantoolsError
 
 from zswarm.errors import ProtocolError
-from zswarm.protocol.dbc import CHOICES, dbc_text
+from zswarm.protocol.dbc import CHOICES, dbc_text, signal_range
 from zswarm.protocol.odrive_enums import AxisState, Cmd, ControlMode, InputMode
 
 MAX_NODE = 63
@@ -108,6 +109,19 @@ class SetInputVel(Frame):
 
     def signals(self):
         return {"Input_Vel": float(self.velocity), "Input_Torque_FF": float(self.torque_ff)}
+
+    def encode(self) -> tuple[int, bytes]:
+        """The frame every agent sends twice a tick: two little-endian float32s, packed directly when the values
+        are finite and in the DBC's ranges (the same bytes as the DBC's encoding, a test checks it; ~1 us
+        instead of ~15 us); anything else goes through the strict DBC path, which names what is wrong."""
+        v, t = self.velocity, self.torque_ff
+        if _VEL[0] <= v <= _VEL[1] and _TORQUE[0] <= t <= _TORQUE[1]:  # (NaN fails every comparison)
+            return frame_id(self.node_id, self.CMD), _TWO_FLOATS.pack(v, t)
+        return super().encode()
+
+
+_VEL, _TORQUE = signal_range("Set_Input_Vel", "Input_Vel"), signal_range("Set_Input_Vel", "Input_Torque_FF")
+_TWO_FLOATS = struct.Struct("<ff")
 
 
 @dataclass(frozen=True)

@@ -125,3 +125,20 @@ def test_cantools_decodes_a_candump_log_of_our_traffic(tmp_path) -> None:
     assert "Axis3_Set_Input_Vel(" in out and "Input_Vel: 12.5 rev/s" in out
     assert "Axis1_Heartbeat(" in out and "Axis_State: IDLE" in out
     assert "Axis0_Set_Axis_State(" in out and "CLOSED_LOOP_CONTROL" in out
+
+
+def test_set_input_vel_packed_directly_gives_the_dbc_bytes_and_refuses_what_the_dbc_refuses() -> None:
+    import numpy as np
+
+    from zswarm.protocol.odrive import Frame
+
+    rng = np.random.default_rng(7)
+    values = [*rng.uniform(-1000, 1000, 500), *rng.normal(scale=1e-3, size=100), -1000.0, 1000.0, 0.0, -0.0, 5e-45]
+    for v in values:
+        frame = SetInputVel(5, float(v), float(rng.uniform(-100, 100)))
+        assert frame.encode() == Frame.encode(frame), v  # the fast path and cantools' strict encoding agree
+    for bad in (1000.001, -1e6, float("nan"), float("inf")):
+        with pytest.raises(CanFrameError):
+            SetInputVel(5, bad).encode()
+    with pytest.raises(CanFrameError):
+        SetInputVel(64, 1.0).encode()  # node ids are 6 bits

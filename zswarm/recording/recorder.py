@@ -5,7 +5,8 @@ are computed from the truth, and this view is compared with it to say how lossy 
 (:mod:`zswarm.analysis.network`). In the results folder, flushed every half second so a crashed launcher
 still leaves what it saw:
 
-- ``network_poses.npy`` -- every pose received on ``robot/<id>/pose``: ``rx`` (Unix time of receipt),
+- ``network_poses.npy`` -- every pose received on ``robot/<id>/pose``: ``rx`` (Unix time it was taken from
+  its queue, at most ``DRAIN_PERIOD`` = 50 ms after it arrived),
   ``robot``, ``seq``, ``stamp``, ``x``, ``y``, ``theta``, ``v``, ``r`` as decoded (exact floats);
 - ``network_states.npy`` -- every agent state received on ``agent/<id>/state``: ``rx``, ``robot``, ``seq``,
   ``mission_time``, ``flags``;
@@ -37,6 +38,8 @@ from zswarm.recording.npylog import NpyLog
 from zswarm.runtime.closing import Closing
 
 T = TypeVar("T")
+QUEUE = 1 << 16  # samples per queue: 0.6 s of a 64-robot swarm's poses at 100 Hz
+DRAIN_PERIOD = 0.05  # s
 POSES_FILE, STATES_FILE, COUNTS_FILE = "network_poses.npy", "network_states.npy", "network.json"
 POSE_DTYPE = np.dtype([("rx", "<f8"), ("robot", "<u2"), ("seq", "<u4"), ("stamp", "<f8"), ("x", "<f8"),
                        ("y", "<f8"), ("theta", "<f8"), ("v", "<f8"), ("r", "<f8")])
@@ -58,12 +61,30 @@ class Recorder(Closing):
         self.poses_log = NpyLog(out / POSES_FILE, POSE_DTYPE)
         self.states_log = NpyLog(out / STATES_FILE, STATE_DTYPE)
         self._write_counts()
+        # ring queues drained every DRAIN_PERIOD by one thread: no Python wake-up per message
+        ring = zenoh.handlers.RingChannel
         self._subs = [
-            session.declare_subscriber(keys.wildcard("pose"), self._on_pose),
-            session.declare_subscriber(keys.wildcard("diag"), self._on_agent_diag),
-            session.declare_subscriber(keys.world_diag, self._on_world_diag),
-            session.declare_subscriber(keys.wildcard("state"), self._on_state),
+            (session.declare_subscriber(keys.wildcard("pose"), ring(QUEUE)), self._on_pose),
+            (session.declare_subscriber(keys.wildcard("diag"), ring(QUEUE // 16)), self._on_agent_diag),
+            (session.declare_subscriber(keys.world_diag, ring(64)), self._on_world_diag),
+            (session.declare_subscriber(keys.wildcard("state"), ring(QUEUE)), self._on_state),
         ]
+        self._stop = threading.Event()
+        self._drainer = threading.Thread(target=self._drain_loop, name="recorder", daemon=True)
+        self._drainer.start()
+
+    def _drain_loop(self) -> None:
+        while not self._stop.wait(DRAIN_PERIOD):
+            self.drain()
+
+    def drain(self) -> int:
+        """Take everything the queues hold now; how many samples."""
+        n = 0
+        for sub, take in self._subs:
+            while (sample := sub.try_recv()) is not None:
+                take(sample)
+                n += 1
+        return n
 
     @property
     def dropped(self) -> int:
@@ -166,8 +187,11 @@ class Recorder(Closing):
         os.replace(tmp, self.out / COUNTS_FILE)
 
     def close(self) -> None:
-        for s in self._subs:
-            s.undeclare()
+        self._stop.set()
+        self._drainer.join()
+        self.drain()
+        for sub, _ in self._subs:
+            sub.undeclare()
         with self.lock:
             self.poses_log.close()
             self.states_log.close()
