@@ -28,7 +28,7 @@ import cantools
 from cantools.database.errors import Error as CantoolsError
 
 from zswarm.errors import ProtocolError
-from zswarm.protocol.dbc import CHOICES, dbc_text, signal_range
+from zswarm.protocol.dbc import CHOICES, LAYOUTS, dbc_text
 from zswarm.protocol.odrive_enums import AxisState, Cmd, ControlMode, InputMode
 
 MAX_NODE = 63
@@ -70,8 +70,16 @@ class Frame:
         raise NotImplementedError
 
     def encode(self) -> tuple[int, bytes]:
-        """(arbitration id, data) through the DBC, strict (range, value set, finiteness)."""
+        """(arbitration id, data) through the DBC, strict (range, value set, finiteness).
+
+        Values in their DBC ranges are packed directly from the DBC's layout (:class:`_Packing`: the same
+        bytes as cantools', a test checks every frame; ~1 us instead of ~5-15 us, and the world sends 7,000
+        frames a second at 32 robots); anything else takes cantools' strict path, which names what is wrong.
+        """
         values = self.signals()
+        packing = _PACKINGS[self.CMD]
+        if packing.fits(values):
+            return frame_id(self.node_id, self.CMD), packing.pack(values)
         for name, value in values.items():
             if isinstance(value, float) and not math.isfinite(value):
                 raise CanFrameError(f"{type(self).__name__}.{name} is {value!r}, must be finite")
@@ -110,19 +118,6 @@ class SetInputVel(Frame):
     def signals(self):
         return {"Input_Vel": float(self.velocity), "Input_Torque_FF": float(self.torque_ff)}
 
-    def encode(self) -> tuple[int, bytes]:
-        """The frame every agent sends twice a tick: two little-endian float32s, packed directly when the values
-        are finite and in the DBC's ranges (the same bytes as the DBC's encoding, a test checks it; ~1 us
-        instead of ~15 us); anything else goes through the strict DBC path, which names what is wrong."""
-        v, t = self.velocity, self.torque_ff
-        if _VEL[0] <= v <= _VEL[1] and _TORQUE[0] <= t <= _TORQUE[1]:  # (NaN fails every comparison)
-            return frame_id(self.node_id, self.CMD), _TWO_FLOATS.pack(v, t)
-        return super().encode()
-
-
-_VEL, _TORQUE = signal_range("Set_Input_Vel", "Input_Vel"), signal_range("Set_Input_Vel", "Input_Torque_FF")
-_TWO_FLOATS = struct.Struct("<ff")
-
 
 @dataclass(frozen=True)
 class ClearErrors(Frame):
@@ -156,6 +151,41 @@ class EncoderEstimates(Frame):
         return {"Pos_Estimate": float(self.position), "Vel_Estimate": float(self.velocity)}
 
 
+class _Packing:
+    """One command's DBC layout as a :class:`struct.Struct`: every zswarm signal is byte-aligned little-endian
+    (8, 16 or 32 bits; floats are IEEE single), so a frame packs and unpacks in one call."""
+
+    _CODES: ClassVar[dict[tuple[int, bool], str]] = {(8, False): "B", (16, False): "H", (32, False): "I", (8, True): "b", (16, True): "h", (32, True): "i"}
+
+    def __init__(self, dlc: int, signals: list[tuple]) -> None:
+        fmt, at = "<", 0
+        self.names, self.ranges = [], []
+        for name, start, bits, signed, is_float, lo, hi, _unit in sorted(signals, key=lambda sig: sig[1]):
+            if start % 8 or start < at:
+                raise ValueError(f"signal {name} is not byte-aligned after the previous one")
+            fmt += "x" * ((start - at) // 8) + ("f" if is_float else self._CODES[(bits, signed)])
+            at = start + bits
+            self.names.append(name)
+            self.ranges.append((float(lo), float(hi), is_float))
+        self.struct = struct.Struct(fmt + "x" * (dlc - at // 8))
+
+    def fits(self, values: dict[str, float | int]) -> bool:
+        """Every value in its DBC range, of its kind (NaN fails every comparison)."""
+        for name, (lo, hi, is_float) in zip(self.names, self.ranges, strict=True):
+            v = values[name]
+            if not (lo <= v <= hi) or (not is_float and type(v) is not int):
+                return False
+        return True
+
+    def pack(self, values: dict[str, float | int]) -> bytes:
+        return self.struct.pack(*[values[n] for n in self.names])
+
+    def unpack(self, data: bytes) -> dict[str, float | int]:
+        return dict(zip(self.names, self.struct.unpack(data), strict=True))
+
+
+_PACKINGS = {cmd: _Packing(dlc, signals) for cmd, _, dlc, _, signals in LAYOUTS}
+
 _BUILD = {
     Cmd.SET_AXIS_STATE: lambda n, s: SetAxisState(n, AxisState(s["Axis_Requested_State"])),
     Cmd.SET_CONTROLLER_MODE: lambda n, s: SetControllerMode(n, ControlMode(s["Control_Mode"]),
@@ -187,10 +217,7 @@ def decode_frame(arbitration_id: int, data: bytes | bytearray, *, is_extended_id
     if len(data) != template.length:
         raise CanFrameError(f"frame 0x{arbitration_id:03X} ({command.name}): {len(data)} bytes, "
                             f"expected {template.length}")
-    try:
-        signals = template.decode(data, decode_choices=False, scaling=True)
-    except (CantoolsError, ValueError) as err:
-        raise CanFrameError(f"frame 0x{arbitration_id:03X} ({command.name}): {err}") from err
+    signals = _PACKINGS[command].unpack(data)  # the DBC's layout, byte-aligned little-endian (struct)
     for sig in template.signals:
         value = signals[sig.name]
         if isinstance(value, float) and not math.isfinite(value):

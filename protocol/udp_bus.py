@@ -154,15 +154,18 @@ class LoopbackMulticastBus(can.BusABC):
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
-            try:
-                ready, _, _ = select.select([self._sock], [], [], remaining)
-            except (OSError, ValueError):  # closed underneath us during shutdown
-                return None, False
-            if not ready:
-                return None, False
+            if remaining != 0.0:  # a poll (timeout 0) goes straight to the non-blocking read: one syscall
+                try:
+                    ready, _, _ = select.select([self._sock], [], [], remaining)
+                except (OSError, ValueError):  # closed underneath us during shutdown
+                    return None, False
+                if not ready:
+                    return None, False
             try:
                 raw, ancillary, _, _ = self._sock.recvmsg(256, _ANCILLARY)
             except BlockingIOError:
+                if remaining == 0.0:
+                    return None, False
                 continue
             except OSError as err:
                 if self._is_shutdown:

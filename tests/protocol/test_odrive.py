@@ -127,16 +127,45 @@ def test_cantools_decodes_a_candump_log_of_our_traffic(tmp_path) -> None:
     assert "Axis0_Set_Axis_State(" in out and "CLOSED_LOOP_CONTROL" in out
 
 
-def test_set_input_vel_packed_directly_gives_the_dbc_bytes_and_refuses_what_the_dbc_refuses() -> None:
+def _cantools_bytes(frame) -> bytes:
+    from zswarm.protocol.odrive import _template
+
+    return bytes(_template(frame.CMD).encode(frame.signals(), scaling=True, strict=True))
+
+
+def test_every_frame_packed_directly_gives_cantools_bytes_and_decodes_back() -> None:
     import numpy as np
 
-    from zswarm.protocol.odrive import Frame
+    from zswarm.protocol.odrive import (
+        ClearErrors,
+        EncoderEstimates,
+        Heartbeat,
+        SetAxisState,
+        SetControllerMode,
+        decode_frame,
+    )
+    from zswarm.protocol.odrive_enums import AxisState, ControlMode, InputMode, ProcedureResult
 
     rng = np.random.default_rng(7)
-    values = [*rng.uniform(-1000, 1000, 500), *rng.normal(scale=1e-3, size=100), -1000.0, 1000.0, 0.0, -0.0, 5e-45]
-    for v in values:
-        frame = SetInputVel(5, float(v), float(rng.uniform(-100, 100)))
-        assert frame.encode() == Frame.encode(frame), v  # the fast path and cantools' strict encoding agree
+    frames = []
+    for _ in range(300):
+        frames += [SetInputVel(5, float(rng.uniform(-1000, 1000)), float(rng.uniform(-100, 100))),
+                   EncoderEstimates(5, float(rng.uniform(-1e7, 1e7)), float(rng.uniform(-1000, 1000))),
+                   Heartbeat(5, int(rng.integers(0, 2**32)), AxisState(int(rng.choice([0, 1, 8]))),
+                             int(rng.choice([int(v) for v in ProcedureResult])), int(rng.integers(0, 2)))]
+    frames += [SetInputVel(5, -1000.0), SetInputVel(5, 1000.0), SetInputVel(5, -0.0), SetInputVel(5, 5e-45),
+               SetAxisState(3, AxisState.CLOSED_LOOP_CONTROL), SetControllerMode(3, ControlMode.VELOCITY_CONTROL,
+                                                                                 InputMode.PASSTHROUGH),
+               ClearErrors(3, 1)]
+    for frame in frames:
+        arb, data = frame.encode()
+        assert data == _cantools_bytes(frame), frame  # the direct packing and cantools' strict encoding agree
+        again = decode_frame(arb, data)
+        assert again == frame or isinstance(frame, SetInputVel | EncoderEstimates)  # floats round to float32
+        assert decode_frame(arb, _cantools_bytes(again)) == again
+
+
+def test_set_input_vel_out_of_range_is_refused_by_the_strict_path() -> None:
     for bad in (1000.001, -1e6, float("nan"), float("inf")):
         with pytest.raises(CanFrameError):
             SetInputVel(5, bad).encode()
