@@ -31,6 +31,7 @@ from zswarm.bench.tools import machine_line
 HELP = "agent processes this machine sustains at 50 Hz, and each role's CPU, as the swarm grows"
 EXTRAS = ("sim", "viz")
 SIZES = (4, 8, 16, 24, 32, 48, 64)
+LEAD = 2.0  # s: the launch's lead from the mission's publication to t = 0 (agents take samples from then on)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -74,7 +75,8 @@ def measure(n: int, duration: float, out: Path) -> dict[str, Any]:
         "late_error": float(late.max()) if len(late) else float("inf"),
         "agent_cpu_mean": cost.get("agent_cpu_mean"), "agent_cpu_max": cost.get("agent_cpu_max"),
         "router": cores.get("router"), "world": cores.get("world"), "launcher": cores.get("launcher"),
-        "total": cost.get("total_cpu"), "deliveries": taken / s["duration"], "pss": cost.get("agent_pss_mb_mean"),
+        "total": cost.get("total_cpu"), "deliveries": taken / max(s["end_time"] + LEAD, 1e-9),
+        "pss": cost.get("agent_pss_mb_mean"),
     }
 
 
