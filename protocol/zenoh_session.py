@@ -8,6 +8,14 @@ listening on ``tcp/127.0.0.1:0`` (zenoh's own default listens on every interface
 format the router's access control and TLS settings will use) is taken as written, then overridden
 by env and flags.
 
+Zenoh's own runtime (its tokio thread pools, configured by the ``ZENOH_RUNTIME`` environment variable)
+defaults here to :data:`COMPACT_RUNTIME`: one worker thread that every zenoh runtime hands over to,
+instead of separate rx, tx, accept, net and application pools. Each message then wakes one thread,
+not three (measured: 1,260 thread wake-ups a second for 450 messages in an agent with the default
+pools), which side by side on ring-8 launches cut an agent's CPU by a quarter (7.5 -> 5.7 % of a core)
+and the router's by 40 % (10.4 -> 6.1 %). A ``ZENOH_RUNTIME`` already in the environment is left alone;
+it is read once, when the process opens its first session.
+
 A session must be closed or the interpreter hangs at exit (zenoh runs a plain-function subscriber
 callback on a non-daemon thread; ``docs/transport.md``): :func:`open_session` is a context manager
 that always closes.
@@ -28,6 +36,9 @@ import zenoh
 from zswarm.errors import ZswarmError
 
 MODES = ("peer", "client", "router")
+RUNTIME_ENV = "ZENOH_RUNTIME"
+COMPACT_RUNTIME = ("(rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app), "
+                   "app: (worker_threads: 1))")
 
 
 class ZenohConfigError(ZswarmError, ValueError):
@@ -91,6 +102,8 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
 def open_session(settings: ZenohSettings) -> Iterator[zenoh.Session]:
     """Open a session and always close it (also on exceptions and signals turned into exceptions)."""
     conf = build_config(settings)
+    if not os.environ.get(RUNTIME_ENV):  # (an empty value would make zenoh panic)
+        os.environ[RUNTIME_ENV] = COMPACT_RUNTIME
     try:
         session = zenoh.open(conf)
     except Exception as err:
