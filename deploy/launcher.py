@@ -227,7 +227,7 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
     agents = {str(rid): {"exit_codes": c.exit_codes, **_agent_counts(agent_summaries[rid], recorder, rid)}
               for rid, c in sup.agents.items()}
     return {
-        "world": {k: ws.get(k) for k in ("real_time_factor", "overruns", "steps", "max_lateness")}
+        "world": {k: ws.get(k) for k in ("real_time_factor", "overruns", "steps", "max_lateness", "scheduling")}
         if world_summary else None,
         "disturbances": disturbances.collect(world_truth, agent_summaries),
         "reactions": disturbances.reactions(world_truth, recorder.failsafe, plan.scenario.robot.watchdog_timeout),

@@ -53,6 +53,7 @@ class LaunchOptions:
     netns: str | None = None  # run each process in its own namespace of this prefix (deploy/netns.py)
     router_port: int | None = None  # the embedded router's port on 127.0.0.1 (None: a free one)
     recorder_loss: float = 0.0  # share of what the recorder receives that it drops (seeded): an impaired view
+    world_realtime: int = 10  # the world's SCHED_FIFO priority when permitted (zswarm.runtime.priority); 0: none
     stop: threading.Event = field(default_factory=threading.Event)
 
 
@@ -123,6 +124,7 @@ class LaunchPlan:
     def world_command(self) -> list[str]:
         return self.place("world", zswarm_command(
             "sim", str(self.scenario_file), "--mission", "--duration", f"{self.duration + 1.0}", "--out", str(self.out),
+            "--realtime", str(self.options.world_realtime),
             *self._client_args("world"), *(["--view"] if self.options.view else [])))
 
     def agent_command(self, robot_id: int) -> list[str]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 from pathlib import Path
 
 from zswarm.cli.options import (
@@ -29,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help="folder for the world's ground-truth record (truth.npy: every pose it publishes, "
                              "truth_events.jsonl: contacts, wall touches, watchdog trips, stalls; truth.json)")
+    parser.add_argument("--realtime", type=int, default=0, metavar="PRIO",
+                        help="run at SCHED_FIFO priority PRIO (1..99; needs root or CAP_SYS_NICE; default 0: normal); "
+                             "zswarm launch asks for 10 so the world keeps real time beside many agents")
     parser.add_argument("--mission", action="store_true",
                         help="take the scenario and start epoch from the mission on Zenoh (waits for it)")
     add_can_arguments(parser)
@@ -47,6 +51,10 @@ def run(args: argparse.Namespace) -> int:
     if args.view:
         require("zswarm sim --view", "viz")
     setup_logging(args)
+    from zswarm.runtime.priority import request_realtime
+
+    scheduling = request_realtime(args.realtime)  # first: the threads started later inherit it
+    logging.getLogger("zswarm.sim").info("scheduling: %s", scheduling)
     scenario = load_scenario(args.scenario)
     options = SimOptions(rate=args.rate, pose_rate=args.pose_rate, duration=args.duration,
                          start_epoch=args.start_epoch, swarm=args.swarm, view=args.view, out=args.out,
@@ -59,5 +67,6 @@ def run(args: argparse.Namespace) -> int:
         mission, scenario = taken
         options.start_epoch = mission.start_epoch
     result = run_sim(scenario, can_config(args), zenoh, options)
+    result["scheduling"] = scheduling
     print(json.dumps(result), flush=True)
     return 0
