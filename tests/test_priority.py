@@ -30,6 +30,7 @@ def test_a_refusal_is_said_with_what_it_needs(monkeypatch) -> None:
 def test_granted_it_applies_to_the_process_and_the_threads_it_starts_later() -> None:
     code = ("import os, threading; from zswarm.runtime.priority import request_realtime; print(request_realtime(7)); "
             "out = []; t = threading.Thread(target=lambda: out.append(os.sched_getscheduler(0))); t.start(); t.join(); "
-            "print(os.sched_getscheduler(0) == os.SCHED_FIFO, out[0] == os.SCHED_FIFO, os.sched_getparam(0).sched_priority)")
+            "print(os.sched_getscheduler(0) == os.SCHED_FIFO, out[0] == os.SCHED_FIFO, "
+            "os.sched_getparam(0).sched_priority)")
     lines = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
     assert lines[0] == "SCHED_FIFO 7" and lines[1] == "True True 7"
