@@ -75,8 +75,9 @@ class Supervision:
     def measure_cost(self, now: float, last: bool = False) -> None:
         """Sample every process's CPU time when the window opens and when the run ends (memory then too)."""
         if last:
-            self.cost_last = cpu.sample(self._pids())
-            self.memories = {name: cpu.memory(pid) for name, pid in self._pids().items() if pid is not None}
+            pids = self._pids()
+            self.cost_last = cpu.sample(pids)
+            self.memories = {name: cpu.memory(pid) for name, pid in pids.items() if pid is not None}
         elif self.cost_first is None and now >= self.cost_from:
             self.cost_first = cpu.sample(self._pids())
 

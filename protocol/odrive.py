@@ -155,9 +155,11 @@ class _Packing:
     """One command's DBC layout as a :class:`struct.Struct`: every zswarm signal is byte-aligned little-endian
     (8, 16 or 32 bits; floats are IEEE single), so a frame packs and unpacks in one call."""
 
-    _CODES: ClassVar[dict[tuple[int, bool], str]] = {(8, False): "B", (16, False): "H", (32, False): "I", (8, True): "b", (16, True): "h", (32, True): "i"}
+    _CODES: ClassVar[dict[tuple[int, bool], str]] = {(8, False): "B", (16, False): "H", (32, False): "I",
+                                                     (8, True): "b", (16, True): "h", (32, True): "i"}
 
-    def __init__(self, dlc: int, signals: list[tuple]) -> None:
+    def __init__(self, command: Cmd, dlc: int, signals: list[tuple]) -> None:
+        self.command = command
         fmt, at = "<", 0
         self.names, self.ranges = [], []
         for name, start, bits, signed, is_float, lo, hi, _unit in sorted(signals, key=lambda sig: sig[1]):
@@ -168,6 +170,7 @@ class _Packing:
             self.names.append(name)
             self.ranges.append((float(lo), float(hi), is_float))
         self.struct = struct.Struct(fmt + "x" * (dlc - at // 8))
+        self.choices = {n: frozenset(int(v) for v in CHOICES[n]) for n in self.names if n in CHOICES}
 
     def fits(self, values: dict[str, float | int]) -> bool:
         """Every value in its DBC range, of its kind (NaN fails every comparison)."""
@@ -180,11 +183,24 @@ class _Packing:
     def pack(self, values: dict[str, float | int]) -> bytes:
         return self.struct.pack(*[values[n] for n in self.names])
 
-    def unpack(self, data: bytes) -> dict[str, float | int]:
-        return dict(zip(self.names, self.struct.unpack(data), strict=True))
+    def unpack(self, data: bytes, frame: str) -> dict[str, float | int]:
+        """The signals of ``data``, checked as the DBC declares them (length, finiteness, range, value set);
+        CanFrameError naming the ``frame`` and the signal otherwise."""
+        if len(data) != self.struct.size:
+            raise CanFrameError(f"{frame} ({self.command.name}): {len(data)} bytes, expected {self.struct.size}")
+        values = dict(zip(self.names, self.struct.unpack(data), strict=True))
+        for name, (lo, hi, _) in zip(self.names, self.ranges, strict=True):
+            value = values[name]
+            if isinstance(value, float) and not math.isfinite(value):
+                raise CanFrameError(f"{frame}: {name} is {value!r}")
+            if value < lo or value > hi:
+                raise CanFrameError(f"{frame}: {name} = {value!r} outside [{lo:g}, {hi:g}]")
+            if name in self.choices and int(value) not in self.choices[name]:
+                raise CanFrameError(f"{frame}: {name} = {value!r} is not a known value")
+        return values
 
 
-_PACKINGS = {cmd: _Packing(dlc, signals) for cmd, _, dlc, _, signals in LAYOUTS}
+_PACKINGS = {cmd: _Packing(cmd, dlc, signals) for cmd, _, dlc, _, signals in LAYOUTS}
 
 _BUILD = {
     Cmd.SET_AXIS_STATE: lambda n, s: SetAxisState(n, AxisState(s["Axis_Requested_State"])),
@@ -212,19 +228,6 @@ def decode_frame(arbitration_id: int, data: bytes | bytearray, *, is_extended_id
         command = Cmd(cmd)
     except ValueError:
         raise CanFrameError(f"frame 0x{arbitration_id:03X}: command 0x{cmd:02X} is not one zswarm speaks") from None
-    template = _template(command)
-    data = bytes(data)
-    if len(data) != template.length:
-        raise CanFrameError(f"frame 0x{arbitration_id:03X} ({command.name}): {len(data)} bytes, "
-                            f"expected {template.length}")
-    signals = _PACKINGS[command].unpack(data)  # the DBC's layout, byte-aligned little-endian (struct)
-    for sig in template.signals:
-        value = signals[sig.name]
-        if isinstance(value, float) and not math.isfinite(value):
-            raise CanFrameError(f"frame 0x{arbitration_id:03X}: {sig.name} is {value!r}")
-        if (sig.minimum is not None and value < sig.minimum) or (sig.maximum is not None and value > sig.maximum):
-            raise CanFrameError(f"frame 0x{arbitration_id:03X}: {sig.name} = {value!r} outside "
-                                f"[{sig.minimum:g}, {sig.maximum:g}]")
-        if sig.name in CHOICES and int(value) not in {int(v) for v in CHOICES[sig.name]}:
-            raise CanFrameError(f"frame 0x{arbitration_id:03X}: {sig.name} = {value!r} is not a known value")
+    # the DBC's layout (byte-aligned little-endian: struct) and its ranges and value sets
+    signals = _PACKINGS[command].unpack(bytes(data), f"frame 0x{arbitration_id:03X}")
     return _BUILD[command](node, signals)

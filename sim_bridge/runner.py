@@ -29,7 +29,7 @@ from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.runtime.pacer import Pacer
 from zswarm.scenarios.model import Scenario
 from zswarm.sim_bridge.can_side import RobotCanPort
-from zswarm.sim_bridge.truth import TruthRecord
+from zswarm.sim_bridge.truth import TruthRecord, truth_rows
 from zswarm.sim_bridge.world import Robot, World
 
 log = logging.getLogger("zswarm.sim")
@@ -98,15 +98,10 @@ class _Publisher:
 
     def poses(self) -> list[tuple]:
         """Publish every robot's pose now; returns the rows the truth record keeps (see ``TRUTH_DTYPE``)."""
-        self.seq = seq = next_seq(self.seq)
-        w = self.world
-        t = w.time
-        rows = []
-        for robot, pub in zip(w.robots, self.pose_pubs, strict=True):
-            v, r = robot.body_speeds()
-            x, y, th = robot.pose
-            pub.put(RobotPose(robot.id, seq, t, x, y, th, v, r).encode())
-            rows.append((t, seq, robot.id, x, y, th, v, r, robot.right.wheel_speed, robot.left.wheel_speed))
+        self.seq = next_seq(self.seq)
+        rows = truth_rows(self.world, self.seq)
+        for (t, seq, rid, x, y, th, v, r, _, _), pub in zip(rows, self.pose_pubs, strict=True):
+            pub.put(RobotPose(rid, seq, t, x, y, th, v, r).encode())
         return rows
 
     def diagnostics(self, rtf: float, overruns: int) -> None:

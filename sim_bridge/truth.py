@@ -48,6 +48,17 @@ def _write_json(path: Path, content: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
+def truth_rows(world: World, seq: int) -> list[tuple]:
+    """Every robot's row of ``TRUTH_DTYPE`` now: what the world publishes as its poses, with the wheel speeds."""
+    t = world.time
+    rows = []
+    for robot in world.robots:
+        x, y, th = robot.pose
+        v, r = robot.body_speeds()
+        rows.append((t, seq, robot.id, x, y, th, v, r, robot.right.wheel_speed, robot.left.wheel_speed))
+    return rows
+
+
 class TruthRecord(Closing):
     """Writes a run's ground truth into ``folder``: :meth:`poses` at every publication, events as they happen."""
 

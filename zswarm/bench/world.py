@@ -130,22 +130,12 @@ def run_bench_world(sizes: tuple[int, ...] = (4, 16, 64), steps: int = 2000, rou
     return 0
 
 
-def _truth_rows(world: World, seq: int) -> list[tuple]:
-    t = world.time
-    rows = []
-    for r in world.robots:
-        x, y, th = r.pose
-        v, w = r.body_speeds()
-        rows.append((t, seq, r.id, x, y, th, v, w, r.right.wheel_speed, r.left.wheel_speed))
-    return rows
-
-
 def _time_truth(n: int, instants: int, csv: bool) -> float:
     """CPU seconds per pose instant of the truth record (or an exact CSV of the same rows)."""
     import tempfile
     from pathlib import Path
 
-    from zswarm.sim_bridge.truth import TruthRecord
+    from zswarm.sim_bridge.truth import TruthRecord, truth_rows
     from zswarm.sim_bridge.world import World
 
     world = World(ring_scenario(n), RATE)
@@ -153,7 +143,7 @@ def _time_truth(n: int, instants: int, csv: bool) -> float:
     for k in range(1, 201):  # real rows of a moving world, reused
         world.step()
         world.step()
-        batches.append(_truth_rows(world, k))
+        batches.append(truth_rows(world, k))
     with tempfile.TemporaryDirectory() as folder:
         if csv:
             fh = (Path(folder) / "truth.csv").open("w", encoding="utf-8")

@@ -78,12 +78,22 @@ class Recorder(Closing):
             self.drain()
 
     def drain(self) -> int:
-        """Take everything the queues hold now; how many samples."""
+        """Take everything the queues hold now, under the lock, all stamped with this moment; how many samples.
+
+        The one place where the impaired recorder drops its share (before looking at a sample) and where the
+        streams are flushed when due."""
         n = 0
-        for sub, take in self._subs:
-            while (sample := sub.try_recv()) is not None:
-                take(sample)
-                n += 1
+        with self.lock:
+            rx = time.time()
+            for sub, take in self._subs:
+                while (sample := sub.try_recv()) is not None:
+                    n += 1
+                    if not self._lost():
+                        take(sample, rx)
+            if self.poses_log.due():
+                self.poses_log.flush()
+                self.states_log.flush()
+                self._write_counts()
         return n
 
     @property
@@ -92,11 +102,13 @@ class Recorder(Closing):
         return sum(self.malformed.values())
 
     def _lost(self) -> bool:
-        """An impaired recorder drops this message (counted). Called with the lock held."""
+        """An impaired recorder drops this message (counted)."""
         if self.loss and self._rng.random() < self.loss:
             self.dropped_on_purpose += 1
             return True
         return False
+
+    # the handlers run in drain(), with the lock held
 
     def _decode(self, sample: zenoh.Sample, kind: str, cls: type[T]) -> tuple[int, T] | None:
         """(robot id, message) of a sample on a per-robot key of ``kind``; None (counted) if malformed."""
@@ -104,72 +116,39 @@ class Recorder(Closing):
             rid = self.keys.robot_id_of(str(sample.key_expr), kind)
             return rid, cls.decode(sample.payload.to_bytes(), robot_id=rid)  # type: ignore[attr-defined]
         except ProtocolError:
-            with self.lock:
-                self.malformed[kind] += 1
+            self.malformed[kind] += 1
             return None
 
-    def _flush_if_due(self) -> None:
-        """Called with the lock held."""
-        if self.poses_log.due():
-            self.poses_log.flush()
-            self.states_log.flush()
-            self._write_counts()
-
-    def _on_pose(self, sample: zenoh.Sample) -> None:
-        rx = time.time()
-        with self.lock:
-            if self._lost():
-                return
+    def _on_pose(self, sample: zenoh.Sample, rx: float) -> None:
         got = self._decode(sample, "pose", RobotPose)
-        if got is None:
-            return
-        rid, p = got
-        with self.lock:
+        if got is not None:
+            rid, p = got
             self.poses_log.append((rx, rid, p.seq, p.stamp, p.x, p.y, p.theta, p.v, p.r))
-            self._flush_if_due()
 
-    def _on_state(self, sample: zenoh.Sample) -> None:
-        rx = time.time()
-        with self.lock:
-            if self._lost():
-                return
+    def _on_state(self, sample: zenoh.Sample, rx: float) -> None:
         got = self._decode(sample, "state", AgentState)
         if got is None:
             return
         rid, st = got
-        with self.lock:
-            self.states_log.append((rx, rid, st.seq, st.mission_time, st.flags))
-            if st.flags & FLAG_FAILSAFE:
-                if rid in self._in_failsafe:
-                    self.failsafe[rid][-1][1] = max(self.failsafe[rid][-1][1], st.mission_time)
-                else:
-                    self._in_failsafe.add(rid)
-                    self.failsafe[rid].append([st.mission_time, st.mission_time])
-            else:
-                self._in_failsafe.discard(rid)
-            self._flush_if_due()
+        self.states_log.append((rx, rid, st.seq, st.mission_time, st.flags))
+        if not st.flags & FLAG_FAILSAFE:
+            self._in_failsafe.discard(rid)
+        elif rid in self._in_failsafe:
+            self.failsafe[rid][-1][1] = max(self.failsafe[rid][-1][1], st.mission_time)
+        else:
+            self._in_failsafe.add(rid)
+            self.failsafe[rid].append([st.mission_time, st.mission_time])
 
-    def _on_agent_diag(self, sample: zenoh.Sample) -> None:
-        with self.lock:
-            if self._lost():
-                return
+    def _on_agent_diag(self, sample: zenoh.Sample, rx: float) -> None:
         got = self._decode(sample, "diag", AgentDiagnostics)
         if got is not None:
-            with self.lock:
-                self.agent_diag[got[0]] = got[1]
+            self.agent_diag[got[0]] = got[1]
 
-    def _on_world_diag(self, sample: zenoh.Sample) -> None:
-        with self.lock:
-            if self._lost():
-                return
+    def _on_world_diag(self, sample: zenoh.Sample, rx: float) -> None:
         try:
-            d = WorldDiagnostics.decode(sample.payload.to_bytes())
+            self.world_diag = WorldDiagnostics.decode(sample.payload.to_bytes())
         except ProtocolError:
-            with self.lock:
-                self.malformed["world-diag"] += 1
-            return
-        with self.lock:
-            self.world_diag = d
+            self.malformed["world-diag"] += 1
 
     def agent_counts(self, rid: int) -> dict[str, int | None]:
         """Agent ``rid``'s ticks, missed ticks and dropped messages from its latest diagnostics (None: none seen)."""
