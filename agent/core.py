@@ -21,11 +21,13 @@ from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
 from zswarm.agent.modes import ALPHA_DOT_MODES
-from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable, View
+from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable, Standing, View
 from zswarm.agent.plausibility import Limits
 from zswarm.errors import ScenarioError
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose, next_seq
 from zswarm.scenarios.model import Scenario
+
+WAITING = "waiting"  # the reason of a hold that is no fail-safe
 
 
 @dataclass(frozen=True)
@@ -37,8 +39,11 @@ class AgentSettings:
     alpha_filter: float = 0.04  # s, numerical alpha_dot low-pass
     obstacle_radius: float = 1.0  # m, influence of a lost neighbour's last position
     plausibility: bool = True  # refuse poses and states a robot cannot have (zswarm.agent.plausibility)
+    join_timeout: float = 5.0  # s the agent holds, from its first mission tick, for robots it has never heard
 
     def __post_init__(self) -> None:
+        if not self.join_timeout >= 0.0:
+            raise ValueError(f"join_timeout must be >= 0 s, got {self.join_timeout!r}")
         if self.alpha_dot not in ALPHA_DOT_MODES:
             raise ValueError(f"alpha_dot must be one of {ALPHA_DOT_MODES}, got {self.alpha_dot!r}")
 
@@ -71,6 +76,9 @@ class AgentCore:
         self._graph = {int(j) + 1 for j in scenario.formation.graph.neighbours(robot_id - 1)}
         self._eta_clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
         self._desired_at: tuple[tuple, np.ndarray, np.ndarray] | None = None
+        self._join_from: float | None = None  # mission time of the first tick that could have driven
+        self.joined_without: list[int] = []  # robots still never heard when the join timeout ran out
+        self._joined = False
 
     def on_pose(self, pose: RobotPose, now: float | None = None) -> str | None:
         """Take the robot's pose if it is newer and plausible; why it was refused, or None."""
@@ -90,16 +98,18 @@ class AgentCore:
         return self.table.update(state, now)
 
     def stopped(self, now: float, reason: str, view: View | None = None) -> TickOutput:
-        """Zero wheel speed; fail-safe (flagged in the state) unless the mission has not started ("waiting")."""
+        """Zero wheel speed; fail-safe (flagged in the state) unless the agent is only waiting: for the
+        mission to start, or for robots it has never heard (a reason starting with ``"waiting"``)."""
         zero = wheel_setpoints(0.0, 0.0, self.scenario.robot.drive)
+        failsafe = not reason.startswith(WAITING)
         state = None
         if self.pose is not None:
             self.seq = next_seq(self.seq)
             p = self.pose
             eta, _ = self._eta_clock(now)
             state = AgentState(self.id, self.seq, now, p.x, p.y, p.theta, 0.0, 0.0, 0.0, 0.0,
-                               eta=eta, flags=FLAG_FAILSAFE if reason != "waiting" else 0)
-        return TickOutput(now, reason != "waiting", reason, zero, state, None, math.nan, view)
+                               eta=eta, flags=FLAG_FAILSAFE if failsafe else 0)
+        return TickOutput(now, failsafe, reason, zero, state, None, math.nan, view)
 
     def tick(self, now: float) -> TickOutput:
         """One control step at mission time ``now``."""
@@ -112,7 +122,11 @@ class AgentCore:
         q_i, theta, vel_i = self._own_motion(now)
         view = self.table.view(now, self._graph)
         if now < 0.0:
-            return self.stopped(now, "waiting", view)
+            return self.stopped(now, WAITING, view)
+        unknown = self._never_heard(now, view)
+        if unknown:
+            return self.stopped(now, f"{WAITING} for robots {unknown}: never heard, so neither avoidable nor in S",
+                                view)
         eta, eta_dot = self._eta_clock(now)
         positions, pdot = self._desired(eta, eta_dot)
         nb = [k for k, rid in enumerate(view.ids) if rid in self._graph]
@@ -138,6 +152,23 @@ class AgentCore:
             diff = q_i - view.positions[nb] - l_nb
             err = float(np.sqrt(np.mean(np.sum(diff * diff, axis=1))))
         return TickOutput(now, False, "", setpoints, state, cmd, err, view)
+
+    def _never_heard(self, now: float, view: View) -> list[int]:
+        """The robots to wait for before driving: never heard, within ``join_timeout`` of the first mission tick.
+
+        A robot never heard is unknown (:mod:`zswarm.agent.neighbours`): its position cannot be avoided
+        and its |O_j|^2 is missing from S, so driving then can run into it (seen: an agent started 0.5 s
+        after t = 0, and a neighbour drove into its standing robot at t = 0.2 s). After the timeout the
+        agent drives without them (``joined_without``), as it must when a robot's agent is gone for good."""
+        if self._joined:
+            return []
+        if self._join_from is None:
+            self._join_from = now
+        unknown = [rid for rid, st in view.standing.items() if st is Standing.UNKNOWN]
+        if unknown and now - self._join_from >= self.settings.join_timeout:
+            self.joined_without, unknown = unknown, []
+        self._joined = not unknown  # a robot once heard is never unknown again
+        return unknown
 
     def _desired(self, eta: tuple[float, ...], eta_dot: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
         """The desired positions p(eta) and their rate (N, 2), kept while eta stands still."""

@@ -23,7 +23,7 @@ import can
 import zenoh
 
 from zswarm.agent.axes import AxisMonitor, enable_frames
-from zswarm.agent.core import AgentCore, AgentSettings, TickOutput
+from zswarm.agent.core import WAITING, AgentCore, AgentSettings, TickOutput
 from zswarm.agent.law.drive import DriveConfig
 from zswarm.agent.mission_gate import MissionGate
 from zswarm.errors import ProtocolError
@@ -109,7 +109,7 @@ class AgentProcess:
                 "frames_sent": self.frames_sent, "received": dict(sorted(self.received.items())),
                 "dropped": dict(sorted(self.dropped.items())),
                 "can_receive_errors": getattr(self.bus, "receive_errors", 0),
-                "can_malformed": getattr(self.bus, "dropped", 0)}
+                "can_malformed": getattr(self.bus, "dropped", 0), "joined_without": self.core.joined_without}
 
     # --- callbacks (zenoh threads) ------------------------------------------------------------
 
@@ -305,7 +305,7 @@ class AgentProcess:
             if out.state is not None:
                 state_pub.put(out.state.encode())
                 self.states_sent += 1
-            watch.update(out, unreachable)
+            watch.update(out, unreachable, self.core.joined_without)
             stats.tick(time.perf_counter() - work_start)
             if now >= stats.next_diag:
                 stats.report(diag_pub, now, out, unreachable, pacer.overruns, sum(self.dropped.values()))
@@ -321,8 +321,20 @@ class _Transitions:
     def __init__(self, robot_id: int, heartbeat_timeout: float) -> None:
         self.rid, self.timeout = robot_id, heartbeat_timeout
         self.failsafe, self.unreachable = False, False
+        self.holding, self.joined_without = "", False
 
-    def update(self, out: TickOutput, unreachable: list[int]) -> None:
+    def update(self, out: TickOutput, unreachable: list[int], joined_without: list[int]) -> None:
+        holding = out.reason if out.reason.startswith(f"{WAITING} for") else ""
+        if holding != self.holding:
+            if holding:
+                log.info("robot %d: wheels held at zero, %s", self.rid, holding)
+            else:
+                log.info("robot %d: every robot heard: driving", self.rid)
+            self.holding = holding
+        if joined_without and not self.joined_without:
+            log.warning("robot %d: driving without robots %s, never heard within the join timeout: they are "
+                        "neither avoided nor in S until their first state arrives", self.rid, joined_without)
+            self.joined_without = True
         if out.failsafe != self.failsafe:
             (log.warning if out.failsafe else log.info)(
                 "robot %d: %s", self.rid, f"FAIL-SAFE, wheels commanded to zero: {out.reason}" if out.failsafe

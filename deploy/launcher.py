@@ -7,7 +7,8 @@ queryable) with its t = 0 ``lead`` seconds ahead. CAN stays on this machine (``z
 loopback-only multicast, one group per robot). Children are supervised: one that exits unexpectedly
 is reported with its exit code and last log lines. At the end, and on Ctrl-C, agents stop first (they
 zero their wheels), then the world, then the router -- the parts of :mod:`.parts`, unwound in reverse
-from one ``ExitStack``. Faults for experiments: ``--kill-agent ID@T`` (SIGKILL) and ``--restart-agent ID@T``.
+from one ``ExitStack``. Faults for experiments: ``--kill-agent ID@T`` (SIGKILL), ``--restart-agent ID@T``
+and ``--join-agent ID@T`` (started only then).
 """
 
 from __future__ import annotations
@@ -97,7 +98,8 @@ class Supervision:
             else:
                 child.collect()
                 child.start()
-                self.event(f"t={now:.2f}: restarted agent {fault.robot_id}")
+                self.event(f"t={now:.2f}: {'restarted' if fault.kind == 'restart' else 'started late'} agent "
+                           f"{fault.robot_id}")
 
     def check_children(self, now: float, write: Callable[[str], None]) -> bool:
         """Report children that exited unexpectedly; False when the run cannot go on (world or router gone)."""
@@ -166,7 +168,9 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
         capture = stack.enter_context(Capture(session, keys, plan.out, options.record, options.live_port,
                                               CanConfig("zswarm_udp", plan.can_channel_for("ctl")),
                                               range(1, scenario.n_robots + 1)))
-        stack.enter_context(ChildGroup([world, *agents.values()], [list(agents.values()), [world]]))
+        late = {f.robot_id for f in options.faults if f.kind == "join"}
+        stack.enter_context(ChildGroup([world, *(c for rid, c in agents.items() if rid not in late)],
+                                       [list(agents.values()), [world]]))
         expected = {keys.world_alive: world, **{keys.alive(rid): c for rid, c in agents.items()}}
         missing = wait_until_ready(session, keys, expected, options.ready_timeout, options.stop)
         if missing:

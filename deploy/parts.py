@@ -75,7 +75,7 @@ class ChildGroup:
         try:
             stop_in_order(self.stop_groups)
         finally:
-            for child in self.start:
+            for child in {id(c): c for c in [*self.start, *(c for g in self.stop_groups for c in g)]}.values():
                 if child.running:
                     child.kill9()
 

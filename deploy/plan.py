@@ -17,14 +17,21 @@ from zswarm.errors import ZswarmError
 from zswarm.protocol.keys import KeySpace
 from zswarm.scenarios.model import Scenario
 
+FAULT_KINDS = ("kill", "restart", "join")
+
 
 @dataclass(frozen=True)
 class Fault:
-    """A fault injected at mission time ``at``: SIGKILL an agent (``kill``) or restart it (``restart``)."""
+    """A fault injected at mission time ``at``: SIGKILL an agent (``kill``), restart it (``restart``), or start
+    it only then (``join``: a late joiner, not started with the others)."""
 
-    kind: str  # "kill" | "restart"
+    kind: str  # "kill" | "restart" | "join"
     robot_id: int
     at: float  # mission time
+
+    def __post_init__(self) -> None:
+        if self.kind not in FAULT_KINDS:
+            raise ZswarmError(f"fault kind {self.kind!r}: expected one of {', '.join(FAULT_KINDS)}")
 
     @classmethod
     def parse(cls, kind: str, text: str) -> Fault:

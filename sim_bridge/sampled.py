@@ -51,7 +51,13 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
     pending: deque[tuple[float, AgentState]] = deque()
     ts, qs, ths, etas, sats = [], [], [], [], []
     steps = round(duration / PLANT_DT)
-    seq = 0
+    seq = 1
+    before = -1.0 / settings.rate  # the agents' last tick before t = 0: as on the network, each hears the others
+    for i, core in enumerate(cores):
+        core.on_pose(RobotPose(i + 1, seq, before, *pose[i], 0.0, 0.0))
+        state = core.tick(before).state
+        assert state is not None
+        pending.append((before + state_delay, state))
     for k in range(steps + 1):
         t = k * PLANT_DT
         if k % pose_every == 0:

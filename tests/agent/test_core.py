@@ -125,3 +125,50 @@ def test_sampled_agents_at_50_hz_converge_like_the_limited_reference(mode: str) 
     ref = integrate_reference(dataclasses.replace(s, duration=15.0), robot_limits=True)
     ref_settle = summarise(s, ref.t, ref.q, ref.eta, ref.theta, ref.saturated)["settle_time"]
     assert summary["settle_time"] == pytest.approx(ref_settle, abs=0.5)
+
+
+
+def _start(s, rid: int, t: float) -> tuple[RobotPose, AgentState]:
+    """Robot ``rid`` standing at its scenario start at time ``t``: its pose and its agent's state."""
+    x, y = s.initial_positions[rid - 1]
+    th = float(s.initial_headings[rid - 1])
+    return (RobotPose(rid, round(100 * t) + 1, t, x, y, th, 0.0, 0.0),
+            AgentState(rid, round(100 * t) + 1, t, x, y, th, 0.0, 0.0, 0.1, 0.0, (0.0,)))
+
+
+def test_an_agent_holds_its_wheels_until_it_has_heard_every_robot() -> None:
+    # a robot never heard cannot be avoided and its |O_j|^2 is missing from S: driving then ran into it
+    s = load_scenario("paper-unicycle")
+    core = AgentCore(s, 1, AgentSettings())
+    core.on_pose(_start(s, 1, 0.0)[0])
+    core.on_state(_start(s, 2, 0.0)[1])
+    out = core.tick(0.02)
+    assert not out.failsafe and out.command is None
+    assert out.setpoints.right_rev_s == 0.0 and out.setpoints.left_rev_s == 0.0
+    assert out.reason.startswith("waiting for robots [3, 4]: never heard")
+    assert out.state is not None and out.state.flags == 0  # shared, and not a fail-safe: the others may drive
+    for rid in (3, 4):
+        core.on_state(_start(s, rid, 0.02)[1])
+    out = core.tick(0.04)
+    assert out.command is not None and out.reason == "" and out.setpoints.right_rev_s != 0.0
+    assert core.joined_without == []
+
+
+def test_after_the_join_timeout_an_agent_drives_without_the_robots_it_never_heard() -> None:
+    s = load_scenario("paper-unicycle")
+    core = AgentCore(s, 1, AgentSettings(join_timeout=2.0))
+
+    def tick(t: float):
+        core.on_pose(_start(s, 1, t)[0])
+        return core.tick(t)
+
+    assert tick(7.0).reason.startswith("waiting for robots [2, 3, 4]")  # started mid-mission: counts from here
+    assert tick(8.9).command is None
+    core.on_state(_start(s, 2, 8.95)[1])
+    assert tick(8.96).reason.startswith("waiting for robots [3, 4]")
+    out = tick(9.0)
+    assert out.command is not None and core.joined_without == [3, 4]
+    core.on_state(_start(s, 4, 9.0)[1])  # heard at last: used from its first state on
+    assert 4 in tick(9.02).view.ids
+    with pytest.raises(ValueError, match="join_timeout"):
+        AgentSettings(join_timeout=-1.0)

@@ -97,7 +97,7 @@ def test_a_frame_out_of_the_dbc_range_is_counted_and_the_wheels_stopped_not_an_e
 @pytest.mark.filterwarnings("ignore:divide by zero:RuntimeWarning", "ignore:invalid value:RuntimeWarning")
 def test_a_non_finite_command_is_a_fail_safe_episode() -> None:
     s = load_scenario("paper-unicycle")
-    core = AgentCore(s, 1, AgentSettings(plausibility=False))
+    core = AgentCore(s, 1, AgentSettings(plausibility=False, join_timeout=0.0))  # robots 3, 4 never heard: no hold
     q = s.initial_positions
     core.on_pose(RobotPose(1, 1, 1.0, q[0, 0], q[0, 1], 0.0))
     core.on_state(AgentState(2, 1, 1.0, q[0, 0], q[0, 1], 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,)))  # beta = 0: inf * 0

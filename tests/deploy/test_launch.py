@@ -156,6 +156,27 @@ def test_a_killed_agent_stops_by_watchdog_is_avoided_and_rejoins_when_restarted(
     assert any("SIGKILL agent 2" in ev for ev in s["events"])
 
 
+def test_a_late_agent_is_waited_for_and_nobody_drives_into_its_robot(tmp_path_factory) -> None:
+    # agent 2 starts only at t = 0.5 s: the others, never having heard robot 2, could neither avoid it nor
+    # complete S; before they waited for it, robot 3 drove into standing robot 2 at t = 0.2 s
+    join, duration = 0.5, 14.0
+    scenario, s, out = _run(tmp_path_factory, "paper-unicycle", duration, [Fault("join", 2, join)],
+                            judged_after=duration - 3.0)
+    header, data = read_trajectory_csv(out / "trajectory.csv")
+    t = data[:, 0]
+    before = t <= join + 0.1  # agent 2's process has not even started: every robot stands still
+    for i in range(1, 5):
+        for c in ("x", "y"):
+            assert np.ptp(data[before, header.index(f"{c}{i}")]) < 1e-6, f"robot {i} moved before agent 2 ran"
+    assert s["contacts"] == [] and s["min_distance"] > 2 * scenario.robot.body_radius
+    te, e = _errors(out)
+    _holds_formation(te, e, s, after=duration - 3.0)
+    assert any("started late agent 2" in ev for ev in s["events"]), s["events"]
+    log1 = (out / "logs" / "agent1.log").read_text()
+    assert "wheels held at zero, waiting for robots [2]" in log1 and "every robot heard: driving" in log1
+    assert s["crashes"] == [] and s["exit_codes"]["agent2"] == [0]
+
+
 def test_a_crashing_agent_is_reported_with_its_exit_code_and_last_lines(tmp_path) -> None:
     scenario = load_scenario("square-constant")
     s = launch(scenario, LaunchOptions(out=tmp_path, duration=3.0, agents=[1, 2], progress=False, reference=False,

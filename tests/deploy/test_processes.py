@@ -69,3 +69,33 @@ def test_a_stop_signal_after_the_work_is_done_keeps_the_clean_exit(tmp_path) -> 
     done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "summary.json").exists()
+
+
+
+SIGNAL_ON_A_THREAD = """
+import signal, threading, time
+from zswarm.cli.options import stop_on_signals
+stop = stop_on_signals()
+def other_thread():
+    time.sleep(0.3)
+    signal.pthread_kill(threading.get_ident(), signal.SIGTERM)  # as the kernel does when it picks this thread
+threading.Thread(target=other_thread, daemon=True).start()
+t0 = time.monotonic()
+stop.wait()
+print(f"stopped after {time.monotonic() - t0:.2f} s")
+"""
+
+
+def test_a_stop_signal_that_lands_on_another_thread_still_stops_the_main_thread() -> None:
+    # Linux may hand a process-directed SIGTERM to any thread (Zenoh's runtime threads, numpy's BLAS thread);
+    # a main thread blocked in a plain threading.Event().wait() then never runs the Python handler (seen:
+    # ``zswarm mission`` and ``zswarm record`` ignoring SIGTERM under load)
+    proc = subprocess.Popen([sys.executable, "-c", SIGNAL_ON_A_THREAD], cwd=REPO, stdout=subprocess.PIPE, text=True)
+    try:
+        out, _ = proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        pytest.fail("the main thread never saw the SIGTERM that landed on another thread")
+    assert proc.returncode == 0 and out.startswith("stopped after"), out
+    assert float(out.split()[2]) < 5.0, out

@@ -28,6 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pose-timeout", type=float, default=0.2, help="own pose age before fail-safe (s)")
     parser.add_argument("--stale-after", type=float, default=0.1, help="neighbour state age counted stale (s)")
     parser.add_argument("--horizon", type=float, default=0.5, help="neighbour state age counted lost (s)")
+    parser.add_argument("--join-timeout", type=float, default=5.0,
+                        help="hold the wheels at zero, from the first mission tick, until every robot has been heard "
+                             "or this many seconds have passed (default 5)")
     add_swarm_argument(parser)
     add_can_arguments(parser)
     add_zenoh_arguments(parser)
@@ -45,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
 
     setup_logging(args)
     settings = AgentSettings(rate=args.rate, pose_timeout=args.pose_timeout, alpha_dot=args.alpha_dot,
+                             join_timeout=args.join_timeout,
                              policy=NeighbourPolicy(stale_after=args.stale_after, horizon=args.horizon))
     options = AgentOptions(robot_id=args.id, swarm=args.swarm, start_epoch=args.start_epoch, settings=settings,
                            duration=args.duration, stop=stop_on_signals())

@@ -22,6 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="SIGKILL agent ID at mission time T (repeatable)")
     parser.add_argument("--restart-agent", action="append", default=[], metavar="ID@T",
                         help="restart agent ID at mission time T (repeatable)")
+    parser.add_argument("--join-agent", action="append", default=[], metavar="ID@T",
+                        help="start agent ID only at mission time T, a late joiner (repeatable)")
     parser.add_argument("--record", action="store_true",
                         help="MCAP of everything on Zenoh (Foxglove) and a candump log of every robot's bus")
     parser.add_argument("--view", action="store_true",
@@ -51,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
     setup_logging(args)
     scenario = load_scenario(args.scenario)
     agents = list(range(1, args.agents + 1)) if args.agents else None
-    faults = [Fault.parse("kill", f) for f in args.kill_agent] + [Fault.parse("restart", f) for f in args.restart_agent]
+    faults = [Fault.parse(kind, f) for kind, given in (("kill", args.kill_agent), ("restart", args.restart_agent),
+                                                       ("join", args.join_agent)) for f in given]
     options = LaunchOptions(out=args.out, duration=args.duration, agents=agents, swarm=args.swarm, faults=faults,
                             agent_args=["--alpha-dot", args.alpha_dot, "--rate", str(args.rate)],
                             progress=not args.quiet, record=args.record, view=args.view, netns=args.netns,

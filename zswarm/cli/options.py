@@ -70,8 +70,8 @@ def setup_logging(args: argparse.Namespace) -> None:
 
 def stop_on_signals() -> threading.Event:
     """An event that SIGINT, SIGTERM (and, for a launcher's child, the launcher's death) set."""
-    from zswarm.runtime.lifecycle import install_signal_handlers
+    from zswarm.runtime.lifecycle import StopEvent, install_signal_handlers
 
-    stop = threading.Event()
+    stop = StopEvent()
     install_signal_handlers(stop)
     return stop
