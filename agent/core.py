@@ -40,10 +40,20 @@ class AgentSettings:
     obstacle_radius: float = 1.0  # m, influence of a lost neighbour's last position
     plausibility: bool = True  # refuse poses and states a robot cannot have (zswarm.agent.plausibility)
     join_timeout: float = 5.0  # s the agent holds, from its first mission tick, for robots it has never heard
+    # Hz at which every agent hears this one's state for the global S (graph neighbours: every tick); 0: every
+    # state to every agent, N(N-1) deliveries per tick through the router
+    share_rate: float = 10.0
 
     def __post_init__(self) -> None:
         if not self.join_timeout >= 0.0:
             raise ValueError(f"join_timeout must be >= 0 s, got {self.join_timeout!r}")
+        if not 0.0 <= self.share_rate <= self.rate:
+            raise ValueError(f"share_rate must be in [0, rate = {self.rate:g}] Hz, got {self.share_rate!r}")
+
+    @property
+    def share_every(self) -> int:
+        """Ticks between states shared with every agent (1: all of them)."""
+        return max(1, round(self.rate / self.share_rate)) if self.share_rate else 1
         if self.alpha_dot not in ALPHA_DOT_MODES:
             raise ValueError(f"alpha_dot must be one of {ALPHA_DOT_MODES}, got {self.alpha_dot!r}")
 
@@ -74,6 +84,7 @@ class AgentCore:
         self._alpha_prev: tuple[float, float] | None = None
         self._alpha_dot_filtered = 0.0
         self._graph = {int(j) + 1 for j in scenario.formation.graph.neighbours(robot_id - 1)}
+        self.graph_ids = frozenset(self._graph)  # the robots whose every state this agent needs
         self._eta_clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
         self._desired_at: tuple[tuple, np.ndarray, np.ndarray] | None = None
         self._join_from: float | None = None  # mission time of the first tick that could have driven

@@ -3,7 +3,9 @@
 Policy for a neighbour's state of age ``a`` (mission time now minus the state's own stamp):
 
 - ``a <= stale_after`` (default 0.1 s): **fresh**, used as received, its position predicted forward by
-  its own shared velocity over ``a`` (this compensates the network delay);
+  its own shared velocity over ``a`` and its |O_j|^2 by its shared rate d|O_j|^2/dt (this compensates the
+  network delay, and the lower rate at which robots that are not graph neighbours share, see
+  :class:`~zswarm.agent.core.AgentSettings` ``share_rate``);
 - ``stale_after < a <= horizon`` (default 0.5 s): **stale**, still used, predicted forward the same way;
 - ``a > horizon``, its liveliness token disappeared, or it says it is in fail-safe: **lost** -- left
   out of the formation terms and of S, but its last known position stays an obstacle (the collision term of (6), see
@@ -124,7 +126,7 @@ class NeighbourTable:
             ids.append(rid)
             pos.append((s.x + s.vx * age, s.y + s.vy * age))
             vel.append((s.vx, s.vy))
-            terms.append(s.s_term)
+            terms.append(max(s.s_term + s.s_rate * age, 0.0))
             rates.append(s.s_rate)
         min_ages = {rid: self.entries[rid].min_age for rid in ages}
         return View(ids, np.array(pos, float).reshape(-1, 2), np.array(vel, float).reshape(-1, 2),

@@ -10,7 +10,6 @@ closed, exit 0.
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
 from collections import Counter
@@ -23,21 +22,17 @@ import can
 import zenoh
 
 from zswarm.agent.axes import AxisMonitor, enable_frames
-from zswarm.agent.core import WAITING, AgentCore, AgentSettings, TickOutput
+from zswarm.agent.core import AgentCore, AgentSettings, TickOutput
 from zswarm.agent.law.drive import DriveConfig
 from zswarm.agent.mission_gate import MissionGate
+from zswarm.agent.reporting import RateLimitedLog, TickStats, Transitions
 from zswarm.errors import ProtocolError
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus, to_message
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import (
-    FLAG_FAILSAFE,
-    FLAG_UNREACHABLE,
-    AgentDiagnostics,
     AgentState,
     Mission,
     RobotPose,
-    next_seq,
-    u32,
 )
 from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.odrive import Frame, SetAxisState, SetInputVel, frame_id
@@ -47,10 +42,6 @@ from zswarm.runtime.pacer import Pacer
 from zswarm.scenarios.model import Scenario
 
 log = logging.getLogger("zswarm.agent")
-# A state stamped this far ahead of the receiver's clock says the clocks disagree: one host's processes
-# share a clock (microseconds apart), NTP keeps a LAN within about a millisecond, and a delay only ever
-# makes an age larger. 20 ms is well above both and well below what would move a robot visibly.
-CLOCK_AHEAD = 0.02  # s
 POSE_QUEUE = 64  # poses: 100 Hz, drained at 50 Hz; room for a 0.6 s freeze
 STATE_QUEUE = 32  # states per robot of the swarm, likewise
 
@@ -68,18 +59,6 @@ class AgentOptions:
     stop: threading.Event = field(default_factory=threading.Event)
 
 
-class RateLimitedLog:
-    def __init__(self, period: float = 1.0) -> None:
-        self.period, self.last = period, Counter[str]()
-        self._last_time: dict[str, float] = {}
-
-    def warn(self, kind: str, message: str) -> None:
-        now = time.monotonic()
-        if now - self._last_time.get(kind, -math.inf) >= self.period:
-            self._last_time[kind] = now
-            log.warning(message)
-
-
 class AgentProcess:
     def __init__(self, scenario: Scenario, options: AgentOptions, can_config: CanConfig,
                  zenoh_settings: ZenohSettings) -> None:
@@ -91,7 +70,9 @@ class AgentProcess:
         self.gate = MissionGate(options.swarm, options.robot_id)
         self.start_epoch = options.start_epoch
         self._alive: dict[int, bool] = {}  # liveliness seen so far, replayed into a rebuilt core
-        self._key_ids = {kind: {self.keys.key(kind, i): i for i in range(1, 256)} for kind in ("pose", "state")}
+        self._key_ids = {kind: {self.keys.key(kind, i): i for i in range(1, 256)}
+                         for kind in ("pose", "state", "share")}
+        self._states: tuple[frozenset[int], list[Any]] | None = None  # the graph subscribed to, its subscribers
         self.limited = RateLimitedLog()
         self.bus: can.BusABC | None = None
         self.frames_sent = 0
@@ -124,7 +105,7 @@ class AgentProcess:
         n = 0
         ids, own = self._key_ids[kind], self.options.robot_id
         with self.lock:
-            offer = self.core.on_pose if kind == "pose" else self.core.on_state
+            offer = self.core.on_pose if kind == "pose" else self.core.on_state  # (a share is a state)
             while (sample := queue.try_recv()) is not None:
                 n += 1
                 key = str(sample.key_expr)
@@ -134,7 +115,7 @@ class AgentProcess:
                 except ProtocolError as err:
                     self._drop(kind, err)
                     continue
-                if kind == "state" and rid == own:
+                if kind != "pose" and rid == own:
                     continue  # (another session of this process: not a neighbour)
                 refused = offer(msg, now)  # type: ignore[arg-type]
                 if refused is not None:
@@ -226,14 +207,12 @@ class AgentProcess:
             stack.callback(token.undeclare)
             # poses and states wait in ring queues that the loop drains before each tick: no Python thread
             # wakes per message, and a queue that overflows loses its oldest (a newer one supersedes it anyway)
-            poses = session.declare_subscriber(keys.pose(rid), zenoh.handlers.RingChannel(POSE_QUEUE))
-            room = STATE_QUEUE * max(self.core.scenario.n_robots, 16)
-            states = session.declare_subscriber(keys.wildcard("state"), zenoh.handlers.RingChannel(room),
-                                                allowed_origin=zenoh.Locality.REMOTE)  # not our own state back
-            self.queues = [(poses, "pose", RobotPose), (states, "state", AgentState)]
+            self._poses = session.declare_subscriber(keys.pose(rid), zenoh.handlers.RingChannel(POSE_QUEUE))
+            self._subscribe_states(session)
             session.declare_subscriber(keys.mission, self._on_mission)
             session.liveliness().declare_subscriber(keys.wildcard("alive"), self._on_alive, history=True)
             state_pub = session.declare_publisher(keys.state(rid), express=False)
+            share_pub = session.declare_publisher(keys.share(rid), express=False)
             diag_pub = session.declare_publisher(keys.agent_diag(rid))
             if self.start_epoch is None:
                 self._wait_for_mission(session)
@@ -242,7 +221,7 @@ class AgentProcess:
             assert self.start_epoch is not None
             drive = self.core.scenario.robot.drive  # the mission's robot, not the file's
             try:
-                self._loop(bus, state_pub, diag_pub, drive)
+                self._loop(session, bus, (state_pub, share_pub), diag_pub, drive)
             finally:
                 # wheels first: zero velocity, then IDLE, on every exit path
                 self._send(bus, [SetInputVel(a.node_id, 0.0) for a in (drive.right, drive.left)])
@@ -272,8 +251,30 @@ class AgentProcess:
         wait_for_mission(session, self.keys, self.options.stop, take,
                          on_error=lambda err: self._drop("mission", ProtocolError(err)))
 
-    def _loop(self, bus: can.BusABC, state_pub: zenoh.Publisher, diag_pub: zenoh.Publisher,
-              drive: DriveConfig) -> None:
+    def _subscribe_states(self, session: zenoh.Session) -> None:
+        """Receive queues for the states this agent needs: every tick's from its graph neighbours (their
+        positions and velocities enter the formation and collision terms), and every agent's share for S
+        (``share_rate``; 0: every state of every agent). Made again when a mission brings another graph."""
+        graph = self.core.graph_ids
+        if self._states is not None:
+            if self._states[0] == graph:
+                return
+            for sub in self._states[1]:
+                sub.undeclare()
+        ring, keys, remote = zenoh.handlers.RingChannel, self.keys, zenoh.Locality.REMOTE
+        if self.options.settings.share_rate:
+            subs = [(session.declare_subscriber(keys.state(j), ring(STATE_QUEUE)), "state") for j in sorted(graph)]
+            room = STATE_QUEUE * max(self.core.scenario.n_robots, 16)
+            subs.append((session.declare_subscriber(keys.wildcard("share"), ring(room), allowed_origin=remote),
+                         "share"))
+        else:
+            room = STATE_QUEUE * max(self.core.scenario.n_robots, 16)
+            subs = [(session.declare_subscriber(keys.wildcard("state"), ring(room), allowed_origin=remote), "state")]
+        self._states = (graph, [sub for sub, _ in subs])
+        self.queues = [(self._poses, "pose", RobotPose), *((sub, kind, AgentState) for sub, kind in subs)]
+
+    def _loop(self, session: zenoh.Session, bus: can.BusABC, pubs: tuple[zenoh.Publisher, zenoh.Publisher],
+              diag_pub: zenoh.Publisher, drive: DriveConfig) -> None:
         opts = self.options
         now = time.time() - self.start_epoch  # type: ignore[operator]
         monitor = AxisMonitor(drive, now, opts.heartbeat_timeout)
@@ -281,10 +282,13 @@ class AgentProcess:
         self._send(bus, [f for a in (drive.right, drive.left) for f in enable_frames(a.node_id, clear=True)])
         pacer = Pacer(1.0 / opts.settings.rate)
         loop_start = now
-        stats = _TickStats(opts.robot_id, now, opts.diag_period, opts.log_period)
-        watch = _Transitions(opts.robot_id, opts.heartbeat_timeout)
+        stats = TickStats(opts.robot_id, now, opts.diag_period, opts.log_period)
+        watch = Transitions(opts.robot_id, opts.heartbeat_timeout)
+        state_pub, share_pub = pubs
+        share_every, shared = opts.settings.share_every if opts.settings.share_rate else 0, 0
         while not opts.stop.is_set():
             work_start = time.perf_counter()
+            self._subscribe_states(session)  # (a new mission may bring another graph)
             now = time.time() - self.start_epoch  # type: ignore[operator]
             if opts.duration is not None and now >= opts.duration:
                 break
@@ -303,8 +307,12 @@ class AgentProcess:
             monitor.events.clear()
             unreachable = monitor.unreachable(now)
             if out.state is not None:
-                state_pub.put(out.state.encode())
+                payload = out.state.encode()
+                state_pub.put(payload)
                 self.states_sent += 1
+                if share_every and shared % share_every == 0:
+                    share_pub.put(payload)
+                shared += 1
             watch.update(out, unreachable, self.core.joined_without)
             stats.tick(time.perf_counter() - work_start)
             if now >= stats.next_diag:
@@ -313,84 +321,6 @@ class AgentProcess:
         self.missed = pacer.overruns
         self.ticks = stats.ticks
         self.stalls = [[loop_start + since, late] for since, late in pacer.stalls[:1000]]
-
-
-class _Transitions:
-    """Logs the agent entering and leaving fail-safe, and its axes becoming unreachable and back."""
-
-    def __init__(self, robot_id: int, heartbeat_timeout: float) -> None:
-        self.rid, self.timeout = robot_id, heartbeat_timeout
-        self.failsafe, self.unreachable = False, False
-        self.holding, self.joined_without = "", False
-
-    def update(self, out: TickOutput, unreachable: list[int], joined_without: list[int]) -> None:
-        holding = out.reason if out.reason.startswith(f"{WAITING} for") else ""
-        if holding != self.holding:
-            if holding:
-                log.info("robot %d: wheels held at zero, %s", self.rid, holding)
-            else:
-                log.info("robot %d: every robot heard: driving", self.rid)
-            self.holding = holding
-        if joined_without and not self.joined_without:
-            log.warning("robot %d: driving without robots %s, never heard within the join timeout: they are "
-                        "neither avoided nor in S until their first state arrives", self.rid, joined_without)
-            self.joined_without = True
-        if out.failsafe != self.failsafe:
-            (log.warning if out.failsafe else log.info)(
-                "robot %d: %s", self.rid, f"FAIL-SAFE, wheels commanded to zero: {out.reason}" if out.failsafe
-                else "own pose is back: resuming the formation")
-            self.failsafe = out.failsafe
-        if bool(unreachable) != self.unreachable:
-            (log.warning if unreachable else log.info)(
-                "robot %d: %s", self.rid, f"UNREACHABLE: no heartbeat from axes {unreachable} for "
-                f"{self.timeout} s" if unreachable else "axes answer again")
-            self.unreachable = bool(unreachable)
-
-
-class _TickStats:
-    """Tick durations between reports: ``diag/agent/<id>`` every ``diag_period``, a log line every ``log_period``."""
-
-    def __init__(self, robot_id: int, now: float, diag_period: float, log_period: float) -> None:
-        self.rid, self.diag_period, self.log_period = robot_id, diag_period, log_period
-        self.next_diag, self.next_log = now + diag_period, now + log_period
-        self.durations: list[float] = []
-        self.ticks = 0
-        self.seq = 0
-        self.warned_ahead: set[int] = set()
-
-    def tick(self, duration: float) -> None:
-        self.ticks += 1
-        self.durations.append(duration)
-
-    def report(self, diag_pub: zenoh.Publisher, now: float, out: TickOutput, unreachable: list[int],
-               missed: int, dropped: int) -> None:
-        self.seq = next_seq(self.seq)
-        flags = (FLAG_FAILSAFE if out.failsafe else 0) | (FLAG_UNREACHABLE if unreachable else 0)
-        view_ages = out.view.ages if out.view else {}
-        view_min = out.view.min_ages if out.view else {}
-        ages = tuple((k, float(v), float(view_min.get(k, v))) for k, v in sorted(view_ages.items()))
-        self._clock_warnings(ages)
-        mean = sum(self.durations) / len(self.durations)
-        err = out.formation_error if math.isfinite(out.formation_error) else -1.0
-        diag_pub.put(AgentDiagnostics(self.rid, self.seq, now, mean, max(self.durations), u32(self.ticks), u32(missed),
-                                      u32(dropped), err, flags, ages).encode())
-        if now >= self.next_log:
-            worst = max((a for _, a, _ in ages), default=math.nan)
-            log.info("robot %d t=%.1f ticks=%d missed=%d tick=%.2f/%.2f ms oldest-neighbour=%.3f s "
-                     "formation-error=%.4f m dropped=%d", self.rid, now, self.ticks, missed, 1e3 * mean,
-                     1e3 * max(self.durations), worst, out.formation_error, dropped)
-            self.next_log += self.log_period
-        self.durations.clear()
-        self.next_diag += self.diag_period
-
-    def _clock_warnings(self, ages: tuple[tuple[int, float, float], ...]) -> None:
-        """A sender seen ahead of this clock by more than CLOCK_AHEAD: its clock (or ours) is off; said once each."""
-        for rid, _, lowest in ages:
-            if lowest < -CLOCK_AHEAD and rid not in self.warned_ahead:
-                self.warned_ahead.add(rid)
-                log.warning("robot %d: robot %d's states arrive stamped up to %.3f s ahead of this clock: the two "
-                            "clocks disagree (check their time sync); delays alone never make an age negative",
-                            self.rid, rid, -lowest)
 
 
 def heartbeat_filters(drive: DriveConfig) -> list[dict[str, Any]]:

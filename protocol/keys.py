@@ -47,7 +47,8 @@ def _check_id(robot_id: int) -> int:
 # The per-robot keys, below the swarm's prefix: one table for building keys, their wildcards, and
 # reading a robot id back out of a received key.
 PER_ROBOT = {
-    "state": "agent/{id}/state",
+    "state": "agent/{id}/state",  # every tick, for the graph neighbours (and the recorder)
+    "share": "agent/{id}/share",  # the same state at the share rate, for every agent's S
     "alive": "agent/{id}/alive",
     "pose": "robot/{id}/pose",
     "diag": "diag/agent/{id}",
@@ -85,6 +86,9 @@ class KeySpace:
 
     def state(self, robot_id: int) -> str:
         return self.key("state", robot_id)
+
+    def share(self, robot_id: int) -> str:
+        return self.key("share", robot_id)
 
     def alive(self, robot_id: int) -> str:
         return self.key("alive", robot_id)

@@ -34,6 +34,29 @@ class SampledRun:
     saturated: np.ndarray  # (T, N)
 
 
+Pending = deque[tuple[float, AgentState, frozenset[int] | None]]  # (due, state, only to these robots)
+
+
+def _roll_call(cores: list[AgentCore], pose: np.ndarray, before: float, delay: float) -> Pending:
+    """The agents' last tick before t = 0, robots standing: as on the network, each then hears the others."""
+    out: Pending = deque()
+    for i, core in enumerate(cores):
+        core.on_pose(RobotPose(i + 1, 1, before, *pose[i], 0.0, 0.0))
+        state = core.tick(before).state
+        assert state is not None
+        out.append((before + delay, state, None))
+    return out
+
+
+def _deliver(pending: Pending, cores: list[AgentCore], t: float) -> None:
+    """States due by ``t``; one not shared with every agent reaches only the sender's graph neighbours."""
+    while pending and pending[0][0] <= t + 1e-12:
+        _, st, to = pending.popleft()
+        for core in cores:
+            if to is None or core.id in to:
+                core.on_state(st)
+
+
 def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: float | None = None,
                      state_delay: float = 0.0, pose_rate: float = 100.0) -> SampledRun:
     n = scenario.n_robots
@@ -48,16 +71,11 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
     tick_every = round(1.0 / (settings.rate * PLANT_DT))
     pose_every = round(1.0 / (pose_rate * PLANT_DT))
     sample_every = 10
-    pending: deque[tuple[float, AgentState]] = deque()
+    pending: Pending = deque()
     ts, qs, ths, etas, sats = [], [], [], [], []
     steps = round(duration / PLANT_DT)
     seq = 1
-    before = -1.0 / settings.rate  # the agents' last tick before t = 0: as on the network, each hears the others
-    for i, core in enumerate(cores):
-        core.on_pose(RobotPose(i + 1, seq, before, *pose[i], 0.0, 0.0))
-        state = core.tick(before).state
-        assert state is not None
-        pending.append((before + state_delay, state))
+    pending.extend(_roll_call(cores, pose, -1.0 / settings.rate, state_delay))
     for k in range(steps + 1):
         t = k * PLANT_DT
         if k % pose_every == 0:
@@ -65,17 +83,15 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
             v, r = wheels_to_body(omega, robot.geometry)
             for i, core in enumerate(cores):
                 core.on_pose(RobotPose(i + 1, seq, t, *pose[i], float(v[i]), float(r[i])))
-        while pending and pending[0][0] <= t + 1e-12:
-            _, st = pending.popleft()
-            for core in cores:
-                core.on_state(st)
+        _deliver(pending, cores, t)
         if k % tick_every == 0:
+            shared = (k // tick_every) % settings.share_every == 0  # this tick's states reach every agent
             for i, core in enumerate(cores):
                 out = core.tick(t)
                 cmd[i] = (out.setpoints.omega_right, out.setpoints.omega_left)
                 sat[i] = out.setpoints.saturated
                 if out.state is not None:
-                    pending.append((t + state_delay, out.state))
+                    pending.append((t + state_delay, out.state, None if shared else core.graph_ids))
         if k % sample_every == 0:
             ts.append(t)
             qs.append(pose[:, :2].copy())

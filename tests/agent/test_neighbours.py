@@ -22,7 +22,7 @@ def test_ages_drive_the_standing_and_prediction() -> None:
     assert v.standing == {2: Standing.FRESH, 3: Standing.STALE, 4: Standing.LOST}
     assert v.ids == [2, 3]
     np.testing.assert_allclose(v.positions, [[1.0 + 0.5 * 0.05, 2.0], [1.0 + 0.5 * 0.35, 2.0]])
-    np.testing.assert_allclose(v.s_terms, [0.25, 0.25])
+    np.testing.assert_allclose(v.s_terms, [0.25 + 0.1 * 0.05, 0.25 + 0.1 * 0.35])  # |O|^2 predicted by its rate
     np.testing.assert_allclose(v.obstacles, [[1.0, 2.0]])  # lost: its last position, not predicted
     assert v.ages[4] == pytest.approx(1.05)
 

@@ -9,9 +9,13 @@ default (recorder on), for ``--duration`` mission seconds (default 30). Per N it
 - convergence: the largest shape error over the last 10 s (from the world's ground truth);
 - the CPU share of each role, CPU seconds per wall second from /proc (all threads, user + system) over
   the mission after its first 2 s: agent mean and max, router, world, launcher with its recorder;
-- the router's deliveries per second: every sample a subscriber took (the agents' own counts of states
-  and poses, the recorder's), over the mission, beside what the key space predicts, N(N-1)50 + 100 N ...;
+- the router's deliveries per second: every sample a subscriber took (the agents' own counts of states,
+  shares and poses, the recorder's), over the mission, beside what the key space predicts
+  (:func:`expected_deliveries`);
 - memory per agent (PSS).
+
+``--share-rates 10,0`` runs every N at each share rate, side by side (0: every state to every agent, the
+all-to-all traffic of before the share key).
 
 Sustained means: every agent under 1 % missed ticks, the world under 1 % overruns, and converged (shape
 error under 0.05 m over the last 10 s). A row is never called sustained for being skipped.
@@ -39,38 +43,46 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="agent counts, comma-separated (default 4,8,16,24,32,48,64)")
     parser.add_argument("--duration", type=float, default=30.0, help="mission seconds per launch (default 30)")
     parser.add_argument("--figure", type=Path, default=None, help="also draw the cost against N into this PNG")
+    parser.add_argument("--share-rates", type=lambda s: tuple(float(x) for x in s.split(",")), default=(10.0,),
+                        help="the agents' share rates to run each N at, comma-separated (default 10)")
 
 
 def run(args: argparse.Namespace) -> int:
-    return run_bench_swarm(sizes=args.sizes, duration=args.duration, figure=args.figure)
+    return run_bench_swarm(sizes=args.sizes, duration=args.duration, figure=args.figure,
+                           share_rates=args.share_rates)
 
 
-def expected_deliveries(n: int, rate: float = 50.0, pose_rate: float = 100.0) -> float:
-    """Samples the router delivers per second by the key space: every state to the N-1 other agents and the
-    recorder, every pose to its agent and the recorder, diagnostics (1 Hz) to the recorder."""
-    return n * rate * n + n * pose_rate * 2 + n + 1
+def expected_deliveries(n: int, share_rate: float = 10.0, rate: float = 50.0, pose_rate: float = 100.0,
+                        hops: int = 2) -> float:
+    """Samples the router delivers per second by the key space of ``ring-N``: every state to the agent's
+    graph neighbours (2 ``hops`` each side) and the recorder, every share to the N-1 other agents (share rate
+    0: every state to all of them instead), every pose to its agent and the recorder, diagnostics (1 Hz)."""
+    degree = min(2 * hops, n - 1)
+    states = n * (n - 1) * rate if not share_rate else n * degree * rate + n * (n - 1) * share_rate
+    return states + n * rate + n * pose_rate * 2 + n + 1
 
 
-def measure(n: int, duration: float, out: Path) -> dict[str, Any]:
+def measure(n: int, duration: float, out: Path, share_rate: float = 10.0) -> dict[str, Any]:
     from zswarm.deploy.launcher import launch
     from zswarm.deploy.plan import LaunchOptions
     from zswarm.scenarios.loader import load_scenario
 
     s = launch(load_scenario(f"ring-{n}"), LaunchOptions(out=out, duration=duration, progress=False,
-                                                         reference=False))
+                                                         reference=False,
+                                                         agent_args=["--share-rate", str(share_rate)]))
     agents = s["agents"].values()
     missed = [100.0 * a["missed_ticks"] / a["ticks"] if a["ticks"] else float("inf") for a in agents]
     world = s["world"] or {}
     t, e = np.loadtxt(out / "formation_error.csv", delimiter=",", skiprows=1, unpack=True)
     late = e[t >= t[-1] - 10.0]
-    taken = sum(sum((a.get("received") or {}).get(k, 0) for k in ("state", "pose")) for a in agents)
+    taken = sum(sum((a.get("received") or {}).get(k, 0) for k in ("state", "share", "pose")) for a in agents)
     net = s["network"] or {}
     taken += net.get("poses", {}).get("received", 0) + sum(x["received"] for x in net.get("states", {}).values())
     cost = s["cost"] or {}
     cores = cost.get("cpu_cores", {})
     steps = max(world.get("steps") or 1, 1)
     return {
-        "n": n, "worst_missed": max(missed) if len(missed) == n else float("inf"),
+        "n": n, "share_rate": share_rate, "worst_missed": max(missed) if len(missed) == n else float("inf"),
         "mean_missed": float(np.mean(missed)), "overruns": 100.0 * world.get("overruns", 0) / steps,
         "late_error": float(late.max()) if len(late) else float("inf"),
         "agent_cpu_mean": cost.get("agent_cpu_mean"), "agent_cpu_max": cost.get("agent_cpu_max"),
@@ -89,52 +101,58 @@ def _pct(x: float | None) -> str:
 
 
 def draw(rows: list[dict[str, Any]], path: Path, machine: str) -> None:
-    """CPU per role and the router's deliveries against N: the cost model's figure."""
+    """CPU per role and the router's deliveries against N, per share rate: the cost model's figure."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    n = [r["n"] for r in rows]
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    for key, label in (("agent_cpu_mean", "one agent (mean)"), ("router", "router"), ("world", "world"),
-                       ("launcher", "launcher + recorder")):
-        a.plot(n, [100 * (r[key] or 0) for r in rows], "o-", label=label)
-    a.plot(n, [100 * (r["total"] or 0) for r in rows], "k--", label="all processes")
+    for k, rate in enumerate(sorted({r["share_rate"] for r in rows}, reverse=True)):
+        sel = [r for r in rows if r["share_rate"] == rate]
+        n = [r["n"] for r in sel]
+        tag = f"share {rate:g} Hz" if rate else "all-to-all"
+        style = "o-" if k == 0 else "s--"
+        for key, label in (("agent_cpu_mean", "one agent (mean)"), ("router", "router"), ("world", "world"),
+                           ("launcher", "launcher + recorder"), ("total", "all processes")):
+            a.plot(n, [100 * (r[key] or 0) for r in sel], style, label=f"{label}, {tag}", ms=4, lw=1)
+        b.plot(n, [r["deliveries"] for r in sel], style, label=f"measured, {tag}")
+        b.plot(n, [expected_deliveries(x, rate) for x in n], "k:", lw=0.8)
     a.axhline(200, color="r", lw=0.8, label="2 cores")
     a.set(xlabel="agents N", ylabel="CPU, % of one core", title="CPU time per role")
-    a.legend(fontsize=8)
-    b.plot(n, [r["deliveries"] for r in rows], "o-", label="measured (samples taken)")
-    b.plot(n, [expected_deliveries(x) for x in n], "k:", label="key space: N(N-1)50 + ...")
-    b.set(xlabel="agents N", ylabel="deliveries / s", title="router deliveries")
-    b.legend(fontsize=8)
+    a.legend(fontsize=6)
+    b.set(xlabel="agents N", ylabel="deliveries / s", title="router deliveries (dotted: key space)")
+    b.legend(fontsize=7)
     fig.suptitle(f"zswarm bench swarm: ring-N, 50 Hz agents, 100 Hz poses ({machine})", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def run_bench_swarm(sizes: tuple[int, ...] = SIZES, duration: float = 30.0, figure: Path | None = None) -> int:
+def run_bench_swarm(sizes: tuple[int, ...] = SIZES, duration: float = 30.0, figure: Path | None = None,
+                    share_rates: tuple[float, ...] = (10.0,)) -> int:
     print(machine_line())
     print("CPU in % of one core (CPU time from /proc); deliveries: samples subscribers took per second")
-    print(f"{'N':>3} {'missed worst/mean %':>19} {'world ovr %':>11} {'e last 10 s':>11} {'agent mean/max':>14} "
-          f"{'router':>6} {'world':>5} {'launcher':>8} {'total':>6} {'deliveries/s':>12} {'expected':>8} "
-          f"{'MB/agent':>8}  sustained")
-    best = None
+    print(f"{'N':>3} {'share':>5} {'missed worst/mean %':>19} {'world ovr %':>11} {'e last 10 s':>11} "
+          f"{'agent mean/max':>14} {'router':>6} {'world':>5} {'launcher':>8} {'total':>6} {'deliveries/s':>12} "
+          f"{'expected':>8} {'MB/agent':>8}  sustained")
+    best: dict[float, int | None] = dict.fromkeys(share_rates)
     rows = []
     for n in sizes:
-        with tempfile.TemporaryDirectory() as tmp:
-            row = measure(n, duration, Path(tmp))
-        rows.append(row)
-        ok = sustained(row)
-        best = n if ok else best
-        print(f"{n:>3} {row['worst_missed']:>9.2f} / {row['mean_missed']:<7.2f} {row['overruns']:>11.2f} "
-              f"{row['late_error']:>11.2e} {_pct(row['agent_cpu_mean'])} / {_pct(row['agent_cpu_max'])} "
-              f"{_pct(row['router']):>6} {_pct(row['world']):>5} {_pct(row['launcher']):>8} {_pct(row['total']):>6} "
-              f"{row['deliveries']:>12.0f} {expected_deliveries(n):>8.0f} {row['pss'] or 0:>8.1f}  "
-              f"{'yes' if ok else 'NO'}", flush=True)
-    print(f"largest sustained (every agent < 1 % missed, world < 1 % overruns, e < 0.05 m over the last 10 s): "
-          f"{best if best is not None else 'none of these'}")
+        for rate in share_rates:
+            with tempfile.TemporaryDirectory() as tmp:
+                row = measure(n, duration, Path(tmp), rate)
+            rows.append(row)
+            ok = sustained(row)
+            best[rate] = n if ok else best[rate]
+            print(f"{n:>3} {rate:>5g} {row['worst_missed']:>9.2f} / {row['mean_missed']:<7.2f} "
+                  f"{row['overruns']:>11.2f} {row['late_error']:>11.2e} {_pct(row['agent_cpu_mean'])} / "
+                  f"{_pct(row['agent_cpu_max'])} {_pct(row['router']):>6} {_pct(row['world']):>5} "
+                  f"{_pct(row['launcher']):>8} {_pct(row['total']):>6} {row['deliveries']:>12.0f} "
+                  f"{expected_deliveries(n, rate):>8.0f} {row['pss'] or 0:>8.1f}  {'yes' if ok else 'NO'}", flush=True)
+    for rate, n in best.items():
+        print(f"largest sustained at share rate {rate:g} Hz (every agent < 1 % missed, world < 1 % overruns, "
+              f"e < 0.05 m over the last 10 s): {n if n is not None else 'none of these'}")
     if figure is not None:
         draw(rows, figure, machine_line())
         print(f"figure: {figure}")

@@ -56,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
     faults = [Fault.parse(kind, f) for kind, given in (("kill", args.kill_agent), ("restart", args.restart_agent),
                                                        ("join", args.join_agent)) for f in given]
     options = LaunchOptions(out=args.out, duration=args.duration, agents=agents, swarm=args.swarm, faults=faults,
-                            agent_args=["--alpha-dot", args.alpha_dot, "--rate", str(args.rate)],
+                            agent_args=["--alpha-dot", args.alpha_dot, "--rate", str(args.rate),
+                                        "--share-rate", str(args.share_rate)],
                             progress=not args.quiet, record=args.record, view=args.view, netns=args.netns,
                             live_port=args.live, recorder_loss=args.recorder_loss, stop=stop_on_signals())
     summary = launch(scenario, options)

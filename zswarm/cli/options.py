@@ -50,13 +50,17 @@ def add_can_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_control_arguments(parser: argparse.ArgumentParser) -> None:
-    """The agents' control rate and alpha_dot choice (``zswarm agent``; ``zswarm launch`` passes them on)."""
+    """The agents' control rate, share rate and alpha_dot choice (``zswarm agent``; ``zswarm launch`` passes
+    them on)."""
     from zswarm.agent.modes import ALPHA_DOT_MODES
 
     group = parser.add_argument_group("control")
     group.add_argument("--rate", type=float, default=50.0, help="agents' control rate in Hz (default 50)")
     group.add_argument("--alpha-dot", choices=ALPHA_DOT_MODES, default=ALPHA_DOT_MODES[0],
                        help="analytic from shared terms (default) or filtered numerical derivative")
+    group.add_argument("--share-rate", type=float, default=10.0,
+                       help="Hz at which every agent hears an agent's state for S; graph neighbours get every tick's "
+                            "(default 10; 0: every state to every agent, as many deliveries as N(N-1) per tick)")
 
 
 def add_logging_arguments(parser: argparse.ArgumentParser, default: str = "info") -> None:

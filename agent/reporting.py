@@ -1,0 +1,110 @@
+"""What an agent says about itself: rate-limited warnings, fail-safe and hold transitions, tick statistics
+(``diag/agent/<id>`` and the periodic log line), clock-skew warnings."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections import Counter
+
+import zenoh
+
+from zswarm.agent.core import WAITING, TickOutput
+from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_UNREACHABLE, AgentDiagnostics, next_seq, u32
+
+log = logging.getLogger("zswarm.agent")
+# A state stamped this far ahead of the receiver's clock says the clocks disagree: one host's processes
+# share a clock (microseconds apart), NTP keeps a LAN within about a millisecond, and a delay only ever
+# makes an age larger. 20 ms is well above both and well below what would move a robot visibly.
+CLOCK_AHEAD = 0.02  # s
+
+
+class RateLimitedLog:
+    def __init__(self, period: float = 1.0) -> None:
+        self.period, self.last = period, Counter[str]()
+        self._last_time: dict[str, float] = {}
+
+    def warn(self, kind: str, message: str) -> None:
+        now = time.monotonic()
+        if now - self._last_time.get(kind, -math.inf) >= self.period:
+            self._last_time[kind] = now
+            log.warning(message)
+
+
+class Transitions:
+    """Logs the agent entering and leaving fail-safe, and its axes becoming unreachable and back."""
+
+    def __init__(self, robot_id: int, heartbeat_timeout: float) -> None:
+        self.rid, self.timeout = robot_id, heartbeat_timeout
+        self.failsafe, self.unreachable = False, False
+        self.holding, self.joined_without = "", False
+
+    def update(self, out: TickOutput, unreachable: list[int], joined_without: list[int]) -> None:
+        holding = out.reason if out.reason.startswith(f"{WAITING} for") else ""
+        if holding != self.holding:
+            if holding:
+                log.info("robot %d: wheels held at zero, %s", self.rid, holding)
+            else:
+                log.info("robot %d: every robot heard: driving", self.rid)
+            self.holding = holding
+        if joined_without and not self.joined_without:
+            log.warning("robot %d: driving without robots %s, never heard within the join timeout: they are "
+                        "neither avoided nor in S until their first state arrives", self.rid, joined_without)
+            self.joined_without = True
+        if out.failsafe != self.failsafe:
+            (log.warning if out.failsafe else log.info)(
+                "robot %d: %s", self.rid, f"FAIL-SAFE, wheels commanded to zero: {out.reason}" if out.failsafe
+                else "own pose is back: resuming the formation")
+            self.failsafe = out.failsafe
+        if bool(unreachable) != self.unreachable:
+            (log.warning if unreachable else log.info)(
+                "robot %d: %s", self.rid, f"UNREACHABLE: no heartbeat from axes {unreachable} for "
+                f"{self.timeout} s" if unreachable else "axes answer again")
+            self.unreachable = bool(unreachable)
+
+
+class TickStats:
+    """Tick durations between reports: ``diag/agent/<id>`` every ``diag_period``, a log line every ``log_period``."""
+
+    def __init__(self, robot_id: int, now: float, diag_period: float, log_period: float) -> None:
+        self.rid, self.diag_period, self.log_period = robot_id, diag_period, log_period
+        self.next_diag, self.next_log = now + diag_period, now + log_period
+        self.durations: list[float] = []
+        self.ticks = 0
+        self.seq = 0
+        self.warned_ahead: set[int] = set()
+
+    def tick(self, duration: float) -> None:
+        self.ticks += 1
+        self.durations.append(duration)
+
+    def report(self, diag_pub: zenoh.Publisher, now: float, out: TickOutput, unreachable: list[int],
+               missed: int, dropped: int) -> None:
+        self.seq = next_seq(self.seq)
+        flags = (FLAG_FAILSAFE if out.failsafe else 0) | (FLAG_UNREACHABLE if unreachable else 0)
+        view_ages = out.view.ages if out.view else {}
+        view_min = out.view.min_ages if out.view else {}
+        ages = tuple((k, float(v), float(view_min.get(k, v))) for k, v in sorted(view_ages.items()))
+        self._clock_warnings(ages)
+        mean = sum(self.durations) / len(self.durations)
+        err = out.formation_error if math.isfinite(out.formation_error) else -1.0
+        diag_pub.put(AgentDiagnostics(self.rid, self.seq, now, mean, max(self.durations), u32(self.ticks), u32(missed),
+                                      u32(dropped), err, flags, ages).encode())
+        if now >= self.next_log:
+            worst = max((a for _, a, _ in ages), default=math.nan)
+            log.info("robot %d t=%.1f ticks=%d missed=%d tick=%.2f/%.2f ms oldest-neighbour=%.3f s "
+                     "formation-error=%.4f m dropped=%d", self.rid, now, self.ticks, missed, 1e3 * mean,
+                     1e3 * max(self.durations), worst, out.formation_error, dropped)
+            self.next_log += self.log_period
+        self.durations.clear()
+        self.next_diag += self.diag_period
+
+    def _clock_warnings(self, ages: tuple[tuple[int, float, float], ...]) -> None:
+        """A sender seen ahead of this clock by more than CLOCK_AHEAD: its clock (or ours) is off; said once each."""
+        for rid, _, lowest in ages:
+            if lowest < -CLOCK_AHEAD and rid not in self.warned_ahead:
+                self.warned_ahead.add(rid)
+                log.warning("robot %d: robot %d's states arrive stamped up to %.3f s ahead of this clock: the two "
+                            "clocks disagree (check their time sync); delays alone never make an age negative",
+                            self.rid, rid, -lowest)
