@@ -182,8 +182,8 @@ class AgentProcess:
 
     def _drain_can(self, bus: can.BusABC, monitor: AxisMonitor, now: float) -> None:
         """Take what the axes sent: the bus passes only their heartbeats (state, errors), decoded strictly here;
-        encoder estimates, which the law does not use (it has the robot's pose), are filtered out by the bus
-        (SocketCAN: in the kernel) -- 200 of the 220 frames a second."""
+        encoder estimates, which the law does not use (it has the robot's pose), are filtered out in the kernel
+        (SocketCAN's filters; zswarm_udp's BPF socket filter) -- 200 of the 220 frames a second."""
         for _ in range(256):
             msg = bus.recv(0.0)
             if msg is None:

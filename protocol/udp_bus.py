@@ -20,8 +20,11 @@ n <= 8 data bytes, a remote frame without data. Malformed datagrams are counted 
 and ignored; a socket error while receiving is counted in ``bus.receive_errors`` (the world and the
 agents report both).
 
-Filters (``can_filters``) are applied to each datagram's id before a Message is made, as SocketCAN applies
-them in the kernel; what they drop is counted in ``bus.filtered``.
+Filters (``can_filters``) are applied in the kernel, as SocketCAN applies them: compiled to a BPF socket
+filter (:mod:`zswarm.protocol.udp_filter`, Linux), so a reader never wakes for a datagram it does not want
+(``bus.kernel_filter``). They are checked again on each datagram's id before a Message is made (the only
+check where the platform has no socket filters); what that check drops -- with the kernel filter, only
+datagrams queued before the filters were set -- is counted in ``bus.filtered``.
 
 Received frames carry the kernel's receive time (SO_TIMESTAMP), as socketcan's do, so a reader that
 was stalled still knows when each frame arrived. Linux switches receive timestamping on for the host
@@ -31,6 +34,7 @@ stamped when read (the first milliseconds after the first bus on an otherwise id
 
 from __future__ import annotations
 
+import ctypes
 import os
 import select
 import socket
@@ -40,6 +44,8 @@ import time
 from typing import Any
 
 import can
+
+from zswarm.protocol.udp_filter import compile_filters, pack_program
 
 DEFAULT_GROUP = "239.74.163.1"
 BASE_PORT = 47400
@@ -52,6 +58,7 @@ VERSION = 1
 # Linux's SO_TIMESTAMP (29; Python's socket module does not export it): a struct timeval per datagram
 SO_TIMESTAMP = getattr(socket, "SO_TIMESTAMP", 29 if sys.platform.startswith("linux") else None)
 _ANCILLARY = socket.CMSG_SPACE(16)
+SO_ATTACH_FILTER, SO_DETACH_FILTER = (26, 27) if sys.platform.startswith("linux") else (None, None)
 _TIMEVAL = struct.Struct("@ll")
 
 
@@ -119,7 +126,8 @@ class LoopbackMulticastBus(can.BusABC):
         self._sender = int.from_bytes(os.urandom(8), "little")
         self.dropped = 0  # malformed datagrams
         self.receive_errors = 0  # OSErrors from the socket while open (reported by the bus's users)
-        self.filtered = 0  # datagrams the filters dropped
+        self.filtered = 0  # datagrams the filters dropped in userspace
+        self.kernel_filter = False  # the filters run in the kernel (a BPF socket filter)
         self.last_receive_error: str | None = None
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
         try:
@@ -189,6 +197,24 @@ class LoopbackMulticastBus(can.BusABC):
             msg.timestamp = received  # when the frame reached this host, not when we read it
             msg.channel = self.channel_info
             return msg, self._filters is not None
+
+    def _apply_filters(self, filters: Any) -> None:
+        """Attach the filters to the socket as a BPF program (python-can calls this from ``set_filters``)."""
+        if SO_ATTACH_FILTER is None:
+            raise NotImplementedError  # python-can then filters every Message; ours filter the datagrams
+        if not filters:
+            if self.kernel_filter:
+                self._sock.setsockopt(socket.SOL_SOCKET, SO_DETACH_FILTER, 0)
+            self.kernel_filter = False
+            return
+        program = compile_filters(filters)
+        code = ctypes.create_string_buffer(pack_program(program))  # the kernel copies it during the call
+        try:
+            self._sock.setsockopt(socket.SOL_SOCKET, SO_ATTACH_FILTER,
+                                  struct.pack("@HP", len(program), ctypes.addressof(code)))
+        except OSError as err:
+            raise can.CanOperationError(f"zswarm_udp: the kernel refused the filters {filters}: {err}") from err
+        self.kernel_filter = True
 
     def _id_passes(self, raw: bytes) -> bool:
         """python-can's filter rule (``BusABC._matches_filters``) on a datagram's id, before any decoding; a
