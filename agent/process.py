@@ -42,8 +42,9 @@ from zswarm.runtime.pacer import Pacer
 from zswarm.scenarios.model import Scenario
 
 log = logging.getLogger("zswarm.agent")
-POSE_QUEUE = 64  # poses: 100 Hz, drained at 50 Hz; room for a 0.6 s freeze
-STATE_QUEUE = 32  # states per robot of the swarm, likewise
+POSE_QUEUE = 64  # poses: 100 Hz, drained at 50 Hz; room for a 0.6 s freeze (each is decoded: bad ones counted)
+CAN_POLL = 0.1  # s between reads of the axes' heartbeats (10 Hz per axis; the heartbeat timeout is 0.5 s)
+STATE_QUEUE = 32  # states (or shares) per robot: room for a 0.6 s freeze at 50 Hz
 
 
 @dataclass
@@ -254,7 +255,8 @@ class AgentProcess:
     def _subscribe_states(self, session: zenoh.Session) -> None:
         """Receive queues for the states this agent needs: every tick's from its graph neighbours (their
         positions and velocities enter the formation and collision terms), and every agent's share for S
-        (``share_rate``; 0: every state of every agent). Made again when a mission brings another graph."""
+        (``share_rate``; 0, or a complete graph: every state of every agent). Made again when a mission
+        brings another graph."""
         graph = self.core.graph_ids
         if self._states is not None:
             if self._states[0] == graph:
@@ -262,7 +264,7 @@ class AgentProcess:
             for sub in self._states[1]:
                 sub.undeclare()
         ring, keys, remote = zenoh.handlers.RingChannel, self.keys, zenoh.Locality.REMOTE
-        if self.options.settings.share_rate:
+        if self.options.settings.share_rate and len(graph) < self.core.scenario.n_robots - 1:
             subs = [(session.declare_subscriber(keys.state(j), ring(STATE_QUEUE)), "state") for j in sorted(graph)]
             room = STATE_QUEUE * max(self.core.scenario.n_robots, 16)
             subs.append((session.declare_subscriber(keys.wildcard("share"), ring(room), allowed_origin=remote),
@@ -286,13 +288,16 @@ class AgentProcess:
         watch = Transitions(opts.robot_id, opts.heartbeat_timeout)
         state_pub, share_pub = pubs
         share_every, shared = opts.settings.share_every if opts.settings.share_rate else 0, 0
+        next_can = now
         while not opts.stop.is_set():
             work_start = time.perf_counter()
             self._subscribe_states(session)  # (a new mission may bring another graph)
             now = time.time() - self.start_epoch  # type: ignore[operator]
             if opts.duration is not None and now >= opts.duration:
                 break
-            self._drain_can(bus, monitor, now)
+            if now >= next_can:
+                self._drain_can(bus, monitor, now)
+                next_can = now + CAN_POLL
             for queue, kind, cls in self.queues:
                 self._drain(queue, kind, cls, now)
             out = self._tick(now)

@@ -126,6 +126,19 @@ def test_eight_robots_converge_the_same_way(tmp_path_factory) -> None:
     assert all(codes == [0] for codes in s["exit_codes"].values()), s["exit_codes"]
 
 
+def test_a_ring_hears_its_neighbours_every_tick_and_the_others_at_the_share_rate(tmp_path_factory) -> None:
+    # ring-8: four graph neighbours each; the other three only feed S, through agent/<id>/share at 10 Hz
+    scenario, s, out = _run(tmp_path_factory, "ring-8", 14.0, judged_after=10.0)
+    t, e = _errors(out)
+    _holds_formation(t, e, s, after=10.0)
+    assert s["contacts"] == [] and s["min_distance"] > 2 * scenario.robot.body_radius
+    for rid, a in s["agents"].items():
+        seconds = a["ticks"] / 50.0  # the agent's own run, including its wait for t = 0
+        states, shares = a["received"]["state"] / seconds, a["received"]["share"] / seconds
+        assert 0.85 * 4 * 50 < states < 1.05 * 4 * 50, (rid, a["received"])  # only its neighbours' states
+        assert 0.85 * 7 * 10 < shares < 1.05 * 7 * 10, (rid, a["received"])  # every other agent's share
+
+
 def test_a_killed_agent_stops_by_watchdog_is_avoided_and_rejoins_when_restarted(tmp_path_factory) -> None:
     kill, restart, duration = 6.0, 11.0, 24.0
     scenario, s, out = _run(tmp_path_factory, "square-constant", duration,
