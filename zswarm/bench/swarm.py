@@ -56,9 +56,11 @@ def expected_deliveries(n: int, share_rate: float = 10.0, rate: float = 50.0, po
                         hops: int = 2) -> float:
     """Samples the router delivers per second by the key space of ``ring-N``: every state to the agent's
     graph neighbours (2 ``hops`` each side) and the recorder, every share to the N-1 other agents (share rate
-    0: every state to all of them instead), every pose to its agent and the recorder, diagnostics (1 Hz)."""
+    0, or a complete graph: every state to all of them instead), every pose to its agent and the recorder,
+    diagnostics (1 Hz)."""
     degree = min(2 * hops, n - 1)
-    states = n * (n - 1) * rate if not share_rate else n * degree * rate + n * (n - 1) * share_rate
+    complete = not share_rate or degree == n - 1
+    states = n * (n - 1) * rate if complete else n * degree * rate + n * (n - 1) * share_rate
     return states + n * rate + n * pose_rate * 2 + n + 1
 
 
@@ -113,10 +115,11 @@ def draw(rows: list[dict[str, Any]], path: Path, machine: str) -> None:
         n = [r["n"] for r in sel]
         tag = f"share {rate:g} Hz" if rate else "all-to-all"
         style = "o-" if k == 0 else "s--"
-        for key, label in (("agent_cpu_mean", "one agent (mean)"), ("router", "router"), ("world", "world"),
-                           ("launcher", "launcher + recorder"), ("total", "all processes")):
-            a.plot(n, [100 * (r[key] or 0) for r in sel], style, label=f"{label}, {tag}", ms=4, lw=1)
-        b.plot(n, [r["deliveries"] for r in sel], style, label=f"measured, {tag}")
+        for key, label, color in (("agent_cpu_mean", "one agent (mean)", "C0"), ("router", "router", "C1"),
+                                  ("world", "world", "C2"), ("launcher", "launcher + recorder", "C3"),
+                                  ("total", "all processes", "k")):
+            a.plot(n, [100 * (r[key] or 0) for r in sel], style, color=color, label=f"{label}, {tag}", ms=4, lw=1)
+        b.plot(n, [r["deliveries"] for r in sel], style, color="C0" if k == 0 else "C1", label=f"measured, {tag}")
         b.plot(n, [expected_deliveries(x, rate) for x in n], "k:", lw=0.8)
     a.axhline(200, color="r", lw=0.8, label="2 cores")
     a.set(xlabel="agents N", ylabel="CPU, % of one core", title="CPU time per role")
