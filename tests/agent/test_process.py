@@ -13,6 +13,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import zenoh
 
 from zswarm.agent.core import AgentSettings
 from zswarm.agent.law.command import unicycle_command
@@ -153,13 +154,12 @@ def test_garbage_on_every_subscribed_key_is_counted_and_survived(rig, wait_for) 
     for payload in [b"", b"garbage", b"\x5a\x02\x01\x00" + bytes(10)]:
         rig.hub.put(rig.keys.pose(1), payload)
         rig.hub.put(rig.keys.state(2), payload)
-        rig.hub.put(rig.keys.share(3), payload)
         mission_pub.put(payload)
     rig.hub.put(rig.keys.state(2), good)  # robot 3's state on robot 2's key
     rig.hub.put(rig.keys.pose(1), RobotPose(2, 1, 0.0, 0, 0, 0).encode())  # robot 2's pose on robot 1's key
-    rig.hub.put(f"zswarm/{rig.keys.swarm}/agent/x/share", good)  # a key that names no robot
+    rig.hub.put(f"zswarm/{rig.keys.swarm}/agent/x/state", good)  # a key that names no robot
     token = rig.hub.liveliness().declare_token(f"zswarm/{rig.keys.swarm}/agent/zero/alive")
-    expected = {"pose": 4, "state": 4, "share": 4, "mission": 3}
+    expected = {"pose": 4, "state": 5, "mission": 3}  # (a complete graph: every state, no shares)
     assert wait_for(lambda: all(d[k] - base.get(k, 0) >= n for k, n in expected.items()) and d["alive"] >= 1)
     token.undeclare()
     n = len(rig.states)
@@ -208,3 +208,33 @@ def test_sigterm_stops_the_wheels_and_exits_cleanly(udp_channel) -> None:
     idle = [f for f in tail if isinstance(f, SetAxisState)]
     assert {f.node_id for f in idle} == {0, 1} and all(f.state == AxisState.IDLE for f in idle)
     assert tail.index(idle[0]) > tail.index(last_vel[-1])  # zero velocity first, then IDLE
+
+
+def test_a_ring_agent_takes_its_neighbours_states_and_everyones_shares_and_counts_bad_ones() -> None:
+    port = free_port()
+    keys = KeySpace(f"shares{port}")
+    with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))) as hub, \
+            open_session(ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",))) as session:
+        scenario = load_scenario("ring-8")
+        agent = AgentProcess(scenario, AgentOptions(robot_id=1, swarm=keys.swarm, start_epoch=0.0),
+                             CanConfig("virtual", f"shares{port}"), ZenohSettings())
+        agent._poses = session.declare_subscriber(keys.pose(1), zenoh.handlers.RingChannel(4))
+        agent._subscribe_states(session)
+        assert [kind for _, kind, _ in agent.queues] == ["pose", "state", "state", "state", "state", "share"]
+        pubs = {k: hub.declare_publisher(k) for k in (keys.state(2), keys.state(5), keys.share(5), keys.share(1))}
+        deadline = time.monotonic() + 10
+        taken = [pubs[k] for k in (keys.state(2), keys.share(5), keys.share(1))]  # (no one takes robot 5's states)
+        while not all(p.matching_status.matching for p in taken) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        x, y = scenario.initial_positions[4]
+        good = AgentState(5, 1, 0.0, x, y, 0.0, 0.0, 0.0, 0.1, 0.0, (0.0,)).encode()
+        pubs[keys.state(5)].put(good)  # robot 5 is no neighbour of robot 1: its states are never taken
+        pubs[keys.share(5)].put(b"garbage")
+        pubs[keys.share(5)].put(good)
+        pubs[keys.share(1)].put(good)  # robot 5's state on robot 1's share key
+        time.sleep(0.5)
+        for queue, kind, cls in agent.queues:
+            agent._drain(queue, kind, cls, 0.0)
+        assert agent.received["share"] == 3 and agent.received["state"] == 0
+        assert agent.dropped["share"] == 2  # the garbage, and the state on another robot's key
+        assert agent.core.table.entries[5].state is not None  # the good share reached S
