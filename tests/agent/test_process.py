@@ -83,6 +83,7 @@ def rig():
             options.stop.set()
             thread.join(10)
             feeder.stop.set()
+            feeder.thread.join(2)  # before the hub's session closes under its puts
             listener.shutdown()
     assert result.get("rc") == 0
 
