@@ -49,13 +49,13 @@ class AgentSettings:
             raise ValueError(f"join_timeout must be >= 0 s, got {self.join_timeout!r}")
         if not 0.0 <= self.share_rate <= self.rate:
             raise ValueError(f"share_rate must be in [0, rate = {self.rate:g}] Hz, got {self.share_rate!r}")
+        if self.alpha_dot not in ALPHA_DOT_MODES:
+            raise ValueError(f"alpha_dot must be one of {ALPHA_DOT_MODES}, got {self.alpha_dot!r}")
 
     @property
     def share_every(self) -> int:
         """Ticks between states shared with every agent (1: all of them)."""
         return max(1, round(self.rate / self.share_rate)) if self.share_rate else 1
-        if self.alpha_dot not in ALPHA_DOT_MODES:
-            raise ValueError(f"alpha_dot must be one of {ALPHA_DOT_MODES}, got {self.alpha_dot!r}")
 
 
 @dataclass

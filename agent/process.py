@@ -264,13 +264,12 @@ class AgentProcess:
             for sub in self._states[1]:
                 sub.undeclare()
         ring, keys, remote = zenoh.handlers.RingChannel, self.keys, zenoh.Locality.REMOTE
+        room = STATE_QUEUE * max(self.core.scenario.n_robots, 16)  # a wildcard queue, for every robot's
         if self.options.settings.share_rate and len(graph) < self.core.scenario.n_robots - 1:
             subs = [(session.declare_subscriber(keys.state(j), ring(STATE_QUEUE)), "state") for j in sorted(graph)]
-            room = STATE_QUEUE * max(self.core.scenario.n_robots, 16)
             subs.append((session.declare_subscriber(keys.wildcard("share"), ring(room), allowed_origin=remote),
                          "share"))
         else:
-            room = STATE_QUEUE * max(self.core.scenario.n_robots, 16)
             subs = [(session.declare_subscriber(keys.wildcard("state"), ring(room), allowed_origin=remote), "state")]
         self._states = (graph, [sub for sub, _ in subs])
         self.queues = [(self._poses, "pose", RobotPose), *((sub, kind, AgentState) for sub, kind in subs)]

@@ -38,7 +38,7 @@ class Transitions:
     def __init__(self, robot_id: int, heartbeat_timeout: float) -> None:
         self.rid, self.timeout = robot_id, heartbeat_timeout
         self.failsafe, self.unreachable = False, False
-        self.holding, self.joined_without = "", False
+        self.holding, self.said_joined_without = "", False
 
     def update(self, out: TickOutput, unreachable: list[int], joined_without: list[int]) -> None:
         holding = out.reason if out.reason.startswith(f"{WAITING} for") else ""
@@ -48,10 +48,10 @@ class Transitions:
             else:
                 log.info("robot %d: every robot heard: driving", self.rid)
             self.holding = holding
-        if joined_without and not self.joined_without:
+        if joined_without and not self.said_joined_without:
             log.warning("robot %d: driving without robots %s, never heard within the join timeout: they are "
                         "neither avoided nor in S until their first state arrives", self.rid, joined_without)
-            self.joined_without = True
+            self.said_joined_without = True
         if out.failsafe != self.failsafe:
             (log.warning if out.failsafe else log.info)(
                 "robot %d: %s", self.rid, f"FAIL-SAFE, wheels commanded to zero: {out.reason}" if out.failsafe

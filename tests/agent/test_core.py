@@ -172,3 +172,8 @@ def test_after_the_join_timeout_an_agent_drives_without_the_robots_it_never_hear
     assert 4 in tick(9.02).view.ids
     with pytest.raises(ValueError, match="join_timeout"):
         AgentSettings(join_timeout=-1.0)
+
+
+def test_settings_name_a_bad_alpha_dot_mode() -> None:
+    with pytest.raises(ValueError, match="alpha_dot must be one of"):
+        AgentSettings(alpha_dot="bogus")
