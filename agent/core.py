@@ -20,7 +20,7 @@ from zswarm.agent.law.command import UnicycleCommand, unicycle_command, wrap
 from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
-from zswarm.agent.modes import ALPHA_DOT_MODES
+from zswarm.agent.modes import ALPHA_DOT_MODES, TICK_PHASES
 from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable, Standing, View
 from zswarm.agent.plausibility import Limits
 from zswarm.errors import ScenarioError
@@ -43,6 +43,7 @@ class AgentSettings:
     # Hz at which every agent hears this one's state for the global S (graph neighbours: every tick); 0: every
     # state to every agent, N(N-1) deliveries per tick through the router
     share_rate: float = 10.0
+    tick_phase: str = "aligned"  # when in the period this agent ticks (zswarm.agent.modes)
 
     def __post_init__(self) -> None:
         if not self.join_timeout >= 0.0:
@@ -51,6 +52,8 @@ class AgentSettings:
             raise ValueError(f"share_rate must be in [0, rate = {self.rate:g}] Hz, got {self.share_rate!r}")
         if self.alpha_dot not in ALPHA_DOT_MODES:
             raise ValueError(f"alpha_dot must be one of {ALPHA_DOT_MODES}, got {self.alpha_dot!r}")
+        if self.tick_phase not in TICK_PHASES:
+            raise ValueError(f"tick_phase must be one of {TICK_PHASES}, got {self.tick_phase!r}")
 
     @property
     def share_every(self) -> int:
@@ -90,6 +93,15 @@ class AgentCore:
         self._join_from: float | None = None  # mission time of the first tick that could have driven
         self.joined_without: list[int] = []  # robots still never heard when the join timeout ran out
         self._joined = False
+
+    @property
+    def phase(self) -> float:
+        """Seconds into each period at which this agent ticks: its ticks are due at mission times
+        k / rate + phase. ``spread``: robot i of N at (i - 1) / N of the period, so agents sharing a
+        machine's cores wake one after another instead of all at once; ``aligned``: 0."""
+        if self.settings.tick_phase == "aligned":
+            return 0.0
+        return (self.id - 1) % self.scenario.n_robots / (self.scenario.n_robots * self.settings.rate)
 
     def on_pose(self, pose: RobotPose, now: float | None = None) -> str | None:
         """Take the robot's pose if it is newer and plausible; why it was refused, or None."""

@@ -3,6 +3,12 @@
 
 alpha_dot: ``analytic`` (default) from what the others share, or ``numerical`` from the agent's own
 successive alpha values (:mod:`zswarm.agent.core`).
+
+tick phase: ``aligned`` (default) ticks every agent at mission times k/rate; ``spread`` puts agent i's
+ticks at k/rate + ((i - 1) mod N)/(N rate), so the N agents sharing a machine wake one after another
+through the period instead of all at once. Measured on 2 cores at 32 agents, spread costs more CPU than
+aligned (every state then crosses the router alone, none batched with another) and misses more ticks.
 """
 
 ALPHA_DOT_MODES = ("analytic", "numerical")
+TICK_PHASES = ("aligned", "spread")

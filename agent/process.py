@@ -281,7 +281,8 @@ class AgentProcess:
         monitor = AxisMonitor(drive, now, opts.heartbeat_timeout)
         bus.set_filters(heartbeat_filters(drive))  # the mission's axes
         self._send(bus, [f for a in (drive.right, drive.left) for f in enable_frames(a.node_id, clear=True)])
-        pacer = Pacer(1.0 / opts.settings.rate)
+        period = 1.0 / opts.settings.rate
+        pacer = Pacer(period, first=(self.core.phase - now) % period)  # ticks due at k * period + phase
         loop_start = now
         stats = TickStats(opts.robot_id, now, opts.diag_period, opts.log_period)
         watch = Transitions(opts.robot_id, opts.heartbeat_timeout)

@@ -1,7 +1,8 @@
 """In-process sampled-time closed loop: N :class:`AgentCore` ticking at their rate on a wheel-limited plant.
 
 No network and no bus: every agent gets exact poses at ``pose_rate`` and the others' states after
-``state_delay`` (0 by default), exactly as the adapters would deliver them. It is the networked
+``state_delay`` (0 by default), exactly as the adapters would deliver them; each agent ticks at its
+phase in the period (``tick_phase``, rounded to the 1 ms plant step), as the processes do. It is the networked
 system minus the network, for measuring what sampling and the alpha_dot choice cost against the
 continuous reference with robot limits (and the base for delay/dropout experiments).
 
@@ -69,6 +70,7 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
     robot = scenario.robot
     motor = MotorLag(robot.motor_time_constant)  # the shared wheel model: zswarm.agent.law.motor
     tick_every = round(1.0 / (settings.rate * PLANT_DT))
+    offsets = [round(core.phase / PLANT_DT) for core in cores]  # each agent's tick phase, to the plant step
     pose_every = round(1.0 / (pose_rate * PLANT_DT))
     sample_every = 10
     pending: Pending = deque()
@@ -84,9 +86,10 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
             for i, core in enumerate(cores):
                 core.on_pose(RobotPose(i + 1, seq, t, *pose[i], float(v[i]), float(r[i])))
         _deliver(pending, cores, t)
-        if k % tick_every == 0:
-            shared = (k // tick_every) % settings.share_every == 0  # this tick's states reach every agent
-            for i, core in enumerate(cores):
+        for i, core in enumerate(cores):
+            j, due = divmod(k - offsets[i], tick_every)  # this agent's tick j is at k = offset + j * tick_every
+            if due == 0 and j >= 0:
+                shared = j % settings.share_every == 0  # this tick's states reach every agent
                 out = core.tick(t)
                 cmd[i] = (out.setpoints.omega_right, out.setpoints.omega_left)
                 sat[i] = out.setpoints.saturated

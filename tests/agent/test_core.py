@@ -114,10 +114,19 @@ def test_before_the_mission_starts_the_agent_holds_and_shares() -> None:
     assert isinstance(out.state, AgentState) and out.state.flags == 0
 
 
-@pytest.mark.parametrize("mode", ["analytic", "numerical"])
-def test_sampled_agents_at_50_hz_converge_like_the_limited_reference(mode: str) -> None:
+def test_agents_tick_aligned_or_spread_through_the_period() -> None:
     s = load_scenario("paper-unicycle")
-    run = simulate_sampled(s, AgentSettings(alpha_dot=mode), duration=15.0)
+    assert [AgentCore(s, i, AgentSettings()).phase for i in (1, 2, 3, 4)] == [0.0] * 4
+    spread = [AgentCore(s, i, AgentSettings(tick_phase="spread")).phase for i in (1, 2, 3, 4)]
+    assert spread == pytest.approx([0.0, 0.005, 0.010, 0.015], abs=1e-15)  # a quarter of 20 ms apart
+    with pytest.raises(ValueError, match="tick_phase"):
+        AgentSettings(tick_phase="random")
+
+
+@pytest.mark.parametrize("mode,phase", [("analytic", "aligned"), ("numerical", "aligned"), ("analytic", "spread")])
+def test_sampled_agents_at_50_hz_converge_like_the_limited_reference(mode: str, phase: str) -> None:
+    s = load_scenario("paper-unicycle")
+    run = simulate_sampled(s, AgentSettings(alpha_dot=mode, tick_phase=phase), duration=15.0)
     e = formation_errors(s, run.q, run.eta)
     assert np.max(e[run.t >= 10.0]) < 1e-3
     summary = summarise(s, run.t, run.q, run.eta, run.theta, run.saturated)

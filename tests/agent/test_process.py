@@ -125,6 +125,16 @@ def test_an_agent_fed_synthetic_poses_publishes_the_law_and_drives_its_wheels(ri
     assert {f.node_id for f in enable} == {0, 1} and all(f.state == AxisState.CLOSED_LOOP_CONTROL for f in enable)
 
 
+def test_an_agent_ticks_on_the_mission_clock_grid(rig, wait_for) -> None:
+    # aligned (the default): tick k at mission time k / rate, whenever the agent started; the stamp is the
+    # tick's start, so only the wake-up latency separates it from the grid
+    _wait_until_ticking(rig, wait_for)
+    assert wait_for(lambda: len(rig.states) >= 60), "fewer than 60 states"
+    period = 1.0 / rig.agent.options.settings.rate
+    offsets = sorted((st.mission_time % period) for st in rig.states[-50:])
+    assert offsets[len(offsets) // 2] < 0.004, offsets  # the median: a few late wake-ups do not move it
+
+
 def test_losing_its_own_pose_stops_the_wheels_then_resumes(rig, wait_for) -> None:
     _wait_until_ticking(rig, wait_for)
     _frames(rig.listener, 0.5)

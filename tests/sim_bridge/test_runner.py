@@ -54,6 +54,18 @@ def test_pacer_keeps_absolute_deadlines_without_drift() -> None:
     assert pacer.overruns == 1
 
 
+def test_a_pacer_can_start_its_steps_at_a_phase() -> None:
+    clock = FakeClock()
+    clock.sleep = lambda dt: setattr(clock, "t", clock.t + dt)  # an exact sleep
+    pacer = Pacer(0.02, clock=clock, sleep=clock.sleep, first=0.013)
+    pacer.wait()
+    assert clock.t == pytest.approx(100.013, abs=1e-12)
+    pacer.wait()
+    assert clock.t == pytest.approx(100.033, abs=1e-12)
+    assert Pacer(0.02, clock=clock, first=0.045).deadline(1) == pytest.approx(clock.t + 0.005, abs=1e-12)
+    assert Pacer(0.02, clock=clock).deadline(1) == pytest.approx(clock.t + 0.02, abs=1e-12)
+
+
 def test_a_freeze_is_recorded_once_as_a_stall_with_its_length() -> None:
     clock = FakeClock()
     pacer = Pacer(0.005, clock=clock, sleep=clock.sleep)

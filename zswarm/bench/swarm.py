@@ -15,7 +15,8 @@ default (recorder on), for ``--duration`` mission seconds (default 30). Per N it
 - memory per agent (PSS).
 
 ``--share-rates 10,0`` runs every N at each share rate, side by side (0: every state to every agent, the
-all-to-all traffic of before the share key).
+all-to-all traffic of before the share key); ``--tick-phases aligned,spread`` at each tick phase (spread:
+the agents tick one after another through the period; aligned: all at once).
 
 Sustained means: every agent under 1 % missed ticks, the world under 1 % overruns, and converged (shape
 error under 0.05 m over the last 10 s). A row is never called sustained for being skipped.
@@ -45,11 +46,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--figure", type=Path, default=None, help="also draw the cost against N into this PNG")
     parser.add_argument("--share-rates", type=lambda s: tuple(float(x) for x in s.split(",")), default=(10.0,),
                         help="the agents' share rates to run each N at, comma-separated (default 10)")
+    parser.add_argument("--tick-phases", type=_phases, default=("aligned",),
+                        help="the agents' tick phases to run each N at, comma-separated (default aligned)")
+
+
+def _phases(text: str) -> tuple[str, ...]:
+    from zswarm.agent.modes import TICK_PHASES
+
+    phases = tuple(text.split(","))
+    for p in phases:
+        if p not in TICK_PHASES:
+            raise argparse.ArgumentTypeError(f"tick phase {p!r} is not one of {', '.join(TICK_PHASES)}")
+    return phases
 
 
 def run(args: argparse.Namespace) -> int:
     return run_bench_swarm(sizes=args.sizes, duration=args.duration, figure=args.figure,
-                           share_rates=args.share_rates)
+                           share_rates=args.share_rates, tick_phases=args.tick_phases)
 
 
 def expected_deliveries(n: int, share_rate: float = 10.0, rate: float = 50.0, pose_rate: float = 100.0,
@@ -64,14 +77,16 @@ def expected_deliveries(n: int, share_rate: float = 10.0, rate: float = 50.0, po
     return states + n * rate + n * pose_rate * 2 + n + 1
 
 
-def measure(n: int, duration: float, out: Path, share_rate: float = 10.0) -> dict[str, Any]:
+def measure(n: int, duration: float, out: Path, share_rate: float = 10.0, tick_phase: str = "aligned"
+            ) -> dict[str, Any]:
     from zswarm.deploy.launcher import launch
     from zswarm.deploy.plan import LaunchOptions
     from zswarm.scenarios.loader import load_scenario
 
     s = launch(load_scenario(f"ring-{n}"), LaunchOptions(out=out, duration=duration, progress=False,
                                                          reference=False,
-                                                         agent_args=["--share-rate", str(share_rate)]))
+                                                         agent_args=["--share-rate", str(share_rate),
+                                                                     "--tick-phase", tick_phase]))
     agents = s["agents"].values()
     missed = [100.0 * a["missed_ticks"] / a["ticks"] if a["ticks"] else float("inf") for a in agents]
     world = s["world"] or {}
@@ -84,7 +99,8 @@ def measure(n: int, duration: float, out: Path, share_rate: float = 10.0) -> dic
     cores = cost.get("cpu_cores", {})
     steps = max(world.get("steps") or 1, 1)
     return {
-        "n": n, "share_rate": share_rate, "worst_missed": max(missed) if len(missed) == n else float("inf"),
+        "n": n, "share_rate": share_rate, "tick_phase": tick_phase,
+        "worst_missed": max(missed) if len(missed) == n else float("inf"),
         "mean_missed": float(np.mean(missed)), "overruns": 100.0 * world.get("overruns", 0) / steps,
         "late_error": float(late.max()) if len(late) else float("inf"),
         "agent_cpu_mean": cost.get("agent_cpu_mean"), "agent_cpu_max": cost.get("agent_cpu_max"),
@@ -102,25 +118,36 @@ def _pct(x: float | None) -> str:
     return "   -" if x is None else f"{100 * x:5.1f}"
 
 
+def _variant(row: dict[str, Any]) -> tuple[float, str]:
+    return row["share_rate"], row["tick_phase"]
+
+
+def _tag(variant: tuple[float, str]) -> str:
+    rate, phase = variant
+    return f"{f'share {rate:g} Hz' if rate else 'all-to-all'}, {phase}"
+
+
 def draw(rows: list[dict[str, Any]], path: Path, machine: str) -> None:
-    """CPU per role and the router's deliveries against N, per share rate: the cost model's figure."""
+    """CPU per role and the router's deliveries against N, per variant (share rate, tick phase): the cost
+    model's figure."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    for k, rate in enumerate(sorted({r["share_rate"] for r in rows}, reverse=True)):
-        sel = [r for r in rows if r["share_rate"] == rate]
+    variants = list(dict.fromkeys(_variant(r) for r in rows))
+    for k, variant in enumerate(variants):
+        sel = [r for r in rows if _variant(r) == variant]
         n = [r["n"] for r in sel]
-        tag = f"share {rate:g} Hz" if rate else "all-to-all"
-        style = "o-" if k == 0 else "s--"
+        tag = _tag(variant)
+        style = ("o-", "s--", "^:", "d-.")[k % 4]
         for key, label, color in (("agent_cpu_mean", "one agent (mean)", "C0"), ("router", "router", "C1"),
                                   ("world", "world", "C2"), ("launcher", "launcher + recorder", "C3"),
                                   ("total", "all processes", "k")):
             a.plot(n, [100 * (r[key] or 0) for r in sel], style, color=color, label=f"{label}, {tag}", ms=4, lw=1)
-        b.plot(n, [r["deliveries"] for r in sel], style, color="C0" if k == 0 else "C1", label=f"measured, {tag}")
-        b.plot(n, [expected_deliveries(x, rate) for x in n], "k:", lw=0.8)
+        b.plot(n, [r["deliveries"] for r in sel], style, color=f"C{k}", label=f"measured, {tag}")
+        b.plot(n, [expected_deliveries(x, variant[0]) for x in n], "k:", lw=0.8)
     a.axhline(200, color="r", lw=0.8, label="2 cores")
     a.set(xlabel="agents N", ylabel="CPU, % of one core", title="CPU time per role")
     a.legend(fontsize=6)
@@ -133,28 +160,29 @@ def draw(rows: list[dict[str, Any]], path: Path, machine: str) -> None:
 
 
 def run_bench_swarm(sizes: tuple[int, ...] = SIZES, duration: float = 30.0, figure: Path | None = None,
-                    share_rates: tuple[float, ...] = (10.0,)) -> int:
+                    share_rates: tuple[float, ...] = (10.0,), tick_phases: tuple[str, ...] = ("aligned",)) -> int:
     print(machine_line())
     print("CPU in % of one core (CPU time from /proc); deliveries: samples subscribers took per second")
-    print(f"{'N':>3} {'share':>5} {'missed worst/mean %':>19} {'world ovr %':>11} {'e last 10 s':>11} "
+    print(f"{'N':>3} {'share':>5} {'phase':>7} {'missed worst/mean %':>19} {'world ovr %':>11} {'e last 10 s':>11} "
           f"{'agent mean/max':>14} {'router':>6} {'world':>5} {'launcher':>8} {'total':>6} {'deliveries/s':>12} "
           f"{'expected':>8} {'MB/agent':>8}  sustained")
-    best: dict[float, int | None] = dict.fromkeys(share_rates)
+    variants = [(rate, phase) for rate in share_rates for phase in tick_phases]
+    best: dict[tuple[float, str], int | None] = dict.fromkeys(variants)
     rows = []
     for n in sizes:
-        for rate in share_rates:
+        for rate, phase in variants:  # side by side: every variant of one N before the next N
             with tempfile.TemporaryDirectory() as tmp:
-                row = measure(n, duration, Path(tmp), rate)
+                row = measure(n, duration, Path(tmp), rate, phase)
             rows.append(row)
             ok = sustained(row)
-            best[rate] = n if ok else best[rate]
-            print(f"{n:>3} {rate:>5g} {row['worst_missed']:>9.2f} / {row['mean_missed']:<7.2f} "
+            best[rate, phase] = n if ok else best[rate, phase]
+            print(f"{n:>3} {rate:>5g} {phase:>7} {row['worst_missed']:>9.2f} / {row['mean_missed']:<7.2f} "
                   f"{row['overruns']:>11.2f} {row['late_error']:>11.2e} {_pct(row['agent_cpu_mean'])} / "
                   f"{_pct(row['agent_cpu_max'])} {_pct(row['router']):>6} {_pct(row['world']):>5} "
                   f"{_pct(row['launcher']):>8} {_pct(row['total']):>6} {row['deliveries']:>12.0f} "
                   f"{expected_deliveries(n, rate):>8.0f} {row['pss'] or 0:>8.1f}  {'yes' if ok else 'NO'}", flush=True)
-    for rate, n in best.items():
-        print(f"largest sustained at share rate {rate:g} Hz (every agent < 1 % missed, world < 1 % overruns, "
+    for variant, n in best.items():
+        print(f"largest sustained, {_tag(variant)} (every agent < 1 % missed, world < 1 % overruns, "
               f"e < 0.05 m over the last 10 s): {n if n is not None else 'none of these'}")
     if figure is not None:
         draw(rows, figure, machine_line())

@@ -15,11 +15,13 @@ from collections.abc import Callable
 
 class Pacer:
     def __init__(self, period: float, clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep, stall_threshold: float = 0.1) -> None:
+                 sleep: Callable[[float], None] = time.sleep, stall_threshold: float = 0.1,
+                 first: float = 0.0) -> None:
+        """``first``: seconds from now to step 1's deadline, modulo ``period`` (0: one period from now)."""
         self.period, self.clock, self.sleep = period, clock, sleep
         self.stall_threshold = stall_threshold
         self.stalls: list[tuple[float, float]] = []  # (deadline - start, lateness), one per stall
-        self.start = clock()
+        self.start = clock() + (first % period or period) - period
         self.k = 0
         self.overruns = 0
         self.max_lateness = 0.0
