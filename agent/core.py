@@ -171,9 +171,9 @@ class AgentCore:
         state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta),
                            float(vel_i[0]), float(vel_i[1]), cmd.s_term, cmd.s_rate, eta=eta)
         err = math.nan
-        if len(nb):
+        if nb:
             diff = q_i - view.positions[nb] - l_nb
-            err = float(np.sqrt(np.mean(np.sum(diff * diff, axis=1))))
+            err = math.sqrt(float((diff * diff).sum()) / len(nb))  # RMS over the graph neighbours
         return TickOutput(now, False, "", setpoints, state, cmd, err, view)
 
     def _never_heard(self, now: float, view: View) -> list[int]:

@@ -100,38 +100,51 @@ class NeighbourTable:
         entry = self.entries[robot_id]
         if entry.state is None:
             return Standing.UNKNOWN
-        age = now - entry.state.mission_time
-        if not entry.alive or age > self.policy.horizon or entry.state.flags & FLAG_FAILSAFE:
-            return Standing.LOST
-        return Standing.FRESH if age <= self.policy.stale_after else Standing.STALE
+        return _standing(entry, entry.state, now - entry.state.mission_time, self.policy)
 
-    def view(self, now: float, formation_ids: set[int] | None = None) -> View:
-        """Everything one tick needs. ``formation_ids``: the graph neighbours (others only feed S)."""
-        ids, pos, vel, terms, rates, obstacles = [], [], [], [], [], []
-        ages, standing = {}, {}
+    def view(self, now: float, formation_ids: set[int] | frozenset[int] | None = None) -> View:
+        """Everything one tick needs. ``formation_ids``: the graph neighbours (others only feed S).
+
+        One pass over the table in plain floats (it runs every tick over every robot of the swarm)."""
+        ids: list[int] = []
+        pos, vel, obstacles = [], [], []
+        terms: list[float] = []
+        rates: list[float] = []
+        ages: dict[int, float] = {}
+        min_ages: dict[int, float] = {}
+        standing: dict[int, Standing] = {}
+        policy, lost = self.policy, Standing.LOST
         for rid, entry in self.entries.items():
-            st = self.standing(rid, now)
-            standing[rid] = st
-            if entry.state is None:
-                continue
             s = entry.state
+            if s is None:
+                standing[rid] = Standing.UNKNOWN
+                continue
             raw = now - s.mission_time
-            entry.min_age = min(entry.min_age, raw)
-            ages[rid] = raw
-            age = max(0.0, raw)  # a stamp ahead of our clock is not predicted backwards
-            if st is Standing.LOST:
+            if raw < entry.min_age:
+                entry.min_age = raw
+            ages[rid], min_ages[rid] = raw, entry.min_age
+            st = standing[rid] = _standing(entry, s, raw, policy)
+            if st is lost:
                 if formation_ids is None or rid in formation_ids:
                     obstacles.append((s.x, s.y))
                 continue
+            age = raw if raw > 0.0 else 0.0  # a stamp ahead of our clock is not predicted backwards
             ids.append(rid)
             pos.append((s.x + s.vx * age, s.y + s.vy * age))
             vel.append((s.vx, s.vy))
-            terms.append(max(s.s_term + s.s_rate * age, 0.0))
+            term = s.s_term + s.s_rate * age
+            terms.append(term if term > 0.0 else 0.0)
             rates.append(s.s_rate)
-        min_ages = {rid: self.entries[rid].min_age for rid in ages}
         return View(ids, np.array(pos, float).reshape(-1, 2), np.array(vel, float).reshape(-1, 2),
                     np.array(terms, float), np.array(rates, float), np.array(obstacles, float).reshape(-1, 2),
                     ages=ages, min_ages=min_ages, standing=standing)
+
+
+def _standing(entry: Entry, state: AgentState, age: float, policy: NeighbourPolicy) -> Standing:
+    """The standing of a robot heard, from its held state's age (module policy above)."""
+    if not entry.alive or age > policy.horizon or state.flags & FLAG_FAILSAFE:
+        return Standing.LOST
+    return Standing.FRESH if age <= policy.stale_after else Standing.STALE
 
 
 def oldest_age(view: View) -> float:

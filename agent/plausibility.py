@@ -33,7 +33,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from zswarm.agent.law.control import wrap_angle
 from zswarm.protocol.messages import AgentState, RobotPose, seq_after
 from zswarm.scenarios.model import Scenario
 
@@ -57,7 +56,7 @@ class Limits:
         rim = robot.wheel_speed_limit * robot.wheel_radius
         clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
         start = [(float(x), float(y)) for x, y in np.asarray(scenario.initial_positions, dtype=float)]
-        return cls(max_speed=rim, max_turn_rate=rim / robot.half_axle, start=start, eta_at=lambda t: clock(t)[0])
+        return cls(max_speed=rim, max_turn_rate=rim / robot.half_axle, start=start, eta_at=clock.eta)
 
     def _timing(self, stamp: float, seq: int, prev_seq: int | None, now: float | None) -> str | None:
         if now is not None and stamp - now > self.max_ahead:
@@ -95,7 +94,7 @@ class Limits:
         if reason is None and prev is not None:
             dt = abs(pose.stamp - prev.stamp)
             reason = self._step(pose.x, pose.y, pose.stamp, prev.x, prev.y, prev.stamp)
-            turn = abs(float(wrap_angle(pose.theta - prev.theta)))
+            turn = abs((pose.theta - prev.theta + math.pi) % math.tau - math.pi)  # wrapped to [-pi, pi)
             if reason is None and turn > self.max_turn_rate * self.speed_factor * dt + self.heading_margin:
                 reason = f"heading turned {turn:.3g} rad in {dt:.3f} s"
         return reason
@@ -118,6 +117,6 @@ class Limits:
             return None  # waiting agents share the schedule's start
         expected = self.eta_at(state.mission_time)
         got, tol = state.eta, self.eta_tolerance
-        if len(got) != len(expected) or any(abs(a - b) > tol * (1 + abs(b)) for a, b in zip(got, expected)):  # noqa: B905
+        if len(got) != len(expected) or not all([abs(a - b) <= tol * (1 + abs(b)) for a, b in zip(got, expected)]):  # noqa: B905
             return f"eta {tuple(got)} is not the mission's eta(t = {state.mission_time:.3f}) = {tuple(expected)}"
         return None

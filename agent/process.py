@@ -16,6 +16,7 @@ from collections import Counter
 from collections.abc import Iterable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
+from operator import attrgetter
 from typing import Any
 
 import can
@@ -45,6 +46,7 @@ log = logging.getLogger("zswarm.agent")
 POSE_QUEUE = 64  # poses: 100 Hz, drained at 50 Hz; room for a 0.6 s freeze (each is decoded: bad ones counted)
 CAN_POLL = 0.1  # s between reads of the axes' heartbeats (10 Hz per axis; the heartbeat timeout is 0.5 s)
 STATE_QUEUE = 32  # states (or shares) per robot: room for a 0.6 s freeze at 50 Hz
+_POSE_STAMP, _STATE_STAMP = attrgetter("stamp"), attrgetter("mission_time")
 
 
 @dataclass
@@ -101,24 +103,31 @@ class AgentProcess:
 
     def _drain(self, queue: Any, kind: str, cls: type[RobotPose] | type[AgentState], now: float) -> int:
         """Everything a receive queue holds, on the loop's thread, before the tick: each sample's key and payload
-        decoded strictly (malformed: counted as ``kind``), then offered to the core (refused as implausible:
-        counted as ``implausible-<kind>``); arrival order, one lock for the lot. How many were taken."""
+        decoded strictly (malformed: counted as ``kind``), then offered to the core newest first (refused as
+        implausible: counted as ``implausible-<kind>``), one lock for the lot. The core keeps only a newer
+        stamp, so once a robot's newest plausible message is kept its older ones are superseded unchecked (a
+        pose queue holds two poses a tick: one check, not two). How many were taken."""
         n = 0
         ids, own = self._key_ids[kind], self.options.robot_id
+        taken: list[Any] = []
+        while (sample := queue.try_recv()) is not None:
+            n += 1
+            key = str(sample.key_expr)
+            try:
+                rid = ids.get(key) or self.keys.robot_id_of(key, kind)  # the swarm's own keys: a dict lookup
+                msg = cls.decode(sample.payload.to_bytes(), robot_id=rid)
+            except ProtocolError as err:
+                self._drop(kind, err)
+                continue
+            if kind != "pose" and rid == own:
+                continue  # (another session of this process: not a neighbour)
+            taken.append(msg)
+        if len(taken) > 1:
+            taken.sort(key=_POSE_STAMP if kind == "pose" else _STATE_STAMP, reverse=True)
         with self.lock:
             offer = self.core.on_pose if kind == "pose" else self.core.on_state  # (a share is a state)
-            while (sample := queue.try_recv()) is not None:
-                n += 1
-                key = str(sample.key_expr)
-                try:
-                    rid = ids.get(key) or self.keys.robot_id_of(key, kind)  # the swarm's own keys: a dict lookup
-                    msg = cls.decode(sample.payload.to_bytes(), robot_id=rid)
-                except ProtocolError as err:
-                    self._drop(kind, err)
-                    continue
-                if kind != "pose" and rid == own:
-                    continue  # (another session of this process: not a neighbour)
-                refused = offer(msg, now)  # type: ignore[arg-type]
+            for msg in taken:
+                refused = offer(msg, now)
                 if refused is not None:
                     self._drop(f"implausible-{kind}", refused)
         self.received[kind] += n

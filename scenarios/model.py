@@ -95,12 +95,20 @@ class EtaClock:
                 dt = self._starts[k + 1] - t0
                 eta = [tt + (e - tt) * math.exp(-gg * dt) for e, tt, gg in zip(eta, target, self._gamma, strict=True)]
 
-    def __call__(self, t: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        t = max(t, 0.0)
-        k = max(bisect.bisect_left(self._starts, t) - 1, 0)  # the segment t ends: switches strictly before t
+    def eta(self, t: float) -> tuple[float, ...]:
+        """eta(t) alone (what a plausibility check compares a neighbour's shared eta with)."""
+        if t < 0.0:
+            t = 0.0
+        k = bisect.bisect_left(self._starts, t) - 1  # the segment t ends: switches strictly before t
+        if k < 0:
+            k = 0
         eta0, target = self._segments[k]
         dt = t - self._starts[k]
-        eta = tuple(tt + (e - tt) * math.exp(-g * dt) for e, tt, g in zip(eta0, target, self._gamma, strict=True))
+        return tuple([tt + (e - tt) * math.exp(-g * dt) for e, tt, g in zip(eta0, target, self._gamma, strict=True)])
+
+    def __call__(self, t: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        t = max(t, 0.0)
+        eta = self.eta(t)
         now_target = self._targets_at[max(bisect.bisect_right(self._times, t) - 1, 0)]
         rate = tuple(-g * (e - tt) for e, tt, g in zip(eta, now_target, self._gamma, strict=True))
         return eta, rate

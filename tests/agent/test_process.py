@@ -249,3 +249,24 @@ def test_a_ring_agent_takes_its_neighbours_states_and_everyones_shares_and_count
         assert agent.received["share"] == 3 and agent.received["state"] == 0
         assert agent.dropped["share"] == 2  # the garbage, and the state on another robot's key
         assert agent.core.table.entries[5].state is not None  # the good share reached S
+
+
+def test_a_drain_offers_the_newest_pose_first_and_falls_back_past_a_refused_one() -> None:
+    # two poses a tick arrive at 100 Hz: the newest plausible one is kept and the older ones are superseded
+    # unchecked; a forged newer one is refused (counted) without costing the robot its genuine pose
+    keys = KeySpace(f"newest{os.getpid()}")
+    scenario = load_scenario("paper-unicycle")
+    with open_session(ZenohSettings()) as session:
+        agent = AgentProcess(scenario, AgentOptions(robot_id=1, swarm=keys.swarm, start_epoch=0.0),
+                             CanConfig("virtual", keys.swarm), ZenohSettings())
+        queue = session.declare_subscriber(keys.pose(1), zenoh.handlers.RingChannel(8))
+        x, y = scenario.initial_positions[0]
+        too_fast = RobotPose(1, 1, 1.00, x, y, 0.0, 50.0, 0.0)  # older, and impossible: never even checked
+        genuine = RobotPose(1, 2, 1.01, x, y, 0.0, 0.1, 0.0)
+        forged = RobotPose(1, 3, 1.02, x + 5.0, y, 0.0, 0.1, 0.0)  # newest, 5 m away 10 ms later
+        assert agent.core.on_pose(RobotPose(1, 0, 0.99, x, y, 0.0, 0.1, 0.0)) is None  # the last one kept
+        for pose in (too_fast, genuine, forged):
+            session.put(keys.pose(1), pose.encode())  # (a local subscriber has it at once)
+        assert agent._drain(queue, "pose", RobotPose, 1.03) == 3
+        assert agent.core.pose == genuine
+        assert agent.dropped == {"implausible-pose": 1}

@@ -175,7 +175,8 @@ def run_bench_swarm(sizes: tuple[int, ...] = SIZES, duration: float = 30.0, figu
                 row = measure(n, duration, Path(tmp), rate, phase)
             rows.append(row)
             ok = sustained(row)
-            best[rate, phase] = n if ok else best[rate, phase]
+            if ok and (best[rate, phase] or 0) < n:  # the largest N sustained, in whatever order they ran
+                best[rate, phase] = n
             print(f"{n:>3} {rate:>5g} {phase:>7} {row['worst_missed']:>9.2f} / {row['mean_missed']:<7.2f} "
                   f"{row['overruns']:>11.2f} {row['late_error']:>11.2e} {_pct(row['agent_cpu_mean'])} / "
                   f"{_pct(row['agent_cpu_max'])} {_pct(row['router']):>6} {_pct(row['world']):>5} "
