@@ -40,6 +40,7 @@ from zswarm.protocol.odrive import Frame, SetAxisState, SetInputVel, frame_id
 from zswarm.protocol.odrive_enums import AxisState, Cmd
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.runtime.pacer import Pacer
+from zswarm.runtime.priority import request_realtime
 from zswarm.scenarios.model import Scenario
 
 log = logging.getLogger("zswarm.agent")
@@ -59,6 +60,7 @@ class AgentOptions:
     log_period: float = 5.0
     heartbeat_timeout: float = 0.5
     duration: float | None = None  # mission seconds after which the agent stops (None: run until stopped)
+    realtime: int = 0  # SCHED_FIFO priority of the loop's thread (zswarm.runtime.priority); 0: normal scheduling
     stop: threading.Event = field(default_factory=threading.Event)
 
 
@@ -84,6 +86,7 @@ class AgentProcess:
         self.received = Counter[str]()  # samples taken from each receive queue
         self.stalls: list[list[float]] = []  # [mission time, lateness] of every loop stall over 0.1 s
         self.last_output: TickOutput | None = None
+        self.scheduling = "normal scheduling (the loop never ran)"
 
     def summary(self) -> dict[str, Any]:
         """What the agent prints as its last line (JSON): its own counts, which no network can alter."""
@@ -93,7 +96,8 @@ class AgentProcess:
                 "frames_sent": self.frames_sent, "received": dict(sorted(self.received.items())),
                 "dropped": dict(sorted(self.dropped.items())),
                 "can_receive_errors": getattr(self.bus, "receive_errors", 0),
-                "can_malformed": getattr(self.bus, "dropped", 0), "joined_without": self.core.joined_without}
+                "can_malformed": getattr(self.bus, "dropped", 0), "joined_without": self.core.joined_without,
+                "scheduling": self.scheduling}
 
     # --- callbacks (zenoh threads) ------------------------------------------------------------
 
@@ -286,6 +290,9 @@ class AgentProcess:
     def _loop(self, session: zenoh.Session, bus: can.BusABC, pubs: tuple[zenoh.Publisher, zenoh.Publisher],
               diag_pub: zenoh.Publisher, drive: DriveConfig) -> None:
         opts = self.options
+        # this thread alone: Zenoh's threads, started with the session, stay at normal priority and batch
+        self.scheduling = request_realtime(opts.realtime)
+        log.info("robot %d: control loop scheduling: %s", opts.robot_id, self.scheduling)
         now = time.time() - self.start_epoch  # type: ignore[operator]
         monitor = AxisMonitor(drive, now, opts.heartbeat_timeout)
         bus.set_filters(heartbeat_filters(drive))  # the mission's axes

@@ -215,7 +215,7 @@ def _agent_counts(own: dict[str, Any] | None, recorder: Recorder, rid: int) -> d
         return {**recorder.agent_counts(rid), "source": "diagnostics"}
     return {"missed_ticks": own["missed"], "ticks": own["ticks"], "dropped_messages": sum(own["dropped"].values()),
             "dropped": own["dropped"], "states_sent": own["states_sent"], "stalls": len(own["stalls"]),
-            "received": own.get("received"), "source": "exit summary"}
+            "received": own.get("received"), "scheduling": own.get("scheduling"), "source": "exit summary"}
 
 
 def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: Capture,

@@ -15,6 +15,7 @@ from zswarm.deploy.netns import ROUTER_PORT, Topology
 from zswarm.deploy.processes import free_port, zswarm_command
 from zswarm.errors import ZswarmError
 from zswarm.protocol.keys import KeySpace
+from zswarm.runtime.priority import AGENT_REALTIME, WORLD_REALTIME
 from zswarm.scenarios.model import Scenario
 
 FAULT_KINDS = ("kill", "restart", "join")
@@ -60,7 +61,9 @@ class LaunchOptions:
     netns: str | None = None  # run each process in its own namespace of this prefix (deploy/netns.py)
     router_port: int | None = None  # the embedded router's port on 127.0.0.1 (None: a free one)
     recorder_loss: float = 0.0  # share of what the recorder receives that it drops (seeded): an impaired view
-    world_realtime: int = 10  # the world's SCHED_FIFO priority when permitted (zswarm.runtime.priority); 0: none
+    # SCHED_FIFO priorities when permitted (zswarm.runtime.priority); 0: normal scheduling
+    world_realtime: int = WORLD_REALTIME  # the world process
+    agent_realtime: int = AGENT_REALTIME  # each agent's loop thread
     stop: threading.Event = field(default_factory=threading.Event)
 
 
@@ -137,4 +140,5 @@ class LaunchPlan:
     def agent_command(self, robot_id: int) -> list[str]:
         role = f"agent{robot_id}"
         return self.place(role, zswarm_command("agent", "--id", str(robot_id), str(self.scenario_file),
+                                               "--realtime", str(self.options.agent_realtime),
                                                *self._client_args(role), *self.options.agent_args))

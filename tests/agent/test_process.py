@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -178,6 +179,15 @@ def test_garbage_on_every_subscribed_key_is_counted_and_survived(rig, wait_for) 
     assert {k: d[k] - base.get(k, 0) for k in expected} == expected
 
 
+def _thread_policies(pid: int) -> dict[int, tuple[int, int]]:
+    """Each thread's scheduling policy and real-time priority, from /proc (stat fields 41 and 40)."""
+    out = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+        out[int(task.name)] = (int(fields[38]), int(fields[37]))
+    return out
+
+
 def test_sigterm_stops_the_wheels_and_exits_cleanly(udp_channel) -> None:
     port = free_port()
     keys = KeySpace(f"sigterm{port}")
@@ -190,8 +200,8 @@ def test_sigterm_stops_the_wheels_and_exits_cleanly(udp_channel) -> None:
         proc = subprocess.Popen(
             [sys.executable, "-m", "zswarm.cli", "agent", "--id", "1", "square-constant", "--swarm", keys.swarm,
              "--start-epoch", repr(epoch), "--can-interface", "zswarm_udp", "--can-channel", channel,
-             "--zenoh-connect", f"tcp/127.0.0.1:{port}"], cwd=REPO, stderr=subprocess.PIPE, text=True,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+             "--zenoh-connect", f"tcp/127.0.0.1:{port}", "--realtime", "3"], cwd=REPO, stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         try:
             driving = False
             deadline = time.monotonic() + 30
@@ -201,6 +211,7 @@ def test_sigterm_stops_the_wheels_and_exits_cleanly(udp_channel) -> None:
                     f = from_message(msg)
                     driving = isinstance(f, SetInputVel) and f.velocity != 0.0
             assert driving, "the agent never drove its wheels"
+            policies = _thread_policies(proc.pid)
             proc.send_signal(signal.SIGTERM)
             tail = []
             while True:
@@ -209,6 +220,7 @@ def test_sigterm_stops_the_wheels_and_exits_cleanly(udp_channel) -> None:
                     break
                 tail.append(from_message(msg))
             assert proc.wait(15) == 0
+            said = json.loads(proc.stdout.read().strip().splitlines()[-1])["scheduling"]
         finally:
             feeder.stop.set()
             if proc.poll() is None:
@@ -219,6 +231,13 @@ def test_sigterm_stops_the_wheels_and_exits_cleanly(udp_channel) -> None:
     idle = [f for f in tail if isinstance(f, SetAxisState)]
     assert {f.node_id for f in idle} == {0, 1} and all(f.state == AxisState.IDLE for f in idle)
     assert tail.index(idle[0]) > tail.index(last_vel[-1])  # zero velocity first, then IDLE
+    # --realtime: the control loop's thread (the main one) at SCHED_FIFO, Zenoh's threads left to batch
+    others = {tid: p for tid, p in policies.items() if tid != proc.pid}
+    assert others and all(p == (os.SCHED_OTHER, 0) for p in others.values()), policies
+    if os.geteuid() == 0:
+        assert said == "SCHED_FIFO 3" and policies[proc.pid] == (os.SCHED_FIFO, 3), (said, policies)
+    else:
+        assert said.startswith("normal scheduling") and policies[proc.pid] == (os.SCHED_OTHER, 0), (said, policies)
 
 
 def test_a_ring_agent_takes_its_neighbours_states_and_everyones_shares_and_counts_bad_ones() -> None:

@@ -13,6 +13,7 @@ reason; a second one fails the test.
 from __future__ import annotations
 
 import json
+import os
 import warnings
 
 import numpy as np
@@ -22,6 +23,7 @@ from zswarm.analysis.disturbances import RECOVERY_TIME, Judgement, describe, jud
 from zswarm.analysis.outputs import read_trajectory_csv
 from zswarm.deploy.launcher import launch
 from zswarm.deploy.plan import Fault, LaunchOptions
+from zswarm.runtime.priority import AGENT_REALTIME, WORLD_REALTIME
 from zswarm.scenarios.loader import load_scenario
 
 SETTLE_TOLERANCE = 1.0  # s: a networked settle time within this of the limited reference's
@@ -104,6 +106,12 @@ def test_paper_unicycle_with_four_agent_processes_converges_like_the_limited_ref
     assert set(s["agents"]) == {"1", "2", "3", "4"}
     assert all(a["ticks"] and a["ticks"] > 400 and a["source"] == "exit summary" for a in s["agents"].values())
     assert all(a["dropped_messages"] == 0 for a in s["agents"].values()), s["agents"]  # no false refusals
+    # real-time priorities where the machine grants them (root or CAP_SYS_NICE), said plainly where it does not
+    can_ask = os.geteuid() == 0
+    expect = {"world": f"SCHED_FIFO {WORLD_REALTIME}", "agent": f"SCHED_FIFO {AGENT_REALTIME}"}
+    said_by = [("world", s["world"]["scheduling"]), *(("agent", a["scheduling"]) for a in s["agents"].values())]
+    for role, said in said_by:
+        assert (said == expect[role]) if can_ask else said.startswith("normal scheduling"), (role, said)
 
 
 def test_the_run_leaves_the_reference_files_and_figures(paper_run) -> None:

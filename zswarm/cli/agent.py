@@ -9,10 +9,12 @@ from zswarm.cli.options import (
     add_can_arguments,
     add_control_arguments,
     add_logging_arguments,
+    add_realtime_argument,
     add_scenario_argument,
     add_swarm_argument,
     add_zenoh_arguments,
 )
+from zswarm.runtime.priority import AGENT_REALTIME
 
 HELP = "run one robot's decentralised agent"
 EXTRAS = ()
@@ -31,6 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--join-timeout", type=float, default=5.0,
                         help="hold the wheels at zero, from the first mission tick, until every robot has been heard "
                              "or this many seconds have passed (default 5)")
+    add_realtime_argument(parser, "the control loop's thread", launch_asks=AGENT_REALTIME)
     add_swarm_argument(parser)
     add_can_arguments(parser)
     add_zenoh_arguments(parser)
@@ -52,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
                              tick_phase=args.tick_phase,
                              policy=NeighbourPolicy(stale_after=args.stale_after, horizon=args.horizon))
     options = AgentOptions(robot_id=args.id, swarm=args.swarm, start_epoch=args.start_epoch, settings=settings,
-                           duration=args.duration, stop=stop_on_signals())
+                           duration=args.duration, realtime=args.realtime, stop=stop_on_signals())
     agent = AgentProcess(load_scenario(args.scenario), options, can_config(args), zenoh_settings(args))
     code = agent.run()
     print(json.dumps(agent.summary()), flush=True)  # the launcher reads the agent's own counts from this line

@@ -66,6 +66,13 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
                             "of N (i-1)/N of a period after agent 1, so agents sharing cores wake one after another")
 
 
+def add_realtime_argument(parser: argparse.ArgumentParser, what: str, launch_asks: int) -> None:
+    """``--realtime PRIO``: SCHED_FIFO for ``what`` (:mod:`zswarm.runtime.priority`)."""
+    parser.add_argument("--realtime", type=int, default=0, metavar="PRIO",
+                        help=f"run {what} at SCHED_FIFO priority PRIO (1..99; needs root or CAP_SYS_NICE; default 0: "
+                             f"normal scheduling); zswarm launch asks for {launch_asks}")
+
+
 def add_logging_arguments(parser: argparse.ArgumentParser, default: str = "info") -> None:
     parser.add_argument("--log-level", choices=LOG_LEVELS, default=default, help=f"log level (default {default})")
 

@@ -10,10 +10,12 @@ from pathlib import Path
 from zswarm.cli.options import (
     add_can_arguments,
     add_logging_arguments,
+    add_realtime_argument,
     add_scenario_argument,
     add_swarm_argument,
     add_zenoh_arguments,
 )
+from zswarm.runtime.priority import WORLD_REALTIME
 
 HELP = "run the pymunk world: CAN wheel commands in, poses out over Zenoh"
 EXTRAS = ("sim",)
@@ -30,9 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help="folder for the world's ground-truth record (truth.npy: every pose it publishes, "
                              "truth_events.jsonl: contacts, wall touches, watchdog trips, stalls; truth.json)")
-    parser.add_argument("--realtime", type=int, default=0, metavar="PRIO",
-                        help="run at SCHED_FIFO priority PRIO (1..99; needs root or CAP_SYS_NICE; default 0: normal); "
-                             "zswarm launch asks for 10 so the world keeps real time beside many agents")
+    add_realtime_argument(parser, "the world (every thread)", launch_asks=WORLD_REALTIME)
     parser.add_argument("--mission", action="store_true",
                         help="take the scenario and start epoch from the mission on Zenoh (waits for it)")
     add_can_arguments(parser)
