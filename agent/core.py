@@ -44,6 +44,9 @@ class AgentSettings:
     # state to every agent, N(N-1) deliveries per tick through the router
     share_rate: float = 10.0
     tick_phase: str = "aligned"  # when in the period this agent ticks (zswarm.agent.modes)
+    # s after the mission instants k / rate at which the (aligned) ticks fall: the world publishes the poses of
+    # those very instants (100 Hz), so a tick a little after them has the pose of its own instant in hand
+    tick_offset: float = 0.003
 
     def __post_init__(self) -> None:
         if not self.join_timeout >= 0.0:
@@ -52,6 +55,8 @@ class AgentSettings:
             raise ValueError(f"share_rate must be in [0, rate = {self.rate:g}] Hz, got {self.share_rate!r}")
         if self.alpha_dot not in ALPHA_DOT_MODES:
             raise ValueError(f"alpha_dot must be one of {ALPHA_DOT_MODES}, got {self.alpha_dot!r}")
+        if not 0.0 <= self.tick_offset < 1.0 / self.rate:
+            raise ValueError(f"tick_offset must be in [0, 1/rate = {1.0 / self.rate:g}) s, got {self.tick_offset!r}")
         if self.tick_phase not in TICK_PHASES:
             raise ValueError(f"tick_phase must be one of {TICK_PHASES}, got {self.tick_phase!r}")
 
@@ -97,11 +102,14 @@ class AgentCore:
     @property
     def phase(self) -> float:
         """Seconds into each period at which this agent ticks: its ticks are due at mission times
-        k / rate + phase. ``spread``: robot i of N at (i - 1) / N of the period, so agents sharing a
-        machine's cores wake one after another instead of all at once; ``aligned``: 0."""
+        k / rate + phase, ``tick_offset`` after the instants of the world's poses. ``spread``: robot i of N
+        (i - 1) / N of the period later still, so agents sharing a machine's cores wake one after another
+        instead of all at once."""
+        period = 1.0 / self.settings.rate
         if self.settings.tick_phase == "aligned":
-            return 0.0
-        return (self.id - 1) % self.scenario.n_robots / (self.scenario.n_robots * self.settings.rate)
+            return self.settings.tick_offset
+        return (self.settings.tick_offset + (self.id - 1) % self.scenario.n_robots / self.scenario.n_robots
+                * period) % period
 
     def on_pose(self, pose: RobotPose, now: float | None = None) -> str | None:
         """Take the robot's pose if it is newer and plausible; why it was refused, or None."""

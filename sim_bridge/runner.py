@@ -9,6 +9,7 @@ it. SIGINT/SIGTERM stop the loop; buses and the Zenoh session are always closed.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -136,11 +137,15 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
         # mission time now (negative before the start); by default the mission starts as the loop does,
         # after the buses and the session are open
         start_epoch = time.time() if options.start_epoch is None else options.start_epoch
-        world.time = time.time() - start_epoch
-        sim_start = world.time
         truth = None
         if options.out is not None:
             truth = stack.enter_context(TruthRecord(options.out, world, _truth_meta(scenario, options, start_epoch)))
+        # steps on the mission clock's grid: the poses describe the instants j / pose_rate, on which the agents'
+        # ticks fall too (a little after them: AgentSettings.tick_offset), whenever each process started
+        pose_period = max(1, round(options.rate / options.pose_rate)) * world.dt
+        world.time = math.ceil((time.time() - start_epoch) / pose_period) * pose_period
+        time.sleep(max(0.0, world.time - (time.time() - start_epoch)))
+        sim_start = world.time
         pacer = _loop(world, ports, publisher, truth, view, options, start_epoch, duration)
         wall = pacer.elapsed()
     return _summary(world, ports, pacer, sim_start, wall)

@@ -116,11 +116,16 @@ def test_before_the_mission_starts_the_agent_holds_and_shares() -> None:
 
 def test_agents_tick_aligned_or_spread_through_the_period() -> None:
     s = load_scenario("paper-unicycle")
-    assert [AgentCore(s, i, AgentSettings()).phase for i in (1, 2, 3, 4)] == [0.0] * 4
-    spread = [AgentCore(s, i, AgentSettings(tick_phase="spread")).phase for i in (1, 2, 3, 4)]
+    assert [AgentCore(s, i, AgentSettings()).phase for i in (1, 2, 3, 4)] == [0.003] * 4  # after the poses
+    assert AgentCore(s, 3, AgentSettings(tick_offset=0.0)).phase == 0.0
+    spread = [AgentCore(s, i, AgentSettings(tick_phase="spread", tick_offset=0.0)).phase for i in (1, 2, 3, 4)]
     assert spread == pytest.approx([0.0, 0.005, 0.010, 0.015], abs=1e-15)  # a quarter of 20 ms apart
+    late = AgentCore(s, 4, AgentSettings(tick_phase="spread", tick_offset=0.006)).phase
+    assert late == pytest.approx(0.001, abs=1e-15)  # 6 + 15 ms, within the period
     with pytest.raises(ValueError, match="tick_phase"):
         AgentSettings(tick_phase="random")
+    with pytest.raises(ValueError, match="tick_offset"):
+        AgentSettings(tick_offset=0.02)
 
 
 @pytest.mark.parametrize("mode,phase", [("analytic", "aligned"), ("numerical", "aligned"), ("analytic", "spread")])

@@ -127,12 +127,13 @@ def test_an_agent_fed_synthetic_poses_publishes_the_law_and_drives_its_wheels(ri
 
 
 def test_an_agent_ticks_on_the_mission_clock_grid(rig, wait_for) -> None:
-    # aligned (the default): tick k at mission time k / rate, whenever the agent started; the stamp is the
-    # tick's start, so only the wake-up latency separates it from the grid
+    # aligned (the default): tick k at mission time k / rate + tick_offset (3 ms after the world's pose instants),
+    # whenever the agent started; the stamp is the tick's start, so only the wake-up latency separates the two
     _wait_until_ticking(rig, wait_for)
     assert wait_for(lambda: len(rig.states) >= 60), "fewer than 60 states"
-    period = 1.0 / rig.agent.options.settings.rate
-    offsets = sorted((st.mission_time % period) for st in rig.states[-50:])
+    period, phase = 1.0 / rig.agent.options.settings.rate, rig.agent.core.phase
+    assert phase == rig.agent.options.settings.tick_offset == 0.003
+    offsets = sorted(((st.mission_time - phase) % period) for st in rig.states[-50:])
     assert offsets[len(offsets) // 2] < 0.004, offsets  # the median: a few late wake-ups do not move it
 
 

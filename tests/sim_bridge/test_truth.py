@@ -49,7 +49,9 @@ def test_the_truth_is_what_the_world_published_and_what_happened(tmp_path, virtu
             stalled.set()
             time.sleep(0.25)
 
-    options = SimOptions(swarm="truthtest", out=tmp_path, hooks=SimHooks(before_step=stall))
+    # a mission that started 12.3 ms ago: its clock's grid is not where this process happens to begin
+    options = SimOptions(swarm="truthtest", out=tmp_path, hooks=SimHooks(before_step=stall),
+                         start_epoch=time.time() - 0.0123)
     received: list[RobotPose] = []
     buses = {rid: open_bus(virtual_can, rid) for rid in (1, 2, 3)}
     result: dict = {}
@@ -87,6 +89,7 @@ def test_the_truth_is_what_the_world_published_and_what_happened(tmp_path, virtu
     by_seq = rows.reshape(-1, 3)
     assert (by_seq["robot"] == [1, 2, 3]).all() and (np.diff(by_seq["seq"][:, 0]) == 1).all()
     assert np.allclose(np.diff(by_seq["t"][:, 0]), 0.01)
+    assert np.allclose(rows["t"] * 100, np.round(rows["t"] * 100), rtol=0, atol=1e-6)  # at the instants j / 100
     # what went out over Zenoh is the truth, to the bit
     index = {(int(r["robot"]), int(r["seq"])): r for r in rows}
     assert len(received) > 0.9 * len(rows)

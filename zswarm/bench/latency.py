@@ -6,7 +6,8 @@ at a known physics step. Its agent sees the kick in its next pose and answers wi
 change of about d * 0.6 = 3 rad/s, i.e. a Set_Input_Vel jump of about 1 rev/s at each wheel. The latency
 is the time from the first pose publication that carries the kick to the physics step at which the
 world applies the first Set_Input_Vel reflecting it (its arrival on the world's bus): pose publication,
-Zenoh via the router, the agent's tick phase (0-20 ms at 50 Hz), the law, CAN over the loopback bus.
+Zenoh via the router, the wait for the agent's next tick (0-20 ms at 50 Hz, ``--tick-offsets``: side by
+side), the law, CAN over the loopback bus.
 The world is ``zswarm sim``'s own loop (``run_sim``), watched and kicked through its ``SimHooks``.
 """
 
@@ -80,10 +81,13 @@ class KickWatch:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=40.0, help="mission seconds (default 40)")
+    parser.add_argument("--tick-offsets", type=lambda s: tuple(float(x) for x in s.split(",")), default=(0.003,),
+                        help="the agents' tick offsets after the pose instants to run, side by side, comma-separated "
+                             "(default 0.003 s: the agents' default)")
 
 
 def run(args: argparse.Namespace) -> int:
-    return run_bench_latency(duration=args.duration)
+    return max(run_bench_latency(duration=args.duration, tick_offset=off) for off in args.tick_offsets)
 
 
 def _run_world(plan: LaunchPlan, watch: KickWatch, duration: float) -> dict[str, Any]:
@@ -105,22 +109,26 @@ def _run_world(plan: LaunchPlan, watch: KickWatch, duration: float) -> dict[str,
                        SimOptions(duration=duration, start_epoch=epoch, swarm=plan.swarm, hooks=hooks))
 
 
-def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str = "/tmp/zswarm-bench-latency") -> int:
+def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str = "/tmp/zswarm-bench-latency",
+                      tick_offset: float = 0.003) -> int:
     out = Path(out_dir)
     scenario = load_scenario("square-constant")
-    plan = LaunchPlan.make(scenario, LaunchOptions(out=out, agents=[1, 2, 3, 4]))
+    plan = LaunchPlan.make(scenario, LaunchOptions(out=out, agents=[1, 2, 3, 4],
+                                                   agent_args=["--tick-offset", str(tick_offset)]))
     out.mkdir(parents=True, exist_ok=True)
     write_scenario(plan.scenario_file, scenario)
     watch = KickWatch(settle)
     world = _run_world(plan, watch, duration)
     lat = np.array(watch.samples) * 1e3
     print(machine_line())
-    print("pose-in-world -> wheel-command-in-world latency, 4 agents at 50 Hz, world at 200 Hz, via the router:")
+    print("pose-in-world -> wheel-command-in-world latency, 4 agents at 50 Hz ticking "
+          f"{tick_offset * 1e3:g} ms after the pose instants, world at 200 Hz, via the router:")
     if len(lat) == 0:
         print(f"  no kick was answered (see the agents' logs in {plan.logs})")
         return 1
     print(f"  {len(lat)} kicks: p50 {np.percentile(lat, 50):.1f} ms, p99 {np.percentile(lat, 99):.1f} ms, "
           f"min {lat.min():.1f} ms, max {lat.max():.1f} ms")
-    print("  (includes the agent's tick phase, uniform in 0..20 ms at 50 Hz, and the pose period of 10 ms)")
+    print("  (includes the wait for the agent's next tick: a kick lands in either of the two 100 Hz pose instants "
+          "of a 20 ms tick; and the world's next 5 ms step)")
     print(f"  world: real-time factor {world['real_time_factor']:.3f}, {len(world['stalls'])} stalls over 0.1 s")
     return 0

@@ -50,8 +50,8 @@ def add_can_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_control_arguments(parser: argparse.ArgumentParser) -> None:
-    """The agents' control rate, share rate and alpha_dot choice (``zswarm agent``; ``zswarm launch`` passes
-    them on)."""
+    """The agents' control rate, share rate, tick timing and alpha_dot choice (``zswarm agent``; ``zswarm
+    launch`` passes them on)."""
     from zswarm.agent.modes import ALPHA_DOT_MODES, TICK_PHASES
 
     group = parser.add_argument_group("control")
@@ -61,6 +61,9 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--share-rate", type=float, default=10.0,
                        help="Hz at which every agent hears an agent's state for S; graph neighbours get every tick's "
                             "(default 10; 0: every state to every agent, as many deliveries as N(N-1) per tick)")
+    group.add_argument("--tick-offset", type=float, default=0.003,
+                       help="s after the mission instants k/rate (the world's pose instants) at which the agents "
+                            "tick, so the pose of that instant is in hand (default 0.003)")
     group.add_argument("--tick-phase", choices=TICK_PHASES, default=TICK_PHASES[0],
                        help="aligned (default): every agent ticks at the same mission instants; spread: agent i "
                             "of N (i-1)/N of a period after agent 1, so agents sharing cores wake one after another")
