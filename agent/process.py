@@ -10,6 +10,7 @@ closed, exit 0.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections import Counter
@@ -24,6 +25,8 @@ import zenoh
 
 from zswarm.agent.axes import AxisMonitor, enable_frames
 from zswarm.agent.core import AgentCore, AgentSettings, TickOutput
+from zswarm.agent.impaired import DelayLine, ImpairedInbox, ImpairedPublisher, mission_clock
+from zswarm.agent.impairment import LINKS, Impairment, Link
 from zswarm.agent.law.drive import DriveConfig
 from zswarm.agent.mission_gate import MissionGate
 from zswarm.agent.reporting import RateLimitedLog, TickStats, Transitions
@@ -61,6 +64,7 @@ class AgentOptions:
     heartbeat_timeout: float = 0.5
     duration: float | None = None  # mission seconds after which the agent stops (None: run until stopped)
     realtime: int = 0  # SCHED_FIFO priority of the loop's thread (zswarm.runtime.priority); 0: normal scheduling
+    impairment: Impairment = field(default_factory=Impairment)  # its links, for experiments (inactive: none)
     stop: threading.Event = field(default_factory=threading.Event)
 
 
@@ -87,6 +91,10 @@ class AgentProcess:
         self.stalls: list[list[float]] = []  # [mission time, lateness] of every loop stall over 0.1 s
         self.last_output: TickOutput | None = None
         self.scheduling = "normal scheduling (the loop never ran)"
+        self.clock = mission_clock(lambda: self.start_epoch)
+        self.links = {name: Link(options.impairment, options.robot_id, name) for name in LINKS}
+        self.line: DelayLine | None = None  # delayed puts and CAN frames, when impaired
+        self.ages: dict[int, list[float]] = {}  # per sender: [states taken, sum of their ages, largest age]
 
     def summary(self) -> dict[str, Any]:
         """What the agent prints as its last line (JSON): its own counts, which no network can alter."""
@@ -97,7 +105,19 @@ class AgentProcess:
                 "dropped": dict(sorted(self.dropped.items())),
                 "can_receive_errors": getattr(self.bus, "receive_errors", 0),
                 "can_malformed": getattr(self.bus, "dropped", 0), "joined_without": self.core.joined_without,
-                "scheduling": self.scheduling}
+                "scheduling": self.scheduling, "ages": self._age_summary(), **self._impairment_summary()}
+
+    def _age_summary(self) -> dict[str, dict[str, float]]:
+        """Each sender's states as taken by the drain: how many, their mean and largest age (s) at that moment."""
+        return {str(rid): {"n": int(n), "mean": total / n, "max": top}
+                for rid, (n, total, top) in sorted(self.ages.items()) if n}
+
+    def _impairment_summary(self) -> dict[str, Any]:
+        imp = self.options.impairment
+        if not imp.active:
+            return {"impairment": None}
+        return {"impairment": {"applied": imp.describe(), "links": {k: v.counts() for k, v in self.links.items()},
+                               "delay_line_errors": self.line.errors if self.line else 0}}
 
     # --- callbacks (zenoh threads) ------------------------------------------------------------
 
@@ -128,6 +148,14 @@ class AgentProcess:
             taken.append(msg)
         if len(taken) > 1:
             taken.sort(key=_POSE_STAMP if kind == "pose" else _STATE_STAMP, reverse=True)
+        if kind != "pose":
+            for msg in taken:  # the ages the law sees: what an impaired or loaded link really delivers
+                age = self.ages.setdefault(msg.robot_id, [0, 0.0, -math.inf])
+                a = now - msg.mission_time
+                age[0] += 1
+                age[1] += a
+                if a > age[2]:
+                    age[2] = a
         with self.lock:
             offer = self.core.on_pose if kind == "pose" else self.core.on_state  # (a share is a state)
             for msg in taken:
@@ -186,7 +214,12 @@ class AgentProcess:
         ok = True
         for f in frames:
             try:
-                bus.send(to_message(f))
+                msg = to_message(f)
+                now = self.clock() if self.line is not None and self.options.impairment.can_delay else None
+                if now is None:
+                    bus.send(msg)
+                else:  # a slow adapter: the frame reaches the bus can_delay later (errors: the line's count)
+                    self.line.call_at(now + self.options.impairment.can_delay, lambda m=msg: bus.send(m))
                 self.frames_sent += 1
             except (can.CanError, ProtocolError) as err:
                 ok = False
@@ -221,12 +254,19 @@ class AgentProcess:
             stack.callback(token.undeclare)
             # poses and states wait in ring queues that the loop drains before each tick: no Python thread
             # wakes per message, and a queue that overflows loses its oldest (a newer one supersedes it anyway)
-            self._poses = session.declare_subscriber(keys.pose(rid), zenoh.handlers.RingChannel(POSE_QUEUE))
+            self._poses = self._subscribe(session, "pose", keys.pose(rid), POSE_QUEUE)
             self._subscribe_states(session)
             session.declare_subscriber(keys.mission, self._on_mission)
             session.liveliness().declare_subscriber(keys.wildcard("alive"), self._on_alive, history=True)
             state_pub = session.declare_publisher(keys.state(rid), express=False)
             share_pub = session.declare_publisher(keys.share(rid), express=False)
+            imp = self.options.impairment
+            if imp.active:
+                self.line = DelayLine(self.clock)
+                stack.callback(self.line.close)  # (before the session closes: what it still holds goes out)
+            if imp.on("out"):
+                state_pub = ImpairedPublisher(state_pub, self.links["out"], self.line)  # type: ignore[assignment]
+                share_pub = ImpairedPublisher(share_pub, self.links["out"], self.line)  # type: ignore[assignment]
             diag_pub = session.declare_publisher(keys.agent_diag(rid))
             if self.start_epoch is None:
                 self._wait_for_mission(session)
@@ -276,16 +316,23 @@ class AgentProcess:
                 return
             for sub in self._states[1]:
                 sub.undeclare()
-        ring, keys, remote = zenoh.handlers.RingChannel, self.keys, zenoh.Locality.REMOTE
+        keys, remote = self.keys, zenoh.Locality.REMOTE
         room = STATE_QUEUE * max(self.core.scenario.n_robots, 16)  # a wildcard queue, for every robot's
         if self.options.settings.share_rate and len(graph) < self.core.scenario.n_robots - 1:
-            subs = [(session.declare_subscriber(keys.state(j), ring(STATE_QUEUE)), "state") for j in sorted(graph)]
-            subs.append((session.declare_subscriber(keys.wildcard("share"), ring(room), allowed_origin=remote),
-                         "share"))
+            subs = [(self._subscribe(session, "state", keys.state(j), STATE_QUEUE), "state") for j in sorted(graph)]
+            subs.append((self._subscribe(session, "state", keys.wildcard("share"), room, remote), "share"))
         else:
-            subs = [(session.declare_subscriber(keys.wildcard("state"), ring(room), allowed_origin=remote), "state")]
+            subs = [(self._subscribe(session, "state", keys.wildcard("state"), room, remote), "state")]
         self._states = (graph, [sub for sub, _ in subs])
         self.queues = [(self._poses, "pose", RobotPose), *((sub, kind, AgentState) for sub, kind in subs)]
+
+    def _subscribe(self, session: zenoh.Session, link: str, key: str, room: int,
+                   origin: zenoh.Locality | None = None) -> Any:
+        """A receive queue on ``key``: Zenoh's ring channel, or an impaired inbox when ``link`` is impaired."""
+        if self.options.impairment.on(link):
+            return ImpairedInbox(session, key, self.links[link], self.clock, origin)
+        kwargs = {} if origin is None else {"allowed_origin": origin}
+        return session.declare_subscriber(key, zenoh.handlers.RingChannel(room), **kwargs)
 
     def _loop(self, session: zenoh.Session, bus: can.BusABC, pubs: tuple[zenoh.Publisher, zenoh.Publisher],
               diag_pub: zenoh.Publisher, drive: DriveConfig) -> None:

@@ -215,7 +215,8 @@ def _agent_counts(own: dict[str, Any] | None, recorder: Recorder, rid: int) -> d
         return {**recorder.agent_counts(rid), "source": "diagnostics"}
     return {"missed_ticks": own["missed"], "ticks": own["ticks"], "dropped_messages": sum(own["dropped"].values()),
             "dropped": own["dropped"], "states_sent": own["states_sent"], "stalls": len(own["stalls"]),
-            "received": own.get("received"), "scheduling": own.get("scheduling"), "source": "exit summary"}
+            "received": own.get("received"), "scheduling": own.get("scheduling"), "ages": own.get("ages"),
+            "impairment": own.get("impairment"), "source": "exit summary"}
 
 
 def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: Capture,
@@ -244,6 +245,7 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
         "events": sup.events,
         "interrupted": plan.options.stop.is_set(),
         "zenoh": {"router": plan.endpoint, "swarm": plan.swarm},
+        "impairment": plan.options.impair,
         "can": {"interface": "zswarm_udp", "channel": plan.can_channel},
         "recording": capture.summary(),
         "cost": cpu.report(sup.cost_first, sup.cost_last, sup.memories),

@@ -62,6 +62,7 @@ class LaunchOptions:
     router_port: int | None = None  # the embedded router's port on 127.0.0.1 (None: a free one)
     recorder_loss: float = 0.0  # share of what the recorder receives that it drops (seeded): an impaired view
     # SCHED_FIFO priorities when permitted (zswarm.runtime.priority); 0: normal scheduling
+    impair: list[str] = field(default_factory=list)  # the agents' link impairment specs (zswarm.agent.impairment)
     world_realtime: int = WORLD_REALTIME  # the world process
     agent_realtime: int = AGENT_REALTIME  # each agent's loop thread
     stop: threading.Event = field(default_factory=threading.Event)
@@ -141,4 +142,5 @@ class LaunchPlan:
         role = f"agent{robot_id}"
         return self.place(role, zswarm_command("agent", "--id", str(robot_id), str(self.scenario_file),
                                                "--realtime", str(self.options.agent_realtime),
+                                               *(x for spec in self.options.impair for x in ("--impair", spec)),
                                                *self._client_args(role), *self.options.agent_args))

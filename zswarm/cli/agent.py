@@ -42,6 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from zswarm.agent.core import AgentSettings
+    from zswarm.agent.impairment import for_robot
     from zswarm.agent.neighbours import NeighbourPolicy
     from zswarm.agent.process import AgentOptions, AgentProcess
     from zswarm.cli.options import setup_logging, stop_on_signals
@@ -55,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
                              tick_phase=args.tick_phase, tick_offset=args.tick_offset,
                              policy=NeighbourPolicy(stale_after=args.stale_after, horizon=args.horizon))
     options = AgentOptions(robot_id=args.id, swarm=args.swarm, start_epoch=args.start_epoch, settings=settings,
-                           duration=args.duration, realtime=args.realtime, stop=stop_on_signals())
+                           duration=args.duration, realtime=args.realtime,
+                           impairment=for_robot(args.impair or [], args.id), stop=stop_on_signals())
     agent = AgentProcess(load_scenario(args.scenario), options, can_config(args), zenoh_settings(args))
     code = agent.run()
     print(json.dumps(agent.summary()), flush=True)  # the launcher reads the agent's own counts from this line

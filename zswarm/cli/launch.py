@@ -41,6 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from zswarm.agent.impairment import check_specs
     from zswarm.cli.options import setup_logging, stop_on_signals
     from zswarm.deploy.launcher import launch
     from zswarm.deploy.plan import Fault, LaunchOptions
@@ -59,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
                             agent_args=["--alpha-dot", args.alpha_dot, "--rate", str(args.rate),
                                         "--share-rate", str(args.share_rate),
                                         "--tick-phase", args.tick_phase, "--tick-offset", str(args.tick_offset)],
+                            impair=check_specs(args.impair or [], scenario.n_robots),
                             progress=not args.quiet, record=args.record, view=args.view, netns=args.netns,
                             live_port=args.live, recorder_loss=args.recorder_loss, stop=stop_on_signals())
     summary = launch(scenario, options)

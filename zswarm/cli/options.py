@@ -61,6 +61,9 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--share-rate", type=float, default=10.0,
                        help="Hz at which every agent hears an agent's state for S; graph neighbours get every tick's "
                             "(default 10; 0: every state to every agent, as many deliveries as N(N-1) per tick)")
+    group.add_argument("--impair", action="append", default=None, metavar="SPEC",
+                       help="impair the agents' links for an experiment, e.g. 'delay=100ms,jitter=20ms,loss=0.1' "
+                            "or '2:outage=0.5s@8s' (robot 2 only); repeatable, applied in order (docs/experiments.md)")
     group.add_argument("--tick-offset", type=float, default=0.003,
                        help="s after the mission instants k/rate (the world's pose instants) at which the agents "
                             "tick, so the pose of that instant is in hand (default 0.003)")
