@@ -1,0 +1,76 @@
+"""``zswarm experiment``: specs read strictly, cells judged from the truth, a stopped sweep resumed."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import pytest
+
+from zswarm.experiments.report import margins
+from zswarm.experiments.spec import ExperimentError, load_spec
+from zswarm.experiments.sweep import run_sweep
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _spec(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "spec.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("body,named", [
+    ("[grid]\ndelay = ['-5ms']", "delay='-5ms'"),
+    ("[grid]\nloss = [1.5]", "loss='1.5'"),
+    ("[grid]\nlag = ['5ms']", "unknown key grid.lag"),
+    ("[experiment]\nseeds = []", "experiment.seeds must be a non-empty list"),
+    ("[experiment]\nduration = 5", "experiment.duration must be >= 12 s"),
+    ("[sweep]\nx = 1", "unknown key sweep"),
+    ("[grid]\nrate = [0]", "grid.rate 0"),
+    ("[grid\n", "not TOML"),
+])
+def test_a_bad_spec_is_refused_with_the_key_it_names(tmp_path, body: str, named: str) -> None:
+    with pytest.raises(ExperimentError, match=named.replace("[", r"\[").replace("(", r"\(")):
+        load_spec(_spec(tmp_path, body))
+
+
+def test_the_shipped_sweep_reads_and_covers_what_it_promises() -> None:
+    spec = load_spec(REPO / "experiments" / "delay-loss.toml")
+    delays = sorted({c.delay for c in spec.cells()}, key=lambda d: float(d.removesuffix("ms")))
+    assert delays[0] == "0ms" and delays[-1] == "500ms" and {"50ms", "75ms"} <= set(delays)
+    steps = [float(b.removesuffix("ms")) - float(a.removesuffix("ms")) for a, b in itertools.pairwise(delays)]
+    assert max(steps) <= 100
+    assert {c.loss for c in spec.cells()} == {0.0, 0.1, 0.5} and len(spec.seeds) >= 2
+    assert {c.jitter for c in spec.cells()} == {"0ms", "30ms"} and any(c.outage for c in spec.cells())
+
+
+def test_margins_stop_at_the_first_delay_a_seed_failed() -> None:
+    base = {"scenario": "s", "jitter": "0ms", "loss": 0.0, "burst": 0.0, "outage": "", "rate": 50.0, "links": "x"}
+    rows = [{**base, "delay": d, "seed": s, "verdict": v} for d, s, v in [
+        ("0ms", 1, "converged"), ("0ms", 2, "converged"), ("50ms", 1, "converged"), ("50ms", 2, "disturbed"),
+        ("75ms", 1, "converged"), ("75ms", 2, "not converged"), ("100ms", 1, "converged"), ("100ms", 2, "converged")]]
+    (m,) = margins(rows)
+    assert m["margin"] == 0.0 and m["first_failed"] == 0.075 and m["disturbed"] == 1  # 50 ms: one seed unjudged
+
+
+def test_a_short_sweep_judges_from_the_truth_and_a_stopped_one_resumes(tmp_path) -> None:
+    spec = load_spec(_spec(tmp_path, "[experiment]\nname = 'short'\nduration = 15.0\nseeds = [1]\n"
+                                     "[grid]\ndelay = ['0ms', '150ms']\n"))
+    out = tmp_path / "sweep"
+    rows = {r["delay"]: r for r in run_sweep(spec, out, progress=False)}
+    assert rows["0ms"]["verdict"] == "converged" and rows["0ms"]["contacts"] == 0
+    assert rows["150ms"]["verdict"] in ("not converged", "contact")  # the judge can fail
+    # the impairment landed: a state crosses two links of 150 ms, and is taken at the next 20 ms tick
+    assert 0.300 <= rows["150ms"]["mean_state_age"] <= 0.300 + 0.020 + 0.015
+    assert rows["0ms"]["mean_state_age"] <= 0.020 + 0.015
+    assert (out / "results.csv").read_text().count("\n") == 3 and (out / "report.md").exists()
+    # stopped while running the second cell: its cell.json was never written; the first is not run again
+    cells = {c.delay: out / "cells" / c.name for c in spec.cells()}
+    first = (cells["0ms"] / "summary.json").stat().st_mtime_ns
+    (cells["150ms"] / "cell.json").unlink()
+    again = {r["delay"]: r for r in run_sweep(spec, out, progress=False)}
+    assert (cells["0ms"] / "summary.json").stat().st_mtime_ns == first
+    assert again["0ms"] == rows["0ms"] and json.loads((cells["150ms"] / "cell.json").read_text())["verdict"] in (
+        "not converged", "contact")

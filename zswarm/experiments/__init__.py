@@ -1,0 +1,1 @@
+"""Latency/dropout sweeps: specs, the serial runner, reports."""

@@ -1,0 +1,117 @@
+"""``zswarm experiment SPEC.toml``: run a spec's cells one after another, each a full launch; resumable.
+
+Each cell is a ``zswarm launch`` of its scenario with its impairment on every agent (``--impair``),
+in ``OUT/cells/<name>/``, judged from the world's ground truth with the end-to-end tests' rules
+(:func:`zswarm.analysis.disturbances.judge`: the formation error over the last 10 s outside the machine's
+own disturbances, which are reported, never hidden). A finished cell leaves ``cell.json``; a sweep started
+again skips those and runs the rest. ``results.csv`` and ``report.md`` (with figures, when matplotlib is
+installed) are written after every cell from every ``cell.json`` there is.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from zswarm.experiments.spec import Cell, ExperimentSpec
+
+BOUND = 0.05  # m: converged means the shape error stays under this over the last JUDGED seconds, no contact
+JUDGED = 10.0  # s
+COLUMNS = ("cell", "scenario", "delay", "jitter", "loss", "burst", "outage", "rate", "links", "seed", "verdict",
+           "max_error", "final_error", "min_distance", "contacts", "settle_time", "failsafe_fraction",
+           "undisturbed_time", "disturbances", "mean_state_age", "max_state_age", "lost_messages", "wall_s")
+
+
+def judge_cell(cell: Cell, summary: dict[str, Any], out: Path, duration: float) -> dict[str, Any]:
+    """One cell's row: converged (under the bound over the last 10 s, zero contacts), not converged, or too
+    disturbed by the machine to judge."""
+    from zswarm.analysis.disturbances import judge
+
+    t, e = np.loadtxt(out / "formation_error.csv", delimiter=",", skiprows=1, unpack=True)
+    j = judge(t, e, summary["disturbances"], after=t[-1] - JUDGED, bound=BOUND)
+    contacts = len(summary["contacts"])
+    if contacts:
+        verdict = "contact"
+    elif j.undisturbed_time < 1.0:
+        verdict = "disturbed"
+    else:
+        verdict = "converged" if j.max_error < BOUND else "not converged"
+    agents = summary["agents"].values()
+    failsafe = sum(r["to"] - r["from"] for r in summary["reactions"] if "fail-safe" in r["what"])
+    ages = [v for a in agents for v in (a.get("ages") or {}).values()]
+    lost = sum(link["lost"] + link["outage_lost"] for a in agents if a.get("impairment")
+               for link in a["impairment"]["links"].values())
+    return {
+        "cell": cell.name, "scenario": cell.scenario, "delay": cell.delay, "jitter": cell.jitter, "loss": cell.loss,
+        "burst": cell.burst, "outage": cell.outage, "rate": cell.rate, "links": cell.links, "seed": cell.seed,
+        "verdict": verdict, "max_error": j.max_error, "final_error": float(e[-1]),
+        "min_distance": summary["min_distance"], "contacts": contacts, "settle_time": summary["settle_time"],
+        "failsafe_fraction": failsafe / max(len(summary["agents"]) * duration, 1e-9),
+        "undisturbed_time": j.undisturbed_time, "disturbances": len(summary["disturbances"]),
+        "mean_state_age": float(np.average([a["mean"] for a in ages], weights=[a["n"] for a in ages]))
+        if ages else math.nan,
+        "max_state_age": max((a["max"] for a in ages), default=math.nan), "lost_messages": lost,
+    }
+
+
+def run_cell(cell: Cell, spec: ExperimentSpec, folder: Path) -> dict[str, Any]:
+    from zswarm.deploy.launcher import launch
+    from zswarm.deploy.plan import LaunchOptions
+    from zswarm.scenarios.loader import load_scenario
+
+    start = time.monotonic()
+    summary = launch(load_scenario(cell.scenario),
+                     LaunchOptions(out=folder, duration=spec.duration, progress=False, reference=False,
+                                   impair=[cell.impairment()], agent_args=["--rate", str(cell.rate)]))
+    row = {**judge_cell(cell, summary, folder, spec.duration), "wall_s": time.monotonic() - start}
+    (folder / "cell.json").write_text(json.dumps(row, indent=1) + "\n", encoding="utf-8")
+    return row
+
+
+def finished(folder: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads((folder / "cell.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def run_sweep(spec: ExperimentSpec, out: Path, progress: bool = True) -> list[dict[str, Any]]:
+    """Every cell not yet finished in ``out``, serially (a cell is a whole swarm on this machine's cores)."""
+    from tqdm import tqdm
+
+    from zswarm.experiments.report import write_report
+
+    cells = spec.cells()
+    (out / "cells").mkdir(parents=True, exist_ok=True)
+    (out / "spec.toml").write_text(spec.source.read_text(encoding="utf-8"), encoding="utf-8")
+    rows: dict[str, dict[str, Any]] = {}
+    todo = []
+    for cell in cells:
+        done = finished(out / "cells" / cell.name)
+        if done is not None:
+            rows[cell.name] = done
+        else:
+            todo.append(cell)
+    with tqdm(total=len(cells), initial=len(rows), unit="cell", desc=spec.name, disable=not progress) as bar:
+        for cell in todo:
+            bar.set_postfix_str(cell.name)
+            rows[cell.name] = run_cell(cell, spec, out / "cells" / cell.name)
+            write_report(spec, out, [rows[c.name] for c in cells if c.name in rows])
+            bar.update(1)
+    ordered = [rows[c.name] for c in cells]
+    write_report(spec, out, ordered)
+    return ordered
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    with path.open("w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k) for k in COLUMNS})
