@@ -17,6 +17,7 @@ The base classes live here; each adapter defines its own next to the code that r
     +-- NetnsError(ZswarmError, OSError)            (deploy/netns.py) the namespace topology
     +-- LiveViewError(ZswarmError, OSError)         (zswarm/recording/foxglove.py) the Foxglove live WebSocket
     +-- MissingExtraError(ZswarmError, ImportError) (zswarm/extras.py) a command needs an extra not installed
+    +-- ExperimentError(ZswarmError, ValueError)    (zswarm/experiments/spec.py) an experiment spec
 
     ConditionWarning(UserWarning)                   (agent/law/conditions.py) a violation run anyway
 
