@@ -12,7 +12,7 @@ and low-pass filtered (time constant ``alpha_filter``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -20,7 +20,7 @@ from zswarm.agent.law.command import UnicycleCommand, unicycle_command, wrap
 from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
-from zswarm.agent.modes import ALPHA_DOT_MODES, TICK_PHASES
+from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, TICK_PHASES
 from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable, Standing, View
 from zswarm.agent.plausibility import Limits
 from zswarm.errors import ScenarioError
@@ -47,6 +47,7 @@ class AgentSettings:
     # s after the mission instants k / rate at which the (aligned) ticks fall: the world publishes the poses of
     # those very instants (100 Hz), so a tick a little after them has the pose of its own instant in hand
     tick_offset: float = 0.003
+    compensation: str = "linear"  # how stale messages are carried to the tick (zswarm.agent.modes)
 
     def __post_init__(self) -> None:
         if not self.join_timeout >= 0.0:
@@ -57,6 +58,8 @@ class AgentSettings:
             raise ValueError(f"alpha_dot must be one of {ALPHA_DOT_MODES}, got {self.alpha_dot!r}")
         if not 0.0 <= self.tick_offset < 1.0 / self.rate:
             raise ValueError(f"tick_offset must be in [0, 1/rate = {1.0 / self.rate:g}) s, got {self.tick_offset!r}")
+        if self.compensation not in COMPENSATIONS:
+            raise ValueError(f"compensation must be one of {COMPENSATIONS}, got {self.compensation!r}")
         if self.tick_phase not in TICK_PHASES:
             raise ValueError(f"tick_phase must be one of {TICK_PHASES}, got {self.tick_phase!r}")
 
@@ -86,7 +89,8 @@ class AgentCore:
         self.id, self.settings = robot_id, settings
         self.scenario = scenario
         self.limits = Limits.of(scenario) if settings.plausibility else None
-        self.table = NeighbourTable(robot_id, scenario.n_robots, settings.policy, self.limits)
+        policy = replace(settings.policy, predict=settings.compensation != "none")
+        self.table = NeighbourTable(robot_id, scenario.n_robots, policy, self.limits)
         self.pose: RobotPose | None = None
         self.seq = 0
         self._alpha_prev: tuple[float, float] | None = None
@@ -214,7 +218,7 @@ class AgentCore:
         """This robot's position, heading and velocity predicted from its last pose to ``now`` (16)."""
         p = self.pose
         assert p is not None
-        age = max(now - p.stamp, 0.0)
+        age = max(now - p.stamp, 0.0) if self.settings.compensation != "none" else 0.0
         theta = p.theta + p.r * age
         mid = p.theta + 0.5 * p.r * age
         q_i = np.array([p.x, p.y]) + p.v * age * np.array([math.cos(mid), math.sin(mid)])

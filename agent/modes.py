@@ -12,3 +12,8 @@ aligned (every state then crosses the router alone, none batched with another) a
 
 ALPHA_DOT_MODES = ("analytic", "numerical")
 TICK_PHASES = ("aligned", "spread")
+
+# latency compensation: ``linear`` (default) predicts each neighbour's state forward by its shared velocity
+# and |O_j|^2 rate over its age, and the robot's own pose along its arc over the pose's age; ``none`` uses
+# every message as it is (the paper's law fed stale values)
+COMPENSATIONS = ("linear", "none")

@@ -42,6 +42,7 @@ class Standing(Enum):
 class NeighbourPolicy:
     stale_after: float = 0.1  # s
     horizon: float = 0.5  # s
+    predict: bool = True  # states forward over their age (False: used as received; --compensation none)
 
 
 @dataclass
@@ -128,7 +129,7 @@ class NeighbourTable:
                 if formation_ids is None or rid in formation_ids:
                     obstacles.append((s.x, s.y))
                 continue
-            age = raw if raw > 0.0 else 0.0  # a stamp ahead of our clock is not predicted backwards
+            age = raw if raw > 0.0 and policy.predict else 0.0  # (a stamp ahead is not predicted backwards)
             ids.append(rid)
             pos.append((s.x + s.vx * age, s.y + s.vy * age))
             vel.append((s.vx, s.vy))

@@ -191,3 +191,22 @@ def test_after_the_join_timeout_an_agent_drives_without_the_robots_it_never_hear
 def test_settings_name_a_bad_alpha_dot_mode() -> None:
     with pytest.raises(ValueError, match="alpha_dot must be one of"):
         AgentSettings(alpha_dot="bogus")
+
+
+def test_without_compensation_messages_are_used_as_they_are() -> None:
+    s = load_scenario("paper-unicycle")
+    views = {}
+    for comp in ("linear", "none"):
+        core = AgentCore(s, 1, AgentSettings(compensation=comp, join_timeout=0.0))
+        core.on_pose(RobotPose(1, 1, 1.0, 0.0, 0.0, 0.0, 0.5, 0.0))  # 0.5 m/s along x, 60 ms before the tick
+        core.on_state(AgentState(2, 1, 1.0, 1.0, 0.0, 0.0, 0.0, 0.4, 0.25, 0.1, s.schedule.eta_at(s.eta0, s.gamma,
+                                                                                                  1.0)[0]))
+        out = core.tick(1.06)
+        views[comp] = out
+    linear, none = views["linear"], views["none"]
+    np.testing.assert_allclose(linear.view.positions[0], [1.0, 0.4 * 0.06], atol=1e-12)  # forward by its velocity
+    np.testing.assert_allclose(none.view.positions[0], [1.0, 0.0], atol=1e-12)  # as received
+    assert linear.view.s_terms[0] == pytest.approx(0.25 + 0.1 * 0.06) and none.view.s_terms[0] == 0.25
+    assert linear.state.x == pytest.approx(0.5 * 0.06) and none.state.x == 0.0  # the own pose likewise
+    with pytest.raises(ValueError, match="compensation"):
+        AgentSettings(compensation="psychic")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from zswarm.agent.modes import COMPENSATIONS
 from zswarm.experiments.report import margins
 from zswarm.experiments.spec import ExperimentError, load_spec
 from zswarm.experiments.sweep import run_sweep
@@ -30,6 +31,7 @@ def _spec(tmp_path: Path, text: str) -> Path:
     ("[sweep]\nx = 1", "unknown key sweep"),
     ("[grid]\nrate = [0]", "grid.rate 0"),
     ("[grid\n", "not TOML"),
+    ("[grid]\ncompensation = ['magic']", "grid.compensation 'magic'"),
 ])
 def test_a_bad_spec_is_refused_with_the_key_it_names(tmp_path, body: str, named: str) -> None:
     with pytest.raises(ExperimentError, match=named.replace("[", r"\[").replace("(", r"\(")):
@@ -44,10 +46,12 @@ def test_the_shipped_sweep_reads_and_covers_what_it_promises() -> None:
     assert max(steps) <= 100
     assert {c.loss for c in spec.cells()} == {0.0, 0.1, 0.5} and len(spec.seeds) >= 2
     assert {c.jitter for c in spec.cells()} == {"0ms", "30ms"} and any(c.outage for c in spec.cells())
+    assert {c.compensation for c in spec.cells()} == set(COMPENSATIONS)  # every mode, side by side
 
 
 def test_margins_stop_at_the_first_delay_a_seed_failed() -> None:
-    base = {"scenario": "s", "jitter": "0ms", "loss": 0.0, "burst": 0.0, "outage": "", "rate": 50.0, "links": "x"}
+    base = {"scenario": "s", "jitter": "0ms", "loss": 0.0, "burst": 0.0, "outage": "", "rate": 50.0, "links": "x",
+            "compensation": "linear"}
     rows = [{**base, "delay": d, "seed": s, "verdict": v} for d, s, v in [
         ("0ms", 1, "converged"), ("0ms", 2, "converged"), ("50ms", 1, "converged"), ("50ms", 2, "disturbed"),
         ("75ms", 1, "converged"), ("75ms", 2, "not converged"), ("100ms", 1, "converged"), ("100ms", 2, "converged")]]

@@ -30,6 +30,7 @@ def run(args: argparse.Namespace) -> int:
           f"{sum(r['contacts'] > 0 for r in rows)} with contacts; {out}/report.md, {out}/results.csv")
     for m in margins(rows):
         upto = "none of its delays" if m["margin"] is None else f"{1e3 * m['margin']:g} ms"
-        print(f"  {m['scenario']}, loss {m['loss']:g}, jitter {m['jitter']}, outage {m['outage'] or '-'}: "
+        print(f"  {m['scenario']}, {m['compensation']}, loss {m['loss']:g}, jitter {m['jitter']}, "
+              f"outage {m['outage'] or '-'}: "
               f"converges up to {upto}")
     return 0

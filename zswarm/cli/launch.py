@@ -59,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
     options = LaunchOptions(out=args.out, duration=args.duration, agents=agents, swarm=args.swarm, faults=faults,
                             agent_args=["--alpha-dot", args.alpha_dot, "--rate", str(args.rate),
                                         "--share-rate", str(args.share_rate),
-                                        "--tick-phase", args.tick_phase, "--tick-offset", str(args.tick_offset)],
+                                        "--tick-phase", args.tick_phase, "--tick-offset", str(args.tick_offset),
+                                        "--compensation", args.compensation],
                             impair=check_specs(args.impair or [], scenario.n_robots),
                             progress=not args.quiet, record=args.record, view=args.view, netns=args.netns,
                             live_port=args.live, recorder_loss=args.recorder_loss, stop=stop_on_signals())

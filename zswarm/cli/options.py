@@ -52,7 +52,7 @@ def add_can_arguments(parser: argparse.ArgumentParser) -> None:
 def add_control_arguments(parser: argparse.ArgumentParser) -> None:
     """The agents' control rate, share rate, tick timing and alpha_dot choice (``zswarm agent``; ``zswarm
     launch`` passes them on)."""
-    from zswarm.agent.modes import ALPHA_DOT_MODES, TICK_PHASES
+    from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, TICK_PHASES
 
     group = parser.add_argument_group("control")
     group.add_argument("--rate", type=float, default=50.0, help="agents' control rate in Hz (default 50)")
@@ -61,6 +61,9 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--share-rate", type=float, default=10.0,
                        help="Hz at which every agent hears an agent's state for S; graph neighbours get every tick's "
                             "(default 10; 0: every state to every agent, as many deliveries as N(N-1) per tick)")
+    group.add_argument("--compensation", choices=COMPENSATIONS, default=COMPENSATIONS[0],
+                       help="linear (default): neighbours' states and the own pose predicted over their age; "
+                            "none: every message used as it is")
     group.add_argument("--impair", action="append", default=None, metavar="SPEC",
                        help="impair the agents' links for an experiment, e.g. 'delay=100ms,jitter=20ms,loss=0.1' "
                             "or '2:outage=0.5s@8s' (robot 2 only); repeatable, applied in order (docs/experiments.md)")

@@ -10,7 +10,7 @@ from typing import Any
 from zswarm.agent.impairment import parse_duration
 from zswarm.experiments.spec import ExperimentSpec
 
-GROUP = ("scenario", "jitter", "loss", "burst", "outage", "rate", "links")
+GROUP = ("scenario", "jitter", "loss", "burst", "outage", "rate", "links", "compensation")
 
 
 def _delay(row: dict[str, Any]) -> float:
@@ -88,14 +88,14 @@ def _figures(out: Path, rows: list[dict[str, Any]]) -> list[Path]:
         fig, ax = plt.subplots(figsize=(6, 3.6))
         series: dict[tuple, dict[float, list[float]]] = defaultdict(lambda: defaultdict(list))
         for r in rows:
-            series[(r["loss"], r["jitter"], r["outage"])][_delay(r)].append(float(r[key]))
-        for (loss, jitter, outage), pts in sorted(series.items(), key=lambda kv: str(kv[0])):
+            series[(r["loss"], r["jitter"], r["outage"], r["compensation"])][_delay(r)].append(float(r[key]))
+        for (loss, jitter, outage, comp), pts in sorted(series.items(), key=lambda kv: str(kv[0])):
             d = sorted(pts)
             mean = [float(np.mean(pts[x])) for x in d]
             span = [[m - min(pts[x]) for m, x in zip(mean, d, strict=True)],
                     [max(pts[x]) - m for m, x in zip(mean, d, strict=True)]]
             ax.errorbar([1e3 * x for x in d], mean, yerr=span, marker="o", ms=3, capsize=2,
-                        label=f"loss {loss:g}, jitter {jitter}" + (f", outage {outage}" if outage else ""))
+                        label=f"{comp}, loss {loss:g}, jitter {jitter}" + (f", outage {outage}" if outage else ""))
         if key == "max_error":
             ax.axhline(0.05, color="r", lw=0.8, label="converged below")
         if log:

@@ -16,6 +16,7 @@
     outage = ["", "0.3s@3s/3s"]  # "": none
     rate = [50.0]              # the agents' control rate (Hz)
     links = ["pose+state+out"]
+    compensation = ["none", "linear"]  # the agents' latency compensation
 
 Values are checked when the spec is read (an impossible one -- a negative delay, a loss outside
 [0, 1] -- names its key and its value); unknown keys are refused.
@@ -30,11 +31,13 @@ from pathlib import Path
 from typing import Any
 
 from zswarm.agent.impairment import ImpairmentError, parse_items
+from zswarm.agent.modes import COMPENSATIONS
 from zswarm.errors import ZswarmError
 
-GRID_KEYS = ("delay", "jitter", "loss", "burst", "outage", "rate", "links")
+GRID_KEYS = ("delay", "jitter", "loss", "burst", "outage", "rate", "links", "compensation")
 GRID_DEFAULTS: dict[str, list[Any]] = {"delay": ["0ms"], "jitter": ["0ms"], "loss": [0.0], "burst": [0],
-                                       "outage": [""], "rate": [50.0], "links": ["pose+state+out"]}
+                                       "outage": [""], "rate": [50.0], "links": ["pose+state+out"],
+                                       "compensation": ["linear"]}
 EXPERIMENT_KEYS = ("name", "scenarios", "duration", "seeds")
 
 
@@ -52,6 +55,7 @@ class Cell:
     outage: str
     rate: float
     links: str
+    compensation: str
     seed: int
 
     @property
@@ -60,7 +64,7 @@ class Cell:
         parts = [self.scenario, f"d{self.delay}", f"j{self.jitter}", f"l{self.loss:g}"]
         parts += [f"b{self.burst:g}"] if self.burst else []
         parts += [f"o{self.outage.replace('@', 'at').replace('/', 'every')}"] if self.outage else []
-        parts += [f"r{self.rate:g}", self.links.replace("+", "-"), f"s{self.seed}"]
+        parts += [f"r{self.rate:g}", self.links.replace("+", "-"), f"c{self.compensation}", f"s{self.seed}"]
         return "_".join(parts)
 
     def impairment(self) -> str:
@@ -83,10 +87,10 @@ class ExperimentSpec:
 
     def cells(self) -> list[Cell]:
         g = self.grid
-        return [Cell(sc, str(d), str(j), float(lo), float(b), str(o), float(r), str(lk), int(seed))
-                for sc, d, j, lo, b, o, r, lk, seed in itertools.product(
+        return [Cell(sc, str(d), str(j), float(lo), float(b), str(o), float(r), str(lk), str(c), int(seed))
+                for sc, d, j, lo, b, o, r, lk, c, seed in itertools.product(
                     self.scenarios, g["delay"], g["jitter"], g["loss"], g["burst"], g["outage"], g["rate"],
-                    g["links"], self.seeds)]
+                    g["links"], g["compensation"], self.seeds)]
 
 
 def _list(path: Path, key: str, value: Any) -> list[Any]:
@@ -122,6 +126,9 @@ def load_spec(path: Path) -> ExperimentSpec:
     for r in grid["rate"]:
         if not isinstance(r, int | float) or not 1.0 <= r <= 500.0:
             raise ExperimentError(f"{path}: grid.rate {r!r} must be a rate in Hz in [1, 500]")
+    for c in grid["compensation"]:
+        if c not in COMPENSATIONS:
+            raise ExperimentError(f"{path}: grid.compensation {c!r} must be one of {', '.join(COMPENSATIONS)}")
     spec = ExperimentSpec(str(exp.get("name", path.stem)), scenarios, float(duration), seeds, grid, path)
     for cell in spec.cells():  # every impairment read as the agents will read it
         try:

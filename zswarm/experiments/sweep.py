@@ -23,7 +23,8 @@ from zswarm.experiments.spec import Cell, ExperimentSpec
 
 BOUND = 0.05  # m: converged means the shape error stays under this over the last JUDGED seconds, no contact
 JUDGED = 10.0  # s
-COLUMNS = ("cell", "scenario", "delay", "jitter", "loss", "burst", "outage", "rate", "links", "seed", "verdict",
+COLUMNS = ("cell", "scenario", "delay", "jitter", "loss", "burst", "outage", "rate", "links", "compensation", "seed",
+           "verdict",
            "max_error", "final_error", "min_distance", "contacts", "settle_time", "failsafe_fraction",
            "undisturbed_time", "disturbances", "mean_state_age", "max_state_age", "lost_messages", "wall_s")
 
@@ -49,7 +50,8 @@ def judge_cell(cell: Cell, summary: dict[str, Any], out: Path, duration: float) 
                for link in a["impairment"]["links"].values())
     return {
         "cell": cell.name, "scenario": cell.scenario, "delay": cell.delay, "jitter": cell.jitter, "loss": cell.loss,
-        "burst": cell.burst, "outage": cell.outage, "rate": cell.rate, "links": cell.links, "seed": cell.seed,
+        "burst": cell.burst, "outage": cell.outage, "rate": cell.rate, "links": cell.links,
+        "compensation": cell.compensation, "seed": cell.seed,
         "verdict": verdict, "max_error": j.max_error, "final_error": float(e[-1]),
         "min_distance": summary["min_distance"], "contacts": contacts, "settle_time": summary["settle_time"],
         "failsafe_fraction": failsafe / max(len(summary["agents"]) * duration, 1e-9),
@@ -68,7 +70,8 @@ def run_cell(cell: Cell, spec: ExperimentSpec, folder: Path) -> dict[str, Any]:
     start = time.monotonic()
     summary = launch(load_scenario(cell.scenario),
                      LaunchOptions(out=folder, duration=spec.duration, progress=False, reference=False,
-                                   impair=[cell.impairment()], agent_args=["--rate", str(cell.rate)]))
+                                   impair=[cell.impairment()],
+                                   agent_args=["--rate", str(cell.rate), "--compensation", cell.compensation]))
     row = {**judge_cell(cell, summary, folder, spec.duration), "wall_s": time.monotonic() - start}
     (folder / "cell.json").write_text(json.dumps(row, indent=1) + "\n", encoding="utf-8")
     return row
