@@ -22,6 +22,7 @@ from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
 from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, TICK_PHASES
 from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable, Standing, View
+from zswarm.agent.odometry import Odometry
 from zswarm.agent.plausibility import Limits
 from zswarm.errors import ScenarioError
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose, next_seq
@@ -48,6 +49,9 @@ class AgentSettings:
     # those very instants (100 Hz), so a tick a little after them has the pose of its own instant in hand
     tick_offset: float = 0.003
     compensation: str = "linear"  # how stale messages are carried to the tick (zswarm.agent.modes)
+    # pose timeout and neighbour horizon counted beyond each link's smallest age seen (its latency floor), so a
+    # slow link is not taken for a dead one; without a collision guard this lets the law run into contacts
+    adaptive_timeouts: bool = False
 
     def __post_init__(self) -> None:
         if not self.join_timeout >= 0.0:
@@ -89,7 +93,11 @@ class AgentCore:
         self.id, self.settings = robot_id, settings
         self.scenario = scenario
         self.limits = Limits.of(scenario) if settings.plausibility else None
-        policy = replace(settings.policy, predict=settings.compensation != "none")
+        predict = settings.compensation == "predict"
+        policy = replace(settings.policy, predict=settings.compensation != "none", arcs=predict,
+                         adaptive=settings.adaptive_timeouts)
+        self.odometry = Odometry(scenario.robot.drive) if predict else None
+        self._pose_floor = math.inf  # the smallest own pose age seen at a tick: the link's latency floor
         self.table = NeighbourTable(robot_id, scenario.n_robots, policy, self.limits)
         self.pose: RobotPose | None = None
         self.seq = 0
@@ -128,6 +136,11 @@ class AgentCore:
         self.pose = pose
         return None
 
+    def on_encoder(self, node_id: int, t: float, motor_rev_s: float) -> None:
+        """An axis's speed estimate (rev/s at the motor, mission time ``t``): odometry, for ``predict``."""
+        if self.odometry is not None:
+            self.odometry.on_encoder(node_id, t, motor_rev_s)
+
     def on_state(self, state: AgentState, now: float | None = None) -> str | None:
         """Take a neighbour's state if it is newer and plausible; why it was refused, or None."""
         return self.table.update(state, now)
@@ -152,7 +165,11 @@ class AgentCore:
         if self.pose is None:
             return self.stopped(now, "no pose of its own yet")
         age = now - self.pose.stamp
-        if age > self.settings.pose_timeout:
+        timeout = self.settings.pose_timeout
+        if self.settings.adaptive_timeouts:  # the timeout follows the link's measured latency floor
+            self._pose_floor = min(self._pose_floor, max(age, 0.0))
+            timeout += self._pose_floor
+        if age > timeout:
             return self.stopped(now, f"no pose of its own for {age:.2f} s")
         q_i, theta, vel_i = self._own_motion(now)
         view = self.table.view(now, self._graph)
@@ -218,6 +235,9 @@ class AgentCore:
         """This robot's position, heading and velocity predicted from its last pose to ``now`` (16)."""
         p = self.pose
         assert p is not None
+        if self.odometry is not None and self.odometry.covers(p.stamp) and now > p.stamp:
+            x, y, theta, v, _ = self.odometry.advance(p.x, p.y, p.theta, p.stamp, now)  # the fix carried forward
+            return np.array([x, y]), theta, v * np.array([math.cos(theta), math.sin(theta)])
         age = max(now - p.stamp, 0.0) if self.settings.compensation != "none" else 0.0
         theta = p.theta + p.r * age
         mid = p.theta + 0.5 * p.r * age

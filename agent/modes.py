@@ -15,5 +15,7 @@ TICK_PHASES = ("aligned", "spread")
 
 # latency compensation: ``linear`` (default) predicts each neighbour's state forward by its shared velocity
 # and |O_j|^2 rate over its age, and the robot's own pose along its arc over the pose's age; ``none`` uses
-# every message as it is (the paper's law fed stale values)
-COMPENSATIONS = ("linear", "none")
+# every message as it is (the paper's law fed stale values); ``predict`` carries the own pose forward by
+# wheel odometry (the axes' encoder estimates on the local bus), each neighbour along its arc (its turn
+# rate from its successive states)
+COMPENSATIONS = ("linear", "none", "predict")

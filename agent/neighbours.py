@@ -27,6 +27,7 @@ from enum import Enum
 
 import numpy as np
 
+from zswarm.agent.law.kinematics import arc_displacement
 from zswarm.agent.plausibility import Limits
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState
 
@@ -43,6 +44,8 @@ class NeighbourPolicy:
     stale_after: float = 0.1  # s
     horizon: float = 0.5  # s
     predict: bool = True  # states forward over their age (False: used as received; --compensation none)
+    arcs: bool = False  # along the sender's arc (its turn rate from its successive states), not a straight line
+    adaptive: bool = False  # horizon and stale_after counted from each sender's smallest age seen (its latency)
 
 
 @dataclass
@@ -51,6 +54,7 @@ class Entry:
     alive: bool = True  # until a liveliness DELETE says otherwise
     token_seen: bool = False
     min_age: float = math.inf  # smallest age observed (s)
+    turn: float = 0.0  # rad/s, from the last two states' headings (policy.arcs)
 
 
 @dataclass
@@ -88,6 +92,10 @@ class NeighbourTable:
             reason = self.limits.check_state(state, held, now)
             if reason is not None:
                 return f"robot {state.robot_id}'s state: {reason}"
+        if held is not None and self.policy.arcs:
+            dt = state.mission_time - held.mission_time
+            if 0.0 < dt <= self.policy.horizon:
+                entry.turn = ((state.theta - held.theta + math.pi) % math.tau - math.pi) / dt
         entry.state = state
         return None
 
@@ -131,8 +139,13 @@ class NeighbourTable:
                 continue
             age = raw if raw > 0.0 and policy.predict else 0.0  # (a stamp ahead is not predicted backwards)
             ids.append(rid)
-            pos.append((s.x + s.vx * age, s.y + s.vy * age))
-            vel.append((s.vx, s.vy))
+            if policy.arcs and entry.turn and age:
+                p, v = _along_arc(s, entry.turn, age)
+                pos.append(p)
+                vel.append(v)
+            else:
+                pos.append((s.x + s.vx * age, s.y + s.vy * age))
+                vel.append((s.vx, s.vy))
             term = s.s_term + s.s_rate * age
             terms.append(term if term > 0.0 else 0.0)
             rates.append(s.s_rate)
@@ -142,10 +155,21 @@ class NeighbourTable:
 
 
 def _standing(entry: Entry, state: AgentState, age: float, policy: NeighbourPolicy) -> Standing:
-    """The standing of a robot heard, from its held state's age (module policy above)."""
+    """The standing of a robot heard, from its held state's age (module policy above); ``adaptive``: the
+    ages counted beyond the sender's smallest one seen, the latency its link always has."""
+    if policy.adaptive and math.isfinite(entry.min_age):
+        age -= max(entry.min_age, 0.0)
     if not entry.alive or age > policy.horizon or state.flags & FLAG_FAILSAFE:
         return Standing.LOST
     return Standing.FRESH if age <= policy.stale_after else Standing.STALE
+
+
+def _along_arc(s: AgentState, turn: float, age: float) -> tuple[tuple[float, float], tuple[float, float]]:
+    """A neighbour's position and velocity ``age`` after its state, along the arc of its speed and turn rate."""
+    speed, heading = math.hypot(s.vx, s.vy), math.atan2(s.vy, s.vx)
+    dx, dy = arc_displacement(heading, speed, turn, age)
+    h = heading + turn * age
+    return (s.x + dx, s.y + dy), (speed * math.cos(h), speed * math.sin(h))
 
 
 def oldest_age(view: View) -> float:

@@ -39,7 +39,7 @@ from zswarm.protocol.messages import (
     RobotPose,
 )
 from zswarm.protocol.mission_service import wait_for_mission
-from zswarm.protocol.odrive import Frame, SetAxisState, SetInputVel, frame_id
+from zswarm.protocol.odrive import EncoderEstimates, Frame, SetAxisState, SetInputVel, frame_id
 from zswarm.protocol.odrive_enums import AxisState, Cmd
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.runtime.pacer import Pacer
@@ -241,6 +241,10 @@ class AgentProcess:
             except ProtocolError as err:
                 self._drop("can", err)
                 continue
+            if isinstance(frame, EncoderEstimates):  # (only passed for --compensation predict's odometry)
+                with self.lock:
+                    self.core.on_encoder(frame.node_id, msg.timestamp - self.start_epoch, frame.velocity)
+                continue
             monitor.on_frame(frame, now)
 
     def run(self) -> int:
@@ -342,7 +346,8 @@ class AgentProcess:
         log.info("robot %d: control loop scheduling: %s", opts.robot_id, self.scheduling)
         now = time.time() - self.start_epoch  # type: ignore[operator]
         monitor = AxisMonitor(drive, now, opts.heartbeat_timeout)
-        bus.set_filters(heartbeat_filters(drive))  # the mission's axes
+        odometry = self.core.odometry is not None
+        bus.set_filters(heartbeat_filters(drive, encoders=odometry))  # the mission's axes
         self._send(bus, [f for a in (drive.right, drive.left) for f in enable_frames(a.node_id, clear=True)])
         period = 1.0 / opts.settings.rate
         pacer = Pacer(period, first=(self.core.phase - now) % period)  # ticks due at k * period + phase
@@ -360,7 +365,7 @@ class AgentProcess:
                 break
             if now >= next_can:
                 self._drain_can(bus, monitor, now)
-                next_can = now + CAN_POLL
+                next_can = now + (0.0 if odometry else CAN_POLL)  # odometry: every tick
             for queue, kind, cls in self.queues:
                 self._drain(queue, kind, cls, now)
             out = self._tick(now)
@@ -391,7 +396,9 @@ class AgentProcess:
         self.stalls = [[loop_start + since, late] for since, late in pacer.stalls[:1000]]
 
 
-def heartbeat_filters(drive: DriveConfig) -> list[dict[str, Any]]:
-    """python-can filters that pass only the heartbeats of this robot's two axes."""
-    return [{"can_id": frame_id(a.node_id, Cmd.HEARTBEAT), "can_mask": 0x7FF, "extended": False}
-            for a in (drive.right, drive.left)]
+def heartbeat_filters(drive: DriveConfig, encoders: bool = False) -> list[dict[str, Any]]:
+    """python-can filters that pass only the heartbeats of this robot's two axes (and, for odometry, their
+    encoder estimates)."""
+    cmds = (Cmd.HEARTBEAT, Cmd.GET_ENCODER_ESTIMATES) if encoders else (Cmd.HEARTBEAT,)
+    return [{"can_id": frame_id(a.node_id, c), "can_mask": 0x7FF, "extended": False}
+            for a in (drive.right, drive.left) for c in cmds]

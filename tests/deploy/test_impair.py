@@ -32,3 +32,13 @@ def test_a_delay_and_a_loss_on_chosen_robots_links_land_where_they_were_put(tmp_
     assert share == pytest.approx(0.3, abs=0.04) and two["pose"]["admitted"] == two["out"]["admitted"] == 0
     assert agents["3"]["impairment"] is None and agents["4"]["impairment"] is None
     assert s["contacts"] == []
+
+
+def test_predict_takes_its_wheels_odometry_from_the_bus_and_holds_the_formation_at_60_ms(tmp_path) -> None:
+    # 60 ms each way, inside predict's measured margin (75 ms converged to 2e-8 m, 100 ms did not)
+    s = launch(load_scenario("paper-unicycle"), LaunchOptions(out=tmp_path, duration=14.0, progress=False,
+                                                               reference=False, impair=["delay=60ms"],
+                                                               agent_args=["--compensation", "predict"]))
+    for rid, a in s["agents"].items():  # heartbeats (2 x 10 Hz) and encoder estimates (2 x 100 Hz) taken
+        assert a["received"]["can"] > 150 * 14, (rid, a["received"])
+    assert s["contacts"] == [] and s["final_formation_error"] < 0.01, s["final_formation_error"]

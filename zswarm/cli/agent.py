@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     settings = AgentSettings(rate=args.rate, pose_timeout=args.pose_timeout, alpha_dot=args.alpha_dot,
                              join_timeout=args.join_timeout, share_rate=args.share_rate,
                              tick_phase=args.tick_phase, tick_offset=args.tick_offset,
-                             compensation=args.compensation,
+                             compensation=args.compensation, adaptive_timeouts=args.adaptive_timeouts,
                              policy=NeighbourPolicy(stale_after=args.stale_after, horizon=args.horizon))
     options = AgentOptions(robot_id=args.id, swarm=args.swarm, start_epoch=args.start_epoch, settings=settings,
                            duration=args.duration, realtime=args.realtime,

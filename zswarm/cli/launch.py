@@ -60,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
                             agent_args=["--alpha-dot", args.alpha_dot, "--rate", str(args.rate),
                                         "--share-rate", str(args.share_rate),
                                         "--tick-phase", args.tick_phase, "--tick-offset", str(args.tick_offset),
-                                        "--compensation", args.compensation],
+                                        "--compensation", args.compensation,
+                                        *(["--adaptive-timeouts"] if args.adaptive_timeouts else [])],
                             impair=check_specs(args.impair or [], scenario.n_robots),
                             progress=not args.quiet, record=args.record, view=args.view, netns=args.netns,
                             live_port=args.live, recorder_loss=args.recorder_loss, stop=stop_on_signals())

@@ -63,7 +63,11 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
                             "(default 10; 0: every state to every agent, as many deliveries as N(N-1) per tick)")
     group.add_argument("--compensation", choices=COMPENSATIONS, default=COMPENSATIONS[0],
                        help="linear (default): neighbours' states and the own pose predicted over their age; "
-                            "none: every message used as it is")
+                            "none: every message used as it is; predict: the own pose by wheel odometry, "
+                            "neighbours along their arcs")
+    group.add_argument("--adaptive-timeouts", action="store_true",
+                       help="pose timeout and neighbour horizon counted beyond each link's measured latency floor "
+                            "(measured: without a collision guard the law then runs into contacts at 200 ms)")
     group.add_argument("--impair", action="append", default=None, metavar="SPEC",
                        help="impair the agents' links for an experiment, e.g. 'delay=100ms,jitter=20ms,loss=0.1' "
                             "or '2:outage=0.5s@8s' (robot 2 only); repeatable, applied in order (docs/experiments.md)")

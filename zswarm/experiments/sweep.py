@@ -44,7 +44,8 @@ def judge_cell(cell: Cell, summary: dict[str, Any], out: Path, duration: float) 
     else:
         verdict = "converged" if j.max_error < BOUND else "not converged"
     agents = summary["agents"].values()
-    failsafe = sum(r["to"] - r["from"] for r in summary["reactions"] if "fail-safe" in r["what"])
+    failsafe = sum(max(0.0, min(r["to"], duration) - max(r["from"], 0.0))  # within the mission
+                   for r in summary["reactions"] if "fail-safe" in r["what"])
     ages = [v for a in agents for v in (a.get("ages") or {}).values()]
     lost = sum(link["lost"] + link["outage_lost"] for a in agents if a.get("impairment")
                for link in a["impairment"]["links"].values())
