@@ -29,7 +29,15 @@ from zswarm.agent.impaired import DelayLine, ImpairedInbox, ImpairedPublisher, m
 from zswarm.agent.impairment import LINKS, Impairment, Link
 from zswarm.agent.law.drive import DriveConfig
 from zswarm.agent.mission_gate import MissionGate
-from zswarm.agent.reporting import RateLimitedLog, TickStats, Transitions
+from zswarm.agent.reporting import (
+    MAX_SAMPLES,
+    RateLimitedLog,
+    TickStats,
+    Transitions,
+    age_summary,
+    impairment_summary,
+    latency_summary,
+)
 from zswarm.errors import ProtocolError
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus, to_message
 from zswarm.protocol.keys import KeySpace
@@ -95,6 +103,7 @@ class AgentProcess:
         self.links = {name: Link(options.impairment, options.robot_id, name) for name in LINKS}
         self.line: DelayLine | None = None  # delayed puts and CAN frames, when impaired
         self.ages: dict[int, list[float]] = {}  # per sender: [states taken, sum of their ages, largest age]
+        self.command_ages: list[float] = []  # s from the sample time of the pose a command used to its send
 
     def summary(self) -> dict[str, Any]:
         """What the agent prints as its last line (JSON): its own counts, which no network can alter."""
@@ -105,19 +114,9 @@ class AgentProcess:
                 "dropped": dict(sorted(self.dropped.items())),
                 "can_receive_errors": getattr(self.bus, "receive_errors", 0),
                 "can_malformed": getattr(self.bus, "dropped", 0), "joined_without": self.core.joined_without,
-                "scheduling": self.scheduling, "ages": self._age_summary(), **self._impairment_summary()}
-
-    def _age_summary(self) -> dict[str, dict[str, float]]:
-        """Each sender's states as taken by the drain: how many, their mean and largest age (s) at that moment."""
-        return {str(rid): {"n": int(n), "mean": total / n, "max": top}
-                for rid, (n, total, top) in sorted(self.ages.items()) if n}
-
-    def _impairment_summary(self) -> dict[str, Any]:
-        imp = self.options.impairment
-        if not imp.active:
-            return {"impairment": None}
-        return {"impairment": {"applied": imp.describe(), "links": {k: v.counts() for k, v in self.links.items()},
-                               "delay_line_errors": self.line.errors if self.line else 0}}
+                "scheduling": self.scheduling, "ages": age_summary(self.ages),
+                "command_latency": latency_summary(self.command_ages),
+                "impairment": impairment_summary(self.options.impairment, self.links, self.line)}
 
     # --- callbacks (zenoh threads) ------------------------------------------------------------
 
@@ -373,6 +372,8 @@ class AgentProcess:
             if not self._send(bus, [SetInputVel(drive.right.node_id, sp.right_rev_s),
                                     SetInputVel(drive.left.node_id, sp.left_rev_s)]):
                 self._send(bus, [SetInputVel(a.node_id, 0.0) for a in (drive.right, drive.left)])
+            elif out.command is not None and self.core.pose is not None and len(self.command_ages) < MAX_SAMPLES:
+                self.command_ages.append(time.time() - self.start_epoch - self.core.pose.stamp)  # the loop's latency
             if not out.failsafe:
                 self._send(bus, monitor.actions(now))
             for event in monitor.events:

@@ -7,10 +7,13 @@ import logging
 import math
 import time
 from collections import Counter
+from typing import Any
 
 import zenoh
 
 from zswarm.agent.core import WAITING, TickOutput
+from zswarm.agent.impaired import DelayLine
+from zswarm.agent.impairment import Impairment, Link
 from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_UNREACHABLE, AgentDiagnostics, next_seq, u32
 
 log = logging.getLogger("zswarm.agent")
@@ -108,3 +111,28 @@ class TickStats:
                 log.warning("robot %d: robot %d's states arrive stamped up to %.3f s ahead of this clock: the two "
                             "clocks disagree (check their time sync); delays alone never make an age negative",
                             self.rid, rid, -lowest)
+
+
+MAX_SAMPLES = 200_000  # latency samples an agent keeps (over an hour at 50 Hz)
+
+
+def age_summary(ages: dict[int, list[float]]) -> dict[str, dict[str, float]]:
+    """Each sender's states as taken by the drain: how many, their mean and largest age (s) at that moment."""
+    return {str(rid): {"n": int(n), "mean": total / n, "max": top} for rid, (n, total, top) in sorted(ages.items())
+            if n}
+
+
+def latency_summary(samples: list[float]) -> dict[str, float] | None:
+    """p50, p99 and the largest of a list of latencies (s), and how many."""
+    if not samples:
+        return None
+    q = sorted(samples)
+    return {"n": len(q), "p50": q[len(q) // 2], "p99": q[min(len(q) - 1, int(0.99 * len(q)))], "max": q[-1]}
+
+
+def impairment_summary(imp: Impairment, links: dict[str, Link], line: DelayLine | None) -> dict[str, Any] | None:
+    """What an impaired agent applied and what its links did (None: not impaired)."""
+    if not imp.active:
+        return None
+    return {"applied": imp.describe(), "links": {k: v.counts() for k, v in links.items()},
+            "delay_line_errors": line.errors if line else 0}

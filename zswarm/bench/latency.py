@@ -131,4 +131,25 @@ def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str 
     print("  (includes the wait for the agent's next tick: a kick lands in either of the two 100 Hz pose instants "
           "of a 20 ms tick; and the world's next 5 ms step)")
     print(f"  world: real-time factor {world['real_time_factor']:.3f}, {len(world['stalls'])} stalls over 0.1 s")
+    _print_loop_latency(plan)
     return 0
+
+
+def _print_loop_latency(plan: LaunchPlan) -> None:
+    """The loop's own latency, as each agent measured it -- from the sample time of the pose a command was
+    computed from to the command's send (the CAN hop after it is the loopback bus, about 0.1 ms) -- beside a
+    raw Zenoh ping between two processes in the same run."""
+    from zswarm.bench.agent import _latency
+    from zswarm.results.compute import read_exit_summary
+
+    lat = [read_exit_summary(plan.logs / f"agent{rid}.log") for rid in plan.agents]
+    got = [s["command_latency"] for s in lat if s and s.get("command_latency")]
+    if not got:
+        print("  loop latency: no agent reported one")
+        return
+    p50 = sorted(g["p50"] for g in got)[len(got) // 2] * 1e3
+    p99 = max(g["p99"] for g in got) * 1e3
+    raw = _latency(500)["raw"]
+    print(f"  loop latency (pose sample time -> its command sent, each agent's own count): p50 {p50:.2f} ms "
+          f"(median of the agents'), p99 {p99:.2f} ms (worst agent's); a raw 64-byte Zenoh ping in the same run: "
+          f"p50 {raw[0] / 1e3:.3f} ms, p99 {raw[1] / 1e3:.3f} ms one-way")
