@@ -20,7 +20,7 @@ from zswarm.agent.law.command import UnicycleCommand, unicycle_command, wrap
 from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
-from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, TICK_PHASES
+from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, TICK_PHASES, TICK_TRIGGERS
 from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable, Standing, View
 from zswarm.agent.odometry import Odometry
 from zswarm.agent.plausibility import Limits
@@ -52,6 +52,7 @@ class AgentSettings:
     # pose timeout and neighbour horizon counted beyond each link's smallest age seen (its latency floor), so a
     # slow link is not taken for a dead one; without a collision guard this lets the law run into contacts
     adaptive_timeouts: bool = False
+    tick_trigger: str = "clock"  # what starts a tick (zswarm.agent.modes)
 
     def __post_init__(self) -> None:
         if not self.join_timeout >= 0.0:
@@ -62,6 +63,8 @@ class AgentSettings:
             raise ValueError(f"alpha_dot must be one of {ALPHA_DOT_MODES}, got {self.alpha_dot!r}")
         if not 0.0 <= self.tick_offset < 1.0 / self.rate:
             raise ValueError(f"tick_offset must be in [0, 1/rate = {1.0 / self.rate:g}) s, got {self.tick_offset!r}")
+        if self.tick_trigger not in TICK_TRIGGERS:
+            raise ValueError(f"tick_trigger must be one of {TICK_TRIGGERS}, got {self.tick_trigger!r}")
         if self.compensation not in COMPENSATIONS:
             raise ValueError(f"compensation must be one of {COMPENSATIONS}, got {self.compensation!r}")
         if self.tick_phase not in TICK_PHASES:

@@ -19,3 +19,7 @@ TICK_PHASES = ("aligned", "spread")
 # wheel odometry (the axes' encoder estimates on the local bus), each neighbour along its arc (its turn
 # rate from its successive states)
 COMPENSATIONS = ("linear", "none", "predict")
+
+# what starts a tick: ``clock`` (default), the grid instant k/rate plus tick_offset; ``pose``, the arrival of
+# the robot's pose of the grid instant (at most tick_offset after it) -- zswarm.agent.pose_trigger
+TICK_TRIGGERS = ("clock", "pose")

@@ -29,6 +29,7 @@ from zswarm.agent.impaired import DelayLine, ImpairedInbox, ImpairedPublisher, m
 from zswarm.agent.impairment import LINKS, Impairment, Link
 from zswarm.agent.law.drive import DriveConfig
 from zswarm.agent.mission_gate import MissionGate
+from zswarm.agent.pose_trigger import PoseTrigger
 from zswarm.agent.reporting import (
     MAX_SAMPLES,
     RateLimitedLog,
@@ -226,6 +227,16 @@ class AgentProcess:
                 self.limited.warn("can-send", f"CAN send failed ({self.dropped['can-send']} so far): {err}")
         return ok
 
+    def _command(self, bus: can.BusABC, drive: DriveConfig, out: TickOutput) -> None:
+        """The tick's wheel speeds to both axes (zero if one cannot be sent), and the loop's latency: from the
+        sample time of the pose the command was computed from to its send."""
+        sp = out.setpoints
+        if not self._send(bus, [SetInputVel(drive.right.node_id, sp.right_rev_s),
+                                SetInputVel(drive.left.node_id, sp.left_rev_s)]):
+            self._send(bus, [SetInputVel(a.node_id, 0.0) for a in (drive.right, drive.left)])
+        elif out.command is not None and self.core.pose is not None and len(self.command_ages) < MAX_SAMPLES:
+            self.command_ages.append(time.time() - self.start_epoch - self.core.pose.stamp)  # type: ignore[operator]
+
     def _drain_can(self, bus: can.BusABC, monitor: AxisMonitor, now: float) -> None:
         """Take what the axes sent: the bus passes only their heartbeats (state, errors), decoded strictly here;
         encoder estimates, which the law does not use (it has the robot's pose), are filtered out in the kernel
@@ -257,7 +268,9 @@ class AgentProcess:
             stack.callback(token.undeclare)
             # poses and states wait in ring queues that the loop drains before each tick: no Python thread
             # wakes per message, and a queue that overflows loses its oldest (a newer one supersedes it anyway)
-            self._poses = self._subscribe(session, "pose", keys.pose(rid), POSE_QUEUE)
+            trigger = self.options.settings.tick_trigger == "pose" and not self.options.impairment.on("pose")
+            self._poses = (PoseTrigger(session, keys.pose(rid), POSE_QUEUE) if trigger
+                           else self._subscribe(session, "pose", keys.pose(rid), POSE_QUEUE))
             self._subscribe_states(session)
             session.declare_subscriber(keys.mission, self._on_mission)
             session.liveliness().declare_subscriber(keys.wildcard("alive"), self._on_alive, history=True)
@@ -349,7 +362,10 @@ class AgentProcess:
         bus.set_filters(heartbeat_filters(drive, encoders=odometry))  # the mission's axes
         self._send(bus, [f for a in (drive.right, drive.left) for f in enable_frames(a.node_id, clear=True)])
         period = 1.0 / opts.settings.rate
-        pacer = Pacer(period, first=(self.core.phase - now) % period)  # ticks due at k * period + phase
+        trigger = self._poses if isinstance(self._poses, PoseTrigger) else None
+        wait = opts.settings.tick_offset if trigger else 0.0  # on a pose trigger: wake at the grid, wait for it
+        phase = self.core.phase - wait
+        pacer = Pacer(period, first=(phase - now) % period)  # ticks due at k * period + phase
         loop_start = now
         stats = TickStats(opts.robot_id, now, opts.diag_period, opts.log_period)
         watch = Transitions(opts.robot_id, opts.heartbeat_timeout)
@@ -357,6 +373,9 @@ class AgentProcess:
         share_every, shared = opts.settings.share_every if opts.settings.share_rate else 0, 0
         next_can = now
         while not opts.stop.is_set():
+            if trigger is not None:  # the pose of this grid instant, or tick_offset at most
+                instant = round((time.time() - self.start_epoch - phase) / period) * period + phase
+                trigger.wait_after(self.start_epoch + instant, wait)
             work_start = time.perf_counter()
             self._subscribe_states(session)  # (a new mission may bring another graph)
             now = time.time() - self.start_epoch  # type: ignore[operator]
@@ -368,12 +387,7 @@ class AgentProcess:
             for queue, kind, cls in self.queues:
                 self._drain(queue, kind, cls, now)
             out = self._tick(now)
-            sp = out.setpoints
-            if not self._send(bus, [SetInputVel(drive.right.node_id, sp.right_rev_s),
-                                    SetInputVel(drive.left.node_id, sp.left_rev_s)]):
-                self._send(bus, [SetInputVel(a.node_id, 0.0) for a in (drive.right, drive.left)])
-            elif out.command is not None and self.core.pose is not None and len(self.command_ages) < MAX_SAMPLES:
-                self.command_ages.append(time.time() - self.start_epoch - self.core.pose.stamp)  # the loop's latency
+            self._command(bus, drive, out)
             if not out.failsafe:
                 self._send(bus, monitor.actions(now))
             for event in monitor.events:

@@ -60,7 +60,7 @@ class Feeder:
 
 
 @pytest.fixture
-def rig():
+def rig(request):
     port = free_port()
     keys = KeySpace(f"agenttest{port}")
     epoch = time.time() - 5.0
@@ -72,7 +72,8 @@ def rig():
         hub.declare_subscriber(keys.state(1), lambda s: states.append(AgentState.decode(s.payload.to_bytes(), 1)))
         feeder = Feeder(hub, keys, epoch)
         feeder.thread.start()
-        options = AgentOptions(robot_id=1, swarm=keys.swarm, start_epoch=epoch, settings=AgentSettings())
+        settings = getattr(request, "param", AgentSettings())  # (indirect parametrisation: other settings)
+        options = AgentOptions(robot_id=1, swarm=keys.swarm, start_epoch=epoch, settings=settings)
         agent = AgentProcess(scenario, options, can_config, ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",)))
         result: dict = {}
         thread = threading.Thread(target=lambda: result.update(rc=agent.run()))
@@ -290,3 +291,18 @@ def test_a_drain_offers_the_newest_pose_first_and_falls_back_past_a_refused_one(
         assert agent._drain(queue, "pose", RobotPose, 1.03) == 3
         assert agent.core.pose == genuine
         assert agent.dropped == {"implausible-pose": 1}
+
+
+@pytest.mark.parametrize("rig", [AgentSettings(tick_trigger="pose")], indirect=True)
+def test_a_pose_triggered_agent_ticks_on_a_pose_arrival_or_at_its_offset(rig, wait_for) -> None:
+    # the feeder's poses come every 10 ms at a phase of their own: a tick starts when one arrives within
+    # tick_offset (3 ms) of the grid instant, else at the offset; either way the loop keeps its rate
+    _wait_until_ticking(rig, wait_for)
+    assert wait_for(lambda: len(rig.states) >= 100), "fewer than 100 states"
+    trigger = rig.agent._poses
+    assert trigger.triggered > 0 and trigger.timed_out > 0, (trigger.triggered, trigger.timed_out)
+    period = 1.0 / rig.agent.options.settings.rate
+    late = [(st.mission_time % period) for st in rig.states[-50:]]
+    assert sorted(late)[25] < 0.003 + 0.004, late  # within the offset of the grid, plus a wake-up
+    stamps = [st.mission_time for st in rig.states[-50:]]
+    assert 0.9 * period < (stamps[-1] - stamps[0]) / 49 < 1.1 * period  # 50 Hz kept

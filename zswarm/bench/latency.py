@@ -86,8 +86,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default 0.003 s: the agents' default)")
 
 
+    parser.add_argument("--tick-triggers", type=lambda s: tuple(s.split(",")), default=("clock",),
+                        help="the agents' tick triggers to run, side by side, comma-separated (clock, pose; "
+                             "default clock)")
+
+
 def run(args: argparse.Namespace) -> int:
-    return max(run_bench_latency(duration=args.duration, tick_offset=off) for off in args.tick_offsets)
+    return max(run_bench_latency(duration=args.duration, tick_offset=off, tick_trigger=trig)
+               for trig in args.tick_triggers for off in args.tick_offsets)
 
 
 def _run_world(plan: LaunchPlan, watch: KickWatch, duration: float) -> dict[str, Any]:
@@ -110,19 +116,22 @@ def _run_world(plan: LaunchPlan, watch: KickWatch, duration: float) -> dict[str,
 
 
 def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str = "/tmp/zswarm-bench-latency",
-                      tick_offset: float = 0.003) -> int:
+                      tick_offset: float = 0.003, tick_trigger: str = "clock") -> int:
     out = Path(out_dir)
     scenario = load_scenario("square-constant")
     plan = LaunchPlan.make(scenario, LaunchOptions(out=out, agents=[1, 2, 3, 4],
-                                                   agent_args=["--tick-offset", str(tick_offset)]))
+                                                   agent_args=["--tick-offset", str(tick_offset),
+                                                               "--tick-trigger", tick_trigger]))
     out.mkdir(parents=True, exist_ok=True)
     write_scenario(plan.scenario_file, scenario)
     watch = KickWatch(settle)
     world = _run_world(plan, watch, duration)
     lat = np.array(watch.samples) * 1e3
     print(machine_line())
-    print("pose-in-world -> wheel-command-in-world latency, 4 agents at 50 Hz ticking "
-          f"{tick_offset * 1e3:g} ms after the pose instants, world at 200 Hz, via the router:")
+    when = (f"on their pose's arrival (at most {tick_offset * 1e3:g} ms after its instant)" if tick_trigger == "pose"
+            else f"{tick_offset * 1e3:g} ms after the pose instants")
+    print(f"pose-in-world -> wheel-command-in-world latency, 4 agents at 50 Hz ticking {when}, world at 200 Hz, "
+          "via the router:")
     if len(lat) == 0:
         print(f"  no kick was answered (see the agents' logs in {plan.logs})")
         return 1

@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
                             agent_args=["--alpha-dot", args.alpha_dot, "--rate", str(args.rate),
                                         "--share-rate", str(args.share_rate),
                                         "--tick-phase", args.tick_phase, "--tick-offset", str(args.tick_offset),
-                                        "--compensation", args.compensation,
+                                        "--compensation", args.compensation, "--tick-trigger", args.tick_trigger,
                                         *(["--adaptive-timeouts"] if args.adaptive_timeouts else [])],
                             impair=check_specs(args.impair or [], scenario.n_robots),
                             progress=not args.quiet, record=args.record, view=args.view, netns=args.netns,

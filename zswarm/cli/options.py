@@ -52,7 +52,7 @@ def add_can_arguments(parser: argparse.ArgumentParser) -> None:
 def add_control_arguments(parser: argparse.ArgumentParser) -> None:
     """The agents' control rate, share rate, tick timing and alpha_dot choice (``zswarm agent``; ``zswarm
     launch`` passes them on)."""
-    from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, TICK_PHASES
+    from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, TICK_PHASES, TICK_TRIGGERS
 
     group = parser.add_argument_group("control")
     group.add_argument("--rate", type=float, default=50.0, help="agents' control rate in Hz (default 50)")
@@ -74,6 +74,9 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--tick-offset", type=float, default=0.003,
                        help="s after the mission instants k/rate (the world's pose instants) at which the agents "
                             "tick, so the pose of that instant is in hand (default 0.003)")
+    group.add_argument("--tick-trigger", choices=TICK_TRIGGERS, default=TICK_TRIGGERS[0],
+                       help="clock (default): tick at the grid instant plus --tick-offset; pose: tick when the "
+                            "robot's pose of the instant arrives (at most --tick-offset after it)")
     group.add_argument("--tick-phase", choices=TICK_PHASES, default=TICK_PHASES[0],
                        help="aligned (default): every agent ticks at the same mission instants; spread: agent i "
                             "of N (i-1)/N of a period after agent 1, so agents sharing cores wake one after another")
