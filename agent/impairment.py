@@ -39,6 +39,7 @@ from dataclasses import dataclass, field, replace
 from zswarm.errors import ZswarmError
 
 LINKS = ("pose", "state", "out")
+_ROBOTS = re.compile(r"^\s*([0-9+\s]+):")  # a spec's leading robots, "2:" or "2+3:"
 _DURATION = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(ms|s)?\s*$")
 
 
@@ -173,7 +174,7 @@ def for_robot(specs: list[str], robot_id: int) -> Impairment:
     """The impairment of ``robot_id`` from launch specs (``[ROBOTS:]items``), applied in order."""
     imp = Impairment()
     for spec in specs:
-        robots, sep, items = spec.rpartition(":") if re.match(r"^\s*[0-9+\s]+:", spec) else ("", "", spec)
+        robots, sep, items = spec.rpartition(":") if _ROBOTS.match(spec) else ("", "", spec)
         if sep:
             try:
                 ids = {int(r) for r in robots.split("+")}
@@ -189,7 +190,7 @@ def for_robot(specs: list[str], robot_id: int) -> Impairment:
 def check_specs(specs: list[str], n_robots: int) -> list[str]:
     """Launch specs, each checked for every robot of the swarm (a bad one fails before anything starts)."""
     for spec in specs:
-        m = re.match(r"^\s*([0-9+\s]+):", spec)
+        m = _ROBOTS.match(spec)
         if m is not None:
             for r in m.group(1).split("+"):
                 if not r.strip().isdigit() or not 1 <= int(r) <= n_robots:

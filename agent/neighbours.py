@@ -27,6 +27,7 @@ from enum import Enum
 
 import numpy as np
 
+from zswarm.agent.law.command import wrap
 from zswarm.agent.law.kinematics import arc_displacement
 from zswarm.agent.plausibility import Limits
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState
@@ -95,7 +96,7 @@ class NeighbourTable:
         if held is not None and self.policy.arcs:
             dt = state.mission_time - held.mission_time
             if 0.0 < dt <= self.policy.horizon:
-                entry.turn = ((state.theta - held.theta + math.pi) % math.tau - math.pi) / dt
+                entry.turn = wrap(state.theta - held.theta) / dt
         entry.state = state
         return None
 

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from zswarm.agent.law.command import wrap
 from zswarm.protocol.messages import AgentState, RobotPose, seq_after
 from zswarm.scenarios.model import Scenario
 
@@ -94,7 +95,7 @@ class Limits:
         if reason is None and prev is not None:
             dt = abs(pose.stamp - prev.stamp)
             reason = self._step(pose.x, pose.y, pose.stamp, prev.x, prev.y, prev.stamp)
-            turn = abs((pose.theta - prev.theta + math.pi) % math.tau - math.pi)  # wrapped to [-pi, pi)
+            turn = abs(wrap(pose.theta - prev.theta))
             if reason is None and turn > self.max_turn_rate * self.speed_factor * dt + self.heading_margin:
                 reason = f"heading turned {turn:.3g} rad in {dt:.3f} s"
         return reason

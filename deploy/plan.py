@@ -61,8 +61,8 @@ class LaunchOptions:
     netns: str | None = None  # run each process in its own namespace of this prefix (deploy/netns.py)
     router_port: int | None = None  # the embedded router's port on 127.0.0.1 (None: a free one)
     recorder_loss: float = 0.0  # share of what the recorder receives that it drops (seeded): an impaired view
-    # SCHED_FIFO priorities when permitted (zswarm.runtime.priority); 0: normal scheduling
     impair: list[str] = field(default_factory=list)  # the agents' link impairment specs (zswarm.agent.impairment)
+    # SCHED_FIFO priorities when permitted (zswarm.runtime.priority); 0: normal scheduling
     world_realtime: int = WORLD_REALTIME  # the world process
     agent_realtime: int = AGENT_REALTIME  # each agent's loop thread
     stop: threading.Event = field(default_factory=threading.Event)

@@ -18,3 +18,16 @@ def test_a_bad_scenario_value_names_file_and_key(tmp_path, capsys) -> None:
     assert main(["reference", str(bad), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"zswarm: error: {bad}") and "model" in err and "Traceback" not in err
+
+
+def test_the_launch_hands_every_control_option_on_to_its_agents_as_given() -> None:
+    import argparse
+
+    from zswarm.cli.options import add_control_arguments, control_args
+
+    parser = argparse.ArgumentParser()
+    add_control_arguments(parser)
+    given = parser.parse_args(["--rate", "40", "--tick-trigger", "pose", "--adaptive-timeouts",
+                               "--impair", "delay=5ms", "--impair", "2:loss=0.1", "--compensation", "predict"])
+    assert parser.parse_args(control_args(given)) == given  # every option, back as the agent reads it
+    assert "--impair" not in control_args(given, exclude=("impair",))

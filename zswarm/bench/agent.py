@@ -80,7 +80,7 @@ def _tick_cost(count: int, ticks: int = 300) -> float:
     return statistics.median(samples) * 1e6
 
 
-def _latency(rounds: int = 2000) -> dict[str, tuple[float, float]]:
+def ping_latency(rounds: int = 2000) -> dict[str, tuple[float, float]]:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -116,7 +116,7 @@ def run_bench_agent() -> int:
     print(f"{'neighbours':>10} {'tick us (median)':>17}")
     for count in COUNTS:
         print(f"{count:>10} {_tick_cost(count):>17.0f}")
-    lat = _latency()
+    lat = ping_latency()
     print("one-way latency over Zenoh (peer to peer, loopback, two processes), p50 / p99 us:")
     print(f"  AgentState publish -> strict decode -> re-publish: {lat['state'][0]:.0f} / {lat['state'][1]:.0f}")
     print(f"  raw 64-byte ping-pong, same path, no codec:        {lat['raw'][0]:.0f} / {lat['raw'][1]:.0f}")

@@ -21,8 +21,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from zswarm.agent.modes import TICK_TRIGGERS
 from zswarm.analysis.outputs import write_scenario
-from zswarm.bench.tools import machine_line
+from zswarm.bench.tools import choice_list, machine_line
 from zswarm.deploy.parts import ChildGroup, RouterProcess
 from zswarm.deploy.plan import LaunchOptions, LaunchPlan
 from zswarm.deploy.processes import Child
@@ -86,7 +87,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default 0.003 s: the agents' default)")
 
 
-    parser.add_argument("--tick-triggers", type=lambda s: tuple(s.split(",")), default=("clock",),
+    parser.add_argument("--tick-triggers", type=choice_list("tick trigger", TICK_TRIGGERS), default=("clock",),
                         help="the agents' tick triggers to run, side by side, comma-separated (clock, pose; "
                              "default clock)")
 
@@ -148,7 +149,7 @@ def _print_loop_latency(plan: LaunchPlan) -> None:
     """The loop's own latency, as each agent measured it -- from the sample time of the pose a command was
     computed from to the command's send (the CAN hop after it is the loopback bus, about 0.1 ms) -- beside a
     raw Zenoh ping between two processes in the same run."""
-    from zswarm.bench.agent import _latency
+    from zswarm.bench.agent import ping_latency
     from zswarm.results.compute import read_exit_summary
 
     lat = [read_exit_summary(plan.logs / f"agent{rid}.log") for rid in plan.agents]
@@ -158,7 +159,7 @@ def _print_loop_latency(plan: LaunchPlan) -> None:
         return
     p50 = sorted(g["p50"] for g in got)[len(got) // 2] * 1e3
     p99 = max(g["p99"] for g in got) * 1e3
-    raw = _latency(500)["raw"]
+    raw = ping_latency(500)["raw"]
     print(f"  loop latency (pose sample time -> its command sent, each agent's own count): p50 {p50:.2f} ms "
           f"(median of the agents'), p99 {p99:.2f} ms (worst agent's); a raw 64-byte Zenoh ping in the same run: "
           f"p50 {raw[0] / 1e3:.3f} ms, p99 {raw[1] / 1e3:.3f} ms one-way")

@@ -31,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from zswarm.bench.tools import machine_line
+from zswarm.agent.modes import TICK_PHASES, TICK_TRIGGERS
+from zswarm.bench.tools import choice_list, machine_line
 
 HELP = "agent processes this machine sustains at 50 Hz, and each role's CPU, as the swarm grows"
 EXTRAS = ("sim", "viz")
@@ -46,21 +47,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--figure", type=Path, default=None, help="also draw the cost against N into this PNG")
     parser.add_argument("--share-rates", type=lambda s: tuple(float(x) for x in s.split(",")), default=(10.0,),
                         help="the agents' share rates to run each N at, comma-separated (default 10)")
-    parser.add_argument("--tick-phases", type=_phases, default=("aligned",),
+    parser.add_argument("--tick-phases", type=choice_list("tick phase", TICK_PHASES), default=("aligned",),
                         help="the agents' tick phases to run each N at, comma-separated (default aligned)")
-    parser.add_argument("--tick-triggers", type=lambda s: tuple(s.split(",")), default=("clock",),
+    parser.add_argument("--tick-triggers", type=choice_list("tick trigger", TICK_TRIGGERS), default=("clock",),
                         help="the agents' tick triggers to run each N at, comma-separated (clock, pose; "
                              "default clock)")
-
-
-def _phases(text: str) -> tuple[str, ...]:
-    from zswarm.agent.modes import TICK_PHASES
-
-    phases = tuple(text.split(","))
-    for p in phases:
-        if p not in TICK_PHASES:
-            raise argparse.ArgumentTypeError(f"tick phase {p!r} is not one of {', '.join(TICK_PHASES)}")
-    return phases
 
 
 def run(args: argparse.Namespace) -> int:

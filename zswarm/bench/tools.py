@@ -2,11 +2,23 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 import statistics
 import time
 from collections.abc import Callable
+
+
+def choice_list(what: str, allowed: tuple[str, ...]) -> Callable[[str], tuple[str, ...]]:
+    """An argparse type: a comma-separated list of ``allowed`` values, each checked."""
+    def parse(text: str) -> tuple[str, ...]:
+        values = tuple(text.split(","))
+        for v in values:
+            if v not in allowed:
+                raise argparse.ArgumentTypeError(f"{what} {v!r} is not one of {', '.join(allowed)}")
+        return values
+    return parse
 
 
 def machine_line() -> str:

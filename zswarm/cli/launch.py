@@ -42,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from zswarm.agent.impairment import check_specs
-    from zswarm.cli.options import setup_logging, stop_on_signals
+    from zswarm.cli.options import control_args, setup_logging, stop_on_signals
     from zswarm.deploy.launcher import launch
     from zswarm.deploy.plan import Fault, LaunchOptions
     from zswarm.extras import require
@@ -57,11 +57,7 @@ def run(args: argparse.Namespace) -> int:
     faults = [Fault.parse(kind, f) for kind, given in (("kill", args.kill_agent), ("restart", args.restart_agent),
                                                        ("join", args.join_agent)) for f in given]
     options = LaunchOptions(out=args.out, duration=args.duration, agents=agents, swarm=args.swarm, faults=faults,
-                            agent_args=["--alpha-dot", args.alpha_dot, "--rate", str(args.rate),
-                                        "--share-rate", str(args.share_rate),
-                                        "--tick-phase", args.tick_phase, "--tick-offset", str(args.tick_offset),
-                                        "--compensation", args.compensation, "--tick-trigger", args.tick_trigger,
-                                        *(["--adaptive-timeouts"] if args.adaptive_timeouts else [])],
+                            agent_args=control_args(args, exclude=("impair",)),  # (the specs: recorded, below)
                             impair=check_specs(args.impair or [], scenario.n_robots),
                             progress=not args.quiet, record=args.record, view=args.view, netns=args.netns,
                             live_port=args.live, recorder_loss=args.recorder_loss, stop=stop_on_signals())

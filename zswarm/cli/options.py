@@ -82,6 +82,31 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
                             "of N (i-1)/N of a period after agent 1, so agents sharing cores wake one after another")
 
 
+def control_args(args: argparse.Namespace, exclude: tuple[str, ...] = ()) -> list[str]:
+    """The control options of :func:`add_control_arguments` as ``zswarm agent`` arguments again (what
+    ``zswarm launch`` passes on to each agent), so an option added there reaches the agents by itself;
+    ``exclude``: destinations passed another way."""
+    out: list[str] = []
+    for action in _control_actions():
+        if action.dest in exclude:
+            continue
+        value = getattr(args, action.dest)
+        flag = action.option_strings[0]
+        if isinstance(action, argparse._StoreTrueAction):
+            out += [flag] if value else []
+        elif isinstance(action, argparse._AppendAction):
+            out += [x for v in value or () for x in (flag, str(v))]
+        else:
+            out += [flag, str(value)]
+    return out
+
+
+def _control_actions() -> list[argparse.Action]:
+    parser = argparse.ArgumentParser(add_help=False)
+    add_control_arguments(parser)
+    return [a for a in parser._actions if a.option_strings]
+
+
 def add_realtime_argument(parser: argparse.ArgumentParser, what: str, launch_asks: int) -> None:
     """``--realtime PRIO``: SCHED_FIFO for ``what`` (:mod:`zswarm.runtime.priority`)."""
     parser.add_argument("--realtime", type=int, default=0, metavar="PRIO",
