@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from zswarm.agent.guard import GuardSettings, govern, guard_horizon
 from zswarm.agent.law.command import UnicycleCommand, unicycle_command, wrap
 from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
@@ -24,11 +25,16 @@ from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, TICK_PHASES, TICK
 from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable, Standing, View
 from zswarm.agent.odometry import Odometry
 from zswarm.agent.plausibility import Limits
+from zswarm.agent.swarm_model import Heard, SwarmModel
 from zswarm.errors import ScenarioError
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose, next_seq
 from zswarm.scenarios.model import Scenario
 
 WAITING = "waiting"  # the reason of a hold that is no fail-safe
+# robots up to which ``--compensation auto`` runs the swarm model (predict): measured at 4 agents it costs 17 %
+# of a core per agent against linear's 9 %; at 32 (128 edges) its law alone is ~0.4 ms a step, which the
+# scale budget (32 agents on 2 cores at 4.5 % each) has no room for
+PREDICT_UP_TO = 8
 
 
 @dataclass(frozen=True)
@@ -48,11 +54,14 @@ class AgentSettings:
     # s after the mission instants k / rate at which the (aligned) ticks fall: the world publishes the poses of
     # those very instants (100 Hz), so a tick a little after them has the pose of its own instant in hand
     tick_offset: float = 0.003
-    compensation: str = "linear"  # how stale messages are carried to the tick (zswarm.agent.modes)
+    compensation: str = "auto"  # how stale messages are carried to the tick (zswarm.agent.modes)
     # pose timeout and neighbour horizon counted beyond each link's smallest age seen (its latency floor), so a
-    # slow link is not taken for a dead one; without a collision guard this lets the law run into contacts
-    adaptive_timeouts: bool = False
+    # slow link is not taken for a dead one; None: on with ``predict`` (whose model carries the states that
+    # far), off otherwise (``linear`` and ``none`` then drive robots into each other past ~100 ms)
+    adaptive_timeouts: bool | None = None
     tick_trigger: str = "clock"  # what starts a tick (zswarm.agent.modes)
+    guard: bool | None = None  # the collision guard's speed governor (zswarm.agent.guard); None: on with predict
+    guard_settings: GuardSettings = field(default_factory=GuardSettings)
 
     def __post_init__(self) -> None:
         if not self.join_timeout >= 0.0:
@@ -69,6 +78,18 @@ class AgentSettings:
             raise ValueError(f"compensation must be one of {COMPENSATIONS}, got {self.compensation!r}")
         if self.tick_phase not in TICK_PHASES:
             raise ValueError(f"tick_phase must be one of {TICK_PHASES}, got {self.tick_phase!r}")
+
+    def resolved(self, n_robots: int) -> AgentSettings:
+        """The settings with ``auto`` and the None defaults decided for a swarm of ``n_robots``: ``predict`` up
+        to ``PREDICT_UP_TO`` robots (its swarm model costs O(N^2) a step), ``linear`` beyond; adaptive
+        timeouts and the guard on with ``predict``."""
+        comp = self.compensation
+        if comp == "auto":
+            comp = "predict" if n_robots <= PREDICT_UP_TO else "linear"
+        predict = comp == "predict"
+        return replace(self, compensation=comp,
+                       adaptive_timeouts=predict if self.adaptive_timeouts is None else self.adaptive_timeouts,
+                       guard=predict if self.guard is None else self.guard)
 
     @property
     def share_every(self) -> int:
@@ -93,6 +114,7 @@ class AgentCore:
         if not 1 <= robot_id <= scenario.n_robots:
             raise ScenarioError(f"robot id {robot_id} is not in scenario {scenario.name}'s robots "
                                 f"1..{scenario.n_robots}")
+        settings = settings.resolved(scenario.n_robots)
         self.id, self.settings = robot_id, settings
         self.scenario = scenario
         self.limits = Limits.of(scenario) if settings.plausibility else None
@@ -100,6 +122,14 @@ class AgentCore:
         policy = replace(settings.policy, predict=settings.compensation != "none", arcs=predict,
                          adaptive=settings.adaptive_timeouts)
         self.odometry = Odometry(scenario.robot.drive) if predict else None
+        guard = settings.guard_settings if settings.guard else None
+        self.model = SwarmModel(scenario, robot_id, settings.rate, guard) if predict else None
+        self._own_vr = (0.0, 0.0)
+        self.guarded = 0  # ticks at which the guard limited the speed
+        self.model_failures = 0  # ticks at which the swarm model failed (not finite): the arcs were used
+        self.last_model_failure = ""
+        self._contact = 2.0 * scenario.robot.body_radius
+        self._horizon = guard_horizon(settings.rate, scenario.robot.motor_time_constant)
         self._pose_floor = math.inf  # the smallest own pose age seen at a tick: the link's latency floor
         self.table = NeighbourTable(robot_id, scenario.n_robots, policy, self.limits)
         self.pose: RobotPose | None = None
@@ -156,9 +186,16 @@ class AgentCore:
         state = None
         if self.pose is not None:
             self.seq = next_seq(self.seq)
+            # where the robot is now by the agent's best estimate (over a slow link the raw fix is old: a
+            # robot still rolling would seem to jump back by its speed times the pose's age)
             p = self.pose
+            carried = self.odometry is not None and self.odometry.covers(p.stamp)
+            if carried or now - p.stamp <= self.settings.pose_timeout:
+                q_i, theta, _ = self._own_motion(now)
+            else:  # no way to carry it that far: the fix as it is
+                q_i, theta = np.array([p.x, p.y]), p.theta
             eta, _ = self._eta_clock(now)
-            state = AgentState(self.id, self.seq, now, p.x, p.y, p.theta, 0.0, 0.0, 0.0, 0.0,
+            state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta), 0.0, 0.0, 0.0, 0.0,
                                eta=eta, flags=FLAG_FAILSAFE if failsafe else 0)
         return TickOutput(now, failsafe, reason, zero, state, None, math.nan, view)
 
@@ -176,6 +213,8 @@ class AgentCore:
             return self.stopped(now, f"no pose of its own for {age:.2f} s")
         q_i, theta, vel_i = self._own_motion(now)
         view = self.table.view(now, self._graph)
+        if self.model is not None:
+            self._model_view(now, q_i, theta, view)
         if now < 0.0:
             return self.stopped(now, WAITING, view)
         unknown = self._never_heard(now, view)
@@ -198,7 +237,8 @@ class AgentCore:
                               view)
         if self.settings.alpha_dot == "numerical":
             self._update_numeric(now, cmd.alpha)
-        setpoints = wheel_setpoints(cmd.v, cmd.r, s.robot.drive)
+        v_cmd = self._guard(cmd.v, q_i, theta, view) if self.settings.guard else cmd.v
+        setpoints = wheel_setpoints(v_cmd, cmd.r, s.robot.drive)
         self.seq = next_seq(self.seq)
         state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta),
                            float(vel_i[0]), float(vel_i[1]), cmd.s_term, cmd.s_rate, eta=eta)
@@ -207,6 +247,52 @@ class AgentCore:
             diff = q_i - view.positions[nb] - l_nb
             err = math.sqrt(float((diff * diff).sum()) / len(nb))  # RMS over the graph neighbours
         return TickOutput(now, False, "", setpoints, state, cmd, err, view)
+
+    def _model_view(self, now: float, q_i: np.ndarray, theta: float, view: View) -> None:
+        """The neighbours in ``view`` carried to ``now`` by the swarm model (``predict``), in place."""
+        v, r = self._own_vr
+        entries = self.table.entries
+        heard = {}
+        for rid in view.ids:
+            e = entries[rid]
+            assert e.state is not None
+            heard[rid] = Heard(e.state, e.turn)
+        if heard:
+            try:
+                p = self.model.predict(now, (float(q_i[0]), float(q_i[1]), theta, v, r), heard)
+            except (ArithmeticError, ValueError) as err:  # e.g. u_d = 0 in the law: keep the arcs, count it
+                self.model_failures += 1
+                self.model.reset()
+                self.last_model_failure = repr(err)
+                return
+            if not (np.isfinite(p.positions).all() and np.isfinite(p.s_terms).all() and np.isfinite(p.s_rates).all()):
+                self.model_failures += 1
+                self.model.reset()
+                return
+            view.positions, view.velocities, view.s_terms, view.s_rates = p.positions, p.velocities, p.s_terms, \
+                p.s_rates
+        self.model.remember_own(now, float(q_i[0]), float(q_i[1]), theta, v, r)
+
+    def _guard(self, v: float, q_i: np.ndarray, theta: float, view: View) -> float:
+        """``v`` through the collision guard (:mod:`zswarm.agent.guard`), against every robot in view and
+        every lost one's last position."""
+        others = [tuple(p) for p in view.positions.tolist()] + [tuple(p) for p in view.obstacles.tolist()]
+        governed = govern(v, float(q_i[0]), float(q_i[1]), theta, others, self._contact, self._horizon,
+                          self.settings.guard_settings.margin)
+        if governed != v:
+            self.guarded += 1
+        return governed
+
+    def compensation_summary(self) -> dict[str, object]:
+        """What compensation and the guard did (the agent's exit summary)."""
+        out: dict[str, object] = {"mode": self.settings.compensation,
+                                  "adaptive_timeouts": self.settings.adaptive_timeouts}
+        if self.model is not None:
+            out["model"] = {"resyncs": self.model.resyncs, "evaluations": self.model.evaluations,
+                            "largest_innovation_m": self.model.innovation, "failures": self.model_failures}
+        if self.settings.guard:
+            out["guard"] = {"limited_ticks": self.guarded}
+        return out
 
     def _never_heard(self, now: float, view: View) -> list[int]:
         """The robots to wait for before driving: never heard, within ``join_timeout`` of the first mission tick.
@@ -239,10 +325,12 @@ class AgentCore:
         p = self.pose
         assert p is not None
         if self.odometry is not None and self.odometry.covers(p.stamp) and now > p.stamp:
-            x, y, theta, v, _ = self.odometry.advance(p.x, p.y, p.theta, p.stamp, now)  # the fix carried forward
+            x, y, theta, v, r = self.odometry.advance(p.x, p.y, p.theta, p.stamp, now)  # the fix carried forward
+            self._own_vr = (v, r)
             return np.array([x, y]), theta, v * np.array([math.cos(theta), math.sin(theta)])
         age = max(now - p.stamp, 0.0) if self.settings.compensation != "none" else 0.0
         theta = p.theta + p.r * age
+        self._own_vr = (p.v, p.r)
         mid = p.theta + 0.5 * p.r * age
         q_i = np.array([p.x, p.y]) + p.v * age * np.array([math.cos(mid), math.sin(mid)])
         return q_i, theta, p.v * np.array([math.cos(theta), math.sin(theta)])

@@ -13,12 +13,13 @@ aligned (every state then crosses the router alone, none batched with another) a
 ALPHA_DOT_MODES = ("analytic", "numerical")
 TICK_PHASES = ("aligned", "spread")
 
-# latency compensation: ``linear`` (default) predicts each neighbour's state forward by its shared velocity
-# and |O_j|^2 rate over its age, and the robot's own pose along its arc over the pose's age; ``none`` uses
-# every message as it is (the paper's law fed stale values); ``predict`` carries the own pose forward by
-# wheel odometry (the axes' encoder estimates on the local bus), each neighbour along its arc (its turn
-# rate from its successive states)
-COMPENSATIONS = ("linear", "none", "predict")
+# latency compensation: ``auto`` (default) is ``predict`` up to 8 robots, ``linear`` beyond (the swarm model's
+# cost grows with N^2; zswarm.agent.core.PREDICT_UP_TO); ``predict`` carries the own pose forward by wheel
+# odometry (the axes' encoder estimates on the local bus) and runs the whole swarm's closed loop from the states heard to the tick
+# (zswarm.agent.swarm_model); ``linear`` predicts each neighbour's state forward by its shared velocity and
+# |O_j|^2 rate over its age, and the own pose along its arc over the pose's age; ``none`` uses every message
+# as it is (the paper's law fed stale values)
+COMPENSATIONS = ("auto", "predict", "linear", "none")
 
 # what starts a tick: ``clock`` (default), the grid instant k/rate plus tick_offset; ``pose``, the arrival of
 # the robot's pose of the grid instant (at most tick_offset after it) -- zswarm.agent.pose_trigger

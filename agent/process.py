@@ -116,7 +116,7 @@ class AgentProcess:
                 "can_receive_errors": getattr(self.bus, "receive_errors", 0),
                 "can_malformed": getattr(self.bus, "dropped", 0), "joined_without": self.core.joined_without,
                 "scheduling": self.scheduling, "ages": age_summary(self.ages),
-                "command_latency": latency_summary(self.command_ages),
+                "command_latency": latency_summary(self.command_ages), "compensation": self.core.compensation_summary(),
                 "impairment": impairment_summary(self.options.impairment, self.links, self.line)}
 
     # --- callbacks (zenoh threads) ------------------------------------------------------------

@@ -12,6 +12,7 @@ step), and its pose follows (14) exactly over 1 ms sub-steps.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -38,28 +39,23 @@ class SampledRun:
 Pending = deque[tuple[float, AgentState, frozenset[int] | None]]  # (due, state, only to these robots)
 
 
-def _roll_call(cores: list[AgentCore], pose: np.ndarray, before: float, delay: float) -> Pending:
-    """The agents' last tick before t = 0, robots standing: as on the network, each then hears the others."""
-    out: Pending = deque()
-    for i, core in enumerate(cores):
-        core.on_pose(RobotPose(i + 1, 1, before, *pose[i], 0.0, 0.0))
-        state = core.tick(before).state
-        assert state is not None
-        out.append((before + delay, state, None))
-    return out
-
-
-def _deliver(pending: Pending, cores: list[AgentCore], t: float) -> None:
-    """States due by ``t``; one not shared with every agent reaches only the sender's graph neighbours."""
+def _deliver(pending: Pending, cores: list[AgentCore], t: float, loss: float = 0.0,
+             rng: np.random.Generator | None = None) -> None:
+    """States due by ``t``; one not shared with every agent reaches only the sender's graph neighbours,
+    and each receiver loses it with probability ``loss``."""
     while pending and pending[0][0] <= t + 1e-12:
         _, st, to = pending.popleft()
         for core in cores:
-            if to is None or core.id in to:
+            if (to is None or core.id in to) and core.id != st.robot_id and not (loss and rng.random() < loss):
                 core.on_state(st)
 
 
 def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: float | None = None,
-                     state_delay: float = 0.0, pose_rate: float = 100.0) -> SampledRun:
+                     state_delay: float = 0.0, pose_rate: float = 100.0, pose_delay: float = 0.0,
+                     state_loss: float = 0.0,
+                     seed: int = 1) -> SampledRun:
+    """``state_delay``/``pose_delay``: the states' and poses' transport delay (s); ``state_loss``: the share of
+    states lost on the way to each receiver (independently, seeded by ``seed``)."""
     n = scenario.n_robots
     duration = scenario.duration if duration is None else duration
     cores = [AgentCore(scenario, i + 1, settings) for i in range(n)]
@@ -74,28 +70,42 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
     pose_every = round(1.0 / (pose_rate * PLANT_DT))
     sample_every = 10
     pending: Pending = deque()
+    rng = np.random.default_rng(seed)
+    poses: deque[tuple[float, RobotPose]] = deque()  # (due, pose) over the localisation link
+    drive = robot.drive
     ts, qs, ths, etas, sats = [], [], [], [], []
     steps = round(duration / PLANT_DT)
     seq = 1
-    pending.extend(_roll_call(cores, pose, -1.0 / settings.rate, state_delay))
-    for k in range(steps + 1):
+    # before t = 0 the agents tick holding their wheels (waiting for the mission), long enough for every
+    # one to hear every other one over the delays -- as a launch's agents do before its mission starts
+    pre = 2.0 / settings.rate + 2.0 * state_delay + pose_delay
+    lcm = tick_every * pose_every // math.gcd(tick_every, pose_every)
+    k0 = -lcm * math.ceil(pre / PLANT_DT / lcm)
+    for k in range(k0, steps + 1):
         t = k * PLANT_DT
         if k % pose_every == 0:
             seq = next_seq(seq)
             v, r = wheels_to_body(omega, robot.geometry)
             for i, core in enumerate(cores):
-                core.on_pose(RobotPose(i + 1, seq, t, *pose[i], float(v[i]), float(r[i])))
-        _deliver(pending, cores, t)
+                fix = RobotPose(i + 1, seq, t, *pose[i], float(v[i]), float(r[i]))
+                poses.append((t + pose_delay, fix))
+                right, left = drive.right.to_motor(float(omega[i, 0])), drive.left.to_motor(float(omega[i, 1]))
+                core.on_encoder(drive.right.node_id, t, right)  # the local bus: no link delay
+                core.on_encoder(drive.left.node_id, t, left)
+        while poses and poses[0][0] <= t + 1e-12:
+            fix = poses.popleft()[1]
+            cores[fix.robot_id - 1].on_pose(fix)
+        _deliver(pending, cores, t, state_loss, rng)
         for i, core in enumerate(cores):
             j, due = divmod(k - offsets[i], tick_every)  # this agent's tick j is at k = offset + j * tick_every
-            if due == 0 and j >= 0:
+            if due == 0:
                 shared = j % settings.share_every == 0  # this tick's states reach every agent
                 out = core.tick(t)
                 cmd[i] = (out.setpoints.omega_right, out.setpoints.omega_left)
                 sat[i] = out.setpoints.saturated
                 if out.state is not None:
                     pending.append((t + state_delay, out.state, None if shared else core.graph_ids))
-        if k % sample_every == 0:
+        if k >= 0 and k % sample_every == 0:
             ts.append(t)
             qs.append(pose[:, :2].copy())
             ths.append(pose[:, 2].copy())

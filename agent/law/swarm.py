@@ -7,10 +7,12 @@ the elementwise unicycle steps are the very functions the agent uses (:mod:`zswa
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from zswarm.agent.law.command import _lambda_over_theta_e, wrap
 from zswarm.agent.law.control import (
     Gains,
     global_s,
@@ -122,3 +124,113 @@ def unicycle_lyapunov(
 ) -> float:
     """log(1 + sum_i (phi_i + theta_e_i^2)), the eta-independent part of (33)."""
     return float(np.log1p(np.sum(potentials(q, l, adjacency, gains)) + np.sum(np.square(theta_e))))
+
+
+class PairLaw:
+    """:func:`unicycle_swarm` for one graph, on its edge list instead of (N, N) masked arrays.
+
+    The same formulas -- (9) and its rate with the gain f of :class:`zswarm.agent.law.command._Pairs`,
+    S and dS/dt of (23), (24), (27), (29), the analytic alpha_dot and (31) -- written with one numpy
+    operation per term over the P directed edges and the N robots: for a handful of robots a call is
+    dominated by the count of numpy calls, and this one makes ~5x fewer (the agents' swarm model,
+    :mod:`zswarm.agent.swarm_model`, runs it every tick). Agrees with :func:`unicycle_swarm` to 1e-12
+    (a test checks it). Offsets standing still (eta constant) skip the beta_l rate terms.
+    """
+
+    def __init__(self, adjacency: np.ndarray, gains: Gains) -> None:
+        self.i, self.j = np.nonzero(adjacency)
+        self.edges = list(zip(self.i.tolist(), self.j.tolist(), strict=True))
+        self.n = adjacency.shape[0]
+        self.gains = gains
+
+    def __call__(self, q: np.ndarray, theta: np.ndarray, v_actual: np.ndarray, l: np.ndarray,
+                 ldot: np.ndarray | None, u_d: np.ndarray, u_d_dot: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(v, r, O (N, 2), dO/dt (N, 2)) of every robot; ``v_actual`` is each robot's actual speed along its
+        heading (its q_dot), ``l``/``ldot`` the (N, N, 2) offsets and their rate (None: standing still)."""
+        g, i, j, n = self.gains, self.i, self.j, self.n
+        dk, k = g.delta * g.k, g.k
+        cos, sin = np.cos(theta), np.sin(theta)
+        vx, vy = v_actual * cos, v_actual * sin
+        qx, qy = q[i, 0] - q[j, 0], q[i, 1] - q[j, 1]
+        lx, ly = l[i, j, 0], l[i, j, 1]
+        beta, beta_l = 0.5 * (qx * qx + qy * qy), 0.5 * (lx * lx + ly * ly)
+        bk = beta**k
+        bl_2k, b_k1, b_mk1 = beta_l ** (-2.0 * k), bk / beta, 1.0 / (bk * beta)
+        one_f = 1.0 + dk * (bl_2k * b_k1 - b_mk1)
+        ox = np.bincount(i, one_f * qx - lx, n)
+        oy = np.bincount(i, one_f * qy - ly, n)
+        dqx, dqy = vx[i] - vx[j], vy[i] - vy[j]
+        df_dbeta = ((dk * (k - 1.0)) * bl_2k * b_k1 + (dk * (k + 1.0)) * b_mk1) / beta
+        h = df_dbeta * (qx * dqx + qy * dqy)
+        rx, ry = one_f * dqx + h * qx, one_f * dqy + h * qy
+        if ldot is not None:
+            dlx, dly = ldot[i, j, 0], ldot[i, j, 1]
+            h_l = (2.0 * dk * k) * bl_2k / beta_l * b_k1 * (lx * dlx + ly * dly)
+            rx, ry = rx - h_l * qx - dlx, ry - h_l * qy - dly
+        odx, ody = np.bincount(i, rx, n), np.bincount(i, ry, n)
+        s = math.sqrt(1.0 + math.fsum((ox * ox + oy * oy).tolist()))
+        s_dot = math.fsum((2.0 * (ox * odx + oy * ody)).tolist()) / (2.0 * s)
+        ux, uy, dux, duy = float(u_d[0]), float(u_d[1]), float(u_d_dot[0]), float(u_d_dot[1])
+        speed = math.hypot(ux, uy)
+        speed_dot = (ux * dux + uy * duy) / speed
+        c1, c2 = g.c
+        a, b = -c1 * speed * ox + s * ux, -c2 * speed * oy + s * uy
+        alpha, v = np.arctan2(b, a), np.hypot(a, b)
+        da = -c1 * (speed_dot * ox + speed * odx) + s_dot * ux + s * dux
+        db = -c2 * (speed_dot * oy + speed * ody) + s_dot * uy + s * duy
+        alpha_dot = (a * db - b * da) / (a * a + b * b)
+        theta_e = (theta - alpha + math.pi) % (2.0 * math.pi) - math.pi
+        sx = np.sinc(theta_e / np.pi)
+        cx = -np.sin(0.5 * theta_e) * np.sinc(theta_e / (2.0 * np.pi))
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        cross = ((cx * ca - sx * sa) * ox + (sx * ca + cx * sa) * oy) * v
+        r = alpha_dot - g.d * theta_e - cross
+        return v, r, np.column_stack([ox, oy]), np.column_stack([odx, ody])
+
+    def floats(self, q: np.ndarray, theta: np.ndarray, v_actual: np.ndarray, l: np.ndarray, ldot: np.ndarray | None,
+               u_d: np.ndarray, u_d_dot: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`__call__` in plain floats, edge by edge: for a few robots (~a dozen edges) ~10x cheaper
+        than numpy, whose per-call cost dominates there; the same formulas term by term."""
+        g, n = self.gains, self.n
+        dk, k, d = g.delta * g.k, g.k, g.d
+        c1, c2 = g.c
+        xs, ys, th, vs = q[:, 0].tolist(), q[:, 1].tolist(), theta.tolist(), v_actual.tolist()
+        vx = [v * math.cos(t) for v, t in zip(vs, th, strict=True)]
+        vy = [v * math.sin(t) for v, t in zip(vs, th, strict=True)]
+        ox, oy, odx, ody = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n
+        lt = l.tolist()
+        ldt = ldot.tolist() if ldot is not None else None
+        for i, j in self.edges:
+            qx, qy = xs[i] - xs[j], ys[i] - ys[j]
+            lx, ly = lt[i][j]
+            beta, beta_l = 0.5 * (qx * qx + qy * qy), 0.5 * (lx * lx + ly * ly)
+            bk = beta**k
+            bl_2k, b_k1, b_mk1 = beta_l ** (-2.0 * k), bk / beta, 1.0 / (bk * beta)
+            one_f = 1.0 + dk * (bl_2k * b_k1 - b_mk1)
+            ox[i] += one_f * qx - lx
+            oy[i] += one_f * qy - ly
+            dqx, dqy = vx[i] - vx[j], vy[i] - vy[j]
+            h = ((dk * (k - 1.0)) * bl_2k * b_k1 + (dk * (k + 1.0)) * b_mk1) / beta * (qx * dqx + qy * dqy)
+            rx, ry = one_f * dqx + h * qx, one_f * dqy + h * qy
+            if ldt is not None:
+                dlx, dly = ldt[i][j]
+                h_l = (2.0 * dk * k) * bl_2k / beta_l * b_k1 * (lx * dlx + ly * dly)
+                rx, ry = rx - h_l * qx - dlx, ry - h_l * qy - dly
+            odx[i] += rx
+            ody[i] += ry
+        s = math.sqrt(1.0 + math.fsum(a * a + b * b for a, b in zip(ox, oy, strict=True)))
+        s_dot = math.fsum(2.0 * (a * da + b * db) for a, b, da, db in zip(ox, oy, odx, ody, strict=True)) / (2.0 * s)
+        ux, uy, dux, duy = float(u_d[0]), float(u_d[1]), float(u_d_dot[0]), float(u_d_dot[1])
+        speed = math.hypot(ux, uy)
+        speed_dot = (ux * dux + uy * duy) / speed
+        v_out, r_out = [0.0] * n, [0.0] * n
+        for i in range(n):
+            a, b = -c1 * speed * ox[i] + s * ux, -c2 * speed * oy[i] + s * uy
+            alpha, v = math.atan2(b, a), math.hypot(a, b)
+            da = -c1 * (speed_dot * ox[i] + speed * odx[i]) + s_dot * ux + s * dux
+            db = -c2 * (speed_dot * oy[i] + speed * ody[i]) + s_dot * uy + s * duy
+            alpha_dot = (a * db - b * da) / (a * a + b * b)
+            theta_e = wrap(th[i] - alpha)
+            lx, ly = _lambda_over_theta_e(theta_e, alpha, v)
+            v_out[i], r_out[i] = v, alpha_dot - d * theta_e - (ox[i] * lx + oy[i] * ly)
+        return (np.array(v_out), np.array(r_out), np.column_stack([ox, oy]), np.column_stack([odx, ody]))

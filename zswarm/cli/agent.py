@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
                              join_timeout=args.join_timeout, share_rate=args.share_rate,
                              tick_phase=args.tick_phase, tick_offset=args.tick_offset,
                              compensation=args.compensation, adaptive_timeouts=args.adaptive_timeouts,
-                             tick_trigger=args.tick_trigger,
+                             guard=args.guard, tick_trigger=args.tick_trigger,
                              policy=NeighbourPolicy(stale_after=args.stale_after, horizon=args.horizon))
     options = AgentOptions(robot_id=args.id, swarm=args.swarm, start_epoch=args.start_epoch, settings=settings,
                            duration=args.duration, realtime=args.realtime,

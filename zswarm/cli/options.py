@@ -62,12 +62,18 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
                        help="Hz at which every agent hears an agent's state for S; graph neighbours get every tick's "
                             "(default 10; 0: every state to every agent, as many deliveries as N(N-1) per tick)")
     group.add_argument("--compensation", choices=COMPENSATIONS, default=COMPENSATIONS[0],
-                       help="linear (default): neighbours' states and the own pose predicted over their age; "
-                            "none: every message used as it is; predict: the own pose by wheel odometry, "
-                            "neighbours along their arcs")
-    group.add_argument("--adaptive-timeouts", action="store_true",
+                       help="auto (default): predict up to 8 robots, linear beyond; predict: the own pose by wheel "
+                            "odometry, the neighbours by running the swarm's closed loop over their age; linear: "
+                            "states and the own pose carried along "
+                            "their velocity over their age; none: every message used as it is (docs/experiments.md)")
+    group.add_argument("--adaptive-timeouts", action=argparse.BooleanOptionalAction, default=None,
                        help="pose timeout and neighbour horizon counted beyond each link's measured latency floor "
-                            "(measured: without a collision guard the law then runs into contacts at 200 ms)")
+                            "(default: on with predict, off otherwise: linear and none then drive robots into "
+                            "each other past ~100 ms)")
+    group.add_argument("--guard", action=argparse.BooleanOptionalAction, default=None,
+                       help="the collision guard: closing speed toward any robot limited to what can be stopped "
+                            "before the bodies' margin (default: on with predict, whose model runs it for the "
+                            "others too)")
     group.add_argument("--impair", action="append", default=None, metavar="SPEC",
                        help="impair the agents' links for an experiment, e.g. 'delay=100ms,jitter=20ms,loss=0.1' "
                             "or '2:outage=0.5s@8s' (robot 2 only); repeatable, applied in order (docs/experiments.md)")
@@ -94,6 +100,8 @@ def control_args(args: argparse.Namespace, exclude: tuple[str, ...] = ()) -> lis
         flag = action.option_strings[0]
         if isinstance(action, argparse._StoreTrueAction):
             out += [flag] if value else []
+        elif isinstance(action, argparse.BooleanOptionalAction):
+            out += [] if value is None else [flag if value else "--no-" + flag[2:]]
         elif isinstance(action, argparse._AppendAction):
             out += [x for v in value or () for x in (flag, str(v))]
         else:

@@ -37,7 +37,7 @@ from zswarm.errors import ZswarmError
 GRID_KEYS = ("delay", "jitter", "loss", "burst", "outage", "rate", "links", "compensation")
 GRID_DEFAULTS: dict[str, list[Any]] = {"delay": ["0ms"], "jitter": ["0ms"], "loss": [0.0], "burst": [0],
                                        "outage": [""], "rate": [50.0], "links": ["pose+state+out"],
-                                       "compensation": ["linear"]}
+                                       "compensation": ["predict"]}
 EXPERIMENT_KEYS = ("name", "scenarios", "duration", "seeds")
 
 

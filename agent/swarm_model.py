@@ -1,0 +1,311 @@
+"""``--compensation predict``'s neighbour predictor: the whole swarm's closed loop run forward over the delay (pure).
+
+A neighbour's state arrives old -- about twice the one-way delay -- and in that time its robot did not
+hold its speed and turn: it ran the same law, reacting to everyone. Carrying a state along its arc
+(``linear``) ignores that reaction, and past ~0.25 s of age the error feeds back through the
+formation terms and the swarm oscillates. Every agent knows the law, the scenario, the gains and the
+mission clock, and it holds every robot's last state (for S), so it can run what the others do: from
+the oldest state in use to the tick, every robot's command by (23)-(31) evaluated for all at once
+(:func:`zswarm.agent.law.swarm.unicycle_swarm`), through the wheel limit and the motor lag, along its
+arc (16) -- a Smith predictor whose plant model is the swarm itself. Each robot enters the model at its
+own state's stamp (before that it is carried along its arc); this agent's own robot follows the track
+this agent itself estimated (its pose fix carried by odometry), since what its wheels did is known.
+
+The model is exact where the world is the model (no contacts, the unicycle, its lag) and the others see
+what this agent sees; its cost is one evaluation of the vectorised law per step of ``1 / rate`` over
+the age, so it grows with the delay and with N^2 (``zswarm bench agent`` measures it).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from zswarm.agent.guard import GuardSettings, govern, guard_horizon
+from zswarm.agent.law.command import wrap
+from zswarm.agent.law.control import s_rate, s_term, unicycle_velocity
+from zswarm.agent.law.kinematics import arc_displacement, body_pair, wheel_pair
+from zswarm.agent.law.swarm import PairLaw
+from zswarm.protocol.messages import AgentState
+from zswarm.scenarios.model import Scenario
+
+KEEP = 2.0  # s of the own track and the model's kept: longer than any age the model starts from
+FLOATS_UP_TO = 8  # robots: up to this many the law runs in floats (PairLaw.floats), beyond in numpy
+RESYNC = 0.02  # m: an innovation larger than this runs the model again from the states
+RESYNC_HEADING = 0.05  # rad: likewise for a heading
+RESYNC_EVERY = 0.2  # s: at most one run again in this time (the innovations carry the model in between)
+
+
+@dataclass(frozen=True)
+class Heard:
+    """A robot's last state and its turn rate (from its successive headings)."""
+
+    state: AgentState
+    turn: float
+
+
+@dataclass(frozen=True)
+class Predicted:
+    """The swarm model's robots at the tick: arrays over the robots it was given, in their order."""
+
+    positions: np.ndarray  # (M, 2)
+    velocities: np.ndarray  # (M, 2)
+    s_terms: np.ndarray  # (M,)
+    s_rates: np.ndarray  # (M,)
+    evaluations: int  # evaluations of the law so far (the model's cost)
+
+
+def _arc(x: np.ndarray, y: np.ndarray, theta: np.ndarray, v: np.ndarray, r: np.ndarray,
+         dt: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(16) in closed form over ``dt`` at constant (v, r), elementwise (the chord along the mean heading)."""
+    half = 0.5 * r * dt
+    chord = v * dt * np.sinc(half / np.pi)
+    mean = theta + half
+    return x + chord * np.cos(mean), y + chord * np.sin(mean), theta + r * dt
+
+
+class SwarmModel:
+    """One agent's model of the swarm (module docstring)."""
+
+    def __init__(self, scenario: Scenario, own_id: int, rate: float, guard: GuardSettings | None = None) -> None:
+        self.scenario, self.own = scenario, own_id - 1
+        self.dt = 1.0 / rate
+        self.f = scenario.formation
+        self.adjacency = self.f.graph.adjacency
+        self.tau = scenario.robot.motor_time_constant
+        self.guard = guard  # the others run the collision guard too: the model governs them as they do
+        self._contact = 2.0 * scenario.robot.body_radius
+        self._horizon = guard_horizon(rate, self.tau)
+        drive = scenario.robot.drive
+        self.geometry, self.wheel_limit = drive.geometry, drive.wheel_speed_limit
+        self.clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
+        self.track: deque[tuple[float, float, float, float, float, float]] = deque()  # (t, x, y, theta, v, r)
+        self._times = np.zeros(0)  # the model's instants
+        self._rows = np.zeros((0, self.f.n_robots, 5))  # every robot at each: x, y, theta, v, r
+        self._ids: tuple[int, ...] = ()
+        self._taken: dict[int, float] = {}  # the stamp of each robot's state the model last took
+        self.resyncs = 0  # full runs of the model
+        self._resynced = -math.inf  # when the last one was
+        self.evaluations = 0  # evaluations of the vectorised law (the cost)
+        self.innovation = 0.0  # m, the largest position innovation taken incrementally
+        self._terms: tuple[float, np.ndarray, np.ndarray] | None = None  # (t, |O_j|^2, rates) of the last step
+
+    def reset(self) -> None:
+        """Forget the model's track (the next prediction runs it again from the states)."""
+        self._times = np.zeros(0)
+        self._rows = np.zeros((0, self.f.n_robots, 5))
+
+    def remember_own(self, t: float, x: float, y: float, theta: float, v: float, r: float) -> None:
+        """The own robot's estimated pose and speeds at a tick (what the model moves it along)."""
+        if self.track and t <= self.track[-1][0]:
+            return
+        self.track.append((t, x, y, theta, v, r))
+        while self.track[0][0] < t - KEEP:
+            self.track.popleft()
+
+    def _own_at(self, t: float) -> tuple[float, float, float, float, float]:
+        """The own robot at ``t`` along its track: from the last tick at or before ``t`` along that arc."""
+        track = self.track
+        k = len(track) - 1
+        while k > 0 and track[k][0] > t:
+            k -= 1
+        t0, x, y, theta, v, r = track[k]
+        dx, dy = arc_displacement(theta, v, r, t - t0)
+        return x + dx, y + dy, theta + r * (t - t0), v, r
+
+    def predict(self, now: float, own: tuple[float, float, float, float, float],
+                heard: dict[int, Heard]) -> Predicted:
+        """The robots of ``heard`` (1-based ids, none the own) carried to ``now``; ``own`` is this robot at
+        ``now`` (x, y, theta, v, r). Robots in neither are out of the model (lost or never heard).
+
+        Incremental: a state newer than the last one taken of its robot shifts that robot's model track
+        from its stamp on by its innovation (what it is minus what the model had at that stamp), and the
+        model steps from its last instant to ``now``; it is run again from the oldest state (a resync)
+        when it has no track yet, the robots in it change, or an innovation exceeds ``RESYNC`` (at most
+        once per ``RESYNC_EVERY``)."""
+        ids = tuple(heard)
+        stamps = {i: heard[i].state.mission_time for i in ids}
+        times = self._times
+        if not len(times) or ids != self._ids or now < times[-1] or min(stamps.values(), default=now) < times[0]:
+            self._resync(now, own, heard)
+        else:
+            self._advance(now, own)  # first to now, so that every new state's stamp lies on the track
+            if not self._innovations(now, ids, stamps, heard):
+                self._resync(now, own, heard)
+        self._taken = stamps
+        oldest = min(stamps.values(), default=now) - self.dt  # the track before every state in use is done with
+        drop = int(np.searchsorted(self._times, oldest, side="right")) - 1
+        if drop > 0:
+            self._times, self._rows = self._times[drop:], self._rows[drop:]
+        return self._output(now, ids)
+
+    # -- the model's track: times (H,) and rows (H, N, 5) of x, y, theta, v, r ---------------------
+
+    def _innovations(self, now: float, ids: tuple[int, ...], stamps: dict[int, float],
+                     heard: dict[int, Heard]) -> bool:
+        """Each new state's innovation applied to its robot's track from its stamp on; False: one is too
+        large to carry (a resync is due)."""
+        times = self._times
+        for i in ids:
+            s = stamps[i]
+            if s <= self._taken.get(i, -math.inf):
+                continue  # nothing new of robot i
+            k = i - 1
+            x, y, th, v, r = self._sample(s, k)
+            st = heard[i].state
+            d = np.array([st.x - x, st.y - y, wrap(st.theta - th), math.hypot(st.vx, st.vy) - v, heard[i].turn - r])
+            jump = math.hypot(d[0], d[1])
+            if (jump > RESYNC or abs(d[2]) > RESYNC_HEADING) and now - self._resynced >= RESYNC_EVERY:
+                return False
+            self._rows[times >= s - 1e-9, k] += d  # the innovation, from the stamp on
+            self.innovation = max(self.innovation, jump)
+        return True
+
+    def _sample(self, t: float, k: int) -> tuple[float, float, float, float, float]:
+        """Robot k of the model at ``t``: the last model instant at or before ``t``, along its arc."""
+        j = max(int(np.searchsorted(self._times, t, side="right")) - 1, 0)
+        x, y, theta, v, r = self._rows[j, k].tolist()
+        dt = t - float(self._times[j])
+        dx, dy = arc_displacement(theta, v, r, dt)
+        return x + dx, y + dy, theta + r * dt, v, r
+
+    def _resync(self, now: float, own: tuple[float, float, float, float, float], heard: dict[int, Heard]) -> None:
+        """The model run again from the oldest state heard (module docstring)."""
+        self.resyncs += 1
+        self._resynced = now
+        ids = list(heard)
+        n = self.f.n_robots
+        present = np.zeros(n, dtype=bool)
+        present[self.own] = True
+        idx = np.array([i - 1 for i in ids], dtype=int)
+        present[idx] = True
+        self._ids = tuple(ids)
+        self._pair_law = PairLaw(self.adjacency & present[:, None] & present[None, :], self.scenario.gains)
+        self._present_ids = np.flatnonzero(present).tolist()
+        self._moving_ids = [i for i in self._present_ids if i != self.own]
+        stamps = np.array([heard[i].state.mission_time for i in ids])
+        st = [heard[i].state for i in ids]
+        start = np.array([[s.x, s.y, s.theta, math.hypot(s.vx, s.vy), heard[i].turn] for s, i in zip(st, ids,
+                                                                                                      strict=True)])
+        row = np.zeros((n, 5))
+        # each robot ticks at its own instants k / rate + phase (its states' stamps): its command changes there
+        self._phase = [0.0] * n
+        for i, stamp in zip(idx.tolist(), stamps.tolist(), strict=True):
+            self._phase[i] = stamp % self.dt
+        self._held = {i: (float(start[k, 3]), float(start[k, 4])) for k, i in enumerate(idx.tolist())}
+        entered = np.zeros(len(ids), dtype=bool)
+        t = float(stamps.min()) if ids else now
+        if now - t > KEEP or not self.track:
+            t = now  # nothing to run over (or no track yet): the states carried along their arcs
+        times, rows = [], []
+        self._terms = None
+        while True:
+            wait = ~entered  # robots not yet in the model: along their arcs to t (backwards before their stamps)
+            if wait.any():
+                w = start[wait]
+                x_w, y_w, th_w = _arc(w[:, 0], w[:, 1], w[:, 2], w[:, 3], w[:, 4], t - stamps[wait])
+                row[idx[wait]] = np.column_stack([x_w, y_w, th_w, w[:, 3], w[:, 4]])
+                entered |= stamps <= t + 1e-9
+            self._set_own(t, now, own, row)
+            times.append(t)
+            rows.append(row.copy())
+            if t >= now - 1e-9:
+                break
+            dt = min(self._next_instant(t), now) - t
+            self._step(t, dt, row)
+            t += dt
+        self._times, self._rows = np.array(times), np.array(rows)
+
+    def _advance(self, now: float, own: tuple[float, float, float, float, float]) -> None:
+        """The model from its last instant to ``now``, in steps of at most ``1 / rate``."""
+        t, row = float(self._times[-1]), self._rows[-1].copy()
+        times, rows = [], []
+        while t < now - 1e-9:
+            dt = min(self._next_instant(t), now) - t
+            self._set_own(t, now, own, row)
+            self._step(t, dt, row)
+            t += dt
+            if t < now - 1e-9:  # every instant on the track, for the states stamped then
+                times.append(t)
+                rows.append(row.copy())
+        self._set_own(now, now, own, row)
+        times.append(now)
+        rows.append(row)
+        self._times = np.concatenate([self._times, times])
+        self._rows = np.concatenate([self._rows, np.array(rows)])
+
+    def _set_own(self, t: float, now: float, own: tuple[float, float, float, float, float], row: np.ndarray) -> None:
+        row[self.own] = self._own_at(t) if t < now - 1e-9 else own
+
+    def _law(self, t: float, row: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(v, r, O, dO/dt) of every modelled robot at ``t`` (:class:`~zswarm.agent.law.swarm.PairLaw`)."""
+        eta, eta_dot = self.clock(t)
+        eta_v = np.array(eta)
+        ldot = self.f.offsets_rate(eta_v, np.array(eta_dot)) if any(eta_dot) else None
+        self.evaluations += 1
+        law = self._pair_law.floats if self.f.n_robots <= FLOATS_UP_TO else self._pair_law
+        return law(row[:, :2], row[:, 2], row[:, 3], self.f.offsets(eta_v), ldot, self.scenario.u_d.at(t),
+                   self.scenario.u_d.rate(t))
+
+    def _due(self, i: int, t: float) -> bool:
+        """Whether robot i ticks at ``t`` (within 0.1 ms of one of its instants)."""
+        off = (t - self._phase[i]) % self.dt
+        return off < 1e-4 or self.dt - off < 1e-4
+
+    def _next_instant(self, t: float) -> float:
+        """The first instant after ``t`` at which a modelled robot ticks."""
+        dt = self.dt
+        return min((p + dt * math.floor((t - p) / dt + 1e-6 / dt) + dt for p in
+                    (self._phase[i] for i in self._moving_ids)), default=t + dt)
+
+    def _step(self, t: float, dt: float, row: np.ndarray) -> None:
+        """Every modelled robot over ``dt`` from ``t``, in place. A robot that ticks at ``t`` takes its command
+        by the law (through the guard, when the swarm runs one, and the wheel limit, both wheels scaled by one
+        factor as the drive does); every robot holds its command over the step, through the motor lag (exact
+        for a held command), along the arc of its mean speeds (16)."""
+        due = [i for i in self._moving_ids if self._due(i, t)]
+        if due and t < -1e-9:  # before the mission's start every agent holds its wheels at zero
+            for i in due:
+                self._held[i] = (0.0, 0.0)
+        elif due:
+            v_cmd, r_cmd, o, o_dot = self._law(t, row)
+            self._terms = (t, s_term(o), s_rate(o, o_dot))
+            rows = row.tolist()
+            where = [(x, y) for x, y, *_ in rows]
+            geo, limit = self.geometry, self.wheel_limit
+            for i in due:
+                v_c = float(v_cmd[i])
+                if self.guard is not None:
+                    x, y, theta = rows[i][:3]
+                    others = [where[j] for j in self._present_ids if j != i]
+                    v_c = govern(v_c, x, y, theta, others, self._contact, self._horizon, self.guard.margin)
+                w1, w2 = wheel_pair(v_c, float(r_cmd[i]), geo)
+                peak = max(abs(w1), abs(w2))
+                if peak > limit:
+                    w1, w2 = w1 * (limit / peak), w2 * (limit / peak)
+                self._held[i] = body_pair(w1, w2, geo)
+        g = 1.0 - math.exp(-dt / self.tau)
+        mean = 1.0 - self.tau / dt * g  # the share of the gap the mean speed over dt closes
+        rows = row.tolist()
+        for i in self._moving_ids:
+            v_c, r_c = self._held[i]
+            x, y, theta, v, r = rows[i]
+            dx, dy = arc_displacement(theta, v + mean * (v_c - v), r + mean * (r_c - r), dt)
+            row[i] = (x + dx, y + dy, theta + (r + mean * (r_c - r)) * dt, v + g * (v_c - v), r + g * (r_c - r))
+
+    def _output(self, now: float, ids: tuple[int, ...]) -> Predicted:
+        """The robots at ``now``; their |O_j|^2 from the last step's law carried over the rest of the step by
+        their rates (one evaluation of the law per tick, not two), or evaluated when no step was taken."""
+        row = self._rows[-1]
+        q, theta, v = row[:, :2], row[:, 2], row[:, 3]
+        idx = np.array([i - 1 for i in ids], dtype=int)
+        if self._terms is None or not now - self.dt - 1e-9 <= self._terms[0] <= now:
+            _, _, o, o_dot = self._law(now, row)
+            self._terms = (now, s_term(o), s_rate(o, o_dot))
+        t, terms, rates = self._terms
+        vel = unicycle_velocity(theta[idx], v[idx])
+        return Predicted(q[idx].copy(), vel, np.maximum(terms[idx] + rates[idx] * (now - t), 0.0), rates[idx].copy(),
+                         self.evaluations)
