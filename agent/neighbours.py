@@ -98,6 +98,8 @@ class NeighbourTable:
             if 0.0 < dt <= self.policy.horizon:
                 entry.turn = wrap(state.theta - held.theta) / dt
         entry.state = state
+        if now is not None and now - state.mission_time < entry.min_age:  # the link's latency floor, on arrival
+            entry.min_age = now - state.mission_time
         return None
 
     def set_alive(self, robot_id: int, alive: bool) -> None:

@@ -22,7 +22,8 @@ TH = np.array([0.3, -0.2, 1.0, 2.5])
 
 
 def _cores(scenario, t: float):
-    cores = [AgentCore(scenario, i + 1, AgentSettings()) for i in range(4)]
+    # linear: a state of age 0 is used as it is (predict would run the swarm model, its own S terms)
+    cores = [AgentCore(scenario, i + 1, AgentSettings(compensation="linear")) for i in range(4)]
     for i, c in enumerate(cores):
         c.on_pose(RobotPose(i + 1, 1, t, Q[i, 0], Q[i, 1], TH[i], 0.0, 0.0))
     return cores
@@ -94,7 +95,7 @@ def test_obstacle_term_is_the_gradient_of_its_potential_and_vanishes_beyond_the_
 
 def test_losing_its_own_pose_stops_the_wheels_and_says_so() -> None:
     s = load_scenario("paper-unicycle")
-    core = AgentCore(s, 1, AgentSettings(pose_timeout=0.2))
+    core = AgentCore(s, 1, AgentSettings(pose_timeout=0.2, adaptive_timeouts=False))
     out = core.tick(1.0)
     assert out.failsafe and out.state is None and out.setpoints.right_rev_s == 0.0
     core.on_pose(RobotPose(1, 1, 1.0, 0.1, 0.2, 0.3, 0.5, 0.0))

@@ -76,6 +76,6 @@ def test_adaptive_timeouts_count_from_the_links_latency_floor() -> None:
         core.on_pose(RobotPose(1, k + 1, 1.0 + 0.02 * k - 0.3, x, y, 0.0))
         assert not core.tick(1.0 + 0.02 * k).reason.startswith("no pose")
     assert core.tick(1.08 + 0.25).reason.startswith("no pose of its own")  # 0.2 s beyond the floor: timed out
-    plain = AgentCore(s, 1, AgentSettings(join_timeout=0.0))
+    plain = AgentCore(s, 1, AgentSettings(join_timeout=0.0, adaptive_timeouts=False))
     plain.on_pose(RobotPose(1, 1, 0.7, x, y, 0.0))
     assert plain.tick(1.0).reason.startswith("no pose of its own")

@@ -72,7 +72,8 @@ def rig(request):
         hub.declare_subscriber(keys.state(1), lambda s: states.append(AgentState.decode(s.payload.to_bytes(), 1)))
         feeder = Feeder(hub, keys, epoch)
         feeder.thread.start()
-        settings = getattr(request, "param", AgentSettings())  # (indirect parametrisation: other settings)
+        # (indirect parametrisation: other settings); linear: the law on the S terms as received
+        settings = getattr(request, "param", AgentSettings(compensation="linear"))
         options = AgentOptions(robot_id=1, swarm=keys.swarm, start_epoch=epoch, settings=settings)
         agent = AgentProcess(scenario, options, can_config, ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",)))
         result: dict = {}
@@ -293,7 +294,7 @@ def test_a_drain_offers_the_newest_pose_first_and_falls_back_past_a_refused_one(
         assert agent.dropped == {"implausible-pose": 1}
 
 
-@pytest.mark.parametrize("rig", [AgentSettings(tick_trigger="pose")], indirect=True)
+@pytest.mark.parametrize("rig", [AgentSettings(tick_trigger="pose", compensation="linear")], indirect=True)
 def test_a_pose_triggered_agent_ticks_on_a_pose_arrival_or_at_its_offset(rig, wait_for) -> None:
     # the feeder's poses come every 10 ms at a phase of their own: a tick starts when one arrives within
     # tick_offset (3 ms) of the grid instant, else at the offset; either way the loop keeps its rate

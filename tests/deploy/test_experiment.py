@@ -46,7 +46,7 @@ def test_the_shipped_sweep_reads_and_covers_what_it_promises() -> None:
     assert max(steps) <= 100
     assert {c.loss for c in spec.cells()} == {0.0, 0.1, 0.5} and len(spec.seeds) >= 2
     assert {c.jitter for c in spec.cells()} == {"0ms", "30ms"} and any(c.outage for c in spec.cells())
-    assert {c.compensation for c in spec.cells()} == set(COMPENSATIONS)  # every mode, side by side
+    assert {c.compensation for c in spec.cells()} == set(COMPENSATIONS) - {"auto"}  # every mode, side by side
 
 
 def test_margins_stop_at_the_first_delay_a_seed_failed() -> None:
@@ -61,20 +61,27 @@ def test_margins_stop_at_the_first_delay_a_seed_failed() -> None:
 
 def test_a_short_sweep_judges_from_the_truth_and_a_stopped_one_resumes(tmp_path) -> None:
     spec = load_spec(_spec(tmp_path, "[experiment]\nname = 'short'\nduration = 15.0\nseeds = [1]\n"
-                                     "[grid]\ndelay = ['0ms', '150ms']\n"))
+                                     "[grid]\ndelay = ['0ms', '300ms']\ncompensation = ['predict', 'none']\n"))
     out = tmp_path / "sweep"
-    rows = {r["delay"]: r for r in run_sweep(spec, out, progress=False)}
-    assert rows["0ms"]["verdict"] == "converged" and rows["0ms"]["contacts"] == 0
-    assert rows["150ms"]["verdict"] in ("not converged", "contact")  # the judge can fail
-    # the impairment landed: a state crosses two links of 150 ms, and is taken at the next 20 ms tick
-    assert 0.300 <= rows["150ms"]["mean_state_age"] <= 0.300 + 0.020 + 0.015
-    assert rows["0ms"]["mean_state_age"] <= 0.020 + 0.015
-    assert (out / "results.csv").read_text().count("\n") == 3 and (out / "report.md").exists()
-    # stopped while running the second cell: its cell.json was never written; the first is not run again
-    cells = {c.delay: out / "cells" / c.name for c in spec.cells()}
-    first = (cells["0ms"] / "summary.json").stat().st_mtime_ns
-    (cells["150ms"] / "cell.json").unlink()
-    again = {r["delay"]: r for r in run_sweep(spec, out, progress=False)}
-    assert (cells["0ms"] / "summary.json").stat().st_mtime_ns == first
-    assert again["0ms"] == rows["0ms"] and json.loads((cells["150ms"] / "cell.json").read_text())["verdict"] in (
-        "not converged", "contact")
+    rows = {(r["delay"], r["compensation"]): r for r in run_sweep(spec, out, progress=False)}
+    assert all(r["contacts"] == 0 for r in rows.values()), rows  # zero contacts in every cell
+    assert rows["0ms", "predict"]["verdict"] == "converged" and rows["0ms", "none"]["verdict"] == "converged"
+    # 300 ms one-way on every agent link: the swarm model carries the 0.6 s old states to the tick
+    assert rows["300ms", "predict"]["verdict"] == "converged"
+    assert rows["300ms", "none"]["verdict"] == "not converged"  # the judge can fail: held still by the pose timeout
+    # the impairment landed: a state crosses two links of 300 ms, and is taken at the next 20 ms tick
+    for comp in ("predict", "none"):
+        assert 0.600 <= rows["300ms", comp]["mean_state_age"] <= 0.600 + 0.020 + 0.015
+        assert rows["0ms", comp]["mean_state_age"] <= 0.020 + 0.015
+    assert (out / "results.csv").read_text().count("\n") == 5 and (out / "report.md").exists()
+    # stopped while running the last cell: its cell.json was never written; the others are not run again
+    cells = {(c.delay, c.compensation): out / "cells" / c.name for c in spec.cells()}
+    last = spec.cells()[-1]
+    done = {key: (path / "summary.json").stat().st_mtime_ns for key, path in cells.items()
+            if key != (last.delay, last.compensation)}
+    (cells[last.delay, last.compensation] / "cell.json").unlink()
+    again = {(r["delay"], r["compensation"]): r for r in run_sweep(spec, out, progress=False)}
+    assert {key: (cells[key] / "summary.json").stat().st_mtime_ns for key in done} == done
+    assert all(again[key] == rows[key] for key in done)
+    assert json.loads((cells[last.delay, last.compensation] / "cell.json").read_text())["verdict"] == \
+        rows[last.delay, last.compensation]["verdict"]

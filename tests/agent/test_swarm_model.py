@@ -1,0 +1,109 @@
+"""``--compensation predict``'s swarm model, the edge-list law it runs, and the collision guard."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from zswarm.agent.core import PREDICT_UP_TO, AgentCore, AgentSettings
+from zswarm.agent.guard import govern, guard_horizon
+from zswarm.agent.law.control import unicycle_velocity
+from zswarm.agent.law.swarm import PairLaw, unicycle_swarm
+from zswarm.protocol.messages import RobotPose
+from zswarm.scenarios.generate import ring_scenario
+from zswarm.scenarios.loader import load_scenario
+from zswarm.sim_bridge.sampled import simulate_sampled
+
+
+@pytest.mark.parametrize("moving_offsets", [False, True])
+def test_the_edge_list_law_is_the_vectorised_law(moving_offsets: bool) -> None:
+    s = load_scenario("paper-unicycle")
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q = s.initial_positions + rng.normal(0.0, 0.3, (4, 2))
+        theta, v = rng.uniform(-3, 3, 4), rng.uniform(0.0, 3.0, 4)
+        adjacency = s.formation.graph.adjacency.copy()
+        adjacency[0, 2] = adjacency[2, 0] = bool(rng.integers(2))  # sometimes a robot pair out of the model
+        l = s.formation.offsets(s.eta0) * rng.uniform(0.5, 2.0)
+        ldot = rng.normal(0.0, 0.2, l.shape) if moving_offsets else None
+        u_d, u_d_dot = s.u_d.at(rng.uniform(0, 9)), s.u_d.rate(rng.uniform(0, 9))
+        ref = unicycle_swarm(q, theta, l, np.zeros_like(l) if ldot is None else ldot, adjacency, u_d, u_d_dot,
+                             s.gains, velocity=unicycle_velocity(theta, v))
+        law = PairLaw(adjacency, s.gains)
+        for out in (law(q, theta, v, l, ldot, u_d, u_d_dot), law.floats(q, theta, v, l, ldot, u_d, u_d_dot)):
+            np.testing.assert_allclose(out[0], ref.v, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(out[1], ref.r, rtol=1e-12, atol=1e-11)
+            np.testing.assert_allclose(out[2], ref.omega_sum, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(out[3], ref.omega_sum_rate, rtol=1e-12, atol=1e-11)
+
+
+def _judge(scenario, run) -> tuple[float, float]:
+    """(largest formation error after 10 s, smallest centre distance) of a sampled run."""
+    p = scenario.formation.positions(np.array(scenario.eta0))
+    err = [np.sqrt((((q[:, None] - q[None]) - (p[:, None] - p[None])) ** 2).sum(-1).mean()) for q in run.q]
+    n = run.q.shape[1]
+    dmin = min(np.linalg.norm(run.q[:, i] - run.q[:, j], axis=1).min() for i in range(n) for j in range(i + 1, n))
+    return float(np.max(np.array(err)[run.t >= 10.0])), float(dmin)
+
+
+@pytest.mark.parametrize("loss", [0.0, 0.5])
+def test_the_swarm_model_carries_a_300_ms_link_where_the_arcs_cannot(loss: float) -> None:
+    """In process (no network): every agent's own pose 0.3 s late, the others' states 0.6 s late (300 ms each
+    way), half of them lost or none; predict converges and keeps the robots at their start spacing, linear
+    (with the same adaptive timeouts) does not converge."""
+    s = load_scenario("paper-unicycle")
+    start = min(np.linalg.norm(a - b) for k, a in enumerate(s.initial_positions) for b in s.initial_positions[k + 1:])
+    err, dmin = _judge(s, simulate_sampled(s, AgentSettings(compensation="predict"), duration=15.0,
+                                           state_delay=0.6, pose_delay=0.3, state_loss=loss))
+    assert err < 1e-3 and dmin >= start - 1e-9
+    err, _ = _judge(s, simulate_sampled(s, AgentSettings(compensation="linear", adaptive_timeouts=True),
+                                        duration=15.0, state_delay=0.6, pose_delay=0.3, state_loss=loss))
+    assert err > 0.05
+
+
+def test_the_model_follows_robots_ticking_at_their_own_phases() -> None:
+    """Spread ticks: each robot's command changes at its own instants, and the model steps there too (else
+    the states of a fast link are mispredicted by the phase and the formation settles off by ~1 cm)."""
+    s = load_scenario("paper-unicycle")
+    for delay in (0.0, 0.2):
+        err, _ = _judge(s, simulate_sampled(s, AgentSettings(compensation="predict", tick_phase="spread"),
+                                            duration=15.0, state_delay=2 * delay, pose_delay=delay))
+        assert err < 1e-3
+
+
+def test_auto_is_predict_for_small_swarms_and_follows_it_with_adaptive_timeouts_and_the_guard() -> None:
+    small, large = AgentSettings().resolved(4), AgentSettings().resolved(PREDICT_UP_TO + 1)
+    assert (small.compensation, small.adaptive_timeouts, small.guard) == ("predict", True, True)
+    assert (large.compensation, large.adaptive_timeouts, large.guard) == ("linear", False, False)
+    chosen = AgentSettings(compensation="predict", adaptive_timeouts=False, guard=False).resolved(32)
+    assert (chosen.compensation, chosen.adaptive_timeouts, chosen.guard) == ("predict", False, False)
+    ring = ring_scenario(PREDICT_UP_TO + 1, hops=2)
+    assert AgentCore(ring, 1, AgentSettings()).model is None
+    assert AgentCore(load_scenario("paper-unicycle"), 1, AgentSettings()).model is not None
+
+
+def test_the_guard_limits_closing_speed_only() -> None:
+    contact, horizon, margin = 0.2, guard_horizon(50.0, 0.02), 0.03
+    assert horizon == pytest.approx(0.08)
+    ahead = [(0.3, 0.0)]  # 0.1 m between rims, straight ahead
+    limited = govern(2.0, 0.0, 0.0, 0.0, ahead, contact, horizon, margin)
+    assert limited == pytest.approx((0.3 - contact - margin) / horizon)  # stops within its horizon
+    assert govern(2.0, 0.0, 0.0, math.pi, ahead, contact, horizon, margin) == 2.0  # driving away: free
+    assert govern(-2.0, 0.0, 0.0, 0.0, ahead, contact, horizon, margin) == -2.0  # reversing away: free
+    assert govern(-2.0, 0.0, 0.0, math.pi, ahead, contact, horizon, margin) == pytest.approx(-limited)
+    assert govern(2.0, 0.0, 0.0, 0.0, [(0.21, 0.0)], contact, horizon, margin) == 0.0  # inside the margin: stop
+    side = govern(2.0, 0.0, 0.0, math.pi / 4, ahead, contact, horizon, margin)
+    assert limited < side < 2.0  # at 45 degrees only the closing component counts
+    assert govern(2.0, 0.0, 0.0, 0.0, [(3.0, 0.0)], contact, horizon, margin) == 2.0  # far: free
+
+
+def test_a_stopped_agent_shares_where_its_robot_is_now_not_its_old_fix() -> None:
+    s = load_scenario("paper-unicycle")
+    core = AgentCore(s, 1, AgentSettings(compensation="linear"))
+    x, y = s.initial_positions[0]
+    assert core.on_pose(RobotPose(1, 1, -0.6, x, y, 0.0, 1.0, 0.0)) is None  # rolling at 1 m/s along x, 0.1 s ago
+    out = core.tick(-0.5)  # waiting for the mission: wheels held, the state still says where it is
+    assert out.setpoints.right_rev_s == 0.0
+    assert (out.state.x, out.state.y) == pytest.approx((x + 0.1, y))
