@@ -22,7 +22,7 @@ from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
 from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, TICK_PHASES, TICK_TRIGGERS
-from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable, Standing, View
+from zswarm.agent.neighbours import LatencyFloor, NeighbourPolicy, NeighbourTable, Standing, View
 from zswarm.agent.odometry import Odometry
 from zswarm.agent.plausibility import Limits
 from zswarm.agent.swarm_model import Heard, SwarmModel
@@ -130,7 +130,8 @@ class AgentCore:
         self.last_model_failure = ""
         self._contact = 2.0 * scenario.robot.body_radius
         self._horizon = guard_horizon(settings.rate, scenario.robot.motor_time_constant)
-        self._pose_floor = math.inf  # the smallest own pose age seen at a tick: the link's latency floor
+        self._pose_floor = LatencyFloor()  # the own poses' latency floor (each pose's age at its first tick)
+        self._pose_floor_stamp = -math.inf
         self.table = NeighbourTable(robot_id, scenario.n_robots, policy, self.limits)
         self.pose: RobotPose | None = None
         self.seq = 0
@@ -207,8 +208,10 @@ class AgentCore:
         age = now - self.pose.stamp
         timeout = self.settings.pose_timeout
         if self.settings.adaptive_timeouts:  # the timeout follows the link's measured latency floor
-            self._pose_floor = min(self._pose_floor, max(age, 0.0))
-            timeout += self._pose_floor
+            if self.pose.stamp != self._pose_floor_stamp:
+                self._pose_floor_stamp = self.pose.stamp
+                self._pose_floor.add(now, max(age, 0.0))
+            timeout += self._pose_floor.value
         if age > timeout:
             return self.stopped(now, f"no pose of its own for {age:.2f} s")
         q_i, theta, vel_i = self._own_motion(now)

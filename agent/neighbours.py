@@ -22,6 +22,7 @@ observed age is kept for diagnostics (negative: its clock runs ahead of ours).
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -31,6 +32,27 @@ from zswarm.agent.law.command import wrap
 from zswarm.agent.law.kinematics import arc_displacement
 from zswarm.agent.plausibility import Limits
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState
+
+
+class LatencyFloor:
+    """A link's latency floor: the smallest age of its messages, each taken at the first tick that held it,
+    over the last ``window`` seconds of arrivals (a windowed minimum, so one early message that came fast
+    -- before an impairment or a route change -- does not pin it for the whole run). While the link is
+    silent nothing arrives and the floor stays where it was, so a timeout counted beyond it still fires."""
+
+    def __init__(self, window: float = 2.0) -> None:
+        self.window = window
+        self._queue: deque[tuple[float, float]] = deque()  # (t, age), ages increasing: the front is the minimum
+        self.value = math.inf
+
+    def add(self, t: float, age: float) -> None:
+        queue = self._queue
+        while queue and queue[-1][1] >= age:
+            queue.pop()
+        queue.append((t, age))
+        while queue[0][0] < t - self.window:
+            queue.popleft()
+        self.value = queue[0][1]
 
 
 class Standing(Enum):
@@ -54,7 +76,9 @@ class Entry:
     state: AgentState | None = None
     alive: bool = True  # until a liveliness DELETE says otherwise
     token_seen: bool = False
-    min_age: float = math.inf  # smallest age observed (s)
+    min_age: float = math.inf  # smallest age observed (s), ever (diagnostics: negative, its clock runs ahead)
+    floor: LatencyFloor = field(default_factory=lambda: LatencyFloor())  # the link's latency, recently
+    floor_stamp: float = -math.inf  # the stamp of the last state the floor took
     turn: float = 0.0  # rad/s, from the last two states' headings (policy.arcs)
 
 
@@ -98,8 +122,6 @@ class NeighbourTable:
             if 0.0 < dt <= self.policy.horizon:
                 entry.turn = wrap(state.theta - held.theta) / dt
         entry.state = state
-        if now is not None and now - state.mission_time < entry.min_age:  # the link's latency floor, on arrival
-            entry.min_age = now - state.mission_time
         return None
 
     def set_alive(self, robot_id: int, alive: bool) -> None:
@@ -134,6 +156,9 @@ class NeighbourTable:
             raw = now - s.mission_time
             if raw < entry.min_age:
                 entry.min_age = raw
+            if s.mission_time != entry.floor_stamp:  # a state new since the last tick: its age at its first tick
+                entry.floor_stamp = s.mission_time
+                entry.floor.add(now, raw)
             ages[rid], min_ages[rid] = raw, entry.min_age
             st = standing[rid] = _standing(entry, s, raw, policy)
             if st is lost:
@@ -160,8 +185,8 @@ class NeighbourTable:
 def _standing(entry: Entry, state: AgentState, age: float, policy: NeighbourPolicy) -> Standing:
     """The standing of a robot heard, from its held state's age (module policy above); ``adaptive``: the
     ages counted beyond the sender's smallest one seen, the latency its link always has."""
-    if policy.adaptive and math.isfinite(entry.min_age):
-        age -= max(entry.min_age, 0.0)
+    if policy.adaptive and math.isfinite(entry.floor.value):
+        age -= max(entry.floor.value, 0.0)
     if not entry.alive or age > policy.horizon or state.flags & FLAG_FAILSAFE:
         return Standing.LOST
     return Standing.FRESH if age <= policy.stale_after else Standing.STALE

@@ -91,7 +91,8 @@ class SwarmModel:
         self._resynced = -math.inf  # when the last one was
         self.evaluations = 0  # evaluations of the vectorised law (the cost)
         self.innovation = 0.0  # m, the largest position innovation taken incrementally
-        self._terms: tuple[float, np.ndarray, np.ndarray] | None = None  # (t, |O_j|^2, rates) of the last step
+        self._terms: tuple[float, np.ndarray, np.ndarray] | None = None  # (t, O, dO/dt) of the last evaluation
+        self._offsets_at: tuple[tuple[float, ...], np.ndarray] | None = None
 
     def reset(self) -> None:
         """Forget the model's track (the next prediction runs it again from the states)."""
@@ -158,11 +159,19 @@ class SwarmModel:
             st = heard[i].state
             d = np.array([st.x - x, st.y - y, wrap(st.theta - th), math.hypot(st.vx, st.vy) - v, heard[i].turn - r])
             jump = math.hypot(d[0], d[1])
-            if (jump > RESYNC or abs(d[2]) > RESYNC_HEADING) and now - self._resynced >= RESYNC_EVERY:
+            if (jump > RESYNC or abs(d[2]) > RESYNC_HEADING) and self._resync_slot(now):
                 return False
             self._rows[times >= s - 1e-9, k] += d  # the innovation, from the stamp on
             self.innovation = max(self.innovation, jump)
         return True
+
+    def _resync_slot(self, now: float) -> bool:
+        """Whether a resync for an innovation may run at this tick: at most one per ``RESYNC_EVERY``, in this
+        robot's own slot of it, so the agents of a machine do not all run their models again at once (they see
+        the same late states, and a synchronised burst of every agent's resync starves their next ticks)."""
+        slots = max(1, round(RESYNC_EVERY / self.dt))
+        return now - self._resynced >= RESYNC_EVERY - 0.5 * self.dt and \
+            round(now / self.dt) % slots == self.own % slots
 
     def _sample(self, t: float, k: int) -> tuple[float, float, float, float, float]:
         """Robot k of the model at ``t``: the last model instant at or before ``t``, along its arc."""
@@ -246,8 +255,10 @@ class SwarmModel:
         eta_v = np.array(eta)
         ldot = self.f.offsets_rate(eta_v, np.array(eta_dot)) if any(eta_dot) else None
         self.evaluations += 1
+        if self._offsets_at is None or self._offsets_at[0] != eta:  # the offsets, kept while eta stands still
+            self._offsets_at = (eta, self.f.offsets(eta_v))
         law = self._pair_law.floats if self.f.n_robots <= FLOATS_UP_TO else self._pair_law
-        return law(row[:, :2], row[:, 2], row[:, 3], self.f.offsets(eta_v), ldot, self.scenario.u_d.at(t),
+        return law(row[:, :2], row[:, 2], row[:, 3], self._offsets_at[1], ldot, self.scenario.u_d.at(t),
                    self.scenario.u_d.rate(t))
 
     def _due(self, i: int, t: float) -> bool:
@@ -272,7 +283,7 @@ class SwarmModel:
                 self._held[i] = (0.0, 0.0)
         elif due:
             v_cmd, r_cmd, o, o_dot = self._law(t, row)
-            self._terms = (t, s_term(o), s_rate(o, o_dot))
+            self._terms = (t, o, o_dot)
             rows = row.tolist()
             where = [(x, y) for x, y, *_ in rows]
             geo, limit = self.geometry, self.wheel_limit
@@ -304,8 +315,9 @@ class SwarmModel:
         idx = np.array([i - 1 for i in ids], dtype=int)
         if self._terms is None or not now - self.dt - 1e-9 <= self._terms[0] <= now:
             _, _, o, o_dot = self._law(now, row)
-            self._terms = (now, s_term(o), s_rate(o, o_dot))
-        t, terms, rates = self._terms
+            self._terms = (now, o, o_dot)
+        t, o, o_dot = self._terms
+        terms, rates = s_term(o), s_rate(o, o_dot)
         vel = unicycle_velocity(theta[idx], v[idx])
         return Predicted(q[idx].copy(), vel, np.maximum(terms[idx] + rates[idx] * (now - t), 0.0), rates[idx].copy(),
                          self.evaluations)

@@ -97,3 +97,22 @@ def _project_version() -> str:
     import tomllib
 
     return tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+
+
+def test_the_wheel_holds_every_module_of_the_source_tree(wheel: Path) -> None:
+    """A subpackage missing from pyproject's package list works from the tree (and an editable install) but
+    is absent from a user's wheel: every .py under each mapped folder must be in the wheel."""
+    import tomllib
+    import zipfile
+
+    mapping = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"]
+    names = set(zipfile.ZipFile(wheel).namelist())
+    missing = []
+    for package, folder in mapping.items():
+        for source in (ROOT / folder).rglob("*.py"):
+            if SKIP & set(source.relative_to(ROOT).parts):
+                continue
+            inside = Path(*package.split(".")) / source.relative_to(ROOT / folder)
+            if str(inside) not in names:
+                missing.append(f"{source.relative_to(ROOT)} (as {inside})")
+    assert not missing, f"not in the wheel: {missing}; add their packages to pyproject's [tool.setuptools]"

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from zswarm.agent.modes import TICK_PHASES, TICK_TRIGGERS
+from zswarm.agent.modes import COMPENSATIONS, TICK_PHASES, TICK_TRIGGERS
 from zswarm.bench.tools import choice_list, machine_line
 
 HELP = "agent processes this machine sustains at 50 Hz, and each role's CPU, as the swarm grows"
@@ -52,12 +52,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tick-triggers", type=choice_list("tick trigger", TICK_TRIGGERS), default=("clock",),
                         help="the agents' tick triggers to run each N at, comma-separated (clock, pose; "
                              "default clock)")
+    parser.add_argument("--compensations", type=choice_list("compensation", COMPENSATIONS), default=("auto",),
+                        help="the agents' latency compensations to run each N at, comma-separated (auto, predict, "
+                             "linear, none; default auto)")
 
 
 def run(args: argparse.Namespace) -> int:
     return run_bench_swarm(sizes=args.sizes, duration=args.duration, figure=args.figure,
                            share_rates=args.share_rates, tick_phases=args.tick_phases,
-                           tick_triggers=args.tick_triggers)
+                           tick_triggers=args.tick_triggers, compensations=args.compensations)
 
 
 def expected_deliveries(n: int, share_rate: float = 10.0, rate: float = 50.0, pose_rate: float = 100.0,
@@ -73,7 +76,7 @@ def expected_deliveries(n: int, share_rate: float = 10.0, rate: float = 50.0, po
 
 
 def measure(n: int, duration: float, out: Path, share_rate: float = 10.0, tick_phase: str = "aligned",
-            tick_trigger: str = "clock") -> dict[str, Any]:
+            tick_trigger: str = "clock", compensation: str = "auto") -> dict[str, Any]:
     from zswarm.deploy.launcher import launch
     from zswarm.deploy.plan import LaunchOptions
     from zswarm.scenarios.loader import load_scenario
@@ -82,7 +85,8 @@ def measure(n: int, duration: float, out: Path, share_rate: float = 10.0, tick_p
                                                          reference=False,
                                                          agent_args=["--share-rate", str(share_rate),
                                                                      "--tick-phase", tick_phase,
-                                                                     "--tick-trigger", tick_trigger]))
+                                                                     "--tick-trigger", tick_trigger,
+                                                                     "--compensation", compensation]))
     agents = s["agents"].values()
     missed = [100.0 * a["missed_ticks"] / a["ticks"] if a["ticks"] else float("inf") for a in agents]
     world = s["world"] or {}
@@ -96,6 +100,7 @@ def measure(n: int, duration: float, out: Path, share_rate: float = 10.0, tick_p
     steps = max(world.get("steps") or 1, 1)
     return {
         "n": n, "share_rate": share_rate, "tick_phase": tick_phase, "tick_trigger": tick_trigger,
+        "compensation": compensation,
         "worst_missed": max(missed) if len(missed) == n else float("inf"),
         "mean_missed": float(np.mean(missed)), "overruns": 100.0 * world.get("overruns", 0) / steps,
         "late_error": float(late.max()) if len(late) else float("inf"),
@@ -114,13 +119,16 @@ def _pct(x: float | None) -> str:
     return "   -" if x is None else f"{100 * x:5.1f}"
 
 
-def _variant(row: dict[str, Any]) -> tuple[float, str, str]:
-    return row["share_rate"], row["tick_phase"], row["tick_trigger"]
+Variant = tuple[float, str, str, str]  # share rate, tick phase, tick trigger, compensation
 
 
-def _tag(variant: tuple[float, str, str]) -> str:
-    rate, phase, trigger = variant
-    return f"{f'share {rate:g} Hz' if rate else 'all-to-all'}, {phase}, {trigger}"
+def _variant(row: dict[str, Any]) -> Variant:
+    return row["share_rate"], row["tick_phase"], row["tick_trigger"], row["compensation"]
+
+
+def _tag(variant: Variant) -> str:
+    rate, phase, trigger, compensation = variant
+    return f"{f'share {rate:g} Hz' if rate else 'all-to-all'}, {phase}, {trigger}, {compensation}"
 
 
 def draw(rows: list[dict[str, Any]], path: Path, machine: str) -> None:
@@ -157,25 +165,29 @@ def draw(rows: list[dict[str, Any]], path: Path, machine: str) -> None:
 
 def run_bench_swarm(sizes: tuple[int, ...] = SIZES, duration: float = 30.0, figure: Path | None = None,
                     share_rates: tuple[float, ...] = (10.0,), tick_phases: tuple[str, ...] = ("aligned",),
-                    tick_triggers: tuple[str, ...] = ("clock",)) -> int:
+                    tick_triggers: tuple[str, ...] = ("clock",), compensations: tuple[str, ...] = ("auto",)) -> int:
     print(machine_line())
     print("CPU in % of one core (CPU time from /proc); deliveries: samples subscribers took per second")
-    print(f"{'N':>3} {'share':>5} {'phase':>7} {'trigger':>7} {'missed worst/mean %':>19} {'world ovr %':>11} "
+    print(f"{'N':>3} {'share':>5} {'phase':>7} {'trigger':>7} {'comp':>7} {'missed worst/mean %':>19} "
+          f"{'world ovr %':>11} "
           f"{'e last 10 s':>11} "
           f"{'agent mean/max':>14} {'router':>6} {'world':>5} {'launcher':>8} {'total':>6} {'deliveries/s':>12} "
           f"{'expected':>8} {'MB/agent':>8}  sustained")
-    variants = [(rate, phase, trig) for rate in share_rates for phase in tick_phases for trig in tick_triggers]
-    best: dict[tuple[float, str, str], int | None] = dict.fromkeys(variants)
+    variants = [(rate, phase, trig, comp) for rate in share_rates for phase in tick_phases for trig in tick_triggers
+                for comp in compensations]
+    best: dict[Variant, int | None] = dict.fromkeys(variants)
     rows = []
     for n in sizes:
-        for rate, phase, trig in variants:  # side by side: every variant of one N before the next N
+        for variant in variants:  # side by side: every variant of one N before the next N
+            rate, phase, trig, comp = variant
             with tempfile.TemporaryDirectory() as tmp:
-                row = measure(n, duration, Path(tmp), rate, phase, trig)
+                row = measure(n, duration, Path(tmp), rate, phase, trig, comp)
             rows.append(row)
             ok = sustained(row)
-            if ok and (best[rate, phase, trig] or 0) < n:  # the largest N sustained, in whatever order they ran
-                best[rate, phase, trig] = n
-            print(f"{n:>3} {rate:>5g} {phase:>7} {trig:>7} {row['worst_missed']:>9.2f} / {row['mean_missed']:<7.2f} "
+            if ok and (best[variant] or 0) < n:  # the largest N sustained, in whatever order they ran
+                best[variant] = n
+            print(f"{n:>3} {rate:>5g} {phase:>7} {trig:>7} {comp:>7} "
+                  f"{row['worst_missed']:>9.2f} / {row['mean_missed']:<7.2f} "
                   f"{row['overruns']:>11.2f} {row['late_error']:>11.2e} {_pct(row['agent_cpu_mean'])} / "
                   f"{_pct(row['agent_cpu_max'])} {_pct(row['router']):>6} {_pct(row['world']):>5} "
                   f"{_pct(row['launcher']):>8} {_pct(row['total']):>6} {row['deliveries']:>12.0f} "
