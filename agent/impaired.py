@@ -35,21 +35,33 @@ class ImpairedInbox:
         self._heap: list[tuple[float, int, zenoh.Sample]] = []
         self._count = itertools.count()
         self._lock = threading.Lock()
+        self._early: list[zenoh.Sample] = []
         kwargs = {} if allowed_origin is None else {"allowed_origin": allowed_origin}
         self._sub = session.declare_subscriber(key, self._on_sample, **kwargs)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         now = self.clock()
-        release = -1.0 if now is None else self.link.admit(now)  # before the mission: nothing to impair
-        if release is None:
-            return  # lost on the link
         with self._lock:
+            if now is None:  # before the mission's clock is known: held, and admitted once it is
+                self._early.append(sample)
+                return
+            self._admit(now, sample)
+
+    def _admit(self, now: float, sample: zenoh.Sample) -> None:
+        release = self.link.admit(now)
+        if release is not None:  # (None: lost on the link)
             heapq.heappush(self._heap, (release, next(self._count), sample))
 
     def try_recv(self) -> zenoh.Sample | None:
         now = self.clock()
+        if now is None:
+            return None
         with self._lock:
-            if self._heap and (now is None or self._heap[0][0] <= now):
+            if self._early:  # what came before the clock crosses the link now, no sooner: a message never
+                for sample in self._early:  # arrives faster than the link's delay (a latency floor learnt
+                    self._admit(now, sample)  # from one would hold the agent fail-safe)
+                self._early.clear()
+            if self._heap and self._heap[0][0] <= now:
                 return heapq.heappop(self._heap)[2]
         return None
 

@@ -116,6 +116,24 @@ def test_an_impaired_inbox_releases_real_samples_when_their_link_does() -> None:
         inbox.undeclare()
 
 
+def test_a_sample_from_before_the_mission_clock_still_crosses_the_link_delay() -> None:
+    """Poses arrive before an agent knows its mission's epoch; passed at once they would teach its adaptive
+    timeouts a latency floor the link does not have (seen: agents fail-safe at the start of a 300 ms run)."""
+    epoch: list[float] = []
+    clock = lambda: time.time() - epoch[0] if epoch else None  # noqa: E731
+    with open_session(ZenohSettings()) as session:
+        inbox = ImpairedInbox(session, "imptest/early", Link(parse_items("delay=150ms"), 1, "pose"), clock)
+        session.put("imptest/early", b"early")
+        time.sleep(0.05)
+        assert inbox.try_recv() is None  # no clock yet: held
+        epoch.append(time.time())
+        known = clock()
+        while (sample := inbox.try_recv()) is None:
+            time.sleep(0.005)
+        assert sample.payload.to_bytes() == b"early" and clock() - known >= 0.15
+        inbox.undeclare()
+
+
 def test_a_delay_line_runs_calls_at_their_time_in_order_and_flushes_on_close() -> None:
     epoch = time.time()
     line = DelayLine(lambda: time.time() - epoch)
