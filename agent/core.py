@@ -60,6 +60,10 @@ class AgentSettings:
     # far), off otherwise (``linear`` and ``none`` then drive robots into each other past ~100 ms)
     adaptive_timeouts: bool | None = None
     tick_trigger: str = "clock"  # what starts a tick (zswarm.agent.modes)
+    # s: a graph neighbour whose states arrive older than this even at their fastest holds the robot still
+    # (fail-safe); 0: never. Measured with predict: states 0.62 s old (300 ms one way) converged at every loss;
+    # 0.82 s (400 ms) converged in 3 of 4 loss-free runs and collided at 50 % loss; 1.05 s (500 ms) collided
+    max_state_age: float = 0.75
     guard: bool | None = None  # the collision guard's speed governor (zswarm.agent.guard); None: on with predict
     guard_settings: GuardSettings = field(default_factory=GuardSettings)
 
@@ -224,6 +228,9 @@ class AgentCore:
         if unknown:
             return self.stopped(now, f"{WAITING} for robots {unknown}: never heard, so neither avoidable nor in S",
                                 view)
+        slow = self._too_slow(view)
+        if slow:
+            return self.stopped(now, slow, view)
         eta, eta_dot = self._eta_clock(now)
         positions, pdot = self._desired(eta, eta_dot)
         nb = [k for k, rid in enumerate(view.ids) if rid in self._graph]
@@ -296,6 +303,21 @@ class AgentCore:
         if self.settings.guard:
             out["guard"] = {"limited_ticks": self.guarded}
         return out
+
+    def _too_slow(self, view: View) -> str:
+        """Why the links are too slow to drive on (empty: they are not): a graph neighbour's states arrive older
+        than ``max_state_age`` even at their fastest (the link's latency floor). Past it the swarm model was
+        measured to let robots collide (400-500 ms one way: states ~0.8-1.05 s old), so the robot holds still, flagged
+        fail-safe, as it does without a pose; the others see the flag and avoid it as a lost robot."""
+        limit = self.settings.max_state_age
+        if limit <= 0.0:
+            return ""
+        entries = self.table.entries
+        for rid in sorted(self._graph):  # lost ones too: a neighbour held for the same reason is flagged lost
+            if entries[rid].floor.value > limit:
+                return (f"robot {rid}'s states arrive {entries[rid].floor.value:.2f} s old at the fastest, beyond "
+                        f"the {limit:g} s the agent drives on")
+        return ""
 
     def _never_heard(self, now: float, view: View) -> list[int]:
         """The robots to wait for before driving: never heard, within ``join_timeout`` of the first mission tick.

@@ -30,4 +30,7 @@ def test_the_launch_hands_every_control_option_on_to_its_agents_as_given() -> No
     given = parser.parse_args(["--rate", "40", "--tick-trigger", "pose", "--adaptive-timeouts",
                                "--impair", "delay=5ms", "--impair", "2:loss=0.1", "--compensation", "predict"])
     assert parser.parse_args(control_args(given)) == given  # every option, back as the agent reads it
+    off = parser.parse_args(["--no-guard", "--no-adaptive-timeouts"])  # a default (None) and an explicit off
+    assert parser.parse_args(control_args(off)) == off and (off.guard, off.adaptive_timeouts) == (False, False)
+    assert parser.parse_args(control_args(parser.parse_args([]))).guard is None  # the default stays the default
     assert "--impair" not in control_args(given, exclude=("impair",))

@@ -107,3 +107,24 @@ def test_a_stopped_agent_shares_where_its_robot_is_now_not_its_old_fix() -> None
     out = core.tick(-0.5)  # waiting for the mission: wheels held, the state still says where it is
     assert out.setpoints.right_rev_s == 0.0
     assert (out.state.x, out.state.y) == pytest.approx((x + 0.1, y))
+
+
+def test_links_slower_than_the_model_carries_hold_the_robot_still() -> None:
+    """States that arrive 0.8 s old even at their fastest (400 ms one way): the model was measured to let
+    robots collide there, so the agent holds its robot, flagged fail-safe; 0 turns the limit off."""
+    from zswarm.protocol.messages import AgentState
+
+    s = load_scenario("paper-unicycle")
+    q = s.initial_positions
+    for limit, held in ((0.75, True), (0.0, False)):
+        core = AgentCore(s, 1, AgentSettings(max_state_age=limit, join_timeout=0.0))
+        for k in range(5):
+            now = 1.0 + 0.02 * k
+            core.on_pose(RobotPose(1, k + 1, now, q[0, 0], q[0, 1], 0.0, 0.0, 0.0))
+            for j in (2, 3, 4):
+                core.on_state(AgentState(j, k + 1, now - 0.8, q[j - 1, 0], q[j - 1, 1], 0.0, 0.0, 0.0, 0.0, 0.0,
+                                         (0.0,)))
+            out = core.tick(now)
+        assert out.failsafe is held
+        if held:
+            assert "0.80 s old at the fastest, beyond the 0.75 s" in out.reason and out.setpoints.right_rev_s == 0.0

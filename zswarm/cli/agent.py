@@ -30,6 +30,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pose-timeout", type=float, default=0.2, help="own pose age before fail-safe (s)")
     parser.add_argument("--stale-after", type=float, default=0.1, help="neighbour state age counted stale (s)")
     parser.add_argument("--horizon", type=float, default=0.5, help="neighbour state age counted lost (s)")
+    parser.add_argument("--max-state-age", type=float, default=0.75,
+                        help="hold the robot (fail-safe) while a graph neighbour's states arrive older than this "
+                             "even at their fastest (s; default 0.75: measured, 0.62 s converged, 0.82 s could "
+                             "collide; 0: never)")
     parser.add_argument("--join-timeout", type=float, default=5.0,
                         help="hold the wheels at zero, from the first mission tick, until every robot has been heard "
                              "or this many seconds have passed (default 5)")
@@ -55,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
                              join_timeout=args.join_timeout, share_rate=args.share_rate,
                              tick_phase=args.tick_phase, tick_offset=args.tick_offset,
                              compensation=args.compensation, adaptive_timeouts=args.adaptive_timeouts,
-                             guard=args.guard, tick_trigger=args.tick_trigger,
+                             guard=args.guard, tick_trigger=args.tick_trigger, max_state_age=args.max_state_age,
                              policy=NeighbourPolicy(stale_after=args.stale_after, horizon=args.horizon))
     options = AgentOptions(robot_id=args.id, swarm=args.swarm, start_epoch=args.start_epoch, settings=settings,
                            duration=args.duration, realtime=args.realtime,
