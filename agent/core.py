@@ -34,7 +34,7 @@ WAITING = "waiting"  # the reason of a hold that is no fail-safe
 # robots up to which ``--compensation auto`` runs the swarm model (predict): measured at 4 agents it costs 17 %
 # of a core per agent against linear's 9 %; at 32 (128 edges) its law alone is ~0.4 ms a step, which the
 # scale budget (32 agents on 2 cores at 4.5 % each) has no room for
-PREDICT_UP_TO = 8
+PREDICT_UP_TO = 4
 
 
 @dataclass(frozen=True)
@@ -310,12 +310,13 @@ class AgentCore:
         measured to let robots collide (400-500 ms one way: states ~0.8-1.05 s old), so the robot holds still, flagged
         fail-safe, as it does without a pose; the others see the flag and avoid it as a lost robot."""
         limit = self.settings.max_state_age
-        if limit <= 0.0:
+        if limit <= 0.0 or not self.settings.adaptive_timeouts:  # (fixed timeouts: such states are lost anyway)
             return ""
         entries = self.table.entries
         for rid in sorted(self._graph):  # lost ones too: a neighbour held for the same reason is flagged lost
-            if entries[rid].floor.value > limit:
-                return (f"robot {rid}'s states arrive {entries[rid].floor.value:.2f} s old at the fastest, beyond "
+            floor = entries[rid].floor.value
+            if limit < floor < math.inf:  # (inf: never heard)
+                return (f"robot {rid}'s states arrive {floor:.2f} s old at the fastest, beyond "
                         f"the {limit:g} s the agent drives on")
         return ""
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from zswarm.agent.core import AgentCore, AgentSettings
+from zswarm.agent.law.drive import DriveConfig
 from zswarm.agent.law.kinematics import arc_displacement, wheels_to_body
 from zswarm.agent.law.motor import MotorLag
 from zswarm.protocol.messages import AgentState, RobotPose, next_seq
@@ -50,6 +51,17 @@ def _deliver(pending: Pending, cores: list[AgentCore], t: float, loss: float = 0
                 core.on_state(st)
 
 
+def _sense(cores: list[AgentCore], pose: np.ndarray, omega: np.ndarray, drive: DriveConfig, seq: int, t: float,
+           poses: deque[tuple[float, RobotPose]], pose_delay: float) -> None:
+    """Every robot's pose of instant ``t`` onto the localisation link (``pose_delay`` late), and its axes'
+    encoder estimates straight to its agent (the robot's local bus has no such delay)."""
+    v, r = wheels_to_body(omega, drive.geometry)
+    for i, core in enumerate(cores):
+        poses.append((t + pose_delay, RobotPose(i + 1, seq, t, *pose[i], float(v[i]), float(r[i]))))
+        core.on_encoder(drive.right.node_id, t, drive.right.to_motor(float(omega[i, 0])))
+        core.on_encoder(drive.left.node_id, t, drive.left.to_motor(float(omega[i, 1])))
+
+
 def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: float | None = None,
                      state_delay: float = 0.0, pose_rate: float = 100.0, pose_delay: float = 0.0,
                      state_loss: float = 0.0,
@@ -72,7 +84,6 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
     pending: Pending = deque()
     rng = np.random.default_rng(seed)
     poses: deque[tuple[float, RobotPose]] = deque()  # (due, pose) over the localisation link
-    drive = robot.drive
     ts, qs, ths, etas, sats = [], [], [], [], []
     steps = round(duration / PLANT_DT)
     seq = 1
@@ -85,13 +96,7 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
         t = k * PLANT_DT
         if k % pose_every == 0:
             seq = next_seq(seq)
-            v, r = wheels_to_body(omega, robot.geometry)
-            for i, core in enumerate(cores):
-                fix = RobotPose(i + 1, seq, t, *pose[i], float(v[i]), float(r[i]))
-                poses.append((t + pose_delay, fix))
-                right, left = drive.right.to_motor(float(omega[i, 0])), drive.left.to_motor(float(omega[i, 1]))
-                core.on_encoder(drive.right.node_id, t, right)  # the local bus: no link delay
-                core.on_encoder(drive.left.node_id, t, left)
+            _sense(cores, pose, omega, robot.drive, seq, t, poses, pose_delay)
         while poses and poses[0][0] <= t + 1e-12:
             fix = poses.popleft()[1]
             cores[fix.robot_id - 1].on_pose(fix)

@@ -110,8 +110,10 @@ class Forger:
 def test_forged_and_out_of_range_poses_never_reach_the_results_and_are_reported(tmp_path) -> None:
     scenario = load_scenario("paper-unicycle")
     port = free_port()
+    # linear: the agents' lighter compensation leaves this 2-core machine the headroom for the forger's flood
+    # (with predict's ~2x agent CPU its 10 ms loop ran at 3/4 of its rate); results come from the truth either way
     options = LaunchOptions(out=tmp_path, duration=DURATION, progress=False, reference=False, router_port=port,
-                            swarm="forged")
+                            swarm="forged", agent_args=["--compensation", "linear"])
     result: dict = {}
     runner = threading.Thread(target=lambda: result.update(summary=launch(scenario, options)))
     runner.start()
