@@ -39,7 +39,8 @@ from zswarm.sim_bridge.truth import read_truth
 
 REPO = Path(__file__).resolve().parents[2]
 DURATION = 9.0
-FORGE_FROM, FORGE_FOR = 3.0, 3.0  # mission s
+FORGE_FROM, FORGE_FOR = 3.0, 4.5  # mission s: from, and at most for
+FORGE_ROUNDS = 300  # x 4 robots well-formed, and as many malformed
 
 
 def _from_truth(out, scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -84,12 +85,14 @@ class Forger:
     def put(self, rid: int, payload: bytes) -> None:
         self.session.put(self.keys.pose(rid), payload, congestion_control=zenoh.CongestionControl.BLOCK)
 
-    def forge(self, seconds: float) -> None:
+    def forge(self, rounds: int, seconds: float) -> None:
+        """``rounds`` rounds of forged poses, one per 10 ms, within ``seconds`` at most: the flood's size is the
+        test's, not the machine's speed (a loaded machine ran a 3 s loop 230 times instead of 300)."""
         rng = np.random.default_rng(5)
         self.forging = True
         start = time.monotonic()
         k = 0
-        while time.monotonic() < start + seconds:
+        while k < rounds and time.monotonic() < start + seconds:
             k += 1
             stamp = self.latest + time.monotonic() - start + 0.01  # now, or a little ahead
             for rid in range(1, 5):
@@ -101,7 +104,7 @@ class Forger:
                 bad[HEADER.size + 14:HEADER.size + 22] = np.float64(np.nan).tobytes()  # x := NaN
                 self.put(rid, bytes(bad))
                 self.malformed += 1
-            time.sleep(0.01)
+            time.sleep(max(0.0, start + 0.01 * k - time.monotonic()))  # on a 10 ms grid, whatever a round took
 
     def close(self) -> None:
         self._sub.undeclare()
@@ -110,10 +113,8 @@ class Forger:
 def test_forged_and_out_of_range_poses_never_reach_the_results_and_are_reported(tmp_path) -> None:
     scenario = load_scenario("paper-unicycle")
     port = free_port()
-    # linear: the agents' lighter compensation leaves this 2-core machine the headroom for the forger's flood
-    # (with predict's ~2x agent CPU its 10 ms loop ran at 3/4 of its rate); results come from the truth either way
     options = LaunchOptions(out=tmp_path, duration=DURATION, progress=False, reference=False, router_port=port,
-                            swarm="forged", agent_args=["--compensation", "linear"])
+                            swarm="forged")
     result: dict = {}
     runner = threading.Thread(target=lambda: result.update(summary=launch(scenario, options)))
     runner.start()
@@ -132,13 +133,13 @@ def test_forged_and_out_of_range_poses_never_reach_the_results_and_are_reported(
             stack.callback(forger.close)
             while forger.latest < FORGE_FROM and time.monotonic() < deadline:
                 time.sleep(0.02)
-            forger.forge(FORGE_FOR)
+            forger.forge(FORGE_ROUNDS, FORGE_FOR)
     finally:
         runner.join(120)
     summary = result["summary"]
     _assert_results_are_the_truth(tmp_path, scenario, summary)
     foreign = summary["network"]["foreign_poses"]
-    assert foreign["count"] == forger.well_formed > 1000, foreign
+    assert foreign["count"] == forger.well_formed == 4 * FORGE_ROUNDS, foreign
     assert FORGE_FROM - 0.1 < foreign["first_time"] < FORGE_FROM + 0.5, foreign
     assert set(foreign["per_robot"]) == {"1", "2", "3", "4"}
     assert summary["network"]["recorder"]["malformed"] == {"pose": forger.malformed}
