@@ -33,7 +33,7 @@ from zswarm.scenarios.model import Scenario
 WAITING = "waiting"  # the reason of a hold that is no fail-safe
 # robots up to which ``--compensation auto`` runs the swarm model (predict): measured at 4 agents it costs 17 %
 # of a core per agent against linear's 9 %; at 32 (128 edges) its law alone is ~0.4 ms a step, which the
-# scale budget (32 agents on 2 cores at 4.5 % each) has no room for
+# scale budget (32 agents on 2 cores at 4.5 % each) has no room for, and 8 agents with it overloaded 2 cores
 PREDICT_UP_TO = 4
 
 

@@ -13,7 +13,7 @@ aligned (every state then crosses the router alone, none batched with another) a
 ALPHA_DOT_MODES = ("analytic", "numerical")
 TICK_PHASES = ("aligned", "spread")
 
-# latency compensation: ``auto`` (default) is ``predict`` up to 8 robots, ``linear`` beyond (the swarm
+# latency compensation: ``auto`` (default) is ``predict`` up to 4 robots, ``linear`` beyond (the swarm
 # model's cost grows with N^2; zswarm.agent.core.PREDICT_UP_TO); ``predict`` carries the own pose forward by
 # wheel odometry (the axes' encoder estimates on the local bus) and runs the whole swarm's closed loop from
 # the states heard to the tick (zswarm.agent.swarm_model); ``linear`` predicts each neighbour's state

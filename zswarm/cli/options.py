@@ -62,7 +62,7 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
                        help="Hz at which every agent hears an agent's state for S; graph neighbours get every tick's "
                             "(default 10; 0: every state to every agent, as many deliveries as N(N-1) per tick)")
     group.add_argument("--compensation", choices=COMPENSATIONS, default=COMPENSATIONS[0],
-                       help="auto (default): predict up to 8 robots, linear beyond; predict: the own pose by wheel "
+                       help="auto (default): predict up to 4 robots, linear beyond; predict: the own pose by wheel "
                             "odometry, the neighbours by running the swarm's closed loop over their age; linear: "
                             "states and the own pose carried along "
                             "their velocity over their age; none: every message used as it is (docs/experiments.md)")
