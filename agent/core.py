@@ -131,7 +131,6 @@ class AgentCore:
         self._own_vr = (0.0, 0.0)
         self.guarded = 0  # ticks at which the guard limited the speed
         self.model_failures = 0  # ticks at which the swarm model failed (not finite): the arcs were used
-        self.last_model_failure = ""
         self._contact = 2.0 * scenario.robot.body_radius
         self._horizon = guard_horizon(settings.rate, scenario.robot.motor_time_constant)
         self._pose_floor = LatencyFloor()  # the own poses' latency floor (each pose's age at its first tick)
@@ -143,6 +142,7 @@ class AgentCore:
         self._alpha_dot_filtered = 0.0
         self._graph = {int(j) + 1 for j in scenario.formation.graph.neighbours(robot_id - 1)}
         self.graph_ids = frozenset(self._graph)  # the robots whose every state this agent needs
+        self._graph_order = sorted(self._graph)
         self._eta_clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
         self._desired_at: tuple[tuple, np.ndarray, np.ndarray] | None = None
         self._join_from: float | None = None  # mission time of the first tick that could have driven
@@ -270,10 +270,9 @@ class AgentCore:
         if heard:
             try:
                 p = self.model.predict(now, (float(q_i[0]), float(q_i[1]), theta, v, r), heard)
-            except (ArithmeticError, ValueError) as err:  # e.g. u_d = 0 in the law: keep the arcs, count it
+            except (ArithmeticError, ValueError):  # e.g. u_d = 0 in the law: keep the arcs, count it
                 self.model_failures += 1
                 self.model.reset()
-                self.last_model_failure = repr(err)
                 return
             if not (np.isfinite(p.positions).all() and np.isfinite(p.s_terms).all() and np.isfinite(p.s_rates).all()):
                 self.model_failures += 1
@@ -313,7 +312,7 @@ class AgentCore:
         if limit <= 0.0 or not self.settings.adaptive_timeouts:  # (fixed timeouts: such states are lost anyway)
             return ""
         entries = self.table.entries
-        for rid in sorted(self._graph):  # lost ones too: a neighbour held for the same reason is flagged lost
+        for rid in self._graph_order:  # lost ones too: a neighbour held for the same reason is flagged lost
             floor = entries[rid].floor.value
             if limit < floor < math.inf:  # (inf: never heard)
                 return (f"robot {rid}'s states arrive {floor:.2f} s old at the fastest, beyond "

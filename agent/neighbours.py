@@ -68,7 +68,7 @@ class NeighbourPolicy:
     horizon: float = 0.5  # s
     predict: bool = True  # states forward over their age (False: used as received; --compensation none)
     arcs: bool = False  # along the sender's arc (its turn rate from its successive states), not a straight line
-    adaptive: bool = False  # horizon and stale_after counted from each sender's smallest age seen (its latency)
+    adaptive: bool = False  # horizon and stale_after counted beyond each sender's latency floor (LatencyFloor)
 
 
 @dataclass
@@ -77,7 +77,7 @@ class Entry:
     alive: bool = True  # until a liveliness DELETE says otherwise
     token_seen: bool = False
     min_age: float = math.inf  # smallest age observed (s), ever (diagnostics: negative, its clock runs ahead)
-    floor: LatencyFloor = field(default_factory=lambda: LatencyFloor())  # the link's latency, recently
+    floor: LatencyFloor = field(default_factory=LatencyFloor)  # the link's latency, recently
     floor_stamp: float = -math.inf  # the stamp of the last state the floor took
     turn: float = 0.0  # rad/s, from the last two states' headings (policy.arcs)
 
@@ -184,7 +184,7 @@ class NeighbourTable:
 
 def _standing(entry: Entry, state: AgentState, age: float, policy: NeighbourPolicy) -> Standing:
     """The standing of a robot heard, from its held state's age (module policy above); ``adaptive``: the
-    ages counted beyond the sender's smallest one seen, the latency its link always has."""
+    ages counted beyond the sender's latency floor (:class:`LatencyFloor`), the latency its link always has."""
     if policy.adaptive and math.isfinite(entry.floor.value):
         age -= max(entry.floor.value, 0.0)
     if not entry.alive or age > policy.horizon or state.flags & FLAG_FAILSAFE:

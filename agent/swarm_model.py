@@ -6,14 +6,15 @@ hold its speed and turn: it ran the same law, reacting to everyone. Carrying a s
 formation terms and the swarm oscillates. Every agent knows the law, the scenario, the gains and the
 mission clock, and it holds every robot's last state (for S), so it can run what the others do: from
 the oldest state in use to the tick, every robot's command by (23)-(31) evaluated for all at once
-(:func:`zswarm.agent.law.swarm.unicycle_swarm`), through the wheel limit and the motor lag, along its
+(:class:`zswarm.agent.law.swarm.PairLaw`), through the wheel limit and the motor lag, along its
 arc (16) -- a Smith predictor whose plant model is the swarm itself. Each robot enters the model at its
 own state's stamp (before that it is carried along its arc); this agent's own robot follows the track
 this agent itself estimated (its pose fix carried by odometry), since what its wheels did is known.
 
 The model is exact where the world is the model (no contacts, the unicycle, its lag) and the others see
-what this agent sees; its cost is one evaluation of the vectorised law per step of ``1 / rate`` over
-the age, so it grows with the delay and with N^2 (``zswarm bench agent`` measures it).
+what this agent sees; its cost is one evaluation of the law per step (one a tick while the states are
+consistent, the whole age's at a resync), growing with the number of graph edges (the exit summary's
+``compensation.model`` counts the evaluations and resyncs).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import numpy as np
 from zswarm.agent.guard import GuardSettings, govern, guard_horizon
 from zswarm.agent.law.command import wrap
 from zswarm.agent.law.control import s_rate, s_term, unicycle_velocity
-from zswarm.agent.law.kinematics import arc_displacement, body_pair, wheel_pair
+from zswarm.agent.law.kinematics import arc_displacement, arc_poses, body_pair, wheel_pair
 from zswarm.agent.law.swarm import PairLaw
 from zswarm.protocol.messages import AgentState
 from zswarm.scenarios.model import Scenario
@@ -56,15 +57,6 @@ class Predicted:
     s_terms: np.ndarray  # (M,)
     s_rates: np.ndarray  # (M,)
     evaluations: int  # evaluations of the law so far (the model's cost)
-
-
-def _arc(x: np.ndarray, y: np.ndarray, theta: np.ndarray, v: np.ndarray, r: np.ndarray,
-         dt: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(16) in closed form over ``dt`` at constant (v, r), elementwise (the chord along the mean heading)."""
-    half = 0.5 * r * dt
-    chord = v * dt * np.sinc(half / np.pi)
-    mean = theta + half
-    return x + chord * np.cos(mean), y + chord * np.sin(mean), theta + r * dt
 
 
 class SwarmModel:
@@ -215,7 +207,7 @@ class SwarmModel:
             wait = ~entered  # robots not yet in the model: along their arcs to t (backwards before their stamps)
             if wait.any():
                 w = start[wait]
-                x_w, y_w, th_w = _arc(w[:, 0], w[:, 1], w[:, 2], w[:, 3], w[:, 4], t - stamps[wait])
+                x_w, y_w, th_w = arc_poses(w[:, 0], w[:, 1], w[:, 2], w[:, 3], w[:, 4], t - stamps[wait])
                 row[idx[wait]] = np.column_stack([x_w, y_w, th_w, w[:, 3], w[:, 4]])
                 entered |= stamps <= t + 1e-9
             self._set_own(t, now, own, row)

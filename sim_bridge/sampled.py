@@ -90,7 +90,7 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
     # before t = 0 the agents tick holding their wheels (waiting for the mission), long enough for every
     # one to hear every other one over the delays -- as a launch's agents do before its mission starts
     pre = 2.0 / settings.rate + 2.0 * state_delay + pose_delay
-    lcm = tick_every * pose_every // math.gcd(tick_every, pose_every)
+    lcm = math.lcm(tick_every, pose_every)
     k0 = -lcm * math.ceil(pre / PLANT_DT / lcm)
     for k in range(k0, steps + 1):
         t = k * PLANT_DT

@@ -67,6 +67,15 @@ def arc_displacement(theta: float, v: float, r: float, dt: float) -> tuple[float
     return chord * math.cos(mean), chord * math.sin(mean)
 
 
+def arc_poses(x: np.ndarray, y: np.ndarray, theta: np.ndarray, v: np.ndarray, r: np.ndarray,
+              dt: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`arc_displacement` elementwise over arrays of poses, added to them: (x, y, theta) after ``dt``."""
+    half = 0.5 * r * dt
+    chord = v * dt * np.sinc(half / np.pi)
+    mean = theta + half
+    return x + chord * np.cos(mean), y + chord * np.sin(mean), theta + r * dt
+
+
 def chord_velocity(theta: float, v: float, r: float, dt: float) -> tuple[float, float]:
     """The constant velocity that moves a body along the exact arc's chord in ``dt``: pymunk moves a
     body by ``velocity * dt``, so this makes its Euler step land where (14) puts the robot."""
