@@ -35,6 +35,11 @@ WAITING = "waiting"  # the reason of a hold that is no fail-safe
 # of a core per agent against linear's 9 %; at 32 (128 edges) its law alone is ~0.4 ms a step, which the
 # scale budget (32 agents on 2 cores at 4.5 % each) has no room for, and 8 agents with it overloaded 2 cores
 PREDICT_UP_TO = 4
+# s of state age (a graph neighbour's latency floor) past which each compensation holds the robot still
+# (``AgentSettings.max_state_age``), measured one way on every agent link (states arrive ~2 x delay + 20 ms
+# old): predict converged at 0.62 s (300 ms) and could collide at 0.82 s; linear converged at 0.12 s (50 ms),
+# did not at 0.17 s and collided at 0.22 s (100 ms); none converged at 0.07 s (25 ms) and not at 0.12 s
+MAX_STATE_AGE = {"predict": 0.75, "linear": 0.185, "none": 0.09}
 
 
 @dataclass(frozen=True)
@@ -57,14 +62,13 @@ class AgentSettings:
     compensation: str = "auto"  # how stale messages are carried to the tick (zswarm.agent.modes)
     # pose timeout and neighbour horizon counted beyond each link's smallest age seen (its latency floor), so a
     # slow link is not taken for a dead one; None: on with ``predict`` (whose model carries the states that
-    # far), off otherwise (``linear`` and ``none`` then drive robots into each other past ~100 ms)
+    # far), off otherwise (``linear`` and ``none`` are held still by ``max_state_age`` long before)
     adaptive_timeouts: bool | None = None
     tick_trigger: str = "clock"  # what starts a tick (zswarm.agent.modes)
     # s: a graph neighbour whose states arrive older than this even at their fastest holds the robot still
-    # (fail-safe); 0: never. Measured with predict: states 0.62 s old (300 ms one way) converged at every loss;
-    # 0.82 s (400 ms) converged in 3 of 4 loss-free runs and collided at 50 % loss; 1.05 s (500 ms) collided
-    max_state_age: float = 0.75
-    guard: bool | None = None  # the collision guard's speed governor (zswarm.agent.guard); None: on with predict
+    # (fail-safe); 0: never; None: the compensation's own limit (MAX_STATE_AGE, measured)
+    max_state_age: float | None = None
+    guard: bool = True  # the collision guard's speed governor (zswarm.agent.guard)
     guard_settings: GuardSettings = field(default_factory=GuardSettings)
 
     def __post_init__(self) -> None:
@@ -80,20 +84,22 @@ class AgentSettings:
             raise ValueError(f"tick_trigger must be one of {TICK_TRIGGERS}, got {self.tick_trigger!r}")
         if self.compensation not in COMPENSATIONS:
             raise ValueError(f"compensation must be one of {COMPENSATIONS}, got {self.compensation!r}")
+        if self.max_state_age is not None and not (self.max_state_age >= 0.0 and math.isfinite(self.max_state_age)):
+            raise ValueError(f"max_state_age must be a finite number >= 0 s, got {self.max_state_age!r}")
         if self.tick_phase not in TICK_PHASES:
             raise ValueError(f"tick_phase must be one of {TICK_PHASES}, got {self.tick_phase!r}")
 
     def resolved(self, n_robots: int) -> AgentSettings:
         """The settings with ``auto`` and the None defaults decided for a swarm of ``n_robots``: ``predict`` up
         to ``PREDICT_UP_TO`` robots (its swarm model costs O(N^2) a step), ``linear`` beyond; adaptive
-        timeouts and the guard on with ``predict``."""
+        timeouts on with ``predict``; the slow-link hold at the compensation's measured limit."""
         comp = self.compensation
         if comp == "auto":
             comp = "predict" if n_robots <= PREDICT_UP_TO else "linear"
         predict = comp == "predict"
         return replace(self, compensation=comp,
                        adaptive_timeouts=predict if self.adaptive_timeouts is None else self.adaptive_timeouts,
-                       guard=predict if self.guard is None else self.guard)
+                       max_state_age=MAX_STATE_AGE[comp] if self.max_state_age is None else self.max_state_age)
 
     @property
     def share_every(self) -> int:
@@ -305,11 +311,12 @@ class AgentCore:
 
     def _too_slow(self, view: View) -> str:
         """Why the links are too slow to drive on (empty: they are not): a graph neighbour's states arrive older
-        than ``max_state_age`` even at their fastest (the link's latency floor). Past it the swarm model was
-        measured to let robots collide (400-500 ms one way: states ~0.8-1.05 s old), so the robot holds still, flagged
-        fail-safe, as it does without a pose; the others see the flag and avoid it as a lost robot."""
+        than ``max_state_age`` even at their fastest (the link's latency floor). Past it each compensation was
+        measured to let robots collide (``MAX_STATE_AGE``), so the robot holds still, flagged fail-safe, as it
+        does without a pose; the others see the flag and avoid it as a lost robot. The floor is taken with fixed
+        timeouts too: a state past the horizon is lost, but its age still says how slow the link is."""
         limit = self.settings.max_state_age
-        if limit <= 0.0 or not self.settings.adaptive_timeouts:  # (fixed timeouts: such states are lost anyway)
+        if not limit:
             return ""
         entries = self.table.entries
         for rid in self._graph_order:  # lost ones too: a neighbour held for the same reason is flagged lost

@@ -32,5 +32,6 @@ def test_the_launch_hands_every_control_option_on_to_its_agents_as_given() -> No
     assert parser.parse_args(control_args(given)) == given  # every option, back as the agent reads it
     off = parser.parse_args(["--no-guard", "--no-adaptive-timeouts"])  # a default (None) and an explicit off
     assert parser.parse_args(control_args(off)) == off and (off.guard, off.adaptive_timeouts) == (False, False)
-    assert parser.parse_args(control_args(parser.parse_args([]))).guard is None  # the default stays the default
+    default = parser.parse_args(control_args(parser.parse_args([])))
+    assert (default.guard, default.adaptive_timeouts) == (True, None)  # the defaults stay the defaults
     assert "--impair" not in control_args(given, exclude=("impair",))

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from zswarm.agent.core import PREDICT_UP_TO, AgentCore, AgentSettings
+from zswarm.agent.core import MAX_STATE_AGE, PREDICT_UP_TO, AgentCore, AgentSettings
 from zswarm.agent.guard import govern, guard_horizon
 from zswarm.agent.law.control import unicycle_velocity
 from zswarm.agent.law.swarm import PairLaw, unicycle_swarm
@@ -73,12 +73,18 @@ def test_the_model_follows_robots_ticking_at_their_own_phases() -> None:
         assert err < 1e-3
 
 
-def test_auto_is_predict_for_small_swarms_and_follows_it_with_adaptive_timeouts_and_the_guard() -> None:
+def test_auto_is_predict_for_small_swarms_and_follows_it_with_adaptive_timeouts_and_its_hold() -> None:
     small, large = AgentSettings().resolved(4), AgentSettings().resolved(PREDICT_UP_TO + 1)
     assert (small.compensation, small.adaptive_timeouts, small.guard) == ("predict", True, True)
-    assert (large.compensation, large.adaptive_timeouts, large.guard) == ("linear", False, False)
-    chosen = AgentSettings(compensation="predict", adaptive_timeouts=False, guard=False).resolved(32)
-    assert (chosen.compensation, chosen.adaptive_timeouts, chosen.guard) == ("predict", False, False)
+    assert (large.compensation, large.adaptive_timeouts, large.guard) == ("linear", False, True)
+    assert (small.max_state_age, large.max_state_age) == (MAX_STATE_AGE["predict"], MAX_STATE_AGE["linear"])
+    chosen = AgentSettings(compensation="predict", adaptive_timeouts=False, guard=False,
+                           max_state_age=0.0).resolved(32)
+    assert (chosen.compensation, chosen.adaptive_timeouts, chosen.guard, chosen.max_state_age) == \
+        ("predict", False, False, 0.0)
+    assert AgentSettings(compensation="none").resolved(4).max_state_age == MAX_STATE_AGE["none"]
+    with pytest.raises(ValueError, match="max_state_age"):
+        AgentSettings(max_state_age=-0.1)
     ring = ring_scenario(PREDICT_UP_TO + 1, hops=2)
     assert AgentCore(ring, 1, AgentSettings()).model is None
     assert AgentCore(load_scenario("paper-unicycle"), 1, AgentSettings()).model is not None
@@ -109,22 +115,27 @@ def test_a_stopped_agent_shares_where_its_robot_is_now_not_its_old_fix() -> None
     assert (out.state.x, out.state.y) == pytest.approx((x + 0.1, y))
 
 
-def test_links_slower_than_the_model_carries_hold_the_robot_still() -> None:
-    """States that arrive 0.8 s old even at their fastest (400 ms one way): the model was measured to let
-    robots collide there, so the agent holds its robot, flagged fail-safe; 0 turns the limit off."""
+@pytest.mark.parametrize("compensation, age", [("predict", 0.8), ("linear", 0.2), ("none", 0.1)])
+def test_links_slower_than_the_compensation_carries_hold_the_robot_still(compensation: str, age: float) -> None:
+    """States that arrive older, even at their fastest, than the compensation was measured to carry
+    (``MAX_STATE_AGE``; predict 0.8 s: 400 ms one way) hold the agent's robot, flagged fail-safe -- with
+    the fixed timeouts of linear and none too; 0 turns the limit off."""
     from zswarm.protocol.messages import AgentState
 
     s = load_scenario("paper-unicycle")
     q = s.initial_positions
-    for limit, held in ((0.75, True), (0.0, False)):
-        core = AgentCore(s, 1, AgentSettings(max_state_age=limit, join_timeout=0.0))
+    limit = MAX_STATE_AGE[compensation]
+    assert limit < age
+    for max_age, held in ((None, True), (0.0, False)):
+        core = AgentCore(s, 1, AgentSettings(compensation=compensation, max_state_age=max_age, join_timeout=0.0))
         for k in range(5):
             now = 1.0 + 0.02 * k
             core.on_pose(RobotPose(1, k + 1, now, q[0, 0], q[0, 1], 0.0, 0.0, 0.0))
             for j in (2, 3, 4):
-                core.on_state(AgentState(j, k + 1, now - 0.8, q[j - 1, 0], q[j - 1, 1], 0.0, 0.0, 0.0, 0.0, 0.0,
+                core.on_state(AgentState(j, k + 1, now - age, q[j - 1, 0], q[j - 1, 1], 0.0, 0.0, 0.0, 0.0, 0.0,
                                          (0.0,)))
             out = core.tick(now)
-        assert out.failsafe is held
+        assert out.failsafe is held, out.reason
         if held:
-            assert "0.80 s old at the fastest, beyond the 0.75 s" in out.reason and out.setpoints.right_rev_s == 0.0
+            assert f"{age:.2f} s old at the fastest, beyond the {limit:g} s" in out.reason
+            assert out.setpoints.right_rev_s == 0.0

@@ -32,6 +32,9 @@ def _spec(tmp_path: Path, text: str) -> Path:
     ("[grid]\nrate = [0]", "grid.rate 0"),
     ("[grid\n", "not TOML"),
     ("[grid]\ncompensation = ['magic']", "grid.compensation 'magic'"),
+    ("[[grid]]\ndelay = ['0ms']\n[[grid]]\nloss = [-0.1]", "loss='-0.1'"),
+    ("[[grid]]\ndelay = ['0ms']\n[[grid]]\njam = [1]", "unknown key grid[1].jam"),
+    ("grid = 3", "grid must be a table"),
 ])
 def test_a_bad_spec_is_refused_with_the_key_it_names(tmp_path, body: str, named: str) -> None:
     with pytest.raises(ExperimentError, match=named.replace("[", r"\[").replace("(", r"\(")):
@@ -47,6 +50,16 @@ def test_the_shipped_sweep_reads_and_covers_what_it_promises() -> None:
     assert {c.loss for c in spec.cells()} == {0.0, 0.1, 0.5} and len(spec.seeds) >= 2
     assert {c.jitter for c in spec.cells()} == {"0ms", "30ms"} and any(c.outage for c in spec.cells())
     assert {c.compensation for c in spec.cells()} == set(COMPENSATIONS) - {"auto"}  # every mode, side by side
+
+
+def test_grids_of_a_spec_are_a_union_each_cell_once(tmp_path) -> None:
+    spec = load_spec(_spec(tmp_path, "[experiment]\nseeds = [1, 2]\n"
+                                     "[[grid]]\ndelay = ['0ms', '100ms']\nloss = [0.0, 0.5]\n"
+                                     "[[grid]]\ndelay = ['0ms', '100ms']\noutage = ['', '0.3s@3s/3s']\n"))
+    cells = spec.cells()
+    assert len(cells) == 2 * 2 * 2 + 2 * 2  # the second grid's outage-free cells are the first grid's loss-0 ones
+    assert len({c.name for c in cells}) == len(cells)
+    assert sum(bool(c.outage) for c in cells) == 4 and all(c.loss == 0.0 for c in cells if c.outage)
 
 
 def test_margins_stop_at_the_first_delay_a_seed_failed() -> None:

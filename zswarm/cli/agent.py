@@ -30,10 +30,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pose-timeout", type=float, default=0.2, help="own pose age before fail-safe (s)")
     parser.add_argument("--stale-after", type=float, default=0.1, help="neighbour state age counted stale (s)")
     parser.add_argument("--horizon", type=float, default=0.5, help="neighbour state age counted lost (s)")
-    parser.add_argument("--max-state-age", type=float, default=0.75,
+    parser.add_argument("--max-state-age", type=float, default=None,
                         help="hold the robot (fail-safe) while a graph neighbour's states arrive older than this "
-                             "even at their fastest (s; default 0.75: measured, 0.62 s converged, 0.82 s could "
-                             "collide; 0: never)")
+                             "even at their fastest (s; default by compensation, measured: predict 0.75, linear "
+                             "0.185, none 0.09; 0: never)")
     parser.add_argument("--join-timeout", type=float, default=5.0,
                         help="hold the wheels at zero, from the first mission tick, until every robot has been heard "
                              "or this many seconds have passed (default 5)")

@@ -68,12 +68,11 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
                             "their velocity over their age; none: every message used as it is (docs/experiments.md)")
     group.add_argument("--adaptive-timeouts", action=argparse.BooleanOptionalAction, default=None,
                        help="pose timeout and neighbour horizon counted beyond each link's measured latency floor "
-                            "(default: on with predict, off otherwise: linear and none then drive robots into "
-                            "each other past ~100 ms)")
-    group.add_argument("--guard", action=argparse.BooleanOptionalAction, default=None,
+                            "(default: on with predict, off otherwise: linear and none are held still by "
+                            "--max-state-age long before)")
+    group.add_argument("--guard", action=argparse.BooleanOptionalAction, default=True,
                        help="the collision guard: closing speed toward any robot limited to what can be stopped "
-                            "before the bodies' margin (default: on with predict, whose model runs it for the "
-                            "others too)")
+                            "before the bodies' margin (default: on; predict's model runs it for the others too)")
     group.add_argument("--impair", action="append", default=None, metavar="SPEC",
                        help="impair the agents' links for an experiment, e.g. 'delay=100ms,jitter=20ms,loss=0.1' "
                             "or '2:outage=0.5s@8s' (robot 2 only); repeatable, applied in order (docs/experiments.md)")

@@ -73,7 +73,8 @@ def write_report(spec: ExperimentSpec, out: Path, rows: list[dict[str, Any]]) ->
 
 
 def _figures(out: Path, rows: list[dict[str, Any]]) -> list[Path]:
-    """Shape error, minimum distance and contacts against delay, a curve per loss level (seeds: error bars)."""
+    """Shape error, minimum distance and contacts against delay: a panel per compensation mode, a curve per
+    loss, jitter and outage (seeds: error bars from the smallest to the largest)."""
     try:
         import matplotlib
     except ImportError:
@@ -82,26 +83,30 @@ def _figures(out: Path, rows: list[dict[str, Any]]) -> list[Path]:
     import matplotlib.pyplot as plt
     import numpy as np
 
+    comps = sorted({r["compensation"] for r in rows})
     paths = []
     for key, label, log in (("max_error", "shape error, last 10 s (m)", True),
                             ("min_distance", "minimum distance (m)", False), ("contacts", "contacts", False)):
-        fig, ax = plt.subplots(figsize=(6, 3.6))
-        series: dict[tuple, dict[float, list[float]]] = defaultdict(lambda: defaultdict(list))
-        for r in rows:
-            series[(r["loss"], r["jitter"], r["outage"], r["compensation"])][_delay(r)].append(float(r[key]))
-        for (loss, jitter, outage, comp), pts in sorted(series.items(), key=lambda kv: str(kv[0])):
-            d = sorted(pts)
-            mean = [float(np.mean(pts[x])) for x in d]
-            span = [[m - min(pts[x]) for m, x in zip(mean, d, strict=True)],
-                    [max(pts[x]) - m for m, x in zip(mean, d, strict=True)]]
-            ax.errorbar([1e3 * x for x in d], mean, yerr=span, marker="o", ms=3, capsize=2,
-                        label=f"{comp}, loss {loss:g}, jitter {jitter}" + (f", outage {outage}" if outage else ""))
-        if key == "max_error":
-            ax.axhline(0.05, color="r", lw=0.8, label="converged below")
-        if log:
-            ax.set_yscale("log")
-        ax.set(xlabel="one-way delay on every agent link (ms)", ylabel=label)
-        ax.legend(fontsize=6)
+        fig, axes = plt.subplots(1, len(comps), figsize=(4.2 * len(comps), 3.6), sharey=True, squeeze=False)
+        for ax, comp in zip(axes[0], comps, strict=True):
+            series: dict[tuple, dict[float, list[float]]] = defaultdict(lambda: defaultdict(list))
+            for r in rows:
+                if r["compensation"] == comp:
+                    series[(r["loss"], r["jitter"], r["outage"])][_delay(r)].append(float(r[key]))
+            for (loss, jitter, outage), pts in sorted(series.items(), key=lambda kv: str(kv[0])):
+                d = sorted(pts)
+                mean = [float(np.mean(pts[x])) for x in d]
+                span = [[m - min(pts[x]) for m, x in zip(mean, d, strict=True)],
+                        [max(pts[x]) - m for m, x in zip(mean, d, strict=True)]]
+                ax.errorbar([1e3 * x for x in d], mean, yerr=span, marker="o", ms=3, capsize=2,
+                            label=f"loss {loss:g}, jitter {jitter}" + (f", outage {outage}" if outage else ""))
+            if key == "max_error":
+                ax.axhline(0.05, color="r", lw=0.8, label="converged below")
+            if log:
+                ax.set_yscale("log")
+            ax.set(title=f"compensation {comp}", xlabel="one-way delay on every agent link (ms)")
+            ax.legend(fontsize=6)
+        axes[0][0].set_ylabel(label)
         fig.tight_layout()
         path = out / f"{key}.png"
         fig.savefig(path, dpi=100)

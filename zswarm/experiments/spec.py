@@ -18,6 +18,10 @@
     links = ["pose+state+out"]
     compensation = ["none", "linear"]  # the agents' latency compensation
 
+``[grid]`` may instead be an array of tables (``[[grid]]``, each a grid of its own): the cells are the union
+of their products, each once, in order -- e.g. a full grid of delay x jitter x loss, and beside it an
+outage pattern at every delay without multiplying every other axis by it.
+
 Values are checked when the spec is read (an impossible one -- a negative delay, a loss outside
 [0, 1] -- names its key and its value); unknown keys are refused.
 """
@@ -82,15 +86,19 @@ class ExperimentSpec:
     scenarios: tuple[str, ...]
     duration: float
     seeds: tuple[int, ...]
-    grid: dict[str, list[Any]]
+    grids: tuple[dict[str, list[Any]], ...]
     source: Path
 
     def cells(self) -> list[Cell]:
-        g = self.grid
-        return [Cell(sc, str(d), str(j), float(lo), float(b), str(o), float(r), str(lk), str(c), int(seed))
-                for sc, d, j, lo, b, o, r, lk, c, seed in itertools.product(
+        """Every grid's product, each cell once (the first grid that has it places it)."""
+        cells: dict[Cell, None] = {}
+        for g in self.grids:
+            for sc, d, j, lo, b, o, r, lk, c, seed in itertools.product(
                     self.scenarios, g["delay"], g["jitter"], g["loss"], g["burst"], g["outage"], g["rate"],
-                    g["links"], g["compensation"], self.seeds)]
+                    g["links"], g["compensation"], self.seeds):
+                cells.setdefault(Cell(sc, str(d), str(j), float(lo), float(b), str(o), float(r), str(lk), str(c),
+                                      int(seed)))
+        return list(cells)
 
 
 def _list(path: Path, key: str, value: Any) -> list[Any]:
@@ -105,6 +113,18 @@ def _known(path: Path, prefix: str, table: dict[str, Any], keys: tuple[str, ...]
             raise ExperimentError(f"{path}: unknown key {prefix}{key} ({', '.join(keys)})")
 
 
+def _grid(path: Path, prefix: str, raw: dict[str, Any]) -> dict[str, list[Any]]:
+    _known(path, prefix, raw, GRID_KEYS)
+    grid = {k: _list(path, f"{prefix}{k}", raw.get(k, GRID_DEFAULTS[k])) for k in GRID_KEYS}
+    for r in grid["rate"]:
+        if not isinstance(r, int | float) or not 1.0 <= r <= 500.0:
+            raise ExperimentError(f"{path}: {prefix}rate {r!r} must be a rate in Hz in [1, 500]")
+    for c in grid["compensation"]:
+        if c not in COMPENSATIONS:
+            raise ExperimentError(f"{path}: {prefix}compensation {c!r} must be one of {', '.join(COMPENSATIONS)}")
+    return grid
+
+
 def load_spec(path: Path) -> ExperimentSpec:
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -113,23 +133,21 @@ def load_spec(path: Path) -> ExperimentSpec:
     except tomllib.TOMLDecodeError as err:
         raise ExperimentError(f"{path}: not TOML: {err}") from err
     _known(path, "", raw, ("experiment", "grid"))
-    exp, grid_raw = raw.get("experiment", {}), raw.get("grid", {})
+    exp, grids_raw = raw.get("experiment", {}), raw.get("grid", {})
     _known(path, "experiment.", exp, EXPERIMENT_KEYS)
-    _known(path, "grid.", grid_raw, GRID_KEYS)
+    if isinstance(grids_raw, dict):
+        grids_raw = [grids_raw]
+    if not isinstance(grids_raw, list) or not grids_raw or not all(isinstance(g, dict) for g in grids_raw):
+        raise ExperimentError(f"{path}: grid must be a table ([grid]) or an array of tables ([[grid]]), "
+                              f"got {grids_raw!r}")
     duration = exp.get("duration", 25.0)
     if not isinstance(duration, int | float) or not duration >= 12.0:
         raise ExperimentError(f"{path}: experiment.duration must be >= 12 s (the judge takes the last 10), "
                               f"got {duration!r}")
     seeds = tuple(int(s) for s in _list(path, "experiment.seeds", exp.get("seeds", [1])))
     scenarios = tuple(str(s) for s in _list(path, "experiment.scenarios", exp.get("scenarios", ["paper-unicycle"])))
-    grid = {k: _list(path, f"grid.{k}", grid_raw.get(k, GRID_DEFAULTS[k])) for k in GRID_KEYS}
-    for r in grid["rate"]:
-        if not isinstance(r, int | float) or not 1.0 <= r <= 500.0:
-            raise ExperimentError(f"{path}: grid.rate {r!r} must be a rate in Hz in [1, 500]")
-    for c in grid["compensation"]:
-        if c not in COMPENSATIONS:
-            raise ExperimentError(f"{path}: grid.compensation {c!r} must be one of {', '.join(COMPENSATIONS)}")
-    spec = ExperimentSpec(str(exp.get("name", path.stem)), scenarios, float(duration), seeds, grid, path)
+    grids = tuple(_grid(path, f"grid[{k}]." if len(grids_raw) > 1 else "grid.", g) for k, g in enumerate(grids_raw))
+    spec = ExperimentSpec(str(exp.get("name", path.stem)), scenarios, float(duration), seeds, grids, path)
     for cell in spec.cells():  # every impairment read as the agents will read it
         try:
             parse_items(cell.impairment())
