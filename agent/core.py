@@ -180,6 +180,18 @@ class AgentCore:
         self.pose = pose
         return None
 
+    def held_stamps(self, kind: str, messages: list[RobotPose] | list[AgentState]) -> dict[int, float]:
+        """The stamp of the pose (``kind`` pose) or state held for each robot of ``messages`` (-inf: none)."""
+        if kind == "pose":
+            held = self.pose.stamp if self.pose is not None else -math.inf
+            return {m.robot_id: held for m in messages}
+        entries = self.table.entries
+        out: dict[int, float] = {}
+        for m in messages:
+            entry = entries.get(m.robot_id)
+            out[m.robot_id] = entry.state.mission_time if entry is not None and entry.state is not None else -math.inf
+        return out
+
     def on_encoder(self, node_id: int, t: float, motor_rev_s: float) -> None:
         """An axis's speed estimate (rev/s at the motor, mission time ``t``): odometry, for ``predict``."""
         if self.odometry is not None:

@@ -128,9 +128,10 @@ class AgentProcess:
     def _drain(self, queue: Any, kind: str, cls: type[RobotPose] | type[AgentState], now: float) -> int:
         """Everything a receive queue holds, on the loop's thread, before the tick: each sample's key and payload
         decoded strictly (malformed: counted as ``kind``), then offered to the core newest first (refused as
-        implausible: counted as ``implausible-<kind>``), one lock for the lot. The core keeps only a newer
-        stamp, so once a robot's newest plausible message is kept its older ones are superseded unchecked (a
-        pose queue holds two poses a tick: one check, not two). How many were taken."""
+        implausible: counted as ``implausible-<kind>``), one lock for the lot. A message not newer than the one
+        its robot had before this drain is a replay (or reordered on the way): counted as ``old-<kind>``. The
+        core keeps only a newer stamp, so once a robot's newest plausible message is kept its older ones are
+        superseded unchecked (a pose queue holds two poses a tick: one check, not two). How many were taken."""
         n = 0
         ids, own = self._key_ids[kind], self.options.robot_id
         taken: list[Any] = []
@@ -158,7 +159,13 @@ class AgentProcess:
                     age[2] = a
         with self.lock:
             offer = self.core.on_pose if kind == "pose" else self.core.on_state  # (a share is a state)
+            held = self.core.held_stamps(kind, taken)
             for msg in taken:
+                stamp = msg.stamp if kind == "pose" else msg.mission_time
+                if stamp <= held[msg.robot_id]:  # not newer than what an earlier drain took: a replay
+                    self._drop(f"old-{kind}", f"robot {msg.robot_id}'s {kind} of t = {stamp:.3f} s: not newer "
+                                              f"than the one held (t = {held[msg.robot_id]:.3f} s)")
+                    continue
                 refused = offer(msg, now)
                 if refused is not None:
                     self._drop(f"implausible-{kind}", refused)

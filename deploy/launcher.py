@@ -163,7 +163,8 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
         router = stack.enter_context(RouterProcess(plan.router_command(), plan.router_host, plan.port,
                                                    plan.logs / "router.log"))
         sup = Supervision(world, agents, router.child, sorted(options.faults, key=lambda f: f.at))
-        session = stack.enter_context(open_session(ZenohSettings(mode="client", connect=(plan.endpoint,))))
+        session = stack.enter_context(open_session(ZenohSettings(
+            mode="client", connect=(plan.endpoint,), certs=plan.certs, identity="operator" if plan.certs else None)))
         recorder = stack.enter_context(Recorder(session, keys, plan.out, loss=options.recorder_loss))
         capture = stack.enter_context(Capture(session, keys, plan.out, options.record, options.live_port,
                                               CanConfig("zswarm_udp", plan.can_channel_for("ctl")),
@@ -244,7 +245,7 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
         "crashes": [vars(c) for c in sup.crashes],
         "events": sup.events,
         "interrupted": plan.options.stop.is_set(),
-        "zenoh": {"router": plan.endpoint, "swarm": plan.swarm},
+        "zenoh": {"router": plan.endpoint, "swarm": plan.swarm, "security": plan.security},
         "impairment": plan.options.impair,
         "can": {"interface": "zswarm_udp", "channel": plan.can_channel},
         "recording": capture.summary(),

@@ -52,7 +52,7 @@ class RouterProcess:
         self.child.start()
         if not wait_for_port(self.port, self.timeout, self.host):
             self.child.signal(signal.SIGKILL)
-            raise ZswarmError(f"the embedded Zenoh router did not listen on tcp/{self.host}:{self.port}: "
+            raise ZswarmError(f"the embedded Zenoh router did not listen on {self.host}:{self.port}: "
                               f"{''.join(self.child.last_lines())}")
         return self
 

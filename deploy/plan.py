@@ -14,6 +14,7 @@ from pathlib import Path
 from zswarm.deploy.netns import ROUTER_PORT, Topology
 from zswarm.deploy.processes import free_port, zswarm_command
 from zswarm.errors import ZswarmError
+from zswarm.protocol.access import robot_identity
 from zswarm.protocol.keys import KeySpace
 from zswarm.runtime.priority import AGENT_REALTIME, WORLD_REALTIME
 from zswarm.scenarios.model import Scenario
@@ -62,6 +63,9 @@ class LaunchOptions:
     router_port: int | None = None  # the embedded router's port on 127.0.0.1 (None: a free one)
     recorder_loss: float = 0.0  # share of what the recorder receives that it drops (seeded): an impaired view
     impair: list[str] = field(default_factory=list)  # the agents' link impairment specs (zswarm.agent.impairment)
+    # mutual TLS and the router's access control (default); True: plain TCP, anyone on loopback may put anything
+    insecure: bool = False
+    certs: Path | None = None  # a zswarm certs directory to use (default: made in the cache, zswarm.deploy.certs)
     # SCHED_FIFO priorities when permitted (zswarm.runtime.priority); 0: normal scheduling
     world_realtime: int = WORLD_REALTIME  # the world process
     agent_realtime: int = AGENT_REALTIME  # each agent's loop thread
@@ -78,6 +82,7 @@ class LaunchPlan:
     port: int
     swarm: str
     netns: Topology | None  # the namespaces of --netns, or None on loopback
+    certs: Path | None = None  # the certificates every process uses (None: insecure)
 
     @classmethod
     def make(cls, scenario: Scenario, options: LaunchOptions) -> LaunchPlan:
@@ -92,7 +97,20 @@ class LaunchPlan:
             port, host = ROUTER_PORT, topo.address("router")
         else:
             port, host = options.router_port or free_port(), "127.0.0.1"
-        return cls(scenario, options, duration, agents, host, port, options.swarm or f"run{port}", topo)
+        certs = None
+        if not options.insecure:
+            from zswarm.deploy.certs import launch_certs
+
+            names = [host] if topo is not None else []
+            certs = launch_certs(scenario.n_robots, names, options.certs) if options.certs is None else options.certs
+        return cls(scenario, options, duration, agents, host, port, options.swarm or f"run{port}", topo, certs)
+
+    @property
+    def security(self) -> str:
+        """What protects the run's Zenoh traffic (the summary says it)."""
+        if self.certs is None:
+            return "insecure: plain TCP, no access control (--insecure)"
+        return f"mutual TLS, access control per identity (certificates {self.certs})"
 
     @property
     def out(self) -> Path:
@@ -108,7 +126,11 @@ class LaunchPlan:
 
     @property
     def endpoint(self) -> str:
-        return f"tcp/{self.router_host}:{self.port}"
+        return f"{'tcp' if self.certs is None else 'tls'}/{self.router_host}:{self.port}"
+
+    def zenoh_args(self, identity: str) -> list[str]:
+        """A child's certificate flags (none when insecure)."""
+        return [] if self.certs is None else ["--zenoh-certs", str(self.certs), "--zenoh-identity", identity]
 
     @property
     def keys(self) -> KeySpace:
@@ -125,22 +147,26 @@ class LaunchPlan:
     def place(self, role: str, command: list[str]) -> list[str]:
         return command if self.netns is None else self.netns.wrap(role, command)
 
-    def _client_args(self, role: str) -> list[str]:
+    def _client_args(self, role: str, identity: str) -> list[str]:
         return ["--swarm", self.swarm, "--zenoh-mode", "client", "--zenoh-connect", self.endpoint,
-                "--can-interface", "zswarm_udp", "--can-channel", self.can_channel_for(role)]
+                *self.zenoh_args(identity), "--can-interface", "zswarm_udp",
+                "--can-channel", self.can_channel_for(role)]
 
     def router_command(self) -> list[str]:
-        return self.place("router", zswarm_command("router", "--listen", self.endpoint))
+        access = [] if self.certs is None else ["--swarm", self.swarm, "--robots", str(self.scenario.n_robots)]
+        return self.place("router", zswarm_command("router", "--listen", self.endpoint, *self.zenoh_args("router"),
+                                                   *access))
 
     def world_command(self) -> list[str]:
         return self.place("world", zswarm_command(
             "sim", str(self.scenario_file), "--mission", "--duration", f"{self.duration + 1.0}", "--out", str(self.out),
             "--realtime", str(self.options.world_realtime),
-            *self._client_args("world"), *(["--view"] if self.options.view else [])))
+            *self._client_args("world", "world"), *(["--view"] if self.options.view else [])))
 
     def agent_command(self, robot_id: int) -> list[str]:
         role = f"agent{robot_id}"
         return self.place(role, zswarm_command("agent", "--id", str(robot_id), str(self.scenario_file),
                                                "--realtime", str(self.options.agent_realtime),
                                                *(x for spec in self.options.impair for x in ("--impair", spec)),
-                                               *self._client_args(role), *self.options.agent_args))
+                                               *self._client_args(role, robot_identity(robot_id)),
+                                               *self.options.agent_args))

@@ -14,6 +14,7 @@ The base classes live here; each adapter defines its own next to the code that r
     |   +-- CanFrameError                           (protocol/odrive.py) a CAN Simple frame
     +-- CanBusError(ZswarmError, OSError)           (protocol/canbus.py) a bus cannot be opened
     +-- ZenohConfigError(ZswarmError, ValueError)   (protocol/zenoh_session.py) a Zenoh config file or flag
+    +-- IdentityError(ZswarmError, ValueError)      (protocol/identity.py) a TLS identity's files
     +-- NetnsError(ZswarmError, OSError)            (deploy/netns.py) the namespace topology
     +-- LiveViewError(ZswarmError, OSError)         (zswarm/recording/foxglove.py) the Foxglove live WebSocket
     +-- MissingExtraError(ZswarmError, ImportError) (zswarm/extras.py) a command needs an extra not installed

@@ -54,6 +54,12 @@ def test_every_compose_service_runs_a_valid_zswarm_command() -> None:
         mode = svc.get("network_mode", "")
         if mode.startswith("service:"):
             assert mode.split(":", 1)[1] in services
+    for name, svc in services.items():  # secure: every link mutual TLS with the mounted certificates
+        args = parser.parse_args(svc["command"])
+        if args.command != "certs":
+            assert args.zenoh_certs == "/certs" and "certs:/certs:ro" in svc["volumes"], name
+            assert all(e.startswith("tls/") for e in (getattr(args, "zenoh_connect", None) or "tls/").split(","))
+    assert services["certs"]["command"][:2] == ["certs", "/certs"]
     scenario = load_scenario(services["agent1"]["command"][3])
     assert sorted(agent_ids) == list(range(1, scenario.n_robots + 1))  # one service per robot
     assert {"router", "world", "mission"} <= set(services)
@@ -78,11 +84,16 @@ def test_the_systemd_unit_runs_a_valid_agent_command() -> None:
     unit = configparser.ConfigParser(strict=False, interpolation=None)
     unit.optionxform = str
     unit.read(DEPLOY / "systemd" / "zswarm-agent@.service")
-    exec_start = unit["Service"]["ExecStart"].replace("%i", "3").replace("${SCENARIO}", "paper-unicycle")
+    exec_start = (unit["Service"]["ExecStart"].replace("%i", "3").replace("${SCENARIO}", "paper-unicycle")
+                  .replace("%d", "/run/credentials/zswarm-agent@3.service"))
     argv = shlex.split(exec_start)
     assert argv[0].endswith("zswarm")
     args = build_parser().parse_args(argv[1:])
     assert args.command == "agent" and args.id == 3
+    assert args.zenoh_certs == "/run/credentials/zswarm-agent@3.service"  # secure: its identity as credentials
+    loaded = (DEPLOY / "systemd" / "zswarm-agent@.service").read_text()
+    for name in ("ca.pem", "robot-%i.pem", "robot-%i-key.pem"):
+        assert f"LoadCredential={name}:/etc/zswarm/certs/{name}" in loaded
     assert unit["Service"]["KillSignal"] == "SIGTERM"
     envs = unit["Service"]["Environment"]
     assert "ZSWARM_CAN_INTERFACE=socketcan" in envs or "socketcan" in (DEPLOY / "systemd" / "zswarm-agent@.service"

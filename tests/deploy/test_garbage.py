@@ -119,6 +119,7 @@ def test_garbage_on_every_key_moves_no_robot(tmp_path, seed: int) -> None:
     scenario = load_scenario("paper-unicycle")
     port = free_port()
     options = LaunchOptions(out=tmp_path, duration=DURATION, progress=False, reference=False, router_port=port,
+                            insecure=True,  # (plausibility under test, not identity: the stranger may speak)
                             swarm=f"fuzz{seed}")
     result: dict = {}
     runner = threading.Thread(target=lambda: result.update(summary=launch(scenario, options)))

@@ -114,6 +114,7 @@ def test_forged_and_out_of_range_poses_never_reach_the_results_and_are_reported(
     scenario = load_scenario("paper-unicycle")
     port = free_port()
     options = LaunchOptions(out=tmp_path, duration=DURATION, progress=False, reference=False, router_port=port,
+                            insecure=True,  # (plausibility under test, not identity: the stranger may speak)
                             swarm="forged")
     result: dict = {}
     runner = threading.Thread(target=lambda: result.update(summary=launch(scenario, options)))

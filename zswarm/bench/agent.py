@@ -6,6 +6,11 @@
 2. Latency, two processes on loopback, peer to peer: an echo process subscribes, decodes the
    AgentState (full strict decode) and re-publishes it; side by side in the same run with a raw
    64-byte Zenoh ping-pong through the same echo (no codec). One-way latency = round trip / 2.
+   Over plain TCP and over mutual TLS (certificates made for the run), the two links interleaved
+   round by round in one run.
+3. Agent CPU with mutual TLS against plain TCP: ``paper-unicycle`` launched secure (the default) and
+   ``--insecure``, alternately, each agent's CPU from /proc over the mission (``zswarm bench swarm``'s
+   measure).
 """
 
 from __future__ import annotations
@@ -15,9 +20,11 @@ import socket
 import statistics
 import subprocess
 import sys
+import tempfile
 import textwrap
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -33,15 +40,18 @@ COUNTS = (4, 16, 64, 256)
 
 ECHO = textwrap.dedent("""
     import sys, threading
+    from pathlib import Path
     from zswarm.protocol.messages import AgentState
     from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+    endpoint, link = sys.argv[1], sys.argv[2]
+    certs = Path(sys.argv[3]) if len(sys.argv) > 3 else None
     done = threading.Event()
-    with open_session(ZenohSettings(connect=(sys.argv[1],))) as s:
-        pub_state = s.declare_publisher("bench/pong/state", express=True)
-        pub_raw = s.declare_publisher("bench/pong/raw", express=True)
-        s.declare_subscriber("bench/ping/state",
+    with open_session(ZenohSettings(connect=(endpoint,), certs=certs, identity="robot-1" if certs else None)) as s:
+        pub_state = s.declare_publisher(f"bench/{link}/pong/state", express=True)
+        pub_raw = s.declare_publisher(f"bench/{link}/pong/raw", express=True)
+        s.declare_subscriber(f"bench/{link}/ping/state",
                              lambda m: pub_state.put(AgentState.decode(m.payload.to_bytes()).encode()))
-        s.declare_subscriber("bench/ping/raw", lambda m: pub_raw.put(m.payload.to_bytes()))
+        s.declare_subscriber(f"bench/{link}/ping/raw", lambda m: pub_raw.put(m.payload.to_bytes()))
         s.declare_subscriber("bench/quit", lambda m: done.set())
         print("ready", flush=True)
         done.wait(120)
@@ -80,45 +90,93 @@ def _tick_cost(count: int, ticks: int = 300) -> float:
     return statistics.median(samples) * 1e6
 
 
-def ping_latency(rounds: int = 2000) -> dict[str, tuple[float, float]]:
+def _port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    endpoint = f"tcp/127.0.0.1:{port}"
-    out: dict[str, list[float]] = {"state": [], "raw": []}
-    with open_session(ZenohSettings(listen=(endpoint,))) as session:
-        echo = subprocess.Popen([sys.executable, "-c", ECHO, endpoint], stdout=subprocess.PIPE, text=True)
+        return int(s.getsockname()[1])
+
+
+def _port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def ping_latency(rounds: int = 2000, certs: Path | None = None) -> dict[str, tuple[float, float]]:
+    """p50 and p99 one-way latency (us) of an AgentState (``tcp/state``) and of a raw 64-byte ping
+    (``tcp/raw``), each through its own echo process; with ``certs`` also over mutual TLS (``tls/...``),
+    every link and kind interleaved round by round."""
+    links = {"tcp": f"tcp/127.0.0.1:{_port()}"}
+    if certs is not None:
+        links["tls"] = f"tls/127.0.0.1:{_port()}"
+    settings = ZenohSettings(listen=tuple(links.values()), certs=certs, identity="router" if certs else None)
+    kinds = [f"{link}/{k}" for link in links for k in ("state", "raw")]
+    samples: dict[str, list[float]] = {k: [] for k in kinds}
+    with open_session(settings) as session:
+        echoes = [subprocess.Popen([sys.executable, "-c", ECHO, endpoint, link,
+                                    *([str(certs)] if link == "tls" else [])], stdout=subprocess.PIPE, text=True)
+                  for link, endpoint in links.items()]
         try:
-            assert echo.stdout is not None and echo.stdout.readline().strip() == "ready"
+            for echo in echoes:
+                assert echo.stdout is not None and echo.stdout.readline().strip() == "ready"
             got = threading.Event()
-            session.declare_subscriber("bench/pong/**", lambda m: got.set())
-            pubs = {k: session.declare_publisher(f"bench/ping/{k}", express=True) for k in out}
-            state = AgentState(2, 1, 1.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, (0.0,))
+            session.declare_subscriber("bench/*/pong/*", lambda m: got.set())
+            pubs = {k: session.declare_publisher(f"bench/{k.split('/')[0]}/ping/{k.split('/')[1]}", express=True)
+                    for k in kinds}
+            state = AgentState(2, 1, 1.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, (0.0,)).encode()
             raw = bytes(64)
             time.sleep(0.5)
-            for k in range(rounds):  # interleaved: state, raw, state, raw ...
-                for kind in ("state", "raw"):
+            for n in range(rounds + 50):
+                if n == 50:  # warm-up done
+                    samples = {k: [] for k in kinds}
+                for kind in kinds:
                     got.clear()
                     start = time.perf_counter()
-                    pubs[kind].put(state.encode() if kind == "state" else raw)
+                    pubs[kind].put(state if kind.endswith("state") else raw)
                     if got.wait(1.0):
-                        out[kind].append((time.perf_counter() - start) / 2)
-                if k == 50:  # warm-up done
-                    out = {kind: [] for kind in out}
-            session.put("bench/quit", b"")
+                        samples[kind].append((time.perf_counter() - start) / 2)
         finally:
-            echo.wait(10)
-    return {k: (float(np.percentile(v, 50)) * 1e6, float(np.percentile(v, 99)) * 1e6) for k, v in out.items()}
+            session.put("bench/quit", b"")
+            for echo in echoes:
+                echo.wait(10)
+    return {k: (float(np.percentile(v, 50)) * 1e6, float(np.percentile(v, 99)) * 1e6) for k, v in samples.items()}
+
+
+def agent_cpu(rounds: int = 2, duration: float = 12.0) -> dict[str, list[float]]:
+    """Mean agent CPU (cores) of paper-unicycle launches, secure and ``--insecure`` alternately."""
+    from zswarm.bench.swarm import measure_launch
+
+    out: dict[str, list[float]] = {"secure": [], "insecure": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(rounds):
+            for mode in ("secure", "insecure"):
+                row = measure_launch("paper-unicycle", duration, Path(tmp) / f"{mode}{k}", insecure=mode == "insecure")
+                out[mode].append(row["agent_cpu_mean"])
+    return out
 
 
 def run_bench_agent() -> int:
+    from zswarm.deploy.certs import make_certs
+
     print(machine_line())
     print(f"{'neighbours':>10} {'tick us (median)':>17}")
     for count in COUNTS:
         print(f"{count:>10} {_tick_cost(count):>17.0f}")
-    lat = ping_latency()
-    print("one-way latency over Zenoh (peer to peer, loopback, two processes), p50 / p99 us:")
-    print(f"  AgentState publish -> strict decode -> re-publish: {lat['state'][0]:.0f} / {lat['state'][1]:.0f}")
-    print(f"  raw 64-byte ping-pong, same path, no codec:        {lat['raw'][0]:.0f} / {lat['raw'][1]:.0f}")
-    print(f"  ratio p50: {lat['state'][0] / lat['raw'][0]:.2f}")
+    with tempfile.TemporaryDirectory() as tmp:
+        lat = ping_latency(certs=make_certs(Path(tmp), "bench", 1).directory)
+    print("one-way latency over Zenoh (peer to peer, loopback, two processes), p50 / p99 us, interleaved:")
+    for link, name in (("tcp", "plain TCP"), ("tls", "mutual TLS")):
+        st, raw = lat[f"{link}/state"], lat[f"{link}/raw"]
+        print(f"  {name:>10}: AgentState publish -> strict decode -> re-publish {st[0]:.0f} / {st[1]:.0f}; "
+              f"raw 64-byte ping-pong {raw[0]:.0f} / {raw[1]:.0f}")
+    print(f"  ratio p50 TLS / TCP: state {lat['tls/state'][0] / lat['tcp/state'][0]:.2f}, "
+          f"raw {lat['tls/raw'][0] / lat['tcp/raw'][0]:.2f}; codec / raw (TCP) "
+          f"{lat['tcp/state'][0] / lat['tcp/raw'][0]:.2f}")
+    cpu = agent_cpu()
+    print("agent CPU, paper-unicycle launches (4 agents, via the router), alternately secure and --insecure, "
+          "% of a core per agent:")
+    for mode in ("secure", "insecure"):
+        print(f"  {mode:>9}: " + ", ".join(f"{100 * x:.1f}" for x in cpu[mode] if x is not None))
+    sec, ins = np.mean([x for x in cpu["secure"] if x]), np.mean([x for x in cpu["insecure"] if x])
+    print(f"  ratio secure / insecure: {sec / ins:.2f}")
     return 0

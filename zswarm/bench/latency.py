@@ -102,17 +102,20 @@ def _run_world(plan: LaunchPlan, watch: KickWatch, duration: float) -> dict[str,
     from zswarm.sim_bridge.runner import SimHooks, SimOptions, run_sim
 
     agents = [Child(f"agent{rid}", plan.agent_command(rid), plan.logs / f"agent{rid}.log") for rid in plan.agents]
-    client = ZenohSettings(mode="client", connect=(plan.endpoint,))
+    def client(identity: str) -> ZenohSettings:
+        return ZenohSettings(mode="client", connect=(plan.endpoint,), certs=plan.certs,
+                             identity=identity if plan.certs else None)
+
     with ExitStack() as stack:
         stack.enter_context(RouterProcess(plan.router_command(), plan.router_host, plan.port,
                                           plan.logs / "router.log"))
-        session = stack.enter_context(open_session(client))
+        session = stack.enter_context(open_session(client("operator")))
         epoch = time.time() + 4.0
         mission = Mission(epoch, 1, scenario_to_toml(plan.scenario), plan.swarm)
         stack.enter_context(MissionServer(session, plan.keys, mission))
         stack.enter_context(ChildGroup(agents, [agents]))
         hooks = SimHooks(before_step=watch.before_step, after_poses=watch.after_poses, on_apply=watch.on_apply)
-        return run_sim(plan.scenario, CanConfig("zswarm_udp", plan.can_channel), client,
+        return run_sim(plan.scenario, CanConfig("zswarm_udp", plan.can_channel), client("world"),
                        SimOptions(duration=duration, start_epoch=epoch, swarm=plan.swarm, hooks=hooks))
 
 
@@ -132,7 +135,7 @@ def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str 
     when = (f"on their pose's arrival (at most {tick_offset * 1e3:g} ms after its instant)" if tick_trigger == "pose"
             else f"{tick_offset * 1e3:g} ms after the pose instants")
     print(f"pose-in-world -> wheel-command-in-world latency, 4 agents at 50 Hz ticking {when}, world at 200 Hz, "
-          "via the router:")
+          f"via the router ({plan.security}):")
     if len(lat) == 0:
         print(f"  no kick was answered (see the agents' logs in {plan.logs})")
         return 1
@@ -159,7 +162,7 @@ def _print_loop_latency(plan: LaunchPlan) -> None:
         return
     p50 = sorted(g["p50"] for g in got)[len(got) // 2] * 1e3
     p99 = max(g["p99"] for g in got) * 1e3
-    raw = ping_latency(500)["raw"]
+    raw = ping_latency(500)["tcp/raw"]
     print(f"  loop latency (pose sample time -> its command sent, each agent's own count): p50 {p50:.2f} ms "
           f"(median of the agents'), p99 {p99:.2f} ms (worst agent's); a raw 64-byte Zenoh ping in the same run: "
           f"p50 {raw[0] / 1e3:.3f} ms, p99 {raw[1] / 1e3:.3f} ms one-way")

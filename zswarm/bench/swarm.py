@@ -77,16 +77,25 @@ def expected_deliveries(n: int, share_rate: float = 10.0, rate: float = 50.0, po
 
 def measure(n: int, duration: float, out: Path, share_rate: float = 10.0, tick_phase: str = "aligned",
             tick_trigger: str = "clock", compensation: str = "auto") -> dict[str, Any]:
+    row = measure_launch(f"ring-{n}", duration, out, agent_args=["--share-rate", str(share_rate),
+                                                                  "--tick-phase", tick_phase,
+                                                                  "--tick-trigger", tick_trigger,
+                                                                  "--compensation", compensation])
+    row.update(share_rate=share_rate, tick_phase=tick_phase, tick_trigger=tick_trigger, compensation=compensation)
+    return row
+
+
+def measure_launch(scenario_name: str, duration: float, out: Path, agent_args: list[str] | None = None,
+                   insecure: bool = False) -> dict[str, Any]:
+    """One launch as ``zswarm launch`` runs it (secure unless ``insecure``), and what it cost."""
     from zswarm.deploy.launcher import launch
     from zswarm.deploy.plan import LaunchOptions
     from zswarm.scenarios.loader import load_scenario
 
-    s = launch(load_scenario(f"ring-{n}"), LaunchOptions(out=out, duration=duration, progress=False,
-                                                         reference=False,
-                                                         agent_args=["--share-rate", str(share_rate),
-                                                                     "--tick-phase", tick_phase,
-                                                                     "--tick-trigger", tick_trigger,
-                                                                     "--compensation", compensation]))
+    scenario = load_scenario(scenario_name)
+    n = scenario.n_robots
+    s = launch(scenario, LaunchOptions(out=out, duration=duration, progress=False, reference=False,
+                                       agent_args=agent_args or [], insecure=insecure))
     agents = s["agents"].values()
     missed = [100.0 * a["missed_ticks"] / a["ticks"] if a["ticks"] else float("inf") for a in agents]
     world = s["world"] or {}
@@ -99,8 +108,7 @@ def measure(n: int, duration: float, out: Path, share_rate: float = 10.0, tick_p
     cores = cost.get("cpu_cores", {})
     steps = max(world.get("steps") or 1, 1)
     return {
-        "n": n, "share_rate": share_rate, "tick_phase": tick_phase, "tick_trigger": tick_trigger,
-        "compensation": compensation,
+        "n": n, "security": s["zenoh"]["security"],
         "worst_missed": max(missed) if len(missed) == n else float("inf"),
         "mean_missed": float(np.mean(missed)), "overruns": 100.0 * world.get("overruns", 0) / steps,
         "late_error": float(late.max()) if len(late) else float("inf"),
@@ -183,6 +191,8 @@ def run_bench_swarm(sizes: tuple[int, ...] = SIZES, duration: float = 30.0, figu
             with tempfile.TemporaryDirectory() as tmp:
                 row = measure(n, duration, Path(tmp), rate, phase, trig, comp)
             rows.append(row)
+            if len(rows) == 1:
+                print(f"zenoh: {row['security']}", flush=True)
             ok = sustained(row)
             if ok and (best[variant] or 0) < n:  # the largest N sustained, in whatever order they ran
                 best[variant] = n

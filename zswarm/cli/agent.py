@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_realtime_argument(parser, "the control loop's thread", launch_asks=AGENT_REALTIME)
     add_swarm_argument(parser)
     add_can_arguments(parser)
-    add_zenoh_arguments(parser)
+    add_zenoh_arguments(parser, identity="robot-<id>")
     add_logging_arguments(parser)
 
 
@@ -50,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
     from zswarm.agent.neighbours import NeighbourPolicy
     from zswarm.agent.process import AgentOptions, AgentProcess
     from zswarm.cli.options import setup_logging, stop_on_signals
+    from zswarm.protocol.access import robot_identity
     from zswarm.protocol.canbus import can_config
     from zswarm.protocol.zenoh_session import zenoh_settings
     from zswarm.scenarios.loader import load_scenario
@@ -64,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
     options = AgentOptions(robot_id=args.id, swarm=args.swarm, start_epoch=args.start_epoch, settings=settings,
                            duration=args.duration, realtime=args.realtime,
                            impairment=for_robot(args.impair or [], args.id), stop=stop_on_signals())
-    agent = AgentProcess(load_scenario(args.scenario), options, can_config(args), zenoh_settings(args))
+    zenoh = zenoh_settings(args, identity=robot_identity(args.id))
+    agent = AgentProcess(load_scenario(args.scenario), options, can_config(args), zenoh)
     code = agent.run()
     print(json.dumps(agent.summary()), flush=True)  # the launcher reads the agent's own counts from this line
     return code

@@ -36,6 +36,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--recorder-loss", type=float, default=0.0, metavar="SHARE",
                         help="the recorder drops this share of what it receives (seeded): the results, computed "
                              "from the world's ground truth, stay the same; the summary reports the loss")
+    parser.add_argument("--insecure", action="store_true",
+                        help="plain TCP and no access control (default: mutual TLS, each process its own identity, "
+                             "the router's access control; docs/security.md)")
+    parser.add_argument("--certs", type=Path, default=None, metavar="DIR",
+                        help="the certificates of zswarm certs to use (default: made for the run, kept in a cache)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_logging_arguments(parser, default="warning")
 
@@ -60,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
                             agent_args=control_args(args, exclude=("impair",)),  # (the specs: recorded, below)
                             impair=check_specs(args.impair or [], scenario.n_robots),
                             progress=not args.quiet, record=args.record, view=args.view, netns=args.netns,
-                            live_port=args.live, recorder_loss=args.recorder_loss, stop=stop_on_signals())
+                            live_port=args.live, recorder_loss=args.recorder_loss, insecure=args.insecure,
+                            certs=args.certs, stop=stop_on_signals())
     summary = launch(scenario, options)
     print(describe_launch(summary, args.out))
     return 0

@@ -15,7 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_swarm_argument(parser)
     parser.add_argument("--port", type=int, default=8765, help="WebSocket port on 127.0.0.1 (0: any free port)")
     parser.add_argument("--mcap", type=Path, default=None, help="also record what is bridged into this MCAP file")
-    add_zenoh_arguments(parser)
+    add_zenoh_arguments(parser, identity="recorder")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
     from zswarm.recording.foxglove import FoxgloveBridge
 
     stop = stop_on_signals()
-    with open_session(zenoh_settings(args)) as session, \
+    with open_session(zenoh_settings(args, identity="recorder")) as session, \
             FoxgloveBridge(session, KeySpace(args.swarm), live_port=args.port, mcap=args.mcap) as bridge:
         where = f"ws://127.0.0.1:{bridge.live_port}"
         print(f"zswarm live: swarm {args.swarm!r} on {where} (Foxglove: Open connection)", flush=True)

@@ -16,7 +16,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lead", type=float, default=5.0, help="seconds from now to mission t = 0 (default 5)")
     parser.add_argument("--start-epoch", type=float, default=None, help="Unix time of mission t = 0")
     parser.add_argument("--seq", type=int, default=1, help="mission sequence number (a higher one replaces)")
-    add_zenoh_arguments(parser)
+    add_zenoh_arguments(parser, identity="operator")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,7 +33,8 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     epoch = args.start_epoch if args.start_epoch is not None else time.time() + args.lead
     mission = Mission(epoch, args.seq, scenario_to_toml(scenario), args.swarm)
-    with open_session(zenoh_settings(args)) as session, MissionServer(session, KeySpace(args.swarm), mission):
+    with open_session(zenoh_settings(args, identity="operator")) as session, \
+            MissionServer(session, KeySpace(args.swarm), mission):
         print(f"mission {args.seq} ({scenario.name}) on swarm {args.swarm!r} starts at epoch {epoch:.3f}", flush=True)
         stop.wait()
     return 0

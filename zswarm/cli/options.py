@@ -27,9 +27,17 @@ def add_swarm_argument(parser: argparse.ArgumentParser, default: str | None = "d
     parser.add_argument("--swarm", default=default, help=help_text)
 
 
-def add_zenoh_arguments(parser: argparse.ArgumentParser, *, router: bool = False) -> None:
-    """``--zenoh-config/-mode/-connect/-listen``; a router has no mode to choose and also takes ``--listen``."""
+def add_zenoh_arguments(parser: argparse.ArgumentParser, *, router: bool = False, identity: str = "") -> None:
+    """``--zenoh-config/-mode/-connect/-listen/-certs/-identity``; a router has no mode to choose and also
+    takes ``--listen``. ``identity``: the command's default identity (help text; the command passes it to
+    :func:`zswarm.protocol.zenoh_session.zenoh_settings`)."""
     group = parser.add_argument_group("Zenoh (flags > environment ZSWARM_ZENOH_* > config file)")
+    group.add_argument("--zenoh-certs", default=None, metavar="DIR",
+                       help="mutual TLS with the certificates of zswarm certs in DIR (use tls/ endpoints). "
+                            "Env: ZSWARM_ZENOH_CERTS")
+    group.add_argument("--zenoh-identity", default=None, metavar="NAME",
+                       help=f"whose certificate in --zenoh-certs (default: {identity or 'none'}). "
+                            "Env: ZSWARM_ZENOH_IDENTITY")
     group.add_argument("--zenoh-config", default=None, help="Zenoh config file (json5). Env: ZSWARM_ZENOH_CONFIG")
     if not router:
         group.add_argument("--zenoh-mode", choices=MODES, default=None, help="peer, client or router")

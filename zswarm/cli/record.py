@@ -23,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: when "
                         "stopped, SIGINT or SIGTERM)")
     parser.add_argument("--mcap", action="store_true", help="also everything on Zenoh into DIR/recording.mcap")
-    add_zenoh_arguments(parser)
+    add_zenoh_arguments(parser, identity="recorder")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     keys = KeySpace(args.swarm)
     args.folder.mkdir(parents=True, exist_ok=True)
     with ExitStack() as stack:
-        session = stack.enter_context(open_session(zenoh_settings(args)))
+        session = stack.enter_context(open_session(zenoh_settings(args, identity="recorder")))
         recorder = stack.enter_context(Recorder(session, keys, args.folder))
         if args.mcap:
             from zswarm.recording.foxglove import FoxgloveBridge

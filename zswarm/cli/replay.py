@@ -15,14 +15,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", type=Path, help="a recording.mcap")
     parser.add_argument("--speed", type=float, default=1.0, help="pace factor (2 = twice as fast)")
     add_swarm_argument(parser, default=None, help_text="publish under this swarm name instead of the recorded one")
-    add_zenoh_arguments(parser)
+    add_zenoh_arguments(parser, identity="operator")
 
 
 def run(args: argparse.Namespace) -> int:
     from zswarm.protocol.zenoh_session import open_session, zenoh_settings
     from zswarm.recording.replay import replay
 
-    with open_session(zenoh_settings(args)) as session:
+    with open_session(zenoh_settings(args, identity="operator")) as session:
         n = replay(args.file, session, speed=args.speed, swarm=args.swarm)
     print(f"replayed {n} messages from {args.file}")
     return 0

@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mission", action="store_true",
                         help="take the scenario and start epoch from the mission on Zenoh (waits for it)")
     add_can_arguments(parser)
-    add_zenoh_arguments(parser)
+    add_zenoh_arguments(parser, identity="world")
     add_logging_arguments(parser)
 
 
@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     options = SimOptions(rate=args.rate, pose_rate=args.pose_rate, duration=args.duration,
                          start_epoch=args.start_epoch, swarm=args.swarm, view=args.view, out=args.out,
                          stop=stop_on_signals())
-    zenoh = zenoh_settings(args)
+    zenoh = zenoh_settings(args, identity="world")
     if args.mission and options.start_epoch is None:
         taken = await_mission(zenoh, args.swarm, options.stop)
         if taken is None:

@@ -25,6 +25,9 @@ def describe_launch(summary: dict[str, Any], out: Path) -> str:
         f"  minimum distance {summary['min_distance']:.3f} m; contacts: "
         f"{'unknown (no world summary)' if contacts is None else len(contacts)}; missed ticks per agent: {missed}",
     ]
+    security = summary.get("zenoh", {}).get("security")
+    if security:
+        lines.append(f"  zenoh: {security}")
     for text in summary.get("overload") or ():
         lines.append(f"  OVERLOADED: {text}")
     network = summary.get("network")

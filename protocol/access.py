@@ -1,0 +1,117 @@
+"""Who may publish and subscribe to what: the router's access control for one swarm (pure: a dict).
+
+The router (Zenoh's ``access_control``, default deny) keys on the common name of each client's
+certificate (mutual TLS; :mod:`zswarm.protocol.identity`). ``ingress`` is what a client sends to
+the router, ``egress`` what the router sends to it. Under the swarm's prefix ``P``
+(:mod:`zswarm.protocol.keys`):
+
+| identity | may send | receives |
+|---|---|---|
+| ``robot-<i>`` (agent i) | ``P/agent/i/{state,share}``, ``P/diag/agent/i``, token ``P/agent/i/alive``; asks for the mission | its own pose ``P/robot/i/pose``, every agent's state and share, the mission, every agent's token |
+| ``world`` | ``P/robot/*/pose``, ``P/diag/world``, token ``P/world/alive``; asks for the mission | the mission |
+| ``operator`` (mission, launcher) | ``P/mission`` (put and its queryable) | everything under ``P`` |
+| ``recorder`` | nothing | everything under ``P`` |
+
+A put outside its grant is dropped by the router (silently, Zenoh's behaviour): it never reaches a
+subscriber. A publisher also needs ``declare_subscriber`` egress on its own keys, to learn that
+someone listens. Sizes and rates are limited too (:func:`flood_limits`): a message larger than
+``MAX_PAYLOAD`` is dropped at the router, and each agent's state key passes at most
+``MAX_STATE_RATE`` a second, so one agent flooding its own key (which it may) cannot bury the others.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from zswarm.protocol.keys import KeySpace
+
+ROLES = ("router", "world", "operator", "recorder")
+# bytes: the largest message the router passes (the largest we send, a mission with its scenario, is ~2 KB)
+MAX_PAYLOAD = 16384
+# Hz per agent and key: agents publish their state at the control rate (50 Hz by default, at most a few hundred)
+MAX_STATE_RATE = 1000.0
+
+PUB = ("put", "delete")
+SUB = ("declare_subscriber",)
+
+
+def robot_identity(robot_id: int) -> str:
+    return f"robot-{robot_id}"
+
+
+def _rule(rule_id: str, flows: str, messages: tuple[str, ...], key_exprs: list[str]) -> dict[str, Any]:
+    return {"id": rule_id, "permission": "allow", "flows": [flows], "messages": list(messages),
+            "key_exprs": key_exprs}
+
+
+def _grants(keys: KeySpace, role: str, robot_id: int = 0) -> list[dict[str, Any]]:
+    """The allow rules of one identity (module docstring's table)."""
+    p = keys.prefix
+    tag = role if not robot_id else f"robot{robot_id}"
+    if robot_id:
+        own = [keys.state(robot_id), keys.share(robot_id), keys.agent_diag(robot_id)]
+        heard = [keys.pose(robot_id), keys.wildcard("state"), keys.wildcard("share"), keys.mission]
+        return [
+            _rule(f"{tag}-put", "ingress", ("put",), own),
+            _rule(f"{tag}-token", "ingress", ("liveliness_token",), [keys.alive(robot_id)]),
+            _rule(f"{tag}-listen", "ingress", SUB, heard),
+            _rule(f"{tag}-listen-tokens", "ingress", ("declare_liveliness_subscriber", "liveliness_query"),
+                  [keys.wildcard("alive")]),
+            _rule(f"{tag}-ask", "ingress", ("query",), [keys.mission]),
+            _rule(f"{tag}-hear", "egress", ("put",), heard),
+            _rule(f"{tag}-hear-tokens", "egress", ("liveliness_token",), [keys.wildcard("alive")]),
+            _rule(f"{tag}-answers", "egress", ("reply",), [keys.mission]),
+            _rule(f"{tag}-listeners", "egress", SUB, own),
+        ]
+    if role == "world":
+        own = [keys.wildcard("pose"), keys.world_diag]
+        return [
+            _rule("world-put", "ingress", ("put",), own),
+            _rule("world-token", "ingress", ("liveliness_token",), [keys.world_alive]),
+            _rule("world-listen", "ingress", SUB, [keys.mission]),
+            _rule("world-ask", "ingress", ("query",), [keys.mission]),
+            _rule("world-hear", "egress", ("put",), [keys.mission]),
+            _rule("world-answers", "egress", ("reply",), [keys.mission]),
+            _rule("world-listeners", "egress", SUB, own),
+        ]
+    everything = [f"{p}/**"]
+    read = [
+        _rule(f"{tag}-listen", "ingress", (*SUB, "declare_liveliness_subscriber", "liveliness_query", "query"),
+              everything),
+        _rule(f"{tag}-hear", "egress", ("put", "delete", "liveliness_token", "reply"), everything),
+    ]
+    if role == "recorder":
+        return read
+    if role == "operator":
+        return [*read,
+                _rule("operator-put", "ingress", ("put", "declare_queryable", "reply"), [keys.mission]),
+                _rule("operator-asked", "egress", ("query",), [keys.mission]),
+                _rule("operator-listeners", "egress", SUB, [keys.mission])]
+    raise ValueError(f"no grants for role {role!r} (one of {', '.join(ROLES[1:])} or a robot)")
+
+
+def access_control(keys: KeySpace, n_robots: int) -> dict[str, Any]:
+    """Zenoh's ``access_control`` section for a swarm of ``n_robots``: default deny, each identity's grants."""
+    rules: list[dict[str, Any]] = []
+    subjects: list[dict[str, Any]] = []
+    policies: list[dict[str, Any]] = []
+    members = [(role, 0) for role in ROLES[1:]] + [(robot_identity(i), i) for i in range(1, n_robots + 1)]
+    for name, rid in members:
+        grants = _grants(keys, name, rid)
+        rules += grants
+        subjects.append({"id": name, "cert_common_names": [name]})
+        policies.append({"id": f"{name}-policy", "rules": [g["id"] for g in grants], "subjects": [name]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": policies}
+
+
+def flood_limits(keys: KeySpace) -> dict[str, Any]:
+    """The router's ``low_pass_filter`` (size) and ``downsampling`` (rate) on what clients send it."""
+    p = keys.prefix
+    return {
+        "low_pass_filter": [{"id": "size", "flows": ["ingress"], "messages": ["put", "delete", "query", "reply"],
+                             "key_exprs": [f"{p}/**"], "size_limit": MAX_PAYLOAD}],
+        "downsampling": [{"id": "state-rate", "flows": ["ingress"], "messages": ["put"],
+                          "rules": [{"key_expr": keys.wildcard(kind), "freq": MAX_STATE_RATE}
+                                    for kind in ("state", "share", "diag")]}],
+    }

@@ -1,0 +1,193 @@
+"""Mutual TLS and the router's access control, against a real (in-process, loopback) Zenoh router.
+
+Each refusal is asserted where it matters: at a subscriber that would have received the message, next to
+a control that shows the same path delivers what is allowed.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import os
+import stat
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from zswarm.deploy.certs import issue, load_ca, make_certs, router_config
+from zswarm.deploy.processes import free_port
+from zswarm.protocol.access import MAX_PAYLOAD, MAX_STATE_RATE, access_control
+from zswarm.protocol.identity import IdentityError, TlsIdentity, check_identity
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.zenoh_session import ZenohConfigError, ZenohSettings, open_session
+
+SWARM = "sec"
+KEYS = KeySpace(SWARM)
+ROBOTS = 3
+
+
+@pytest.fixture(scope="module")
+def certs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return make_certs(tmp_path_factory.mktemp("certs"), SWARM, ROBOTS).directory
+
+
+@pytest.fixture(scope="module")
+def foreign(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Another CA, issuing the same names: a certificate from it must not pass for ours."""
+    return make_certs(tmp_path_factory.mktemp("foreign"), SWARM, ROBOTS).directory
+
+
+@pytest.fixture(scope="module")
+def router(certs: Path) -> Iterator[str]:
+    port = free_port()
+    endpoint = f"tls/127.0.0.1:{port}"
+    settings = ZenohSettings(mode="router", listen=(endpoint,), certs=certs, identity="router",
+                             access=(SWARM, ROBOTS))
+    with open_session(settings):
+        yield endpoint
+
+
+@contextmanager
+def client(endpoint: str, certs: Path, identity: str) -> Iterator[zenoh.Session]:
+    with open_session(ZenohSettings(mode="client", connect=(endpoint,), certs=certs, identity=identity)) as s:
+        yield s
+
+
+class Heard:
+    """What a subscriber received, by key."""
+
+    def __init__(self, session: zenoh.Session, key: str) -> None:
+        self.lock = threading.Lock()
+        self.samples: list[tuple[str, bytes]] = []
+        self.sub = session.declare_subscriber(key, self._on)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        with self.lock:
+            self.samples.append((str(sample.key_expr), sample.payload.to_bytes()))
+
+    def payloads(self, key: str) -> list[bytes]:
+        with self.lock:
+            return [p for k, p in self.samples if k == key]
+
+
+def _settle() -> None:
+    time.sleep(0.5)  # declarations reach the router and back (a put before that reaches nobody)
+
+
+def test_certs_are_private_and_kept_on_a_second_run(tmp_path: Path) -> None:
+    first = make_certs(tmp_path / "c", SWARM, 2)
+    assert set(first.created) == {"router", "world", "operator", "recorder", "robot-1", "robot-2"}
+    assert stat.S_IMODE(os.stat(tmp_path / "c").st_mode) == 0o700
+    for key in (tmp_path / "c").glob("*-key.pem"):
+        assert stat.S_IMODE(key.stat().st_mode) == 0o600, key
+    before = (tmp_path / "c" / "robot-1.pem").read_bytes()
+    again = make_certs(tmp_path / "c", SWARM, 3, router_names=["10.0.0.7"])
+    assert again.created == ("router", "robot-3")  # a new router name and a new robot; the rest kept
+    assert (tmp_path / "c" / "robot-1.pem").read_bytes() == before
+    rotated = make_certs(tmp_path / "c", SWARM, 3, rotate=True)
+    assert len(rotated.created) == 7 and (tmp_path / "c" / "robot-1.pem").read_bytes() != before
+    assert check_identity(TlsIdentity.in_directory(tmp_path / "c", "robot-1")) == "robot-1"
+
+
+def test_a_bad_identity_is_named_before_zenoh_sees_it(tmp_path: Path, certs: Path, foreign: Path) -> None:
+    mixed = tmp_path / "mixed"
+    mixed.mkdir()
+    (mixed / "ca.pem").write_bytes((certs / "ca.pem").read_bytes())
+    for name in ("robot-1.pem", "robot-1-key.pem"):
+        (mixed / name).write_bytes((foreign / name).read_bytes())
+    with pytest.raises(IdentityError, match="not signed by the CA"):
+        check_identity(TlsIdentity.in_directory(mixed, "robot-1"))
+    with pytest.raises(ZenohConfigError, match="no such certificate"), \
+            client("tls/127.0.0.1:1", certs, "robot-9"):
+        pass
+    ca, key, _ = load_ca(certs, SWARM)
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "ca.pem").write_bytes((certs / "ca.pem").read_bytes())
+    issue(old, "robot-1", ca, key, SWARM, start=dt.datetime.now(dt.UTC) - dt.timedelta(days=10),
+          lifetime=dt.timedelta(days=1))
+    with pytest.raises(ZenohConfigError, match="expired on"), client("tls/127.0.0.1:1", old, "robot-1"):
+        pass
+
+
+def test_clients_without_a_certificate_of_the_swarm_are_refused(tmp_path: Path, router: str, certs: Path,
+                                                                 foreign: Path) -> None:
+    with pytest.raises(ZenohConfigError, match="refused identity 'robot-1'"), client(router, foreign, "robot-1"):
+        pass
+    plain = tmp_path / "plain.json5"  # TLS that trusts the router, but shows no certificate of its own
+    plain.write_text(json.dumps({"mode": "client", "connect": {"endpoints": [router]},
+                                 "scouting": {"multicast": {"enabled": False}},
+                                 "transport": {"link": {"tls": {"root_ca_certificate": str(certs / "ca.pem")}}}}))
+    with pytest.raises(ZenohConfigError, match="cannot open"), open_session(ZenohSettings(config_file=plain)):
+        pass
+    with pytest.raises(ZenohConfigError, match="cannot open"), \
+            open_session(ZenohSettings(mode="client", connect=(router.replace("tls/", "tcp/"),))):
+        pass  # plain TCP to a TLS listener
+
+
+def test_each_identity_publishes_only_its_own_keys(router: str, certs: Path) -> None:
+    with ExitStack() as stack:
+        sessions = {name: stack.enter_context(client(router, certs, name))
+                    for name in ("operator", "world", "recorder", "robot-1", "robot-2", "robot-3")}
+        everything = Heard(sessions["operator"], f"{KEYS.prefix}/**")
+        world_heard = Heard(sessions["world"], KEYS.mission)
+        _settle()
+        sessions["robot-2"].put(KEYS.state(2), b"genuine 2")
+        sessions["robot-3"].put(KEYS.state(2), b"spoofed by 3")  # agent 3 speaking for agent 2
+        sessions["robot-3"].put(KEYS.state(3), b"genuine 3")
+        sessions["recorder"].put(KEYS.state(1), b"written by the recorder")
+        sessions["robot-1"].put(KEYS.mission, b"mission by an agent")
+        sessions["world"].put(KEYS.state(1), b"state by the world")
+        sessions["robot-1"].put(KEYS.pose(1), b"pose by agent 1")  # an agent steering its own localisation
+        sessions["operator"].put(KEYS.mission, b"the mission")
+        sessions["world"].put(KEYS.pose(1), b"pose 1")
+        time.sleep(0.5)
+        assert everything.payloads(KEYS.state(2)) == [b"genuine 2"]
+        assert everything.payloads(KEYS.state(3)) == [b"genuine 3"]
+        assert everything.payloads(KEYS.state(1)) == []
+        assert everything.payloads(KEYS.pose(1)) == [b"pose 1"]
+        assert world_heard.payloads(KEYS.mission) == [b"the mission"]
+
+
+def test_an_agent_hears_its_own_pose_only(router: str, certs: Path) -> None:
+    with client(router, certs, "world") as world, client(router, certs, "robot-1") as agent:
+        poses = Heard(agent, KEYS.wildcard("pose"))
+        _settle()
+        world.put(KEYS.pose(1), b"yours")
+        world.put(KEYS.pose(2), b"robot 2's")
+        time.sleep(0.5)
+        assert [k for k, _ in poses.samples] == [KEYS.pose(1)]
+
+
+def test_the_router_drops_oversized_messages_and_floods_beyond_the_rate_limit(router: str, certs: Path) -> None:
+    with client(router, certs, "robot-1") as agent, client(router, certs, "recorder") as rec:
+        heard = Heard(rec, KEYS.state(1))
+        _settle()
+        agent.put(KEYS.state(1), b"x" * (MAX_PAYLOAD + 1))
+        agent.put(KEYS.state(1), b"x" * 100)
+        time.sleep(0.3)
+        assert [len(p) for p in heard.payloads(KEYS.state(1))] == [100]
+        n, start = 5000, time.monotonic()
+        for _ in range(n):
+            agent.put(KEYS.state(1), b"flood")
+        spent = time.monotonic() - start
+        time.sleep(0.5)
+        passed = len(heard.payloads(KEYS.state(1))) - 1
+        assert 0 < passed <= MAX_STATE_RATE * spent + 2, (passed, spent)
+        assert passed < n
+
+
+def test_the_access_control_grants_every_role_and_robot() -> None:
+    acl = access_control(KEYS, 4)
+    assert acl["default_permission"] == "deny"
+    assert {s["id"] for s in acl["subjects"]} == {"world", "operator", "recorder", "robot-1", "robot-2", "robot-3",
+                                                  "robot-4"}
+    recorder = [r for r in acl["rules"] if r["id"].startswith("recorder")]
+    assert not any("put" in r["messages"] and r["flows"] == ["ingress"] for r in recorder)  # it never writes
+    cfg = router_config(Path("/etc/zswarm/certs"), SWARM, 4, ["tls/0.0.0.0:7447"])
+    zenoh.Config.from_json5(json.dumps(cfg))  # Zenoh takes it as written
