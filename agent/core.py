@@ -12,101 +12,26 @@ and low-pass filtered (time constant ``alpha_filter``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from zswarm.agent.guard import GuardSettings, govern, guard_horizon
+from zswarm.agent.guard import govern, guard_horizon
 from zswarm.agent.law.command import UnicycleCommand, unicycle_command, wrap
 from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
-from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, TICK_PHASES, TICK_TRIGGERS
-from zswarm.agent.neighbours import LatencyFloor, NeighbourPolicy, NeighbourTable, Standing, View
+from zswarm.agent.neighbours import LatencyFloor, NeighbourTable, Standing, View
 from zswarm.agent.odometry import Odometry
 from zswarm.agent.plausibility import Limits
+from zswarm.agent.settings import MAX_STATE_AGE, PREDICT_UP_TO, AgentSettings
 from zswarm.agent.swarm_model import Heard, SwarmModel
 from zswarm.errors import ScenarioError
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose, next_seq
 from zswarm.scenarios.model import Scenario
 
 WAITING = "waiting"  # the reason of a hold that is no fail-safe
-# robots up to which ``--compensation auto`` runs the swarm model (predict): measured at 4 agents it costs 17 %
-# of a core per agent against linear's 9 %; at 32 (128 edges) its law alone is ~0.4 ms a step, which the
-# scale budget (32 agents on 2 cores at 4.5 % each) has no room for, and 8 agents with it overloaded 2 cores
-PREDICT_UP_TO = 4
-# s of state age (a graph neighbour's latency floor) past which each compensation holds the robot still
-# (``AgentSettings.max_state_age``), measured one way on every agent link (states arrive ~2 x delay + 20 ms
-# old): predict converged at 0.62 s (300 ms) and could collide at 0.82 s; linear converged at 0.12 s (50 ms),
-# did not at 0.17 s and collided at 0.22 s (100 ms); none converged at 0.07 s (25 ms) and not at 0.12 s
-MAX_STATE_AGE = {"predict": 0.75, "linear": 0.185, "none": 0.09}
-
-
-@dataclass(frozen=True)
-class AgentSettings:
-    rate: float = 50.0  # Hz
-    pose_timeout: float = 0.2  # s without an own pose -> fail-safe
-    policy: NeighbourPolicy = field(default_factory=NeighbourPolicy)
-    alpha_dot: str = "analytic"
-    alpha_filter: float = 0.04  # s, numerical alpha_dot low-pass
-    obstacle_radius: float = 1.0  # m, influence of a lost neighbour's last position
-    plausibility: bool = True  # refuse poses and states a robot cannot have (zswarm.agent.plausibility)
-    join_timeout: float = 5.0  # s the agent holds, from its first mission tick, for robots it has never heard
-    # Hz at which every agent hears this one's state for the global S (graph neighbours: every tick); 0: every
-    # state to every agent, N(N-1) deliveries per tick through the router
-    share_rate: float = 10.0
-    tick_phase: str = "aligned"  # when in the period this agent ticks (zswarm.agent.modes)
-    # s after the mission instants k / rate at which the (aligned) ticks fall: the world publishes the poses of
-    # those very instants (100 Hz), so a tick a little after them has the pose of its own instant in hand
-    tick_offset: float = 0.003
-    compensation: str = "auto"  # how stale messages are carried to the tick (zswarm.agent.modes)
-    # pose timeout and neighbour horizon counted beyond each link's smallest age seen (its latency floor), so a
-    # slow link is not taken for a dead one; None: on with ``predict`` (whose model carries the states that
-    # far), off otherwise (``linear`` and ``none`` are held still by ``max_state_age`` long before)
-    adaptive_timeouts: bool | None = None
-    tick_trigger: str = "clock"  # what starts a tick (zswarm.agent.modes)
-    # s: a graph neighbour whose states arrive older than this even at their fastest holds the robot still
-    # (fail-safe); 0: never; None: the compensation's own limit (MAX_STATE_AGE, measured)
-    max_state_age: float | None = None
-    guard: bool = True  # the collision guard's speed governor (zswarm.agent.guard)
-    guard_settings: GuardSettings = field(default_factory=GuardSettings)
-
-    def __post_init__(self) -> None:
-        if not self.join_timeout >= 0.0:
-            raise ValueError(f"join_timeout must be >= 0 s, got {self.join_timeout!r}")
-        if not 0.0 <= self.share_rate <= self.rate:
-            raise ValueError(f"share_rate must be in [0, rate = {self.rate:g}] Hz, got {self.share_rate!r}")
-        if self.alpha_dot not in ALPHA_DOT_MODES:
-            raise ValueError(f"alpha_dot must be one of {ALPHA_DOT_MODES}, got {self.alpha_dot!r}")
-        if not 0.0 <= self.tick_offset < 1.0 / self.rate:
-            raise ValueError(f"tick_offset must be in [0, 1/rate = {1.0 / self.rate:g}) s, got {self.tick_offset!r}")
-        if self.tick_trigger not in TICK_TRIGGERS:
-            raise ValueError(f"tick_trigger must be one of {TICK_TRIGGERS}, got {self.tick_trigger!r}")
-        if self.compensation not in COMPENSATIONS:
-            raise ValueError(f"compensation must be one of {COMPENSATIONS}, got {self.compensation!r}")
-        if self.max_state_age is not None and not (self.max_state_age >= 0.0 and math.isfinite(self.max_state_age)):
-            raise ValueError(f"max_state_age must be a finite number >= 0 s, got {self.max_state_age!r}")
-        if self.tick_phase not in TICK_PHASES:
-            raise ValueError(f"tick_phase must be one of {TICK_PHASES}, got {self.tick_phase!r}")
-
-    def resolved(self, n_robots: int) -> AgentSettings:
-        """The settings with ``auto`` and the None defaults decided for a swarm of ``n_robots``: ``predict`` up
-        to ``PREDICT_UP_TO`` robots (its swarm model costs O(N^2) a step), ``linear`` beyond; adaptive
-        timeouts on with ``predict``; the slow-link hold at the compensation's measured limit."""
-        comp = self.compensation
-        if comp == "auto":
-            comp = "predict" if n_robots <= PREDICT_UP_TO else "linear"
-        predict = comp == "predict"
-        return replace(self, compensation=comp,
-                       adaptive_timeouts=predict if self.adaptive_timeouts is None else self.adaptive_timeouts,
-                       max_state_age=MAX_STATE_AGE[comp] if self.max_state_age is None else self.max_state_age)
-
-    @property
-    def share_every(self) -> int:
-        """Ticks between states shared with every agent (1: all of them)."""
-        return max(1, round(self.rate / self.share_rate)) if self.share_rate else 1
-
-
+__all__ = ["MAX_STATE_AGE", "PREDICT_UP_TO", "AgentCore", "AgentSettings", "TickOutput"]
 @dataclass
 class TickOutput:
     now: float
@@ -302,8 +227,16 @@ class AgentCore:
 
     def _guard(self, v: float, q_i: np.ndarray, theta: float, view: View) -> float:
         """``v`` through the collision guard (:mod:`zswarm.agent.guard`), against every robot in view and
-        every lost one's last position."""
-        others = [tuple(p) for p in view.positions.tolist()] + [tuple(p) for p in view.obstacles.tolist()]
+        every lost one's last position. The guard is a safety layer, not the law: it always takes the others
+        where they are by then -- with ``none`` (whose law is fed the states as received) it carries each
+        along its shared velocity over its age, as ``linear`` does for the law too."""
+        if self.settings.compensation == "none":
+            ages = view.ages
+            others = [(x + vx * max(ages[rid], 0.0), y + vy * max(ages[rid], 0.0)) for rid, (x, y), (vx, vy)
+                      in zip(view.ids, view.positions.tolist(), view.velocities.tolist(), strict=True)]
+        else:
+            others = [tuple(p) for p in view.positions.tolist()]
+        others += [tuple(p) for p in view.obstacles.tolist()]
         governed = govern(v, float(q_i[0]), float(q_i[1]), theta, others, self._contact, self._horizon,
                           self.settings.guard_settings.margin)
         if governed != v:
