@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from zswarm.agent.law.drive import DriveConfig
 from zswarm.protocol.odrive import (
@@ -19,8 +20,9 @@ from zswarm.protocol.odrive import (
     Heartbeat,
     SetAxisState,
     SetControllerMode,
+    frame_id,
 )
-from zswarm.protocol.odrive_enums import AxisError, AxisState, ControlMode, InputMode
+from zswarm.protocol.odrive_enums import AxisError, AxisState, Cmd, ControlMode, InputMode
 
 
 @dataclass
@@ -78,3 +80,11 @@ class AxisMonitor:
                 self.events.append(f"axis {node} in {why}: re-enabling")
                 out += enable_frames(node, clear=s.error != 0)
         return out
+
+
+def heartbeat_filters(drive: DriveConfig, encoders: bool = False) -> list[dict[str, Any]]:
+    """python-can filters that pass only the heartbeats of this robot's two axes (and, for odometry, their
+    encoder estimates)."""
+    cmds = (Cmd.HEARTBEAT, Cmd.GET_ENCODER_ESTIMATES) if encoders else (Cmd.HEARTBEAT,)
+    return [{"can_id": frame_id(a.node_id, c), "can_mask": 0x7FF, "extended": False}
+            for a in (drive.right, drive.left) for c in cmds]

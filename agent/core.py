@@ -105,6 +105,26 @@ class AgentCore:
         self.pose = pose
         return None
 
+    def take(self, kind: str, messages: list[RobotPose] | list[AgentState], now: float) -> list[tuple[str, str]]:
+        """Offer received poses (``kind`` pose) or states, newest first; what was dropped, as (counter, reason).
+
+        A message not newer (by stamp) than the one its robot had before is a replay, or reordered on the
+        way: dropped as ``old-<kind>``, even from an authorised sender. One refused by the plausibility
+        checks: ``implausible-<kind>``. An older one in the same batch is superseded, not counted."""
+        offer = self.on_pose if kind == "pose" else self.on_state  # (a share is a state)
+        held = self.held_stamps(kind, messages)
+        drops = []
+        for msg in messages:
+            stamp = msg.stamp if isinstance(msg, RobotPose) else msg.mission_time
+            if stamp <= held[msg.robot_id]:
+                drops.append((f"old-{kind}", f"robot {msg.robot_id}'s {kind} of t = {stamp:.3f} s: not newer than "
+                                             f"the one held (t = {held[msg.robot_id]:.3f} s)"))
+                continue
+            refused = offer(msg, now)  # type: ignore[arg-type]
+            if refused is not None:
+                drops.append((f"implausible-{kind}", refused))
+        return drops
+
     def held_stamps(self, kind: str, messages: list[RobotPose] | list[AgentState]) -> dict[int, float]:
         """The stamp of the pose (``kind`` pose) or state held for each robot of ``messages`` (-inf: none)."""
         if kind == "pose":

@@ -10,7 +10,6 @@ closed, exit 0.
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
 from collections import Counter
@@ -23,7 +22,7 @@ from typing import Any
 import can
 import zenoh
 
-from zswarm.agent.axes import AxisMonitor, enable_frames
+from zswarm.agent.axes import AxisMonitor, enable_frames, heartbeat_filters
 from zswarm.agent.core import AgentCore, AgentSettings, TickOutput
 from zswarm.agent.impaired import DelayLine, ImpairedInbox, ImpairedPublisher, mission_clock
 from zswarm.agent.impairment import LINKS, Impairment, Link
@@ -36,20 +35,17 @@ from zswarm.agent.reporting import (
     TickStats,
     Transitions,
     age_summary,
+    count_ages,
     impairment_summary,
     latency_summary,
 )
 from zswarm.errors import ProtocolError
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus, to_message
 from zswarm.protocol.keys import KeySpace
-from zswarm.protocol.messages import (
-    AgentState,
-    Mission,
-    RobotPose,
-)
+from zswarm.protocol.messages import AgentState, Mission, RobotPose
 from zswarm.protocol.mission_service import wait_for_mission
-from zswarm.protocol.odrive import EncoderEstimates, Frame, SetAxisState, SetInputVel, frame_id
-from zswarm.protocol.odrive_enums import AxisState, Cmd
+from zswarm.protocol.odrive import EncoderEstimates, Frame, SetAxisState, SetInputVel
+from zswarm.protocol.odrive_enums import AxisState
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.runtime.pacer import Pacer
 from zswarm.runtime.priority import request_realtime
@@ -150,25 +146,11 @@ class AgentProcess:
         if len(taken) > 1:
             taken.sort(key=_POSE_STAMP if kind == "pose" else _STATE_STAMP, reverse=True)
         if kind != "pose":
-            for msg in taken:  # the ages the law sees: what an impaired or loaded link really delivers
-                age = self.ages.setdefault(msg.robot_id, [0, 0.0, -math.inf])
-                a = now - msg.mission_time
-                age[0] += 1
-                age[1] += a
-                if a > age[2]:
-                    age[2] = a
+            count_ages(self.ages, taken, now)  # the ages the law sees: what an impaired or loaded link delivers
         with self.lock:
-            offer = self.core.on_pose if kind == "pose" else self.core.on_state  # (a share is a state)
-            held = self.core.held_stamps(kind, taken)
-            for msg in taken:
-                stamp = msg.stamp if kind == "pose" else msg.mission_time
-                if stamp <= held[msg.robot_id]:  # not newer than what an earlier drain took: a replay
-                    self._drop(f"old-{kind}", f"robot {msg.robot_id}'s {kind} of t = {stamp:.3f} s: not newer "
-                                              f"than the one held (t = {held[msg.robot_id]:.3f} s)")
-                    continue
-                refused = offer(msg, now)
-                if refused is not None:
-                    self._drop(f"implausible-{kind}", refused)
+            drops = self.core.take(kind, taken, now)
+        for counter, reason in drops:
+            self._drop(counter, reason)
         self.received[kind] += n
         return n
 
@@ -417,10 +399,3 @@ class AgentProcess:
         self.ticks = stats.ticks
         self.stalls = [[loop_start + since, late] for since, late in pacer.stalls[:1000]]
 
-
-def heartbeat_filters(drive: DriveConfig, encoders: bool = False) -> list[dict[str, Any]]:
-    """python-can filters that pass only the heartbeats of this robot's two axes (and, for odometry, their
-    encoder estimates)."""
-    cmds = (Cmd.HEARTBEAT, Cmd.GET_ENCODER_ESTIMATES) if encoders else (Cmd.HEARTBEAT,)
-    return [{"can_id": frame_id(a.node_id, c), "can_mask": 0x7FF, "extended": False}
-            for a in (drive.right, drive.left) for c in cmds]

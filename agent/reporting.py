@@ -136,3 +136,14 @@ def impairment_summary(imp: Impairment, links: dict[str, Link], line: DelayLine 
         return None
     return {"applied": imp.describe(), "links": {k: v.counts() for k, v in links.items()},
             "delay_line_errors": line.errors if line else 0}
+
+
+def count_ages(ages: dict[int, list[float]], states: list, now: float) -> None:
+    """Each state's age at its arrival in ``ages[robot] = [count, sum, max]`` (the exit summary's ages)."""
+    for msg in states:
+        age = ages.setdefault(msg.robot_id, [0, 0.0, -math.inf])
+        a = now - msg.mission_time
+        age[0] += 1
+        age[1] += a
+        if a > age[2]:
+            age[2] = a
