@@ -13,8 +13,10 @@ the router, ``egress`` what the router sends to it. Under the swarm's prefix ``P
 | ``recorder`` | nothing | everything under ``P`` |
 
 A put outside its grant is dropped by the router (silently, Zenoh's behaviour): it never reaches a
-subscriber. A publisher also needs ``declare_subscriber`` egress on its own keys, to learn that
-someone listens. Sizes and rates are limited too (:func:`flood_limits`): a message larger than
+subscriber. A declared publisher sends only once it knows someone listens, so every identity that
+publishes is told of every subscription under ``P`` (``declare_subscriber`` egress on ``P/**``: a rule
+allows a declaration only if its key expression *includes* the declared one, and recorders subscribe
+to ``P/**``). That tells it which keys are listened to, never what is said on them. Sizes and rates are limited too (:func:`flood_limits`): a message larger than
 ``MAX_PAYLOAD`` is dropped at the router, and each agent's state key passes at most
 ``MAX_STATE_RATE`` a second, so one agent flooding its own key (which it may) cannot bury the others.
 """
@@ -61,7 +63,7 @@ def _grants(keys: KeySpace, role: str, robot_id: int = 0) -> list[dict[str, Any]
             _rule(f"{tag}-hear", "egress", ("put",), heard),
             _rule(f"{tag}-hear-tokens", "egress", ("liveliness_token",), [keys.wildcard("alive")]),
             _rule(f"{tag}-answers", "egress", ("reply",), [keys.mission]),
-            _rule(f"{tag}-listeners", "egress", SUB, own),
+            _rule(f"{tag}-listeners", "egress", SUB, [f"{p}/**"]),
         ]
     if role == "world":
         own = [keys.wildcard("pose"), keys.world_diag]
@@ -72,7 +74,7 @@ def _grants(keys: KeySpace, role: str, robot_id: int = 0) -> list[dict[str, Any]
             _rule("world-ask", "ingress", ("query",), [keys.mission]),
             _rule("world-hear", "egress", ("put",), [keys.mission]),
             _rule("world-answers", "egress", ("reply",), [keys.mission]),
-            _rule("world-listeners", "egress", SUB, own),
+            _rule("world-listeners", "egress", SUB, [f"{p}/**"]),
         ]
     everything = [f"{p}/**"]
     read = [
@@ -86,7 +88,7 @@ def _grants(keys: KeySpace, role: str, robot_id: int = 0) -> list[dict[str, Any]
         return [*read,
                 _rule("operator-put", "ingress", ("put", "declare_queryable", "reply"), [keys.mission]),
                 _rule("operator-asked", "egress", ("query",), [keys.mission]),
-                _rule("operator-listeners", "egress", SUB, [keys.mission])]
+                _rule("operator-listeners", "egress", SUB, everything)]
     raise ValueError(f"no grants for role {role!r} (one of {', '.join(ROLES[1:])} or a robot)")
 
 

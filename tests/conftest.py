@@ -1,12 +1,25 @@
-"""Shared fixtures: the paper's formation and gains, and random non-colliding states."""
+"""Shared fixtures: the paper's formation and gains, and random non-colliding states.
+
+The launches of the tests run secure (the default); the certificates they make for it go to a cache of
+the test session's own (``ZSWARM_CERTS_CACHE``), never into the user's ``~/.cache``.
+"""
 
 from __future__ import annotations
+
+import os
+import tempfile
 
 import numpy as np
 import pytest
 
 from zswarm.agent.law.control import Gains
 from zswarm.agent.law.formation import Formation, Graph
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if "ZSWARM_CERTS_CACHE" not in os.environ:
+        os.environ["ZSWARM_CERTS_CACHE"] = tempfile.mkdtemp(prefix="zswarm-test-certs-")
+
 
 SQUARE = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
 WEDGE = np.array([[0.0, 1.5], [-1.2, 0.2], [1.2, 0.2], [0.0, -1.0]])

@@ -57,6 +57,7 @@ def test_a_lost_neighbour_is_left_out_of_the_formation_but_avoided() -> None:
     core = cores[0]
     for st in states[1:]:
         core.on_state(st)
+    core.tick(3.02)  # the states arrived fresh (each link's latency floor: 0.02 s)
     # robot 2 stops talking: 1 s later it is lost; the others keep talking
     later = 4.0
     core.on_pose(RobotPose(1, 2, later, Q[0, 0], Q[0, 1], TH[0], 0.0, 0.0))

@@ -46,7 +46,8 @@ def test_paper_unicycle_converges_across_namespaces(tmp_path) -> None:
     assert summary["contacts"] == [] and summary["crashes"] == []
     for rid, a in summary["agents"].items():  # every agent kept time (as in test_launch.py: at most 5 % missed)
         assert a["ticks"] and a["missed_ticks"] <= 0.05 * a["ticks"], (rid, a)
-    assert summary["zenoh"]["router"] == topo.router_endpoint
+    assert summary["zenoh"]["router"] == topo.router_endpoint.replace("tcp/", "tls/")  # secure across hosts too
+    assert summary["zenoh"]["security"].startswith("mutual TLS")
     # results from the world's ground truth, written in its own namespace; the network's view beside it
     assert summary["results_source"].startswith("ground truth") and summary["truth"]["world_closed_cleanly"]
     poses = summary["network"]["poses"]

@@ -137,15 +137,21 @@ def test_each_identity_publishes_only_its_own_keys(router: str, certs: Path) -> 
         everything = Heard(sessions["operator"], f"{KEYS.prefix}/**")
         world_heard = Heard(sessions["world"], KEYS.mission)
         _settle()
-        sessions["robot-2"].put(KEYS.state(2), b"genuine 2")
-        sessions["robot-3"].put(KEYS.state(2), b"spoofed by 3")  # agent 3 speaking for agent 2
-        sessions["robot-3"].put(KEYS.state(3), b"genuine 3")
-        sessions["recorder"].put(KEYS.state(1), b"written by the recorder")
-        sessions["robot-1"].put(KEYS.mission, b"mission by an agent")
-        sessions["world"].put(KEYS.state(1), b"state by the world")
-        sessions["robot-1"].put(KEYS.pose(1), b"pose by agent 1")  # an agent steering its own localisation
-        sessions["operator"].put(KEYS.mission, b"the mission")
-        sessions["world"].put(KEYS.pose(1), b"pose 1")
+        for who, key, payload in [
+            ("robot-2", KEYS.state(2), b"genuine 2"),
+            ("robot-3", KEYS.state(2), b"spoofed by 3"),  # agent 3 speaking for agent 2
+            ("robot-3", KEYS.state(3), b"genuine 3"),
+            ("recorder", KEYS.state(1), b"written by the recorder"),
+            ("robot-1", KEYS.mission, b"mission by an agent"),
+            ("world", KEYS.state(1), b"state by the world"),
+            ("robot-1", KEYS.pose(1), b"pose by agent 1"),  # an agent steering its own localisation
+            ("operator", KEYS.mission, b"the mission"),
+            ("world", KEYS.pose(1), b"pose 1"),
+        ]:  # declared publishers, as the agents use: they send only to subscribers they know of
+            publisher = sessions[who].declare_publisher(key)
+            time.sleep(0.2)  # (the wildcard subscriptions reach the publisher)
+            publisher.put(payload)
+            publisher.undeclare()
         time.sleep(0.5)
         assert everything.payloads(KEYS.state(2)) == [b"genuine 2"]
         assert everything.payloads(KEYS.state(3)) == [b"genuine 3"]
@@ -156,12 +162,15 @@ def test_each_identity_publishes_only_its_own_keys(router: str, certs: Path) -> 
 
 def test_an_agent_hears_its_own_pose_only(router: str, certs: Path) -> None:
     with client(router, certs, "world") as world, client(router, certs, "robot-1") as agent:
-        poses = Heard(agent, KEYS.wildcard("pose"))
+        own, other, every = (Heard(agent, k) for k in (KEYS.pose(1), KEYS.pose(2), KEYS.wildcard("pose")))
         _settle()
         world.put(KEYS.pose(1), b"yours")
+        time.sleep(0.01)
         world.put(KEYS.pose(2), b"robot 2's")
         time.sleep(0.5)
-        assert [k for k, _ in poses.samples] == [KEYS.pose(1)]
+        assert own.payloads(KEYS.pose(1)) == [b"yours"]
+        assert other.samples == []  # robot 2's pose never reaches agent 1 ...
+        assert [k for k, _ in every.samples] == [KEYS.pose(1)]  # ... whatever it subscribes to
 
 
 def test_the_router_drops_oversized_messages_and_floods_beyond_the_rate_limit(router: str, certs: Path) -> None:
@@ -169,16 +178,17 @@ def test_the_router_drops_oversized_messages_and_floods_beyond_the_rate_limit(ro
         heard = Heard(rec, KEYS.state(1))
         _settle()
         agent.put(KEYS.state(1), b"x" * (MAX_PAYLOAD + 1))
+        time.sleep(0.01)
         agent.put(KEYS.state(1), b"x" * 100)
         time.sleep(0.3)
         assert [len(p) for p in heard.payloads(KEYS.state(1))] == [100]
         n, start = 5000, time.monotonic()
         for _ in range(n):
             agent.put(KEYS.state(1), b"flood")
-        spent = time.monotonic() - start
         time.sleep(0.5)
         passed = len(heard.payloads(KEYS.state(1))) - 1
-        assert 0 < passed <= MAX_STATE_RATE * spent + 2, (passed, spent)
+        window = time.monotonic() - start  # the router cannot have passed them over a longer time than this
+        assert 0 < passed <= MAX_STATE_RATE * window + 1, (passed, window)
         assert passed < n
 
 

@@ -39,7 +39,7 @@ def test_bad_config_files_are_named(tmp_path) -> None:
 
 def test_a_client_without_router_gets_a_clear_error() -> None:
     port = free_port()
-    with pytest.raises(ZenohConfigError, match="needs a running router"), \
+    with pytest.raises(ZenohConfigError, match="no router listens there"), \
             open_session(ZenohSettings(mode="client", connect=(f"tcp/127.0.0.1:{port}",))):
         pass
 
