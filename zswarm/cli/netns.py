@@ -20,8 +20,9 @@ def run(args: argparse.Namespace) -> int:
     topo = netns.Topology(args.prefix, args.agents)
     if args.action == "up":
         netns.up(topo)
-        print(f"namespaces {', '.join(topo.namespaces())} are up; router at {topo.router_endpoint.split('/', 1)[1]} (tls/: "
-              "mutual TLS, the launch's default).\n"
+        where = topo.router_endpoint.split("/", 1)[1]
+        print(f"namespaces {', '.join(topo.namespaces())} are up; router at {where} (tls/: mutual TLS, the "
+              "launch's default).\n"
               f"Run: ip netns exec {topo.ns('ctl')} zswarm launch SCENARIO --netns {args.prefix}")
     else:
         netns.down(topo)
