@@ -11,7 +11,8 @@
 | ``zswarm/<swarm>/diag/world`` | the world | :class:`~zswarm.protocol.messages.WorldDiagnostics` | contacts, real-time factor |
 
 Robot ids are 1-based (as in files and outputs). Each agent publishes only under its own
-``agent/<id>/**`` and ``diag/agent/<id>``, which is what per-robot access control will grant.
+``agent/<id>/**`` and ``diag/agent/<id>``, which is what the router's access control grants it
+(:mod:`zswarm.protocol.access`).
 """
 
 from __future__ import annotations

@@ -62,6 +62,7 @@ class ZenohSettings:
     identity: str | None = None
     # a router's access control and flood limits for (swarm, robots) (zswarm.protocol.access)
     access: tuple[str, int] | None = None
+    flood_limits: bool = True  # with ``access``: the router's size and rate limits (off: to measure their cost)
 
     def __post_init__(self) -> None:
         if self.mode is not None and self.mode not in MODES:
@@ -100,13 +101,13 @@ def zenoh_settings(cli: argparse.Namespace | None = None, env: Mapping[str, str]
     )
 
 
-def _insert_access(conf: zenoh.Config, swarm: str, n_robots: int) -> None:
+def _insert_access(conf: zenoh.Config, swarm: str, n_robots: int, limits: bool = True) -> None:
     from zswarm.protocol.access import access_control, flood_limits
     from zswarm.protocol.keys import KeySpace
 
     keys = KeySpace(swarm)
     conf.insert_json5("access_control", json.dumps(access_control(keys, n_robots)))
-    for key, value in flood_limits(keys).items():
+    for key, value in (flood_limits(keys) if limits else {}).items():
         conf.insert_json5(key, json.dumps(value))
 
 
@@ -147,7 +148,7 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
     if settings.secure:
         _insert_tls(conf, settings)
     if settings.access is not None:
-        _insert_access(conf, *settings.access)
+        _insert_access(conf, *settings.access, limits=settings.flood_limits)
     try:
         if settings.mode is not None:
             conf.insert_json5("mode", json.dumps(settings.mode))

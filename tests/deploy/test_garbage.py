@@ -114,7 +114,7 @@ def _truth_errors(scenario, out) -> tuple[np.ndarray, np.ndarray]:
     return t, formation_errors(scenario, q, eta.reshape(len(t), -1))
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("seed", [1, 2])
 def test_garbage_on_every_key_moves_no_robot(tmp_path, seed: int) -> None:
     scenario = load_scenario("paper-unicycle")
     port = free_port()

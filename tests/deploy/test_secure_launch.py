@@ -31,16 +31,17 @@ from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.scenarios.loader import load_scenario
 
 DURATION = 16.0
-ATTACK_FROM, ATTACK_FOR = 4.0, 10.0
+ATTACK_FROM, ATTACK_FOR = 4.0, 10.0  # the flood's 10 s
+REPLAY_DURATION, REPLAY_FOR = 11.0, 5.0
 
 
-def _insider(tmp_path: Path, name: str, attack: Callable[..., dict]) -> tuple[dict, dict]:
+def _insider(tmp_path: Path, name: str, attack: Callable[..., dict], duration: float = DURATION) -> tuple[dict, dict]:
     """Run a secure launch; once its mission has run ATTACK_FROM s, ``attack(session, keys, captured)`` runs
     with agent 2's identity. Returns the launch summary and what the attack reports."""
     scenario = load_scenario("paper-unicycle")
     certs = make_certs(tmp_path / "certs", "launch", scenario.n_robots).directory
     port = free_port()
-    options = LaunchOptions(out=tmp_path / "run", duration=DURATION, progress=False, reference=False,
+    options = LaunchOptions(out=tmp_path / "run", duration=duration, progress=False, reference=False,
                             router_port=port, swarm=name, certs=certs)
     keys = KeySpace(name)
     result: dict = {}
@@ -95,7 +96,7 @@ def test_replayed_states_of_an_authorised_agent_are_dropped_by_the_others(tmp_pa
         early = [raw for t, raw in captured if t < ATTACK_FROM - 1.0]
         assert len(early) > 50, len(early)
         puts = 0
-        end = time.monotonic() + ATTACK_FOR
+        end = time.monotonic() + REPLAY_FOR
         while time.monotonic() < end:
             for raw in early:
                 session.put(keys.state(2), raw)
@@ -106,11 +107,11 @@ def test_replayed_states_of_an_authorised_agent_are_dropped_by_the_others(tmp_pa
                     break
         return {"puts": puts}
 
-    summary, report = _insider(tmp_path, "replay", replay)
+    summary, report = _insider(tmp_path, "replay", replay, REPLAY_DURATION)
     _healthy(summary)
     for rid in ("1", "3", "4"):
         dropped = summary["agents"][rid]["dropped"]
-        assert dropped.get("old-state", 0) > 100, (rid, dropped)  # the replays reached it and were refused
+        assert dropped.get("old-state", 0) > 0.9 * report["puts"] / 2, (rid, dropped)  # (half were shares)
     assert summary["final_formation_error"] < 0.05, summary["final_formation_error"]
     print(f"replayed {report['puts']}; dropped as old: "
           f"{ {r: a['dropped'].get('old-state') for r, a in summary['agents'].items()} }")

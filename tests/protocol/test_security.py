@@ -201,3 +201,20 @@ def test_the_access_control_grants_every_role_and_robot() -> None:
     assert not any("put" in r["messages"] and r["flows"] == ["ingress"] for r in recorder)  # it never writes
     cfg = router_config(Path("/etc/zswarm/certs"), SWARM, 4, ["tls/0.0.0.0:7447"])
     zenoh.Config.from_json5(json.dumps(cfg))  # Zenoh takes it as written
+
+
+def test_the_certs_command_writes_a_router_config_zenoh_takes(tmp_path: Path, capsys) -> None:
+    from zswarm.cli import main
+
+    assert main(["certs", str(tmp_path / "c"), "--swarm", "field", "--robots", "2", "--router-name", "10.0.0.2",
+                 "--listen", "tls/0.0.0.0:7447"]) == 0
+    assert "issued router, world, operator, recorder, robot-1, robot-2" in capsys.readouterr().out
+    text = (tmp_path / "c" / "router.json5").read_text()
+    config = json.loads(text.split("\n", 2)[2])  # after its two comment lines
+    assert config["listen"]["endpoints"] == ["tls/0.0.0.0:7447"] and config["access_control"]["enabled"]
+    assert "zswarm/field/agent/2/state" in json.dumps(config["access_control"])
+    zenoh.Config.from_file(str(tmp_path / "c" / "router.json5"))
+    assert main(["router", "--zenoh-certs", str(tmp_path / "c")]) == 2  # no access control named: refused
+    assert "needs the access control of its swarm" in capsys.readouterr().err
+    assert main(["certs", str(tmp_path / "d"), "--swarm", "no/slash", "--robots", "2"]) == 2
+    assert not (tmp_path / "d").exists()

@@ -8,7 +8,9 @@
    64-byte Zenoh ping-pong through the same echo (no codec). One-way latency = round trip / 2.
    Over plain TCP and over mutual TLS (certificates made for the run), the two links interleaved
    round by round in one run.
-3. Agent CPU with mutual TLS against plain TCP: ``paper-unicycle`` launched secure (the default) and
+3. The router's flood limits: its CPU with and without them while an authorised client floods, and
+   what reaches a subscriber (:mod:`zswarm.bench.flood`).
+4. Agent CPU with mutual TLS against plain TCP: ``paper-unicycle`` launched secure (the default) and
    ``--insecure``, alternately, each agent's CPU from /proc over the mission (``zswarm bench swarm``'s
    measure).
 """
@@ -162,8 +164,12 @@ def run_bench_agent() -> int:
     print(f"{'neighbours':>10} {'tick us (median)':>17}")
     for count in COUNTS:
         print(f"{count:>10} {_tick_cost(count):>17.0f}")
+    from zswarm.bench.flood import flood_costs
+
     with tempfile.TemporaryDirectory() as tmp:
-        lat = ping_latency(certs=make_certs(Path(tmp), "bench", 1).directory)
+        certs = make_certs(Path(tmp), "bench", 2).directory
+        lat = ping_latency(certs=certs)
+        floods = flood_costs(certs)
     print("one-way latency over Zenoh (peer to peer, loopback, two processes), p50 / p99 us, interleaved:")
     for link, name in (("tcp", "plain TCP"), ("tls", "mutual TLS")):
         st, raw = lat[f"{link}/state"], lat[f"{link}/raw"]
@@ -172,6 +178,12 @@ def run_bench_agent() -> int:
     print(f"  ratio p50 TLS / TCP: state {lat['tls/state'][0] / lat['tcp/state'][0]:.2f}, "
           f"raw {lat['tls/raw'][0] / lat['tcp/raw'][0]:.2f}; codec / raw (TCP) "
           f"{lat['tcp/state'][0] / lat['tcp/raw'][0]:.2f}")
+    print("the router's flood limits (16 KiB, 1000 states/s per client and key), one authorised client putting "
+          "10,000 garbage states/s, alternately with and without them:")
+    for mode, label in (("limits", "with limits"), ("none", "without")):
+        rows = floods[mode]
+        print(f"  {label:>11}: router CPU " + ", ".join(f"{100 * r['router_cores']:.1f}" for r in rows)
+              + " % of a core; delivered " + ", ".join(f"{100 * r['delivered']:.1f}" for r in rows) + " % of the puts")
     cpu = agent_cpu()
     print("agent CPU, paper-unicycle launches (4 agents, via the router), alternately secure and --insecure, "
           "% of a core per agent:")
