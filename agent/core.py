@@ -275,19 +275,20 @@ class AgentCore:
         return out
 
     def _too_slow(self, view: View) -> str:
-        """Why the links are too slow to drive on (empty: they are not): a graph neighbour's states arrive older
-        than ``max_state_age`` even at their fastest (the link's latency floor). Past it each compensation was
-        measured to let robots collide (``MAX_STATE_AGE``), so the robot holds still, flagged fail-safe, as it
-        does without a pose; the others see the flag and avoid it as a lost robot. The floor is taken with fixed
-        timeouts too: a state past the horizon is lost, but its age still says how slow the link is."""
+        """Why the links are too slow to drive on (empty: they are not): a graph neighbour's states arrive, on
+        average over the last 2 s, older than ``max_state_age`` (the link's typical age, :class:`LatencyFloor`;
+        its minimum would let a jittered link through). Past it each compensation was measured to let robots
+        collide (``MAX_STATE_AGE``), so the robot holds still, flagged fail-safe, as it does without a pose;
+        the others see the flag and avoid it as a lost robot. The ages are taken with fixed timeouts too: a
+        state past the horizon is lost, but its age still says how slow the link is."""
         limit = self.settings.max_state_age
         if not limit:
             return ""
         entries = self.table.entries
         for rid in self._graph_order:  # lost ones too: a neighbour held for the same reason is flagged lost
-            floor = entries[rid].floor.value
-            if limit < floor < math.inf:  # (inf: never heard)
-                return (f"robot {rid}'s states arrive {floor:.2f} s old at the fastest, beyond "
+            typical = entries[rid].floor.typical
+            if limit < typical < math.inf:  # (inf: never heard)
+                return (f"robot {rid}'s states arrive {typical:.2f} s old on average, beyond "
                         f"the {limit:g} s the agent drives on")
         return ""
 

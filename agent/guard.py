@@ -4,10 +4,12 @@ The law's own avoidance (the collision term of (6)) keeps robots apart when ever
 others where they are. Over a slow link it sees them where they are *predicted* to be. A bound from
 the robots' limits is far too blunt (a paper unicycle's wheels reach 5 m/s within ~0.1 s, so
 "anywhere within v_max x age" covers the whole formation). The guard is instead a brake on closing
-speed: toward each other robot (as this agent sees it), this robot may close the gap between the
-bodies, less a ``margin``, no faster than it can stop -- within one tick plus three motor time
-constants (``horizon``). Speed away from a robot, and turning, are never limited, so a robot can
-always escape.
+speed: toward each other robot (as this agent sees it), this robot may close its half of the gap
+between the bodies, less a ``margin``, no faster than it can stop -- within one tick plus three motor
+time constants (``horizon``). Half, because the other robot may be closing the same gap at the same
+time under the same rule (measured: with the whole gap each, two robots starting 0.35 m apart could
+together close it within the horizon and touch). Speed away from a robot, and turning, are never
+limited, so a robot can always escape.
 
 A guard only one agent knows of would make its robot do what the others' predictions do not
 expect; so the swarm model of ``--compensation predict`` (:mod:`zswarm.agent.swarm_model`) applies
@@ -36,8 +38,8 @@ def guard_horizon(rate: float, motor_time_constant: float) -> float:
 
 def govern(v: float, x: float, y: float, theta: float, others: list[tuple[float, float]], contact: float,
            horizon: float, margin: float) -> float:
-    """The speed ``v`` limited so that no gap to ``others`` closes faster than it can be stopped (module
-    docstring). ``contact``: the centre distance at which two bodies touch."""
+    """The speed ``v`` limited so that its half of no gap to ``others`` closes faster than it can be stopped
+    (module docstring). ``contact``: the centre distance at which two bodies touch."""
     if v == 0.0 or not others:
         return v
     c, s = math.cos(theta), math.sin(theta)
@@ -48,5 +50,5 @@ def govern(v: float, x: float, y: float, theta: float, others: list[tuple[float,
         closing = math.copysign(1.0, v) * (c * dx + s * dy) / max(dist, 1e-9)  # per unit |v|
         if closing > 0.0:
             gap = max(dist - contact - margin, 0.0)
-            limit = min(limit, gap / horizon / closing)
+            limit = min(limit, 0.5 * gap / horizon / closing)
     return math.copysign(limit, v)

@@ -35,15 +35,21 @@ from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState
 
 
 class LatencyFloor:
-    """A link's latency floor: the smallest age of its messages, each taken at the first tick that held it,
-    over the last ``window`` seconds of arrivals (a windowed minimum, so one early message that came fast
-    -- before an impairment or a route change -- does not pin it for the whole run). While the link is
-    silent nothing arrives and the floor stays where it was, so a timeout counted beyond it still fires."""
+    """A link's latency: each message's age at the first tick that held it, over the last ``window`` seconds
+    of arrivals. ``value``, the floor, is their minimum (a windowed minimum, so one early message that came
+    fast -- before an impairment or a route change -- does not pin it for the whole run): what the link
+    always costs, which timeouts are counted beyond. ``typical`` is their mean: how old what the link
+    delivers usually is, jitter included (a jittered link's minimum is far below it), which decides
+    whether the link is too slow to drive on. While the link is silent nothing arrives and both stay where
+    they were, so a timeout counted beyond the floor still fires."""
 
     def __init__(self, window: float = 2.0) -> None:
         self.window = window
         self._queue: deque[tuple[float, float]] = deque()  # (t, age), ages increasing: the front is the minimum
+        self._all: deque[tuple[float, float]] = deque()  # every (t, age) in the window, for the mean
+        self._sum = 0.0
         self.value = math.inf
+        self.typical = math.inf
 
     def add(self, t: float, age: float) -> None:
         queue = self._queue
@@ -53,6 +59,12 @@ class LatencyFloor:
         while queue[0][0] < t - self.window:
             queue.popleft()
         self.value = queue[0][1]
+        every = self._all
+        every.append((t, age))
+        self._sum += age
+        while every[0][0] < t - self.window:
+            self._sum -= every.popleft()[1]
+        self.typical = self._sum / len(every)
 
 
 class Standing(Enum):

@@ -26,3 +26,16 @@ def test_old_states_and_poses_are_dropped_as_replays_and_batches_are_not() -> No
     pose = RobotPose(1, 5, 1.0, q[0, 0], q[0, 1], 0.0, 0.0, 0.0)
     assert core.take("pose", [pose], 1.0) == []
     assert [c for c, _ in core.take("pose", [pose], 1.01)] == ["old-pose"]
+
+
+def test_a_link_s_floor_is_its_fastest_and_its_typical_age_its_mean_over_the_window() -> None:
+    from zswarm.agent.neighbours import LatencyFloor
+
+    link = LatencyFloor(window=2.0)
+    ages = [0.12 + 0.04 * ((k * 7) % 5 - 2) / 2 for k in range(100)]  # 0.08 .. 0.16, jittered
+    for k, age in enumerate(ages):
+        link.add(0.02 * k, age)
+    assert link.value == min(ages)  # the floor: what the link always costs
+    assert abs(link.typical - sum(ages) / len(ages)) < 1e-12  # the typical age, jitter included
+    link.add(10.0, 0.05)  # two seconds later: what came before has left the window
+    assert link.value == 0.05 and abs(link.typical - 0.05) < 1e-12

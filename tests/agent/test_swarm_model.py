@@ -95,7 +95,7 @@ def test_the_guard_limits_closing_speed_only() -> None:
     assert horizon == pytest.approx(0.08)
     ahead = [(0.3, 0.0)]  # 0.1 m between rims, straight ahead
     limited = govern(2.0, 0.0, 0.0, 0.0, ahead, contact, horizon, margin)
-    assert limited == pytest.approx((0.3 - contact - margin) / horizon)  # stops within its horizon
+    assert limited == pytest.approx(0.5 * (0.3 - contact - margin) / horizon)  # its half, stopped in its horizon
     assert govern(2.0, 0.0, 0.0, math.pi, ahead, contact, horizon, margin) == 2.0  # driving away: free
     assert govern(-2.0, 0.0, 0.0, 0.0, ahead, contact, horizon, margin) == -2.0  # reversing away: free
     assert govern(-2.0, 0.0, 0.0, math.pi, ahead, contact, horizon, margin) == pytest.approx(-limited)
@@ -137,5 +137,5 @@ def test_links_slower_than_the_compensation_carries_hold_the_robot_still(compens
             out = core.tick(now)
         assert out.failsafe is held, out.reason
         if held:
-            assert f"{age:.2f} s old at the fastest, beyond the {limit:g} s" in out.reason
+            assert f"{age:.2f} s old on average, beyond the {limit:g} s" in out.reason
             assert out.setpoints.right_rev_s == 0.0
