@@ -210,7 +210,7 @@ class AgentCore:
                               view)
         if self.settings.alpha_dot == "numerical":
             self._update_numeric(now, cmd.alpha)
-        v_cmd = self._guard(cmd.v, q_i, theta, view) if self.settings.guard else cmd.v
+        v_cmd = self._guard(now, cmd.v, q_i, theta, view) if self.settings.guard else cmd.v
         setpoints = wheel_setpoints(v_cmd, cmd.r, s.robot.drive)
         self.seq = next_seq(self.seq)
         state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta),
@@ -245,20 +245,24 @@ class AgentCore:
                 p.s_rates
         self.model.remember_own(now, float(q_i[0]), float(q_i[1]), theta, v, r)
 
-    def _guard(self, v: float, q_i: np.ndarray, theta: float, view: View) -> float:
+    def _guard(self, now: float, v: float, q_i: np.ndarray, theta: float, view: View) -> float:
         """``v`` through the collision guard (:mod:`zswarm.agent.guard`), against every robot in view and
-        every lost one's last position. The guard is a safety layer, not the law: it always takes the others
-        where they are by then -- with ``none`` (whose law is fed the states as received) it carries each
-        along its shared velocity over its age, as ``linear`` does for the law too."""
+        every lost one's last position. The guard is a safety layer, not the law: it always takes the robots
+        where they are by then -- with ``none`` (whose law is fed the messages as received) it carries each
+        other along its shared velocity over its age, and this robot along its pose's arc over the pose's
+        age, as ``linear`` does for the law too (measured: with the raw own pose, 25 ms one way at 50 %
+        loss, the guard limited 200-260 ticks per agent and robots still touched)."""
+        x, y = float(q_i[0]), float(q_i[1])
         if self.settings.compensation == "none":
             ages = view.ages
-            others = [(x + vx * max(ages[rid], 0.0), y + vy * max(ages[rid], 0.0)) for rid, (x, y), (vx, vy)
+            others = [(ox + vx * max(ages[rid], 0.0), oy + vy * max(ages[rid], 0.0)) for rid, (ox, oy), (vx, vy)
                       in zip(view.ids, view.positions.tolist(), view.velocities.tolist(), strict=True)]
+            q, theta, _ = self._carried_pose(now)
+            x, y = float(q[0]), float(q[1])
         else:
             others = [tuple(p) for p in view.positions.tolist()]
         others += [tuple(p) for p in view.obstacles.tolist()]
-        governed = govern(v, float(q_i[0]), float(q_i[1]), theta, others, self._contact, self._horizon,
-                          self.settings.guard_settings.margin)
+        governed = govern(v, x, y, theta, others, self._contact, self._horizon, self.settings.guard_settings.margin)
         if governed != v:
             self.guarded += 1
         return governed
@@ -326,9 +330,15 @@ class AgentCore:
             x, y, theta, v, r = self.odometry.advance(p.x, p.y, p.theta, p.stamp, now)  # the fix carried forward
             self._own_vr = (v, r)
             return np.array([x, y]), theta, v * np.array([math.cos(theta), math.sin(theta)])
-        age = max(now - p.stamp, 0.0) if self.settings.compensation != "none" else 0.0
-        theta = p.theta + p.r * age
         self._own_vr = (p.v, p.r)
+        return self._carried_pose(now) if self.settings.compensation != "none" else self._carried_pose(p.stamp)
+
+    def _carried_pose(self, now: float) -> tuple[np.ndarray, float, np.ndarray]:
+        """The last pose carried along its arc (its v and r) to ``now``."""
+        p = self.pose
+        assert p is not None
+        age = max(now - p.stamp, 0.0)
+        theta = p.theta + p.r * age
         mid = p.theta + 0.5 * p.r * age
         q_i = np.array([p.x, p.y]) + p.v * age * np.array([math.cos(mid), math.sin(mid)])
         return q_i, theta, p.v * np.array([math.cos(theta), math.sin(theta)])
