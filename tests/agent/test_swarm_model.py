@@ -117,9 +117,9 @@ def test_a_stopped_agent_shares_where_its_robot_is_now_not_its_old_fix() -> None
 
 @pytest.mark.parametrize("compensation, age", [("predict", 0.8), ("linear", 0.2), ("none", 0.1)])
 def test_links_slower_than_the_compensation_carries_hold_the_robot_still(compensation: str, age: float) -> None:
-    """States that arrive older, even at their fastest, than the compensation was measured to carry
-    (``MAX_STATE_AGE``; predict 0.8 s: 400 ms one way) hold the agent's robot, flagged fail-safe -- with
-    the fixed timeouts of linear and none too; 0 turns the limit off."""
+    """States used older, on average, than the compensation was measured to carry (``MAX_STATE_AGE``;
+    predict 0.8 s: 400 ms one way) hold the agent's robot, flagged fail-safe -- with the fixed timeouts of
+    linear and none too; 0 turns the limit off."""
     from zswarm.protocol.messages import AgentState
 
     s = load_scenario("paper-unicycle")
@@ -137,5 +137,5 @@ def test_links_slower_than_the_compensation_carries_hold_the_robot_still(compens
             out = core.tick(now)
         assert out.failsafe is held, out.reason
         if held:
-            assert f"{age:.2f} s old on average, beyond the {limit:g} s" in out.reason
+            assert f"{age:.2f} s old on average when used, beyond the {limit:g} s" in out.reason
             assert out.setpoints.right_rev_s == 0.0
