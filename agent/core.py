@@ -31,7 +31,7 @@ from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose, next_
 from zswarm.scenarios.model import Scenario
 
 WAITING = "waiting"  # the reason of a hold that is no fail-safe
-USED_AGE_TIME = 1.0  # s: the time constant of the mean age of the states used (the slow-link hold)
+RELEASE = 0.8  # a robot held for slow links drives again once they are under this share of the limit
 __all__ = ["MAX_STATE_AGE", "PREDICT_UP_TO", "AgentCore", "AgentSettings", "TickOutput"]
 @dataclass
 class TickOutput:
@@ -75,8 +75,7 @@ class AgentCore:
         self._graph = {int(j) + 1 for j in scenario.formation.graph.neighbours(robot_id - 1)}
         self.graph_ids = frozenset(self._graph)  # the robots whose every state this agent needs
         self._graph_order = sorted(self._graph)
-        self._used_age: dict[int, float] = {}  # per graph neighbour: the age of its state at use, averaged (EMA)
-        self._used_weight = 1.0 - math.exp(-1.0 / (settings.rate * USED_AGE_TIME))
+        self._held_slow = False  # held by the slow-link limit (released only below RELEASE x the limit)
         self._eta_clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
         self._desired_at: tuple[tuple, np.ndarray, np.ndarray] | None = None
         self._join_from: float | None = None  # mission time of the first tick that could have driven
@@ -282,29 +281,27 @@ class AgentCore:
         return out
 
     def _too_slow(self, view: View) -> str:
-        """Why the links are too slow to drive on (empty: they are not): the states of a graph neighbour are,
-        on average over about a second of ticks (an exponential mean, ``USED_AGE_TIME``), older when used
-        than ``max_state_age``. What the law is fed, jitter and loss included: a link's fastest message
-        says little of it (with the minimum, ``none`` drove between holds at 50 ms with 30 ms jitter and
-        collided; loss makes each state serve longer). Past it each compensation was measured to let
-        robots collide (``MAX_STATE_AGE``), so the robot holds still, flagged fail-safe, as it does without
-        a pose; the others see the flag and avoid it as a lost robot. A lost neighbour (silent, or beyond
-        the horizon) is judged by the age its states arrived with (:class:`LatencyFloor`'s typical): a
-        link too slow for fixed timeouts holds the robot too, a dead one does not."""
+        """Why the links are too slow to drive on (empty: they are not): a graph neighbour's states arrive,
+        on average over the last 2 s, older than ``max_state_age`` (the age at their first tick: the link's
+        typical latency, :class:`LatencyFloor`; loss does not move it). Its minimum would let a jittered
+        link through (measured: ``none`` at 50 ms with 30 ms jitter drove between holds and collided); the
+        mean age at *use*, which loss raises, moved with every burst of losses and held robots on and off.
+        Past the limit each compensation was measured to let robots collide (``MAX_STATE_AGE``), so the
+        robot holds still, flagged fail-safe, as it does without a pose; the others see the flag and avoid
+        it as a lost robot. Once held it drives again only below ``RELEASE`` x the limit (no stop-and-go at
+        the edge). Lost neighbours count too: the age their states arrived with says how slow the link is."""
         limit = self.settings.max_state_age
         if not limit:
             return ""
-        entries, used, w = self.table.entries, self._used_age, self._used_weight
+        bound = limit * RELEASE if self._held_slow else limit
+        entries = self.table.entries
         for rid in self._graph_order:  # lost ones too: a neighbour held for the same reason is flagged lost
-            st = view.standing.get(rid)
-            if st is Standing.FRESH or st is Standing.STALE:
-                age = view.ages[rid]
-                mean = used[rid] = age if rid not in used else used[rid] + w * (age - used[rid])
-            else:
-                mean = entries[rid].floor.typical
-            if limit < mean < math.inf:  # (inf: never heard)
-                return (f"robot {rid}'s states are {mean:.2f} s old on average when used, beyond "
-                        f"the {limit:g} s the agent drives on")
+            typical = entries[rid].floor.typical
+            if bound < typical < math.inf:  # (inf: never heard)
+                self._held_slow = True
+                return (f"robot {rid}'s states arrive {typical:.2f} s old on average, beyond the {limit:g} s "
+                        f"the agent drives on (held until under {limit * RELEASE:g} s)")
+        self._held_slow = False
         return ""
 
     def _never_heard(self, now: float, view: View) -> list[int]:

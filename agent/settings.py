@@ -14,13 +14,13 @@ from zswarm.agent.neighbours import NeighbourPolicy
 # of a core per agent against linear's 9 %; at 32 (128 edges) its law alone is ~0.4 ms a step, which the
 # scale budget (32 agents on 2 cores at 4.5 % each) has no room for, and 8 agents with it overloaded 2 cores
 PREDICT_UP_TO = 4
-# s: the age, on average over about a second of ticks, of the states a compensation is fed, past which it holds
+# s: the age at which a graph neighbour's states arrive, on average over 2 s, past which a compensation holds
 # the robot still (``AgentSettings.max_state_age``); measured one way on every agent link (states arrive
-# ~2 x delay + 20 ms old, and are used ~10 ms older, more with loss): predict converged at 0.62-0.67 s
-# (300 ms, loss up to 50 %, jitter 30 ms) and collided at 1.05 s (500 ms); linear converged at 0.12-0.15 s
-# (50 ms, any loss or jitter) and collided at 0.17 s (75 ms); none converged at 0.03-0.07 s (0 ms at any
-# loss; 25 ms without loss or jitter) and collided at 0.10 s (25 ms, 30 ms jitter, 50 % loss)
-MAX_STATE_AGE = {"predict": 0.75, "linear": 0.16, "none": 0.08}
+# ~2 x delay + 20 ms old): predict converged at 0.62-0.64 s (300 ms, loss up to 50 %, jitter 30 ms) and
+# collided at 1.05 s (500 ms); linear converged at 0.12-0.13 s (50 ms, any loss and jitter) and collided
+# at 0.16-0.18 s (75 ms); none converged at 0.06 s (25 ms) and collided at 0.07 s (25 ms, 30 ms jitter,
+# 50 % loss)
+MAX_STATE_AGE = {"predict": 0.75, "linear": 0.145, "none": 0.065}
 
 
 @dataclass(frozen=True)

@@ -117,9 +117,9 @@ def test_a_stopped_agent_shares_where_its_robot_is_now_not_its_old_fix() -> None
 
 @pytest.mark.parametrize("compensation, age", [("predict", 0.8), ("linear", 0.2), ("none", 0.1)])
 def test_links_slower_than_the_compensation_carries_hold_the_robot_still(compensation: str, age: float) -> None:
-    """States used older, on average, than the compensation was measured to carry (``MAX_STATE_AGE``;
+    """States arriving older, on average, than the compensation was measured to carry (``MAX_STATE_AGE``;
     predict 0.8 s: 400 ms one way) hold the agent's robot, flagged fail-safe -- with the fixed timeouts of
-    linear and none too; 0 turns the limit off."""
+    linear and none too; 0 turns the limit off; once held, it drives again only well below the limit."""
     from zswarm.protocol.messages import AgentState
 
     s = load_scenario("paper-unicycle")
@@ -137,5 +137,15 @@ def test_links_slower_than_the_compensation_carries_hold_the_robot_still(compens
             out = core.tick(now)
         assert out.failsafe is held, out.reason
         if held:
-            assert f"{age:.2f} s old on average when used, beyond the {limit:g} s" in out.reason
+            assert f"{age:.2f} s old on average, beyond the {limit:g} s" in out.reason
             assert out.setpoints.right_rev_s == 0.0
+            t, seq = now, 5
+            for later, stays in ((0.9 * limit, True), (0.5 * limit, False)):  # hysteresis: no stop-and-go
+                for _ in range(110):  # more than the 2 s window
+                    t, seq = t + 0.02, seq + 1
+                    core.on_pose(RobotPose(1, seq, t, q[0, 0], q[0, 1], 0.0, 0.0, 0.0))
+                    for j in (2, 3, 4):
+                        core.on_state(AgentState(j, seq, t - later, q[j - 1, 0], q[j - 1, 1], 0.0, 0.0, 0.0, 0.0,
+                                                 0.0, (0.0,)))
+                    out = core.tick(t)
+                assert ("arrive" in out.reason) is stays, (later, out.reason)
