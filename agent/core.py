@@ -281,25 +281,26 @@ class AgentCore:
         return out
 
     def _too_slow(self, view: View) -> str:
-        """Why the links are too slow to drive on (empty: they are not): a graph neighbour's states arrive,
-        on average over the last 2 s, older than ``max_state_age`` (the age at their first tick: the link's
-        typical latency, :class:`LatencyFloor`; loss does not move it). Its minimum would let a jittered
-        link through (measured: ``none`` at 50 ms with 30 ms jitter drove between holds and collided); the
-        mean age at *use*, which loss raises, moved with every burst of losses and held robots on and off.
-        Past the limit each compensation was measured to let robots collide (``MAX_STATE_AGE``), so the
-        robot holds still, flagged fail-safe, as it does without a pose; the others see the flag and avoid
-        it as a lost robot. Once held it drives again only below ``RELEASE`` x the limit (no stop-and-go at
-        the edge). Lost neighbours count too: the age their states arrived with says how slow the link is."""
+        """Why the links are too slow to drive on (empty: they are not): a graph neighbour's states are, on
+        average over the last 2 s, older than ``max_state_age`` when used -- their typical age at the first
+        tick that holds them plus half the mean gap between them (:attr:`LatencyFloor.staleness`: jitter
+        raises the first, loss the second). Not the link's minimum, which lets a jittered link through
+        (measured: ``none`` at 50 ms with 30 ms jitter drove between holds and collided), nor each tick's
+        age at use, which jumps with every burst of losses and held robots on and off. Past the limit each
+        compensation was measured to let robots collide (``MAX_STATE_AGE``), so the robot holds still,
+        flagged fail-safe, as it does without a pose; the others see the flag and avoid it as a lost robot.
+        Once held it drives again only below ``RELEASE`` x the limit (no stop-and-go at the edge). Lost
+        neighbours count too: how their states arrived says how slow the link is."""
         limit = self.settings.max_state_age
         if not limit:
             return ""
         bound = limit * RELEASE if self._held_slow else limit
         entries = self.table.entries
         for rid in self._graph_order:  # lost ones too: a neighbour held for the same reason is flagged lost
-            typical = entries[rid].floor.typical
-            if bound < typical < math.inf:  # (inf: never heard)
+            stale = entries[rid].floor.staleness
+            if bound < stale < math.inf:  # (inf: never heard)
                 self._held_slow = True
-                return (f"robot {rid}'s states arrive {typical:.2f} s old on average, beyond the {limit:g} s "
+                return (f"robot {rid}'s states are {stale:.2f} s old on average when used, beyond the {limit:g} s "
                         f"the agent drives on (held until under {limit * RELEASE:g} s)")
         self._held_slow = False
         return ""

@@ -39,8 +39,9 @@ class LatencyFloor:
     of arrivals. ``value``, the floor, is their minimum (a windowed minimum, so one early message that came
     fast -- before an impairment or a route change -- does not pin it for the whole run): what the link
     always costs, which timeouts are counted beyond. ``typical`` is their mean: how old what the link
-    delivers usually is, jitter included (a jittered link's minimum is far below it), which decides
-    whether the link is too slow to drive on. While the link is silent nothing arrives and both stay where
+    delivers usually is, jitter included (a jittered link's minimum is far below it); with the mean gap
+    between new messages (which loss lengthens) it gives ``staleness``, which decides whether the link is
+    too slow to drive on. While the link is silent nothing arrives and both stay where
     they were, so a timeout counted beyond the floor still fires."""
 
     def __init__(self, window: float = 2.0) -> None:
@@ -50,6 +51,7 @@ class LatencyFloor:
         self._sum = 0.0
         self.value = math.inf
         self.typical = math.inf
+        self.gap = 0.0
 
     def add(self, t: float, age: float) -> None:
         queue = self._queue
@@ -65,6 +67,14 @@ class LatencyFloor:
         while every[0][0] < t - self.window:
             self._sum -= every.popleft()[1]
         self.typical = self._sum / len(every)
+        if len(every) > 1:  # the mean time between new messages: each serves that long, on average
+            self.gap = (every[-1][0] - every[0][0]) / (len(every) - 1)
+
+    @property
+    def staleness(self) -> float:
+        """How old, on average, what the link delivers is when used: its typical age plus half the mean gap
+        between new messages (loss lengthens the gaps; jitter raises the typical age)."""
+        return self.typical + 0.5 * self.gap
 
 
 class Standing(Enum):

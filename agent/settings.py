@@ -14,13 +14,14 @@ from zswarm.agent.neighbours import NeighbourPolicy
 # of a core per agent against linear's 9 %; at 32 (128 edges) its law alone is ~0.4 ms a step, which the
 # scale budget (32 agents on 2 cores at 4.5 % each) has no room for, and 8 agents with it overloaded 2 cores
 PREDICT_UP_TO = 4
-# s: the age at which a graph neighbour's states arrive, on average over 2 s, past which a compensation holds
-# the robot still (``AgentSettings.max_state_age``); measured one way on every agent link (states arrive
-# ~2 x delay + 20 ms old): predict converged at 0.62-0.64 s (300 ms, loss up to 50 %, jitter 30 ms) and
-# collided at 1.05 s (500 ms); linear converged at 0.12-0.13 s (50 ms, any loss and jitter) and collided
-# at 0.16-0.18 s (75 ms); none converged at 0.06 s (25 ms) and collided at 0.07 s (25 ms, 30 ms jitter,
-# 50 % loss)
-MAX_STATE_AGE = {"predict": 0.75, "linear": 0.145, "none": 0.065}
+# s: how old a graph neighbour's states are when used, on average over 2 s (their age on arrival plus half the
+# gap between them: ``LatencyFloor.staleness``), past which a compensation holds the robot still
+# (``AgentSettings.max_state_age``); measured one way on every agent link (states arrive ~2 x delay + 20 ms
+# old; 50 % loss on every link doubles the gap twice): predict converged at 0.63-0.68 s (300 ms, loss up to
+# 50 %, jitter 30 ms) and collided at 1.06 s (500 ms); linear converged at 0.13-0.14 s (50 ms, 30 ms jitter)
+# and collided at 0.17 s (75 ms); none converged at 0.03-0.07 s (0 ms at any loss, 25 ms) and collided at
+# 0.10 s (25 ms, 50 % loss)
+MAX_STATE_AGE = {"predict": 0.75, "linear": 0.15, "none": 0.075}
 
 
 @dataclass(frozen=True)

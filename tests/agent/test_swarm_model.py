@@ -137,7 +137,7 @@ def test_links_slower_than_the_compensation_carries_hold_the_robot_still(compens
             out = core.tick(now)
         assert out.failsafe is held, out.reason
         if held:
-            assert f"{age:.2f} s old on average, beyond the {limit:g} s" in out.reason
+            assert f"{age + 0.01:.2f} s old on average when used, beyond the {limit:g} s" in out.reason
             assert out.setpoints.right_rev_s == 0.0
             t, seq = now, 5
             for later, stays in ((0.9 * limit, True), (0.5 * limit, False)):  # hysteresis: no stop-and-go
@@ -148,4 +148,4 @@ def test_links_slower_than_the_compensation_carries_hold_the_robot_still(compens
                         core.on_state(AgentState(j, seq, t - later, q[j - 1, 0], q[j - 1, 1], 0.0, 0.0, 0.0, 0.0,
                                                  0.0, (0.0,)))
                     out = core.tick(t)
-                assert ("arrive" in out.reason) is stays, (later, out.reason)
+                assert ("when used" in out.reason) is stays, (later, out.reason)
