@@ -80,6 +80,7 @@ class AgentProcess:
         self.keys = KeySpace(options.swarm)
         self.core = AgentCore(scenario, options.robot_id, options.settings)
         self.lock = threading.Lock()
+        self._mission_lock = threading.Lock()  # one mission adoption at a time
         self.dropped = Counter[str]()
         self.gate = MissionGate(options.swarm, options.robot_id)
         self.start_epoch = options.start_epoch
@@ -181,18 +182,20 @@ class AgentProcess:
             self._drop("mission", ProtocolError(f"mission {mission.mission_seq} ignored: this agent runs its "
                                                 "file's scenario from --start-epoch"))
             return
-        verdict = self.gate.offer(mission)
-        if verdict.refused is not None:
-            self._drop("mission", ProtocolError(verdict.refused))
-            return
-        if verdict.scenario is None:
-            return  # the running mission again
-        core = AgentCore(verdict.scenario, self.options.robot_id, self.options.settings)
-        with self.lock:
-            for rid, alive in self._alive.items():
-                core.table.set_alive(rid, alive)
-            self.core = core
-            self.start_epoch = mission.start_epoch
+        with self._mission_lock:  # the subscriber's thread and the first get may bring the same mission at once
+            verdict = self.gate.offer(mission)
+            if verdict.refused is not None:
+                self._drop("mission", ProtocolError(verdict.refused))
+                return
+            if verdict.scenario is None:
+                return  # the running mission again
+            core = AgentCore(verdict.scenario, self.options.robot_id, self.options.settings)
+            with self.lock:
+                for rid, alive in self._alive.items():
+                    core.table.set_alive(rid, alive)
+                core.seq = self.core.seq  # the state sequence goes on (neighbours refuse a repeated one)
+                self.core = core
+                self.start_epoch = mission.start_epoch
         log.info("mission %d (%s, %d robots) starts at epoch %.3f", mission.mission_seq, verdict.scenario.name,
                  verdict.scenario.n_robots, mission.start_epoch)
 

@@ -57,13 +57,14 @@ def test_a_lost_neighbour_is_left_out_of_the_formation_but_avoided() -> None:
     core = cores[0]
     for st in states[1:]:
         core.on_state(st)
-    core.tick(3.02)  # the states arrived fresh (each link's latency floor: 0.02 s)
-    # robot 2 stops talking: 1 s later it is lost; the others keep talking
-    later = 4.0
-    core.on_pose(RobotPose(1, 2, later, Q[0, 0], Q[0, 1], TH[0], 0.0, 0.0))
-    for j in (2, 3):
-        core.on_state(dataclasses.replace(states[j], mission_time=later, seq=states[j].seq + 1))
-    out = core.tick(later)
+    # robot 2 stops talking: 1 s later it is lost; the others keep talking, every tick
+    for k in range(1, 51):
+        now = 3.0 + 0.02 * k
+        core.on_pose(RobotPose(1, 1 + k, now, Q[0, 0], Q[0, 1], TH[0], 0.0, 0.0))
+        for j in (2, 3):
+            core.on_state(dataclasses.replace(states[j], mission_time=now, seq=states[j].seq + k))
+        out = core.tick(now)
+    assert out.now == pytest.approx(4.0)
     assert out.view.ids == [3, 4]
     np.testing.assert_allclose(out.view.obstacles, [Q[1]])
     l = s.formation.offsets(s.eta0)

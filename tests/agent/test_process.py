@@ -307,3 +307,32 @@ def test_a_pose_triggered_agent_ticks_on_a_pose_arrival_or_at_its_offset(rig, wa
     assert sorted(late)[25] < 0.003 + 0.004, late  # within the offset of the grid, plus a wake-up
     stamps = [st.mission_time for st in rig.states[-50:]]
     assert 0.9 * period < (stamps[-1] - stamps[0]) / 49 < 1.1 * period  # 50 Hz kept
+
+
+def test_one_mission_brought_twice_at_once_is_adopted_once_and_the_state_sequence_goes_on() -> None:
+    """The first get and the mission subscriber can deliver the same mission on two threads at once; a
+    second adoption rebuilt the core and restarted its state sequence, which the neighbours refused as
+    repeated (seen in a secure launch: ``sequence number 1 does not follow 1``)."""
+    from zswarm.protocol.messages import Mission
+    from zswarm.scenarios.loader import scenario_to_toml
+
+    scenario = load_scenario("paper-unicycle")
+    agent = AgentProcess(scenario, AgentOptions(robot_id=1, swarm="adopt"), CanConfig("virtual", "adopt{id}"),
+                         ZenohSettings())
+    mission = Mission(time.time() + 5.0, 1, scenario_to_toml(scenario), "adopt")
+    agent.core.seq = 7  # states already sent while waiting
+    start = threading.Barrier(8)
+    cores = []
+
+    def offer() -> None:
+        start.wait()
+        agent._adopt(mission)
+        cores.append(agent.core)
+
+    threads = [threading.Thread(target=offer) for _ in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len({id(c) for c in cores}) == 1  # one rebuilt core, whoever came first
+    assert agent.core.seq == 7 and agent.start_epoch == mission.start_epoch
