@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 WHEELS := $(VENV)/wheels
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test hil lint bench clean
 
 $(PY):
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' 2>/dev/null || { \
@@ -31,6 +31,11 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/python -m pytest -q
+
+# Hardware-in-the-loop on Linux SocketCAN: this kernel's vcan (root), or a QEMU VM built from Debian's
+# packages (kernel, busybox, cached in .cache/hil; installing the packages needs root). docs/hil.md
+hil: $(STAMP)
+	$(VENV)/bin/zswarm hil --cache .cache/hil --out results/hil
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

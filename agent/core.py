@@ -43,6 +43,7 @@ class TickOutput:
     command: UnicycleCommand | None
     formation_error: float
     view: View | None
+    v_sent: float | None = None  # the v the wheels were given: the law's, or less where the collision guard limited it
 
 
 class AgentCore:
@@ -221,7 +222,7 @@ class AgentCore:
         if nb:
             diff = q_i - view.positions[nb] - l_nb
             err = math.sqrt(float((diff * diff).sum()) / len(nb))  # RMS over the graph neighbours
-        return TickOutput(now, False, "", setpoints, state, cmd, err, view)
+        return TickOutput(now, False, "", setpoints, state, cmd, err, view, v_cmd)
 
     def _model_view(self, now: float, q_i: np.ndarray, theta: float, view: View) -> None:
         """The neighbours in ``view`` carried to ``now`` by the swarm model (``predict``), in place."""

@@ -23,7 +23,7 @@ import zenoh
 
 from zswarm.agent.impairment import Link
 
-MissionClock = Callable[[], float | None]  # mission time now, or None before the mission's epoch is known
+MissionClock = Callable[..., float | None]  # mission time (now, or at a Unix time), None before the epoch is known
 
 
 class ImpairedInbox:
@@ -132,9 +132,10 @@ class ImpairedPublisher:
             self.line.call_at(release, lambda: self.publisher.put(payload))
 
 
-def mission_clock(epoch: Callable[[], float | None]) -> MissionClock:
-    """Mission time from a start epoch that may not be known yet."""
-    def now() -> float | None:
+def mission_clock(epoch: Callable[[], float | None], scale: Callable[[], float] = lambda: 1.0) -> MissionClock:
+    """Mission time (now, or at a given Unix time) from a start epoch that may not be known yet, on a clock
+    ``scale()`` times slower than the wall clock (the mission's ``time_scale``)."""
+    def at(unix: float | None = None) -> float | None:
         e = epoch()
-        return None if e is None else time.time() - e
-    return now
+        return None if e is None else ((time.time() if unix is None else unix) - e) / scale()
+    return at

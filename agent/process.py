@@ -17,6 +17,7 @@ from collections.abc import Iterable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from operator import attrgetter
+from pathlib import Path
 from typing import Any
 
 import can
@@ -34,11 +35,10 @@ from zswarm.agent.reporting import (
     RateLimitedLog,
     TickStats,
     Transitions,
-    age_summary,
+    agent_summary,
     count_ages,
-    impairment_summary,
-    latency_summary,
 )
+from zswarm.agent.tick_log import TickLog
 from zswarm.errors import ProtocolError
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus, to_message
 from zswarm.protocol.keys import KeySpace
@@ -47,7 +47,7 @@ from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.odrive import EncoderEstimates, Frame, SetAxisState, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
-from zswarm.runtime.pacer import Pacer
+from zswarm.runtime.pacer import mission_pacer
 from zswarm.runtime.priority import request_realtime
 from zswarm.scenarios.model import Scenario
 
@@ -70,6 +70,7 @@ class AgentOptions:
     duration: float | None = None  # mission seconds after which the agent stops (None: run until stopped)
     realtime: int = 0  # SCHED_FIFO priority of the loop's thread (zswarm.runtime.priority); 0: normal scheduling
     impairment: Impairment = field(default_factory=Impairment)  # its links, for experiments (inactive: none)
+    tick_log: Path | None = None  # a line per tick: the law's (v, r) and the setpoints sent (agent/tick_log.py)
     stop: threading.Event = field(default_factory=threading.Event)
 
 
@@ -97,7 +98,7 @@ class AgentProcess:
         self.stalls: list[list[float]] = []  # [mission time, lateness] of every loop stall over 0.1 s
         self.last_output: TickOutput | None = None
         self.scheduling = "normal scheduling (the loop never ran)"
-        self.clock = mission_clock(lambda: self.start_epoch)
+        self.clock = mission_clock(lambda: self.start_epoch, lambda: self.core.scenario.time_scale)
         self.links = {name: Link(options.impairment, options.robot_id, name) for name in LINKS}
         self.line: DelayLine | None = None  # delayed puts and CAN frames, when impaired
         self.ages: dict[int, list[float]] = {}  # per sender: [states taken, sum of their ages, largest age]
@@ -105,16 +106,7 @@ class AgentProcess:
 
     def summary(self) -> dict[str, Any]:
         """What the agent prints as its last line (JSON): its own counts, which no network can alter."""
-        running = self.gate.running
-        return {"robot": self.options.robot_id, "mission": None if running is None else running.mission_seq,
-                "ticks": self.ticks, "missed": self.missed, "stalls": self.stalls, "states_sent": self.states_sent,
-                "frames_sent": self.frames_sent, "received": dict(sorted(self.received.items())),
-                "dropped": dict(sorted(self.dropped.items())),
-                "can_receive_errors": getattr(self.bus, "receive_errors", 0),
-                "can_malformed": getattr(self.bus, "dropped", 0), "joined_without": self.core.joined_without,
-                "scheduling": self.scheduling, "ages": age_summary(self.ages),
-                "command_latency": latency_summary(self.command_ages), "compensation": self.core.compensation_summary(),
-                "impairment": impairment_summary(self.options.impairment, self.links, self.line)}
+        return agent_summary(self)
 
     # --- callbacks (zenoh threads) ------------------------------------------------------------
 
@@ -227,7 +219,7 @@ class AgentProcess:
                                 SetInputVel(drive.left.node_id, sp.left_rev_s)]):
             self._send(bus, [SetInputVel(a.node_id, 0.0) for a in (drive.right, drive.left)])
         elif out.command is not None and self.core.pose is not None and len(self.command_ages) < MAX_SAMPLES:
-            self.command_ages.append(time.time() - self.start_epoch - self.core.pose.stamp)  # type: ignore[operator]
+            self.command_ages.append(self.clock() - self.core.pose.stamp)  # type: ignore[operator]
 
     def _drain_can(self, bus: can.BusABC, monitor: AxisMonitor, now: float) -> None:
         """Take what the axes sent: the bus passes only their heartbeats (state, errors), decoded strictly here;
@@ -245,7 +237,7 @@ class AgentProcess:
                 continue
             if isinstance(frame, EncoderEstimates):  # (only passed for --compensation predict's odometry)
                 with self.lock:
-                    self.core.on_encoder(frame.node_id, msg.timestamp - self.start_epoch, frame.velocity)
+                    self.core.on_encoder(frame.node_id, self.clock(msg.timestamp), frame.velocity)
                 continue
             monitor.on_frame(frame, now)
 
@@ -282,8 +274,11 @@ class AgentProcess:
                     return 0  # stopped while waiting
             assert self.start_epoch is not None
             drive = self.core.scenario.robot.drive  # the mission's robot, not the file's
+            tick_log = None if opts.tick_log is None else TickLog(Path(str(opts.tick_log).replace("{id}", str(rid))))
+            if tick_log is not None:
+                stack.callback(tick_log.close)
             try:
-                self._loop(session, bus, (state_pub, share_pub), diag_pub, drive)
+                self._loop(session, bus, (state_pub, share_pub), diag_pub, drive, tick_log)
             finally:
                 # wheels first: zero velocity, then IDLE, on every exit path
                 self._send(bus, [SetInputVel(a.node_id, 0.0) for a in (drive.right, drive.left)])
@@ -343,12 +338,12 @@ class AgentProcess:
         return session.declare_subscriber(key, zenoh.handlers.RingChannel(room), **kwargs)
 
     def _loop(self, session: zenoh.Session, bus: can.BusABC, pubs: tuple[zenoh.Publisher, zenoh.Publisher],
-              diag_pub: zenoh.Publisher, drive: DriveConfig) -> None:
+              diag_pub: zenoh.Publisher, drive: DriveConfig, tick_log: TickLog | None = None) -> None:
         opts = self.options
         # this thread alone: Zenoh's threads, started with the session, stay at normal priority and batch
         self.scheduling = request_realtime(opts.realtime)
         log.info("robot %d: control loop scheduling: %s", opts.robot_id, self.scheduling)
-        now = time.time() - self.start_epoch  # type: ignore[operator]
+        now: float = self.clock()  # type: ignore[assignment]
         monitor = AxisMonitor(drive, now, opts.heartbeat_timeout)
         odometry = self.core.odometry is not None
         bus.set_filters(heartbeat_filters(drive, encoders=odometry))  # the mission's axes
@@ -357,7 +352,8 @@ class AgentProcess:
         trigger = self._poses if isinstance(self._poses, PoseTrigger) else None
         wait = opts.settings.tick_offset if trigger else 0.0  # on a pose trigger: wake at the grid, wait for it
         phase = self.core.phase - wait
-        pacer = Pacer(period, first=(phase - now) % period)  # ticks due at k * period + phase
+        scale = self.core.scenario.time_scale  # (every time here is mission time; the pacer sleeps scaled)
+        pacer = mission_pacer(period, scale, first=(phase - now) % period)  # ticks due at k * period + phase
         loop_start = now
         stats = TickStats(opts.robot_id, now, opts.diag_period, opts.log_period)
         watch = Transitions(opts.robot_id, opts.heartbeat_timeout)
@@ -366,11 +362,11 @@ class AgentProcess:
         next_can = now
         while not opts.stop.is_set():
             if trigger is not None:  # the pose of this grid instant, or tick_offset at most
-                instant = round((time.time() - self.start_epoch - phase) / period) * period + phase
-                trigger.wait_after(self.start_epoch + instant, wait)
+                instant = round((self.clock() - phase) / period) * period + phase  # type: ignore[operator]
+                trigger.wait_after(self.start_epoch + instant * scale, wait * scale)  # type: ignore[operator]
             work_start = time.perf_counter()
             self._subscribe_states(session)  # (a new mission may bring another graph)
-            now = time.time() - self.start_epoch  # type: ignore[operator]
+            now = self.clock()  # type: ignore[assignment]
             if opts.duration is not None and now >= opts.duration:
                 break
             if now >= next_can:
@@ -380,6 +376,8 @@ class AgentProcess:
                 self._drain(queue, kind, cls, now)
             out = self._tick(now)
             self._command(bus, drive, out)
+            if tick_log is not None:
+                tick_log.write(out)
             if not out.failsafe:
                 self._send(bus, monitor.actions(now))
             for event in monitor.events:

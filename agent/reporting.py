@@ -147,3 +147,17 @@ def count_ages(ages: dict[int, list[float]], states: list, now: float) -> None:
         age[1] += a
         if a > age[2]:
             age[2] = a
+
+
+def agent_summary(agent: Any) -> dict[str, Any]:
+    """What an agent (an AgentProcess) prints as its last line (JSON): its own counts, which no network can alter."""
+    running = agent.gate.running
+    return {"robot": agent.options.robot_id, "mission": None if running is None else running.mission_seq,
+            "ticks": agent.ticks, "missed": agent.missed, "stalls": agent.stalls, "states_sent": agent.states_sent,
+            "frames_sent": agent.frames_sent, "received": dict(sorted(agent.received.items())),
+            "dropped": dict(sorted(agent.dropped.items())),
+            "can_receive_errors": getattr(agent.bus, "receive_errors", 0),
+            "can_malformed": getattr(agent.bus, "dropped", 0), "joined_without": agent.core.joined_without,
+            "scheduling": agent.scheduling, "ages": age_summary(agent.ages),
+            "command_latency": latency_summary(agent.command_ages), "compensation": agent.core.compensation_summary(),
+            "impairment": impairment_summary(agent.options.impairment, agent.links, agent.line)}

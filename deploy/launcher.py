@@ -27,7 +27,6 @@ from zswarm.deploy import cpu
 from zswarm.deploy.parts import Capture, ChildGroup, RouterProcess, wait_until_ready
 from zswarm.deploy.plan import Fault, LaunchOptions, LaunchPlan
 from zswarm.deploy.processes import Child
-from zswarm.protocol.canbus import CanConfig
 from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
@@ -58,7 +57,7 @@ class Supervision:
 
     world: Child
     agents: dict[int, Child]
-    router: Child
+    router: Child | None  # None: a router the launch did not start (--router)
     pending: list[Fault]
     crashes: list[Crash] = field(default_factory=list)
     events: list[str] = field(default_factory=list)
@@ -69,7 +68,9 @@ class Supervision:
     memories: dict[str, Any] = field(default_factory=dict)
 
     def _pids(self) -> dict[str, int | None]:
-        children = {"router": self.router, "world": self.world, **{f"agent{r}": c for r, c in self.agents.items()}}
+        children = {"world": self.world, **{f"agent{r}": c for r, c in self.agents.items()}}
+        if self.router is not None:
+            children["router"] = self.router
         pids = {name: c.proc.pid if c.proc is not None and c.running else None for name, c in children.items()}
         return {**pids, "launcher": os.getpid()}
 
@@ -113,7 +114,7 @@ class Supervision:
                 write(f"{child.name} exited with code {code} at t={now:.2f} s:\n" + "".join(crash.last_lines))
         if self.world.proc is not None and self.world.proc.poll() is not None:
             return False  # without the world there is nothing left to run
-        if not self.router.running:
+        if self.router is not None and not self.router.running:
             self.crashes.append(Crash("router", self.router.collect(), round(now, 3), self.router.last_lines()))
             return False
         return True
@@ -122,13 +123,13 @@ class Supervision:
 def _supervise(sup: Supervision, epoch: float, plan: LaunchPlan) -> None:
     from tqdm import tqdm
 
-    options, duration = plan.options, plan.duration
+    options, duration, scale = plan.options, plan.duration, plan.scenario.time_scale
     bar = tqdm(total=duration, unit="s", disable=not options.progress, desc=f"launch {plan.scenario.name}",
                mininterval=1.0, bar_format=BAR_FORMAT)
     shown = 0.0
     try:
         while not options.stop.is_set():
-            now = time.time() - epoch
+            now = (time.time() - epoch) / scale  # mission time
             if now >= duration:
                 break
             sup.apply_faults(now)
@@ -141,7 +142,7 @@ def _supervise(sup: Supervision, epoch: float, plan: LaunchPlan) -> None:
             time.sleep(0.1)
     finally:
         bar.close()
-        sup.end_time = min(duration, time.time() - epoch)
+        sup.end_time = min(duration, (time.time() - epoch) / scale)
         sup.measure_cost(sup.end_time, last=True)
 
 
@@ -160,14 +161,16 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
     agents = {rid: Child(f"agent{rid}", plan.agent_command(rid), plan.logs / f"agent{rid}.log") for rid in plan.agents}
     keys = plan.keys
     with ExitStack() as stack:
-        router = stack.enter_context(RouterProcess(plan.router_command(), plan.router_host, plan.port,
-                                                   plan.logs / "router.log"))
-        sup = Supervision(world, agents, router.child, sorted(options.faults, key=lambda f: f.at))
+        router = None
+        if options.router is None:
+            router = stack.enter_context(RouterProcess(plan.router_command(), plan.router_host, plan.port,
+                                                       plan.logs / "router.log")).child
+        sup = Supervision(world, agents, router, sorted(options.faults, key=lambda f: f.at))
         session = stack.enter_context(open_session(ZenohSettings(
             mode="client", connect=(plan.endpoint,), certs=plan.certs, identity="operator" if plan.certs else None)))
         recorder = stack.enter_context(Recorder(session, keys, plan.out, loss=options.recorder_loss))
         capture = stack.enter_context(Capture(session, keys, plan.out, options.record, options.live_port,
-                                              CanConfig("zswarm_udp", plan.can_channel_for("ctl")),
+                                              plan.can_config_for("ctl"),
                                               range(1, scenario.n_robots + 1)))
         late = {f.robot_id for f in options.faults if f.kind == "join"}
         stack.enter_context(ChildGroup([world, *(c for rid, c in agents.items() if rid not in late)],
@@ -178,7 +181,7 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
             sup.event(f"the mission started without {', '.join(missing)}: not ready after "
                       f"{options.ready_timeout:g} s")
             log.warning(sup.events[-1])
-        epoch = time.time() + options.lead
+        epoch = time.time() + options.lead * scenario.time_scale
         stack.enter_context(MissionServer(session, keys, Mission(epoch, 1, scenario_to_toml(scenario), plan.swarm)))
         _supervise(sup, epoch, plan)
     truth = read_truth(plan.out)  # the world's own record of the run, once every process has stopped
@@ -240,14 +243,15 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
         "reactions": disturbances.reactions(world_truth, recorder.failsafe, plan.scenario.robot.watchdog_timeout),
         "agents": agents,
         "overload": overload_warnings(agents, world_summary),
-        "exit_codes": {"router": sup.router.exit_codes, "world": sup.world.exit_codes,
+        "exit_codes": {"router": None if sup.router is None else sup.router.exit_codes,
+                       "world": sup.world.exit_codes,
                        **{f"agent{rid}": c.exit_codes for rid, c in sup.agents.items()}},
         "crashes": [vars(c) for c in sup.crashes],
         "events": sup.events,
         "interrupted": plan.options.stop.is_set(),
         "zenoh": {"router": plan.endpoint, "swarm": plan.swarm, "security": plan.security},
         "impairment": plan.options.impair,
-        "can": {"interface": "zswarm_udp", "channel": plan.can_channel},
+        "can": {"interface": plan.options.can_interface, "channel": plan.can_channel_for("world")},
         "recording": capture.summary(),
         "cost": cpu.report(sup.cost_first, sup.cost_last, sup.memories),
         "end_time": sup.end_time,

@@ -15,6 +15,7 @@ from zswarm.deploy.netns import ROUTER_PORT, Topology
 from zswarm.deploy.processes import free_port, zswarm_command
 from zswarm.errors import ZswarmError
 from zswarm.protocol.access import robot_identity
+from zswarm.protocol.canbus import CanConfig
 from zswarm.protocol.keys import KeySpace
 from zswarm.runtime.priority import AGENT_REALTIME, WORLD_REALTIME
 from zswarm.scenarios.model import Scenario
@@ -61,6 +62,9 @@ class LaunchOptions:
     live_port: int | None = None  # the Foxglove live WebSocket on 127.0.0.1 (0: any free port)
     netns: str | None = None  # run each process in its own namespace of this prefix (deploy/netns.py)
     router_port: int | None = None  # the embedded router's port on 127.0.0.1 (None: a free one)
+    router: str | None = None  # a running router's endpoint (tcp/ or tls/HOST:PORT): none is started
+    can_interface: str = "zswarm_udp"  # every process's CAN (zswarm.protocol.canbus): loopback multicast by default
+    can_channel: str | None = None  # its channel template ({id}: the robot); None: the interface's default
     recorder_loss: float = 0.0  # share of what the recorder receives that it drops (seeded): an impaired view
     impair: list[str] = field(default_factory=list)  # the agents' link impairment specs (zswarm.agent.impairment)
     # mutual TLS and the router's access control (default); True: plain TCP, anyone on loopback may put anything
@@ -70,6 +74,22 @@ class LaunchOptions:
     world_realtime: int = WORLD_REALTIME  # the world process
     agent_realtime: int = AGENT_REALTIME  # each agent's loop thread
     stop: threading.Event = field(default_factory=threading.Event)
+
+
+def _endpoint_address(options: LaunchOptions) -> tuple[str, int]:
+    """``--router``'s host and port; its protocol must match the certificates (tls/ with --certs, tcp/ insecure)."""
+    text = options.router or ""
+    proto, _, address = text.partition("/")
+    host, _, port = address.rpartition(":")
+    if proto not in ("tcp", "tls") or not host or not port.isdigit():
+        raise ZswarmError(f"--router {text!r}: expected tcp/HOST:PORT or tls/HOST:PORT")
+    if proto == "tls" and options.certs is None:
+        raise ZswarmError(f"--router {text}: a tls/ router needs --certs DIR, its swarm's certificates")
+    if proto == "tls" and options.swarm is None:
+        raise ZswarmError(f"--router {text}: name the --swarm its access control was made for")
+    if proto == "tcp" and not options.insecure:
+        raise ZswarmError(f"--router {text}: a tcp/ router is plain TCP without access control; say --insecure")
+    return host, int(port)
 
 
 @dataclass(frozen=True)
@@ -92,13 +112,17 @@ class LaunchPlan:
             if not 1 <= a <= scenario.n_robots:
                 raise ZswarmError(f"--agents names robot {a}, the scenario has 1..{scenario.n_robots}")
         topo = None
-        if options.netns:
+        if options.router is not None:
+            host, port = _endpoint_address(options)
+        elif options.netns:
             topo = Topology(options.netns, scenario.n_robots)
             port, host = ROUTER_PORT, topo.address("router")
         else:
             port, host = options.router_port or free_port(), "127.0.0.1"
         certs = None
-        if not options.insecure:
+        if options.router is not None:
+            certs = options.certs
+        elif not options.insecure:
             from zswarm.deploy.certs import launch_certs
 
             names = [host] if topo is not None else []
@@ -126,6 +150,8 @@ class LaunchPlan:
 
     @property
     def endpoint(self) -> str:
+        if self.options.router is not None:
+            return self.options.router
         return f"{'tcp' if self.certs is None else 'tls'}/{self.router_host}:{self.port}"
 
     def zenoh_args(self, identity: str) -> list[str]:
@@ -141,16 +167,22 @@ class LaunchPlan:
         """Each robot's bus: one loopback multicast group per robot id, the port derived from the router's."""
         return f"239.74.163.{{id}}:{20000 + self.port % 20000}"
 
-    def can_channel_for(self, role: str) -> str:
+    def can_channel_for(self, role: str) -> str | None:
+        """A process's channel template: the launch's loopback groups (``@ADDR`` in namespaces), or the one given."""
+        if self.options.can_interface != "zswarm_udp" or self.options.can_channel is not None:
+            return self.options.can_channel
         return self.can_channel + ("" if self.netns is None else f"@{self.netns.address(role)}")
+
+    def can_config_for(self, role: str) -> CanConfig:
+        return CanConfig(self.options.can_interface, self.can_channel_for(role))
 
     def place(self, role: str, command: list[str]) -> list[str]:
         return command if self.netns is None else self.netns.wrap(role, command)
 
     def _client_args(self, role: str, identity: str) -> list[str]:
         return ["--swarm", self.swarm, "--zenoh-mode", "client", "--zenoh-connect", self.endpoint,
-                *self.zenoh_args(identity), "--can-interface", "zswarm_udp",
-                "--can-channel", self.can_channel_for(role)]
+                *self.zenoh_args(identity), "--can-interface", self.options.can_interface,
+                *(() if (channel := self.can_channel_for(role)) is None else ("--can-channel", channel))]
 
     def router_command(self) -> list[str]:
         access = [] if self.certs is None else ["--swarm", self.swarm, "--robots", str(self.scenario.n_robots)]

@@ -5,11 +5,15 @@
 | ``socketcan`` | a kernel with CAN: a robot's ``can0``, a developer's ``vcan0`` | interface name, may contain ``{id}`` |
 | ``zswarm_udp`` | a kernel without CAN (this machine): a bus between processes on loopback | bus number, default ``{id}`` |
 | ``virtual`` | inside one process (unit tests) | any name, default ``zswarm{id}`` |
+| any other of python-can's | a USB adapter: ``slcan``, ``gs_usb``, ``pcan``, ``kvaser``, ... | the adapter's (its driver's default) |
 
-Configuration is layered like python-can's: CLI flags > environment (``ZSWARM_CAN_INTERFACE``,
-``ZSWARM_CAN_CHANNEL``) > defaults. ``{id}`` in a channel is the robot id, so one setting serves every
-robot of a simulation (each robot has its own bus). The robot's axes (node ids, direction, gear) are
-part of its scenario's ``[robot]`` table, not of the bus.
+Every interface python-can knows is accepted: its own list and the ``can.interface`` entry points
+(``can.interfaces.VALID_INTERFACES``; ``zswarm_udp`` is one of those). Configuration is layered like
+python-can's: CLI flags > environment (``ZSWARM_CAN_INTERFACE``, ``ZSWARM_CAN_CHANNEL``) > defaults.
+``{id}`` in a channel is the robot id, so one setting serves every robot of a simulation (each robot has
+its own bus). The robot's axes (node ids, direction, gear) are part of its scenario's ``[robot]`` table,
+not of the bus. A bus that cannot open -- no device, no driver library, a kernel without CAN -- is one
+:class:`CanBusError` line naming the interface and the channel.
 """
 
 from __future__ import annotations
@@ -23,12 +27,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import can
+import can.interfaces
 
 from zswarm.errors import ZswarmError
 from zswarm.protocol.odrive import Frame, decode_frame
 
-INTERFACES = ("socketcan", "zswarm_udp", "virtual")
-DEFAULT_CHANNELS = {"socketcan": "can0", "zswarm_udp": "{id}", "virtual": "zswarm{id}"}
+INTERFACES: tuple[str, ...] = tuple(sorted(can.interfaces.VALID_INTERFACES))  # python-can's, entry points included
+DEFAULT_CHANNELS = {"socketcan": "can0", "zswarm_udp": "{id}", "virtual": "zswarm{id}"}  # others: their driver's
 
 
 class CanBusError(ZswarmError, OSError):
@@ -42,11 +47,12 @@ class CanConfig:
 
     def __post_init__(self) -> None:
         if self.interface not in INTERFACES:
-            raise CanBusError(f"CAN interface {self.interface!r} is not one of {', '.join(INTERFACES)}")
+            raise CanBusError(f"CAN interface {self.interface!r} is not one of python-can's: {', '.join(INTERFACES)}")
 
-    def channel_for(self, robot_id: int) -> str:
-        template = self.channel if self.channel is not None else DEFAULT_CHANNELS[self.interface]
-        return template.replace("{id}", str(robot_id))
+    def channel_for(self, robot_id: int) -> str | None:
+        """Robot ``robot_id``'s channel (None: the driver's own default, for an adapter without one here)."""
+        template = self.channel if self.channel is not None else DEFAULT_CHANNELS.get(self.interface)
+        return None if template is None else template.replace("{id}", str(robot_id))
 
 
 def can_config(cli: argparse.Namespace | None = None, env: Mapping[str, str] | None = None) -> CanConfig:
@@ -83,8 +89,9 @@ def open_bus(config: CanConfig, robot_id: int, **kwargs: Any) -> can.BusABC:
                 "a real bus needs a kernel with CAN (see docs: the QEMU VM for hardware-in-the-loop tests)")
     try:
         return can.Bus(interface=config.interface, channel=channel, **kwargs)
-    except (can.CanError, OSError, ValueError) as err:
-        raise CanBusError(f"cannot open {config.interface} channel {channel!r}: {err}") from err
+    except Exception as err:  # drivers raise anything (CanError, OSError, serial's, even NameError): one line
+        reason = " ".join(str(err).split()) or type(err).__name__
+        raise CanBusError(f"cannot open CAN interface {config.interface} channel {channel!r}: {reason}") from err
 
 
 def to_message(frame: Frame) -> can.Message:

@@ -12,6 +12,7 @@ import itertools
 import math
 import re
 import tomllib
+from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -210,6 +211,21 @@ def _u_d(u: TableReader) -> DesiredVelocity:
     return spec
 
 
+MAX_TIME_SCALE = 1000.0
+
+
+def _time_scale(top: TableReader) -> float:
+    scale = top.number("time_scale", 1.0, positive=True)
+    if not 1.0 <= scale <= MAX_TIME_SCALE:
+        raise top.error("time_scale", f"expected 1 (real time) to {MAX_TIME_SCALE:g} (slower), got {scale!r}")
+    return scale
+
+
+def with_time_scale(scenario: Scenario, scale: float) -> Scenario:
+    """The scenario on a mission clock ``scale`` times slower than the wall clock (checked as in a file)."""
+    return replace(scenario, time_scale=_time_scale(TableReader("--time-scale", {"time_scale": scale})))
+
+
 def parse_scenario(data: dict[str, Any], source: str = "<scenario>", *, check: bool = True) -> Scenario:
     top = TableReader(source, data)
     model = top.string("model", choices=MODELS)
@@ -242,6 +258,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", *, check: b
         allow_violations=top.boolean("allow_violations", False),
         source=source,
         arena=_arena(top.sub("arena", required=False)),
+        time_scale=_time_scale(top),
     )
     top.finish()
     if check:
@@ -274,6 +291,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         initial["headings"] = s.initial_headings.tolist()
     r = s.robot
     extra: dict[str, Any] = {} if s.arena is None else {"arena": {"bounds": list(s.arena)}}
+    if s.time_scale != 1.0:  # (real time: left out, as every mission before the slow clock)
+        extra["time_scale"] = s.time_scale
     return {
         "name": s.name, "description": s.description, "model": s.model, "duration": s.duration,
         "allow_violations": s.allow_violations,

@@ -177,6 +177,9 @@ class Scenario:
     allow_violations: bool = False
     source: str = "<built>"
     arena: tuple[float, float, float, float] | None = None  # (xmin, ymin, xmax, ymax) walls, metres
+    # wall seconds per mission second: 1 is real time; more runs every clock (rates, timeouts, watchdogs) that
+    # much slower, the same closed loop on a machine that cannot keep real time (an emulated VM)
+    time_scale: float = 1.0
 
     @property
     def n_robots(self) -> int:

@@ -38,13 +38,14 @@ class RobotCanPort:
         self.send_errors = 0
         self._pending: deque[tuple[float, Frame]] = deque()
 
-    def poll(self, now: float, epoch: float | None = None, step: float = 0.0) -> None:
+    def poll(self, now: float, epoch: float | None = None, step: float = 0.0, scale: float = 1.0) -> None:
         """Take every frame waiting on the bus; apply those that arrive before the coming step ends.
 
         The coming physics step covers mission time (``now``, ``now + step``]; a command that arrived in
         it or before takes effect at the step's start (a zero-order hold, as before any catch-up), later
         ones wait for their step. ``epoch`` (Unix time of mission t = 0) turns receive timestamps into
-        arrival times; without it (unit tests stepping faster than real time) every frame applies now.
+        arrival times (on a mission clock ``scale`` times slower than the wall clock); without it (unit tests
+        stepping faster than real time) every frame applies now.
         """
         for _ in range(MAX_FRAMES_PER_POLL):
             msg = self.bus.recv(0.0)
@@ -59,7 +60,7 @@ class RobotCanPort:
             if self.robot.axes.get(frame.node_id) is None or isinstance(frame, Heartbeat | EncoderEstimates):
                 self.foreign += 1
                 continue
-            arrival = now if epoch is None or not msg.timestamp else msg.timestamp - epoch
+            arrival = now if epoch is None or not msg.timestamp else (msg.timestamp - epoch) / scale
             self._pending.append((arrival, frame))
         while self._pending and self._pending[0][0] <= now + step:
             arrival, frame = self._pending.popleft()

@@ -27,7 +27,7 @@ from zswarm.protocol.messages import Mission, RobotPose, WorldDiagnostics, next_
 from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.odrive import Frame
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
-from zswarm.runtime.pacer import Pacer
+from zswarm.runtime.pacer import Pacer, mission_pacer
 from zswarm.scenarios.model import Scenario
 from zswarm.sim_bridge.can_side import RobotCanPort
 from zswarm.sim_bridge.truth import TruthRecord, truth_rows
@@ -143,8 +143,9 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
         # steps on the mission clock's grid: the poses describe the instants j / pose_rate, on which the agents'
         # ticks fall too (a little after them: AgentSettings.tick_offset), whenever each process started
         pose_period = max(1, round(options.rate / options.pose_rate)) * world.dt
-        world.time = math.ceil((time.time() - start_epoch) / pose_period) * pose_period
-        time.sleep(max(0.0, world.time - (time.time() - start_epoch)))
+        scale = scenario.time_scale  # wall seconds per mission second
+        world.time = math.ceil((time.time() - start_epoch) / scale / pose_period) * pose_period
+        time.sleep(max(0.0, world.time * scale - (time.time() - start_epoch)))
         sim_start = world.time
         pacer = _loop(world, ports, publisher, truth, view, options, start_epoch, duration)
         wall = pacer.elapsed()
@@ -154,7 +155,8 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
 def _truth_meta(scenario: Scenario, options: SimOptions, start_epoch: float) -> dict[str, Any]:
     from zswarm.scenarios.loader import scenario_to_toml
 
-    return {"swarm": options.swarm, "start_epoch": start_epoch, "rate": options.rate, "pose_rate": options.pose_rate,
+    return {"swarm": options.swarm, "start_epoch": start_epoch, "time_scale": scenario.time_scale,
+            "rate": options.rate, "pose_rate": options.pose_rate,
             "robots": list(range(1, scenario.n_robots + 1)), "scenario_name": scenario.name,
             "scenario": scenario_to_toml(scenario)}
 
@@ -164,12 +166,13 @@ def _loop(world: World, ports: list[RobotCanPort], publisher: _Publisher, truth:
     pose_every = max(1, round(options.rate / options.pose_rate))
     diag_every = max(1, round(options.rate))
     view_every = max(1, round(options.rate / 20))
-    pacer = Pacer(world.dt)
+    scale = world.scenario.time_scale
+    pacer = mission_pacer(world.dt, scale)  # (its elapsed time, lateness and stalls: mission seconds)
     sim_start = world.time
     hooks = options.hooks
     while not options.stop.is_set() and world.time < duration:
         for port in ports:
-            port.poll(world.time, start_epoch)
+            port.poll(world.time, start_epoch, scale=scale)
         if hooks.before_step is not None:
             hooks.before_step(world)
         world.step()

@@ -39,8 +39,34 @@ def test_layering_cli_over_env_over_defaults() -> None:
     assert can_config(cli, env) == CanConfig("virtual", "f{id}")
     assert can_config(None, {}).channel_for(3) == "3"
     assert CanConfig("socketcan", "vcan{id}").channel_for(2) == "vcan2"
-    with pytest.raises(CanBusError, match="not one of"):
-        can_config(None, {"ZSWARM_CAN_INTERFACE": "slcan"})
+    with pytest.raises(CanBusError, match="not one of python-can's"):
+        can_config(None, {"ZSWARM_CAN_INTERFACE": "no_such_adapter"})
+
+
+def test_every_interface_python_can_knows_is_accepted() -> None:
+    import can.interfaces
+
+    for name in can.interfaces.VALID_INTERFACES:  # its own list and the can.interface entry points (ours too)
+        assert can_config(None, {"ZSWARM_CAN_INTERFACE": name}).interface == name
+    assert {"slcan", "gs_usb", "pcan", "kvaser", "socketcan", "zswarm_udp"} <= set(can.interfaces.VALID_INTERFACES)
+    assert CanConfig("slcan", "/dev/ttyACM{id}").channel_for(2) == "/dev/ttyACM2"
+    assert CanConfig("pcan").channel_for(1) is None  # an adapter without a default here: its driver's own
+
+
+def test_a_usb_adapter_whose_device_is_absent_is_one_line_naming_interface_and_channel(tmp_path) -> None:
+    pytest.importorskip("serial", reason="slcan needs pyserial (zswarm's dev extra installs it)")
+    absent = tmp_path / "ttyACM7"  # a serial device that is not there, as an unplugged slcan adapter
+    with pytest.raises(CanBusError) as err:
+        open_bus(CanConfig("slcan", str(absent)), 1)
+    text = str(err.value)
+    assert "\n" not in text and text.startswith("cannot open CAN interface slcan channel") and str(absent) in text
+    assert "No such file or directory" in text
+
+
+def test_an_adapter_without_its_driver_library_is_one_line_too() -> None:
+    with pytest.raises(CanBusError) as err:  # PCAN-Basic is not installed here (a vendor library)
+        open_bus(CanConfig("pcan", "PCAN_USBBUS1"), 1)
+    assert "\n" not in str(err.value) and "pcan" in str(err.value) and "PCAN_USBBUS1" in str(err.value)
 
 
 @pytest.mark.skipif(socketcan_unavailable_reason() is None, reason="this kernel has CAN; the refusal cannot happen")

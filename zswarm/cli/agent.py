@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from zswarm.cli.options import (
     add_can_arguments,
@@ -37,6 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--join-timeout", type=float, default=5.0,
                         help="hold the wheels at zero, from the first mission tick, until every robot has been heard "
                              "or this many seconds have passed (default 5)")
+    parser.add_argument("--tick-log", type=Path, default=None, metavar="PATH",
+                        help="append a line per tick: mission time, the law's (v, r), the wheel setpoints sent "
+                             "(rev/s), fail-safe; '{id}' becomes the robot id")
     add_realtime_argument(parser, "the control loop's thread", launch_asks=AGENT_REALTIME)
     add_swarm_argument(parser)
     add_can_arguments(parser)
@@ -63,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
                              guard=args.guard, tick_trigger=args.tick_trigger, max_state_age=args.max_state_age,
                              policy=NeighbourPolicy(stale_after=args.stale_after, horizon=args.horizon))
     options = AgentOptions(robot_id=args.id, swarm=args.swarm, start_epoch=args.start_epoch, settings=settings,
-                           duration=args.duration, realtime=args.realtime,
+                           duration=args.duration, realtime=args.realtime, tick_log=args.tick_log,
                            impairment=for_robot(args.impair or [], args.id), stop=stop_on_signals())
     zenoh = zenoh_settings(args, identity=robot_identity(args.id))
     agent = AgentProcess(load_scenario(args.scenario), options, can_config(args), zenoh)

@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from zswarm.cli.options import add_control_arguments, add_logging_arguments, add_scenario_argument, add_swarm_argument
+from zswarm.cli.options import (
+    add_can_arguments,
+    add_control_arguments,
+    add_logging_arguments,
+    add_scenario_argument,
+    add_swarm_argument,
+)
 
 HELP = "run the whole swarm: router, world, one process per agent"
 EXTRAS = ("sim", "viz")
@@ -41,6 +47,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "the router's access control; docs/security.md)")
     parser.add_argument("--certs", type=Path, default=None, metavar="DIR",
                         help="the certificates of zswarm certs to use (default: made for the run, kept in a cache)")
+    parser.add_argument("--router", default=None, metavar="ENDPOINT",
+                        help="use the Zenoh router running at tcp/HOST:PORT (with --insecure) or tls/HOST:PORT (with "
+                             "--certs and --swarm, the names its access control was made for) instead of starting one")
+    parser.add_argument("--time-scale", type=float, default=None, metavar="S",
+                        help="run the mission clock S times slower than the wall clock, every rate, timeout and "
+                             "watchdog with it: the same closed loop on a machine that cannot keep real time "
+                             "(default: the scenario's time_scale, 1)")
+    parser.add_argument("--ready-timeout", type=float, default=60.0, metavar="SECONDS",
+                        help="wait this long for every process to be ready before the mission starts (default 60)")
+    add_can_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_logging_arguments(parser, default="warning")
 
@@ -51,13 +67,17 @@ def run(args: argparse.Namespace) -> int:
     from zswarm.deploy.launcher import launch
     from zswarm.deploy.plan import Fault, LaunchOptions
     from zswarm.extras import require
+    from zswarm.protocol.canbus import can_config
     from zswarm.results.describe import describe_launch
-    from zswarm.scenarios.loader import load_scenario
+    from zswarm.scenarios.loader import load_scenario, with_time_scale
 
     if args.record or args.live is not None:
         require("zswarm launch --record/--live", "record")
     setup_logging(args)
     scenario = load_scenario(args.scenario)
+    if args.time_scale is not None:
+        scenario = with_time_scale(scenario, args.time_scale)
+    can = can_config(args)
     agents = list(range(1, args.agents + 1)) if args.agents else None
     faults = [Fault.parse(kind, f) for kind, given in (("kill", args.kill_agent), ("restart", args.restart_agent),
                                                        ("join", args.join_agent)) for f in given]
@@ -66,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
                             impair=check_specs(args.impair or [], scenario.n_robots),
                             progress=not args.quiet, record=args.record, view=args.view, netns=args.netns,
                             live_port=args.live, recorder_loss=args.recorder_loss, insecure=args.insecure,
-                            certs=args.certs, stop=stop_on_signals())
+                            certs=args.certs, router=args.router, ready_timeout=args.ready_timeout,
+                            can_interface=can.interface, can_channel=can.channel, stop=stop_on_signals())
     summary = launch(scenario, options)
     print(describe_launch(summary, args.out))
     return 0

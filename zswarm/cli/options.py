@@ -49,12 +49,19 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, *, router: bool = False
 
 def add_can_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("CAN bus (flags > environment ZSWARM_CAN_*)")
-    group.add_argument("--can-interface", choices=INTERFACES, default=None,
-                       help="socketcan (a kernel with CAN), zswarm_udp (processes on this machine; default), "
-                            "virtual (one process). Env: ZSWARM_CAN_INTERFACE")
+    group.add_argument("--can-interface", type=_can_interface, default=None, metavar="NAME",
+                       help="socketcan (a kernel with CAN: can0, vcan0), zswarm_udp (processes on this machine; "
+                            "default), virtual (one process), or any other of python-can's (slcan, gs_usb, pcan, "
+                            "kvaser, ...: a USB adapter). Env: ZSWARM_CAN_INTERFACE")
     group.add_argument("--can-channel", default=None,
-                       help="channel; '{id}' becomes the robot id (default: can0 / {id} / zswarm{id}). "
-                            "Env: ZSWARM_CAN_CHANNEL")
+                       help="channel; '{id}' becomes the robot id (default: can0 / {id} / zswarm{id}; an adapter's: "
+                            "its driver's, e.g. slcan /dev/ttyACM0). Env: ZSWARM_CAN_CHANNEL")
+
+
+def _can_interface(name: str) -> str:
+    if name not in INTERFACES:
+        raise argparse.ArgumentTypeError(f"{name!r} is not one of python-can's interfaces: {', '.join(INTERFACES)}")
+    return name
 
 
 def add_control_arguments(parser: argparse.ArgumentParser) -> None:

@@ -47,3 +47,11 @@ class Pacer:
 
     def elapsed(self) -> float:
         return self.clock() - self.start
+
+
+def mission_pacer(period: float, scale: float = 1.0, **kwargs: float) -> Pacer:
+    """A pacer in mission seconds on a mission clock ``scale`` times slower than the wall clock: every period,
+    lateness, stall threshold and stall it reports is in mission seconds (scale 1: the wall clock itself)."""
+    if scale == 1.0:
+        return Pacer(period, **kwargs)
+    return Pacer(period, clock=lambda: time.monotonic() / scale, sleep=lambda dt: time.sleep(dt * scale), **kwargs)

@@ -1,0 +1,48 @@
+"""An agent's command log (``zswarm agent --tick-log PATH``): a line per tick with the law's (v, r) and the
+wheel setpoints sent for it, so what crossed the CAN bus can be checked against the law (the HIL checks).
+
+Flushed every tick: a killed agent's log ends at its last tick. Appended: a restarted agent adds its
+incarnation after a ``# start`` line. ``{id}`` in the path is the robot id.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TextIO
+
+from zswarm.agent.core import TickOutput
+
+COLUMNS = ("t", "v", "r", "v_sent", "right_rev_s", "left_rev_s", "failsafe")
+
+
+class TickLog:
+    def __init__(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._file: TextIO = path.open("a", encoding="utf-8")
+        self._file.write(f"# start pid {os.getpid()}\n{','.join(COLUMNS)}\n")
+        self._file.flush()
+
+    def write(self, out: TickOutput) -> None:
+        """The tick's mission time, the law's (v, r), the v sent (the collision guard's where it limited it; nan on
+        fail-safe: no command) and the setpoints sent (rev/s)."""
+        c, sp, nan = out.command, out.setpoints, float("nan")
+        v, r = (c.v, c.r) if c is not None else (nan, nan)
+        sent = nan if out.v_sent is None else out.v_sent
+        self._file.write(f"{out.now!r},{v!r},{r!r},{sent!r},{sp.right_rev_s!r},{sp.left_rev_s!r},"
+                         f"{int(out.failsafe)}\n")
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def read_tick_log(path: Path) -> list[list[tuple[float, ...]]]:
+    """Every incarnation's rows (``COLUMNS``), in order."""
+    runs: list[list[tuple[float, ...]]] = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.startswith("# start"):
+            runs.append([])
+        elif line and not line.startswith(COLUMNS[0]) and runs:
+            runs[-1].append(tuple(float(x) for x in line.split(",")))
+    return runs

@@ -1,0 +1,201 @@
+"""``zswarm hil``: the swarm's wheel commands on a real Linux SocketCAN bus, one vcan per robot, checked.
+
+Where this kernel has vcan (``ip link add ... type vcan`` works: root or CAP_NET_ADMIN) it runs here. Otherwise
+it boots the VM of :mod:`.vm` and runs there (:func:`inside`): the world's emulated ODrive axes and every
+agent on ``socketcan`` ``vcan<id>``, can-utils' ``candump -l`` logging every bus, one launch with an agent
+killed (SIGKILL) and restarted. In the VM, where Python runs some 25 times slower under emulation, the mission
+clock runs ``time_scale`` times slower than the wall clock (every rate, timeout and watchdog with it: the same
+closed loop, only slower), and the processes reach the host's router, the only thing outside, through QEMU's
+user-mode network restricted to that one forwarded port. The host then checks the logs
+(:mod:`zswarm.analysis.hil`) and that its own ``eth0`` sent nothing meanwhile.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from zswarm.errors import ZswarmError
+
+SWARM = "hil"
+VCAN = "vcan{id}"
+
+
+@dataclass(frozen=True)
+class HilOptions:
+    out: Path
+    scenario: str = "paper-unicycle"
+    duration: float = 28.0  # mission s
+    kill: float = 20.0  # mission s: SIGKILL of agent KILLED ...
+    restart: float = 21.0  # ... and its restart
+    killed: int = 2
+    time_scale: float = 1.0
+    router: str | None = None  # inside the VM: the host's router; None: the launch starts its own
+    certs: Path | None = None
+    ready_timeout: float = 600.0  # s for every process to start (Python under emulation is slow)
+
+
+def vcan_unavailable_reason() -> str | None:
+    """None when vcan interfaces can be made here, else why not (probed with a throwaway interface)."""
+    if os.geteuid() != 0:
+        return "making vcan interfaces needs root (or CAP_NET_ADMIN)"
+    if shutil.which("ip") is None:
+        return "iproute2's ip is not installed (Debian: apt-get install iproute2)"
+    if shutil.which("modprobe") is not None:
+        subprocess.run(["modprobe", "vcan"], capture_output=True)
+    probe = "zswarmprobe0"
+    done = subprocess.run(["ip", "link", "add", "dev", probe, "type", "vcan"], capture_output=True, text=True)
+    if done.returncode != 0:
+        return f"this kernel has no vcan ({done.stderr.strip() or 'ip link add ... type vcan failed'})"
+    subprocess.run(["ip", "link", "del", probe], capture_output=True)
+    return None
+
+
+def _ip(*args: str) -> None:
+    done = subprocess.run(["ip", *args], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise ZswarmError(f"ip {' '.join(args)}: {done.stderr.strip()}")
+
+
+def make_vcans(ids: list[int]) -> list[str]:
+    names = [VCAN.format(id=i) for i in ids]
+    for name in names:
+        subprocess.run(["ip", "link", "del", name], capture_output=True)  # (left over from a stopped run)
+        _ip("link", "add", "dev", name, "type", "vcan")
+        _ip("link", "set", "up", name)
+    return names
+
+
+def remove_vcans(names: list[str]) -> None:
+    for name in names:
+        subprocess.run(["ip", "link", "del", name], capture_output=True)
+
+
+def inside(opts: HilOptions) -> dict[str, Any]:
+    """The run where vcan exists (natively or in the VM): buses up, candump on, one launch, buses down."""
+    from zswarm.deploy.launcher import launch
+    from zswarm.deploy.plan import Fault, LaunchOptions
+    from zswarm.scenarios.loader import load_scenario, with_time_scale
+
+    scenario = with_time_scale(load_scenario(opts.scenario), opts.time_scale)
+    ids = list(range(1, scenario.n_robots + 1))
+    run, logs = opts.out / "run", opts.out / "candump"
+    logs.mkdir(parents=True, exist_ok=True)
+    for old in logs.glob("candump-*.log"):
+        old.unlink()
+    buses = make_vcans(ids)
+    dump = subprocess.Popen(["candump", "-l", *buses], cwd=logs, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    started = time.time()
+    try:
+        time.sleep(0.5)
+        if dump.poll() is not None:
+            raise ZswarmError(f"candump exited at once: {dump.stderr.read().decode() if dump.stderr else ''}")
+        summary = launch(scenario, LaunchOptions(
+            out=run, duration=opts.duration, swarm=SWARM, progress=False, reference=False,
+            faults=[Fault("kill", opts.killed, opts.kill), Fault("restart", opts.killed, opts.restart)],
+            agent_args=["--tick-log", str(run / "logs" / "agent{id}-ticks.csv")],
+            router=opts.router, certs=opts.certs, insecure=opts.router is None and opts.certs is None,
+            can_interface="socketcan", can_channel=VCAN, ready_timeout=opts.ready_timeout))
+    finally:
+        dump.send_signal(signal.SIGINT)  # candump flushes its log and exits
+        try:
+            dump.wait(10)
+        except subprocess.TimeoutExpired:
+            dump.kill()
+        remove_vcans(buses)
+    facts = {"buses": buses, "time_scale": opts.time_scale, "wall_s": time.time() - started,
+             "options": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(opts).items()},
+             "summary": {k: summary.get(k) for k in ("contacts", "min_distance", "settle_time", "exit_codes",
+                                                     "crashes", "events", "overload", "end_time", "disturbances",
+                                                     "watchdog_trips")}}
+    (opts.out / "inside.json").write_text(json.dumps(facts, indent=1) + "\n", encoding="utf-8")
+    return facts
+
+
+def _tx_packets() -> dict[str, int]:
+    """Transmit counters of the interfaces the default routes go out of (eth0 here): the way off the machine."""
+    devices = set()
+    try:
+        for line in Path("/proc/net/route").read_text().splitlines()[1:]:
+            fields = line.split()
+            if len(fields) > 1 and fields[1] == "00000000":
+                devices.add(fields[0])
+    except OSError:
+        pass
+    out = {}
+    for dev in sorted(devices or {"eth0"}):
+        try:
+            out[dev] = int(Path(f"/sys/class/net/{dev}/statistics/tx_packets").read_text())
+        except (OSError, ValueError):
+            continue
+    return out
+
+
+def guest_script(opts: HilOptions, environment: dict[str, str]) -> str:
+    """``guest.sh``: the same zswarm, from the host's root, with ``--inside``."""
+    args = ["-m", "zswarm.cli", "hil", "--inside", "--out", str(opts.out), "--scenario", opts.scenario,
+            "--duration", repr(opts.duration), "--kill", repr(opts.kill), "--restart", repr(opts.restart),
+            "--time-scale", repr(opts.time_scale), "--ready-timeout", repr(opts.ready_timeout)]
+    if opts.router:
+        args += ["--router", opts.router]
+    if opts.certs:
+        args += ["--certs", str(opts.certs)]
+    env = " ".join(f"{k}={shlex.quote(v)}" for k, v in environment.items())
+    return f"export {env}\ncd /tmp\nexec {shlex.quote(sys.executable)} {' '.join(map(shlex.quote, args))}\n"
+
+
+def _font_cache(cache: Path) -> Path:
+    """Matplotlib's font cache, built here once: under emulation building it takes minutes at every boot."""
+    folder = cache / "matplotlib"
+    if not any(folder.glob("fontlist-*.json")):
+        subprocess.run([sys.executable, "-c", "import matplotlib.font_manager"], check=True, capture_output=True,
+                       env={**os.environ, "MPLCONFIGDIR": str(folder)})
+    return folder
+
+
+def in_vm(opts: HilOptions, cache: Path, timeout: float) -> dict[str, Any]:
+    """Boot the VM with the host's router on a forwarded port, run :func:`inside` there, report the boot."""
+    from zswarm.deploy import vm
+    from zswarm.deploy.certs import make_certs
+    from zswarm.deploy.parts import wait_for_port
+    from zswarm.deploy.processes import Child, free_port, stop_in_order, zswarm_command
+    from zswarm.scenarios.loader import load_scenario
+
+    t0 = time.monotonic()
+    assets = vm.prepare(cache)
+    prepared = time.monotonic() - t0
+    n = load_scenario(opts.scenario).n_robots
+    certs = opts.out / "certs"
+    make_certs(certs, SWARM, n, router_names=[vm.ROUTER_ADDRESS])
+    port = free_port()
+    router = Child("router", zswarm_command("router", "--listen", f"tls/127.0.0.1:{port}", "--zenoh-certs",
+                                            str(certs), "--swarm", SWARM, "--robots", str(n)), opts.out / "router.log")
+    guest = HilOptions(**{**asdict(opts), "router": f"tls/{vm.ROUTER_ADDRESS}:{port}", "certs": certs})
+    fonts = _font_cache(cache)
+    env = {"HOME": "/tmp", "MPLCONFIGDIR": "/tmp/matplotlib", "PYTHONDONTWRITEBYTECODE": "1",
+           "ZSWARM_CERTS_CACHE": "/tmp/zswarm-certs", "PATH": os.environ.get("PATH", "/usr/bin:/bin")}
+    router.start()
+    try:
+        if not wait_for_port(port, 30.0):
+            raise ZswarmError(f"the host's router did not listen on 127.0.0.1:{port}: {''.join(router.last_lines())}")
+        before = _tx_packets()
+        script = f"cp -r {shlex.quote(str(fonts))} /tmp/matplotlib\n" + guest_script(guest, env)
+        run = vm.run(assets, opts.out, script, router_port=port, timeout=timeout)
+        after = _tx_packets()
+    finally:
+        stop_in_order([[router]])
+    if run.exit_status != 0:
+        tail = "\n".join(run.console.splitlines()[-30:])
+        raise ZswarmError(f"the HIL run in the VM {'timed out' if run.timed_out else 'failed'} "
+                          f"(guest exit {run.exit_status}; console: {opts.out / 'console.log'}):\n{tail}")
+    return {"where": "vm", "prepare_s": prepared, "vm_wall_s": run.wall, "kernel": assets.kernel.name,
+            "tx_before": before, "tx_after": after}

@@ -1,0 +1,152 @@
+"""The HIL checks on bus logs written here with python-can's candump writer: what they accept and what they catch."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import can
+import numpy as np
+
+from zswarm.agent.law.drive import wheel_setpoints
+from zswarm.analysis.hil import (
+    WATCHDOG_BIT,
+    _incarnations,
+    command_checks,
+    rate_check,
+    read_candump,
+    run_splits,
+    shutdown_check,
+    split_frames,
+    watchdog_check,
+    wheel_revs,
+)
+from zswarm.protocol.canbus import to_message
+from zswarm.protocol.odrive import (
+    ClearErrors,
+    EncoderEstimates,
+    Heartbeat,
+    SetAxisState,
+    SetControllerMode,
+    SetInputVel,
+)
+from zswarm.protocol.odrive_enums import AxisState, ControlMode, InputMode
+from zswarm.scenarios.loader import load_scenario, scenario_to_dict
+
+SCALE, EPOCH, RATE = 10.0, 1_800_000_000.0, 50.0
+SCENARIO = load_scenario("paper-unicycle")
+ROBOT = scenario_to_dict(SCENARIO)["robot"]
+R, L = ROBOT["right_axis"]["node_id"], ROBOT["left_axis"]["node_id"]
+
+
+def _wall(t: float) -> float:
+    return EPOCH + t * SCALE
+
+
+def _enable() -> list:
+    return [f for n in (R, L) for f in (ClearErrors(n), SetControllerMode(n, ControlMode.VELOCITY_CONTROL,
+                                                                         InputMode.PASSTHROUGH),
+                                        SetAxisState(n, AxisState.CLOSED_LOOP_CONTROL))]
+
+
+def _run(t0: float, t1: float, shutdown: bool) -> tuple[list[tuple[float, object]], list[tuple[float, ...]]]:
+    """An agent's frames (mission time, frame) and its tick log rows from t0 to t1 on a 50 Hz grid."""
+    frames = [(t0 - 0.001, f) for f in _enable()]
+    rows = []
+    for k in range(int(round((t1 - t0) * RATE))):
+        t = t0 + k / RATE
+        v, r = 0.3 + 0.1 * math.sin(t), 0.2 * math.cos(3 * t)
+        sp = wheel_setpoints(v, r, SCENARIO.robot.drive)
+        frames += [(t, SetInputVel(R, sp.right_rev_s)), (t, SetInputVel(L, sp.left_rev_s))]
+        rows.append((t, v, r, v, sp.right_rev_s, sp.left_rev_s, 0.0))
+    if shutdown:
+        frames += [(t1, SetInputVel(R, 0.0)), (t1, SetInputVel(L, 0.0)), (t1, SetAxisState(R, AxisState.IDLE)),
+                   (t1, SetAxisState(L, AxisState.IDLE))]
+    return frames, rows
+
+
+def _axes(t_end: float, trip: float | None, rearm: float | None, idle_after: float) -> list[tuple[float, object]]:
+    """The emulated axes: encoder estimates at 100 Hz, heartbeats at 10 Hz (error and state as given)."""
+    out: list[tuple[float, object]] = []
+    for k in range(int(t_end * 100)):
+        t = k / 100
+        for n in (R, L):
+            out.append((t, EncoderEstimates(n, 0.0, 0.0)))
+            if k % 10 == 0:
+                tripped = trip is not None and t >= trip and (rearm is None or t < rearm)
+                state = AxisState.IDLE if tripped or t >= idle_after else AxisState.CLOSED_LOOP_CONTROL
+                out.append((t, Heartbeat(n, WATCHDOG_BIT if tripped else 0, state)))
+    return out
+
+
+def _write(path: Path, frames: list[tuple[float, object]]) -> None:
+    with can.Logger(str(path)) as log:
+        for t, f in sorted(frames, key=lambda x: x[0]):
+            msg = to_message(f)
+            msg.timestamp, msg.channel = _wall(t), "vcan2"
+            log.on_message_received(msg)
+
+
+def _log(path: Path, runs: list[list[tuple[float, ...]]]) -> Path:
+    lines = []
+    for rows in runs:
+        lines += ["# start pid 1", "t,v,r,v_sent,right_rev_s,left_rev_s,failsafe"]
+        lines += [",".join(repr(x) for x in row) for row in rows]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_a_killed_and_restarted_agent_passes_every_check(tmp_path: Path) -> None:
+    first, rows1 = _run(0.0, 3.0, shutdown=False)  # killed at t = 3 (no shutdown frames)
+    second, rows2 = _run(4.0, 6.0, shutdown=True)
+    trip = math.ceil((3.0 - 1 / RATE + 0.2) * 10) / 10  # the first heartbeat once the timeout has passed
+    _write(tmp_path / "candump.log", first + second + _axes(6.2, trip=trip, rearm=4.05, idle_after=6.0))
+    frames, bad = read_candump(tmp_path / "candump.log")
+    assert bad == 0 and {f.bus for f in frames} == {"vcan2"}
+    agent, axes = split_frames(frames)["vcan2"]
+    from zswarm.agent.tick_log import read_tick_log
+
+    logged = read_tick_log(_log(tmp_path / "ticks.csv", [rows1, rows2]))
+    runs = _incarnations(agent, run_splits(logged, EPOCH, SCALE))
+    assert len(runs) == 2
+    checks = [*command_checks("vcan2", runs, logged, ROBOT), shutdown_check("vcan2", runs[-1], axes, ROBOT),
+              *watchdog_check("vcan2", runs, axes, SCALE, ROBOT, 0.1, 0.015)]
+    assert all(c.ok for c in checks), [(c.name, c.detail, c.measured) for c in checks if not c.ok]
+    vel = [f for f in runs[0] if f.node == R and f.name == "Set_Input_Vel"]
+    assert rate_check("rate", vel, RATE, SCALE, 0.03).ok
+    assert not rate_check("rate", vel[::2], RATE, SCALE, 0.03).ok  # half the frames: 25 Hz is caught
+
+
+def test_a_wheel_speed_two_float32_steps_off_is_caught(tmp_path: Path) -> None:
+    frames, rows = _run(0.0, 1.0, shutdown=True)
+    k = next(i for i, (_, f) in enumerate(frames) if isinstance(f, SetInputVel) and abs(f.velocity) > 1)
+    t, f = frames[k]
+    off = float(np.float32(f.velocity) + 2 * np.spacing(np.float32(abs(f.velocity))))
+    frames[k] = (t, SetInputVel(f.node_id, off))
+    _write(tmp_path / "candump.log", frames)
+    agent, _ = split_frames(read_candump(tmp_path / "candump.log")[0])["vcan2"]
+    check = command_checks("vcan2", [agent], [rows], ROBOT)[1]
+    assert not check.ok and len(check.measured["differ"]) == 1
+
+
+def test_a_watchdog_that_fires_late_or_never_fails(tmp_path: Path) -> None:
+    first, rows1 = _run(0.0, 3.0, shutdown=False)
+    second, rows2 = _run(4.0, 5.0, shutdown=True)
+    for trip, expected in ((3.6, False), (None, False)):
+        _write(tmp_path / "candump.log", first + second + _axes(5.2, trip=trip, rearm=4.05, idle_after=5.0))
+        agent, axes = split_frames(read_candump(tmp_path / "candump.log")[0])["vcan2"]
+        runs = _incarnations(agent, run_splits([rows1, rows2], EPOCH, SCALE))
+        watchdog = [c for c in watchdog_check("vcan2", runs, axes, SCALE, ROBOT, 0.1, 0.015) if "watchdog" in c.name]
+        assert [c.ok for c in watchdog] == [expected, expected], [c.detail for c in watchdog]
+
+
+def test_wheel_revs_is_15_with_direction_gear_and_one_saturation_factor() -> None:
+    v, r = 0.5, 1.0
+    b, rad = ROBOT["half_axle"], ROBOT["wheel_radius"]
+    right, left = wheel_revs(v, r, ROBOT)
+    assert math.isclose(right, (v + b * r) / rad / (2 * math.pi))
+    assert math.isclose(left, -(v - b * r) / rad / (2 * math.pi))  # the mirrored left motor
+    fast_r, fast_l = wheel_revs(100.0, 1.0, ROBOT)  # past the limit: both scaled, the ratio kept
+    assert math.isclose(abs(fast_r) * 2 * math.pi, ROBOT["wheel_speed_limit"])
+    assert math.isclose(fast_r / fast_l, -(100 + b) / (100 - b))
+    assert wheel_revs(math.nan, 0.0, ROBOT) == (0.0, 0.0)

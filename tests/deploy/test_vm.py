@@ -1,0 +1,77 @@
+"""The HIL VM's parts that need no VM: the initramfs archive, the module closure, QEMU's command line."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from zswarm.deploy import vm
+from zswarm.deploy.hil import HilOptions, guest_script
+
+
+def _ko(path: Path, depends: str) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(b"\x7fELF....\0license=GPL\0depends=" + depends.encode() + b"\0name=x\0vermagic=6.1\0")
+    return path
+
+
+def test_the_module_closure_puts_dependencies_first_and_names_a_missing_one(tmp_path: Path) -> None:
+    mods = tmp_path / "kernel"
+    _ko(mods / "net/can/can.ko", "")
+    _ko(mods / "net/can/can-raw.ko", "can")
+    _ko(mods / "drivers/net/can/vcan.ko", "can-dev")
+    _ko(mods / "drivers/net/can/dev/can-dev.ko", "")
+    _ko(mods / "drivers/virtio/virtio.ko", "")
+    _ko(mods / "drivers/virtio/virtio_ring.ko", "")
+    _ko(mods / "drivers/virtio/virtio_pci.ko", "virtio,virtio_ring")
+    order = [p.stem for p in vm.module_closure(mods, ("virtio_pci", "vcan", "can_raw"))]
+    assert order == ["virtio", "virtio_ring", "virtio_pci", "can-dev", "vcan", "can", "can-raw"]
+    _ko(mods / "fs/9p/9p.ko", "netfs,9pnet")
+    with pytest.raises(vm.VmError, match=r"'netfs' \(needed by 9p\)"):
+        vm.module_closure(mods, ("9p",))
+
+
+@pytest.mark.skipif(shutil.which("busybox") is None, reason="busybox (busybox-static) is not installed")
+def test_the_newc_archive_is_what_cpio_reads(tmp_path: Path) -> None:
+    entries = [("bin", 0o755, None), ("bin/tool", 0o755, b"#!/bin/sh\necho hi\n"), ("init", 0o755, b"x" * 4097),
+               ("modules", 0o644, b"")]
+    archive = tmp_path / "a.cpio"
+    archive.write_bytes(vm.newc(entries))
+    listed = subprocess.run(["busybox", "cpio", "-t"], stdin=archive.open("rb"), capture_output=True, text=True)
+    assert listed.stdout.split() == ["bin", "bin/tool", "init", "modules"], listed.stderr
+    out = tmp_path / "x"
+    out.mkdir()
+    subprocess.run(["busybox", "cpio", "-i", "-d"], stdin=archive.open("rb"), cwd=out, check=True,
+                   capture_output=True)
+    assert (out / "init").read_bytes() == b"x" * 4097 and (out / "bin" / "tool").stat().st_mode & 0o777 == 0o755
+
+
+def test_qemu_runs_emulated_with_the_host_read_only_and_one_restricted_forward(tmp_path: Path) -> None:
+    assets = vm.VmAssets(tmp_path / "vmlinuz", tmp_path / "initrd.gz")
+    cmd = vm.boot_command(assets, tmp_path, router_port=7555)
+    text = " ".join(cmd)
+    assert "-accel tcg" in text and "kvm" not in text
+    assert "local,id=host,path=/,security_model=none,readonly=on" in text
+    net = cmd[cmd.index("-netdev") + 1]
+    assert net.startswith("user,") and "restrict=on" in net and "hostfwd" not in net
+    assert f"guestfwd=tcp:{vm.ROUTER_ADDRESS}:7555-cmd:socat STDIO TCP:127.0.0.1:7555" in net
+    assert "-nic none" in " ".join(vm.boot_command(assets, tmp_path, router_port=None))
+
+
+def test_the_guest_runs_the_same_zswarm_inside_with_the_hosts_router(tmp_path: Path) -> None:
+    opts = HilOptions(out=tmp_path, time_scale=10.0, router=f"tls/{vm.ROUTER_ADDRESS}:7555", certs=tmp_path / "c")
+    script = guest_script(opts, {"HOME": "/tmp"})
+    assert "export HOME=/tmp" in script
+    assert "-m zswarm.cli hil --inside" in script and "--time-scale 10.0" in script
+    assert f"--router tls/{vm.ROUTER_ADDRESS}:7555" in script and f"--certs {tmp_path / 'c'}" in script
+
+
+def test_missing_packages_are_named_with_the_command_that_installs_them(monkeypatch) -> None:
+    monkeypatch.setattr(vm.shutil, "which", lambda cmd: None if cmd in ("socat", "candump") else "/usr/bin/x")
+    assert vm.missing_packages() == ["can-utils", "socat"]
+    monkeypatch.setattr(vm.os, "geteuid", lambda: 1000)
+    with pytest.raises(vm.VmError, match=r"sudo apt-get install -y --no-install-recommends can-utils socat"):
+        vm.ensure_packages()

@@ -1,0 +1,69 @@
+"""``zswarm hil``: hardware-in-the-loop on Linux SocketCAN (vcan), natively or in a QEMU VM, then checked."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+HELP = "run the swarm on a real SocketCAN bus (vcan; a QEMU VM where this kernel has no CAN) and check it"
+EXTRAS = ("sim", "viz")
+VM_TIME_SCALE = 10.0  # measured (docs/hil.md): the VM carries the swarm at a tenth of real time
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", type=Path, default=Path("results") / "hil",
+                        help="results folder (default results/hil)")
+    parser.add_argument("--where", choices=["auto", "native", "vm"], default="auto",
+                        help="native (this kernel's vcan: needs root), vm (QEMU), auto: native when vcan works")
+    parser.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "zswarm" / "hil",
+                        help="the VM's kernel and initramfs (default ~/.cache/zswarm/hil)")
+    parser.add_argument("--time-scale", type=float, default=None, metavar="S",
+                        help=f"the mission clock S times slower than the wall clock (default: 1 native, "
+                             f"{VM_TIME_SCALE:g} in the VM)")
+    parser.add_argument("--scenario", default="paper-unicycle", help="scenario (default paper-unicycle)")
+    parser.add_argument("--duration", type=float, default=28.0, help="mission seconds (default 28)")
+    parser.add_argument("--kill", type=float, default=20.0, help="mission time of agent 2's SIGKILL (default 20)")
+    parser.add_argument("--restart", type=float, default=21.0, help="mission time of its restart (default 21)")
+    parser.add_argument("--timeout", type=float, default=2400.0, help="wall seconds the VM may take (default 2400)")
+    parser.add_argument("--ready-timeout", type=float, default=600.0, help=argparse.SUPPRESS)
+    parser.add_argument("--router", default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--certs", type=Path, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)  # the part that runs on vcan
+
+
+def run(args: argparse.Namespace) -> int:
+    from zswarm.analysis.hil import evaluate, network_check
+    from zswarm.deploy.hil import HilOptions, in_vm, inside, vcan_unavailable_reason
+    from zswarm.errors import ZswarmError
+
+    out = args.out.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    opts = HilOptions(out=out, scenario=args.scenario, duration=args.duration, kill=args.kill, restart=args.restart,
+                      time_scale=args.time_scale or 1.0, router=args.router, certs=args.certs,
+                      ready_timeout=args.ready_timeout)
+    if args.inside:
+        inside(opts)
+        return 0
+    reason = vcan_unavailable_reason()
+    where = ("native" if reason is None else "vm") if args.where == "auto" else args.where
+    if where == "native":
+        if reason is not None:
+            raise ZswarmError(f"--where native: {reason}")
+        facts = {"where": "native", "tx_before": {}, "tx_after": {}}
+        inside(opts)
+    else:
+        print(f"zswarm hil: no vcan here ({reason}): booting the VM", flush=True)
+        opts = HilOptions(**{**vars(opts), "time_scale": args.time_scale or VM_TIME_SCALE})
+        facts = in_vm(opts, args.cache.resolve(), args.timeout)
+    checks = evaluate(out)
+    if where == "vm":
+        checks.append(network_check(facts["tx_before"], facts["tx_after"]))
+    report = {"where": facts, "passed": all(c.ok for c in checks), "checks": [vars(c) for c in checks]}
+    (out / "hil.json").write_text(json.dumps(report, indent=1, default=str) + "\n", encoding="utf-8")
+    for c in checks:
+        print(f"{'ok  ' if c.ok else 'FAIL'} {c.name}: {c.detail}")
+    failed = [c.name for c in checks if not c.ok]
+    print(f"zswarm hil: {len(checks) - len(failed)} of {len(checks)} checks passed ({where}); "
+          f"report {out / 'hil.json'}")
+    return 1 if failed else 0
