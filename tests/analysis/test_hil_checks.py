@@ -53,7 +53,7 @@ def _run(t0: float, t1: float, shutdown: bool) -> tuple[list[tuple[float, object
     """An agent's frames (mission time, frame) and its tick log rows from t0 to t1 on a 50 Hz grid."""
     frames = [(t0 - 0.001, f) for f in _enable()]
     rows = []
-    for k in range(int(round((t1 - t0) * RATE))):
+    for k in range(round((t1 - t0) * RATE)):
         t = t0 + k / RATE
         v, r = 0.3 + 0.1 * math.sin(t), 0.2 * math.cos(3 * t)
         sp = wheel_setpoints(v, r, SCENARIO.robot.drive)

@@ -206,9 +206,10 @@ def split_frames(frames: list[BusFrame]) -> dict[str, tuple[list[BusFrame], list
     return dict(out)
 
 
-# Tolerances, in mission time. Rates: each sender paces on absolute deadlines; its median gap is its period
-# up to the clock's resolution and the stamping jitter, 3 % leaves room for an emulated machine's. Watchdog: one physics step (5 ms, when the world
-# sees the missing command) plus 10 ms for the frame to cross the kernel and be stamped by candump.
+# Tolerances, in mission time. Rates: each sender paces on absolute deadlines, so its median gap is its period
+# but for the clock's resolution and the stamping jitter; 3 % leaves room for an emulated machine's.
+# Watchdog: one physics step (5 ms, when the world sees the missing command) plus 10 ms for the frame to
+# cross the kernel and be stamped by candump.
 RATE_TOLERANCE = 0.03
 WATCHDOG_SLACK = 0.015
 HEARTBEAT_PERIOD, ENCODER_PERIOD = 0.1, 0.01  # the ODrive defaults the emulated axes keep
