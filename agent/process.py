@@ -211,9 +211,11 @@ class AgentProcess:
                 self.limited.warn("can-send", f"CAN send failed ({self.dropped['can-send']} so far): {err}")
         return ok
 
-    def _command(self, bus: can.BusABC, drive: DriveConfig, out: TickOutput) -> None:
+    def _command(self, bus: can.BusABC, drive: DriveConfig, out: TickOutput, tick_log: TickLog | None) -> None:
         """The tick's wheel speeds to both axes (zero if one cannot be sent), and the loop's latency: from the
-        sample time of the pose the command was computed from to its send."""
+        sample time of the pose the command was computed from to its send; the tick in the tick log, if asked."""
+        if tick_log is not None:
+            tick_log.write(out)
         sp = out.setpoints
         if not self._send(bus, [SetInputVel(drive.right.node_id, sp.right_rev_s),
                                 SetInputVel(drive.left.node_id, sp.left_rev_s)]):
@@ -375,9 +377,7 @@ class AgentProcess:
             for queue, kind, cls in self.queues:
                 self._drain(queue, kind, cls, now)
             out = self._tick(now)
-            self._command(bus, drive, out)
-            if tick_log is not None:
-                tick_log.write(out)
+            self._command(bus, drive, out, tick_log)
             if not out.failsafe:
                 self._send(bus, monitor.actions(now))
             for event in monitor.events:

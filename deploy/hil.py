@@ -27,6 +27,10 @@ from typing import Any
 from zswarm.errors import ZswarmError
 
 SWARM = "hil"
+
+
+class HilError(ZswarmError, RuntimeError):
+    """A HIL run could not be made (vcan, candump or the router would not start; the VM's run failed)."""
 VCAN = "vcan{id}"
 
 
@@ -63,7 +67,7 @@ def vcan_unavailable_reason() -> str | None:
 def _ip(*args: str) -> None:
     done = subprocess.run(["ip", *args], capture_output=True, text=True)
     if done.returncode != 0:
-        raise ZswarmError(f"ip {' '.join(args)}: {done.stderr.strip()}")
+        raise HilError(f"ip {' '.join(args)}: {done.stderr.strip()}")
 
 
 def make_vcans(ids: list[int]) -> list[str]:
@@ -98,7 +102,7 @@ def inside(opts: HilOptions) -> dict[str, Any]:
     try:
         time.sleep(0.5)
         if dump.poll() is not None:
-            raise ZswarmError(f"candump exited at once: {dump.stderr.read().decode() if dump.stderr else ''}")
+            raise HilError(f"candump exited at once: {dump.stderr.read().decode() if dump.stderr else ''}")
         summary = launch(scenario, LaunchOptions(
             out=run, duration=opts.duration, swarm=SWARM, progress=False, reference=False,
             faults=[Fault("kill", opts.killed, opts.kill), Fault("restart", opts.killed, opts.restart)],
@@ -186,7 +190,7 @@ def in_vm(opts: HilOptions, cache: Path, timeout: float) -> dict[str, Any]:
     router.start()
     try:
         if not wait_for_port(port, 30.0):
-            raise ZswarmError(f"the host's router did not listen on 127.0.0.1:{port}: {''.join(router.last_lines())}")
+            raise HilError(f"the host's router did not listen on 127.0.0.1:{port}: {''.join(router.last_lines())}")
         before = _tx_packets()
         script = f"cp -r {shlex.quote(str(fonts))} /tmp/matplotlib\n" + guest_script(guest, env)
         run = vm.run(assets, opts.out, script, router_port=port, timeout=timeout)
@@ -195,7 +199,7 @@ def in_vm(opts: HilOptions, cache: Path, timeout: float) -> dict[str, Any]:
         stop_in_order([[router]])
     if run.exit_status != 0:
         tail = "\n".join(run.console.splitlines()[-30:])
-        raise ZswarmError(f"the HIL run in the VM {'timed out' if run.timed_out else 'failed'} "
+        raise HilError(f"the HIL run in the VM {'timed out' if run.timed_out else 'failed'} "
                           f"(guest exit {run.exit_status}; console: {opts.out / 'console.log'}):\n{tail}")
     return {"where": "vm", "prepare_s": prepared, "vm_wall_s": run.wall, "kernel": assets.kernel.name,
             "tx_before": before, "tx_after": after}
