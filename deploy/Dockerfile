@@ -1,23 +1,35 @@
-# One image for every role; the command picks it:
-#   router:  zswarm router --zenoh-config /etc/zswarm/router.json5
-#   world:   zswarm sim SCENARIO --zenoh-config /etc/zswarm/world.json5
-#   agent:   zswarm agent --id I SCENARIO --zenoh-config /etc/zswarm/agent.json5
-# Build from the repository root: docker build -f deploy/Dockerfile -t zswarm .
-FROM python:3.11-slim
-# which extras (pyproject.toml): "all" runs every role; a robot's agent needs none ("--build-arg EXTRAS=")
+# One image per install: the agent's (the base install: agent, router, mission, certs; no pymunk, no
+# matplotlib) and the full one (the world, the recorder, figures). The command picks the role:
+#   router:  zswarm router --zenoh-config /etc/zswarm/router.json5 --zenoh-certs /certs ...
+#   world:   zswarm sim SCENARIO --mission --zenoh-config /etc/zswarm/world.json5 --zenoh-certs /certs
+#   agent:   zswarm agent --id I SCENARIO --zenoh-config /etc/zswarm/agent.json5 --zenoh-certs /certs
+# Installs are pinned by file: WHEELS holds zswarm's wheel and every dependency's, nothing is fetched here.
+# From the repository root (make containers does all of it with podman, on a base made from Debian's packages):
+#   pip wheel --wheel-dir wheels '.[all]'
+#   docker build -f deploy/Dockerfile --build-arg EXTRAS= -t zswarm-agent .
+#   docker build -f deploy/Dockerfile --build-arg EXTRAS=all -t zswarm .
+ARG BASE=python:3.11-slim
+FROM ${BASE} AS install
 ARG EXTRAS=all
-WORKDIR /opt/zswarm
-COPY pyproject.toml README.md MANIFEST.in ./
-COPY tools tools
-COPY zswarm zswarm
-COPY agent agent
-COPY sim_bridge sim_bridge
-COPY protocol protocol
-COPY scenarios scenarios
-COPY deploy deploy
-RUN pip install --no-cache-dir ".${EXTRAS:+[$EXTRAS]}" && mkdir -p /etc/zswarm && cp deploy/zenoh/*.json5 /etc/zswarm/
-# no CAN in a container without --network host and a SocketCAN device: agents and world share the
-# loopback-only zswarm_udp bus only inside one network namespace, so compose runs them as one pod-like
-# group on a shared network namespace (see docker-compose.yml)
+ARG WHEELS=wheels
+COPY ${WHEELS} /tmp/wheels
+RUN python3 -m venv /opt/zswarm \
+ && /opt/zswarm/bin/pip install --no-cache-dir --no-index --find-links /tmp/wheels "zswarm${EXTRAS:+[$EXTRAS]}"
+
+# the image: the base and the installed environment, not the wheels it came from
+FROM ${BASE}
+COPY --from=install /opt/zswarm /opt/zswarm
+RUN useradd --system --uid 10001 --user-group --home-dir /var/lib/zswarm --create-home zswarm
+# the Zenoh configs are carried; certificates are mounted at /certs (read-only), never baked in
+COPY deploy/zenoh /etc/zswarm
+ENV PATH=/opt/zswarm/bin:$PATH \
+    PYTHONDONTWRITEBYTECODE=1 \
+    ZSWARM_HEALTH_FILE=/tmp/zswarm-health
+USER zswarm
+WORKDIR /var/lib/zswarm
+# healthy while the process's loop runs: an agent (or the world) rewrites ZSWARM_HEALTH_FILE with its
+# diagnostics every second; paused or stopped (SIGSTOP), the file ages and the check fails
+HEALTHCHECK --interval=2s --timeout=2s --start-period=30s --retries=2 \
+    CMD find "$ZSWARM_HEALTH_FILE" -newermt '-3 seconds' | grep -q .
 ENTRYPOINT ["zswarm"]
 CMD ["--help"]
