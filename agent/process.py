@@ -47,6 +47,7 @@ from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.odrive import EncoderEstimates, Frame, SetAxisState, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.runtime.health import health_file
 from zswarm.runtime.pacer import mission_pacer
 from zswarm.runtime.priority import request_realtime
 from zswarm.scenarios.model import Scenario
@@ -71,6 +72,7 @@ class AgentOptions:
     realtime: int = 0  # SCHED_FIFO priority of the loop's thread (zswarm.runtime.priority); 0: normal scheduling
     impairment: Impairment = field(default_factory=Impairment)  # its links, for experiments (inactive: none)
     tick_log: Path | None = None  # a line per tick: the law's (v, r) and the setpoints sent (agent/tick_log.py)
+    health_file: Path | None = None  # rewritten with the diagnostics every diag_period (zswarm/runtime/health.py)
     stop: threading.Event = field(default_factory=threading.Event)
 
 
@@ -270,15 +272,10 @@ class AgentProcess:
                 state_pub = ImpairedPublisher(state_pub, self.links["out"], self.line)  # type: ignore[assignment]
                 share_pub = ImpairedPublisher(share_pub, self.links["out"], self.line)  # type: ignore[assignment]
             diag_pub = session.declare_publisher(keys.agent_diag(rid))
-            if self.start_epoch is None:
-                self._wait_for_mission(session)
-                if self.start_epoch is None:
-                    return 0  # stopped while waiting
-            assert self.start_epoch is not None
+            if self.start_epoch is None and not self._wait_for_mission(session):
+                return 0  # stopped while waiting
             drive = self.core.scenario.robot.drive  # the mission's robot, not the file's
-            tick_log = None if opts.tick_log is None else TickLog(Path(str(opts.tick_log).replace("{id}", str(rid))))
-            if tick_log is not None:
-                stack.callback(tick_log.close)
+            tick_log = stack.enter_context(TickLog(opts.tick_log, rid)) if opts.tick_log else None
             try:
                 self._loop(session, bus, (state_pub, share_pub), diag_pub, drive, tick_log)
             finally:
@@ -301,7 +298,8 @@ class AgentProcess:
         self.last_output = out
         return out
 
-    def _wait_for_mission(self, session: zenoh.Session) -> None:
+    def _wait_for_mission(self, session: zenoh.Session) -> bool:
+        """Until a mission is adopted (True) or the agent is stopped (False)."""
         log.info("robot %d: waiting for the mission on %s", self.options.robot_id, self.keys.mission)
         def take(mission: Mission) -> bool:
             self._adopt(mission)
@@ -309,6 +307,7 @@ class AgentProcess:
 
         wait_for_mission(session, self.keys, self.options.stop, take,
                          on_error=lambda err: self._drop("mission", ProtocolError(err)))
+        return self.start_epoch is not None
 
     def _subscribe_states(self, session: zenoh.Session) -> None:
         """Receive queues for the states this agent needs: every tick's from its graph neighbours (their
@@ -357,7 +356,7 @@ class AgentProcess:
         scale = self.core.scenario.time_scale  # (every time here is mission time; the pacer sleeps scaled)
         pacer = mission_pacer(period, scale, first=(phase - now) % period)  # ticks due at k * period + phase
         loop_start = now
-        stats = TickStats(opts.robot_id, now, opts.diag_period, opts.log_period)
+        stats = TickStats(opts.robot_id, now, opts.diag_period, opts.log_period, health_file(opts.health_file))
         watch = Transitions(opts.robot_id, opts.heartbeat_timeout)
         state_pub, share_pub = pubs
         share_every, shared = opts.settings.share_every if opts.settings.share_rate else 0, 0

@@ -15,6 +15,7 @@ from zswarm.agent.core import WAITING, TickOutput
 from zswarm.agent.impaired import DelayLine
 from zswarm.agent.impairment import Impairment, Link
 from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_UNREACHABLE, AgentDiagnostics, next_seq, u32
+from zswarm.runtime.health import HealthFile
 
 log = logging.getLogger("zswarm.agent")
 # A state stamped this far ahead of the receiver's clock says the clocks disagree: one host's processes
@@ -70,8 +71,9 @@ class Transitions:
 class TickStats:
     """Tick durations between reports: ``diag/agent/<id>`` every ``diag_period``, a log line every ``log_period``."""
 
-    def __init__(self, robot_id: int, now: float, diag_period: float, log_period: float) -> None:
-        self.rid, self.diag_period, self.log_period = robot_id, diag_period, log_period
+    def __init__(self, robot_id: int, now: float, diag_period: float, log_period: float,
+                 health: HealthFile | None = None) -> None:
+        self.rid, self.diag_period, self.log_period, self.health = robot_id, diag_period, log_period, health
         self.next_diag, self.next_log = now + diag_period, now + log_period
         self.durations: list[float] = []
         self.ticks = 0
@@ -94,6 +96,9 @@ class TickStats:
         err = out.formation_error if math.isfinite(out.formation_error) else -1.0
         diag_pub.put(AgentDiagnostics(self.rid, self.seq, now, mean, max(self.durations), u32(self.ticks), u32(missed),
                                       u32(dropped), err, flags, ages).encode())
+        if self.health is not None:
+            self.health.beat({"robot": self.rid, "t": now, "ticks": self.ticks, "missed": missed,
+                              "failsafe": out.failsafe, "reason": out.reason, "formation_error": err})
         if now >= self.next_log:
             worst = max((a for _, a, _ in ages), default=math.nan)
             log.info("robot %d t=%.1f ticks=%d missed=%d tick=%.2f/%.2f ms oldest-neighbour=%.3f s "

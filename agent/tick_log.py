@@ -17,7 +17,8 @@ COLUMNS = ("t", "v", "r", "v_sent", "right_rev_s", "left_rev_s", "failsafe")
 
 
 class TickLog:
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, robot_id: int) -> None:
+        path = Path(str(path).replace("{id}", str(robot_id)))
         path.parent.mkdir(parents=True, exist_ok=True)
         self._file: TextIO = path.open("a", encoding="utf-8")
         self._file.write(f"# start pid {os.getpid()}\n{','.join(COLUMNS)}\n")
@@ -35,6 +36,12 @@ class TickLog:
 
     def close(self) -> None:
         self._file.close()
+
+    def __enter__(self) -> TickLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 def read_tick_log(path: Path) -> list[list[tuple[float, ...]]]:

@@ -27,6 +27,7 @@ from zswarm.protocol.messages import Mission, RobotPose, WorldDiagnostics, next_
 from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.odrive import Frame
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.runtime.health import health_file
 from zswarm.runtime.pacer import Pacer, mission_pacer
 from zswarm.scenarios.model import Scenario
 from zswarm.sim_bridge.can_side import RobotCanPort
@@ -58,6 +59,7 @@ class SimOptions:
     swarm: str = "default"
     view: bool = False
     out: Path | None = None  # folder of the world's ground-truth record (truth.npy, events, meta); None: none
+    health_file: Path | None = None  # rewritten with the loop's diagnostics every second (zswarm/runtime/health.py)
     stop: threading.Event = field(default_factory=threading.Event)
     hooks: SimHooks = field(default_factory=SimHooks)
 
@@ -170,6 +172,7 @@ def _loop(world: World, ports: list[RobotCanPort], publisher: _Publisher, truth:
     pacer = mission_pacer(world.dt, scale)  # (its elapsed time, lateness and stalls: mission seconds)
     sim_start = world.time
     hooks = options.hooks
+    health = health_file(options.health_file)
     while not options.stop.is_set() and world.time < duration:
         for port in ports:
             port.poll(world.time, start_epoch, scale=scale)
@@ -188,7 +191,10 @@ def _loop(world: World, ports: list[RobotCanPort], publisher: _Publisher, truth:
             if hooks.after_poses is not None:
                 hooks.after_poses(world)
         if world.steps % diag_every == 0:
-            publisher.diagnostics((world.time - sim_start) / max(pacer.elapsed(), 1e-9), pacer.overruns)
+            rtf = (world.time - sim_start) / max(pacer.elapsed(), 1e-9)
+            publisher.diagnostics(rtf, pacer.overruns)
+            if health is not None:
+                health.beat({"world": True, "t": world.time, "real_time_factor": rtf, "overruns": pacer.overruns})
         if view is not None and world.steps % view_every == 0:
             view.update()
     return pacer

@@ -9,6 +9,7 @@ from pathlib import Path
 from zswarm.cli.options import (
     add_can_arguments,
     add_control_arguments,
+    add_health_argument,
     add_logging_arguments,
     add_realtime_argument,
     add_scenario_argument,
@@ -41,6 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tick-log", type=Path, default=None, metavar="PATH",
                         help="append a line per tick: mission time, the law's (v, r), the wheel setpoints sent "
                              "(rev/s), fail-safe; '{id}' becomes the robot id")
+    add_health_argument(parser)
     add_realtime_argument(parser, "the control loop's thread", launch_asks=AGENT_REALTIME)
     add_swarm_argument(parser)
     add_can_arguments(parser)
@@ -68,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
                              policy=NeighbourPolicy(stale_after=args.stale_after, horizon=args.horizon))
     options = AgentOptions(robot_id=args.id, swarm=args.swarm, start_epoch=args.start_epoch, settings=settings,
                            duration=args.duration, realtime=args.realtime, tick_log=args.tick_log,
+                           health_file=args.health_file,
                            impairment=for_robot(args.impair or [], args.id), stop=stop_on_signals())
     zenoh = zenoh_settings(args, identity=robot_identity(args.id))
     agent = AgentProcess(load_scenario(args.scenario), options, can_config(args), zenoh)

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import threading
+from pathlib import Path
 
 from zswarm.protocol.canbus import INTERFACES
 from zswarm.protocol.zenoh_session import MODES
@@ -152,3 +154,9 @@ def stop_on_signals() -> threading.Event:
     stop = StopEvent()
     install_signal_handlers(stop)
     return stop
+
+
+def add_health_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--health-file", type=Path, default=os.environ.get("ZSWARM_HEALTH_FILE") or None,
+                        metavar="PATH", help="rewrite PATH with the loop's diagnostics every second, for a "
+                                             "container's HEALTHCHECK (env ZSWARM_HEALTH_FILE)")

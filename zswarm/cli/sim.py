@@ -9,6 +9,7 @@ from pathlib import Path
 
 from zswarm.cli.options import (
     add_can_arguments,
+    add_health_argument,
     add_logging_arguments,
     add_realtime_argument,
     add_scenario_argument,
@@ -33,6 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="folder for the world's ground-truth record (truth.npy: every pose it publishes, "
                              "truth_events.jsonl: contacts, wall touches, watchdog trips, stalls; truth.json)")
     add_realtime_argument(parser, "the world (every thread)", launch_asks=WORLD_REALTIME)
+    add_health_argument(parser)
     parser.add_argument("--mission", action="store_true",
                         help="take the scenario and start epoch from the mission on Zenoh (waits for it)")
     add_can_arguments(parser)
@@ -58,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     options = SimOptions(rate=args.rate, pose_rate=args.pose_rate, duration=args.duration,
                          start_epoch=args.start_epoch, swarm=args.swarm, view=args.view, out=args.out,
+                         health_file=args.health_file,
                          stop=stop_on_signals())
     zenoh = zenoh_settings(args, identity="world")
     if args.mission and options.start_epoch is None:
