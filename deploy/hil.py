@@ -107,7 +107,7 @@ def inside(opts: HilOptions) -> dict[str, Any]:
             out=run, duration=opts.duration, swarm=SWARM, progress=False, reference=False,
             faults=[Fault("kill", opts.killed, opts.kill), Fault("restart", opts.killed, opts.restart)],
             agent_args=["--tick-log", str(run / "logs" / "agent{id}-ticks.csv")],
-            router=opts.router, certs=opts.certs, insecure=opts.router is None and opts.certs is None,
+            router=opts.router, certs=opts.certs,
             can_interface="socketcan", can_channel=VCAN, ready_timeout=opts.ready_timeout))
     finally:
         dump.send_signal(signal.SIGINT)  # candump flushes its log and exits

@@ -73,11 +73,21 @@ def test_compose_commands_answer_help_through_the_real_cli() -> None:
         assert out.returncode == 0 and "usage: zswarm " + sub in out.stdout
 
 
-def test_the_dockerfile_copies_what_exists_and_installs_the_project() -> None:
+def test_the_dockerfile_copies_what_exists_and_installs_pinned_wheels_only() -> None:
     text = (DEPLOY / "Dockerfile").read_text()
+    stages = re.findall(r"^FROM \S+ AS (\S+)", text, flags=re.M)
     for src in re.findall(r"^COPY (\S+)", text, flags=re.M):
+        if src == "${WHEELS}":  # the wheelhouse (pip wheel --wheel-dir wheels '.[all]'), made before a build
+            continue
+        if src.startswith("--from="):
+            assert src.removeprefix("--from=") in stages, src
+            continue
         assert (REPO / src).exists(), f"Dockerfile copies a missing {src}"
-    assert "pip install" in text and 'ENTRYPOINT ["zswarm"]' in text
+    assert re.search(r"^ARG BASE=python:3\.11-slim$", text, flags=re.M) and "FROM ${BASE}" in text
+    assert "pip install --no-cache-dir --no-index --find-links /tmp/wheels" in text  # nothing fetched in a build
+    assert re.search(r"^USER zswarm$", text, flags=re.M) and "HEALTHCHECK" in text and 'ENTRYPOINT ["zswarm"]' in text
+    final = text[text.rindex("\nFROM "):]  # the image itself: the installed environment, not the wheels
+    assert "/tmp/wheels" not in final and "COPY --from=install /opt/zswarm /opt/zswarm" in final
 
 
 def test_the_systemd_unit_runs_a_valid_agent_command() -> None:
