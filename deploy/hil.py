@@ -12,6 +12,7 @@ user-mode network restricted to that one forwarded port. The host then checks th
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shlex
@@ -197,9 +198,33 @@ def in_vm(opts: HilOptions, cache: Path, timeout: float) -> dict[str, Any]:
         after = _tx_packets()
     finally:
         stop_in_order([[router]])
+    leftovers = _leftovers([f"TCP:127.0.0.1:{port}", str(assets.initrd)])
     if run.exit_status != 0:
         tail = "\n".join(run.console.splitlines()[-30:])
         raise HilError(f"the HIL run in the VM {'timed out' if run.timed_out else 'failed'} "
                           f"(guest exit {run.exit_status}; console: {opts.out / 'console.log'}):\n{tail}")
     return {"where": "vm", "prepare_s": prepared, "vm_wall_s": run.wall, "kernel": assets.kernel.name,
-            "tx_before": before, "tx_after": after}
+            "tx_before": before, "tx_after": after, "leftovers": leftovers}
+
+
+def _leftovers(marks: list[str], grace: float = 5.0) -> list[str]:
+    """Processes of the run still alive on the host after it (QEMU, a socat relay): killed, and named."""
+    deadline = time.monotonic() + grace
+    while True:
+        found = {}
+        for proc in Path("/proc").iterdir():
+            if not proc.name.isdigit() or int(proc.name) == os.getpid():
+                continue
+            try:
+                cmdline = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            except OSError:
+                continue
+            if any(m in cmdline for m in marks):
+                found[int(proc.name)] = cmdline.strip()
+        if not found or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    for pid in found:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
+    return [f"{pid}: {cmd[:120]}" for pid, cmd in found.items()]

@@ -75,3 +75,17 @@ def test_missing_packages_are_named_with_the_command_that_installs_them(monkeypa
     monkeypatch.setattr(vm.os, "geteuid", lambda: 1000)
     with pytest.raises(vm.VmError, match=r"sudo apt-get install -y --no-install-recommends can-utils socat"):
         vm.ensure_packages()
+
+
+def test_a_process_the_run_left_behind_is_found_named_and_killed() -> None:
+    from zswarm.deploy.hil import _leftovers
+
+    mark = "987.654321"  # a relay or QEMU would carry the router's port or the initramfs path in its command line
+    proc = subprocess.Popen(["sleep", mark])
+    try:
+        found = _leftovers([mark], grace=0.2)
+        assert len(found) == 1 and found[0].startswith(f"{proc.pid}: sleep {mark}")
+        assert proc.wait(5) == -9
+    finally:
+        proc.kill()
+    assert _leftovers([mark], grace=0.2) == []

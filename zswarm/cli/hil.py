@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from zswarm.analysis.hil import evaluate, network_check
+    from zswarm.analysis.hil import Check, evaluate, network_check
     from zswarm.deploy.hil import HilOptions, in_vm, inside, vcan_unavailable_reason
     from zswarm.errors import ZswarmError
 
@@ -59,6 +59,8 @@ def run(args: argparse.Namespace) -> int:
     checks = evaluate(out)
     if where == "vm":
         checks.append(network_check(facts["tx_before"], facts["tx_after"]))
+        checks.append(Check("every process stopped", not facts["leftovers"], "inside: the guest powered off; "
+                            f"outside: QEMU and its relays gone ({', '.join(facts['leftovers']) or 'none left'})"))
     report = {"where": facts, "passed": all(c.ok for c in checks), "checks": [vars(c) for c in checks]}
     (out / "hil.json").write_text(json.dumps(report, indent=1, default=str) + "\n", encoding="utf-8")
     for c in checks:
