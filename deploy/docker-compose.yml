@@ -1,69 +1,72 @@
-# zswarm as containers: the router, the world, one service per agent (robot id per service), secure:
-# mutual TLS and the router's access control. The certificates are made at start by the one-shot `certs`
-# service into a named volume (never baked into the image); every other service mounts it read-only.
-# The world and the agents share the router container's network namespace so the loopback-only CAN bus
-# (zswarm_udp) connects them; on real robots each agent uses socketcan on its own can0 instead.
+# zswarm as containers, one pod per swarm: the router, the mission, the world and one container per agent share
+# the router's network namespace, as a Kubernetes pod's containers share localhost, so each robot's CAN bus
+# between its agent and its emulated axes (zswarm_udp: loopback-only multicast, a group per robot) joins
+# those containers and nothing else. On real robots each agent drives its own can0 (socketcan) instead.
+# Secure: mutual TLS and the router's access control. The certificates are made at start by the one-shot
+# `certs` service into a volume (never baked into an image) that every other service mounts read-only.
+# The Zenoh configs are in the images (/etc/zswarm, from deploy/zenoh).
+# deploy/zswarm-pod.yaml is generated from this file (python -m zswarm.deploy.kube; a test keeps them equal).
+# Build the images first (deploy/Dockerfile), then: docker compose -f deploy/docker-compose.yml up
 name: zswarm
-x-zswarm: &zswarm
-  image: zswarm:latest
-  build: { context: .., dockerfile: deploy/Dockerfile }
-  volumes:
-    - ./zenoh:/etc/zswarm:ro
-    - certs:/certs:ro
-  restart: on-failure
+x-agent: &agent
+  image: localhost/zswarm-agent:latest
+  network_mode: "service:router"
+  depends_on: [router]
+  volumes: ["certs:/certs:ro"]
+  restart: "no"
+  stop_grace_period: 10s
+  healthcheck: &health
+    test: ["CMD-SHELL", "find \"$$ZSWARM_HEALTH_FILE\" -newermt '-3 seconds' | grep -q ."]
+    interval: 2s
+    timeout: 2s
+    retries: 2
+    start_period: 30s
 volumes:
   certs: {}
+  results: {}
 services:
   certs:
-    image: zswarm:latest
-    build: { context: .., dockerfile: deploy/Dockerfile }
+    image: localhost/zswarm-agent:latest
+    build: { context: .., dockerfile: deploy/Dockerfile, args: { EXTRAS: "" } }
     volumes: ["certs:/certs"]
-    command: ["certs", "/certs", "--swarm", "default", "--robots", "4", "--listen", "tls/0.0.0.0:7447"]
+    command: ["certs", "/certs", "--swarm", "default", "--robots", "4"]
+    healthcheck: { disable: true }
     restart: "no"
   router:
-    <<: *zswarm
+    image: localhost/zswarm-agent:latest
     depends_on: { certs: { condition: service_completed_successfully } }
+    volumes: ["certs:/certs:ro"]
     command: ["router", "--zenoh-config", "/etc/zswarm/router.json5", "--zenoh-certs", "/certs",
               "--swarm", "default", "--robots", "4"]
     ports: ["127.0.0.1:7447:7447"]
+    healthcheck: { disable: true }
+    restart: "no"
   mission:
-    <<: *zswarm
-    network_mode: "service:router"
-    depends_on: [router]
-    command: ["mission", "paper-unicycle", "--lead", "8", "--zenoh-config", "/etc/zswarm/world.json5",
+    <<: *agent
+    healthcheck: { disable: true }
+    command: ["mission", "paper-unicycle", "--lead", "15", "--zenoh-config", "/etc/zswarm/world.json5",
               "--zenoh-connect", "tls/127.0.0.1:7447", "--zenoh-certs", "/certs"]
   world:
-    <<: *zswarm
-    network_mode: "service:router"
-    depends_on: [router, mission]
-    command: ["sim", "paper-unicycle", "--mission", "--zenoh-config", "/etc/zswarm/world.json5",
-              "--zenoh-connect", "tls/127.0.0.1:7447", "--zenoh-certs", "/certs",
-              "--can-interface", "zswarm_udp", "--duration", "3600"]
+    <<: *agent
+    image: localhost/zswarm:latest
+    build: { context: .., dockerfile: deploy/Dockerfile, args: { EXTRAS: "all" } }
+    volumes: ["certs:/certs:ro", "results:/results"]
+    command: ["sim", "paper-unicycle", "--mission", "--out", "/results", "--duration", "3600",
+              "--zenoh-config", "/etc/zswarm/world.json5", "--zenoh-connect", "tls/127.0.0.1:7447",
+              "--zenoh-certs", "/certs", "--can-interface", "zswarm_udp"]
   agent1:
-    <<: *zswarm
-    network_mode: "service:router"
-    depends_on: [router, world]
+    <<: *agent
     command: ["agent", "--id", "1", "paper-unicycle", "--zenoh-config", "/etc/zswarm/agent.json5",
-              "--zenoh-connect", "tls/127.0.0.1:7447", "--zenoh-certs", "/certs",
-              "--can-interface", "zswarm_udp"]
+              "--zenoh-connect", "tls/127.0.0.1:7447", "--zenoh-certs", "/certs", "--can-interface", "zswarm_udp"]
   agent2:
-    <<: *zswarm
-    network_mode: "service:router"
-    depends_on: [router, world]
+    <<: *agent
     command: ["agent", "--id", "2", "paper-unicycle", "--zenoh-config", "/etc/zswarm/agent.json5",
-              "--zenoh-connect", "tls/127.0.0.1:7447", "--zenoh-certs", "/certs",
-              "--can-interface", "zswarm_udp"]
+              "--zenoh-connect", "tls/127.0.0.1:7447", "--zenoh-certs", "/certs", "--can-interface", "zswarm_udp"]
   agent3:
-    <<: *zswarm
-    network_mode: "service:router"
-    depends_on: [router, world]
+    <<: *agent
     command: ["agent", "--id", "3", "paper-unicycle", "--zenoh-config", "/etc/zswarm/agent.json5",
-              "--zenoh-connect", "tls/127.0.0.1:7447", "--zenoh-certs", "/certs",
-              "--can-interface", "zswarm_udp"]
+              "--zenoh-connect", "tls/127.0.0.1:7447", "--zenoh-certs", "/certs", "--can-interface", "zswarm_udp"]
   agent4:
-    <<: *zswarm
-    network_mode: "service:router"
-    depends_on: [router, world]
+    <<: *agent
     command: ["agent", "--id", "4", "paper-unicycle", "--zenoh-config", "/etc/zswarm/agent.json5",
-              "--zenoh-connect", "tls/127.0.0.1:7447", "--zenoh-certs", "/certs",
-              "--can-interface", "zswarm_udp"]
+              "--zenoh-connect", "tls/127.0.0.1:7447", "--zenoh-certs", "/certs", "--can-interface", "zswarm_udp"]

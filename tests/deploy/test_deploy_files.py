@@ -1,7 +1,8 @@
 """The deploy files: every command they run is a valid command of the real CLI, every file they name exists.
 
-Docker cannot run on this machine, so the compose file is parsed and each service's command is parsed
-by zswarm's own argument parser (the dry run); configs it mounts must load as Zenoh configs.
+Each compose service's command is parsed by zswarm's own argument parser (the dry run); the configs the
+images carry must load as Zenoh configs; the pod manifest is the compose file's rendering. (``make
+containers`` builds the images and runs them.)
 """
 
 from __future__ import annotations
@@ -28,12 +29,11 @@ def _compose() -> dict:
     return yaml.safe_load((DEPLOY / "docker-compose.yml").read_text())
 
 
-def _host_path(container_path: str, volumes: list[str]) -> Path:
-    for vol in volumes:
-        host, target, *_ = vol.split(":")
-        if container_path.startswith(target.rstrip("/") + "/"):
-            return (DEPLOY / host / container_path[len(target.rstrip("/")) + 1 :]).resolve()
-    raise AssertionError(f"{container_path} is not under a mounted volume {volumes}")
+def _image_path(container_path: str) -> Path:
+    """A config the images carry: the Dockerfile copies deploy/zenoh to /etc/zswarm."""
+    assert container_path.startswith("/etc/zswarm/"), container_path
+    assert "COPY deploy/zenoh /etc/zswarm" in (DEPLOY / "Dockerfile").read_text()
+    return DEPLOY / "zenoh" / container_path.removeprefix("/etc/zswarm/")
 
 
 def test_every_compose_service_runs_a_valid_zswarm_command() -> None:
@@ -47,9 +47,9 @@ def test_every_compose_service_runs_a_valid_zswarm_command() -> None:
             agent_ids.append(args.id)
             assert name == f"agent{args.id}"
         if getattr(args, "zenoh_config", None):
-            config = _host_path(args.zenoh_config, svc["volumes"])
+            config = _image_path(args.zenoh_config)
             build_config(ZenohSettings(config_file=config))  # loads as a Zenoh config
-        for dep in svc.get("depends_on", []):
+        for dep in svc.get("depends_on") or []:
             assert dep in services, f"{name} depends on a missing service {dep}"
         mode = svc.get("network_mode", "")
         if mode.startswith("service:"):
@@ -115,3 +115,20 @@ def test_zenoh_configs_load_and_turn_multicast_scouting_off(name: str) -> None:
     path = DEPLOY / "zenoh" / name
     build_config(ZenohSettings(config_file=path))
     assert re.search(r"multicast:\s*\{\s*enabled:\s*false", path.read_text())
+
+
+def test_the_pod_manifest_is_the_compose_files_rendering() -> None:
+    from zswarm.deploy.kube import POD, render
+
+    assert POD.read_text() == render(), "deploy/zswarm-pod.yaml is stale: run python -m zswarm.deploy.kube"
+    pod = yaml.safe_load(POD.read_text())
+    services = _compose()["services"]
+    names = [c["name"] for c in pod["spec"]["initContainers"] + pod["spec"]["containers"]]
+    assert sorted(names) == sorted(services) and [c["name"] for c in pod["spec"]["initContainers"]] == ["certs"]
+    for c in pod["spec"]["containers"]:
+        assert c["args"] == services[c["name"]]["command"] and c["image"] == services[c["name"]]["image"]
+        probe = c.get("livenessProbe")
+        assert (probe is not None) == c["name"].startswith(("agent", "world")), c["name"]
+    agent = next(c for c in pod["spec"]["containers"] if c["name"] == "agent1")
+    assert agent["volumeMounts"] == [{"name": "certs", "mountPath": "/certs", "readOnly": True}]
+    assert agent["livenessProbe"]["exec"]["command"][-1].startswith('find "$ZSWARM_HEALTH_FILE" -newermt')
