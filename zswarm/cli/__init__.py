@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from types import ModuleType
 
 COMMANDS = ("demo", "reference", "sim", "agent", "router", "launch", "record", "plot", "live", "replay", "mission",
-            "netns", "experiment", "certs", "hil", "bench")
+            "netns", "experiment", "certs", "hil", "containers", "bench")
 
 
 def command_module(name: str) -> ModuleType:

@@ -1,0 +1,70 @@
+"""The checks of a containers run (:mod:`.container_run`): from the world's truth copied out of its container,
+the containers' states and logs, and podman's own answers. Same bounds as the process end-to-end tests."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from zswarm.analysis.hil import Check
+from zswarm.deploy.container_run import KILL_AT, STOP_AT
+
+BOUND = 0.05  # m: the shape error (and the survivors' sub-formation error) that counts as held
+WATCHDOG = 0.2  # s, paper-unicycle's axes; a trip within it plus a heartbeat and the kill's own latency
+KILL_SLACK = 0.3  # s: from the kill command to the process's death and its last frame (podman, the kernel)
+
+
+def _sub_error(q: np.ndarray, offsets: np.ndarray, robots: list[int]) -> np.ndarray:
+    """RMS over the pairs of ``robots`` (0-based) of |q_i - q_j - l_ij| at every sample of ``q`` (T, N, 2)."""
+    pairs = [(i, j) for i in robots for j in robots if i != j]
+    return np.sqrt(np.mean([np.sum((q[:, i] - q[:, j] - offsets[i, j]) ** 2, axis=-1) for i, j in pairs], axis=0))
+
+
+def evaluate(results: Path, facts: dict[str, Any], summary: dict[str, Any]) -> list[Check]:
+    from zswarm.analysis.outputs import read_trajectory_csv
+    from zswarm.scenarios.loader import parse_scenario
+    from zswarm.sim_bridge.truth import read_truth
+
+    checks = []
+    t, e = np.loadtxt(results / "formation_error.csv", delimiter=",", skiprows=1, unpack=True)
+    window = (t >= 10.0) & (t < KILL_AT)
+    worst = float(e[window].max()) if window.any() else float("inf")
+    checks.append(Check("converged in containers", worst < BOUND and window.sum() > 100,
+                        f"shape error from t = 10 s to the kill: max {worst:.2e} m (bound {BOUND} m), every agent in "
+                        "its own container", {"max_error": worst}))
+    contacts = summary.get("contacts") or []
+    checks.append(Check("no contact", not contacts, f"{len(contacts)} contacts over the run, min distance "
+                        f"{summary.get('min_distance', float('nan')):.3f} m"))
+    truth = read_truth(results)
+    trips = {rid: [ev["t"] for ev in truth.of_kind("watchdog_trip") if ev["robot"] == rid] for rid in (2, 4)}
+    killed = facts["killed_at"]
+    ok = any(killed <= tt <= killed + WATCHDOG + KILL_SLACK for tt in trips[2])
+    checks.append(Check("SIGKILL: the watchdog stops the robot", ok, f"agent 2 killed at t = {killed:.2f} s; robot 2's "
+                        f"watchdog trips at {trips[2]} (within {WATCHDOG + KILL_SLACK:g} s); exit "
+                        f"{facts['agent2_state'].get('ExitCode')}", {"trips": trips[2]}))
+    header, data = read_trajectory_csv(results / "trajectory.csv")
+    tt = data[:, 0]
+    q = np.stack([data[:, [header.index(f"x{i}"), header.index(f"y{i}")]] for i in range(1, 5)], axis=1)
+    scenario = parse_scenario(tomllib.loads(truth.meta["scenario"]), check=False)  # the mission's, as run
+    offsets = scenario.formation.offsets(scenario.eta0)
+    still = (tt >= killed + 0.6) & (tt < STOP_AT)
+    moved = float(np.ptp(q[still, 1], axis=0).max()) if still.any() else float("inf")
+    later = (tt >= killed + 3.0) & (tt < STOP_AT)
+    sub = float(_sub_error(q[later], offsets, [0, 2, 3]).max()) if later.any() else float("inf")
+    checks.append(Check("the others keep their sub-formation", moved < 1e-6 and sub < BOUND,
+                        f"robot 2 moved {moved:.1e} m once stopped; robots 1, 3, 4: sub-formation error at most "
+                        f"{sub:.2e} m from 3 s after the kill to agent 4's stop", {"moved": moved, "sub_error": sub}))
+    st, log = facts["agent4_state"], facts["agent4_log"]
+    ok = st.get("ExitCode") == 0 and "wheels stopped, axes IDLE" in log and not any(t0 >= STOP_AT for t0 in trips[4])
+    checks.append(Check("podman stop: SIGTERM, wheels to zero, axes IDLE, exit 0", ok,
+                        f"agent 4 exit {st.get('ExitCode')} after {facts['stop_s']:.1f} s; its log "
+                        f"{'says' if 'wheels stopped, axes IDLE' in log else 'does not say'} 'wheels stopped, axes "
+                        f"IDLE'; robot 4's watchdog trips after the stop: {[x for x in trips[4] if x >= STOP_AT]}"))
+    h = facts["health"]
+    want = {"agent1 running": True, "world running": True, "agent1 paused": False, "agent3 SIGSTOP": False}
+    checks.append(Check("HEALTHCHECK", h == want, "podman healthcheck run: " + ", ".join(
+        f"{k} {'healthy' if v else 'unhealthy'}" for k, v in h.items()), {"health": h}))
+    return checks

@@ -1,0 +1,96 @@
+"""The swarm as containers, for real: ``deploy/zswarm-pod.yaml`` under ``podman play kube``, then faults and checks.
+
+One run, on the mission's clock (its start epoch read from the mission container's log):
+
+1. t in [10, 20) s: every agent in its own container, the formation converges (judged from the world's truth);
+2. t = 20 s: ``podman kill --signal KILL`` of agent 2's container: its axes' watchdog stops robot 2 (the world's
+   truth records the trip), the other three keep their sub-formation;
+3. t = 28 s: ``podman stop`` of agent 4's container: SIGTERM, wheels to zero, axes IDLE, exit 0 (its log says
+   so), no watchdog trip for robot 4;
+4. then the HEALTHCHECK: ``podman healthcheck run`` healthy for a running agent, unhealthy once it is paused
+   (``podman pause``) and once it is stopped with SIGSTOP;
+5. the world stopped, its results copied out of its container (``podman cp``), everything the run made removed
+   (the pod, its containers and volumes), also on failure.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from pathlib import Path
+from typing import Any
+
+from zswarm.deploy.containers import Podman
+from zswarm.deploy.kube import POD
+
+POD_NAME = "zswarm"
+KILL_AT, STOP_AT, HEALTH_AT = 20.0, 28.0, 30.0
+
+
+def _name(container: str) -> str:
+    return f"{POD_NAME}-{container}"
+
+
+def mission_epoch(podman: Podman, timeout: float = 120.0) -> float:
+    """The start epoch the mission container announced (``... starts at epoch E``)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        logs = podman("logs", _name("mission"), check=False)
+        found = re.search(r"starts at epoch ([0-9.]+)", logs.stdout + logs.stderr)
+        if found:
+            return float(found.group(1))
+        time.sleep(0.5)
+    raise TimeoutError(f"the mission container announced no start epoch in {timeout:g} s")
+
+
+def wait_until(epoch: float, t: float) -> None:
+    time.sleep(max(0.0, epoch + t - time.time()))
+
+
+def health(podman: Podman, container: str) -> bool:
+    return podman("healthcheck", "run", _name(container), check=False, timeout=30.0).returncode == 0
+
+
+def state(podman: Podman, container: str) -> dict[str, Any]:
+    out = podman("inspect", _name(container), "--format", "{{json .State}}").stdout
+    return json.loads(out)
+
+
+def run_pod(podman: Podman, out: Path) -> dict[str, Any]:
+    """Play the pod, run the timeline, collect what the checks need; the pod is always removed."""
+    facts: dict[str, Any] = {"health": {}}
+    podman.timed("play kube", "play", "kube", str(POD), timeout=300.0)
+    try:
+        epoch = mission_epoch(podman)
+        facts["epoch"] = epoch
+        wait_until(epoch, KILL_AT)
+        podman("kill", "--signal", "KILL", _name("agent2"))
+        facts["killed_at"] = time.time() - epoch
+        wait_until(epoch, STOP_AT)
+        start = time.monotonic()
+        podman("stop", "--time", "10", _name("agent4"))
+        facts["stop_s"] = time.monotonic() - start
+        facts["stopped_at"] = time.time() - epoch
+        facts["agent4_state"] = state(podman, "agent4")
+        facts["agent4_log"] = podman("logs", _name("agent4")).stdout[-4000:]
+        facts["agent2_state"] = state(podman, "agent2")
+        wait_until(epoch, HEALTH_AT)
+        facts["health"]["agent1 running"] = health(podman, "agent1")
+        facts["health"]["world running"] = health(podman, "world")
+        podman("pause", _name("agent1"))
+        facts["health"]["agent1 paused"] = health(podman, "agent1")
+        podman("unpause", _name("agent1"))
+        podman("kill", "--signal", "STOP", _name("agent3"))
+        time.sleep(4.0)  # the health file ages past its 3 s
+        facts["health"]["agent3 SIGSTOP"] = health(podman, "agent3")
+        podman("kill", "--signal", "CONT", _name("agent3"))
+        podman("stop", "--time", "20", _name("world"))  # the world closes its truth record
+        results = out / "results"
+        podman("cp", f"{_name('world')}:/results/.", str(results))
+        facts["end"] = time.time() - epoch
+    finally:
+        podman.timed("remove", "play", "kube", "--down", str(POD), check=False, timeout=300.0)
+        podman("pod", "rm", "--force", "--ignore", POD_NAME, check=False)
+        podman("volume", "prune", "--force", check=False)
+    return facts
