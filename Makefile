@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 WHEELS := $(VENV)/wheels
 
-.PHONY: demo test hil lint bench clean
+.PHONY: demo test hil containers lint bench clean
 
 $(PY):
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' 2>/dev/null || { \
@@ -36,6 +36,11 @@ test: $(STAMP)
 # packages (kernel, busybox, cached in .cache/hil; installing the packages needs root). docs/hil.md
 hil: $(STAMP)
 	$(VENV)/bin/zswarm hil --cache .cache/hil --out results/hil
+
+# The images built with podman (a base made from Debian's packages where no registry can be pulled from)
+# and the swarm run as containers, checked, then removed (needs root here). docs/containers.md
+containers: $(STAMP)
+	$(VENV)/bin/zswarm containers --cache .cache/containers --out results/containers
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -22,6 +22,7 @@ COPY --from=install /opt/zswarm /opt/zswarm
 RUN useradd --system --uid 10001 --user-group --home-dir /var/lib/zswarm --create-home zswarm
 # the Zenoh configs are carried; certificates are mounted at /certs (read-only), never baked in
 COPY deploy/zenoh /etc/zswarm
+COPY deploy/zswarm-healthy /usr/local/bin/zswarm-healthy
 ENV PATH=/opt/zswarm/bin:$PATH \
     PYTHONDONTWRITEBYTECODE=1 \
     ZSWARM_HEALTH_FILE=/tmp/zswarm-health
@@ -29,7 +30,6 @@ USER zswarm
 WORKDIR /var/lib/zswarm
 # healthy while the process's loop runs: an agent (or the world) rewrites ZSWARM_HEALTH_FILE with its
 # diagnostics every second; paused or stopped (SIGSTOP), the file ages and the check fails
-HEALTHCHECK --interval=2s --timeout=2s --start-period=30s --retries=2 \
-    CMD find "$ZSWARM_HEALTH_FILE" -newermt '-3 seconds' | grep -q .
+HEALTHCHECK --interval=2s --timeout=2s --start-period=30s --retries=2 CMD ["zswarm-healthy"]
 ENTRYPOINT ["zswarm"]
 CMD ["--help"]

@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import time
 from pathlib import Path
 from typing import Any
 
-from zswarm.deploy.containers import Podman
+from zswarm.deploy.containers import ContainerError, Podman
 from zswarm.deploy.kube import POD
 
 POD_NAME = "zswarm"
@@ -40,6 +41,8 @@ def mission_epoch(podman: Podman, timeout: float = 120.0) -> float:
         found = re.search(r"starts at epoch ([0-9.]+)", logs.stdout + logs.stderr)
         if found:
             return float(found.group(1))
+        if not state(podman, "mission").get("Running", True):
+            raise ContainerError(f"the mission container exited: {(logs.stdout + logs.stderr).strip()[-600:]}")
         time.sleep(0.5)
     raise TimeoutError(f"the mission container announced no start epoch in {timeout:g} s")
 
@@ -83,11 +86,15 @@ def run_pod(podman: Podman, out: Path) -> dict[str, Any]:
         podman("unpause", _name("agent1"))
         podman("kill", "--signal", "STOP", _name("agent3"))
         time.sleep(4.0)  # the health file ages past its 3 s
+        facts["agent3_stopped"] = state(podman, "agent3")
+        facts["agent3_health_file"] = podman("exec", _name("agent3"), "sh", "-c", "ls -l --time-style=+%s "
+                                             "\"$ZSWARM_HEALTH_FILE\"; date +%s", check=False).stdout
         facts["health"]["agent3 SIGSTOP"] = health(podman, "agent3")
         podman("kill", "--signal", "CONT", _name("agent3"))
         podman("stop", "--time", "20", _name("world"))  # the world closes its truth record
-        results = out / "results"
-        podman("cp", f"{_name('world')}:/results/.", str(results))
+        shutil.rmtree(out / "results", ignore_errors=True)
+        (out / "results").mkdir(parents=True)
+        podman("cp", f"{_name('world')}:/results/.", str(out / "results"))
         facts["end"] = time.time() - epoch
     finally:
         podman.timed("remove", "play", "kube", "--down", str(POD), check=False, timeout=300.0)

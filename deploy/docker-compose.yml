@@ -16,7 +16,7 @@ x-agent: &agent
   restart: "no"
   stop_grace_period: 10s
   healthcheck: &health
-    test: ["CMD-SHELL", "find \"$$ZSWARM_HEALTH_FILE\" -newermt '-3 seconds' | grep -q ."]
+    test: ["CMD", "zswarm-healthy"]
     interval: 2s
     timeout: 2s
     retries: 2

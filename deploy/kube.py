@@ -9,7 +9,7 @@ with ``podman play kube`` or on a cluster. The mapping:
 - a one-shot service that others wait for (``condition: service_completed_successfully``) is an init container;
 - each service's ``command`` is the container's ``args`` (the image's entrypoint is ``zswarm``);
 - named volumes are ``emptyDir`` volumes, mounted as the services mount them (``:ro`` read-only);
-- a service's ``healthcheck`` is its ``livenessProbe`` (``CMD-SHELL`` through ``sh -c``);
+- a service's ``healthcheck`` (exec form) is its ``livenessProbe``;
 - ``restart: "no"`` is ``restartPolicy: Never``; ``stop_grace_period`` is ``terminationGracePeriodSeconds``.
 """
 
@@ -46,7 +46,9 @@ def _probe(health: dict[str, Any] | None) -> dict[str, Any] | None:
     if not health or health.get("disable"):
         return None
     kind, *test = health["test"]
-    command = ["sh", "-c", test[0].replace("$$", "$")] if kind == "CMD-SHELL" else test
+    if kind != "CMD":  # (a CMD-SHELL string is joined and split again on its way into podman's healthcheck)
+        raise ValueError(f"healthcheck test {health['test']!r}: use the exec form [\"CMD\", ...]")
+    command = test
     return {"exec": {"command": command}, "periodSeconds": _seconds(health["interval"]),
             "timeoutSeconds": _seconds(health["timeout"]), "failureThreshold": int(health["retries"]),
             "initialDelaySeconds": _seconds(health["start_period"])}

@@ -83,9 +83,7 @@ spec:
     livenessProbe:
       exec:
         command:
-        - sh
-        - -c
-        - find "$ZSWARM_HEALTH_FILE" -newermt '-3 seconds' | grep -q .
+        - zswarm-healthy
       periodSeconds: 2
       timeoutSeconds: 2
       failureThreshold: 2
@@ -112,9 +110,7 @@ spec:
     livenessProbe:
       exec:
         command:
-        - sh
-        - -c
-        - find "$ZSWARM_HEALTH_FILE" -newermt '-3 seconds' | grep -q .
+        - zswarm-healthy
       periodSeconds: 2
       timeoutSeconds: 2
       failureThreshold: 2
@@ -141,9 +137,7 @@ spec:
     livenessProbe:
       exec:
         command:
-        - sh
-        - -c
-        - find "$ZSWARM_HEALTH_FILE" -newermt '-3 seconds' | grep -q .
+        - zswarm-healthy
       periodSeconds: 2
       timeoutSeconds: 2
       failureThreshold: 2
@@ -170,9 +164,7 @@ spec:
     livenessProbe:
       exec:
         command:
-        - sh
-        - -c
-        - find "$ZSWARM_HEALTH_FILE" -newermt '-3 seconds' | grep -q .
+        - zswarm-healthy
       periodSeconds: 2
       timeoutSeconds: 2
       failureThreshold: 2
@@ -199,9 +191,7 @@ spec:
     livenessProbe:
       exec:
         command:
-        - sh
-        - -c
-        - find "$ZSWARM_HEALTH_FILE" -newermt '-3 seconds' | grep -q .
+        - zswarm-healthy
       periodSeconds: 2
       timeoutSeconds: 2
       failureThreshold: 2

@@ -18,6 +18,7 @@ The base classes live here; each adapter defines its own next to the code that r
     +-- NetnsError(ZswarmError, OSError)            (deploy/netns.py) the namespace topology
     +-- VmError(ZswarmError, RuntimeError)          (deploy/vm.py) the HIL VM cannot be built or booted
     +-- HilError(ZswarmError, RuntimeError)         (deploy/hil.py) a HIL run could not be made
+    +-- ContainerError(ZswarmError, RuntimeError)   (deploy/containers.py) images or containers cannot be made here
     +-- LiveViewError(ZswarmError, OSError)         (zswarm/recording/foxglove.py) the Foxglove live WebSocket
     +-- MissingExtraError(ZswarmError, ImportError) (zswarm/extras.py) a command needs an extra not installed
     +-- ExperimentError(ZswarmError, ValueError)    (zswarm/experiments/spec.py) an experiment spec

@@ -85,7 +85,8 @@ def test_the_dockerfile_copies_what_exists_and_installs_pinned_wheels_only() -> 
         assert (REPO / src).exists(), f"Dockerfile copies a missing {src}"
     assert re.search(r"^ARG BASE=python:3\.11-slim$", text, flags=re.M) and "FROM ${BASE}" in text
     assert "pip install --no-cache-dir --no-index --find-links /tmp/wheels" in text  # nothing fetched in a build
-    assert re.search(r"^USER zswarm$", text, flags=re.M) and "HEALTHCHECK" in text and 'ENTRYPOINT ["zswarm"]' in text
+    assert re.search(r"^USER zswarm$", text, flags=re.M) and 'ENTRYPOINT ["zswarm"]' in text
+    assert 'CMD ["zswarm-healthy"]' in text and "COPY deploy/zswarm-healthy /usr/local/bin/zswarm-healthy" in text
     final = text[text.rindex("\nFROM "):]  # the image itself: the installed environment, not the wheels
     assert "/tmp/wheels" not in final and "COPY --from=install /opt/zswarm /opt/zswarm" in final
 
@@ -131,4 +132,23 @@ def test_the_pod_manifest_is_the_compose_files_rendering() -> None:
         assert (probe is not None) == c["name"].startswith(("agent", "world")), c["name"]
     agent = next(c for c in pod["spec"]["containers"] if c["name"] == "agent1")
     assert agent["volumeMounts"] == [{"name": "certs", "mountPath": "/certs", "readOnly": True}]
-    assert agent["livenessProbe"]["exec"]["command"][-1].startswith('find "$ZSWARM_HEALTH_FILE" -newermt')
+    assert agent["livenessProbe"]["exec"]["command"] == ["zswarm-healthy"]
+
+
+def test_the_health_check_passes_only_while_the_health_file_is_fresh(tmp_path) -> None:
+    import os
+    import time
+
+    from zswarm.runtime.health import HealthFile
+
+    script = DEPLOY / "zswarm-healthy"
+    assert os.access(script, os.X_OK)
+    path = tmp_path / "health"
+    env = {"PATH": os.environ["PATH"], "ZSWARM_HEALTH_FILE": str(path)}
+    assert subprocess.run([str(script)], env=env).returncode == 1  # no file yet: not healthy
+    HealthFile(path).beat({"t": 1.0})
+    assert subprocess.run([str(script)], env=env).returncode == 0
+    old = time.time() - 5.0  # a loop that stopped writing 5 s ago (paused, SIGSTOPped, hung)
+    os.utime(path, (old, old))
+    assert subprocess.run([str(script)], env=env).returncode == 1
+    assert subprocess.run([str(script)], env={**env, "ZSWARM_HEALTH_MAX_AGE": "10"}).returncode == 0

@@ -29,7 +29,7 @@ def _image_checks(podman: Any, sizes: dict[str, int]) -> list[Any]:
     for image in (AGENT_IMAGE, FULL_IMAGE):
         user = podman("image", "inspect", image, "--format", "{{.Config.User}}").stdout.strip()
         probe = podman("image", "inspect", image, "--format", "{{json .HealthCheck}}").stdout.strip()
-        out.append(Check(f"{image}: non-root, a HEALTHCHECK", user == "zswarm" and "newermt" in probe,
+        out.append(Check(f"{image}: non-root, a HEALTHCHECK", user == "zswarm" and "zswarm-healthy" in probe,
                          f"user {user!r}, {sizes[image] / 1e6:.0f} MB, healthcheck {probe[:80]}"))
     extras = podman("run", "--rm", "--network", "none", "--entrypoint", "python3", AGENT_IMAGE, "-c",
                     "import importlib.util as u, zswarm.agent.process; "
