@@ -76,7 +76,8 @@ def run_pod(podman: Podman, out: Path) -> dict[str, Any]:
         facts["stop_s"] = time.monotonic() - start
         facts["stopped_at"] = time.time() - epoch
         facts["agent4_state"] = state(podman, "agent4")
-        facts["agent4_log"] = podman("logs", _name("agent4")).stdout[-4000:]
+        logs = podman("logs", _name("agent4"))
+        facts["agent4_log"] = (logs.stdout + logs.stderr)[-4000:]  # (its log lines are the container's stderr)
         facts["agent2_state"] = state(podman, "agent2")
         wait_until(epoch, HEALTH_AT)
         facts["health"]["agent1 running"] = health(podman, "agent1")
@@ -86,9 +87,6 @@ def run_pod(podman: Podman, out: Path) -> dict[str, Any]:
         podman("unpause", _name("agent1"))
         podman("kill", "--signal", "STOP", _name("agent3"))
         time.sleep(4.0)  # the health file ages past its 3 s
-        facts["agent3_stopped"] = state(podman, "agent3")
-        facts["agent3_health_file"] = podman("exec", _name("agent3"), "sh", "-c", "ls -l --time-style=+%s "
-                                             "\"$ZSWARM_HEALTH_FILE\"; date +%s", check=False).stdout
         facts["health"]["agent3 SIGSTOP"] = health(podman, "agent3")
         podman("kill", "--signal", "CONT", _name("agent3"))
         podman("stop", "--time", "20", _name("world"))  # the world closes its truth record
