@@ -89,3 +89,4 @@ def test_a_process_the_run_left_behind_is_found_named_and_killed() -> None:
     finally:
         proc.kill()
     assert _leftovers([mark], grace=0.2) == []
+
