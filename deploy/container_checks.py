@@ -68,3 +68,14 @@ def evaluate(results: Path, facts: dict[str, Any], summary: dict[str, Any]) -> l
     checks.append(Check("HEALTHCHECK", h == want, "podman healthcheck run: " + ", ".join(
         f"{k} {'healthy' if v else 'unhealthy'}" for k, v in h.items()), {"health": h}))
     return checks
+
+
+def compose_check(results: Path, summary: dict[str, Any], until: float) -> Check:
+    """The compose file run by podman-compose: converged from t = 10 s until it was stopped, no contact."""
+    t, e = np.loadtxt(results / "formation_error.csv", delimiter=",", skiprows=1, unpack=True)
+    window = (t >= 10.0) & (t < until)
+    worst = float(e[window].max()) if window.any() else float("inf")
+    contacts = summary.get("contacts") or []
+    return Check("the compose file under podman-compose", worst < BOUND and not contacts and window.sum() > 100,
+                 f"shape error from t = 10 s to {until:g} s: max {worst:.2e} m, {len(contacts)} contacts",
+                 {"max_error": worst})

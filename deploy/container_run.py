@@ -18,30 +18,38 @@ from __future__ import annotations
 import json
 import re
 import shutil
+import subprocess
+import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from zswarm.deploy.containers import ContainerError, Podman
-from zswarm.deploy.kube import POD
+from zswarm.deploy.kube import COMPOSE, POD
 
 POD_NAME = "zswarm"
 KILL_AT, STOP_AT, HEALTH_AT = 20.0, 28.0, 30.0
+COMPOSE_UNTIL = 15.0  # mission s the compose file's run lasts: converged from t = 10 s
 
 
 def _name(container: str) -> str:
     return f"{POD_NAME}-{container}"
 
 
-def mission_epoch(podman: Podman, timeout: float = 120.0) -> float:
+def _compose_name(service: str) -> str:
+    return f"{POD_NAME}_{service}_1"  # podman-compose's names
+
+
+def mission_epoch(podman: Podman, timeout: float = 120.0, name: Callable[[str], str] = _name) -> float:
     """The start epoch the mission container announced (``... starts at epoch E``)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        logs = podman("logs", _name("mission"), check=False)
+        logs = podman("logs", name("mission"), check=False)
         found = re.search(r"starts at epoch ([0-9.]+)", logs.stdout + logs.stderr)
         if found:
             return float(found.group(1))
-        if not state(podman, "mission").get("Running", True):
+        if not json.loads(podman("inspect", name("mission"), "--format", "{{json .State}}").stdout)["Running"]:
             raise ContainerError(f"the mission container exited: {(logs.stdout + logs.stderr).strip()[-600:]}")
         time.sleep(0.5)
     raise TimeoutError(f"the mission container announced no start epoch in {timeout:g} s")
@@ -99,3 +107,29 @@ def run_pod(podman: Podman, out: Path) -> dict[str, Any]:
         podman("pod", "rm", "--force", "--ignore", POD_NAME, check=False)
         podman("volume", "prune", "--force", check=False)
     return facts
+
+
+def run_compose(podman: Podman, out: Path) -> dict[str, Any]:
+    """The compose file itself under podman-compose (the same topology, not rendered): up, converge, results, down."""
+    tool = [str(Path(sys.executable).with_name("podman-compose")), "--in-pod", "false", "-f", str(COMPOSE)]
+
+    def compose(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([*tool, *args], env=podman.env, capture_output=True, text=True, timeout=300)
+
+    start = time.monotonic()
+    up = compose("up", "-d")
+    podman.steps["compose up"] = time.monotonic() - start
+    try:
+        if up.returncode != 0:
+            raise ContainerError(f"podman-compose up failed: {up.stderr.strip()[-600:]}")
+        epoch = mission_epoch(podman, name=_compose_name)
+        wait_until(epoch, COMPOSE_UNTIL)
+        podman("stop", "--time", "20", _compose_name("world"))
+        shutil.rmtree(out / "compose-results", ignore_errors=True)
+        (out / "compose-results").mkdir(parents=True)
+        podman("cp", f"{_compose_name('world')}:/results/.", str(out / "compose-results"))
+        return {"epoch": epoch, "until": COMPOSE_UNTIL}
+    finally:
+        start = time.monotonic()
+        compose("down", "--volumes")
+        podman.steps["compose down"] = time.monotonic() - start

@@ -24,6 +24,8 @@ x-agent: &agent
 volumes:
   certs: {}
   results: {}
+networks:
+  swarm: { internal: true }  # no route off the machine; to reach the router from its host, publish 7447 instead
 services:
   certs:
     image: localhost/zswarm-agent:latest
@@ -38,7 +40,7 @@ services:
     volumes: ["certs:/certs:ro"]
     command: ["router", "--zenoh-config", "/etc/zswarm/router.json5", "--zenoh-certs", "/certs",
               "--swarm", "default", "--robots", "4"]
-    ports: ["127.0.0.1:7447:7447"]
+    networks: [swarm]
     healthcheck: { disable: true }
     restart: "no"
   mission:

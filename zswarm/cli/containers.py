@@ -42,8 +42,8 @@ def _image_checks(podman: Any, sizes: dict[str, int]) -> list[Any]:
 def run(args: argparse.Namespace) -> int:
     from zswarm.analysis.hil import Check
     from zswarm.deploy import containers as c
-    from zswarm.deploy.container_checks import evaluate
-    from zswarm.deploy.container_run import run_pod
+    from zswarm.deploy.container_checks import compose_check, evaluate
+    from zswarm.deploy.container_run import run_compose, run_pod
     from zswarm.errors import ZswarmError
     from zswarm.results.replot import plot_results
 
@@ -63,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
         facts = run_pod(podman, out)
         summary = plot_results(out / "results")
         checks += evaluate(out / "results", facts, summary)
+        composed = run_compose(podman, out)
+        checks.append(compose_check(out / "compose-results", plot_results(out / "compose-results"),
+                                    composed["until"]))
     finally:
         left = [line for line in podman("ps", "--all", "--format", "{{.Names}}", check=False).stdout.split() if line]
         if not args.keep_images:
