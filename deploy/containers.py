@@ -150,6 +150,10 @@ def build_images(podman: Podman, wheels: Path) -> dict[str, int]:
     if not podman.exists(BASE):
         tar = base_tarball(podman.cache)
         podman.timed("import base", "import", str(tar), BASE)
+    probe = podman("run", "--rm", "--network", "none", BASE, "true", check=False)
+    if probe.returncode != 0:
+        raise ContainerError(f"podman cannot run a container on this machine (its kernel or cgroups refuse): "
+                             f"{probe.stderr.strip()[-400:]}")
     context = podman.cache / "pause"
     context.mkdir(exist_ok=True)
     (context / "Containerfile").write_text(_PAUSE.format(base=BASE), encoding="utf-8")

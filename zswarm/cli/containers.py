@@ -68,12 +68,15 @@ def run(args: argparse.Namespace) -> int:
                                     composed["until"]))
     finally:
         left = [line for line in podman("ps", "--all", "--format", "{{.Names}}", check=False).stdout.split() if line]
+        left += [f"volume {v}" for v in podman("volume", "ls", "--quiet", check=False).stdout.split()]
+        left += [f"network {n}" for n in podman("network", "ls", "--format", "{{.Name}}", check=False).stdout.split()
+                 if n != "podman"]  # (podman's own default network)
         if not args.keep_images:
             podman("rmi", "--force", "--ignore", *ours, check=False)
             podman("image", "prune", "--force", check=False)
     images_left = [i for i in ours if podman.exists(i)] if not args.keep_images else []
     checks.append(Check("everything the run made is removed", not left and not images_left,
-                        f"containers left: {left or 'none'}; images left: {images_left or 'none'}"))
+                        f"containers, volumes, networks left: {left or 'none'}; images left: {images_left or 'none'}"))
     report = {"passed": all(x.ok for x in checks), "sizes": sizes, "steps_s": podman.steps,
               "wall_s": time.monotonic() - start, "checks": [vars(x) for x in checks]}
     (out / "containers.json").write_text(json.dumps(report, indent=1, default=str) + "\n", encoding="utf-8")
