@@ -71,7 +71,8 @@ def state(podman: Podman, container: str) -> dict[str, Any]:
 def run_pod(podman: Podman, out: Path) -> dict[str, Any]:
     """Play the pod, run the timeline, collect what the checks need; the pod is always removed."""
     facts: dict[str, Any] = {"health": {}}
-    podman.timed("play kube", "play", "kube", str(POD), timeout=300.0)
+    # no network but the pod's loopback: Zenoh on 127.0.0.1 and each robot's loopback CAN bus, no route off
+    podman.timed("play kube", "play", "kube", "--network", "none", str(POD), timeout=300.0)
     try:
         epoch = mission_epoch(podman)
         facts["epoch"] = epoch
