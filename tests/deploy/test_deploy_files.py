@@ -1,7 +1,8 @@
 """The deploy files: every command they run is a valid command of the real CLI, every file they name exists.
 
-Docker cannot run on this machine, so the compose file is parsed and each service's command is parsed
-by zswarm's own argument parser (the dry run); configs it mounts must load as Zenoh configs.
+Each compose service's command is parsed by zswarm's own argument parser (the dry run); the configs the
+images carry must load as Zenoh configs; the pod manifest is the compose file's rendering. (``make
+containers`` builds the images and runs them.)
 """
 
 from __future__ import annotations
@@ -28,12 +29,11 @@ def _compose() -> dict:
     return yaml.safe_load((DEPLOY / "docker-compose.yml").read_text())
 
 
-def _host_path(container_path: str, volumes: list[str]) -> Path:
-    for vol in volumes:
-        host, target, *_ = vol.split(":")
-        if container_path.startswith(target.rstrip("/") + "/"):
-            return (DEPLOY / host / container_path[len(target.rstrip("/")) + 1 :]).resolve()
-    raise AssertionError(f"{container_path} is not under a mounted volume {volumes}")
+def _image_path(container_path: str) -> Path:
+    """A config the images carry: the Dockerfile copies deploy/zenoh to /etc/zswarm."""
+    assert container_path.startswith("/etc/zswarm/"), container_path
+    assert "COPY deploy/zenoh /etc/zswarm" in (DEPLOY / "Dockerfile").read_text()
+    return DEPLOY / "zenoh" / container_path.removeprefix("/etc/zswarm/")
 
 
 def test_every_compose_service_runs_a_valid_zswarm_command() -> None:
@@ -47,9 +47,9 @@ def test_every_compose_service_runs_a_valid_zswarm_command() -> None:
             agent_ids.append(args.id)
             assert name == f"agent{args.id}"
         if getattr(args, "zenoh_config", None):
-            config = _host_path(args.zenoh_config, svc["volumes"])
+            config = _image_path(args.zenoh_config)
             build_config(ZenohSettings(config_file=config))  # loads as a Zenoh config
-        for dep in svc.get("depends_on", []):
+        for dep in svc.get("depends_on") or []:
             assert dep in services, f"{name} depends on a missing service {dep}"
         mode = svc.get("network_mode", "")
         if mode.startswith("service:"):
@@ -85,7 +85,8 @@ def test_the_dockerfile_copies_what_exists_and_installs_pinned_wheels_only() -> 
         assert (REPO / src).exists(), f"Dockerfile copies a missing {src}"
     assert re.search(r"^ARG BASE=python:3\.11-slim$", text, flags=re.M) and "FROM ${BASE}" in text
     assert "pip install --no-cache-dir --no-index --find-links /tmp/wheels" in text  # nothing fetched in a build
-    assert re.search(r"^USER zswarm$", text, flags=re.M) and "HEALTHCHECK" in text and 'ENTRYPOINT ["zswarm"]' in text
+    assert re.search(r"^USER zswarm$", text, flags=re.M) and 'ENTRYPOINT ["zswarm"]' in text
+    assert 'CMD ["zswarm-healthy"]' in text and "COPY deploy/zswarm-healthy /usr/local/bin/zswarm-healthy" in text
     final = text[text.rindex("\nFROM "):]  # the image itself: the installed environment, not the wheels
     assert "/tmp/wheels" not in final and "COPY --from=install /opt/zswarm /opt/zswarm" in final
 
@@ -115,3 +116,39 @@ def test_zenoh_configs_load_and_turn_multicast_scouting_off(name: str) -> None:
     path = DEPLOY / "zenoh" / name
     build_config(ZenohSettings(config_file=path))
     assert re.search(r"multicast:\s*\{\s*enabled:\s*false", path.read_text())
+
+
+def test_the_pod_manifest_is_the_compose_files_rendering() -> None:
+    from zswarm.deploy.kube import POD, render
+
+    assert POD.read_text() == render(), "deploy/zswarm-pod.yaml is stale: run python -m zswarm.deploy.kube"
+    pod = yaml.safe_load(POD.read_text())
+    services = _compose()["services"]
+    names = [c["name"] for c in pod["spec"]["initContainers"] + pod["spec"]["containers"]]
+    assert sorted(names) == sorted(services) and [c["name"] for c in pod["spec"]["initContainers"]] == ["certs"]
+    for c in pod["spec"]["containers"]:
+        assert c["args"] == services[c["name"]]["command"] and c["image"] == services[c["name"]]["image"]
+        probe = c.get("livenessProbe")
+        assert (probe is not None) == c["name"].startswith(("agent", "world")), c["name"]
+    agent = next(c for c in pod["spec"]["containers"] if c["name"] == "agent1")
+    assert agent["volumeMounts"] == [{"name": "certs", "mountPath": "/certs", "readOnly": True}]
+    assert agent["livenessProbe"]["exec"]["command"] == ["zswarm-healthy"]
+
+
+def test_the_health_check_passes_only_while_the_health_file_is_fresh(tmp_path) -> None:
+    import os
+    import time
+
+    from zswarm.runtime.health import HealthFile
+
+    script = DEPLOY / "zswarm-healthy"
+    assert os.access(script, os.X_OK)
+    path = tmp_path / "health"
+    env = {"PATH": os.environ["PATH"], "ZSWARM_HEALTH_FILE": str(path)}
+    assert subprocess.run([str(script)], env=env).returncode == 1  # no file yet: not healthy
+    HealthFile(path).beat({"t": 1.0})
+    assert subprocess.run([str(script)], env=env).returncode == 0
+    old = time.time() - 5.0  # a loop that stopped writing 5 s ago (paused, SIGSTOPped, hung)
+    os.utime(path, (old, old))
+    assert subprocess.run([str(script)], env=env).returncode == 1
+    assert subprocess.run([str(script)], env={**env, "ZSWARM_HEALTH_MAX_AGE": "10"}).returncode == 0
