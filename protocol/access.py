@@ -108,7 +108,11 @@ def access_control(keys: KeySpace, n_robots: int) -> dict[str, Any]:
 
 
 def flood_limits(keys: KeySpace) -> dict[str, Any]:
-    """The router's ``low_pass_filter`` (size) and ``downsampling`` (rate) on what clients send it."""
+    """The router's ``low_pass_filter`` (size) and ``downsampling`` (rate) on what clients send it.
+
+    Zenoh applies downsampling before the size filter, so an oversized message still takes its key's rate slot:
+    a normal one arriving less than ``1 / MAX_STATE_RATE`` after it is dropped too.
+    """
     p = keys.prefix
     return {
         "low_pass_filter": [{"id": "size", "flows": ["ingress"], "messages": ["put", "delete", "query", "reply"],

@@ -178,15 +178,21 @@ def test_the_router_drops_oversized_messages_and_floods_beyond_the_rate_limit(ro
         heard = Heard(rec, KEYS.state(1))
         _settle()
         agent.put(KEYS.state(1), b"x" * (MAX_PAYLOAD + 1))
-        time.sleep(0.01)
-        agent.put(KEYS.state(1), b"x" * 100)
+        # Zenoh's router rate-limits before it filters by size, so the oversized message takes its key's slot, and
+        # a small one the client's transport sends in the same batch (under load) is rate-limited away with it: send
+        # small ones until one passes, which proves the path delivers while the oversized one never arrives.
+        deadline = time.monotonic() + 10.0
+        while not heard.payloads(KEYS.state(1)) and time.monotonic() < deadline:
+            agent.put(KEYS.state(1), b"x" * 100)
+            time.sleep(0.05)
         time.sleep(0.3)
-        assert [len(p) for p in heard.payloads(KEYS.state(1))] == [100]
+        before = heard.payloads(KEYS.state(1))
+        assert before and {len(p) for p in before} == {100}
         n, start = 5000, time.monotonic()
         for _ in range(n):
             agent.put(KEYS.state(1), b"flood")
         time.sleep(0.5)
-        passed = len(heard.payloads(KEYS.state(1))) - 1
+        passed = len(heard.payloads(KEYS.state(1))) - len(before)
         window = time.monotonic() - start  # the router cannot have passed them over a longer time than this
         assert 0 < passed <= MAX_STATE_RATE * window + 1, (passed, window)
         assert passed < n
