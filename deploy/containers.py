@@ -23,6 +23,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from zswarm.deploy import host_packages
 from zswarm.errors import ZswarmError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -89,10 +90,9 @@ class Podman:
 
 def unavailable_reason() -> str | None:
     """None when podman can build and run here, else exactly why and what to do."""
-    missing = sorted({pkg for cmd, pkg in PACKAGES.items() if shutil.which(cmd) is None})
+    missing = host_packages.missing(PACKAGES)
     if missing:
-        how = f"apt-get install -y --no-install-recommends {' '.join(missing)}"
-        return f"needs {', '.join(missing)}: run  {'sudo ' if os.geteuid() != 0 else ''}{how}"
+        return f"needs {', '.join(missing)}: run  {host_packages.install_command(missing)}"
     if os.geteuid() != 0:
         return ("needs root here: podman on this kind of host runs with runc, cgroupfs and vfs as root "
                 "(rootless podman needs subuid/subgid ranges and a user session); run make containers as root")
@@ -100,14 +100,12 @@ def unavailable_reason() -> str | None:
 
 
 def ensure_packages() -> None:
-    missing = sorted({pkg for cmd, pkg in PACKAGES.items() if shutil.which(cmd) is None})
-    if not missing or os.geteuid() != 0:
+    """Install what is missing where we are root (elsewhere :func:`unavailable_reason` says what to run)."""
+    if os.geteuid() != 0:
         return
-    env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
-    for step in (["apt-get", "update", "-qq"], ["apt-get", "install", "-y", "--no-install-recommends", *missing]):
-        done = subprocess.run(step, env=env, capture_output=True, text=True)
-        if done.returncode != 0:
-            raise ContainerError(f"{' '.join(step)} failed: {done.stderr.strip()[-400:]}")
+    problem = host_packages.install(host_packages.missing(PACKAGES))
+    if problem is not None:
+        raise ContainerError(problem)
 
 
 def base_tarball(cache: Path) -> Path:

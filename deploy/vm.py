@@ -15,7 +15,6 @@ Networking is QEMU's user mode with ``restrict=on``: the guest reaches nothing b
 from __future__ import annotations
 
 import gzip
-import os
 import re
 import shutil
 import subprocess
@@ -23,6 +22,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from zswarm.deploy import host_packages
 from zswarm.errors import ZswarmError
 
 # the host's commands the VM needs -> the Debian package that has it (the guest uses the host's root)
@@ -40,22 +40,14 @@ class VmError(ZswarmError, RuntimeError):
 
 
 def missing_packages() -> list[str]:
-    return sorted({pkg for cmd, pkg in PACKAGES.items() if shutil.which(cmd) is None})
+    return host_packages.missing(PACKAGES)
 
 
 def ensure_packages() -> None:
     """Install what is missing with apt-get (root), or say exactly what to install."""
-    missing = missing_packages()
-    if not missing:
-        return
-    command = ["apt-get", "install", "-y", "--no-install-recommends", *missing]
-    if os.geteuid() != 0:
-        raise VmError(f"the HIL VM needs {', '.join(missing)}: run  sudo {' '.join(command)}")
-    env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
-    for step in (["apt-get", "update", "-qq"], command):
-        done = subprocess.run(step, env=env, capture_output=True, text=True)
-        if done.returncode != 0:
-            raise VmError(f"{' '.join(step)} failed: {done.stderr.strip()[-400:]}")
+    problem = host_packages.install(missing_packages())
+    if problem is not None:
+        raise VmError(f"the HIL VM {problem}")
 
 
 def kernel_package() -> str:
