@@ -9,7 +9,8 @@ Each check, and why a real robot always passes it:
 
 - stamped at most ``max_ahead`` (50 ms) ahead of this clock: a message cannot arrive before it was
   made, clocks of one host agree to microseconds and NTP on a LAN keeps hosts within about 1 ms;
-- a newer stamp comes with a sequence number that went on: senders count up (wrapping at 2**32);
+- a newer stamp comes with a sequence number that went on: senders count up (wrapping at 2**32), or with
+  one that fell back by more than ``RESTART_DROP`` (25): a restarted sender counts from 1 again;
 - speed (and turn rate) at most the wheel limit's, times 1.1: both wheels are scaled to the limit together;
 - position within ``max_speed * t + 1 m`` of its scenario start: it was placed there (to 1 m) and never
   moved faster;
@@ -34,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from zswarm.agent.law.command import wrap
-from zswarm.protocol.messages import AgentState, RobotPose, seq_after
+from zswarm.protocol.messages import AgentState, RobotPose, seq_after, seq_restarted
 from zswarm.scenarios.model import Scenario
 
 
@@ -62,8 +63,8 @@ class Limits:
     def _timing(self, stamp: float, seq: int, prev_seq: int | None, now: float | None) -> str | None:
         if now is not None and stamp - now > self.max_ahead:
             return f"stamped {stamp - now:.3f} s ahead of this clock (more than {self.max_ahead} s)"
-        if prev_seq is not None and not seq_after(seq, prev_seq):
-            return f"sequence number {seq} does not follow {prev_seq}"
+        if prev_seq is not None and not seq_after(seq, prev_seq) and not seq_restarted(seq, prev_seq):
+            return f"sequence number {seq} does not follow {prev_seq} (nor starts again)"
         return None
 
     def _place(self, robot_id: int, x: float, y: float, t: float) -> str | None:

@@ -56,6 +56,16 @@ def seq_after(a: int, b: int) -> bool:
     return a != b and (a - b) % U32 < U32 // 2
 
 
+# a sender that starts again counts from 1: numbers falling back by more than this (half a second of states at
+# 50 Hz, far more than any reordering) with a newer stamp are a restart, not a counter gone wrong
+RESTART_DROP = 25
+
+
+def seq_restarted(a: int, b: int) -> bool:
+    """True when ``a`` fell back from ``b`` by more than :data:`RESTART_DROP`: its sender started again."""
+    return not seq_after(a, b) and (b - a) % U32 > RESTART_DROP
+
+
 def u32(count: int) -> int:
     """A counter as it goes on the wire: modulo 2**32 (it wraps, it never fails to encode)."""
     return count % U32

@@ -16,7 +16,7 @@ from zswarm.agent.process import AgentOptions, AgentProcess
 from zswarm.cli import main
 from zswarm.errors import ScenarioError
 from zswarm.protocol.canbus import CanConfig, open_bus
-from zswarm.protocol.messages import AgentState, Mission, RobotPose
+from zswarm.protocol.messages import RESTART_DROP, U32, AgentState, Mission, RobotPose, seq_restarted
 from zswarm.protocol.odrive import SetInputVel
 from zswarm.protocol.zenoh_session import ZenohSettings
 from zswarm.scenarios.loader import load_scenario, parse_scenario_text, preset_text, scenario_to_toml
@@ -153,6 +153,22 @@ def test_impossible_neighbour_states_are_refused(change: dict, why: str) -> None
     prev = AgentState(**{**base, "seq": 1, "mission_time": 0.98})
     assert LIMITS.check_state(AgentState(**base), prev, now=1.0) is None
     assert why in LIMITS.check_state(AgentState(**{**base, **change}), prev, now=1.0)
+
+
+def test_a_restarted_sender_counting_from_1_again_is_taken_and_a_counter_gone_back_is_not() -> None:
+    # seen in make hil: agent 2 killed at 20 s and restarted; its peers refused its new states (numbered from 1
+    # again) for the rest of the run, holding robot 2 as an obstacle, until its count would pass the old one
+    base = dict(robot_id=2, mission_time=21.5, x=-0.3, y=0.15, theta=0.0, vx=0.5, vy=0.0, s_term=1.0,
+                s_rate=0.0, eta=(0.0,))
+    eta = LIMITS.eta_at(21.5)
+    old = AgentState(**{**base, "seq": 1083, "mission_time": 20.0, "eta": LIMITS.eta_at(20.0)})
+    for seq, fine in [(1, True), (1083 - RESTART_DROP - 1, True), (1083 - RESTART_DROP, False), (1080, False),
+                      (1083, False), (1084, True)]:
+        why = LIMITS.check_state(AgentState(**{**base, "seq": seq, "eta": eta}), old, now=21.5)
+        assert (why is None) == fine, (seq, why)
+    pose = RobotPose(1, 1, 20.01, 0.1, 0.2, 0.0)
+    assert LIMITS.check_pose(pose, RobotPose(1, 2001, 20.0, 0.1, 0.2, 0.0), now=20.01) is None  # a world restarted
+    assert not seq_restarted(3, U32 - 30) and seq_restarted(1, 40)  # counting on across the wrap is no restart
 
 
 def test_a_held_state_is_replaced_only_by_a_newer_stamp_and_clock_skew_is_reported() -> None:

@@ -173,6 +173,8 @@ def test_a_killed_agent_stops_by_watchdog_is_avoided_and_rejoins_when_restarted(
     te, e = _errors(out)
     _holds_formation(te, e, s, after=duration - 3.0)
     assert s["exit_codes"]["agent2"] == [-9, 0]
+    # its new states (numbered from 1 again) are taken at once: no peer refused one as implausible
+    assert all(a["dropped_messages"] == 0 for a in s["agents"].values()), s["agents"]
     assert s["crashes"] == []  # a deliberate kill is an event, not a crash
     assert any("SIGKILL agent 2" in ev for ev in s["events"])
 

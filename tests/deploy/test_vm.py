@@ -70,9 +70,11 @@ def test_the_guest_runs_the_same_zswarm_inside_with_the_hosts_router(tmp_path: P
 
 
 def test_missing_packages_are_named_with_the_command_that_installs_them(monkeypatch) -> None:
-    monkeypatch.setattr(vm.shutil, "which", lambda cmd: None if cmd in ("socat", "candump") else "/usr/bin/x")
+    from zswarm.deploy import host_packages
+
+    monkeypatch.setattr(host_packages.shutil, "which", lambda cmd: None if cmd in ("socat", "candump") else "/x")
     assert vm.missing_packages() == ["can-utils", "socat"]
-    monkeypatch.setattr(vm.os, "geteuid", lambda: 1000)
+    monkeypatch.setattr(host_packages.os, "geteuid", lambda: 1000)
     with pytest.raises(vm.VmError, match=r"sudo apt-get install -y --no-install-recommends can-utils socat"):
         vm.ensure_packages()
 

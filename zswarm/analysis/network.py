@@ -8,7 +8,8 @@ recorder never received are lost, in runs of consecutive sequence numbers (gaps)
 
 States: an agent numbers its states 1, 2, 3 ... from each start, so the numbers received say how many
 it sent up to the last one seen; its own exit summary (``states_sent``) says how many it sent in all
-(its last start). A start shows in the stream as the numbers falling back by more than ``RESTART_DROP``.
+(its last start). A start shows in the stream as the numbers falling back by more than ``RESTART_DROP``
+(:mod:`zswarm.protocol.messages`: the agents' plausibility check takes the same rule).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-RESTART_DROP = 25  # state numbers: half a second of states at 50 Hz, far more than any reordering
+from zswarm.protocol.messages import RESTART_DROP
 
 
 def _keys(robot: np.ndarray, seq: np.ndarray) -> np.ndarray:
