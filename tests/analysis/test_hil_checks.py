@@ -150,3 +150,14 @@ def test_wheel_revs_is_15_with_direction_gear_and_one_saturation_factor() -> Non
     assert math.isclose(abs(fast_r) * 2 * math.pi, ROBOT["wheel_speed_limit"])
     assert math.isclose(fast_r / fast_l, -(100 + b) / (100 - b))
     assert wheel_revs(math.nan, 0.0, ROBOT) == (0.0, 0.0)
+
+
+def test_peers_refusing_the_restarted_agents_states_fail_the_rejoin_check() -> None:
+    from zswarm.analysis.hil import rejoin_check
+
+    clean = {str(i): {"dropped_messages": 0, "dropped": {}} for i in range(1, 5)}
+    assert rejoin_check(clean, 2).ok
+    seen = {**clean, "1": {"dropped_messages": 209, "dropped": {"implausible-state": 209}}}  # make hil, before
+    check = rejoin_check(seen, 2)
+    assert not check.ok and "implausible-state" in check.detail
+    assert not rejoin_check({}, 2).ok  # no summaries: nothing shows it rejoined

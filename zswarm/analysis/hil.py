@@ -256,7 +256,17 @@ def evaluate(out: Path, agent_rate: float = 50.0) -> list[Check]:
         if bus == killed:
             checks += watchdog_check(bus, runs, axes, scale, robot, HEARTBEAT_PERIOD, WATCHDOG_SLACK)
     checks.append(_closed_loop(out / "run", facts, float(opts["kill"])))
+    summary = json.loads((out / "run" / "summary.json").read_text(encoding="utf-8"))
+    checks.append(rejoin_check(summary.get("agents") or {}, int(opts["killed"])))
     return checks
+
+
+def rejoin_check(agents: dict[str, Any], killed: int) -> Check:
+    """After its restart the killed agent's states are taken again: no agent dropped a message (exit summaries)."""
+    dropped = {rid: a.get("dropped") or {} for rid, a in sorted(agents.items()) if a.get("dropped_messages")}
+    ok = bool(agents) and not dropped
+    return Check("restarted agent rejoined", ok, f"agent {killed}'s new states taken by every peer: messages dropped "
+                 f"per agent {dropped or 'none'} ({len(agents)} exit summaries)", {"dropped": dropped})
 
 
 def _closed_loop(run: Path, facts: dict[str, Any], kill: float) -> Check:
