@@ -194,7 +194,8 @@ def in_vm(opts: HilOptions, cache: Path, timeout: float) -> dict[str, Any]:
             raise HilError(f"the host's router did not listen on 127.0.0.1:{port}: {''.join(router.last_lines())}")
         before = _tx_packets()
         script = f"cp -r {shlex.quote(str(fonts))} /tmp/matplotlib\n" + guest_script(guest, env)
-        run = vm.run(assets, opts.out, script, router_port=port, timeout=timeout)
+        needs = [Path(__file__).resolve().parents[1], Path(sys.prefix), cache]  # the code, the venv, fonts
+        run = vm.run(assets, opts.out, script, router_port=port, timeout=timeout, needs=needs)
         after = _tx_packets()
     finally:
         stop_in_order([[router]])

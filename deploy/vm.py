@@ -32,6 +32,7 @@ MODULES = ("virtio_pci", "virtio_net", "9p", "9pnet_virtio", "vcan", "can-raw")
 KERNEL_META = "linux-image-amd64"
 GUEST_ADDRESS = "10.0.2.15"
 ROUTER_ADDRESS = "10.0.2.100"  # where the guest finds the host's router (QEMU guestfwd)
+GUEST_TMPFS = (Path("/tmp"), Path("/run"))  # the guest mounts its own tmpfs there (vm_init.sh)
 INIT = Path(__file__).with_name("vm_init.sh")
 
 
@@ -174,35 +175,57 @@ class VmRun:
     timed_out: bool
 
 
+def hidden_folders(folders: list[Path]) -> list[Path]:
+    """Of the host folders the guest needs, those its own tmpfs on /tmp and /run would hide (a checkout or a venv
+    under /tmp): outermost first, each once. Refused: a path the kernel command line cannot carry."""
+    keep: list[Path] = []
+    for folder in sorted({f.resolve() for f in folders}):
+        if not any(folder.is_relative_to(t) for t in GUEST_TMPFS) or any(folder.is_relative_to(k) for k in keep):
+            continue
+        if any(c.isspace() or c == "," for c in str(folder)):
+            raise VmError(f"the HIL VM cannot show {folder} to the guest: its path has a space or a comma")
+        keep.append(folder)
+    return keep
+
+
 def boot_command(assets: VmAssets, share: Path, *, router_port: int | None, memory: str = "2G",
-                 cpus: int = 2) -> list[str]:
+                 cpus: int = 2, keep: list[Path] | None = None) -> list[str]:
     """QEMU's command line: TCG, serial console on stdio, the host's root and ``share`` over 9p, and
     either no network or user mode restricted to one forward (guest ``ROUTER_ADDRESS:port`` -> the host's
-    ``127.0.0.1:port``, through socat, a connection each)."""
+    ``127.0.0.1:port``, through socat, a connection each). ``keep``: host folders under /tmp or /run
+    (:func:`hidden_folders`), shown read-only at their own paths over the guest's tmpfs."""
     if router_port is None:
         net = ["-nic", "none"]
     else:
         relay = f"cmd:socat STDIO TCP:127.0.0.1:{router_port}"
         net = ["-netdev", f"user,id=n0,restrict=on,net=10.0.2.0/24,guestfwd=tcp:{ROUTER_ADDRESS}:{router_port}-{relay}",
                "-device", "virtio-net-pci,netdev=n0,romfile="]  # (no iPXE: nothing boots from the network)
+    kept: list[str] = []
+    for k, folder in enumerate(keep or []):
+        kept += ["-fsdev", f"local,id=keep{k},path={folder},security_model=none,readonly=on,multidevs=remap",
+                 "-device", f"virtio-9p-pci,fsdev=keep{k},mount_tag=keep{k}"]
     append = f"console=ttyS0 quiet panic=-1 zswarm.share={share} zswarm.address={GUEST_ADDRESS}"
+    if keep:
+        append += f" zswarm.keep={','.join(map(str, keep))}"
     return ["qemu-system-x86_64", "-M", "pc", "-accel", "tcg,thread=multi", "-cpu", "max", "-m", memory,
             "-smp", str(cpus), "-nographic", "-no-reboot", "-serial", "stdio", "-monitor", "none",
             "-kernel", str(assets.kernel), "-initrd", str(assets.initrd), "-append", append,
             "-fsdev", "local,id=host,path=/,security_model=none,readonly=on,multidevs=remap",
             "-device", "virtio-9p-pci,fsdev=host,mount_tag=host",
             "-fsdev", f"local,id=share,path={share},security_model=none,multidevs=remap",
-            "-device", "virtio-9p-pci,fsdev=share,mount_tag=share", *net]
+            "-device", "virtio-9p-pci,fsdev=share,mount_tag=share", *kept, *net]
 
 
 def run(assets: VmAssets, share: Path, script: str, *, router_port: int | None = None, timeout: float = 1200.0,
-        cpus: int = 2, memory: str = "2G") -> VmRun:
+        cpus: int = 2, memory: str = "2G", needs: list[Path] | None = None) -> VmRun:
     """Boot, run ``script`` (sh) as the guest's ``share/guest.sh``, power off; the console is kept in
-    ``share/console.log``. The guest's processes end with it: nothing it started outlives the run."""
+    ``share/console.log``. The guest's processes end with it: nothing it started outlives the run.
+    ``needs``: the host folders the script uses (the checkout, the venv, the cache), wherever they are."""
     share = share.resolve()
     (share / "guest.sh").write_text(script, encoding="utf-8")
     (share / "guest.exit").unlink(missing_ok=True)
-    command = boot_command(assets, share, router_port=router_port, cpus=cpus, memory=memory)
+    command = boot_command(assets, share, router_port=router_port, cpus=cpus, memory=memory,
+                           keep=hidden_folders(needs or []))
     start = time.monotonic()
     with (share / "console.log").open("w", encoding="utf-8") as log:
         proc = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)

@@ -1,8 +1,9 @@
 #!/bin/busybox sh
 # /init of zswarm's hardware-in-the-loop VM (deploy/vm.py builds the initramfs around it).
 # Loads the modules listed in /modules (virtio, 9p, CAN, vcan), mounts the host's root read-only over
-# virtio-9p and the run's folder read-write at its own path, brings up loopback and the user-mode NIC,
-# runs the run folder's guest.sh in a chroot of the host's root, prints its exit status and powers off.
+# virtio-9p (and the folders its tmpfs on /tmp and /run would hide, read-only, at their own paths) and the
+# run's folder read-write at its own path, brings up loopback and the user-mode NIC, runs the run folder's
+# guest.sh in a chroot of the host's root, prints its exit status and powers off.
 /bin/busybox --install -s /bin
 mount -t proc proc /proc
 mount -t sysfs sys /sys
@@ -24,6 +25,14 @@ mount -t tmpfs shm /host/dev/shm
 mount -t devpts pts /host/dev/pts
 mount -t tmpfs tmp /host/tmp
 mount -t tmpfs run /host/run
+k=0  # host folders the tmpfs would hide (a checkout under /tmp): read-only at their own paths
+for folder in $(arg keep | tr , ' '); do
+  mkdir -p "/host$folder"
+  if ! mount -t 9p -o "$opts,ro,cache=loose" "keep$k" "/host$folder"; then
+    say "exit 125 (cannot mount $folder)"; poweroff -f
+  fi
+  k=$((k + 1))
+done
 mkdir -p "/host$share" 2>/dev/null  # under /tmp or /run: in the fresh tmpfs
 if ! mount -t 9p -o "$opts" share "/host$share"; then
   say "exit 125 (cannot mount the run folder $share)"; poweroff -f

@@ -92,3 +92,18 @@ def test_a_process_the_run_left_behind_is_found_named_and_killed() -> None:
         proc.kill()
     assert _leftovers([mark], grace=0.2) == []
 
+
+
+def test_folders_under_the_guests_tmpfs_are_shown_to_it_at_their_own_paths(tmp_path: Path) -> None:
+    # seen in CI's clone under /tmp: the guest's tmpfs on /tmp hid the checkout's .venv (exit 127)
+    clone = Path("/tmp/ci-clone")
+    keep = vm.hidden_folders([clone, clone / ".venv", Path("/usr"), Path("/run/x"), clone / ".cache" / "hil"])
+    assert keep == [Path("/run/x"), clone]  # outermost once, only what a tmpfs hides
+    with pytest.raises(vm.VmError, match="space or a comma"):
+        vm.hidden_folders([Path("/tmp/a b")])
+    assets = vm.VmAssets(tmp_path / "vmlinuz", tmp_path / "initrd.gz")
+    cmd = vm.boot_command(assets, tmp_path, router_port=None, keep=keep)
+    text = " ".join(cmd)
+    assert f"local,id=keep1,path={clone},security_model=none,readonly=on" in text
+    assert f"zswarm.keep=/run/x,{clone}" in cmd[cmd.index("-append") + 1]
+    assert "zswarm.keep" not in " ".join(vm.boot_command(assets, tmp_path, router_port=None))
