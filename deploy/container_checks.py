@@ -23,16 +23,21 @@ def _sub_error(q: np.ndarray, offsets: np.ndarray, robots: list[int]) -> np.ndar
     return np.sqrt(np.mean([np.sum((q[:, i] - q[:, j] - offsets[i, j]) ** 2, axis=-1) for i, j in pairs], axis=0))
 
 
+def _worst_error(results: Path, until: float) -> tuple[float, int]:
+    """The largest shape error from t = 10 s to ``until`` (the world's truth), and how many samples that is."""
+    t, e = np.loadtxt(results / "formation_error.csv", delimiter=",", skiprows=1, unpack=True)
+    window = (t >= 10.0) & (t < until)
+    return (float(e[window].max()) if window.any() else float("inf")), int(window.sum())
+
+
 def evaluate(results: Path, facts: dict[str, Any], summary: dict[str, Any]) -> list[Check]:
     from zswarm.analysis.outputs import read_trajectory_csv
     from zswarm.scenarios.loader import parse_scenario
     from zswarm.sim_bridge.truth import read_truth
 
     checks = []
-    t, e = np.loadtxt(results / "formation_error.csv", delimiter=",", skiprows=1, unpack=True)
-    window = (t >= 10.0) & (t < KILL_AT)
-    worst = float(e[window].max()) if window.any() else float("inf")
-    checks.append(Check("converged in containers", worst < BOUND and window.sum() > 100,
+    worst, samples = _worst_error(results, KILL_AT)
+    checks.append(Check("converged in containers", worst < BOUND and samples > 100,
                         f"shape error from t = 10 s to the kill: max {worst:.2e} m (bound {BOUND} m), every agent in "
                         "its own container", {"max_error": worst}))
     contacts = summary.get("contacts") or []
@@ -72,10 +77,8 @@ def evaluate(results: Path, facts: dict[str, Any], summary: dict[str, Any]) -> l
 
 def compose_check(results: Path, summary: dict[str, Any], until: float) -> Check:
     """The compose file run by podman-compose: converged from t = 10 s until it was stopped, no contact."""
-    t, e = np.loadtxt(results / "formation_error.csv", delimiter=",", skiprows=1, unpack=True)
-    window = (t >= 10.0) & (t < until)
-    worst = float(e[window].max()) if window.any() else float("inf")
+    worst, samples = _worst_error(results, until)
     contacts = summary.get("contacts") or []
-    return Check("the compose file under podman-compose", worst < BOUND and not contacts and window.sum() > 100,
+    return Check("the compose file under podman-compose", worst < BOUND and not contacts and samples > 100,
                  f"shape error from t = 10 s to {until:g} s: max {worst:.2e} m, {len(contacts)} contacts",
                  {"max_error": worst})

@@ -49,7 +49,7 @@ def mission_epoch(podman: Podman, timeout: float = 120.0, name: Callable[[str], 
         found = re.search(r"starts at epoch ([0-9.]+)", logs.stdout + logs.stderr)
         if found:
             return float(found.group(1))
-        if not json.loads(podman("inspect", name("mission"), "--format", "{{json .State}}").stdout)["Running"]:
+        if not _state(podman, name("mission"))["Running"]:
             raise ContainerError(f"the mission container exited: {(logs.stdout + logs.stderr).strip()[-600:]}")
         time.sleep(0.5)
     raise TimeoutError(f"the mission container announced no start epoch in {timeout:g} s")
@@ -63,9 +63,12 @@ def health(podman: Podman, container: str) -> bool:
     return podman("healthcheck", "run", _name(container), check=False, timeout=30.0).returncode == 0
 
 
+def _state(podman: Podman, full_name: str) -> dict[str, Any]:
+    return json.loads(podman("inspect", full_name, "--format", "{{json .State}}").stdout)
+
+
 def state(podman: Podman, container: str) -> dict[str, Any]:
-    out = podman("inspect", _name(container), "--format", "{{json .State}}").stdout
-    return json.loads(out)
+    return _state(podman, _name(container))
 
 
 def run_pod(podman: Podman, out: Path) -> dict[str, Any]:

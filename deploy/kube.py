@@ -48,8 +48,7 @@ def _probe(health: dict[str, Any] | None) -> dict[str, Any] | None:
     kind, *test = health["test"]
     if kind != "CMD":  # (a CMD-SHELL string is joined and split again on its way into podman's healthcheck)
         raise ValueError(f"healthcheck test {health['test']!r}: use the exec form [\"CMD\", ...]")
-    command = test
-    return {"exec": {"command": command}, "periodSeconds": _seconds(health["interval"]),
+    return {"exec": {"command": test}, "periodSeconds": _seconds(health["interval"]),
             "timeoutSeconds": _seconds(health["timeout"]), "failureThreshold": int(health["retries"]),
             "initialDelaySeconds": _seconds(health["start_period"])}
 

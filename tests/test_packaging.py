@@ -23,7 +23,9 @@ pytestmark = pytest.mark.skipif(not WHEELS.is_dir(), reason=f"no wheelhouse at {
 # pip without this machine's own pip configuration (its index and find-links settings)
 PIP_ENV = {**os.environ, "PIP_CONFIG_FILE": os.devnull, "PIP_DISABLE_PIP_VERSION_CHECK": "1"}
 SKIP = {".venv", ".git", "__pycache__", ".pytest_cache", ".ruff_cache"}
-SKIP_AT_ROOT = {"results", "build"}  # a user's run results and a previous build, not sources
+# a user's run results, a previous build, the HIL and container caches (podman's storage holds device nodes a
+# copy may not make) and the sweeps' specs with their results: none of it is in the wheel
+SKIP_AT_ROOT = {"results", "build", ".cache", "experiments"}
 
 
 def _run(*args: str | Path, cwd: Path | None = None, check: bool = True, timeout: float = 600
