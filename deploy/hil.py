@@ -21,6 +21,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -47,6 +48,15 @@ class HilOptions:
     router: str | None = None  # inside the VM: the host's router; None: the launch starts its own
     certs: Path | None = None
     ready_timeout: float = 600.0  # s for every process to start (Python under emulation is slow)
+    softirq_realtime: int = 0  # SCHED_FIFO for the kernel's ksoftirqd threads during the run (the VM); 0: leave them
+
+
+# In the VM, the kernel's softirq threads above the world's and the agents' SCHED_FIFO (10, 5), as PREEMPT_RT
+# systems run their interrupt threads at 50. A frame written to a vcan is handed to the sockets by the NET_RX
+# softirq; under emulation a softirq pass often runs out of its time and the rest is left to ksoftirqd, which at
+# normal priority waits for the real-time processes: measured, frames reached candump (and the world) up to
+# 42 ms (mission) late, and one restarted axis was re-armed two heartbeats late.
+VM_SOFTIRQ_REALTIME = 50
 
 
 def vcan_unavailable_reason() -> str | None:
@@ -85,6 +95,39 @@ def remove_vcans(names: list[str]) -> None:
         subprocess.run(["ip", "link", "del", name], capture_output=True)
 
 
+def softirq_threads() -> list[int]:
+    """The kernel's softirq threads (``ksoftirqd/N``), by pid."""
+    pids = []
+    for proc in Path("/proc").iterdir():
+        with contextlib.suppress(OSError):
+            if proc.name.isdigit() and (proc / "comm").read_text().startswith("ksoftirqd/"):
+                pids.append(int(proc.name))
+    return sorted(pids)
+
+
+@contextlib.contextmanager
+def realtime_for(pids: list[int], priority: int) -> Iterator[list[str]]:
+    """SCHED_FIFO ``priority`` for these threads while the block runs (0: untouched), their policies restored
+    after; what was done, in words (``make hil`` gives it the VM's ksoftirqd threads)."""
+    if priority <= 0:
+        yield []
+        return
+    before, said = {}, []
+    for pid in pids:
+        try:
+            before[pid] = (os.sched_getscheduler(pid), os.sched_getparam(pid).sched_priority)
+            os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(priority))
+            said.append(f"{pid}: SCHED_FIFO {priority}")
+        except OSError as err:
+            said.append(f"{pid}: {err}")
+    try:
+        yield said
+    finally:
+        for pid, (policy, prio) in before.items():
+            with contextlib.suppress(OSError):
+                os.sched_setscheduler(pid, policy, os.sched_param(prio))
+
+
 def inside(opts: HilOptions) -> dict[str, Any]:
     """The run where vcan exists (natively or in the VM): buses up, candump on, one launch, buses down."""
     from zswarm.deploy.launcher import launch
@@ -100,7 +143,9 @@ def inside(opts: HilOptions) -> dict[str, Any]:
     buses = make_vcans(ids)
     dump = subprocess.Popen(["candump", "-l", *buses], cwd=logs, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     started = time.time()
-    try:
+    with contextlib.ExitStack() as stack:
+        stack.callback(_stop_candump, dump, buses)
+        softirqs = stack.enter_context(realtime_for(softirq_threads(), opts.softirq_realtime))
         time.sleep(0.5)
         if dump.poll() is not None:
             raise HilError(f"candump exited at once: {dump.stderr.read().decode() if dump.stderr else ''}")
@@ -110,20 +155,22 @@ def inside(opts: HilOptions) -> dict[str, Any]:
             agent_args=["--tick-log", str(run / "logs" / "agent{id}-ticks.csv")],
             router=opts.router, certs=opts.certs,
             can_interface="socketcan", can_channel=VCAN, ready_timeout=opts.ready_timeout))
-    finally:
-        dump.send_signal(signal.SIGINT)  # candump flushes its log and exits
-        try:
-            dump.wait(10)
-        except subprocess.TimeoutExpired:
-            dump.kill()
-        remove_vcans(buses)
-    facts = {"buses": buses, "time_scale": opts.time_scale, "wall_s": time.time() - started,
+    facts = {"buses": buses, "time_scale": opts.time_scale, "wall_s": time.time() - started, "softirqs": softirqs,
              "options": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(opts).items()},
              "summary": {k: summary.get(k) for k in ("contacts", "min_distance", "settle_time", "exit_codes",
                                                      "crashes", "events", "overload", "end_time", "disturbances",
                                                      "watchdog_trips")}}
     (opts.out / "inside.json").write_text(json.dumps(facts, indent=1) + "\n", encoding="utf-8")
     return facts
+
+
+def _stop_candump(dump: subprocess.Popen[bytes], buses: list[str]) -> None:
+    dump.send_signal(signal.SIGINT)  # candump flushes its log and exits
+    try:
+        dump.wait(10)
+    except subprocess.TimeoutExpired:
+        dump.kill()
+    remove_vcans(buses)
 
 
 def _tx_packets() -> dict[str, int]:
@@ -149,7 +196,8 @@ def guest_script(opts: HilOptions, environment: dict[str, str]) -> str:
     """``guest.sh``: the same zswarm, from the host's root, with ``--inside``."""
     args = ["-m", "zswarm.cli", "hil", "--inside", "--out", str(opts.out), "--scenario", opts.scenario,
             "--duration", repr(opts.duration), "--kill", repr(opts.kill), "--restart", repr(opts.restart),
-            "--time-scale", repr(opts.time_scale), "--ready-timeout", repr(opts.ready_timeout)]
+            "--time-scale", repr(opts.time_scale), "--ready-timeout", repr(opts.ready_timeout),
+            "--softirq-realtime", str(opts.softirq_realtime)]
     if opts.router:
         args += ["--router", opts.router]
     if opts.certs:
@@ -184,7 +232,8 @@ def in_vm(opts: HilOptions, cache: Path, timeout: float) -> dict[str, Any]:
     port = free_port()
     router = Child("router", zswarm_command("router", "--listen", f"tls/127.0.0.1:{port}", "--zenoh-certs",
                                             str(certs), "--swarm", SWARM, "--robots", str(n)), opts.out / "router.log")
-    guest = HilOptions(**{**asdict(opts), "router": f"tls/{vm.ROUTER_ADDRESS}:{port}", "certs": certs})
+    guest = HilOptions(**{**asdict(opts), "router": f"tls/{vm.ROUTER_ADDRESS}:{port}", "certs": certs,
+                          "softirq_realtime": VM_SOFTIRQ_REALTIME})
     fonts = _font_cache(cache)
     env = {"HOME": "/tmp", "MPLCONFIGDIR": "/tmp/matplotlib", "PYTHONDONTWRITEBYTECODE": "1",
            "ZSWARM_CERTS_CACHE": "/tmp/zswarm-certs", "PATH": os.environ.get("PATH", "/usr/bin:/bin")}

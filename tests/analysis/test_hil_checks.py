@@ -10,9 +10,12 @@ import numpy as np
 
 from zswarm.agent.law.drive import wheel_setpoints
 from zswarm.analysis.hil import (
+    KERNEL_CROSSING,
     WATCHDOG_BIT,
+    BusFrame,
     _incarnations,
     command_checks,
+    delivery_check,
     rate_check,
     read_candump,
     run_splits,
@@ -161,3 +164,22 @@ def test_peers_refusing_the_restarted_agents_states_fail_the_rejoin_check() -> N
     check = rejoin_check(seen, 2)
     assert not check.ok and "implausible-state" in check.detail
     assert not rejoin_check({}, 2).ok  # no summaries: nothing shows it rejoined
+
+
+def test_the_delivery_check_measures_frames_logged_after_later_stamped_ones() -> None:
+    def frame(bus: str, t: float) -> BusFrame:
+        return BusFrame(_wall(t), bus, R, "Heartbeat", {})
+
+    in_order = [frame(b, k / 100) for k in range(100) for b in ("vcan1", "vcan2")]
+    ok = delivery_check(in_order, SCALE, KERNEL_CROSSING)
+    assert ok.ok and ok.measured["late_frames"] == 0 and ok.measured["largest_wait"] == 0.0
+    # the same frames, vcan2's at 0.500 s handed over after those of 0.501-0.520 s: it waited at least 20 ms
+    held = [f for f in in_order if not (f.bus == "vcan2" and f.t == _wall(0.5))]
+    at = next(i for i, f in enumerate(held) if f.bus == "vcan2" and f.t == _wall(0.52))
+    late = held[:at + 1] + [frame("vcan2", 0.5)] + held[at + 1:]
+    bad = delivery_check(late, SCALE, KERNEL_CROSSING)
+    assert not bad.ok and bad.measured["late_frames"] == 1
+    assert math.isclose(bad.measured["largest_wait"], 0.02, abs_tol=1e-9) and set(bad.measured["per_bus"]) == {"vcan2"}
+    # across buses the order is candump's reading of separate sockets, no delivery order: not counted
+    crossed = sorted(in_order, key=lambda f: (f.bus, f.t))
+    assert delivery_check(crossed, SCALE, KERNEL_CROSSING).measured["late_frames"] == 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -67,6 +68,34 @@ def test_the_guest_runs_the_same_zswarm_inside_with_the_hosts_router(tmp_path: P
     assert "export HOME=/tmp" in script
     assert "-m zswarm.cli hil --inside" in script and "--time-scale 10.0" in script
     assert f"--router tls/{vm.ROUTER_ADDRESS}:7555" in script and f"--certs {tmp_path / 'c'}" in script
+
+
+def test_the_guest_gives_the_kernels_softirq_threads_a_priority_above_the_swarms() -> None:
+    from zswarm.deploy.hil import VM_SOFTIRQ_REALTIME, softirq_threads
+    from zswarm.runtime.priority import AGENT_REALTIME, WORLD_REALTIME
+
+    assert max(WORLD_REALTIME, AGENT_REALTIME) < VM_SOFTIRQ_REALTIME
+    assert "--softirq-realtime 50" in guest_script(HilOptions(out=Path("/x"), softirq_realtime=50), {})
+    names = {Path(f"/proc/{pid}/comm").read_text().strip() for pid in softirq_threads()}
+    assert names and all(n.startswith("ksoftirqd/") for n in names)  # (Linux has one per CPU)
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="setting SCHED_FIFO needs root (or CAP_SYS_NICE)")
+def test_threads_are_real_time_for_the_block_and_as_they_were_after() -> None:
+    from zswarm.deploy.hil import realtime_for
+
+    proc = subprocess.Popen(["sleep", "30"])  # a thread of our own stands in for ksoftirqd
+    try:
+        before = (os.sched_getscheduler(proc.pid), os.sched_getparam(proc.pid).sched_priority)
+        with realtime_for([proc.pid], 3) as said:
+            assert said == [f"{proc.pid}: SCHED_FIFO 3"]
+            assert (os.sched_getscheduler(proc.pid), os.sched_getparam(proc.pid).sched_priority) == (os.SCHED_FIFO, 3)
+        assert (os.sched_getscheduler(proc.pid), os.sched_getparam(proc.pid).sched_priority) == before
+        with realtime_for([proc.pid], 0) as said:  # 0: untouched
+            assert said == [] and os.sched_getscheduler(proc.pid) == before[0]
+    finally:
+        proc.kill()
+        proc.wait()
 
 
 def test_missing_packages_are_named_with_the_command_that_installs_them(monkeypatch) -> None:

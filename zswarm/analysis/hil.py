@@ -198,6 +198,29 @@ def watchdog_check(bus: str, runs: list[list[BusFrame]], axes: list[BusFrame], s
     return out
 
 
+def delivery_check(frames: list[BusFrame], scale: float, bound: float) -> Check:
+    """How late the kernel handed frames to the sockets, the world's among them. The kernel stamps a frame when it
+    is queued for delivery and candump logs frames in the order it reads them, so a frame logged after one stamped
+    later than itself waited at least the difference (a lower bound: a delay every frame shared is not seen).
+    The watchdog and restart checks allow the kernel ``bound`` for the crossing; beyond it they would judge the
+    machine, not the robots, so this check says so by name."""
+    latest: dict[str, float] = {}
+    worst: dict[str, float] = defaultdict(float)
+    late = 0
+    for f in frames:  # (in the log's order)
+        seen = latest.get(f.bus, -math.inf)
+        if f.t < seen:
+            late += 1
+            worst[f.bus] = max(worst[f.bus], (seen - f.t) / scale)
+        else:
+            latest[f.bus] = f.t
+    largest = max(worst.values(), default=0.0)
+    return Check("kernel delivery", largest <= bound, f"{late} of {len(frames)} frames reached candump after a "
+                 f"later-stamped one on their bus; the largest wait at least {largest * 1e3:.1f} ms (mission), "
+                 f"bound {bound * 1e3:g} ms", {"late_frames": late, "largest_wait": largest,
+                                               "per_bus": dict(sorted(worst.items()))})
+
+
 def split_frames(frames: list[BusFrame]) -> dict[str, tuple[list[BusFrame], list[BusFrame]]]:
     """Per bus: (the agent's frames, the axes' frames), each in time order."""
     out: dict[str, tuple[list[BusFrame], list[BusFrame]]] = defaultdict(lambda: ([], []))
@@ -208,10 +231,11 @@ def split_frames(frames: list[BusFrame]) -> dict[str, tuple[list[BusFrame], list
 
 # Tolerances, in mission time. Rates: each sender paces on absolute deadlines, so its median gap is its period
 # but for the clock's resolution and the stamping jitter; 3 % leaves room for an emulated machine's.
-# Watchdog: one physics step (5 ms, when the world sees the missing command) plus 10 ms for the frame to
-# cross the kernel and be stamped by candump.
+# Watchdog and restart: one physics step (5 ms, when the world sees the missing command or takes the new ones)
+# plus 10 ms for the frame to cross the kernel to the sockets; the delivery check holds the kernel to that.
 RATE_TOLERANCE = 0.03
-WATCHDOG_SLACK = 0.015
+PHYSICS_STEP, KERNEL_CROSSING = 0.005, 0.010
+WATCHDOG_SLACK = PHYSICS_STEP + KERNEL_CROSSING
 HEARTBEAT_PERIOD, ENCODER_PERIOD = 0.1, 0.01  # the ODrive defaults the emulated axes keep
 SETTLED_AFTER, BOUND = 10.0, 0.05  # converged: shape error under BOUND from t = SETTLED_AFTER, no contact
 
@@ -228,7 +252,7 @@ def evaluate(out: Path, agent_rate: float = 50.0) -> list[Check]:
         return [Check("candump log", False, f"no candump-*.log in {out / 'candump'}")]
     frames, bad = read_candump(logs[-1])
     checks = [Check("candump log", bad == 0 and bool(frames), f"{len(frames)} frames decoded with the DBC, "
-                    f"{bad} not", {"file": logs[-1].name})]
+                    f"{bad} not", {"file": logs[-1].name}), delivery_check(frames, scale, KERNEL_CROSSING)]
     per_bus = split_frames(frames)
     checks.append(Check("every bus logged", sorted(per_bus) == sorted(facts["buses"]),
                         f"{', '.join(sorted(per_bus))} of {', '.join(facts['buses'])}"))

@@ -30,6 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--router", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--certs", type=Path, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)  # the part that runs on vcan
+    parser.add_argument("--softirq-realtime", type=int, default=0, help=argparse.SUPPRESS)  # (the VM sets it)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -41,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     opts = HilOptions(out=out, scenario=args.scenario, duration=args.duration, kill=args.kill, restart=args.restart,
                       time_scale=args.time_scale or 1.0, router=args.router, certs=args.certs,
-                      ready_timeout=args.ready_timeout)
+                      ready_timeout=args.ready_timeout, softirq_realtime=args.softirq_realtime)
     if args.inside:
         inside(opts)
         return 0
