@@ -179,7 +179,8 @@ def test_the_delivery_check_measures_frames_logged_after_later_stamped_ones() ->
     late = held[:at + 1] + [frame("vcan2", 0.5)] + held[at + 1:]
     bad = delivery_check(late, SCALE, KERNEL_CROSSING)
     assert not bad.ok and bad.measured["late_frames"] == 1
-    assert math.isclose(bad.measured["largest_wait"], 0.02, abs_tol=1e-9) and set(bad.measured["per_bus"]) == {"vcan2"}
+    # (to a Unix stamp's float64 resolution, 0.24 us at 1.8e9 s)
+    assert math.isclose(bad.measured["largest_wait"], 0.02, abs_tol=1e-6) and set(bad.measured["per_bus"]) == {"vcan2"}
     # across buses the order is candump's reading of separate sockets, no delivery order: not counted
     crossed = sorted(in_order, key=lambda f: (f.bus, f.t))
     assert delivery_check(crossed, SCALE, KERNEL_CROSSING).measured["late_frames"] == 0
