@@ -128,6 +128,17 @@ def realtime_for(pids: list[int], priority: int) -> Iterator[list[str]]:
                 os.sched_setscheduler(pid, policy, os.sched_param(prio))
 
 
+def fresh_folders(out: Path) -> tuple[Path, Path]:
+    """The launch's folder and candump's, emptied of an earlier run's: the agents append to their tick logs
+    (a restarted agent's second run follows its first), so a second ``make hil`` would read two runs per agent."""
+    run, logs = out / "run", out / "candump"
+    shutil.rmtree(run, ignore_errors=True)
+    logs.mkdir(parents=True, exist_ok=True)
+    for old in logs.glob("candump-*.log"):
+        old.unlink()
+    return run, logs
+
+
 def inside(opts: HilOptions) -> dict[str, Any]:
     """The run where vcan exists (natively or in the VM): buses up, candump on, one launch, buses down."""
     from zswarm.deploy.launcher import launch
@@ -136,10 +147,7 @@ def inside(opts: HilOptions) -> dict[str, Any]:
 
     scenario = with_time_scale(load_scenario(opts.scenario), opts.time_scale)
     ids = list(range(1, scenario.n_robots + 1))
-    run, logs = opts.out / "run", opts.out / "candump"
-    logs.mkdir(parents=True, exist_ok=True)
-    for old in logs.glob("candump-*.log"):
-        old.unlink()
+    run, logs = fresh_folders(opts.out)
     buses = make_vcans(ids)
     dump = subprocess.Popen(["candump", "-l", *buses], cwd=logs, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     started = time.time()

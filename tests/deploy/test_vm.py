@@ -98,6 +98,18 @@ def test_threads_are_real_time_for_the_block_and_as_they_were_after() -> None:
         proc.wait()
 
 
+def test_a_second_run_starts_from_empty_folders(tmp_path: Path) -> None:
+    from zswarm.deploy.hil import fresh_folders
+
+    (tmp_path / "run" / "logs").mkdir(parents=True)
+    (tmp_path / "run" / "logs" / "agent2-ticks.csv").write_text("t,v,r\n")  # an earlier run's tick log
+    (tmp_path / "candump").mkdir()
+    (tmp_path / "candump" / "candump-2026-12-19_182500.log").write_text("")
+    (tmp_path / "certs").mkdir()  # made for this run before it: kept
+    run, logs = fresh_folders(tmp_path)
+    assert not run.exists() and logs.is_dir() and list(logs.iterdir()) == [] and (tmp_path / "certs").is_dir()
+
+
 def test_missing_packages_are_named_with_the_command_that_installs_them(monkeypatch) -> None:
     from zswarm.deploy import host_packages
 
