@@ -216,7 +216,7 @@ def delivery_check(frames: list[BusFrame], scale: float, bound: float) -> Check:
             latest[f.bus] = f.t
     largest = max(worst.values(), default=0.0)
     return Check("kernel delivery", largest <= bound, f"{late} of {len(frames)} frames reached candump after a "
-                 f"later-stamped one on their bus; the largest wait at least {largest * 1e3:.1f} ms (mission), "
+                 f"later-stamped one on their bus; the largest wait at least {largest * 1e3:.3f} ms (mission), "
                  f"bound {bound * 1e3:g} ms", {"late_frames": late, "largest_wait": largest,
                                                "per_bus": dict(sorted(worst.items()))})
 
