@@ -92,3 +92,42 @@ def wait_for():
     """``wait_for(condition, timeout=20)``: True once ``condition()`` holds, False after ``timeout`` s -- what a
     test means, instead of a sleep that guesses how long it takes."""
     return _wait_for
+
+
+WITNESS_LATE = 0.01  # of the world's physics steps overrun (the launcher's own overload threshold)
+
+
+def _machine_lost_time(summary: dict) -> str | None:
+    """Why the machine itself could not keep time during a launch, from its witness: the world's physics loop,
+    which runs at the highest real-time priority (SCHED_FIFO 10) and which no fault a test puts into the agents'
+    traffic reaches. More than 1 % of its steps late means the CPU was taken from the whole swarm: this machine is
+    a guest whose hypervisor takes back CPU time under load (measured: 7 % of it on average while tests run, up
+    to 22 % in a second)."""
+    world = summary.get("world") or {}
+    steps, late = world.get("steps") or 0, world.get("overruns") or 0
+    if steps and late > WITNESS_LATE * steps:
+        return f"the world overran {late} of {steps} physics steps ({late / steps:.1%}): the machine lost time"
+    return None
+
+
+def _on_a_machine_that_kept_time(run_once, summary_of, what: str):
+    """``run_once(attempt)``'s result, run once more (said in a warning) if the machine lost time during it;
+    a second such run fails. The timing a test asserts is then the system's, not the machine's."""
+    import warnings
+
+    for attempt in range(2):
+        result = run_once(attempt)
+        reason = _machine_lost_time(summary_of(result))
+        if reason is None:
+            return result
+        if attempt == 1:
+            pytest.fail(f"{what}: {reason}, twice in a row")
+        warnings.warn(f"{what}: {reason}: running it again", stacklevel=2)
+    raise AssertionError("unreachable")
+
+
+@pytest.fixture(scope="session")
+def on_a_machine_that_kept_time():
+    """``on_a_machine_that_kept_time(run_once, summary_of, what)``: a launch judged on its timing, run once more if
+    its witness says the machine lost time (see ``_machine_lost_time``); a second such run fails."""
+    return _on_a_machine_that_kept_time

@@ -5,7 +5,7 @@ holding agent 2's own certificate, which the router lets speak for robot 2.
   them as older than what they hold (counted ``old-state``), and the formation does not notice.
 - Flood: 10,000 puts a second for 10 s on agent 2's keys -- garbage, and 64 KiB payloads. The router
   passes at most ``MAX_STATE_RATE`` a second of it and none of the large ones; the other agents keep
-  their ticks (under 1 % missed) and count what reached them.
+  their ticks (under 1 % missed, on a machine that kept the world on time) and count what reached them.
 
 Judged from the world's ground truth and the agents' exit summaries.
 """
@@ -117,7 +117,8 @@ def test_replayed_states_of_an_authorised_agent_are_dropped_by_the_others(tmp_pa
           f"{ {r: a['dropped'].get('old-state') for r, a in summary['agents'].items()} }")
 
 
-def test_a_flood_from_an_authorised_agent_leaves_the_others_on_time(tmp_path: Path) -> None:
+def test_a_flood_from_an_authorised_agent_leaves_the_others_on_time(tmp_path: Path,
+                                                                   on_a_machine_that_kept_time) -> None:
     rate, big = 10_000, bytes(64 * 1024)
     assert len(big) > MAX_PAYLOAD
 
@@ -138,7 +139,12 @@ def test_a_flood_from_an_authorised_agent_leaves_the_others_on_time(tmp_path: Pa
                 time.sleep(ahead)
         return {"puts": puts, "large": large, "seconds": time.monotonic() - start}
 
-    summary, report = _insider(tmp_path, "flood", flood)
+    # the agents' timing is what is judged: a run in which the machine itself lost time (its witness, the world,
+    # which no flood reaches, overran) measures the machine and is run once more (CI, 2026-12-19: the world
+    # 6.3 % of its steps late and every agent over 1 % of its ticks, the worst 10.3 %; this guest's hypervisor
+    # takes CPU back under load)
+    summary, report = on_a_machine_that_kept_time(lambda k: _insider(tmp_path / f"try{k}", "flood", flood),
+                                                  lambda result: result[0], "the flood test's launch")
     _healthy(summary)
     assert report["puts"] >= 0.9 * rate * ATTACK_FOR, report  # the flood ran at its rate
     for rid in ("1", "3", "4"):

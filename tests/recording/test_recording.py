@@ -36,10 +36,16 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def recorded(tmp_path_factory):
-    out = tmp_path_factory.mktemp("recorded")
-    summary = launch(load_scenario("square-constant"),
-                     LaunchOptions(out=out, duration=4.0, progress=False, reference=False, record=True))
+def recorded(tmp_path_factory, on_a_machine_that_kept_time):
+    def once(attempt: int):
+        out = tmp_path_factory.mktemp("recorded")
+        return out, launch(load_scenario("square-constant"),
+                           LaunchOptions(out=out, duration=4.0, progress=False, reference=False, record=True))
+
+    # the counts below need the recorder to keep up: a run where the machine lost time is run once more (CI,
+    # 2026-12-19: the world 2.4 % of its steps late, and the launcher's recorder received 134-137 of the
+    # 345-350 states each agent sent)
+    out, summary = on_a_machine_that_kept_time(once, lambda result: result[1], "the recorded launch")
     for rid, a in summary["agents"].items():  # every agent kept time (as in test_launch.py: at most 5 % missed)
         assert a["ticks"] and a["missed_ticks"] <= 0.05 * a["ticks"], (rid, a)
     return out, summary
