@@ -35,3 +35,15 @@ def test_the_launch_hands_every_control_option_on_to_its_agents_as_given() -> No
     default = parser.parse_args(control_args(parser.parse_args([])))
     assert (default.guard, default.adaptive_timeouts) == (True, None)  # the defaults stay the defaults
     assert "--impair" not in control_args(given, exclude=("impair",))
+
+
+def test_every_command_module_keeps_the_contract_the_command_line_relies_on() -> None:
+    # (a review once dropped containers' EXTRAS as unused: `make containers` then failed before it started)
+    from zswarm.cli import COMMANDS, command_module
+    from zswarm.extras import EXTRAS
+
+    for name in COMMANDS:
+        module = command_module(name)
+        assert isinstance(module.HELP, str) and module.HELP, name
+        assert isinstance(module.EXTRAS, tuple) and set(module.EXTRAS) <= set(EXTRAS), (name, module.EXTRAS)
+        assert callable(module.add_arguments) and callable(module.run), name

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 HELP = "build zswarm's images with podman, run the swarm as one container per agent, check it (make containers)"
+EXTRAS = ("sim", "viz")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
