@@ -195,6 +195,14 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
 OVERLOAD = 0.01  # of an agent's ticks missed, or of the world's steps overrun: more, and the machine is overloaded
 
 
+def world_overran(world: dict[str, Any] | None) -> str | None:
+    """The world's physics steps overrun, in words, when more than OVERLOAD of them were (else None)."""
+    steps, late = (world or {}).get("steps") or 0, (world or {}).get("overruns") or 0
+    if steps and late > OVERLOAD * steps:
+        return f"the world overran {late} of {steps} physics steps ({late / steps:.1%})"
+    return None
+
+
 def overload_warnings(agents: dict[str, dict[str, Any]], world: dict[str, Any] | None) -> list[str]:
     """What says this machine could not carry this swarm at its rates (said in the summary and logged)."""
     out = []
@@ -204,9 +212,9 @@ def overload_warnings(agents: dict[str, dict[str, Any]], world: dict[str, Any] |
         worst = max(over, key=over.__getitem__)
         out.append(f"{len(over)} of {len(agents)} agents missed more than {OVERLOAD:.0%} of their ticks (worst: agent "
                    f"{worst}, {over[worst]:.1%}): this machine cannot carry this swarm at this rate")
-    if world and world.get("steps") and world.get("overruns", 0) > OVERLOAD * world["steps"]:
-        out.append(f"the world overran {world['overruns']} of {world['steps']} physics steps "
-                   f"({world['overruns'] / world['steps']:.1%}): it could not keep real time")
+    late = world_overran(world)
+    if late is not None:
+        out.append(f"{late}: it could not keep real time")
     for text in out:
         log.warning(text)
     return out

@@ -94,20 +94,16 @@ def wait_for():
     return _wait_for
 
 
-WITNESS_LATE = 0.01  # of the world's physics steps overrun (the launcher's own overload threshold)
-
-
 def _machine_lost_time(summary: dict) -> str | None:
     """Why the machine itself could not keep time during a launch, from its witness: the world's physics loop,
     which runs at the highest real-time priority (SCHED_FIFO 10) and which no fault a test puts into the agents'
-    traffic reaches. More than 1 % of its steps late means the CPU was taken from the whole swarm: this machine is
-    a guest whose hypervisor takes back CPU time under load (measured: 7 % of it on average while tests run, up
-    to 22 % in a second)."""
-    world = summary.get("world") or {}
-    steps, late = world.get("steps") or 0, world.get("overruns") or 0
-    if steps and late > WITNESS_LATE * steps:
-        return f"the world overran {late} of {steps} physics steps ({late / steps:.1%}): the machine lost time"
-    return None
+    traffic reaches. More of its steps late than the launcher's overload threshold (1 %) means the CPU was taken
+    from the whole swarm: this machine is a guest whose hypervisor takes back CPU time under load (measured: 7 %
+    of it on average while tests run, up to 22 % in a second)."""
+    from zswarm.deploy.launcher import world_overran
+
+    late = world_overran(summary.get("world"))
+    return None if late is None else f"{late}: the machine lost time"
 
 
 def _on_a_machine_that_kept_time(run_once, summary_of, what: str):
