@@ -79,6 +79,7 @@ class AgentCore:
         self._held_slow = False  # held by the slow-link limit (released only below RELEASE x the limit)
         self._eta_clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
         self._desired_at: tuple[tuple, np.ndarray, np.ndarray] | None = None
+        self._offsets_at: tuple[tuple[int, ...], np.ndarray, np.ndarray] | None = None
         self._join_from: float | None = None  # mission time of the first tick that could have driven
         self.joined_without: list[int] = []  # robots still never heard when the join timeout ran out
         self._joined = False
@@ -164,7 +165,7 @@ class AgentCore:
             if carried or now - p.stamp <= self.settings.pose_timeout:
                 q_i, theta, _ = self._own_motion(now)
             else:  # no way to carry it that far: the fix as it is
-                q_i, theta = np.array([p.x, p.y]), p.theta
+                q_i, theta = (p.x, p.y), p.theta
             eta, _ = self._eta_clock(now)
             state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta), 0.0, 0.0, 0.0, 0.0,
                                eta=eta, flags=FLAG_FAILSAFE if failsafe else 0)
@@ -198,13 +199,10 @@ class AgentCore:
         if slow:
             return self.stopped(now, slow, view)
         eta, eta_dot = self._eta_clock(now)
-        positions, pdot = self._desired(eta, eta_dot)
         nb = [k for k, rid in enumerate(view.ids) if rid in self._graph]
-        nb_ids = [view.ids[k] - 1 for k in nb]
-        l_nb = positions[self.id - 1] - positions[nb_ids]
-        ldot_nb = pdot[self.id - 1] - pdot[nb_ids]
+        l_nb, ldot_nb = self._offsets(eta, eta_dot, tuple(view.ids[k] - 1 for k in nb))
         numeric = self._alpha_dot_filtered if self.settings.alpha_dot == "numerical" else None
-        u_d, u_d_dot = s.u_d.at(now), s.u_d.rate(now)
+        u_d, u_d_dot = s.u_d.pair(now)
         cmd = unicycle_command(q_i, theta, view.positions[nb], view.velocities[nb], l_nb, ldot_nb,
                                view.s_terms, view.s_rates, u_d, u_d_dot, g, own_velocity=vel_i,
                                alpha_dot=numeric, extra=self._obstacles(q_i, view))
@@ -330,28 +328,41 @@ class AgentCore:
             eta_v = np.array(eta)
             pdot = f.positions_jacobian(eta_v) @ np.array(eta_dot) if any(eta_dot) else np.zeros((f.n_robots, 2))
             self._desired_at = ((eta, eta_dot), f.positions(eta_v), pdot)
+            self._offsets_at = None
         return self._desired_at[1], self._desired_at[2]
 
-    def _own_motion(self, now: float) -> tuple[np.ndarray, float, np.ndarray]:
+    def _offsets(self, eta: tuple[float, ...], eta_dot: tuple[float, ...],
+                 nb_ids: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """l_ij(eta) and its rate for this robot and the neighbours ``nb_ids`` (0-based), (M, 2) each; kept
+        while eta stands still and the same neighbours are in view."""
+        positions, pdot = self._desired(eta, eta_dot)
+        if self._offsets_at is None or self._offsets_at[0] != nb_ids:
+            own = self.id - 1
+            idx = list(nb_ids)
+            self._offsets_at = (nb_ids, positions[own] - positions[idx], pdot[own] - pdot[idx])
+        return self._offsets_at[1], self._offsets_at[2]
+
+    def _own_motion(self, now: float) -> tuple[tuple[float, float], float, tuple[float, float]]:
         """This robot's position, heading and velocity predicted from its last pose to ``now`` (16)."""
         p = self.pose
         assert p is not None
         if self.odometry is not None and self.odometry.covers(p.stamp) and now > p.stamp:
             x, y, theta, v, r = self.odometry.advance(p.x, p.y, p.theta, p.stamp, now)  # the fix carried forward
             self._own_vr = (v, r)
-            return np.array([x, y]), theta, v * np.array([math.cos(theta), math.sin(theta)])
+            return (x, y), theta, (v * math.cos(theta), v * math.sin(theta))
         self._own_vr = (p.v, p.r)
         return self._carried_pose(now) if self.settings.compensation != "none" else self._carried_pose(p.stamp)
 
-    def _carried_pose(self, now: float) -> tuple[np.ndarray, float, np.ndarray]:
-        """The last pose carried along its arc (its v and r) to ``now``."""
+    def _carried_pose(self, now: float) -> tuple[tuple[float, float], float, tuple[float, float]]:
+        """The last pose carried along its arc (its v and r) to ``now`` (floats: it runs every tick)."""
         p = self.pose
         assert p is not None
         age = max(now - p.stamp, 0.0)
         theta = p.theta + p.r * age
         mid = p.theta + 0.5 * p.r * age
-        q_i = np.array([p.x, p.y]) + p.v * age * np.array([math.cos(mid), math.sin(mid)])
-        return q_i, theta, p.v * np.array([math.cos(theta), math.sin(theta)])
+        step = p.v * age
+        return (p.x + step * math.cos(mid), p.y + step * math.sin(mid)), theta, \
+            (p.v * math.cos(theta), p.v * math.sin(theta))
 
     def _obstacles(self, q_i: np.ndarray, view: View):
         """The lost neighbours' last positions as obstacles: (gradient, its rate as a function of our velocity)."""

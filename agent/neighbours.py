@@ -163,50 +163,64 @@ class NeighbourTable:
 
         One pass over the table in plain floats (it runs every tick over every robot of the swarm)."""
         ids: list[int] = []
-        pos, vel, obstacles = [], [], []
+        pos: list[tuple[float, float]] = []
+        vel: list[tuple[float, float]] = []
+        obstacles: list[tuple[float, float]] = []
         terms: list[float] = []
         rates: list[float] = []
         ages: dict[int, float] = {}
         min_ages: dict[int, float] = {}
         standing: dict[int, Standing] = {}
-        policy, lost = self.policy, Standing.LOST
+        policy = self.policy
+        adaptive, horizon, stale_after = policy.adaptive, policy.horizon, policy.stale_after
+        predict, arcs = policy.predict, policy.arcs
+        fresh, stale, lost, unknown = Standing.FRESH, Standing.STALE, Standing.LOST, Standing.UNKNOWN
         for rid, entry in self.entries.items():
             s = entry.state
             if s is None:
-                standing[rid] = Standing.UNKNOWN
+                standing[rid] = unknown
                 continue
-            raw = now - s.mission_time
+            stamp = s.mission_time
+            raw = now - stamp
             if raw < entry.min_age:
                 entry.min_age = raw
-            if s.mission_time != entry.floor_stamp:  # a state new since the last tick: its age at its first tick
-                entry.floor_stamp = s.mission_time
-                entry.floor.add(now, raw)
+            floor = entry.floor
+            if stamp != entry.floor_stamp:  # a state new since the last tick: its age at its first tick
+                entry.floor_stamp = stamp
+                floor.add(now, raw)
             ages[rid], min_ages[rid] = raw, entry.min_age
-            st = standing[rid] = _standing(entry, s, raw, policy)
-            if st is lost:
+            # the standing (_standing, inlined: this loop runs every tick over every robot of the swarm)
+            judged = raw - max(floor.value, 0.0) if adaptive and floor.value != math.inf else raw
+            if not entry.alive or judged > horizon or s.flags & FLAG_FAILSAFE:
+                standing[rid] = lost
                 if formation_ids is None or rid in formation_ids:
                     obstacles.append((s.x, s.y))
                 continue
-            age = raw if raw > 0.0 and policy.predict else 0.0  # (a stamp ahead is not predicted backwards)
+            standing[rid] = fresh if judged <= stale_after else stale
+            age = raw if raw > 0.0 and predict else 0.0  # (a stamp ahead is not predicted backwards)
             ids.append(rid)
-            if policy.arcs and entry.turn and age:
+            if arcs and entry.turn and age:
                 p, v = _along_arc(s, entry.turn, age)
                 pos.append(p)
                 vel.append(v)
             else:
-                pos.append((s.x + s.vx * age, s.y + s.vy * age))
-                vel.append((s.vx, s.vy))
+                vx, vy = s.vx, s.vy
+                pos.append((s.x + vx * age, s.y + vy * age))
+                vel.append((vx, vy))
             term = s.s_term + s.s_rate * age
             terms.append(term if term > 0.0 else 0.0)
             rates.append(s.s_rate)
-        return View(ids, np.array(pos, float).reshape(-1, 2), np.array(vel, float).reshape(-1, 2),
-                    np.array(terms, float), np.array(rates, float), np.array(obstacles, float).reshape(-1, 2),
+        m = len(ids)
+        return View(ids, np.array(pos, float).reshape(m, 2), np.array(vel, float).reshape(m, 2),
+                    np.array(terms, float), np.array(rates, float),
+                    np.array(obstacles, float).reshape(len(obstacles), 2),
                     ages=ages, min_ages=min_ages, standing=standing)
 
 
 def _standing(entry: Entry, state: AgentState, age: float, policy: NeighbourPolicy) -> Standing:
     """The standing of a robot heard, from its held state's age (module policy above); ``adaptive``: the
-    ages counted beyond the sender's latency floor (:class:`LatencyFloor`), the latency its link always has."""
+    ages counted beyond the sender's latency floor (:class:`LatencyFloor`), the latency its link always has.
+    (:meth:`NeighbourTable.view` has the same rule inlined.)"""
     if policy.adaptive and math.isfinite(entry.floor.value):
         age -= max(entry.floor.value, 0.0)
     if not entry.alive or age > policy.horizon or state.flags & FLAG_FAILSAFE:

@@ -22,7 +22,8 @@ agents report both).
 
 Filters (``can_filters``) are applied in the kernel, as SocketCAN applies them: compiled to a BPF socket
 filter (:mod:`zswarm.protocol.udp_filter`, Linux), so a reader never wakes for a datagram it does not want
-(``bus.kernel_filter``). They are checked again on each datagram's id before a Message is made (the only
+(``bus.kernel_filter``); the same program drops the bus's own datagrams, which multicast loops back to it,
+unless it receives its own messages (``bus.kernel_own_drop``). They are checked again on each datagram's id before a Message is made (the only
 check where the platform has no socket filters); what that check drops -- with the kernel filter, only
 datagrams queued before the filters were set -- is counted in ``bus.filtered``.
 
@@ -128,6 +129,7 @@ class LoopbackMulticastBus(can.BusABC):
         self.receive_errors = 0  # OSErrors from the socket while open (reported by the bus's users)
         self.filtered = 0  # datagrams the filters dropped in userspace
         self.kernel_filter = False  # the filters run in the kernel (a BPF socket filter)
+        self.kernel_own_drop = False  # the kernel drops this bus's own datagrams (receive_own_messages off)
         self.last_receive_error: str | None = None
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
         try:
@@ -199,22 +201,26 @@ class LoopbackMulticastBus(can.BusABC):
             return msg, self._filters is not None
 
     def _apply_filters(self, filters: Any) -> None:
-        """Attach the filters to the socket as a BPF program (python-can calls this from ``set_filters``)."""
+        """Attach the filters to the socket as a BPF program (python-can calls this from ``set_filters``, also
+        with none at start); unless the bus receives its own messages, the program also drops the datagrams
+        this bus sent, which the kernel loops back to it (``bus.kernel_own_drop``)."""
         if SO_ATTACH_FILTER is None:
             raise NotImplementedError  # python-can then filters every Message; ours filter the datagrams
-        if not filters:
-            if self.kernel_filter:
+        exclude = None if self.receive_own_messages else self._sender
+        if not filters and exclude is None:
+            if self.kernel_filter or self.kernel_own_drop:
                 self._sock.setsockopt(socket.SOL_SOCKET, SO_DETACH_FILTER, 0)
-            self.kernel_filter = False
+            self.kernel_filter = self.kernel_own_drop = False
             return
-        program = compile_filters(filters)
+        program = compile_filters(filters or (), exclude)
         code = ctypes.create_string_buffer(pack_program(program))  # the kernel copies it during the call
         try:
             self._sock.setsockopt(socket.SOL_SOCKET, SO_ATTACH_FILTER,
                                   struct.pack("@HP", len(program), ctypes.addressof(code)))
         except OSError as err:
             raise can.CanOperationError(f"zswarm_udp: the kernel refused the filters {filters}: {err}") from err
-        self.kernel_filter = True
+        self.kernel_filter = bool(filters)
+        self.kernel_own_drop = exclude is not None
 
     def _id_passes(self, raw: bytes) -> bool:
         """python-can's filter rule (``BusABC._matches_filters``) on a datagram's id, before any decoding; a

@@ -19,6 +19,7 @@ from typing import Any
 
 UDP_HEADER = 8
 ID_OFFSET = 20  # of the u32 arbitration id in the datagram
+SENDER_OFFSET = 4  # of the u64 sender (a bus's random id)
 FLAGS_OFFSET = 3  # bit 0: extended id
 HEAD_SIZE = 26  # the datagram's fixed header
 
@@ -37,34 +38,55 @@ def _swap32(x: int) -> int:
     return int.from_bytes((x & 0xFFFFFFFF).to_bytes(4, "little"), "big")
 
 
-def compile_filters(filters: Sequence[dict[str, Any]]) -> list[Insn]:
-    """The BPF program (a list of ``(code, jt, jf, k)``) that keeps what ``filters`` pass; at least one."""
-    if not filters:
+def compile_filters(filters: Sequence[dict[str, Any]], exclude_sender: int | None = None) -> list[Insn]:
+    """The BPF program (a list of ``(code, jt, jf, k)``) that keeps what ``filters`` pass (none: everything)
+    and, with ``exclude_sender``, drops every datagram that sender (a bus's own 64-bit id) sent: the kernel
+    loops a multicast datagram back to its own socket, and a bus that wants none of its own frames should not
+    wake for them (the world sends 7,000 frames a second at 32 robots). At least one of the two."""
+    if not filters and exclude_sender is None:
         raise ValueError("no filters: a bus without filters receives everything and needs no program")
-    blocks: list[list[Insn]] = []
+    # each instruction's jumps as labels: "keep", "drop", "next" (the next filter's block, or DROP after the last)
+    # or "+n" (n instructions on); resolved once the program is laid out
+    body: list[tuple[int, str | int, str | int, int]] = []
+    if exclude_sender is not None:
+        lo, hi = exclude_sender & 0xFFFFFFFF, (exclude_sender >> 32) & 0xFFFFFFFF
+        body += [(LD_W_ABS, 0, 0, UDP_HEADER + SENDER_OFFSET), (JMP_JEQ_K, "+0", "filters", _swap32(lo)),
+                 (LD_W_ABS, 0, 0, UDP_HEADER + SENDER_OFFSET + 4), (JMP_JEQ_K, "drop", "filters", _swap32(hi))]
+    blocks: list[list[tuple[int, str | int, str | int, int]]] = []
     for f in filters:
-        block: list[Insn] = []
-        if "extended" in f:  # jf is patched below to jump to the next filter
+        block: list[tuple[int, str | int, str | int, int]] = []
+        if "extended" in f:
             block += [(LD_B_ABS, 0, 0, UDP_HEADER + FLAGS_OFFSET), (ALU_AND_K, 0, 0, 1),
-                      (JMP_JEQ_K, 0, -1, 1 if f["extended"] else 0)]
+                      (JMP_JEQ_K, "+0", "next", 1 if f["extended"] else 0)]
         mask = int(f["can_mask"])
         block += [(LD_W_ABS, 0, 0, UDP_HEADER + ID_OFFSET), (ALU_AND_K, 0, 0, _swap32(mask)),
-                  (JMP_JEQ_K, -2, -1, _swap32(int(f["can_id"]) & mask))]  # -2: to KEEP
+                  (JMP_JEQ_K, "keep", "next", _swap32(int(f["can_id"]) & mask))]
         blocks.append(block)
-    body: list[Insn] = []
-    total = 2 + sum(len(b) for b in blocks)  # the length check, the blocks, then DROP and KEEP
+    head = [(LD_W_LEN, 0, 0, 0), (JMP_JGE_K, "+0", "keep", UDP_HEADER + HEAD_SIZE)]  # too short: kept, to count
+    filters_at = len(head) + len(body)
+    total = filters_at + sum(len(b) for b in blocks)
     drop_at, keep_at = total, total + 1
+    if not blocks:  # only the sender's exclusion: whatever it does not drop is kept
+        drop_at, keep_at = total + 1, total
+    laid: list[tuple[tuple[int, str | int, str | int, int], int]] = [(insn, keep_at) for insn in head + body]
+    at = filters_at
     for block in blocks:
-        start = 2 + len(body)
-        next_at = start + len(block)  # the next filter's first instruction (or DROP after the last)
-        for k, (code, jt, jf, value) in enumerate(block):
-            at = start + k
-            jt = keep_at - at - 1 if jt == -2 else jt
-            jf = next_at - at - 1 if jf == -1 else jf
-            body.append((code, jt, jf, value))
-    head = [(LD_W_LEN, 0, 0, 0), (JMP_JGE_K, 0, keep_at - 2, UDP_HEADER + HEAD_SIZE)]
-    program = head + body + [(RET_K, 0, 0, DROP), (RET_K, 0, 0, KEEP)]
-    assert len(program) == drop_at + 2 and program[drop_at][3] == DROP
+        next_at = at + len(block)
+        laid += [(insn, next_at) for insn in block]
+        at = next_at
+    def target(label: str | int, here: int, next_at: int) -> int:
+        if isinstance(label, int):
+            return label
+        if label.startswith("+"):
+            return int(label[1:])
+        where = {"keep": keep_at, "drop": drop_at, "next": next_at, "filters": filters_at}[label]
+        return where - here - 1
+    program: list[Insn] = []
+    for here, ((code, jt, jf, k), next_at) in enumerate(laid):
+        program.append((code, target(jt, here, next_at), target(jf, here, next_at), k))
+    tail = [(RET_K, 0, 0, DROP), (RET_K, 0, 0, KEEP)] if blocks else [(RET_K, 0, 0, KEEP), (RET_K, 0, 0, DROP)]
+    program += tail
+    assert program[drop_at][3] == DROP and program[keep_at][3] == KEEP
     if any(not 0 <= jt <= 255 or not 0 <= jf <= 255 for _, jt, jf, _ in program):
         raise ValueError(f"{len(filters)} filters are too many for one BPF program's 8-bit jumps")
     return program

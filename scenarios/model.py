@@ -6,6 +6,7 @@ import bisect
 import itertools
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -37,11 +38,13 @@ class RobotSpec:
     right_axis: AxisConfig = RIGHT_AXIS
     left_axis: AxisConfig = LEFT_AXIS
 
-    @property
+    @cached_property
     def drive(self) -> DriveConfig:
+        """The drive the fields describe (made once: the agent's tick and the world's bodies ask for it every
+        step; the spec is frozen, so it never changes)."""
         return DriveConfig(self.geometry, self.wheel_speed_limit, self.right_axis, self.left_axis)
 
-    @property
+    @cached_property
     def geometry(self) -> WheelGeometry:
         return WheelGeometry(self.wheel_radius, self.half_axle)
 
@@ -72,6 +75,15 @@ class DesiredVelocity:
             return np.zeros(2)
         a = self.frequency * t + self.phase
         return self.amplitude * self.frequency * np.array([np.cos(a), -np.sin(a)])
+
+    def pair(self, t: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """u_d(t) and its rate as floats (what one agent's tick needs: no arrays)."""
+        if self.kind == "constant":
+            return (float(self.value[0]), float(self.value[1])), (0.0, 0.0)
+        a = self.frequency * t + self.phase
+        s, c = math.sin(a), math.cos(a)
+        w = self.amplitude * self.frequency
+        return (self.amplitude * s, self.amplitude * c), (w * c, -w * s)
 
 
 class EtaClock:

@@ -12,8 +12,9 @@ the emulated watchdog although the controller never stopped sending.
 
 from __future__ import annotations
 
+import select
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import can
 
@@ -38,16 +39,18 @@ class RobotCanPort:
         self.send_errors = 0
         self._pending: deque[tuple[float, Frame]] = deque()
 
-    def poll(self, now: float, epoch: float | None = None, step: float = 0.0, scale: float = 1.0) -> None:
+    def poll(self, now: float, epoch: float | None = None, step: float = 0.0, scale: float = 1.0,
+             readable: bool = True) -> None:
         """Take every frame waiting on the bus; apply those that arrive before the coming step ends.
 
         The coming physics step covers mission time (``now``, ``now + step``]; a command that arrived in
         it or before takes effect at the step's start (a zero-order hold, as before any catch-up), later
         ones wait for their step. ``epoch`` (Unix time of mission t = 0) turns receive timestamps into
         arrival times (on a mission clock ``scale`` times slower than the wall clock); without it (unit tests
-        stepping faster than real time) every frame applies now.
+        stepping faster than real time) every frame applies now. ``readable`` False: the bus is known to hold
+        nothing new (:class:`ReadablePorts`), so only the frames already waiting for their step are applied.
         """
-        for _ in range(MAX_FRAMES_PER_POLL):
+        for _ in range(MAX_FRAMES_PER_POLL if readable else 0):
             msg = self.bus.recv(0.0)
             if msg is None:
                 break
@@ -78,3 +81,39 @@ class RobotCanPort:
                     self.sent += 1
                 except can.CanError:
                     self.send_errors += 1
+
+
+class ReadablePorts:
+    """Which ports' buses hold frames, in one ``epoll_wait`` for them all instead of a read attempt per bus
+    (the world polls its 32 buses 200 times a second; most polls find nothing). A bus without a file
+    descriptor (python-can's ``virtual``) is always taken as readable. Closed with :meth:`close`."""
+
+    def __init__(self, ports: Sequence[RobotCanPort]) -> None:
+        self.ports = list(ports)
+        self._always: list[int] = []
+        self._by_fd: dict[int, int] = {}
+        self._epoll = select.epoll() if hasattr(select, "epoll") else None
+        for k, port in enumerate(self.ports):
+            try:
+                fd = port.bus.fileno()
+            except (NotImplementedError, AttributeError, OSError, ValueError):
+                fd = -1
+            if self._epoll is None or not isinstance(fd, int) or fd < 0:
+                self._always.append(k)
+                continue
+            self._epoll.register(fd, select.EPOLLIN)
+            self._by_fd[fd] = k
+
+    def readable(self) -> list[bool]:
+        """Per port, whether its bus may hold a frame now (never blocks)."""
+        out = [False] * len(self.ports)
+        for k in self._always:
+            out[k] = True
+        if self._epoll is not None and self._by_fd:
+            for fd, _ in self._epoll.poll(0):
+                out[self._by_fd[fd]] = True
+        return out
+
+    def close(self) -> None:
+        if self._epoll is not None:
+            self._epoll.close()

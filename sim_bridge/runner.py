@@ -30,7 +30,7 @@ from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.runtime.health import health_file
 from zswarm.runtime.pacer import Pacer, mission_pacer
 from zswarm.scenarios.model import Scenario
-from zswarm.sim_bridge.can_side import RobotCanPort
+from zswarm.sim_bridge.can_side import ReadablePorts, RobotCanPort
 from zswarm.sim_bridge.truth import TruthRecord, truth_rows
 from zswarm.sim_bridge.world import Robot, World
 
@@ -165,17 +165,28 @@ def _truth_meta(scenario: Scenario, options: SimOptions, start_epoch: float) -> 
 
 def _loop(world: World, ports: list[RobotCanPort], publisher: _Publisher, truth: TruthRecord | None, view: Any,
           options: SimOptions, start_epoch: float, duration: float) -> Pacer:
+    pacer = mission_pacer(world.dt, world.scenario.time_scale)  # (its elapsed time, lateness, stalls: mission s)
+    readable = ReadablePorts(ports)
+    try:
+        _steps(world, ports, readable, publisher, truth, view, options, start_epoch, duration, pacer)
+    finally:
+        readable.close()
+    return pacer
+
+
+def _steps(world: World, ports: list[RobotCanPort], readable: ReadablePorts, publisher: _Publisher,
+           truth: TruthRecord | None, view: Any, options: SimOptions, start_epoch: float, duration: float,
+           pacer: Pacer) -> None:
     pose_every = max(1, round(options.rate / options.pose_rate))
     diag_every = max(1, round(options.rate))
     view_every = max(1, round(options.rate / 20))
     scale = world.scenario.time_scale
-    pacer = mission_pacer(world.dt, scale)  # (its elapsed time, lateness and stalls: mission seconds)
     sim_start = world.time
     hooks = options.hooks
     health = health_file(options.health_file)
     while not options.stop.is_set() and world.time < duration:
-        for port in ports:
-            port.poll(world.time, start_epoch, scale=scale)
+        for port, ready in zip(ports, readable.readable(), strict=True):
+            port.poll(world.time, start_epoch, scale=scale, readable=ready)
         if hooks.before_step is not None:
             hooks.before_step(world)
         world.step()
@@ -197,7 +208,6 @@ def _loop(world: World, ports: list[RobotCanPort], publisher: _Publisher, truth:
                 health.beat({"world": True, "t": world.time, "real_time_factor": rtf, "overruns": pacer.overruns})
         if view is not None and world.steps % view_every == 0:
             view.update()
-    return pacer
 
 
 def _summary(world: World, ports: list[RobotCanPort], pacer: Pacer, sim_start: float, wall: float) -> dict[str, Any]:

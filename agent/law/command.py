@@ -4,7 +4,7 @@ The same law as :func:`zswarm.agent.law.swarm.unicycle_swarm` for one robot (the
 agree to 1e-12, a test checks it), written for one agent's cost rather than for broadcasting:
 
 - the pair terms of Omega_ij (9) and its rate share one evaluation of beta, beta_l and the gain f and
-  its derivatives (one power of beta per neighbour, ``numpy`` over the neighbours, x and y apart; the
+  its derivatives (one power of beta per neighbour, one loop in floats over the neighbours; the
   offsets' rate term only while the offsets move);
 - everything after the neighbour sums -- S, (27), (29), the analytic alpha_dot, (20), (31) -- is a
   handful of scalars, computed with ``math`` on floats (a numpy scalar operation costs ~1 us, a float
@@ -43,41 +43,61 @@ class UnicycleCommand:
     s_dot: float
 
 
-class _Pairs:
-    """The agent's pair terms with its M neighbours: q_ij, l_ij, beta, beta_l and the gain f of (9)."""
+def _rows(a: np.ndarray | Sequence[Sequence[float]]) -> list[list[float]]:
+    """An (M, 2) array as M [x, y] lists of floats (what the pair loops run over)."""
+    return a.tolist() if isinstance(a, np.ndarray) else [[float(x), float(y)] for x, y in a]
 
-    def __init__(self, q_i: np.ndarray, q_nb: np.ndarray, l_nb: np.ndarray, delta: float, k: float) -> None:
-        q_nb, l_nb = np.asarray(q_nb, dtype=float), np.asarray(l_nb, dtype=float)
-        self.qx, self.qy = q_i[0] - q_nb[:, 0], q_i[1] - q_nb[:, 1]
-        self.lx, self.ly = l_nb[:, 0], l_nb[:, 1]
-        beta = 0.5 * (self.qx * self.qx + self.qy * self.qy)
-        beta_l = 0.5 * (self.lx * self.lx + self.ly * self.ly)
-        self.beta, self.beta_l, self.dk, self.k = beta, beta_l, delta * k, k
-        bk = beta**k  # one power of beta per neighbour: beta^(k-1) = beta^k / beta, beta^(-k-1) = 1 / (beta^k beta)
-        self.bl_2k = beta_l ** (-2.0 * k)  # beta_l^-2k
-        self.b_k1 = bk / beta
-        self.b_mk1 = 1.0 / (bk * beta)
-        self.f = self.dk * (self.bl_2k * self.b_k1 - self.b_mk1)  # delta k (beta_l^-2k - beta^-2k) beta^(k-1)
-        self.one_f = 1.0 + self.f
+
+class _Pairs:
+    """The agent's pair terms with its M neighbours: q_ij, l_ij, beta, beta_l and the gain f of (9).
+
+    In plain floats, one loop over the neighbours: an agent has a handful (its graph degree), where a numpy
+    operation costs more than the arithmetic it does (~1 us each, several with the caches cold, as they are
+    when 32 agent processes share two cores; measured: the law 101 -> 33 us a tick)."""
+
+    def __init__(self, q_i: Sequence[float], q_nb: np.ndarray, l_nb: np.ndarray, delta: float, k: float) -> None:
+        xi, yi = float(q_i[0]), float(q_i[1])
+        dk = delta * k
+        self.dk, self.k = dk, k
+        # per neighbour: qx, qy, lx, ly, beta, beta_l, beta_l^-2k, beta^(k-1), beta^(-k-1), 1 + f
+        self.terms: list[tuple[float, ...]] = []
+        for (xj, yj), (lx, ly) in zip(_rows(q_nb), _rows(l_nb), strict=True):
+            qx, qy = xi - xj, yi - yj
+            beta = 0.5 * (qx * qx + qy * qy)
+            beta_l = 0.5 * (lx * lx + ly * ly)
+            try:
+                bk = beta**k  # one power a neighbour: beta^(k-1) = beta^k / beta, beta^(-k-1) = 1 / (beta^k beta)
+                bl_2k = beta_l ** (-2.0 * k)
+                b_k1, b_mk1 = bk / beta, 1.0 / (bk * beta)
+            except (ZeroDivisionError, OverflowError):  # two robots on one spot, or out of range: not finite, as
+                bl_2k = b_k1 = b_mk1 = math.nan    # numpy's inf * 0 would be (the agent then holds its robot)
+            f = dk * (bl_2k * b_k1 - b_mk1)  # delta k (beta_l^-2k - beta^-2k) beta^(k-1)
+            self.terms.append((qx, qy, lx, ly, beta, beta_l, bl_2k, b_k1, b_mk1, 1.0 + f))
 
     def omega_sum(self) -> tuple[float, float]:
         """O_i = sum_j (q - l + f q) = sum_j (1 + f) q - sum_j l (9)."""
-        return float(self.one_f @ self.qx - self.lx.sum()), float(self.one_f @ self.qy - self.ly.sum())
+        ox = oy = 0.0
+        for qx, qy, lx, ly, *_, one_f in self.terms:
+            ox += one_f * qx - lx
+            oy += one_f * qy - ly
+        return ox, oy
 
     def omega_sum_rate(self, vx: float, vy: float, qdot_nb: np.ndarray, ldot_nb: np.ndarray) -> tuple[float, float]:
         """dO_i/dt = sum_j (1 + f) dq + (df/dbeta (q . dq) + df/dbeta_l (l . dl)) q - dl, dq = q_i' - q_j'."""
-        qdot_nb, ldot_nb = np.asarray(qdot_nb, dtype=float), np.asarray(ldot_nb, dtype=float)
-        qx, qy, lx, ly = self.qx, self.qy, self.lx, self.ly
-        dqx, dqy = vx - qdot_nb[:, 0], vy - qdot_nb[:, 1]
-        dlx, dly = ldot_nb[:, 0], ldot_nb[:, 1]
         k, dk = self.k, self.dk
-        df_dbeta = ((dk * (k - 1.0)) * self.bl_2k * self.b_k1 + (dk * (k + 1.0)) * self.b_mk1) / self.beta
-        g = df_dbeta * (qx * dqx + qy * dqy)
-        one_f = self.one_f
-        if not (dlx.any() or dly.any()):  # the offsets stand still (eta constant): no beta_l term, no dl
-            return float(one_f @ dqx + g @ qx), float(one_f @ dqy + g @ qy)
-        g = g - (2.0 * dk * k) * self.bl_2k / self.beta_l * self.b_k1 * (lx * dlx + ly * dly)
-        return (float(one_f @ dqx + g @ qx - dlx.sum()), float(one_f @ dqy + g @ qy - dly.sum()))
+        c_beta_k1, c_beta_mk1, c_beta_l = dk * (k - 1.0), dk * (k + 1.0), 2.0 * dk * k
+        ox = oy = 0.0
+        for (qx, qy, lx, ly, beta, beta_l, bl_2k, b_k1, b_mk1, one_f), (vjx, vjy), (dlx, dly) in zip(
+                self.terms, _rows(qdot_nb), _rows(ldot_nb), strict=True):
+            dqx, dqy = vx - vjx, vy - vjy
+            if not beta or not beta_l:  # (two robots on one spot: not finite, see __init__)
+                return math.nan, math.nan
+            g = (c_beta_k1 * bl_2k * b_k1 + c_beta_mk1 * b_mk1) / beta * (qx * dqx + qy * dqy)
+            if dlx or dly:  # the offsets move (eta changes): the beta_l term and dl
+                g -= c_beta_l * bl_2k / beta_l * b_k1 * (lx * dlx + ly * dly)
+            ox += one_f * dqx + g * qx - dlx
+            oy += one_f * dqy + g * qy - dly
+        return ox, oy
 
 
 def wrap(x: float) -> float:
@@ -120,7 +140,6 @@ def unicycle_command(
     agent's filtered numerical derivative). ``extra`` adds a gradient term to O_i (the agent's
     obstacles for lost neighbours): its value and a function of the agent's velocity giving its rate.
     """
-    q_i = np.asarray(q_i, dtype=float)
     pairs = _Pairs(q_i, q_nb, l_nb, gains.delta, gains.k)
     ox, oy = pairs.omega_sum()
     if extra is not None:

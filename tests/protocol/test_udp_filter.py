@@ -68,9 +68,32 @@ def test_a_datagram_too_short_to_filter_still_reaches_the_bus_to_be_counted_as_m
         assert rx.recv(0.0) is None and rx.dropped == 1
 
 
-def test_a_program_needs_filters_and_fits_its_jumps() -> None:
+@LINUX
+@pytest.mark.parametrize("filters", [None, FILTERS])
+def test_the_kernel_drops_a_bus_s_own_frames_before_they_reach_its_socket(filters) -> None:
+    """Multicast loops every datagram back to its sender's socket; a bus that does not receive its own messages
+    never wakes for them (nothing queued on its socket), with or without filters, while every other bus on the
+    channel gets them, and a bus that asks for its own messages gets them too."""
+    channel = _channel()
+    with can.Bus(interface="zswarm_udp", channel=channel, can_filters=filters) as a, \
+            can.Bus(interface="zswarm_udp", channel=channel) as b, \
+            can.Bus(interface="zswarm_udp", channel=channel, receive_own_messages=True) as echo:
+        assert a.kernel_own_drop and not b.kernel_filter and not echo.kernel_own_drop
+        a.send(can.Message(arbitration_id=0x101, is_extended_id=False, data=b"\x01"))
+        echo.send(can.Message(arbitration_id=0x101, is_extended_id=False, data=b"\x02"))
+        time.sleep(0.05)
+        with pytest.raises(BlockingIOError):  # a's socket holds echo's frame only: one datagram, then none
+            for _ in range(2):
+                a._sock.recv(256)
+        assert [bytes(m.data) for m in iter(lambda: b.recv(0.05), None)] == [b"\x01", b"\x02"]
+        assert [bytes(m.data) for m in iter(lambda: echo.recv(0.05), None)] == [b"\x01", b"\x02"]
+
+
+def test_a_program_needs_filters_or_a_sender_and_fits_its_jumps() -> None:
     with pytest.raises(ValueError, match="no filters"):
         compile_filters([])
+    assert len(compile_filters([], 0x0123456789ABCDEF)) == 2 + 4 + 2  # length check, the sender's two words
+    assert len(compile_filters(FILTERS, 1)) == 2 + 4 + 6 + 3 + 6 + 2
     with pytest.raises(ValueError, match="too many"):
         compile_filters([{"can_id": i, "can_mask": 0x7FF} for i in range(100)])
     assert len(compile_filters(FILTERS)) == 2 + 6 + 3 + 6 + 2  # length check, per filter (kind,) id, DROP, KEEP

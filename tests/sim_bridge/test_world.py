@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import select
 import time
 
 import can
@@ -22,7 +24,7 @@ from zswarm.protocol.odrive import (
 )
 from zswarm.protocol.odrive_enums import AxisError, AxisState
 from zswarm.scenarios.loader import load_scenario
-from zswarm.sim_bridge.can_side import RobotCanPort
+from zswarm.sim_bridge.can_side import ReadablePorts, RobotCanPort
 from zswarm.sim_bridge.world import World
 
 TWO_PI = 2 * math.pi
@@ -204,3 +206,36 @@ def test_commands_take_effect_at_their_arrival_time_when_the_world_catches_up(ri
     right = rig.world.robot(1).right
     assert right.state == AxisState.CLOSED_LOOP_CONTROL
     assert right.last_command == pytest.approx(arrival, abs=0.05)  # fed at the arrival, not at the poll
+
+
+@pytest.mark.skipif(not hasattr(select, "epoll"), reason="epoll is Linux's")
+def test_only_the_buses_holding_frames_are_read_and_a_bus_without_a_descriptor_always_is(virtual_can) -> None:
+    """The world asks epoll which of its buses hold frames, once a step, instead of reading every bus; a frame
+    that arrived is read and applied, and a port marked unreadable still applies what waits for its step."""
+    scenario = load_scenario("paper-unicycle")
+    base = 47_000 + os.getpid() % 300 * 8
+    world = World(scenario)
+
+    def bus(rid: int):
+        return open_bus(CanConfig("zswarm_udp", f"239.74.198.1:{base + rid}"), rid)  # a port per robot
+
+    ports = [RobotCanPort(r, bus(r.id)) for r in world.robots]
+    ctrl = bus(2)
+    virtual = RobotCanPort(world.robot(1), open_bus(virtual_can, 1))
+    readable = ReadablePorts([*ports, virtual])
+    try:
+        assert readable.readable() == [False] * len(ports) + [True]  # nothing sent yet; virtual: always
+        axis = world.robot(2).right
+        ctrl.send(to_message(SetControllerMode(axis.node_id)))
+        time.sleep(0.05)
+        ready = readable.readable()
+        assert ready == [k == 1 for k in range(len(ports))] + [True]
+        for port, r in zip(ports, ready, strict=False):
+            port.poll(world.time, readable=r)
+        assert ports[1].received == 1 and sum(p.received for p in ports) == 1
+        assert readable.readable()[:len(ports)] == [False] * len(ports)  # read: nothing left
+    finally:
+        readable.close()
+        for p in [*ports, virtual]:
+            p.bus.shutdown()
+        ctrl.shutdown()
