@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from zswarm.agent.guard import govern, guard_horizon
+from zswarm.agent.guard import Other, govern, guard_horizon
 from zswarm.agent.law.command import UnicycleCommand, unicycle_command, wrap
 from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
@@ -66,8 +66,10 @@ class AgentCore:
         self.model_failures = 0  # ticks at which the swarm model failed (not finite): the arcs were used
         self._contact = 2.0 * scenario.robot.body_radius
         self._horizon = guard_horizon(settings.rate, scenario.robot.motor_time_constant)
+        self._stopped_within = scenario.robot.watchdog_timeout + 3.0 * scenario.robot.motor_time_constant
         self._pose_floor = LatencyFloor()  # the own poses' latency floor (each pose's age at its first tick)
         self._pose_floor_stamp = -math.inf
+        self._pose_held_until = -math.inf  # held for late own poses until then (settings.pose_resume)
         self.table = NeighbourTable(robot_id, scenario.n_robots, policy, self.limits)
         self.pose: RobotPose | None = None
         self.seq = 0
@@ -176,15 +178,9 @@ class AgentCore:
         s, g = self.scenario, self.scenario.gains
         if self.pose is None:
             return self.stopped(now, "no pose of its own yet")
-        age = now - self.pose.stamp
-        timeout = self.settings.pose_timeout
-        if self.settings.adaptive_timeouts:  # the timeout follows the link's measured latency floor
-            if self.pose.stamp != self._pose_floor_stamp:
-                self._pose_floor_stamp = self.pose.stamp
-                self._pose_floor.add(now, max(age, 0.0))
-            timeout += self._pose_floor.value
-        if age > timeout:
-            return self.stopped(now, f"no pose of its own for {age:.2f} s")
+        late = self._pose_late(now)
+        if late:
+            return self.stopped(now, late)
         q_i, theta, vel_i = self._own_motion(now)
         view = self.table.view(now, self._graph)
         if self.model is not None:
@@ -222,6 +218,24 @@ class AgentCore:
             err = math.sqrt(float((diff * diff).sum()) / len(nb))  # RMS over the graph neighbours
         return TickOutput(now, False, "", setpoints, state, cmd, err, view, v_cmd)
 
+    def _pose_late(self, now: float) -> str:
+        """Why the own pose is too old to drive on (empty: it is not): older than the pose timeout (counted beyond
+        the link's latency floor with adaptive timeouts), or it was within the last ``pose_resume`` seconds."""
+        assert self.pose is not None
+        age = now - self.pose.stamp
+        timeout = self.settings.pose_timeout
+        if self.settings.adaptive_timeouts:  # the timeout follows the link's measured latency floor
+            if self.pose.stamp != self._pose_floor_stamp:
+                self._pose_floor_stamp = self.pose.stamp
+                self._pose_floor.add(now, max(age, 0.0))
+            timeout += self._pose_floor.value
+        if age > timeout:
+            self._pose_held_until = now + self.settings.pose_resume
+            return f"no pose of its own for {age:.2f} s"
+        if now < self._pose_held_until:  # back, but not yet on time for pose_resume: still held
+            return f"own poses late (beyond {timeout:.2f} s) within the last {self.settings.pose_resume:g} s"
+        return ""
+
     def _model_view(self, now: float, q_i: np.ndarray, theta: float, view: View) -> None:
         """The neighbours in ``view`` carried to ``now`` by the swarm model (``predict``), in place."""
         v, r = self._own_vr
@@ -254,16 +268,26 @@ class AgentCore:
         age, as ``linear`` does for the law too (measured: with the raw own pose, 25 ms one way at 50 %
         loss, the guard limited 200-260 ticks per agent and robots still touched)."""
         x, y = float(q_i[0]), float(q_i[1])
+        ages = view.ages
         if self.settings.compensation == "none":
-            ages = view.ages
-            others = [(ox + vx * max(ages[rid], 0.0), oy + vy * max(ages[rid], 0.0)) for rid, (ox, oy), (vx, vy)
-                      in zip(view.ids, view.positions.tolist(), view.velocities.tolist(), strict=True)]
+            others: list[Other] = [
+                (ox + vx * max(ages[rid], 0.0), oy + vy * max(ages[rid], 0.0), ages[rid]) for rid, (ox, oy), (vx, vy)
+                in zip(view.ids, view.positions.tolist(), view.velocities.tolist(), strict=True)]
             q, theta, _ = self._carried_pose(now)
             x, y = float(q[0]), float(q[1])
         else:
-            others = [tuple(p) for p in view.positions.tolist()]
-        others += [tuple(p) for p in view.obstacles.tolist()]
-        governed = govern(v, x, y, theta, others, self._contact, self._horizon, self.settings.guard_settings.margin)
+            others = [(ox, oy, ages[rid]) for rid, (ox, oy) in zip(view.ids, view.positions.tolist(), strict=True)]
+        # a lost robot's position is as old as its last state, up to the time within which its wheels have
+        # stopped once its commands stopped (its watchdog, then the lag); an agent still driving it blind
+        # slows it by this same rule
+        stop = self._stopped_within
+        others += [(ox, oy, min(a, stop)) for (ox, oy), a in zip(view.obstacles.tolist(), view.obstacle_ages,
+                                                                 strict=True)]
+        p = self.pose
+        carried = self.odometry is not None and p is not None and self.odometry.covers(p.stamp)
+        own_age = 0.0 if carried or p is None else now - p.stamp  # (odometry: the wheels' own, 100 Hz, local)
+        governed = govern(v, x, y, theta, others, self._contact, self._horizon, self.settings.guard_settings.margin,
+                          own_age)
         if governed != v:
             self.guarded += 1
         return governed

@@ -11,6 +11,14 @@ time under the same rule (measured: with the whole gap each, two robots starting
 together close it within the horizon and touch). Speed away from a robot, and turning, are never
 limited, so a robot can always escape.
 
+Information has an age. A robot seen through a state ``a`` seconds old may have been closing the gap for
+those ``a`` seconds, unseen, and this robot's own position is as old as its pose fix: so the time within
+which this robot must be able to have stopped, toward a robot seen ``a_j`` old from a pose ``a_i`` old, is
+``horizon + a_j + a_i`` (measured: ring-32 on a saturated machine, states used 60-90 ms old on average
+and up to 0.34 s, robots ran into each other while the guard assumed fresh data). An overloaded machine or
+a slow link then makes robots slow down near each other instead of colliding; fresh data (a tick's age,
+~20 ms) costs ~25 % of the speed allowed at a given gap, only where the gap is already small.
+
 A guard only one agent knows of would make its robot do what the others' predictions do not
 expect; so the swarm model of ``--compensation predict`` (:mod:`zswarm.agent.swarm_model`) applies
 the same governor to every robot it runs, and a guarded swarm stays predictable.
@@ -36,19 +44,27 @@ def guard_horizon(rate: float, motor_time_constant: float) -> float:
     return 1.0 / rate + 3.0 * motor_time_constant
 
 
-def govern(v: float, x: float, y: float, theta: float, others: list[tuple[float, float]], contact: float,
-           horizon: float, margin: float) -> float:
+Other = tuple[float, float] | tuple[float, float, float]  # a robot to keep clear of: x, y (m)[, age (s)]
+
+
+def govern(v: float, x: float, y: float, theta: float, others: list[Other], contact: float, horizon: float,
+           margin: float, own_age: float = 0.0) -> float:
     """The speed ``v`` limited so that its half of no gap to ``others`` closes faster than it can be stopped
-    (module docstring). ``contact``: the centre distance at which two bodies touch."""
+    (module docstring). ``contact``: the centre distance at which two bodies touch. Each other is ``(x, y)``
+    or ``(x, y, age)``: the age (s) of what this robot knows of it, which, with ``own_age`` (of this robot's
+    own position), lengthens the time within which this robot must be able to have stopped."""
     if v == 0.0 or not others:
         return v
     c, s = math.cos(theta), math.sin(theta)
     limit = abs(v)
-    for ox, oy in others:
-        dx, dy = ox - x, oy - y
+    sign = math.copysign(1.0, v)
+    base = horizon + max(own_age, 0.0)
+    for other in others:
+        dx, dy = other[0] - x, other[1] - y
         dist = math.hypot(dx, dy)
-        closing = math.copysign(1.0, v) * (c * dx + s * dy) / max(dist, 1e-9)  # per unit |v|
+        closing = sign * (c * dx + s * dy) / max(dist, 1e-9)  # per unit |v|
         if closing > 0.0:
             gap = max(dist - contact - margin, 0.0)
-            limit = min(limit, 0.5 * gap / horizon / closing)
+            within = base + max(other[2], 0.0) if len(other) > 2 else base
+            limit = min(limit, 0.5 * gap / within / closing)
     return math.copysign(limit, v)

@@ -117,6 +117,7 @@ class View:
     ages: dict[int, float] = field(default_factory=dict)  # every robot ever heard: age in s (negative: ahead)
     min_ages: dict[int, float] = field(default_factory=dict)  # every robot ever heard: smallest age seen
     standing: dict[int, Standing] = field(default_factory=dict)
+    obstacle_ages: list[float] = field(default_factory=list)  # (K,) s: how old each obstacle's position is
 
 
 class NeighbourTable:
@@ -166,6 +167,7 @@ class NeighbourTable:
         pos: list[tuple[float, float]] = []
         vel: list[tuple[float, float]] = []
         obstacles: list[tuple[float, float]] = []
+        obstacle_ages: list[float] = []
         terms: list[float] = []
         rates: list[float] = []
         ages: dict[int, float] = {}
@@ -195,6 +197,7 @@ class NeighbourTable:
                 standing[rid] = lost
                 if formation_ids is None or rid in formation_ids:
                     obstacles.append((s.x, s.y))
+                    obstacle_ages.append(raw)
                 continue
             standing[rid] = fresh if judged <= stale_after else stale
             age = raw if raw > 0.0 and predict else 0.0  # (a stamp ahead is not predicted backwards)
@@ -214,7 +217,7 @@ class NeighbourTable:
         return View(ids, np.array(pos, float).reshape(m, 2), np.array(vel, float).reshape(m, 2),
                     np.array(terms, float), np.array(rates, float),
                     np.array(obstacles, float).reshape(len(obstacles), 2),
-                    ages=ages, min_ages=min_ages, standing=standing)
+                    ages=ages, min_ages=min_ages, standing=standing, obstacle_ages=obstacle_ages)
 
 
 def _standing(entry: Entry, state: AgentState, age: float, policy: NeighbourPolicy) -> Standing:

@@ -28,6 +28,11 @@ MAX_STATE_AGE = {"predict": 0.75, "linear": 0.15, "none": 0.075}
 class AgentSettings:
     rate: float = 50.0  # Hz
     pose_timeout: float = 0.2  # s without an own pose -> fail-safe
+    # s the own poses must be on time again before a robot held for their timeout drives: on a saturated machine
+    # poses come late in bursts, and a robot that stopped and started with each (1-3 ticks held, every second or
+    # so) moved as no neighbour's prediction expected (measured: ring-32, 2,300 such episodes, diverged, robots
+    # collided); held through the bursts it stands still, an obstacle the others avoid
+    pose_resume: float = 0.5
     policy: NeighbourPolicy = field(default_factory=NeighbourPolicy)
     alpha_dot: str = "analytic"
     alpha_filter: float = 0.04  # s, numerical alpha_dot low-pass
@@ -54,6 +59,8 @@ class AgentSettings:
     guard_settings: GuardSettings = field(default_factory=GuardSettings)
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.pose_resume) and self.pose_resume >= 0.0):
+            raise ValueError(f"pose_resume must be a finite number >= 0 s, got {self.pose_resume!r}")
         if not self.join_timeout >= 0.0:
             raise ValueError(f"join_timeout must be >= 0 s, got {self.join_timeout!r}")
         if not 0.0 <= self.share_rate <= self.rate:

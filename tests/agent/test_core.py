@@ -108,6 +108,25 @@ def test_losing_its_own_pose_stops_the_wheels_and_says_so() -> None:
     assert out.state.flags & FLAG_FAILSAFE
 
 
+def test_a_robot_held_for_late_poses_drives_only_once_they_have_been_on_time_for_pose_resume() -> None:
+    """Late poses in bursts (a saturated machine) must not make a robot stop and start with each burst."""
+    s = load_scenario("paper-unicycle")
+    core = AgentCore(s, 1, AgentSettings(pose_timeout=0.2, pose_resume=0.5, adaptive_timeouts=False,
+                                         plausibility=False, join_timeout=0.0))
+    core.on_pose(RobotPose(1, 1, 1.0, 0.1, 0.2, 0.3))
+    assert not core.tick(1.0).failsafe
+    assert core.tick(1.25).failsafe  # timed out
+    for k, t in enumerate((1.26, 1.5, 1.74)):  # poses on time again, but not yet for 0.5 s
+        core.on_pose(RobotPose(1, 2 + k, t, 0.1, 0.2, 0.3))
+        out = core.tick(t + 0.003)
+        assert out.failsafe and "own poses late" in out.reason and out.setpoints.right_rev_s == 0.0
+        assert out.state.flags & FLAG_FAILSAFE  # the others see it held, and avoid it
+    core.on_pose(RobotPose(1, 9, 1.76, 0.1, 0.2, 0.3))
+    assert not core.tick(1.763).failsafe  # 0.5 s after the last late one
+    with pytest.raises(ValueError, match="pose_resume"):
+        AgentSettings(pose_resume=-1.0)
+
+
 def test_before_the_mission_starts_the_agent_holds_and_shares() -> None:
     s = load_scenario("paper-unicycle")
     core = AgentCore(s, 2, AgentSettings())
@@ -213,3 +232,20 @@ def test_without_compensation_messages_are_used_as_they_are() -> None:
     assert linear.state.x == pytest.approx(0.5 * 0.06) and none.state.x == 0.0  # the own pose likewise
     with pytest.raises(ValueError, match="compensation"):
         AgentSettings(compensation="psychic")
+
+
+def test_the_guard_of_an_agent_counts_how_old_its_neighbours_states_and_its_pose_are() -> None:
+    s = load_scenario("paper-unicycle")
+
+    def allowed(state_age: float, pose_age: float) -> float:
+        core = AgentCore(s, 1, AgentSettings(compensation="linear", plausibility=False))
+        now = 2.0
+        core.on_pose(RobotPose(1, 1, now - pose_age, 0.0, 0.0, 0.0))
+        core.on_state(AgentState(2, 1, now - state_age, 0.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,)))  # ahead, still
+        view = core.table.view(now, core.graph_ids)
+        return core._guard(now, 5.0, (0.0, 0.0), 0.0, view)
+
+    fresh, old, both = allowed(0.0, 0.0), allowed(0.2, 0.0), allowed(0.2, 0.1)
+    assert fresh > old > both > 0.0
+    assert old == pytest.approx(fresh * 0.08 / 0.28)  # horizon 0.08 s, then 0.2 s older
+    assert both == pytest.approx(fresh * 0.08 / 0.38)

@@ -148,7 +148,7 @@ def test_losing_its_own_pose_stops_the_wheels_then_resumes(rig, wait_for) -> Non
     assert vel[-1].velocity == 0.0 and vel[-2].velocity == 0.0
     assert rig.states[-1].flags & FLAG_FAILSAFE
     rig.feeder.poses.set()
-    frames = _frames(rig.listener, 0.5)
+    frames = _frames(rig.listener, 1.2)  # (held until the poses have been on time for pose_resume, 0.5 s)
     assert [f for f in frames if isinstance(f, SetInputVel)][-1].velocity != 0.0
     assert not rig.states[-1].flags & FLAG_FAILSAFE
 

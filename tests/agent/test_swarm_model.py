@@ -105,6 +105,25 @@ def test_the_guard_limits_closing_speed_only() -> None:
     assert govern(2.0, 0.0, 0.0, 0.0, [(3.0, 0.0)], contact, horizon, margin) == 2.0  # far: free
 
 
+def test_the_guard_gives_old_information_the_time_it_is_old() -> None:
+    """A robot seen 0.2 s ago may have closed the gap unseen for 0.2 s: the time to have stopped grows by the
+    other's age and by this robot's own pose's age."""
+    contact, horizon, margin = 0.2, guard_horizon(50.0, 0.02), 0.03
+    gap = 0.6 - contact - margin
+    fresh = govern(5.0, 0.0, 0.0, 0.0, [(0.6, 0.0, 0.0)], contact, horizon, margin)
+    assert fresh == pytest.approx(0.5 * gap / horizon) == govern(5.0, 0.0, 0.0, 0.0, [(0.6, 0.0)], contact, horizon,
+                                                                   margin)  # no age: as before
+    old = govern(5.0, 0.0, 0.0, 0.0, [(0.6, 0.0, 0.2)], contact, horizon, margin)
+    assert old == pytest.approx(0.5 * gap / (horizon + 0.2))
+    both = govern(5.0, 0.0, 0.0, 0.0, [(0.6, 0.0, 0.2)], contact, horizon, margin, own_age=0.1)
+    assert both == pytest.approx(0.5 * gap / (horizon + 0.3))
+    # whatever the ages, two robots each closing its half at the allowed speed close no more than the gap by the
+    # time both information and reaction have passed
+    for age in (0.0, 0.05, 0.3, 1.0):
+        v = govern(5.0, 0.0, 0.0, 0.0, [(0.6, 0.0, age)], contact, horizon, margin)
+        assert 2.0 * v * (horizon + age) <= gap + 1e-12
+
+
 def test_a_stopped_agent_shares_where_its_robot_is_now_not_its_old_fix() -> None:
     s = load_scenario("paper-unicycle")
     core = AgentCore(s, 1, AgentSettings(compensation="linear"))
