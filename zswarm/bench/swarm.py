@@ -18,13 +18,23 @@ default (recorder on), for ``--duration`` mission seconds (default 30). Per N it
 all-to-all traffic of before the share key); ``--tick-phases aligned,spread`` at each tick phase (spread:
 the agents tick one after another through the period; aligned: all at once).
 
-Sustained means: every agent under 1 % missed ticks, the world under 1 % overruns, and converged (shape
-error under 0.05 m over the last 10 s). A row is never called sustained for being skipped.
+Sustained is judged by outcome: the swarm converged (shape error under 0.05 m over the last 10 s, from the
+world's ground truth) with zero contacts. Missed ticks and overruns are reported beside it, never instead of
+it: a swarm whose ticks are on time but whose robots collide is not sustained, and neither is one held still.
+A row is never called sustained for being skipped. ``--repeats K`` launches every cell K times (the outcome
+at the edge of a machine's capacity varies from run to run: "5 of 5" is a claim, one run is not).
+
+The cost model is refit on the rows: per role, a least-squares line in N (agents: per agent, flat; the world
+and the launcher: fixed + per robot; the router: fixed + per delivery a second), printed beside the budget
+(``BUDGET``: the share of this machine's cores the whole swarm may take, so that a shared machine's noise has
+room). ``--results FILE`` writes every row, the fit and the machine as JSON (the repository keeps the file the
+docs quote: ``experiments/results/bench-swarm.json``).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -37,6 +47,7 @@ from zswarm.bench.tools import choice_list, machine_line
 HELP = "agent processes this machine sustains at 50 Hz, and each role's CPU, as the swarm grows"
 EXTRAS = ("sim", "viz")
 SIZES = (4, 8, 16, 24, 32, 48, 64)
+BUDGET = 0.8  # of the machine's cores: what the whole swarm may take (1.6 cores of 2), room for a machine's noise
 LEAD = 2.0  # s: the launch's lead from the mission's publication to t = 0 (agents take samples from then on)
 
 
@@ -55,12 +66,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compensations", type=choice_list("compensation", COMPENSATIONS), default=("auto",),
                         help="the agents' latency compensations to run each N at, comma-separated (auto, predict, "
                              "linear, none; default auto)")
+    parser.add_argument("--repeats", type=_positive_int, default=1,
+                        help="launches per cell (default 1): the outcome at a machine's edge varies from run to run")
+    parser.add_argument("--results", type=Path, default=None,
+                        help="write every row, the cost model and the machine to this JSON file")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
 
 
 def run(args: argparse.Namespace) -> int:
     return run_bench_swarm(sizes=args.sizes, duration=args.duration, figure=args.figure,
                            share_rates=args.share_rates, tick_phases=args.tick_phases,
-                           tick_triggers=args.tick_triggers, compensations=args.compensations)
+                           tick_triggers=args.tick_triggers, compensations=args.compensations,
+                           repeats=args.repeats, results=args.results)
 
 
 def expected_deliveries(n: int, share_rate: float = 10.0, rate: float = 50.0, pose_rate: float = 100.0,
@@ -107,8 +133,11 @@ def measure_launch(scenario_name: str, duration: float, out: Path, agent_args: l
     cost = s["cost"] or {}
     cores = cost.get("cpu_cores", {})
     steps = max(world.get("steps") or 1, 1)
+    contacts = s["contacts"]
     return {
         "n": n, "security": s["zenoh"]["security"],
+        "contacts": len(contacts) if isinstance(contacts, list) else int(contacts),
+        "min_distance": s.get("min_distance"),
         "worst_missed": max(missed) if len(missed) == n else float("inf"),
         "mean_missed": float(np.mean(missed)), "overruns": 100.0 * world.get("overruns", 0) / steps,
         "late_error": float(late.max()) if len(late) else float("inf"),
@@ -119,8 +148,46 @@ def measure_launch(scenario_name: str, duration: float, out: Path, agent_args: l
     }
 
 
+CONVERGED = 0.05  # m: the largest shape error over the last 10 s of a converged run
+
+
 def sustained(row: dict[str, Any]) -> bool:
-    return row["worst_missed"] < 1.0 and row["overruns"] < 1.0 and row["late_error"] < 0.05
+    """By outcome: converged with zero contacts (missed ticks and overruns are reported beside it)."""
+    return row["late_error"] < CONVERGED and row.get("contacts", 0) == 0
+
+
+def cost_model(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """Per role, a least-squares line through the rows (in cores): ``fixed`` + ``per_unit`` x unit, where the
+    unit is N for the world and the launcher, deliveries a second for the router, and none for one agent (its
+    mean). Rows without a figure are left out; a role with fewer than two distinct units has no line."""
+    def fit(xs: list[float], ys: list[float]) -> dict[str, float] | None:
+        if len(set(xs)) < 2:
+            return None
+        slope, intercept = np.polyfit(np.array(xs, float), np.array(ys, float), 1)
+        return {"fixed": float(intercept), "per_unit": float(slope)}
+
+    out: dict[str, dict[str, float]] = {}
+    agents = [r["agent_cpu_mean"] for r in rows if r.get("agent_cpu_mean") is not None]
+    if agents:
+        out["agent"] = {"fixed": float(np.mean(agents)), "per_unit": 0.0, "unit": "none"}  # type: ignore[dict-item]
+    for role, unit in (("world", "n"), ("launcher", "n"), ("router", "deliveries")):
+        pts = [(float(r[unit]), float(r[role])) for r in rows if r.get(role) is not None]
+        line = fit([x for x, _ in pts], [y for _, y in pts])
+        if line is not None:
+            out[role] = {**line, "unit": unit}  # type: ignore[dict-item]
+    return out
+
+
+def predicted_total(model: dict[str, dict[str, float]], n: int, deliveries: float) -> float | None:
+    """The model's whole-swarm CPU (cores) at N agents and that many deliveries a second."""
+    if not all(k in model for k in ("agent", "world", "launcher", "router")):
+        return None
+    units = {"n": float(n), "deliveries": deliveries}
+    total = n * model["agent"]["fixed"]
+    for role in ("world", "launcher", "router"):
+        m = model[role]
+        total += m["fixed"] + m["per_unit"] * units[str(m["unit"])]
+    return total
 
 
 def _pct(x: float | None) -> str:
@@ -173,39 +240,90 @@ def draw(rows: list[dict[str, Any]], path: Path, machine: str) -> None:
 
 def run_bench_swarm(sizes: tuple[int, ...] = SIZES, duration: float = 30.0, figure: Path | None = None,
                     share_rates: tuple[float, ...] = (10.0,), tick_phases: tuple[str, ...] = ("aligned",),
-                    tick_triggers: tuple[str, ...] = ("clock",), compensations: tuple[str, ...] = ("auto",)) -> int:
+                    tick_triggers: tuple[str, ...] = ("clock",), compensations: tuple[str, ...] = ("auto",),
+                    repeats: int = 1, results: Path | None = None) -> int:
     print(machine_line())
+    cores = os.cpu_count() or 1
+    print(f"budget: the whole swarm within {100 * BUDGET * cores:.0f} % of one core ({BUDGET:.0%} of {cores} cores); "
+          f"sustained = converged (e < {CONVERGED} m over the last 10 s) with zero contacts")
     print("CPU in % of one core (CPU time from /proc); deliveries: samples subscribers took per second")
     print(f"{'N':>3} {'share':>5} {'phase':>7} {'trigger':>7} {'comp':>7} {'missed worst/mean %':>19} "
           f"{'world ovr %':>11} "
           f"{'e last 10 s':>11} "
           f"{'agent mean/max':>14} {'router':>6} {'world':>5} {'launcher':>8} {'total':>6} {'deliveries/s':>12} "
-          f"{'expected':>8} {'MB/agent':>8}  sustained")
+          f"{'expected':>8} {'MB/agent':>8} {'contacts':>8}  sustained")
     variants = [(rate, phase, trig, comp) for rate in share_rates for phase in tick_phases for trig in tick_triggers
                 for comp in compensations]
     best: dict[Variant, int | None] = dict.fromkeys(variants)
     rows = []
-    for n in sizes:
-        for variant in variants:  # side by side: every variant of one N before the next N
-            rate, phase, trig, comp = variant
-            with tempfile.TemporaryDirectory() as tmp:
-                row = measure(n, duration, Path(tmp), rate, phase, trig, comp)
-            rows.append(row)
-            if len(rows) == 1:
-                print(f"zenoh: {row['security']}", flush=True)
-            ok = sustained(row)
-            if ok and (best[variant] or 0) < n:  # the largest N sustained, in whatever order they ran
-                best[variant] = n
-            print(f"{n:>3} {rate:>5g} {phase:>7} {trig:>7} {comp:>7} "
-                  f"{row['worst_missed']:>9.2f} / {row['mean_missed']:<7.2f} "
-                  f"{row['overruns']:>11.2f} {row['late_error']:>11.2e} {_pct(row['agent_cpu_mean'])} / "
-                  f"{_pct(row['agent_cpu_max'])} {_pct(row['router']):>6} {_pct(row['world']):>5} "
-                  f"{_pct(row['launcher']):>8} {_pct(row['total']):>6} {row['deliveries']:>12.0f} "
-                  f"{expected_deliveries(n, rate):>8.0f} {row['pss'] or 0:>8.1f}  {'yes' if ok else 'NO'}", flush=True)
+    runs = [(n, variant) for n in sizes for _ in range(repeats) for variant in variants]  # side by side
+    for n, variant in runs:
+        rate, phase, trig, comp = variant
+        with tempfile.TemporaryDirectory() as tmp:
+            row = measure(n, duration, Path(tmp), rate, phase, trig, comp)
+        rows.append(row)
+        if results is not None:  # after every launch: an interrupted benchmark keeps what it measured
+            _write_results(results, rows, duration)
+        if len(rows) == 1:
+            print(f"zenoh: {row['security']}", flush=True)
+        ok = sustained(row)
+        if ok and (best[variant] or 0) < n:  # the largest N sustained, in whatever order they ran
+            best[variant] = n
+        print(f"{n:>3} {rate:>5g} {phase:>7} {trig:>7} {comp:>7} "
+              f"{row['worst_missed']:>9.2f} / {row['mean_missed']:<7.2f} "
+              f"{row['overruns']:>11.2f} {row['late_error']:>11.2e} {_pct(row['agent_cpu_mean'])} / "
+              f"{_pct(row['agent_cpu_max'])} {_pct(row['router']):>6} {_pct(row['world']):>5} "
+              f"{_pct(row['launcher']):>8} {_pct(row['total']):>6} {row['deliveries']:>12.0f} "
+              f"{expected_deliveries(n, rate):>8.0f} {row['pss'] or 0:>8.1f} {row['contacts']:>8}  "
+              f"{'yes' if ok else 'NO'}", flush=True)
     for variant, n in best.items():
-        print(f"largest sustained, {_tag(variant)} (every agent < 1 % missed, world < 1 % overruns, "
-              f"e < 0.05 m over the last 10 s): {n if n is not None else 'none of these'}")
+        sel = [r for r in rows if _variant(r) == variant]
+        counts = {m: (sum(sustained(r) for r in sel if r["n"] == m), sum(r["n"] == m for r in sel)) for m in sizes}
+        print(f"sustained, {_tag(variant)} (converged with zero contacts), runs of each N: "
+              + ", ".join(f"N={m}: {a} of {b}" for m, (a, b) in counts.items()))
+        print(f"largest N sustained in at least one run: {n if n is not None else 'none of these'}")
+    model = cost_model(rows)
+    if model:
+        print("cost model (least squares over these rows; % of one core):")
+        for role, m in model.items():
+            unit = {"none": "", "n": " per robot", "deliveries": " per 1,000 deliveries a second"}[str(m["unit"])]
+            scale = 1000.0 if m["unit"] == "deliveries" else 1.0
+            print(f"  {role:>8}: {100 * m['fixed']:6.2f} fixed" + (f" + {100 * scale * m['per_unit']:.3f}{unit}"
+                                                                     if unit else " (one agent)"))
+        for n in sizes:
+            total = predicted_total(model, n, expected_deliveries(n, share_rates[0]))
+            if total is not None:
+                print(f"  N = {n:>3}: {100 * total:6.1f} % predicted, budget {100 * BUDGET * cores:.0f} %: "
+                      f"{'within' if total <= BUDGET * cores else 'OVER'}")
+    if results is not None:
+        _write_results(results, rows, duration)
+        print(f"results: {results}")
     if figure is not None:
         draw(rows, figure, machine_line())
         print(f"figure: {figure}")
     return 0
+
+
+def _write_results(path: Path, rows: list[dict[str, Any]], duration: float) -> None:
+    """Every row, the cost model and the machine as JSON, written whole to a temporary file then renamed (a
+    crash leaves the previous file or the new one, never half of one)."""
+    import json
+
+    doc = {"benchmark": "zswarm bench swarm", "machine": machine_line(), "duration_s": duration,
+           "budget_cores": BUDGET * (os.cpu_count() or 1), "rows": rows, "cost_model": cost_model(rows),
+           "sustained_rule": f"converged (e < {CONVERGED} m over the last 10 s) with zero contacts"}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(_jsonable(doc), indent=1, allow_nan=False) + "\n")
+    tmp.replace(path)
+
+
+def _jsonable(x: Any) -> Any:
+    """``x`` with every non-finite float as None (JSON has no infinity: a launch without an agent's count)."""
+    if isinstance(x, float):
+        return x if np.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    return x

@@ -1,0 +1,52 @@
+"""``zswarm bench swarm``'s verdict and cost model (the launches themselves are the benchmark, not a test)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import pytest
+
+from zswarm.bench.swarm import _positive_int, _write_results, cost_model, predicted_total, sustained
+
+
+def _row(n: int, **kw) -> dict:
+    row = {"n": n, "late_error": 1e-3, "contacts": 0, "worst_missed": 0.0, "overruns": 0.0,
+           "agent_cpu_mean": 0.03, "world": 0.05 + 0.005 * n, "launcher": 0.02 + 0.001 * n,
+           "router": 0.02 + 2e-6 * 1000 * n, "deliveries": 1000.0 * n}
+    row.update(kw)
+    return row
+
+
+def test_a_size_is_sustained_by_outcome_not_by_ticks_on_time() -> None:
+    assert sustained(_row(32))
+    assert not sustained(_row(32, contacts=1))  # ticks on time, robots collided: not sustained
+    assert not sustained(_row(32, late_error=0.25))  # held still (or diverged): not converged
+    assert sustained(_row(32, worst_missed=3.0, overruns=2.0))  # late ticks are reported beside, not the verdict
+
+
+def test_the_cost_model_recovers_the_lines_it_is_fit_to_and_predicts_the_total() -> None:
+    rows = [_row(n) for n in (4, 8, 16, 32)]
+    model = cost_model(rows)
+    assert model["agent"]["fixed"] == pytest.approx(0.03)
+    assert model["world"]["fixed"] == pytest.approx(0.05) and model["world"]["per_unit"] == pytest.approx(0.005)
+    assert model["router"]["per_unit"] == pytest.approx(2e-6)
+    total = predicted_total(model, 32, 32_000.0)
+    assert total == pytest.approx(32 * 0.03 + 0.05 + 0.16 + 0.02 + 0.032 + 0.02 + 0.064)
+    assert "world" not in cost_model([_row(8), _row(8)])  # one N: no line
+
+
+def test_the_results_file_holds_every_row_and_the_model_and_is_strict_json(tmp_path) -> None:
+    path = tmp_path / "sub" / "bench-swarm.json"
+    _write_results(path, [_row(4), _row(8, worst_missed=float("inf"))], 30.0)
+    doc = json.loads(path.read_text())  # (allow_nan=False on the way out: no Infinity in the file)
+    assert [r["n"] for r in doc["rows"]] == [4, 8] and doc["rows"][1]["worst_missed"] is None
+    assert doc["cost_model"]["world"]["per_unit"] == pytest.approx(0.005) and "machine" in doc
+    assert not list(tmp_path.glob("sub/*.tmp"))
+
+
+def test_repeats_must_be_a_positive_whole_number() -> None:
+    assert _positive_int("5") == 5
+    for bad in ("0", "-1", "x"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            _positive_int(bad)
