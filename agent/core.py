@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from zswarm.agent.guard import Other, govern, guard_horizon
+from zswarm.agent.guard import Other, RecentMax, blind_limit, govern, guard_horizon
 from zswarm.agent.law.command import UnicycleCommand, unicycle_command, wrap
 from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
@@ -63,6 +63,8 @@ class AgentCore:
         self.model = SwarmModel(scenario, robot_id, settings.rate, guard) if predict else None
         self._own_vr = (0.0, 0.0)
         self.guarded = 0  # ticks at which the guard limited the speed
+        self.slowed = 0  # of them, ticks at which the age of the information limited it (guard.blind_limit)
+        self._ages = RecentMax(settings.guard_settings.blind_window)  # of the information the guard's limit uses
         self.model_failures = 0  # ticks at which the swarm model failed (not finite): the arcs were used
         self._contact = 2.0 * scenario.robot.body_radius
         self._horizon = guard_horizon(settings.rate, scenario.robot.motor_time_constant)
@@ -286,8 +288,14 @@ class AgentCore:
         p = self.pose
         carried = self.odometry is not None and p is not None and self.odometry.covers(p.stamp)
         own_age = 0.0 if carried or p is None else now - p.stamp  # (odometry: the wheels' own, 100 Hz, local)
-        governed = govern(v, x, y, theta, others, self._contact, self._horizon, self.settings.guard_settings.margin,
-                          own_age)
+        guard = self.settings.guard_settings
+        governed = govern(v, x, y, theta, others, self._contact, self._horizon, guard.margin, own_age)
+        if self.model is None:  # (predict's model carries the states to the tick: their raw age is not its error)
+            seen = max((ages[rid] for rid in view.ids if rid in self._graph), default=0.0)
+            blind = blind_limit(governed, self._ages.add(now, seen + own_age), self._horizon, guard.blind)
+            if blind != governed:
+                self.slowed += 1
+                governed = blind
         if governed != v:
             self.guarded += 1
         return governed
@@ -300,7 +308,7 @@ class AgentCore:
             out["model"] = {"resyncs": self.model.resyncs, "evaluations": self.model.evaluations,
                             "largest_innovation_m": self.model.innovation, "failures": self.model_failures}
         if self.settings.guard:
-            out["guard"] = {"limited_ticks": self.guarded}
+            out["guard"] = {"limited_ticks": self.guarded, "slowed_for_age_ticks": self.slowed}
         return out
 
     def _too_slow(self, view: View) -> str:

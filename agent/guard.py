@@ -27,16 +27,25 @@ the same governor to every robot it runs, and a guarded swarm stays predictable.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 
 @dataclass(frozen=True)
 class GuardSettings:
     margin: float = 0.03  # m kept between the bodies
+    # m a robot may cover on what it knows (``blind_limit``): its speed at most blind / (horizon + the age of its
+    # graph neighbours' states and its own pose, the largest over the last ``blind_window`` s); 0: no such limit
+    blind: float = 0.4
+    blind_window: float = 1.0  # s
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.margin) and self.margin >= 0.0):
             raise ValueError(f"guard margin must be a finite number >= 0 m, got {self.margin!r}")
+        if not (math.isfinite(self.blind) and self.blind >= 0.0):
+            raise ValueError(f"guard blind distance must be a finite number >= 0 m, got {self.blind!r}")
+        if not (math.isfinite(self.blind_window) and self.blind_window >= 0.0):
+            raise ValueError(f"guard blind window must be a finite number >= 0 s, got {self.blind_window!r}")
 
 
 def guard_horizon(rate: float, motor_time_constant: float) -> float:
@@ -68,3 +77,39 @@ def govern(v: float, x: float, y: float, theta: float, others: list[Other], cont
             within = base + max(other[2], 0.0) if len(other) > 2 else base
             limit = min(limit, 0.5 * gap / within / closing)
     return math.copysign(limit, v)
+
+
+def blind_limit(v: float, age: float, horizon: float, blind: float) -> float:
+    """``v`` limited so that a robot covers at most ``blind`` metres in the time its information is old (``age``: its
+    graph neighbours' states and its own pose) plus the time it takes to stop (``horizon``); ``blind`` 0: ``v``.
+
+    The formation law turns stale positions into commands as if they were current; at its gains (the speed
+    scales with S, which grows with the swarm) a swarm fed data 60-90 ms old on average, up to 0.34 s, diverged
+    within 3 s, its robots reaching the wheel limit (measured: ring-32 on a saturated 2-core machine; converged
+    runs of the same swarm peak at 1.45 m/s with their states 25-40 ms old). Slowing down as the data ages lowers
+    the loop's gain where its delay margin shrinks. The age is the largest of the last ``blind_window`` (a
+    link that delivers late now and then is judged by its late deliveries, and the limit does not flicker).
+    On fresh data (a tick's age with the 80 ms horizon) the limit, 3.6 m/s at 0.4 m, is above what the presets
+    driven this way ask (circle-8 peaks at 3.2 m/s, ring-32 at 2.4 m/s); at 0.3 s it is 1 m/s."""
+    if not blind or v == 0.0:
+        return v
+    top = blind / (horizon + max(age, 0.0))
+    return v if abs(v) <= top else math.copysign(top, v)
+
+
+class RecentMax:
+    """The largest value added over the last ``window`` seconds (a monotonic queue: O(1) amortised)."""
+
+    def __init__(self, window: float) -> None:
+        self.window = window
+        self._queue: deque[tuple[float, float]] = deque()  # (t, value), values decreasing: the front is the max
+
+    def add(self, t: float, value: float) -> float:
+        """Add ``value`` at time ``t``; the largest since ``t - window``."""
+        queue = self._queue
+        while queue and queue[-1][1] <= value:
+            queue.pop()
+        queue.append((t, value))
+        while queue[0][0] < t - self.window:
+            queue.popleft()
+        return queue[0][1]
