@@ -24,3 +24,6 @@ COMPENSATIONS = ("auto", "predict", "linear", "none")
 # what starts a tick: ``clock`` (default), the grid instant k/rate plus tick_offset; ``pose``, the arrival of
 # the robot's pose of the grid instant (at most tick_offset after it) -- zswarm.agent.pose_trigger
 TICK_TRIGGERS = ("clock", "pose")
+
+# s the own poses must be on time again before a robot held for their timeout drives (AgentSettings.pose_resume)
+POSE_RESUME = 0.5

@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from zswarm.agent.guard import GuardSettings
-from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, TICK_PHASES, TICK_TRIGGERS
+from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, POSE_RESUME, TICK_PHASES, TICK_TRIGGERS
 from zswarm.agent.neighbours import NeighbourPolicy
 
 # robots up to which ``--compensation auto`` runs the swarm model (predict): measured at 4 agents it costs 17 %
@@ -32,7 +32,7 @@ class AgentSettings:
     # poses come late in bursts, and a robot that stopped and started with each (1-3 ticks held, every second or
     # so) moved as no neighbour's prediction expected (measured: ring-32, 2,300 such episodes, diverged, robots
     # collided); held through the bursts it stands still, an obstacle the others avoid
-    pose_resume: float = 0.5
+    pose_resume: float = POSE_RESUME
     policy: NeighbourPolicy = field(default_factory=NeighbourPolicy)
     alpha_dot: str = "analytic"
     alpha_filter: float = 0.04  # s, numerical alpha_dot low-pass

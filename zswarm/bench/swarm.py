@@ -276,6 +276,19 @@ def run_bench_swarm(sizes: tuple[int, ...] = SIZES, duration: float = 30.0, figu
               f"{_pct(row['launcher']):>8} {_pct(row['total']):>6} {row['deliveries']:>12.0f} "
               f"{expected_deliveries(n, rate):>8.0f} {row['pss'] or 0:>8.1f} {row['contacts']:>8}  "
               f"{'yes' if ok else 'NO'}", flush=True)
+    _report(rows, best, sizes, share_rates[0], cores)
+    if results is not None:
+        _write_results(results, rows, duration)
+        print(f"results: {results}")
+    if figure is not None:
+        draw(rows, figure, machine_line())
+        print(f"figure: {figure}")
+    return 0
+
+
+def _report(rows: list[dict[str, Any]], best: dict[Variant, int | None], sizes: tuple[int, ...], share_rate: float,
+            cores: int) -> None:
+    """The verdict per variant (runs sustained of each N) and the cost model refit, beside the budget."""
     for variant, n in best.items():
         sel = [r for r in rows if _variant(r) == variant]
         counts = {m: (sum(sustained(r) for r in sel if r["n"] == m), sum(r["n"] == m for r in sel)) for m in sizes}
@@ -291,17 +304,10 @@ def run_bench_swarm(sizes: tuple[int, ...] = SIZES, duration: float = 30.0, figu
             print(f"  {role:>8}: {100 * m['fixed']:6.2f} fixed" + (f" + {100 * scale * m['per_unit']:.3f}{unit}"
                                                                      if unit else " (one agent)"))
         for n in sizes:
-            total = predicted_total(model, n, expected_deliveries(n, share_rates[0]))
+            total = predicted_total(model, n, expected_deliveries(n, share_rate))
             if total is not None:
                 print(f"  N = {n:>3}: {100 * total:6.1f} % predicted, budget {100 * BUDGET * cores:.0f} %: "
                       f"{'within' if total <= BUDGET * cores else 'OVER'}")
-    if results is not None:
-        _write_results(results, rows, duration)
-        print(f"results: {results}")
-    if figure is not None:
-        draw(rows, figure, machine_line())
-        print(f"figure: {figure}")
-    return 0
 
 
 def _write_results(path: Path, rows: list[dict[str, Any]], duration: float) -> None:

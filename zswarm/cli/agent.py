@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from zswarm.agent.modes import POSE_RESUME
 from zswarm.cli.options import (
     add_can_arguments,
     add_control_arguments,
@@ -30,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="Unix time of mission t = 0 (default: from the mission on Zenoh)")
     parser.add_argument("--duration", type=float, default=None, help="stop at this mission time")
     parser.add_argument("--pose-timeout", type=float, default=0.2, help="own pose age before fail-safe (s)")
+    parser.add_argument("--pose-resume", type=float, default=POSE_RESUME,
+                        help="s the own poses must be on time again before a robot held for their timeout drives "
+                             f"(default {POSE_RESUME:g})")
     parser.add_argument("--stale-after", type=float, default=0.1, help="neighbour state age counted stale (s)")
     parser.add_argument("--horizon", type=float, default=0.5, help="neighbour state age counted lost (s)")
     parser.add_argument("--max-state-age", type=float, default=None,
@@ -62,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     from zswarm.scenarios.loader import load_scenario
 
     setup_logging(args)
-    settings = AgentSettings(rate=args.rate, pose_timeout=args.pose_timeout, alpha_dot=args.alpha_dot,
+    settings = AgentSettings(rate=args.rate, pose_timeout=args.pose_timeout, pose_resume=args.pose_resume,
+                             alpha_dot=args.alpha_dot,
                              join_timeout=args.join_timeout, share_rate=args.share_rate,
                              tick_phase=args.tick_phase, tick_offset=args.tick_offset,
                              compensation=args.compensation, adaptive_timeouts=args.adaptive_timeouts,
