@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from zswarm.agent.guard import Other, RecentMax, blind_limit, govern, guard_horizon
+from zswarm.agent.guard import RecentMax, blind_limit, govern, guard_horizon, others_in_view
 from zswarm.agent.law.command import UnicycleCommand, unicycle_command, wrap
 from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
@@ -270,21 +270,15 @@ class AgentCore:
         age, as ``linear`` does for the law too (measured: with the raw own pose, 25 ms one way at 50 %
         loss, the guard limited 200-260 ticks per agent and robots still touched)."""
         x, y = float(q_i[0]), float(q_i[1])
-        ages = view.ages
-        if self.settings.compensation == "none":
-            others: list[Other] = [
-                (ox + vx * max(ages[rid], 0.0), oy + vy * max(ages[rid], 0.0), ages[rid]) for rid, (ox, oy), (vx, vy)
-                in zip(view.ids, view.positions.tolist(), view.velocities.tolist(), strict=True)]
+        # predict: the model has carried every state to now and governs the others as if fresh, so this agent's
+        # guard does too (one governor for every robot the model runs); otherwise each state's age counts
+        ages = view.ages if self.model is None else dict.fromkeys(view.ages, 0.0)
+        carry = self.settings.compensation == "none"
+        if carry:
             q, theta, _ = self._carried_pose(now)
             x, y = float(q[0]), float(q[1])
-        else:
-            others = [(ox, oy, ages[rid]) for rid, (ox, oy) in zip(view.ids, view.positions.tolist(), strict=True)]
-        # a lost robot's position is as old as its last state, up to the time within which its wheels have
-        # stopped once its commands stopped (its watchdog, then the lag); an agent still driving it blind
-        # slows it by this same rule
-        stop = self._stopped_within
-        others += [(ox, oy, min(a, stop)) for (ox, oy), a in zip(view.obstacles.tolist(), view.obstacle_ages,
-                                                                 strict=True)]
+        others = others_in_view(view.ids, view.positions.tolist(), view.velocities.tolist(), ages,
+                                view.obstacles.tolist(), view.obstacle_ages, self._stopped_within, carry)
         p = self.pose
         carried = self.odometry is not None and p is not None and self.odometry.covers(p.stamp)
         own_age = 0.0 if carried or p is None else now - p.stamp  # (odometry: the wheels' own, 100 Hz, local)

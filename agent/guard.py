@@ -113,3 +113,20 @@ class RecentMax:
         while queue[0][0] < t - self.window:
             queue.popleft()
         return queue[0][1]
+
+
+def others_in_view(ids: list[int], positions: list[list[float]], velocities: list[list[float]],
+                   ages: dict[int, float], obstacles: list[list[float]], obstacle_ages: list[float],
+                   stopped_within: float, carry: bool) -> list[Other]:
+    """The robots to keep clear of, with the age of what is known of each: those in view (``carry``: moved along
+    their shared velocity over their age, for a law fed the messages as received) and the lost ones' last
+    positions, whose age counts up to ``stopped_within`` -- the time within which a robot's wheels have stopped
+    once its commands stopped (its watchdog, then the lag); an agent still driving it blind slows it by this
+    same rule."""
+    if carry:
+        out: list[Other] = [(ox + vx * max(ages[rid], 0.0), oy + vy * max(ages[rid], 0.0), ages[rid])
+                            for rid, (ox, oy), (vx, vy) in zip(ids, positions, velocities, strict=True)]
+    else:
+        out = [(ox, oy, ages[rid]) for rid, (ox, oy) in zip(ids, positions, strict=True)]
+    out += [(ox, oy, min(a, stopped_within)) for (ox, oy), a in zip(obstacles, obstacle_ages, strict=True)]
+    return out

@@ -224,7 +224,7 @@ def _standing(entry: Entry, state: AgentState, age: float, policy: NeighbourPoli
     """The standing of a robot heard, from its held state's age (module policy above); ``adaptive``: the
     ages counted beyond the sender's latency floor (:class:`LatencyFloor`), the latency its link always has.
     (:meth:`NeighbourTable.view` has the same rule inlined.)"""
-    if policy.adaptive and math.isfinite(entry.floor.value):
+    if policy.adaptive and entry.floor.value != math.inf:  # (the same test as the inlined one in the view)
         age -= max(entry.floor.value, 0.0)
     if not entry.alive or age > policy.horizon or state.flags & FLAG_FAILSAFE:
         return Standing.LOST

@@ -218,6 +218,9 @@ class LoopbackMulticastBus(can.BusABC):
             self._sock.setsockopt(socket.SOL_SOCKET, SO_ATTACH_FILTER,
                                   struct.pack("@HP", len(program), ctypes.addressof(code)))
         except OSError as err:
+            if not filters:  # only the own-frame drop: the userspace sender check does the same, a little dearer
+                self.kernel_filter = self.kernel_own_drop = False
+                return
             raise can.CanOperationError(f"zswarm_udp: the kernel refused the filters {filters}: {err}") from err
         self.kernel_filter = bool(filters)
         self.kernel_own_drop = exclude is not None

@@ -83,10 +83,16 @@ class RobotCanPort:
                     self.send_errors += 1
 
 
+# buses whose file descriptor is readable exactly when a frame waits: one datagram or CAN frame per read, nothing
+# buffered in userspace (an adapter such as slcan keeps a partly read frame in its own buffer, its fd then empty)
+EPOLL_BUSES = frozenset({"LoopbackMulticastBus", "SocketcanBus"})
+
+
 class ReadablePorts:
     """Which ports' buses hold frames, in one ``epoll_wait`` for them all instead of a read attempt per bus
-    (the world polls its 32 buses 200 times a second; most polls find nothing). A bus without a file
-    descriptor (python-can's ``virtual``) is always taken as readable. Closed with :meth:`close`."""
+    (the world polls its 32 buses 200 times a second; most polls find nothing). Only buses of ``EPOLL_BUSES``
+    are asked this way; any other (python-can's ``virtual``, a USB adapter) is always taken as readable.
+    Closed with :meth:`close`."""
 
     def __init__(self, ports: Sequence[RobotCanPort]) -> None:
         self.ports = list(ports)
@@ -95,7 +101,7 @@ class ReadablePorts:
         self._epoll = select.epoll() if hasattr(select, "epoll") else None
         for k, port in enumerate(self.ports):
             try:
-                fd = port.bus.fileno()
+                fd = port.bus.fileno() if type(port.bus).__name__ in EPOLL_BUSES else -1
             except (NotImplementedError, AttributeError, OSError, ValueError):
                 fd = -1
             if self._epoll is None or not isinstance(fd, int) or fd < 0:

@@ -82,9 +82,10 @@ def test_the_kernel_drops_a_bus_s_own_frames_before_they_reach_its_socket(filter
         a.send(can.Message(arbitration_id=0x101, is_extended_id=False, data=b"\x01"))
         echo.send(can.Message(arbitration_id=0x101, is_extended_id=False, data=b"\x02"))
         time.sleep(0.05)
-        with pytest.raises(BlockingIOError):  # a's socket holds echo's frame only: one datagram, then none
-            for _ in range(2):
-                a._sock.recv(256)
+        raw = a._sock.recv(256)  # a's socket holds echo's frame only: one datagram (echo's data), then none
+        assert raw[26:27] == b"\x02"
+        with pytest.raises(BlockingIOError):
+            a._sock.recv(256)
         assert [bytes(m.data) for m in iter(lambda: b.recv(0.05), None)] == [b"\x01", b"\x02"]
         assert [bytes(m.data) for m in iter(lambda: echo.recv(0.05), None)] == [b"\x01", b"\x02"]
 

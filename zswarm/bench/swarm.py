@@ -153,7 +153,7 @@ CONVERGED = 0.05  # m: the largest shape error over the last 10 s of a converged
 
 def sustained(row: dict[str, Any]) -> bool:
     """By outcome: converged with zero contacts (missed ticks and overruns are reported beside it)."""
-    return row["late_error"] < CONVERGED and row.get("contacts", 0) == 0
+    return row["late_error"] < CONVERGED and row["contacts"] == 0
 
 
 def cost_model(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
