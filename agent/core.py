@@ -209,8 +209,8 @@ class AgentCore:
                               view)
         if self.settings.alpha_dot == "numerical":
             self._update_numeric(now, cmd.alpha)
-        v_cmd = self._guard(now, cmd.v, q_i, theta, view) if self.settings.guard else cmd.v
-        setpoints = wheel_setpoints(v_cmd, cmd.r, s.robot.drive)
+        v_cmd, r_cmd = self._guard(now, cmd.v, cmd.r, q_i, theta, view) if self.settings.guard else (cmd.v, cmd.r)
+        setpoints = wheel_setpoints(v_cmd, r_cmd, s.robot.drive)
         self.seq = next_seq(self.seq)
         state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta),
                            float(vel_i[0]), float(vel_i[1]), cmd.s_term, cmd.s_rate, eta=eta)
@@ -262,7 +262,8 @@ class AgentCore:
                 p.s_rates
         self.model.remember_own(now, float(q_i[0]), float(q_i[1]), theta, v, r)
 
-    def _guard(self, now: float, v: float, q_i: np.ndarray, theta: float, view: View) -> float:
+    def _guard(self, now: float, v: float, r: float, q_i: np.ndarray, theta: float,
+               view: View) -> tuple[float, float]:
         """``v`` through the collision guard (:mod:`zswarm.agent.guard`), against every robot in view and
         every lost one's last position. The guard is a safety layer, not the law: it always takes the robots
         where they are by then -- with ``none`` (whose law is fed the messages as received) it carries each
@@ -283,16 +284,17 @@ class AgentCore:
         carried = self.odometry is not None and p is not None and self.odometry.covers(p.stamp)
         own_age = 0.0 if carried or p is None else now - p.stamp  # (odometry: the wheels' own, 100 Hz, local)
         guard = self.settings.guard_settings
-        governed = govern(v, x, y, theta, others, self._contact, self._horizon, guard.margin, own_age)
+        limited = False
         if self.model is None:  # (predict's model carries the states to the tick: their raw age is not its error)
             seen = max((ages[rid] for rid in view.ids if rid in self._graph), default=0.0)
-            blind = blind_limit(governed, self._ages.add(now, seen + own_age), self._horizon, guard.blind)
-            if blind != governed:
+            k = blind_limit(v, r, self._ages.add(now, seen + own_age), self._horizon, guard.blind)
+            if k < 1.0:
                 self.slowed += 1
-                governed = blind
-        if governed != v:
+                v, r, limited = v * k, r * k, True
+        governed = govern(v, x, y, theta, others, self._contact, self._horizon, guard.margin, own_age)
+        if limited or governed != v:
             self.guarded += 1
-        return governed
+        return governed, r
 
     def compensation_summary(self) -> dict[str, object]:
         """What compensation and the guard did (the agent's exit summary)."""

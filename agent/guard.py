@@ -9,7 +9,7 @@ between the bodies, less a ``margin``, no faster than it can stop -- within one 
 time constants (``horizon``). Half, because the other robot may be closing the same gap at the same
 time under the same rule (measured: with the whole gap each, two robots starting 0.35 m apart could
 together close it within the horizon and touch). Speed away from a robot, and turning, are never
-limited, so a robot can always escape.
+limited by it, so a robot can always escape (:func:`blind_limit`, a separate rule, slows the whole command).
 
 Information has an age. A robot seen through a state ``a`` seconds old may have been closing the gap for
 those ``a`` seconds, unseen, and this robot's own position is as old as its pose fix: so the time within
@@ -79,9 +79,10 @@ def govern(v: float, x: float, y: float, theta: float, others: list[Other], cont
     return math.copysign(limit, v)
 
 
-def blind_limit(v: float, age: float, horizon: float, blind: float) -> float:
-    """``v`` limited so that a robot covers at most ``blind`` metres in the time its information is old (``age``: its
-    graph neighbours' states and its own pose) plus the time it takes to stop (``horizon``); ``blind`` 0: ``v``.
+def blind_limit(v: float, r: float, age: float, horizon: float, blind: float) -> float:
+    """The factor (<= 1) to scale the law's command ``(v, r)`` by so that a robot covers at most ``blind`` metres
+    in the time its information is old (``age``: its graph neighbours' states and its own pose) plus the time it
+    takes to stop (``horizon``); ``blind`` 0: 1.
 
     The formation law turns stale positions into commands as if they were current; at its gains (the speed
     scales with S, which grows with the swarm) a swarm fed data 60-90 ms old on average, up to 0.34 s, diverged
@@ -89,12 +90,17 @@ def blind_limit(v: float, age: float, horizon: float, blind: float) -> float:
     runs of the same swarm peak at 1.45 m/s with their states 25-40 ms old). Slowing down as the data ages lowers
     the loop's gain where its delay margin shrinks. The age is the largest of the last ``blind_window`` (a
     link that delivers late now and then is judged by its late deliveries, and the limit does not flicker).
-    On fresh data (a tick's age with the 80 ms horizon) the limit, 3.6 m/s at 0.4 m, is above what the presets
-    driven this way ask (circle-8 peaks at 3.2 m/s, ring-32 at 2.4 m/s); at 0.3 s it is 1 m/s."""
+
+    Both v and r are scaled: the robot slows down along the arc the law asked for (curvature r / v kept).
+    Scaling v alone turns it more sharply than asked: paper-unicycle starts faster than the limit, and its
+    robots 3 and 4 then came from 0.36 to 0.21 m apart (contact at 0.2 m) where the law keeps them 0.36 m.
+    On fresh data (a tick's age with the 80 ms horizon) the limit is 3.6 m/s at 0.4 m: above circle-8's and
+    ring-32's peaks (3.2, 2.4 m/s), below paper-unicycle's first second (its wheels reach 5 m/s); at 0.3 s
+    it is 1 m/s."""
     if not blind or v == 0.0:
-        return v
+        return 1.0
     top = blind / (horizon + max(age, 0.0))
-    return v if abs(v) <= top else math.copysign(top, v)
+    return 1.0 if abs(v) <= top else top / abs(v)
 
 
 class RecentMax:

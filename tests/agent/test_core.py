@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
 
 from zswarm.agent.core import AgentCore, AgentSettings
+from zswarm.agent.guard import GuardSettings
 from zswarm.agent.law.command import unicycle_command
 from zswarm.agent.law.drive import wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
@@ -243,9 +245,28 @@ def test_the_guard_of_an_agent_counts_how_old_its_neighbours_states_and_its_pose
         core.on_pose(RobotPose(1, 1, now - pose_age, 0.0, 0.0, 0.0))
         core.on_state(AgentState(2, 1, now - state_age, 0.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,)))  # ahead, still
         view = core.table.view(now, core.graph_ids)
-        return core._guard(now, 5.0, (0.0, 0.0), 0.0, view)
+        return core._guard(now, 5.0, 0.0, (0.0, 0.0), 0.0, view)[0]
 
     fresh, old, both = allowed(0.0, 0.0), allowed(0.2, 0.0), allowed(0.2, 0.1)
     assert fresh > old > both > 0.0
     assert old == pytest.approx(fresh * 0.08 / 0.28)  # horizon 0.08 s, then 0.2 s older
     assert both == pytest.approx(fresh * 0.08 / 0.38)
+
+
+def test_slowing_for_old_information_keeps_the_path_the_law_asked_for() -> None:
+    """The blind limit scales the whole command (v and r): the robot slows down along the same arc. Scaling v
+    alone turns the robot more sharply than the law asked; paper-unicycle, which starts faster than the limit,
+    then brought robots 3 and 4 from 0.36 to 0.21 m apart (contact at 0.2 m)."""
+    s = load_scenario("paper-unicycle")
+
+    def run(blind: float) -> tuple[float, float]:
+        settings = AgentSettings(compensation="none", guard_settings=GuardSettings(blind=blind))
+        q = simulate_sampled(s, settings, duration=1.5, pose_delay=0.005).q
+        closest = min(float(np.linalg.norm(q[:, i] - q[:, j], axis=1).min())
+                      for i, j in itertools.combinations(range(s.n_robots), 2))
+        return closest, float(np.linalg.norm(np.diff(q, axis=0), axis=2).max() / 0.01)
+
+    start = min(float(np.linalg.norm(a - b)) for a, b in itertools.combinations(s.initial_positions, 2))
+    (closest, peak), (free_closest, free_peak) = run(GuardSettings().blind), run(0.0)
+    assert free_peak > 4.0 and peak < 3.7  # the limit bound (0.4 m over the 0.08 s horizon and ~25 ms of age)
+    assert closest >= start - 1e-9 and free_closest >= start - 1e-9  # and no pair came closer than it started

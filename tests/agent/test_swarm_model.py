@@ -170,17 +170,18 @@ def test_links_slower_than_the_compensation_carries_hold_the_robot_still(compens
                 assert ("when used" in out.reason) is stays, (later, out.reason)
 
 
-def test_the_speed_allowed_falls_as_the_information_ages_and_never_binds_on_fresh_data() -> None:
+def test_the_speed_allowed_falls_as_the_information_ages_and_the_path_is_kept() -> None:
     from zswarm.agent.guard import GuardSettings, RecentMax, blind_limit
 
     horizon, blind = guard_horizon(50.0, 0.02), GuardSettings().blind
-    assert blind_limit(5.0, 0.0, horizon, 0.0) == 5.0  # off
-    fresh = blind_limit(5.0, 0.025, horizon, blind)  # a tick's age, and the pose's
-    assert fresh == pytest.approx(blind / (horizon + 0.025)) and fresh > 3.19  # circle-8's peak, driven on fresh data
-    assert blind_limit(-5.0, 0.3, horizon, blind) == pytest.approx(-blind / (horizon + 0.3))  # reversing too
-    assert blind_limit(0.4, 0.3, horizon, blind) == 0.4  # slow enough already
+    assert blind_limit(5.0, 2.0, 0.0, horizon, 0.0) == 1.0  # off
+    fresh = blind_limit(5.0, 2.0, 0.025, horizon, blind)  # a tick's age, and the pose's
+    assert 5.0 * fresh == pytest.approx(blind / (horizon + 0.025)) and 5.0 * fresh > 3.19  # above circle-8's peak
+    assert blind_limit(-5.0, 1.0, 0.3, horizon, blind) == pytest.approx(blind / (horizon + 0.3) / 5.0)  # reversing
+    assert blind_limit(0.4, 9.0, 0.3, horizon, blind) == 1.0  # slow enough already (turning is not a speed)
+    assert blind_limit(0.0, 9.0, 0.3, horizon, blind) == 1.0  # turning on the spot covers no distance
     for age in (0.0, 0.1, 0.3, 2.0):  # the distance covered unseen, stopping included, is at most blind
-        assert abs(blind_limit(5.0, age, horizon, blind)) * (horizon + age) <= blind + 1e-12
+        assert 5.0 * blind_limit(5.0, 1.0, age, horizon, blind) * (horizon + age) <= blind + 1e-12
     recent = RecentMax(1.0)
     assert [recent.add(t, a) for t, a in ((0.0, 0.02), (0.5, 0.3), (1.0, 0.02), (1.49, 0.02), (1.51, 0.05))] == \
         [0.02, 0.3, 0.3, 0.3, 0.05]  # a late delivery counts for the window after it, then goes
