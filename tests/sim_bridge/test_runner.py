@@ -192,3 +192,18 @@ def test_a_second_signal_inside_the_first_handler_cannot_deadlock() -> None:
         signal.signal(signal.SIGINT, old[0])
         signal.signal(signal.SIGTERM, old[1])
     assert stop.is_set() and Reentrant.calls == 1
+
+
+def test_a_mission_pacer_on_a_grid_reads_the_mission_clock_as_it_starts() -> None:
+    """Steps due at k * period + phase of the mission clock however long the caller's setup took before."""
+    from zswarm.runtime.pacer import mission_pacer
+
+    start = time.monotonic()
+    mission = lambda: time.monotonic() - start + 7.0  # noqa: E731  (mission time: 7 s in, on the same clock)
+    pacer = mission_pacer(0.02, grid=(0.003, mission))
+    due = pacer.deadline(1) - start + 7.0  # the first step's mission instant
+    assert due == pytest.approx(round((due - 0.003) / 0.02) * 0.02 + 0.003, abs=1e-4)
+    assert 0.0 < due - mission() <= 0.02
+    slow = mission_pacer(0.02, 4.0, grid=(0.003, lambda: time.monotonic() / 4.0 - 1.0))  # 4x slower mission clock
+    due = slow.deadline(1) - 1.0
+    assert due == pytest.approx(round((due - 0.003) / 0.02) * 0.02 + 0.003, abs=1e-4)

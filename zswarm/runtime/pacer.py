@@ -49,9 +49,17 @@ class Pacer:
         return self.clock() - self.start
 
 
-def mission_pacer(period: float, scale: float = 1.0, **kwargs: float) -> Pacer:
+def mission_pacer(period: float, scale: float = 1.0, *, grid: tuple[float, Callable[[], float]] | None = None,
+                  **kwargs: float) -> Pacer:
     """A pacer in mission seconds on a mission clock ``scale`` times slower than the wall clock: every period,
-    lateness, stall threshold and stall it reports is in mission seconds (scale 1: the wall clock itself)."""
+    lateness, stall threshold and stall it reports is in mission seconds (scale 1: the wall clock itself).
+
+    ``grid=(phase, mission_clock)``: steps due at the mission instants ``k * period + phase``, the clock read here,
+    next to the pacer's own first reading. (A mission time read by the caller before some setup made every
+    step of a run late by that setup's length: an agent's ticks ran ~1 ms after their instants.)"""
+    if grid is not None:
+        phase, mission_clock = grid
+        kwargs["first"] = (phase - mission_clock()) % period
     if scale == 1.0:
         return Pacer(period, **kwargs)
     return Pacer(period, clock=lambda: time.monotonic() / scale, sleep=lambda dt: time.sleep(dt * scale), **kwargs)
