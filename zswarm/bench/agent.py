@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from zswarm.agent.core import AgentCore, AgentSettings
-from zswarm.bench.tools import machine_line
+from zswarm.bench.tools import machine_line, write_results
 from zswarm.protocol.messages import AgentState, RobotPose
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.scenarios.generate import ring_scenario
@@ -61,11 +61,13 @@ ECHO = textwrap.dedent("""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """No options."""
+    parser.add_argument("--results", type=Path, default=None, metavar="FILE",
+                        help="write the figures and the machine as JSON to FILE (the repository keeps the file the "
+                             "docs quote: experiments/results/bench-agent.json)")
 
 
 def run(args: argparse.Namespace) -> int:
-    return run_bench_agent()
+    return run_bench_agent(args.results)
 
 
 def _tick_cost(count: int, ticks: int = 300) -> float:
@@ -90,12 +92,6 @@ def _tick_cost(count: int, ticks: int = 300) -> float:
             pub.put(out.state.encode())
             samples.append(time.perf_counter() - start)
     return statistics.median(samples) * 1e6
-
-
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _port() -> int:
@@ -157,13 +153,15 @@ def agent_cpu(rounds: int = 2, duration: float = 12.0) -> dict[str, list[float]]
     return out
 
 
-def run_bench_agent() -> int:
+def run_bench_agent(results: Path | None = None) -> int:
     from zswarm.deploy.certs import make_certs
 
     print(machine_line())
     print(f"{'neighbours':>10} {'tick us (median)':>17}")
+    ticks = {}
     for count in COUNTS:
-        print(f"{count:>10} {_tick_cost(count):>17.0f}")
+        ticks[str(count)] = _tick_cost(count)
+        print(f"{count:>10} {ticks[str(count)]:>17.0f}")
     from zswarm.bench.flood import flood_costs
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -191,4 +189,9 @@ def run_bench_agent() -> int:
         print(f"  {mode:>9}: " + ", ".join(f"{100 * x:.1f}" for x in cpu[mode] if x is not None))
     sec, ins = np.mean([x for x in cpu["secure"] if x]), np.mean([x for x in cpu["insecure"] if x])
     print(f"  ratio secure / insecure: {sec / ins:.2f}")
+    if results is not None:
+        write_results(results, {"benchmark": "zswarm bench agent", "tick_us": ticks,
+                                "latency_us": {k: list(v) for k, v in lat.items()}, "floods": floods,
+                                "agent_cpu": cpu})
+        print(f"results: {results}")
     return 0

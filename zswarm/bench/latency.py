@@ -23,7 +23,7 @@ import numpy as np
 
 from zswarm.agent.modes import TICK_TRIGGERS
 from zswarm.analysis.outputs import write_scenario
-from zswarm.bench.tools import choice_list, machine_line
+from zswarm.bench.tools import choice_list, machine_line, write_results
 from zswarm.deploy.parts import ChildGroup, RouterProcess
 from zswarm.deploy.plan import LaunchOptions, LaunchPlan
 from zswarm.deploy.processes import Child
@@ -39,6 +39,7 @@ if TYPE_CHECKING:
 
 HELP = "pose-to-wheel latency with 4 agent processes, the world instrumented in this process"
 EXTRAS = ("sim",)
+SCENARIO = "square-constant"
 KICK = 0.6
 THRESHOLD = 0.4  # rev/s
 
@@ -90,11 +91,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tick-triggers", type=choice_list("tick trigger", TICK_TRIGGERS), default=("clock",),
                         help="the agents' tick triggers to run, side by side, comma-separated (clock, pose; "
                              "default clock)")
+    parser.add_argument("--results", type=Path, default=None, metavar="FILE",
+                        help="write every run's figures and the machine as JSON to FILE, after every run (the "
+                             "repository keeps the file the docs quote: experiments/results/bench-latency.json)")
 
 
 def run(args: argparse.Namespace) -> int:
-    return max(run_bench_latency(duration=args.duration, tick_offset=off, tick_trigger=trig)
-               for trig in args.tick_triggers for off in args.tick_offsets)
+    rows: list[dict[str, Any]] = []
+    worst = 0
+    for trig in args.tick_triggers:
+        for off in args.tick_offsets:
+            code, row = run_bench_latency(duration=args.duration, tick_offset=off, tick_trigger=trig)
+            worst = max(worst, code)
+            rows.append(row)
+            if args.results is not None:  # after every run: an interrupted benchmark keeps what it measured
+                write_results(args.results, {"benchmark": "zswarm bench latency", "duration_s": args.duration,
+                                             "scenario": SCENARIO, "rows": rows})
+    return worst
 
 
 def _run_world(plan: LaunchPlan, watch: KickWatch, duration: float) -> dict[str, Any]:
@@ -120,9 +133,10 @@ def _run_world(plan: LaunchPlan, watch: KickWatch, duration: float) -> dict[str,
 
 
 def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str = "/tmp/zswarm-bench-latency",
-                      tick_offset: float = 0.003, tick_trigger: str = "clock") -> int:
+                      tick_offset: float = 0.003, tick_trigger: str = "clock") -> tuple[int, dict[str, Any]]:
+    """One run: its exit code and its figures (ms; None where nothing was measured)."""
     out = Path(out_dir)
-    scenario = load_scenario("square-constant")
+    scenario = load_scenario(SCENARIO)
     plan = LaunchPlan.make(scenario, LaunchOptions(out=out, agents=[1, 2, 3, 4],
                                                    agent_args=["--tick-offset", str(tick_offset),
                                                                "--tick-trigger", tick_trigger]))
@@ -136,19 +150,23 @@ def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str 
             else f"{tick_offset * 1e3:g} ms after the pose instants")
     print(f"pose-in-world -> wheel-command-in-world latency, 4 agents at 50 Hz ticking {when}, world at 200 Hz, "
           f"via the router ({plan.security}):")
+    row: dict[str, Any] = {"tick_trigger": tick_trigger, "tick_offset_ms": tick_offset * 1e3, "kicks": len(lat),
+                           "security": plan.security}
     if len(lat) == 0:
         print(f"  no kick was answered (see the agents' logs in {plan.logs})")
-        return 1
+        return 1, row
+    row.update(kick_p50=float(np.percentile(lat, 50)), kick_p99=float(np.percentile(lat, 99)),
+               kick_min=float(lat.min()), kick_max=float(lat.max()))
     print(f"  {len(lat)} kicks: p50 {np.percentile(lat, 50):.1f} ms, p99 {np.percentile(lat, 99):.1f} ms, "
           f"min {lat.min():.1f} ms, max {lat.max():.1f} ms")
     print("  (includes the wait for the agent's next tick: a kick lands in either of the two 100 Hz pose instants "
           "of a 20 ms tick; and the world's next 5 ms step)")
     print(f"  world: real-time factor {world['real_time_factor']:.3f}, {len(world['stalls'])} stalls over 0.1 s")
-    _print_loop_latency(plan)
-    return 0
+    row.update(_print_loop_latency(plan), world_stalls=len(world["stalls"]))
+    return 0, row
 
 
-def _print_loop_latency(plan: LaunchPlan) -> None:
+def _print_loop_latency(plan: LaunchPlan) -> dict[str, float]:
     """The loop's own latency, as each agent measured it -- from the sample time of the pose a command was
     computed from to the command's send (the CAN hop after it is the loopback bus, about 0.1 ms) -- beside a
     raw Zenoh ping between two processes in the same run."""
@@ -159,10 +177,11 @@ def _print_loop_latency(plan: LaunchPlan) -> None:
     got = [s["command_latency"] for s in lat if s and s.get("command_latency")]
     if not got:
         print("  loop latency: no agent reported one")
-        return
+        return {}
     p50 = sorted(g["p50"] for g in got)[len(got) // 2] * 1e3
     p99 = max(g["p99"] for g in got) * 1e3
     raw = ping_latency(500)["tcp/raw"]
     print(f"  loop latency (pose sample time -> its command sent, each agent's own count): p50 {p50:.2f} ms "
           f"(median of the agents'), p99 {p99:.2f} ms (worst agent's); a raw 64-byte Zenoh ping in the same run: "
           f"p50 {raw[0] / 1e3:.3f} ms, p99 {raw[1] / 1e3:.3f} ms one-way")
+    return {"loop_p50": p50, "loop_p99": p99, "ping_p50": raw[0] / 1e3, "ping_p99": raw[1] / 1e3}

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from zswarm.agent.modes import COMPENSATIONS, TICK_PHASES, TICK_TRIGGERS
-from zswarm.bench.tools import choice_list, machine_line
+from zswarm.bench.tools import choice_list, machine_line, write_results
 
 HELP = "agent processes this machine sustains at 50 Hz, and each role's CPU, as the swarm grows"
 EXTRAS = ("sim", "viz")
@@ -311,25 +311,7 @@ def _report(rows: list[dict[str, Any]], best: dict[Variant, int | None], sizes: 
 
 
 def _write_results(path: Path, rows: list[dict[str, Any]], duration: float) -> None:
-    """Every row, the cost model and the machine as JSON, written whole to a temporary file then renamed (a
-    crash leaves the previous file or the new one, never half of one)."""
-    import json
-
-    doc = {"benchmark": "zswarm bench swarm", "machine": machine_line(), "duration_s": duration,
-           "budget_cores": BUDGET * (os.cpu_count() or 1), "rows": rows, "cost_model": cost_model(rows),
-           "sustained_rule": f"converged (e < {CONVERGED} m over the last 10 s) with zero contacts"}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(_jsonable(doc), indent=1, allow_nan=False) + "\n")
-    tmp.replace(path)
-
-
-def _jsonable(x: Any) -> Any:
-    """``x`` with every non-finite float as None (JSON has no infinity: a launch without an agent's count)."""
-    if isinstance(x, float):
-        return x if np.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    return x
+    """Every row, the cost model and the machine (:func:`zswarm.bench.tools.write_results`)."""
+    write_results(path, {"benchmark": "zswarm bench swarm", "duration_s": duration,
+                         "budget_cores": BUDGET * (os.cpu_count() or 1), "rows": rows, "cost_model": cost_model(rows),
+                         "sustained_rule": f"converged (e < {CONVERGED} m over the last 10 s) with zero contacts"})

@@ -1,13 +1,18 @@
-"""Shared helpers of the ``zswarm bench`` commands: the machine line and interleaved timing."""
+"""Shared helpers of the ``zswarm bench`` commands: the machine line, result files and interleaved timing."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import os
 import platform
 import statistics
 import time
 from collections.abc import Callable
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
 
 
 def choice_list(what: str, allowed: tuple[str, ...]) -> Callable[[str], tuple[str, ...]]:
@@ -21,9 +26,43 @@ def choice_list(what: str, allowed: tuple[str, ...]) -> Callable[[str], tuple[st
     return parse
 
 
+def cpu_model() -> str:
+    """The processor's model name (``/proc/cpuinfo``), or the platform's word for it."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace").splitlines():
+            if line.startswith("model name"):
+                return line.partition(":")[2].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown processor"
+
+
 def machine_line() -> str:
-    return (f"machine: {platform.machine()} {platform.processor() or ''} {os.cpu_count()} cpus, "
-            f"Python {platform.python_version()}").replace("  ", " ")
+    return f"machine: {platform.machine()} {os.cpu_count()} cpus, {cpu_model()}, Python {platform.python_version()}"
+
+
+def write_results(path: Path, doc: dict[str, Any]) -> None:
+    """A benchmark's result file: ``doc`` with the machine and the time added, as JSON, written whole to a
+    temporary file then renamed (a crash leaves the previous file or the new one, never half of one). The
+    docs quote these files (:mod:`zswarm.results.doc_blocks`), never numbers typed by hand."""
+    doc = {**doc, "machine": machine_line(), "written": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(jsonable(doc), indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
+def jsonable(x: Any) -> Any:
+    """``x`` with every non-finite float as None (JSON has no infinity: a launch without an agent's count)."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [jsonable(v) for v in x]
+    if hasattr(x, "item"):  # a numpy scalar
+        return jsonable(x.item())
+    return x
 
 
 def per_call_us(fn: Callable[[], object], calls: int) -> float:

@@ -1,0 +1,211 @@
+"""The docs' figures, rendered from the result files the repository keeps (``make docs``; a test checks them).
+
+A performance figure in ``README.md`` or ``docs/*.md`` is never typed by hand: it sits in a generated block
+
+    <!-- results: NAME -->
+    ...
+    <!-- results: end -->
+
+whose body is ``BLOCKS[NAME]`` rendered from its result file (``experiments/results/...``, written by the
+benchmark or sweep that measured it). Re-running a benchmark and ``make docs`` updates every block that
+quotes it; ``tests/test_doc_figures.py`` fails while a block differs from its file. ``python -m
+zswarm.results.doc_blocks [--check]`` from a source checkout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from zswarm.errors import ZswarmError
+
+REPO = Path(__file__).resolve().parents[2]
+RESULTS = REPO / "experiments" / "results"
+DOCS = ("README.md", "docs/experiments.md")
+BLOCK = re.compile(r"(<!-- results: (?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(<!-- results: end -->)", re.S)
+
+
+class DocBlockError(ZswarmError, ValueError):
+    """A generated block names no renderer, or its result file is missing or malformed."""
+
+
+def _load(name: str) -> dict[str, Any]:
+    path = RESULTS / name
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise DocBlockError(f"{path}: cannot read the result file: {err}") from err
+
+
+def _pct(x: float | None, digits: int = 1) -> str:
+    return "--" if x is None else f"{100 * x:.{digits}f}"
+
+
+def _num(x: float | None, fmt: str) -> str:
+    return "--" if x is None else format(x, fmt)
+
+
+def _pcts(xs: list[float | None]) -> str:
+    return ", ".join(f"{100 * x:.1f}" for x in xs if x is not None)
+
+
+def _source(doc: dict[str, Any], file: str) -> str:
+    return f"*`experiments/results/{file}`, written {doc.get('written', 'before dates were kept')}; {doc['machine']}.*"
+
+
+def bench_swarm() -> str:
+    """``zswarm bench swarm --results experiments/results/bench-swarm.json``: a row per launch, the cost model."""
+    from zswarm.bench.swarm import expected_deliveries, predicted_total
+
+    doc = _load("bench-swarm.json")
+    lines = ["| N | compensation | sustained | contacts | e last 10 s (m) | min distance (m) | missed ticks worst / "
+             "mean % | world overruns % | agent CPU mean / max | router | world | launcher + recorder | all | "
+             "deliveries/s |", "|" + "---|" * 14]
+    for r in doc["rows"]:
+        ok = r.get("contacts") == 0 and r.get("late_error") is not None and r["late_error"] < 0.05
+        lines.append(
+            f"| {r['n']} | {r.get('compensation', '')} | {'yes' if ok else '**no**'} | {r.get('contacts', '--')} | "
+            f"{_num(r.get('late_error'), '.2g')} | {_num(r.get('min_distance'), '.3f')} | "
+            f"{_num(r.get('worst_missed'), '.2f')} / {_num(r.get('mean_missed'), '.2f')} | "
+            f"{_num(r.get('overruns'), '.2f')} | {_pct(r.get('agent_cpu_mean'))} / {_pct(r.get('agent_cpu_max'))} | "
+            f"{_pct(r.get('router'))} | {_pct(r.get('world'))} | {_pct(r.get('launcher'))} | "
+            f"{_pct(r.get('total'))} | {_num(r.get('deliveries'), ',.0f')} |")
+    model = doc["cost_model"]
+    budget = doc["budget_cores"]
+    lines += ["", f"CPU in % of one core (from /proc, over the mission after its first 2 s); "
+                  f"{doc['sustained_rule']}. The cost model, a least-squares fit of these rows, against the "
+                  f"budget of {100 * budget:.0f} % (80 % of the cores):", "",
+              "| role | fixed | per unit |", "|---|---|---|"]
+    units = {"none": "(one agent)", "n": "per robot", "deliveries": "per 1,000 deliveries a second"}
+    for role, m in model.items():
+        scale = 1000.0 if m["unit"] == "deliveries" else 1.0
+        per = "--" if m["unit"] == "none" else f"{100 * scale * m['per_unit']:.3f} {units[m['unit']]}"
+        lines.append(f"| {role} | {100 * m['fixed']:.2f} | {per} |")
+    for n in (16, 32, 48, 64):
+        total = predicted_total(model, n, expected_deliveries(n, 10.0))
+        if total is not None:
+            verdict = "within" if total <= budget else "over"
+            lines.append(f"| **all, N = {n}** (predicted) | {100 * total:.0f} | {verdict} the budget |")
+    return "\n".join(lines + ["", _source(doc, "bench-swarm.json")]) + "\n"
+
+
+def bench_latency() -> str:
+    """``zswarm bench latency --results experiments/results/bench-latency.json``: a row per trigger and offset."""
+    doc = _load("bench-latency.json")
+    lines = ["| tick trigger | offset (ms) | loop p50 / p99 (ms) | kick to command p50 / p99 (ms) | kicks | "
+             "raw Zenoh ping p50 (ms) |", "|---|---|---|---|---|---|"]
+    for r in doc["rows"]:
+        lines.append(f"| {r['tick_trigger']} | {r['tick_offset_ms']:g} | {_num(r.get('loop_p50'), '.2f')} / "
+                     f"{_num(r.get('loop_p99'), '.2f')} | {_num(r.get('kick_p50'), '.1f')} / "
+                     f"{_num(r.get('kick_p99'), '.1f')} | {r['kicks']} | {_num(r.get('ping_p50'), '.3f')} |")
+    lines += ["", f"{doc['scenario']}, {doc['duration_s']:g} s missions, one after the other in one run.",
+              "", _source(doc, "bench-latency.json")]
+    return "\n".join(lines) + "\n"
+
+
+def bench_agent() -> str:
+    """``zswarm bench agent --results experiments/results/bench-agent.json``: what security costs, the tick."""
+    import statistics
+
+    doc = _load("bench-agent.json")
+    lat, floods, cpu = doc["latency_us"], doc["floods"], doc["agent_cpu"]
+
+    def mean(xs: list[float | None]) -> float:
+        return statistics.fmean(x for x in xs if x is not None)
+
+    sec, ins = mean(cpu["secure"]), mean(cpu["insecure"])
+    lines = [
+        "| what | mutual TLS | plain TCP | ratio |", "|---|---|---|---|",
+        f"| state one-way p50 / p99 (us; publish, strict decode, re-publish) | {lat['tls/state'][0]:.0f} / "
+        f"{lat['tls/state'][1]:.0f} | {lat['tcp/state'][0]:.0f} / {lat['tcp/state'][1]:.0f} | "
+        f"{lat['tls/state'][0] / lat['tcp/state'][0]:.2f} |",
+        f"| raw 64-byte ping one-way p50 / p99 (us) | {lat['tls/raw'][0]:.0f} / {lat['tls/raw'][1]:.0f} | "
+        f"{lat['tcp/raw'][0]:.0f} / {lat['tcp/raw'][1]:.0f} | {lat['tls/raw'][0] / lat['tcp/raw'][0]:.2f} |",
+        f"| agent CPU, paper-unicycle launches (% of a core; secure / `--insecure`, alternately) | "
+        f"{_pcts(cpu['secure'])} | {_pcts(cpu['insecure'])} | {sec / ins:.2f} |",
+        "", "The router's flood limits, one authorised client putting 10,000 garbage states a second "
+            "(alternately with and without them):", "",
+        "| router | CPU (% of a core) | delivered (% of the puts) |", "|---|---|---|"]
+    for mode, label in (("limits", "with the limits"), ("none", "without")):
+        rows = floods[mode]
+        cpu_text = ", ".join(f"{100 * r['router_cores']:.1f}" for r in rows)
+        delivered = ", ".join(f"{100 * r['delivered']:.1f}" for r in rows)
+        lines.append(f"| {label} | {cpu_text} | {delivered} |")
+    lines += ["", "A warm tick in one process (law, neighbour view, decode of every state; median us): "
+              + ", ".join(f"{n} neighbours {us:.0f}" for n, us in doc["tick_us"].items()) + ".",
+              "", _source(doc, "bench-agent.json")]
+    return "\n".join(lines) + "\n"
+
+
+def delay_loss_margins() -> str:
+    """The margins of ``experiments/results/delay-loss/`` (``zswarm experiment``): per compensation and impairment,
+    the largest delay every seed converged at with zero contacts."""
+    from zswarm.experiments.report import margins
+
+    path = RESULTS / "delay-loss" / "results.csv"
+    try:
+        with path.open(encoding="utf-8", newline="") as f:
+            rows = list(csv.DictReader(f))
+    except OSError as err:
+        raise DocBlockError(f"{path}: cannot read the sweep's results: {err}") from err
+    for r in rows:
+        for key in ("loss", "burst", "rate"):
+            r[key] = float(r[key])  # type: ignore[assignment]
+    lines = ["| compensation | jitter | loss | outage | margin (ms) | first failed (ms) |",
+             "|---|---|---|---|---|---|"]
+    for m in sorted(margins(rows), key=lambda m: (m["compensation"], m["jitter"], m["loss"], m["outage"])):
+        first = "--" if m["first_failed"] is None else f"{1e3 * m['first_failed']:.0f}"
+        margin = "--" if m["margin"] is None else f"{1e3 * m['margin']:.0f}"
+        lines.append(f"| {m['compensation']} | {m['jitter']} | {m['loss']:g} | {m['outage'] or '--'} | {margin} | "
+                     f"{first} |")
+    cells = len(rows)
+    return "\n".join(lines + ["", f"*{cells} cells, `experiments/results/delay-loss/results.csv`.*"]) + "\n"
+
+
+BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm, "bench-latency": bench_latency,
+                                        "bench-agent": bench_agent, "delay-loss-margins": delay_loss_margins}
+
+
+def render(text: str, source: str) -> str:
+    """``text`` with every generated block's body rendered anew."""
+    def one(m: re.Match[str]) -> str:
+        name = m["name"]
+        if name not in BLOCKS:
+            raise DocBlockError(f"{source}: block {name!r} has no renderer (known: {', '.join(BLOCKS)})")
+        return m.group(1) + BLOCKS[name]() + m.group(4)
+    return BLOCK.sub(one, text)
+
+
+def stale(root: Path = REPO) -> list[str]:
+    """The docs whose blocks differ from their result files."""
+    return [doc for doc in DOCS if render((root / doc).read_text(encoding="utf-8"), doc)
+            != (root / doc).read_text(encoding="utf-8")]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m zswarm.results.doc_blocks", description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="only say which docs are stale (exit 1 if any)")
+    args = parser.parse_args(argv)
+    if args.check:
+        out = stale()
+        for doc in out:
+            print(f"{doc}: its figures differ from the result files (make docs)")
+        return 1 if out else 0
+    for doc in DOCS:
+        path = REPO / doc
+        text = path.read_text(encoding="utf-8")
+        new = render(text, doc)
+        if new != text:
+            path.write_text(new, encoding="utf-8")
+            print(f"{doc}: figures rendered from the result files")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
