@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 WHEELS := $(VENV)/wheels
 
-.PHONY: demo test hil containers lint bench clean
+.PHONY: demo test hil containers lint bench docs clean
 
 $(PY):
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' 2>/dev/null || { \
@@ -47,6 +47,10 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/zswarm bench law
+
+# The docs' figures rendered from the result files in experiments/results/ (after a benchmark re-ran)
+docs: $(STAMP)
+	$(VENV)/bin/python -m zswarm.results.doc_blocks
 
 clean:
 	rm -rf $(VENV) build *.egg-info

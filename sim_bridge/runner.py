@@ -9,7 +9,6 @@ it. SIGINT/SIGTERM stop the loop; buses and the Zenoh session are always closed.
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
 from collections.abc import Callable
@@ -144,12 +143,9 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
             truth = stack.enter_context(TruthRecord(options.out, world, _truth_meta(scenario, options, start_epoch)))
         # steps on the mission clock's grid: the poses describe the instants j / pose_rate, on which the agents'
         # ticks fall too (a little after them: AgentSettings.tick_offset), whenever each process started
-        pose_period = max(1, round(options.rate / options.pose_rate)) * world.dt
-        scale = scenario.time_scale  # wall seconds per mission second
-        world.time = math.ceil((time.time() - start_epoch) / scale / pose_period) * pose_period
-        time.sleep(max(0.0, world.time * scale - (time.time() - start_epoch)))
+        pacer = _start_on_grid(world, start_epoch)
         sim_start = world.time
-        pacer = _loop(world, ports, publisher, truth, view, options, start_epoch, duration)
+        _loop(world, ports, publisher, truth, view, options, start_epoch, duration, pacer)
         wall = pacer.elapsed()
     return _summary(world, ports, pacer, sim_start, wall)
 
@@ -163,15 +159,30 @@ def _truth_meta(scenario: Scenario, options: SimOptions, start_epoch: float) -> 
             "scenario": scenario_to_toml(scenario)}
 
 
+def _start_on_grid(world: World, start_epoch: float) -> Pacer:
+    """The world's pacer, its steps due at the mission instants ``k * dt`` (its elapsed time, lateness and
+    stalls in mission seconds), and ``world.time`` one step before the first: each step's results go out at
+    the instant they describe, on the grid the agents tick on, however late this process got here (a start
+    late by some milliseconds made every pose of a run that much late: the pose-triggered agents of one run
+    took their poses 14-17 ms old, of another 3-5 ms)."""
+    scale = world.scenario.time_scale  # wall seconds per mission second
+
+    def mission() -> float:
+        return (time.time() - start_epoch) / scale
+
+    pacer = mission_pacer(world.dt, scale, grid=(0.0, mission))
+    first = mission() + (pacer.deadline(1) - pacer.clock())  # the first step's mission instant, on the grid
+    world.time = round(first / world.dt) * world.dt - world.dt
+    return pacer
+
+
 def _loop(world: World, ports: list[RobotCanPort], publisher: _Publisher, truth: TruthRecord | None, view: Any,
-          options: SimOptions, start_epoch: float, duration: float) -> Pacer:
-    pacer = mission_pacer(world.dt, world.scenario.time_scale)  # (its elapsed time, lateness, stalls: mission s)
+          options: SimOptions, start_epoch: float, duration: float, pacer: Pacer) -> None:
     readable = ReadablePorts(ports)
     try:
         _steps(world, ports, readable, publisher, truth, view, options, start_epoch, duration, pacer)
     finally:
         readable.close()
-    return pacer
 
 
 def _steps(world: World, ports: list[RobotCanPort], readable: ReadablePorts, publisher: _Publisher,
@@ -193,7 +204,7 @@ def _steps(world: World, ports: list[RobotCanPort], readable: ReadablePorts, pub
         pacer.wait()  # the step's results go out at the time they describe, never ahead of it
         for port in ports:
             port.publish(world.time)
-        if world.steps % pose_every == 0:
+        if round(world.time / world.dt) % pose_every == 0:  # the pose instants j / pose_rate of the mission clock
             rows = publisher.poses()
             if truth is not None:
                 if len(truth.stalls) != len(pacer.stalls):

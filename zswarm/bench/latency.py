@@ -14,6 +14,8 @@ The world is ``zswarm sim``'s own loop (``run_sim``), watched and kicked through
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
 import time
 from contextlib import ExitStack
 from pathlib import Path
@@ -23,15 +25,16 @@ import numpy as np
 
 from zswarm.agent.modes import TICK_TRIGGERS
 from zswarm.analysis.outputs import write_scenario
-from zswarm.bench.tools import choice_list, machine_line, write_results
+from zswarm.bench.tools import choice_list, jsonable, machine_line, write_results
 from zswarm.deploy.parts import ChildGroup, RouterProcess
 from zswarm.deploy.plan import LaunchOptions, LaunchPlan
-from zswarm.deploy.processes import Child
+from zswarm.deploy.processes import Child, zswarm_command
 from zswarm.protocol.canbus import CanConfig
 from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer
 from zswarm.protocol.odrive import Frame, SetInputVel
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.runtime.priority import WORLD_REALTIME, request_realtime
 from zswarm.scenarios.loader import load_scenario, scenario_to_toml
 
 if TYPE_CHECKING:
@@ -40,6 +43,7 @@ if TYPE_CHECKING:
 HELP = "pose-to-wheel latency with 4 agent processes, the world instrumented in this process"
 EXTRAS = ("sim",)
 SCENARIO = "square-constant"
+ROW = "bench-latency-row: "  # a run's figures, on its process's stdout
 KICK = 0.6
 THRESHOLD = 0.4  # rev/s
 
@@ -86,24 +90,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tick-offsets", type=lambda s: tuple(float(x) for x in s.split(",")), default=(0.003,),
                         help="the agents' tick offsets after the pose instants to run, side by side, comma-separated "
                              "(default 0.003 s: the agents' default)")
-
-
     parser.add_argument("--tick-triggers", type=choice_list("tick trigger", TICK_TRIGGERS), default=("clock",),
                         help="the agents' tick triggers to run, side by side, comma-separated (clock, pose; "
                              "default clock)")
     parser.add_argument("--results", type=Path, default=None, metavar="FILE",
                         help="write every run's figures and the machine as JSON to FILE, after every run (the "
                              "repository keeps the file the docs quote: experiments/results/bench-latency.json)")
+    parser.add_argument("--one-run", default=None, help=argparse.SUPPRESS)  # a run in its own process (below)
 
 
 def run(args: argparse.Namespace) -> int:
+    """Each run in a process of its own: its world takes SCHED_FIFO for every thread, as a launch's does, and a
+    later run's router and agents must not inherit it from this process."""
+    if args.one_run is not None:
+        trigger, offset = args.one_run.split(",")
+        code, row = run_bench_latency(duration=args.duration, tick_offset=float(offset), tick_trigger=trigger)
+        print(ROW + json.dumps(jsonable(row)), flush=True)
+        return code
     rows: list[dict[str, Any]] = []
     worst = 0
     for trig in args.tick_triggers:
         for off in args.tick_offsets:
-            code, row = run_bench_latency(duration=args.duration, tick_offset=off, tick_trigger=trig)
-            worst = max(worst, code)
-            rows.append(row)
+            done = subprocess.run(zswarm_command("bench", "latency", "--duration", str(args.duration),
+                                                 "--one-run", f"{trig},{off}"), stdout=subprocess.PIPE, text=True)
+            lines = done.stdout.splitlines()
+            print("\n".join(line for line in lines if not line.startswith(ROW)), flush=True)
+            worst = max(worst, done.returncode)
+            rows += [json.loads(line.removeprefix(ROW)) for line in lines if line.startswith(ROW)]
             if args.results is not None:  # after every run: an interrupted benchmark keeps what it measured
                 write_results(args.results, {"benchmark": "zswarm bench latency", "duration_s": args.duration,
                                              "scenario": SCENARIO, "rows": rows})
@@ -122,14 +135,18 @@ def _run_world(plan: LaunchPlan, watch: KickWatch, duration: float) -> dict[str,
     with ExitStack() as stack:
         stack.enter_context(RouterProcess(plan.router_command(), plan.router_host, plan.port,
                                           plan.logs / "router.log"))
+        stack.enter_context(ChildGroup(agents, [agents]))  # (they wait for the mission)
+        # the world at the priority a launch gives it, every thread of this process from here on (the children
+        # above were started at normal scheduling, as a launch starts them; the agents ask for their own)
+        scheduling = request_realtime(WORLD_REALTIME)
         session = stack.enter_context(open_session(client("operator")))
         epoch = time.time() + 4.0
         mission = Mission(epoch, 1, scenario_to_toml(plan.scenario), plan.swarm)
         stack.enter_context(MissionServer(session, plan.keys, mission))
-        stack.enter_context(ChildGroup(agents, [agents]))
         hooks = SimHooks(before_step=watch.before_step, after_poses=watch.after_poses, on_apply=watch.on_apply)
-        return run_sim(plan.scenario, CanConfig("zswarm_udp", plan.can_channel), client("world"),
-                       SimOptions(duration=duration, start_epoch=epoch, swarm=plan.swarm, hooks=hooks))
+        summary = run_sim(plan.scenario, CanConfig("zswarm_udp", plan.can_channel), client("world"),
+                          SimOptions(duration=duration, start_epoch=epoch, swarm=plan.swarm, hooks=hooks))
+        return {**summary, "scheduling": scheduling}
 
 
 def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str = "/tmp/zswarm-bench-latency",
@@ -161,8 +178,9 @@ def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str 
           f"min {lat.min():.1f} ms, max {lat.max():.1f} ms")
     print("  (includes the wait for the agent's next tick: a kick lands in either of the two 100 Hz pose instants "
           "of a 20 ms tick; and the world's next 5 ms step)")
-    print(f"  world: real-time factor {world['real_time_factor']:.3f}, {len(world['stalls'])} stalls over 0.1 s")
-    row.update(_print_loop_latency(plan), world_stalls=len(world["stalls"]))
+    print(f"  world ({world['scheduling']}): real-time factor {world['real_time_factor']:.3f}, "
+          f"{len(world['stalls'])} stalls over 0.1 s")
+    row.update(_print_loop_latency(plan), world_stalls=len(world["stalls"]), world_scheduling=world["scheduling"])
     return 0, row
 
 

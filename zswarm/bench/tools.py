@@ -41,11 +41,24 @@ def machine_line() -> str:
     return f"machine: {platform.machine()} {os.cpu_count()} cpus, {cpu_model()}, Python {platform.python_version()}"
 
 
+def host_speed_ms(rounds: int = 7) -> float:
+    """CPU milliseconds (this thread's clock) of a fixed pure-Python workload, the median of ``rounds``: the
+    host's speed when a result was measured. A shared machine's speed varies (seen here: 1.6x within an hour),
+    so figures of two result files compare only with their host speeds beside them."""
+    def work() -> float:
+        start, acc = time.thread_time(), 0.0
+        for k in range(100_000):
+            acc += (k * 0.5) % 7.0
+        return (time.thread_time() - start) * 1e3
+    return statistics.median(work() for _ in range(rounds))
+
+
 def write_results(path: Path, doc: dict[str, Any]) -> None:
     """A benchmark's result file: ``doc`` with the machine and the time added, as JSON, written whole to a
     temporary file then renamed (a crash leaves the previous file or the new one, never half of one). The
     docs quote these files (:mod:`zswarm.results.doc_blocks`), never numbers typed by hand."""
-    doc = {**doc, "machine": machine_line(), "written": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")}
+    doc = {**doc, "machine": machine_line(), "written": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+           "host_speed_ms": round(host_speed_ms(), 2)}
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(jsonable(doc), indent=1, allow_nan=False) + "\n", encoding="utf-8")

@@ -56,7 +56,10 @@ def _pcts(xs: list[float | None]) -> str:
 
 
 def _source(doc: dict[str, Any], file: str) -> str:
-    return f"*`experiments/results/{file}`, written {doc.get('written', 'before dates were kept')}; {doc['machine']}.*"
+    speed = doc.get("host_speed_ms")
+    host = f"; the host's speed then: {speed:.1f} ms for the reference workload" if speed else ""
+    return (f"*`experiments/results/{file}`, written {doc.get('written', 'before dates were kept')}; {doc['machine']}"
+            f"{host} (`zswarm/bench/tools.py` `host_speed_ms`).*")
 
 
 def bench_swarm() -> str:

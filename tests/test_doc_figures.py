@@ -1,0 +1,56 @@
+"""The docs' performance figures come from result files: every generated block equals its rendering, and the
+README's Status and Measured limits state no figure outside them."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from zswarm.results import doc_blocks
+from zswarm.results.doc_blocks import BLOCKS, DocBlockError, render, stale
+
+REPO = Path(__file__).resolve().parents[1]
+# a number with a unit of time, share, memory or speed, as a measured figure is written (prose, not code)
+FIGURE = re.compile(r"(?<![\w.])\d[\d.,]*\s?(ms|us|µs|%|MB|GB|m/s)(?!\w)")
+
+
+def _prose(text: str) -> str:
+    """``text`` without generated blocks, fenced code and inline code (commands and settings are not figures)."""
+    text = doc_blocks.BLOCK.sub("", text)
+    text = re.sub(r"```.*?```", "", text, flags=re.S)
+    return re.sub(r"`[^`\n]*`", "", text)
+
+
+def _section(text: str, heading: str) -> str:
+    start = text.index(f"\n## {heading}")
+    end = text.find("\n## ", start + 1)
+    return text[start:end if end >= 0 else None]
+
+
+def test_every_generated_block_equals_its_result_file() -> None:
+    assert stale() == []  # else: `make docs` after the benchmark, and commit both
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    assert {m["name"] for m in doc_blocks.BLOCK.finditer(readme)} == set(BLOCKS)  # every result file is quoted
+
+
+@pytest.mark.parametrize("heading", ["Status", "Measured limits"])
+def test_the_readme_states_its_performance_only_through_result_files(heading: str) -> None:
+    prose = _prose(_section((REPO / "README.md").read_text(encoding="utf-8"), heading))
+    assert [m.group(0) for m in FIGURE.finditer(prose)] == []
+
+
+def test_a_block_edited_by_hand_or_unknown_is_caught() -> None:
+    text = "x\n<!-- results: bench-latency -->\np50 1.0 ms\n<!-- results: end -->\ny\n"
+    out = render(text, "t.md")
+    assert out != text and out.startswith("x\n<!-- results: bench-latency -->\n| tick trigger |")
+    assert out.endswith("<!-- results: end -->\ny\n") and render(out, "t.md") == out  # rendering is stable
+    with pytest.raises(DocBlockError, match=r"t\.md: block 'bench-nothing' has no renderer"):
+        render("<!-- results: bench-nothing -->\n<!-- results: end -->", "t.md")
+
+
+def test_a_missing_result_file_is_named(monkeypatch, tmp_path) -> None:
+    monkeypatch.setattr(doc_blocks, "RESULTS", tmp_path)
+    with pytest.raises(DocBlockError, match=r"bench-swarm\.json: cannot read the result file"):
+        doc_blocks.bench_swarm()
