@@ -184,7 +184,7 @@ class AgentCore:
         if late:
             return self.stopped(now, late)
         q_i, theta, vel_i = self._own_motion(now)
-        view = self.table.view(now, self._graph)
+        view = self.table.view(now)
         if self.model is not None:
             self._model_view(now, q_i, theta, view)
         if now < 0.0:

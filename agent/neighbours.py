@@ -159,8 +159,9 @@ class NeighbourTable:
             return Standing.UNKNOWN
         return _standing(entry, entry.state, now - entry.state.mission_time, self.policy)
 
-    def view(self, now: float, formation_ids: set[int] | frozenset[int] | None = None) -> View:
-        """Everything one tick needs. ``formation_ids``: the graph neighbours (others only feed S).
+    def view(self, now: float) -> View:
+        """Everything one tick needs: every robot heard, to avoid (the tick takes the graph neighbours among them
+        for the formation terms); the lost ones, graph neighbours or not, as obstacles.
 
         One pass over the table in plain floats (it runs every tick over every robot of the swarm)."""
         ids: list[int] = []
@@ -194,10 +195,9 @@ class NeighbourTable:
             # the standing (_standing, inlined: this loop runs every tick over every robot of the swarm)
             judged = raw - max(floor.value, 0.0) if adaptive and floor.value != math.inf else raw
             if not entry.alive or judged > horizon or s.flags & FLAG_FAILSAFE:
-                standing[rid] = lost
-                if formation_ids is None or rid in formation_ids:
-                    obstacles.append((s.x, s.y))
-                    obstacle_ages.append(raw)
+                standing[rid] = lost  # an obstacle, graph neighbour or not: a robot held still or gone is still
+                obstacles.append((s.x, s.y))  # there (only graph neighbours' obstacles once: a held robot
+                obstacle_ages.append(raw)  # off the graph vanished from the law and the guard, and was run into)
                 continue
             standing[rid] = fresh if judged <= stale_after else stale
             age = raw if raw > 0.0 and predict else 0.0  # (a stamp ahead is not predicted backwards)

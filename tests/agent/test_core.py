@@ -244,7 +244,7 @@ def test_the_guard_of_an_agent_counts_how_old_its_neighbours_states_and_its_pose
         now = 2.0
         core.on_pose(RobotPose(1, 1, now - pose_age, 0.0, 0.0, 0.0))
         core.on_state(AgentState(2, 1, now - state_age, 0.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,)))  # ahead, still
-        view = core.table.view(now, core.graph_ids)
+        view = core.table.view(now)
         return core._guard(now, 5.0, 0.0, (0.0, 0.0), 0.0, view)[0]
 
     fresh, old, both = allowed(0.0, 0.0), allowed(0.2, 0.0), allowed(0.2, 0.1)
@@ -270,3 +270,24 @@ def test_slowing_for_old_information_keeps_the_path_the_law_asked_for() -> None:
     (closest, peak), (free_closest, free_peak) = run(GuardSettings().blind), run(0.0)
     assert free_peak > 4.0 and peak < 3.7  # the limit bound (0.4 m over the 0.08 s horizon and ~25 ms of age)
     assert closest >= start - 1e-9 and free_closest >= start - 1e-9  # and no pair came closer than it started
+
+
+def test_a_held_robot_off_the_graph_is_avoided() -> None:
+    """A robot held still (fail-safe) is an obstacle to every agent that hears it, graph neighbour or not
+    (measured: ring-32 overloaded, robot 11 drove into held robot 7, off its graph, which had vanished from its
+    law and guard)."""
+    s = load_scenario("ring-8")  # robot 1's graph: 2, 3, 7, 8; robot 5 only feeds S (by its shares)
+    core = AgentCore(s, 1, AgentSettings(compensation="linear", plausibility=False))
+    assert 5 not in core.graph_ids
+    now, q = 2.0, s.initial_positions
+    core.on_pose(RobotPose(1, 1, now, q[0, 0], q[0, 1], 0.0))
+    for j in range(2, 9):  # everyone where it starts, robot 5 held 0.4 m ahead of robot 1
+        x, y, flags = (q[0, 0] + 0.4, q[0, 1], FLAG_FAILSAFE) if j == 5 else (q[j - 1, 0], q[j - 1, 1], 0)
+        core.on_state(AgentState(j, 1, now, x, y, 0.0, 0.0, 0.0, 0.1, 0.0, (0.0,), flags=flags))
+    out = core.tick(now)
+    assert not out.failsafe, out.reason
+    np.testing.assert_allclose(out.view.obstacles, [[q[0, 0] + 0.4, q[0, 1]]])
+    gap = 0.4 - core._contact - GuardSettings().margin  # half of it within the stopping horizon, fresh data
+    view = core.table.view(now)
+    assert core._guard(now, 2.0, 0.0, q[0], 0.0, view)[0] == pytest.approx(0.5 * gap / core._horizon)
+    assert core._guard(now, -2.0, 0.0, q[0], 0.0, view)[0] == -2.0  # away from it: not limited

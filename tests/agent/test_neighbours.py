@@ -52,3 +52,15 @@ def test_fail_safe_neighbours_are_obstacles_and_old_states_never_replace_new_one
     assert table.entries[3].state.x == 3.0
     assert "not a neighbour" in table.update(_state(1, 5.0))  # our own id
     assert "not a neighbour" in table.update(_state(7, 5.0))  # not in the scenario
+
+
+def test_a_robot_held_still_is_an_obstacle_whether_a_graph_neighbour_or_not() -> None:
+    """Measured: ring-32 on an overloaded machine, robot 7 held still (fail-safe) and robot 11, not its graph
+    neighbour, drove into it: only lost graph neighbours were obstacles, so robot 7 vanished from 11's law and
+    guard the moment it was held."""
+    table = NeighbourTable(1, 4, NeighbourPolicy())
+    table.update(_state(2, 5.0, x=3.0))  # a graph neighbour, fresh
+    table.update(_state(4, 5.0, x=1.5, vx=0.0, flags=FLAG_FAILSAFE))  # off the graph (known by its shares), held
+    v = table.view(5.01)
+    assert v.ids == [2] and v.standing[4] is Standing.LOST
+    np.testing.assert_allclose(v.obstacles, [[1.5, 2.0]])
