@@ -50,7 +50,7 @@ bench: $(STAMP)
 
 # The docs' figures rendered from the result files in experiments/results/ (after a benchmark re-ran)
 docs: $(STAMP)
-	$(VENV)/bin/python -m zswarm.results.doc_blocks
+	$(VENV)/bin/python -m zswarm.bench.doc_figures
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -264,11 +264,12 @@ class AgentCore:
 
     def _guard(self, now: float, v: float, r: float, q_i: np.ndarray, theta: float,
                view: View) -> tuple[float, float]:
-        """``v`` through the collision guard (:mod:`zswarm.agent.guard`), against every robot in view and
-        every lost one's last position. The guard is a safety layer, not the law: it always takes the robots
-        where they are by then -- with ``none`` (whose law is fed the messages as received) it carries each
-        other along its shared velocity over its age, and this robot along its pose's arc over the pose's
-        age, as ``linear`` does for the law too (measured: with the raw own pose, 25 ms one way at 50 %
+        """The law's ``(v, r)`` through the collision guard (:mod:`zswarm.agent.guard`): both scaled by the blind
+        limit, then ``v`` governed against every robot in view and every lost one's last position (turning is
+        not limited by it: a robot can always turn away). The guard is a safety layer, not the law: it always
+        takes the robots where they are by then -- with ``none`` (whose law is fed the messages as received) it
+        carries each other along its shared velocity over its age, and this robot along its pose's arc over the
+        pose's age, as ``linear`` does for the law too (measured: with the raw own pose, 25 ms one way at 50 %
         loss, the guard limited 200-260 ticks per agent and robots still touched)."""
         x, y = float(q_i[0]), float(q_i[1])
         # predict: the model has carried every state to now and governs the others as if fresh, so this agent's

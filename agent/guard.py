@@ -94,9 +94,9 @@ def blind_limit(v: float, r: float, age: float, horizon: float, blind: float) ->
     Both v and r are scaled: the robot slows down along the arc the law asked for (curvature r / v kept).
     Scaling v alone turns it more sharply than asked: paper-unicycle starts faster than the limit, and its
     robots 3 and 4 then came from 0.36 to 0.21 m apart (contact at 0.2 m) where the law keeps them 0.36 m.
-    On fresh data (a tick's age with the 80 ms horizon) the limit is 3.6 m/s at 0.4 m: above circle-8's and
-    ring-32's peaks (3.2, 2.4 m/s), below paper-unicycle's first second (its wheels reach 5 m/s); at 0.3 s
-    it is 1 m/s."""
+    On fresh data (a tick's age and the pose's, ~25 ms, with the 80 ms horizon) the limit is 0.4 / 0.105 =
+    3.8 m/s: above circle-8's and ring-32's peaks (3.2, 2.4 m/s), below paper-unicycle's first second (its
+    wheels reach 5 m/s); at 0.3 s it is 1 m/s."""
     if not blind or v == 0.0:
         return 1.0
     top = blind / (horizon + max(age, 0.0))

@@ -354,8 +354,7 @@ class AgentProcess:
         wait = opts.settings.tick_offset if trigger else 0.0  # on a pose trigger: wake at the grid, wait for it
         phase = self.core.phase - wait
         scale = self.core.scenario.time_scale  # (every time here is mission time; the pacer sleeps scaled)
-        # ticks due at k * period + phase of the mission clock
-        pacer = mission_pacer(period, scale, grid=(phase, self.clock))  # type: ignore[arg-type]
+        pacer = mission_pacer(period, scale, grid=(phase, self.clock))  # type: ignore[arg-type]  # k * period + phase
         loop_start = now
         stats = TickStats(opts.robot_id, now, opts.diag_period, opts.log_period, health_file(opts.health_file))
         watch = Transitions(opts.robot_id, opts.heartbeat_timeout)

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from zswarm.results import doc_blocks
-from zswarm.results.doc_blocks import BLOCKS, DocBlockError, render, stale
+from zswarm.bench import doc_figures as doc_blocks
+from zswarm.bench.doc_figures import BLOCKS, DocBlockError, render, stale
 
 REPO = Path(__file__).resolve().parents[1]
 # a number with a unit of time, share, memory or speed, as a measured figure is written (prose, not code)
@@ -54,3 +54,10 @@ def test_a_missing_result_file_is_named(monkeypatch, tmp_path) -> None:
     monkeypatch.setattr(doc_blocks, "RESULTS", tmp_path)
     with pytest.raises(DocBlockError, match=r"bench-swarm\.json: cannot read the result file"):
         doc_blocks.bench_swarm()
+
+
+def test_a_result_file_without_a_figure_is_named_not_a_traceback(monkeypatch, tmp_path) -> None:
+    (tmp_path / "bench-latency.json").write_text('{"machine": "m", "rows": [{"kicks": 3}]}')
+    monkeypatch.setattr(doc_blocks, "RESULTS", tmp_path)
+    with pytest.raises(DocBlockError, match=r"t\.md: block 'bench-latency': its result file lacks .*KeyError"):
+        render("<!-- results: bench-latency -->\n<!-- results: end -->", "t.md")

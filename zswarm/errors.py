@@ -22,6 +22,7 @@ The base classes live here; each adapter defines its own next to the code that r
     +-- LiveViewError(ZswarmError, OSError)         (zswarm/recording/foxglove.py) the Foxglove live WebSocket
     +-- MissingExtraError(ZswarmError, ImportError) (zswarm/extras.py) a command needs an extra not installed
     +-- ExperimentError(ZswarmError, ValueError)    (zswarm/experiments/spec.py) an experiment spec
+    +-- DocBlockError(ZswarmError, ValueError)      (zswarm/bench/doc_figures.py) a docs block or its result file
 
     ConditionWarning(UserWarning)                   (agent/law/conditions.py) a violation run anyway
 

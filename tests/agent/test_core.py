@@ -268,7 +268,8 @@ def test_slowing_for_old_information_keeps_the_path_the_law_asked_for() -> None:
 
     start = min(float(np.linalg.norm(a - b)) for a, b in itertools.combinations(s.initial_positions, 2))
     (closest, peak), (free_closest, free_peak) = run(GuardSettings().blind), run(0.0)
-    assert free_peak > 4.0 and peak < 3.7  # the limit bound (0.4 m over the 0.08 s horizon and ~25 ms of age)
+    # the limit bound: 0.4 m over the 0.08 s horizon and at least a tick's age (20 ms) of the states
+    assert free_peak > 4.0 and peak <= GuardSettings().blind / (0.08 + 0.02)
     assert closest >= start - 1e-9 and free_closest >= start - 1e-9  # and no pair came closer than it started
 
 

@@ -55,9 +55,8 @@ def test_fail_safe_neighbours_are_obstacles_and_old_states_never_replace_new_one
 
 
 def test_a_robot_held_still_is_an_obstacle_whether_a_graph_neighbour_or_not() -> None:
-    """Measured: ring-32 on an overloaded machine, robot 7 held still (fail-safe) and robot 11, not its graph
-    neighbour, drove into it: only lost graph neighbours were obstacles, so robot 7 vanished from 11's law and
-    guard the moment it was held."""
+    """The view's side of it (the tick's, where the defect was, in tests/agent/test_core.py): every lost robot
+    is an obstacle, whatever the graph."""
     table = NeighbourTable(1, 4, NeighbourPolicy())
     table.update(_state(2, 5.0, x=3.0))  # a graph neighbour, fresh
     table.update(_state(4, 5.0, x=1.5, vx=0.0, flags=FLAG_FAILSAFE))  # off the graph (known by its shares), held

@@ -13,7 +13,7 @@ from zswarm.bench.swarm import _positive_int, _write_results, cost_model, predic
 def _row(n: int, **kw) -> dict:
     row = {"n": n, "late_error": 1e-3, "contacts": 0, "worst_missed": 0.0, "overruns": 0.0,
            "agent_cpu_mean": 0.03, "world": 0.05 + 0.005 * n, "launcher": 0.02 + 0.001 * n,
-           "router": 0.02 + 2e-6 * 1000 * n, "deliveries": 1000.0 * n}
+           "router": 0.02 + 2e-6 * 1000 * n, "deliveries": 1000.0 * n, "total": 0.5}
     row.update(kw)
     return row
 
@@ -34,6 +34,9 @@ def test_the_cost_model_recovers_the_lines_it_is_fit_to_and_predicts_the_total()
     total = predicted_total(model, 32, 32_000.0)
     assert total == pytest.approx(32 * 0.03 + 0.05 + 0.16 + 0.02 + 0.032 + 0.02 + 0.064)
     assert "world" not in cost_model([_row(8), _row(8)])  # one N: no line
+    full = {**_row(48), "world": 9.0, "total": 1.99}  # a row that filled the machine: left out of the fit
+    assert cost_model([*rows, full], cores=2.0)["world"]["per_unit"] == pytest.approx(0.005)
+    assert cost_model([*rows, full], cores=4.0)["world"]["per_unit"] != pytest.approx(0.005)
 
 
 def test_the_results_file_holds_every_row_and_the_model_and_is_strict_json(tmp_path) -> None:

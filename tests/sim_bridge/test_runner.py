@@ -195,15 +195,30 @@ def test_a_second_signal_inside_the_first_handler_cannot_deadlock() -> None:
 
 
 def test_a_mission_pacer_on_a_grid_reads_the_mission_clock_as_it_starts() -> None:
-    """Steps due at k * period + phase of the mission clock however long the caller's setup took before."""
+    """Steps due at k * period + phase of the mission clock, read as the pacer starts: however long the
+    caller's setup took after it last read the clock."""
     from zswarm.runtime.pacer import mission_pacer
 
-    start = time.monotonic()
-    mission = lambda: time.monotonic() - start + 7.0  # noqa: E731  (mission time: 7 s in, on the same clock)
-    pacer = mission_pacer(0.02, grid=(0.003, mission))
-    due = pacer.deadline(1) - start + 7.0  # the first step's mission instant
-    assert due == pytest.approx(round((due - 0.003) / 0.02) * 0.02 + 0.003, abs=1e-4)
-    assert 0.0 < due - mission() <= 0.02
-    slow = mission_pacer(0.02, 4.0, grid=(0.003, lambda: time.monotonic() / 4.0 - 1.0))  # 4x slower mission clock
-    due = slow.deadline(1) - 1.0
-    assert due == pytest.approx(round((due - 0.003) / 0.02) * 0.02 + 0.003, abs=1e-4)
+    clock = FakeClock()
+    clock.sleep = lambda dt: setattr(clock, "t", clock.t + dt)  # an exact sleep
+
+    def mission() -> float:
+        return clock.t - 93.0  # mission time 7 s in
+
+    clock.t += 0.0137  # the caller's setup: ~14 ms since it last looked at the clock
+    pacer = mission_pacer(0.02, grid=(0.003, mission), clock=clock, sleep=clock.sleep)
+    for k in range(1, 4):
+        pacer.wait()
+        assert mission() == pytest.approx(7.023 + 0.02 * (k - 1), abs=1e-9)  # 7.0137 -> the next instant 7.023
+
+
+def test_the_world_starts_on_the_mission_grid_one_step_before_its_first_deadline() -> None:
+    from zswarm.sim_bridge.runner import _start_on_grid
+
+    world = World(load_scenario("paper-unicycle"))
+    start_epoch = time.time() - 7.0137  # mission time 7.0137 s: between two 5 ms steps
+    pacer = _start_on_grid(world, start_epoch)
+    first = world.time + world.dt  # what the first step publishes, at its deadline
+    assert first == pytest.approx(round(first / world.dt) * world.dt, abs=1e-9)  # on the step grid
+    assert 7.0137 < first <= 7.0137 + world.dt + 0.5  # the next instant after the start (+ a liveness bound)
+    assert pacer.k == 0 and pacer.deadline(1) > pacer.start  # (its deadlines, from the same reading)

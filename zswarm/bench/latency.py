@@ -25,6 +25,7 @@ import numpy as np
 
 from zswarm.agent.modes import TICK_TRIGGERS
 from zswarm.analysis.outputs import write_scenario
+from zswarm.bench.agent import ping_latency
 from zswarm.bench.tools import choice_list, jsonable, machine_line, write_results
 from zswarm.deploy.parts import ChildGroup, RouterProcess
 from zswarm.deploy.plan import LaunchOptions, LaunchPlan
@@ -116,7 +117,13 @@ def run(args: argparse.Namespace) -> int:
             lines = done.stdout.splitlines()
             print("\n".join(line for line in lines if not line.startswith(ROW)), flush=True)
             worst = max(worst, done.returncode)
-            rows += [json.loads(line.removeprefix(ROW)) for line in lines if line.startswith(ROW)]
+            for row in (json.loads(line.removeprefix(ROW)) for line in lines if line.startswith(ROW)):
+                # from here, at normal scheduling (the run's process gave every thread SCHED_FIFO)
+                raw = ping_latency(500)["tcp/raw"]
+                row.update(ping_p50=raw[0] / 1e3, ping_p99=raw[1] / 1e3)
+                print(f"  a raw 64-byte Zenoh ping after the run: p50 {raw[0] / 1e3:.3f} ms, "
+                      f"p99 {raw[1] / 1e3:.3f} ms one-way", flush=True)
+                rows.append(row)
             if args.results is not None:  # after every run: an interrupted benchmark keeps what it measured
                 write_results(args.results, {"benchmark": "zswarm bench latency", "duration_s": args.duration,
                                              "scenario": SCENARIO, "rows": rows})
@@ -186,9 +193,7 @@ def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str 
 
 def _print_loop_latency(plan: LaunchPlan) -> dict[str, float]:
     """The loop's own latency, as each agent measured it -- from the sample time of the pose a command was
-    computed from to the command's send (the CAN hop after it is the loopback bus, about 0.1 ms) -- beside a
-    raw Zenoh ping between two processes in the same run."""
-    from zswarm.bench.agent import ping_latency
+    computed from to the command's send (the CAN hop after it is the loopback bus, about 0.1 ms)."""
     from zswarm.results.compute import read_exit_summary
 
     lat = [read_exit_summary(plan.logs / f"agent{rid}.log") for rid in plan.agents]
@@ -198,8 +203,6 @@ def _print_loop_latency(plan: LaunchPlan) -> dict[str, float]:
         return {}
     p50 = sorted(g["p50"] for g in got)[len(got) // 2] * 1e3
     p99 = max(g["p99"] for g in got) * 1e3
-    raw = ping_latency(500)["tcp/raw"]
     print(f"  loop latency (pose sample time -> its command sent, each agent's own count): p50 {p50:.2f} ms "
-          f"(median of the agents'), p99 {p99:.2f} ms (worst agent's); a raw 64-byte Zenoh ping in the same run: "
-          f"p50 {raw[0] / 1e3:.3f} ms, p99 {raw[1] / 1e3:.3f} ms one-way")
-    return {"loop_p50": p50, "loop_p99": p99, "ping_p50": raw[0] / 1e3, "ping_p99": raw[1] / 1e3}
+          f"(median of the agents'), p99 {p99:.2f} ms (worst agent's)")
+    return {"loop_p50": p50, "loop_p99": p99}

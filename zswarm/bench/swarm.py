@@ -44,7 +44,7 @@ import numpy as np
 from zswarm.agent.modes import COMPENSATIONS, TICK_PHASES, TICK_TRIGGERS
 from zswarm.bench.tools import choice_list, machine_line, write_results
 
-HELP = "agent processes this machine sustains at 50 Hz, and each role's CPU, as the swarm grows"
+HELP = "the swarm sizes this machine sustains (converged, zero contacts), and each role's CPU, as the swarm grows"
 EXTRAS = ("sim", "viz")
 SIZES = (4, 8, 16, 24, 32, 48, 64)
 BUDGET = 0.8  # of the machine's cores: what the whole swarm may take (1.6 cores of 2), room for a machine's noise
@@ -145,6 +145,9 @@ def measure_launch(scenario_name: str, duration: float, out: Path, agent_args: l
         "router": cores.get("router"), "world": cores.get("world"), "launcher": cores.get("launcher"),
         "total": cost.get("total_cpu"), "deliveries": taken / max(s["end_time"] + LEAD, 1e-9),
         "pss": cost.get("agent_pss_mb_mean"),
+        # what the scheduler granted (SCHED_FIFO needs root or CAP_SYS_NICE): the world, and the agents' loops
+        "world_scheduling": world.get("scheduling"),
+        "agent_scheduling": sorted({str(a.get("scheduling")) for a in agents}),
     }
 
 
@@ -156,10 +159,14 @@ def sustained(row: dict[str, Any]) -> bool:
     return row["late_error"] < CONVERGED and row["contacts"] == 0
 
 
-def cost_model(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
+def cost_model(rows: list[dict[str, Any]], cores: float | None = None) -> dict[str, dict[str, float]]:
     """Per role, a least-squares line through the rows (in cores): ``fixed`` + ``per_unit`` x unit, where the
     unit is N for the world and the launcher, deliveries a second for the router, and none for one agent (its
-    mean). Rows without a figure are left out; a role with fewer than two distinct units has no line."""
+    mean). Only rows that did not fill the machine (``total`` under ``BUDGET`` x ``cores``, default this
+    machine's): a saturated row measures what was left for each role, not what it needs. Rows without a
+    figure are left out; a role with fewer than two distinct units has no line."""
+    limit = BUDGET * (os.cpu_count() or 1 if cores is None else cores)
+    rows = [r for r in rows if r.get("total") is not None and r["total"] <= limit]
     def fit(xs: list[float], ys: list[float]) -> dict[str, float] | None:
         if len(set(xs)) < 2:
             return None
@@ -314,4 +321,6 @@ def _write_results(path: Path, rows: list[dict[str, Any]], duration: float) -> N
     """Every row, the cost model and the machine (:func:`zswarm.bench.tools.write_results`)."""
     write_results(path, {"benchmark": "zswarm bench swarm", "duration_s": duration,
                          "budget_cores": BUDGET * (os.cpu_count() or 1), "rows": rows, "cost_model": cost_model(rows),
+                         "cost_model_rule": f"least squares over the rows whose total stayed within {BUDGET:.0%} of "
+                                            "the cores (a saturated row measures what was left, not what is needed)",
                          "sustained_rule": f"converged (e < {CONVERGED} m over the last 10 s) with zero contacts"})

@@ -53,12 +53,29 @@ def host_speed_ms(rounds: int = 7) -> float:
     return statistics.median(work() for _ in range(rounds))
 
 
+def source_commit() -> str | None:
+    """The commit of the source checkout this code runs from (``+dirty`` with uncommitted changes), if any."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    if not (root / ".git").exists():
+        return None
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"], capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head + ("+dirty" if dirty else "")
+
+
 def write_results(path: Path, doc: dict[str, Any]) -> None:
     """A benchmark's result file: ``doc`` with the machine and the time added, as JSON, written whole to a
     temporary file then renamed (a crash leaves the previous file or the new one, never half of one). The
-    docs quote these files (:mod:`zswarm.results.doc_blocks`), never numbers typed by hand."""
+    docs quote these files (:mod:`zswarm.bench.doc_figures`), never numbers typed by hand."""
     doc = {**doc, "machine": machine_line(), "written": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-           "host_speed_ms": round(host_speed_ms(), 2)}
+           "host_speed_ms": round(host_speed_ms(), 2), "commit": source_commit()}
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(jsonable(doc), indent=1, allow_nan=False) + "\n", encoding="utf-8")

@@ -9,7 +9,7 @@ A performance figure in ``README.md`` or ``docs/*.md`` is never typed by hand: i
 whose body is ``BLOCKS[NAME]`` rendered from its result file (``experiments/results/...``, written by the
 benchmark or sweep that measured it). Re-running a benchmark and ``make docs`` updates every block that
 quotes it; ``tests/test_doc_figures.py`` fails while a block differs from its file. ``python -m
-zswarm.results.doc_blocks [--check]`` from a source checkout.
+zswarm.bench.doc_figures [--check]`` from a source checkout.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from statistics import StatisticsError
 from typing import Any
 
 from zswarm.errors import ZswarmError
@@ -56,22 +57,23 @@ def _pcts(xs: list[float | None]) -> str:
 
 
 def _source(doc: dict[str, Any], file: str) -> str:
-    speed = doc.get("host_speed_ms")
+    speed, commit = doc.get("host_speed_ms"), doc.get("commit")
     host = f"; the host's speed then: {speed:.1f} ms for the reference workload" if speed else ""
-    return (f"*`experiments/results/{file}`, written {doc.get('written', 'before dates were kept')}; {doc['machine']}"
-            f"{host} (`zswarm/bench/tools.py` `host_speed_ms`).*")
+    code = f" at commit {commit}" if commit else ""
+    return (f"*`experiments/results/{file}`, written {doc.get('written', 'before dates were kept')}{code}; "
+            f"{doc['machine']}{host} (`zswarm/bench/tools.py` `host_speed_ms`).*")
 
 
 def bench_swarm() -> str:
     """``zswarm bench swarm --results experiments/results/bench-swarm.json``: a row per launch, the cost model."""
-    from zswarm.bench.swarm import expected_deliveries, predicted_total
+    from zswarm.bench.swarm import BUDGET, expected_deliveries, predicted_total, sustained
 
     doc = _load("bench-swarm.json")
     lines = ["| N | compensation | sustained | contacts | e last 10 s (m) | min distance (m) | missed ticks worst / "
              "mean % | world overruns % | agent CPU mean / max | router | world | launcher + recorder | all | "
              "deliveries/s |", "|" + "---|" * 14]
     for r in doc["rows"]:
-        ok = r.get("contacts") == 0 and r.get("late_error") is not None and r["late_error"] < 0.05
+        ok = r.get("late_error") is not None and sustained(r)
         lines.append(
             f"| {r['n']} | {r.get('compensation', '')} | {'yes' if ok else '**no**'} | {r.get('contacts', '--')} | "
             f"{_num(r.get('late_error'), '.2g')} | {_num(r.get('min_distance'), '.3f')} | "
@@ -79,19 +81,22 @@ def bench_swarm() -> str:
             f"{_num(r.get('overruns'), '.2f')} | {_pct(r.get('agent_cpu_mean'))} / {_pct(r.get('agent_cpu_max'))} | "
             f"{_pct(r.get('router'))} | {_pct(r.get('world'))} | {_pct(r.get('launcher'))} | "
             f"{_pct(r.get('total'))} | {_num(r.get('deliveries'), ',.0f')} |")
-    model = doc["cost_model"]
-    budget = doc["budget_cores"]
-    lines += ["", f"CPU in % of one core (from /proc, over the mission after its first 2 s); "
-                  f"{doc['sustained_rule']}. The cost model, a least-squares fit of these rows, against the "
-                  f"budget of {100 * budget:.0f} % (80 % of the cores):", "",
+    model, budget = doc["cost_model"], doc["budget_cores"]
+    granted = sorted({str(r.get("world_scheduling")) for r in doc["rows"]} |
+                     {s for r in doc["rows"] for s in r.get("agent_scheduling", [])})
+    lines += ["", f"CPU in % of one core (from /proc, over the mission after its first 2 s); sustained: "
+                  f"{doc['sustained_rule']}. Scheduling granted (the world; the agents' loops): "
+                  f"{', '.join(granted)}. The cost model, {doc.get('cost_model_rule', 'least squares over the rows')}"
+                  f", against the budget of {100 * budget:.0f} % ({BUDGET:.0%} of the cores):", "",
               "| role | fixed | per unit |", "|---|---|---|"]
     units = {"none": "(one agent)", "n": "per robot", "deliveries": "per 1,000 deliveries a second"}
     for role, m in model.items():
         scale = 1000.0 if m["unit"] == "deliveries" else 1.0
         per = "--" if m["unit"] == "none" else f"{100 * scale * m['per_unit']:.3f} {units[m['unit']]}"
         lines.append(f"| {role} | {100 * m['fixed']:.2f} | {per} |")
-    for n in (16, 32, 48, 64):
-        total = predicted_total(model, n, expected_deliveries(n, 10.0))
+    share_rate = doc["rows"][0].get("share_rate", 10.0) if doc["rows"] else 10.0
+    for n in sorted({int(r["n"]) for r in doc["rows"]}):
+        total = predicted_total(model, n, expected_deliveries(n, share_rate))
         if total is not None:
             verdict = "within" if total <= budget else "over"
             lines.append(f"| **all, N = {n}** (predicted) | {100 * total:.0f} | {verdict} the budget |")
@@ -181,18 +186,27 @@ def render(text: str, source: str) -> str:
         name = m["name"]
         if name not in BLOCKS:
             raise DocBlockError(f"{source}: block {name!r} has no renderer (known: {', '.join(BLOCKS)})")
-        return m.group(1) + BLOCKS[name]() + m.group(4)
+        try:
+            body = BLOCKS[name]()
+        except DocBlockError:
+            raise
+        except (KeyError, TypeError, ValueError, IndexError, ArithmeticError, StatisticsError) as err:
+            raise DocBlockError(f"{source}: block {name!r}: its result file lacks or garbles a figure "
+                                f"({type(err).__name__}: {err}); re-run the benchmark its block quotes") from err
+        return m.group(1) + body + m.group(4)
     return BLOCK.sub(one, text)
 
 
 def stale(root: Path = REPO) -> list[str]:
     """The docs whose blocks differ from their result files."""
+    if not (root / "README.md").exists():
+        raise DocBlockError(f"{root}: not a source checkout (no README.md): the docs' figures are rendered there")
     return [doc for doc in DOCS if render((root / doc).read_text(encoding="utf-8"), doc)
             != (root / doc).read_text(encoding="utf-8")]
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m zswarm.results.doc_blocks", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m zswarm.bench.doc_figures", description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="only say which docs are stale (exit 1 if any)")
     args = parser.parse_args(argv)
     if args.check:
@@ -200,6 +214,7 @@ def main(argv: list[str] | None = None) -> int:
         for doc in out:
             print(f"{doc}: its figures differ from the result files (make docs)")
         return 1 if out else 0
+    stale()  # (a source checkout, or a clear error)
     for doc in DOCS:
         path = REPO / doc
         text = path.read_text(encoding="utf-8")
