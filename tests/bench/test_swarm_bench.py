@@ -34,7 +34,7 @@ def test_the_cost_model_recovers_the_lines_it_is_fit_to_and_predicts_the_total()
     total = predicted_total(model, 32, 32_000.0)
     assert total == pytest.approx(32 * 0.03 + 0.05 + 0.16 + 0.02 + 0.032 + 0.02 + 0.064)
     assert "world" not in cost_model([_row(8), _row(8)])  # one N: no line
-    full = {**_row(48), "world": 9.0, "total": 1.99}  # a row that filled the machine: left out of the fit
+    full = {**_row(48), "world": 9.0, "total": 1.95}  # a row that filled the machine: left out of the fit
     assert cost_model([*rows, full], cores=2.0)["world"]["per_unit"] == pytest.approx(0.005)
     assert cost_model([*rows, full], cores=4.0)["world"]["per_unit"] != pytest.approx(0.005)
 

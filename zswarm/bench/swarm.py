@@ -47,6 +47,7 @@ from zswarm.bench.tools import choice_list, machine_line, write_results
 HELP = "the swarm sizes this machine sustains (converged, zero contacts), and each role's CPU, as the swarm grows"
 EXTRAS = ("sim", "viz")
 SIZES = (4, 8, 16, 24, 32, 48, 64)
+SATURATED = 0.9  # of the cores: a row above this filled the machine (cost_model leaves it out)
 BUDGET = 0.8  # of the machine's cores: what the whole swarm may take (1.6 cores of 2), room for a machine's noise
 LEAD = 2.0  # s: the launch's lead from the mission's publication to t = 0 (agents take samples from then on)
 
@@ -161,12 +162,14 @@ def sustained(row: dict[str, Any]) -> bool:
 
 def cost_model(rows: list[dict[str, Any]], cores: float | None = None) -> dict[str, dict[str, float]]:
     """Per role, a least-squares line through the rows (in cores): ``fixed`` + ``per_unit`` x unit, where the
-    unit is N for the world and the launcher, deliveries a second for the router, and none for one agent (its
-    mean). Only rows that did not fill the machine (``total`` under ``BUDGET`` x ``cores``, default this
-    machine's): a saturated row measures what was left for each role, not what it needs. Rows without a
-    figure are left out; a role with fewer than two distinct units has no line."""
-    limit = BUDGET * (os.cpu_count() or 1 if cores is None else cores)
+    unit is N for the world and the launcher, deliveries a second for the router; one agent's cost is that of the
+    largest swarm fitted (it falls a little with N as more messages share each batch, and ``auto`` runs the
+    costlier ``predict`` on small swarms only). Only rows that did not fill the machine (``total`` under
+    ``SATURATED`` x ``cores``, default this machine's): a saturated row measures what was left for each role, not
+    what it needs. Rows without a figure are left out; a role with fewer than two distinct units has no line."""
+    limit = SATURATED * (os.cpu_count() or 1 if cores is None else cores)
     rows = [r for r in rows if r.get("total") is not None and r["total"] <= limit]
+
     def fit(xs: list[float], ys: list[float]) -> dict[str, float] | None:
         if len(set(xs)) < 2:
             return None
@@ -174,9 +177,10 @@ def cost_model(rows: list[dict[str, Any]], cores: float | None = None) -> dict[s
         return {"fixed": float(intercept), "per_unit": float(slope)}
 
     out: dict[str, dict[str, float]] = {}
-    agents = [r["agent_cpu_mean"] for r in rows if r.get("agent_cpu_mean") is not None]
+    agents = [r for r in rows if r.get("agent_cpu_mean") is not None]
     if agents:
-        out["agent"] = {"fixed": float(np.mean(agents)), "per_unit": 0.0, "unit": "none"}  # type: ignore[dict-item]
+        largest = max(agents, key=lambda r: r["n"])
+        out["agent"] = {"fixed": float(largest["agent_cpu_mean"]), "per_unit": 0.0, "unit": "none"}  # type: ignore[dict-item]
     for role, unit in (("world", "n"), ("launcher", "n"), ("router", "deliveries")):
         pts = [(float(r[unit]), float(r[role])) for r in rows if r.get(role) is not None]
         line = fit([x for x, _ in pts], [y for _, y in pts])
@@ -321,6 +325,7 @@ def _write_results(path: Path, rows: list[dict[str, Any]], duration: float) -> N
     """Every row, the cost model and the machine (:func:`zswarm.bench.tools.write_results`)."""
     write_results(path, {"benchmark": "zswarm bench swarm", "duration_s": duration,
                          "budget_cores": BUDGET * (os.cpu_count() or 1), "rows": rows, "cost_model": cost_model(rows),
-                         "cost_model_rule": f"least squares over the rows whose total stayed within {BUDGET:.0%} of "
-                                            "the cores (a saturated row measures what was left, not what is needed)",
+                         "cost_model_rule": f"least squares over the rows whose total stayed under {SATURATED:.0%} of "
+                                            "the cores (a saturated row measures what was left, not what is needed); "
+                                            "one agent's cost that of the largest of them",
                          "sustained_rule": f"converged (e < {CONVERGED} m over the last 10 s) with zero contacts"})
