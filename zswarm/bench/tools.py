@@ -54,7 +54,7 @@ def host_speed_ms(rounds: int = 7) -> float:
 
 
 def source_commit() -> str | None:
-    """The commit of the source checkout this code runs from (``+dirty`` with uncommitted changes), if any."""
+    """The commit of the source checkout this code runs from (``+dirty`` with uncommitted changes to it), if any."""
     import subprocess
 
     root = Path(__file__).resolve().parents[2]
@@ -63,7 +63,9 @@ def source_commit() -> str | None:
     try:
         head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"], capture_output=True,
                               text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+        # (the benchmarks' own outputs, rewritten as they run, do not make the code dirty)
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no", "--", ".",
+                                ":!experiments/results", ":!docs/*.png"],
                                capture_output=True, text=True, timeout=10, check=True).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return None
