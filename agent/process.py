@@ -122,15 +122,18 @@ class AgentProcess:
         implausible: counted as ``implausible-<kind>``), one lock for the lot. A message not newer than the one
         its robot had before this drain is a replay (or reordered on the way): counted as ``old-<kind>``. The
         core keeps only a newer stamp, so once a robot's newest plausible message is kept its older ones are
-        superseded unchecked (a pose queue holds two poses a tick: one check, not two). How many were taken."""
+        superseded unchecked (a pose queue holds two poses a tick: one check, not two). A graph neighbour's share is
+        skipped undecoded (its states come on their own key). How many were taken."""
         n = 0
-        ids, own = self._key_ids[kind], self.options.robot_id
+        ids, own, graph = self._key_ids[kind], self.options.robot_id, self.core.graph_ids
         taken: list[Any] = []
         while (sample := queue.try_recv()) is not None:
             n += 1
             key = str(sample.key_expr)
             try:
                 rid = ids.get(key) or self.keys.robot_id_of(key, kind)  # the swarm's own keys: a dict lookup
+                if kind == "share" and rid in graph:
+                    continue  # a graph neighbour's every state comes on its own key: its share adds nothing
                 msg = cls.decode(sample.payload.to_bytes(), robot_id=rid)
             except ProtocolError as err:
                 self._drop(kind, err)
@@ -311,22 +314,25 @@ class AgentProcess:
 
     def _subscribe_states(self, session: zenoh.Session) -> None:
         """Receive queues for the states this agent needs: every tick's from its graph neighbours (their
-        positions and velocities enter the formation and collision terms), and every agent's share for S
-        (``share_rate``; 0, or a complete graph: every state of every agent). Made again when a mission
-        brings another graph."""
+        positions and velocities enter the formation and collision terms), and every other agent's share for S
+        (``share_rate``; 0, or a complete graph: every state of every agent). Each robot's states have a queue
+        of their own, so an agent flooding its key (the router does not rate-limit states:
+        :mod:`zswarm.protocol.access`) displaces only its own; shares share one queue (the router limits their
+        rate). Made again when a mission brings another graph."""
         graph = self.core.graph_ids
         if self._states is not None:
             if self._states[0] == graph:
                 return
             for sub in self._states[1]:
                 sub.undeclare()
-        keys, remote = self.keys, zenoh.Locality.REMOTE
-        room = STATE_QUEUE * max(self.core.scenario.n_robots, 16)  # a wildcard queue, for every robot's
-        if self.options.settings.share_rate and len(graph) < self.core.scenario.n_robots - 1:
-            subs = [(self._subscribe(session, "state", keys.state(j), STATE_QUEUE), "state") for j in sorted(graph)]
-            subs.append((self._subscribe(session, "state", keys.wildcard("share"), room, remote), "share"))
-        else:
-            subs = [(self._subscribe(session, "state", keys.wildcard("state"), room, remote), "state")]
+        keys, n = self.keys, self.core.scenario.n_robots
+        sharing = bool(self.options.settings.share_rate) and len(graph) < n - 1
+        heard = sorted(graph) if sharing else [j for j in range(1, n + 1) if j != self.options.robot_id]
+        subs = [(self._subscribe(session, "state", keys.state(j), STATE_QUEUE), "state") for j in heard]
+        if sharing:
+            room = STATE_QUEUE * max(n, 16)  # a wildcard queue, for every robot's shares
+            subs.append((self._subscribe(session, "state", keys.wildcard("share"), room, zenoh.Locality.REMOTE),
+                         "share"))
         self._states = (graph, [sub for sub, _ in subs])
         self.queues = [(self._poses, "pose", RobotPose), *((sub, kind, AgentState) for sub, kind in subs)]
 

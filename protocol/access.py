@@ -16,9 +16,17 @@ A put outside its grant is dropped by the router (silently, Zenoh's behaviour): 
 subscriber. A declared publisher sends only once it knows someone listens, so every identity that
 publishes is told of every subscription under ``P`` (``declare_subscriber`` egress on ``P/**``: a rule
 allows a declaration only if its key expression *includes* the declared one, and recorders subscribe
-to ``P/**``). That tells it which keys are listened to, never what is said on them. Sizes and rates are limited too (:func:`flood_limits`): a message larger than
-``MAX_PAYLOAD`` is dropped at the router, and each agent's state key passes at most
-``MAX_STATE_RATE`` a second, so one agent flooding its own key (which it may) cannot bury the others.
+to ``P/**``). That tells it which keys are listened to, never what is said on them.
+
+Sizes and rates are limited too (:func:`flood_limits`): a message larger than ``MAX_PAYLOAD`` is dropped at the
+router, and each agent's share and diagnostics keys pass at most ``MAX_STATE_RATE`` a second, so one agent
+flooding them (which it may) cannot bury the others' shares in a receiver's wildcard queue. An agent's state
+key is not rate-limited: Zenoh's limiter is an interarrival filter (it drops a message arriving less than
+``1 / freq`` after the last one it passed on that client's transport), and a client whose Zenoh thread ran late
+sends its queued states in one batch, which reaches the router at once -- the limiter kept the oldest of the
+batch and dropped the newer (measured: ``zswarm launch ring-32`` lost 46 % of its states under the limit, 0 %
+without it). A flood on a state key buries nothing else either: every agent receives each robot's states in
+that robot's own queue (:mod:`zswarm.agent.process`), so a flooder displaces only its own.
 """
 
 from __future__ import annotations
@@ -30,9 +38,11 @@ from zswarm.protocol.keys import KeySpace
 ROLES = ("router", "world", "operator", "recorder")
 # bytes: the largest message the router passes (the largest we send, a mission with its scenario, is ~2 KB)
 MAX_PAYLOAD = 16384
-# Hz per agent and key: agents publish their state at the control rate (50 Hz by default, at most a few hundred)
+# Hz per agent and key, on shares and diagnostics (never states: see the module docstring); agents share their state
+# at 10 Hz by default, at most at the control rate (a few hundred Hz)
 MAX_STATE_RATE = 1000.0
 
+RATE_LIMITED = ("share", "diag")  # the keys of flood_limits' rate limit
 PUB = ("put", "delete")
 SUB = ("declare_subscriber",)
 
@@ -111,7 +121,8 @@ def flood_limits(keys: KeySpace) -> dict[str, Any]:
     """The router's ``low_pass_filter`` (size) and ``downsampling`` (rate) on what clients send it.
 
     Zenoh applies downsampling before the size filter, so an oversized message still takes its key's rate slot:
-    a normal one arriving less than ``1 / MAX_STATE_RATE`` after it is dropped too.
+    a normal one arriving less than ``1 / MAX_STATE_RATE`` after it is dropped too. States are not rate-limited
+    (the module docstring says why); their size is.
     """
     p = keys.prefix
     return {
@@ -119,5 +130,5 @@ def flood_limits(keys: KeySpace) -> dict[str, Any]:
                              "key_exprs": [f"{p}/**"], "size_limit": MAX_PAYLOAD}],
         "downsampling": [{"id": "state-rate", "flows": ["ingress"], "messages": ["put"],
                           "rules": [{"key_expr": keys.wildcard(kind), "freq": MAX_STATE_RATE}
-                                    for kind in ("state", "share", "diag")]}],
+                                    for kind in RATE_LIMITED]}],
     }

@@ -172,9 +172,8 @@ def test_garbage_on_every_subscribed_key_is_counted_and_survived(rig, wait_for) 
         mission_pub.put(payload)
     rig.hub.put(rig.keys.state(2), good)  # robot 3's state on robot 2's key
     rig.hub.put(rig.keys.pose(1), RobotPose(2, 1, 0.0, 0, 0, 0).encode())  # robot 2's pose on robot 1's key
-    rig.hub.put(f"zswarm/{rig.keys.swarm}/agent/x/state", good)  # a key that names no robot
-    token = rig.hub.liveliness().declare_token(f"zswarm/{rig.keys.swarm}/agent/zero/alive")
-    expected = {"pose": 4, "state": 5, "mission": 3}  # (a complete graph: every state, no shares)
+    token = rig.hub.liveliness().declare_token(f"zswarm/{rig.keys.swarm}/agent/zero/alive")  # names no robot
+    expected = {"pose": 4, "state": 4, "mission": 3}  # (a complete graph: every state on its robot's key, no shares)
     assert wait_for(lambda: all(d[k] - base.get(k, 0) >= n for k, n in expected.items()) and d["alive"] >= 1)
     token.undeclare()
     n = len(rig.states)

@@ -173,29 +173,49 @@ def test_an_agent_hears_its_own_pose_only(router: str, certs: Path) -> None:
         assert [k for k, _ in every.samples] == [KEYS.pose(1)]  # ... whatever it subscribes to
 
 
-def test_the_router_drops_oversized_messages_and_floods_beyond_the_rate_limit(router: str, certs: Path) -> None:
+def test_the_router_drops_oversized_messages_and_floods_of_shares_beyond_the_rate_limit(router: str,
+                                                                                          certs: Path) -> None:
     with client(router, certs, "robot-1") as agent, client(router, certs, "recorder") as rec:
-        heard = Heard(rec, KEYS.state(1))
+        heard = Heard(rec, KEYS.share(1))
         _settle()
-        agent.put(KEYS.state(1), b"x" * (MAX_PAYLOAD + 1))
+        agent.put(KEYS.share(1), b"x" * (MAX_PAYLOAD + 1))
         # Zenoh's router rate-limits before it filters by size, so the oversized message takes its key's slot, and
         # a small one the client's transport sends in the same batch (under load) is rate-limited away with it: send
         # small ones until one passes, which proves the path delivers while the oversized one never arrives.
         deadline = time.monotonic() + 10.0
-        while not heard.payloads(KEYS.state(1)) and time.monotonic() < deadline:
-            agent.put(KEYS.state(1), b"x" * 100)
+        while not heard.payloads(KEYS.share(1)) and time.monotonic() < deadline:
+            agent.put(KEYS.share(1), b"x" * 100)
             time.sleep(0.05)
         time.sleep(0.3)
-        before = heard.payloads(KEYS.state(1))
+        before = heard.payloads(KEYS.share(1))
         assert before and {len(p) for p in before} == {100}
         n, start = 5000, time.monotonic()
         for _ in range(n):
-            agent.put(KEYS.state(1), b"flood")
+            agent.put(KEYS.share(1), b"flood")
         time.sleep(0.5)
-        passed = len(heard.payloads(KEYS.state(1))) - len(before)
+        passed = len(heard.payloads(KEYS.share(1))) - len(before)
         window = time.monotonic() - start  # the router cannot have passed them over a longer time than this
         assert 0 < passed <= MAX_STATE_RATE * window + 1, (passed, window)
         assert passed < n
+
+
+def test_a_burst_of_states_passes_the_router_whole_and_an_oversized_one_does_not(router: str, certs: Path) -> None:
+    """A client whose Zenoh thread ran late sends the states queued meanwhile in one batch, which reaches the router
+    at once: every one passes (an interarrival rate limit on states kept the first of such a batch and dropped the
+    newer ones: ring-32 lost 46 % of its states under load). The size limit still holds for states."""
+    with client(router, certs, "robot-1") as agent, client(router, certs, "recorder") as rec:
+        heard = Heard(rec, KEYS.state(1))
+        _settle()
+        pub = agent.declare_publisher(KEYS.state(1), express=False)
+        pub.put(b"x" * (MAX_PAYLOAD + 1))
+        burst = [f"state {k}".encode() for k in range(500)]
+        for payload in burst:
+            pub.put(payload)
+        deadline = time.monotonic() + 10.0
+        while len(heard.payloads(KEYS.state(1))) < len(burst) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.2)
+        assert heard.payloads(KEYS.state(1)) == burst
 
 
 def test_the_access_control_grants_every_role_and_robot() -> None:

@@ -177,7 +177,7 @@ def run_bench_agent(results: Path | None = None) -> int:
           f"raw {lat['tls/raw'][0] / lat['tcp/raw'][0]:.2f}; codec / raw (TCP) "
           f"{lat['tcp/state'][0] / lat['tcp/raw'][0]:.2f}")
     print("the router's flood limits (16 KiB, 1000 states/s per client and key), one authorised client putting "
-          "10,000 garbage states/s, alternately with and without them:")
+          "10,000 garbage shares/s, alternately with and without them:")
     for mode, label in (("limits", "with limits"), ("none", "without")):
         rows = floods[mode]
         print(f"  {label:>11}: router CPU " + ", ".join(f"{100 * r['router_cores']:.1f}" for r in rows)

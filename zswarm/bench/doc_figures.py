@@ -137,7 +137,7 @@ def bench_agent() -> str:
         f"{lat['tcp/raw'][0]:.0f} / {lat['tcp/raw'][1]:.0f} | {lat['tls/raw'][0] / lat['tcp/raw'][0]:.2f} |",
         f"| agent CPU, paper-unicycle launches (% of a core; secure / `--insecure`, alternately) | "
         f"{_pcts(cpu['secure'])} | {_pcts(cpu['insecure'])} | {sec / ins:.2f} |",
-        "", "The router's flood limits, one authorised client putting 10,000 garbage states a second "
+        "", "The router's flood limits, one authorised client putting 10,000 garbage shares a second "
             "(alternately with and without them):", "",
         "| router | CPU (% of a core) | delivered (% of the puts) |", "|---|---|---|"]
     for mode, label in (("limits", "with the limits"), ("none", "without")):

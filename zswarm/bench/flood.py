@@ -2,9 +2,9 @@
 
 A router (its own process, mutual TLS, the swarm's access control) with and without the flood limits
 of :func:`zswarm.protocol.access.flood_limits`, alternately: one authorised client (``robot-1``) puts
-10,000 small garbage messages a second on its own state key for a few seconds while a recorder
-subscribes. Reported per configuration: the router's CPU (from /proc, all threads) per second of
-flood, and how many of the puts reached the subscriber.
+10,000 small garbage messages a second on its own share key (the limits' rate-limited kind; states are not:
+:mod:`zswarm.protocol.access`) for a few seconds while a recorder subscribes. Reported per configuration:
+the router's CPU (from /proc, all threads) per second of flood, and how many of the puts reached the subscriber.
 """
 
 from __future__ import annotations
@@ -52,8 +52,8 @@ def flood_through(certs: Path, limits: bool, rate: float = 10_000.0, seconds: fl
             return ZenohSettings(mode="client", connect=(endpoint,), certs=certs, identity=identity)
 
         with open_session(client("recorder")) as rec, open_session(client("robot-1")) as agent:
-            rec.declare_subscriber(keys.state(1), on_sample)
-            pub = agent.declare_publisher(keys.state(1))
+            rec.declare_subscriber(keys.share(1), on_sample)
+            pub = agent.declare_publisher(keys.share(1))
             time.sleep(0.5)
             payload, puts = b"\x00garbage" * 8, 0
             cpu0, start = cpu_seconds(router.pid) or 0.0, time.monotonic()
