@@ -176,7 +176,7 @@ def run_bench_agent(results: Path | None = None) -> int:
     print(f"  ratio p50 TLS / TCP: state {lat['tls/state'][0] / lat['tcp/state'][0]:.2f}, "
           f"raw {lat['tls/raw'][0] / lat['tcp/raw'][0]:.2f}; codec / raw (TCP) "
           f"{lat['tcp/state'][0] / lat['tcp/raw'][0]:.2f}")
-    print("the router's flood limits (16 KiB, 1000 states/s per client and key), one authorised client putting "
+    print("the router's flood limits (16 KiB, 1000 shares/s per client and key), one authorised client putting "
           "10,000 garbage shares/s, alternately with and without them:")
     for mode, label in (("limits", "with limits"), ("none", "without")):
         rows = floods[mode]
