@@ -22,10 +22,9 @@ from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
 from zswarm.agent.neighbours import LatencyFloor, NeighbourTable, Standing, View
-from zswarm.agent.odometry import Odometry
 from zswarm.agent.plausibility import Limits
+from zswarm.agent.predictor import Predictor
 from zswarm.agent.settings import MAX_STATE_AGE, PREDICT_UP_TO, AgentSettings
-from zswarm.agent.swarm_model import Heard, SwarmModel
 from zswarm.errors import ScenarioError
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose, next_seq
 from zswarm.scenarios.model import Scenario
@@ -58,14 +57,15 @@ class AgentCore:
         predict = settings.compensation == "predict"
         policy = replace(settings.policy, predict=settings.compensation != "none", arcs=predict,
                          adaptive=settings.adaptive_timeouts)
-        self.odometry = Odometry(scenario.robot.drive) if predict else None
         guard = settings.guard_settings if settings.guard else None
-        self.model = SwarmModel(scenario, robot_id, settings.rate, guard) if predict else None
+        self.predictor = Predictor(scenario, robot_id, settings.rate, guard, settings.obstacle_radius) if predict \
+            else None
+        self.odometry = self.predictor.odometry if self.predictor else None
+        self.model = self.predictor.model if self.predictor else None
         self._own_vr = (0.0, 0.0)
         self.guarded = 0  # ticks at which the guard limited the speed
         self.slowed = 0  # of them, ticks at which the age of the information limited it (guard.blind_limit)
         self._ages = RecentMax(settings.guard_settings.blind_window)  # of the information the guard's limit uses
-        self.model_failures = 0  # ticks at which the swarm model failed (not finite): the arcs were used
         self._contact = 2.0 * scenario.robot.body_radius
         self._horizon = guard_horizon(settings.rate, scenario.robot.motor_time_constant)
         self._stopped_within = scenario.robot.watchdog_timeout + 3.0 * scenario.robot.motor_time_constant
@@ -147,8 +147,8 @@ class AgentCore:
 
     def on_encoder(self, node_id: int, t: float, motor_rev_s: float) -> None:
         """An axis's speed estimate (rev/s at the motor, mission time ``t``): odometry, for ``predict``."""
-        if self.odometry is not None:
-            self.odometry.on_encoder(node_id, t, motor_rev_s)
+        if self.predictor is not None and self.predictor.encoders:
+            self.predictor.odometry.on_encoder(node_id, t, motor_rev_s)
 
     def on_state(self, state: AgentState, now: float | None = None) -> str | None:
         """Take a neighbour's state if it is newer and plausible; why it was refused, or None."""
@@ -185,8 +185,9 @@ class AgentCore:
             return self.stopped(now, late)
         q_i, theta, vel_i = self._own_motion(now)
         view = self.table.view(now)
-        if self.model is not None:
-            self._model_view(now, q_i, theta, view)
+        if self.predictor is not None:
+            self.predictor.switch(self._staleness(), self._pose_floor.value)
+            self.predictor.carry(now, (float(q_i[0]), float(q_i[1]), theta, *self._own_vr), view, self.table.entries)
         if now < 0.0:
             return self.stopped(now, WAITING, view)
         unknown = self._never_heard(now, view)
@@ -226,10 +227,10 @@ class AgentCore:
         assert self.pose is not None
         age = now - self.pose.stamp
         timeout = self.settings.pose_timeout
+        if self.pose.stamp != self._pose_floor_stamp:  # (the floor: for adaptive timeouts and predict's odometry)
+            self._pose_floor_stamp = self.pose.stamp
+            self._pose_floor.add(now, max(age, 0.0))
         if self.settings.adaptive_timeouts:  # the timeout follows the link's measured latency floor
-            if self.pose.stamp != self._pose_floor_stamp:
-                self._pose_floor_stamp = self.pose.stamp
-                self._pose_floor.add(now, max(age, 0.0))
             timeout += self._pose_floor.value
         if age > timeout:
             self._pose_held_until = now + self.settings.pose_resume
@@ -238,29 +239,10 @@ class AgentCore:
             return f"own poses late (beyond {timeout:.2f} s) within the last {self.settings.pose_resume:g} s"
         return ""
 
-    def _model_view(self, now: float, q_i: np.ndarray, theta: float, view: View) -> None:
-        """The neighbours in ``view`` carried to ``now`` by the swarm model (``predict``), in place."""
-        v, r = self._own_vr
+    def _staleness(self) -> float:
+        """How old the graph neighbours' states are when used, on average (the largest; 0: none heard yet)."""
         entries = self.table.entries
-        heard = {}
-        for rid in view.ids:
-            e = entries[rid]
-            assert e.state is not None
-            heard[rid] = Heard(e.state, e.turn)
-        if heard:
-            try:
-                p = self.model.predict(now, (float(q_i[0]), float(q_i[1]), theta, v, r), heard)
-            except (ArithmeticError, ValueError):  # e.g. u_d = 0 in the law: keep the arcs, count it
-                self.model_failures += 1
-                self.model.reset()
-                return
-            if not (np.isfinite(p.positions).all() and np.isfinite(p.s_terms).all() and np.isfinite(p.s_rates).all()):
-                self.model_failures += 1
-                self.model.reset()
-                return
-            view.positions, view.velocities, view.s_terms, view.s_rates = p.positions, p.velocities, p.s_terms, \
-                p.s_rates
-        self.model.remember_own(now, float(q_i[0]), float(q_i[1]), theta, v, r)
+        return max((st for rid in self._graph_order if (st := entries[rid].floor.staleness) < math.inf), default=0.0)
 
     def _guard(self, now: float, v: float, r: float, q_i: np.ndarray, theta: float,
                view: View) -> tuple[float, float]:
@@ -272,9 +254,11 @@ class AgentCore:
         pose's age, as ``linear`` does for the law too (measured: with the raw own pose, 25 ms one way at 50 %
         loss, the guard limited 200-260 ticks per agent and robots still touched)."""
         x, y = float(q_i[0]), float(q_i[1])
-        # predict: the model has carried every state to now and governs the others as if fresh, so this agent's
-        # guard does too (one governor for every robot the model runs); otherwise each state's age counts
-        ages = view.ages if self.model is None else dict.fromkeys(view.ages, 0.0)
+        # predict: the model has carried the states of the robots around this one to now and governs them as if
+        # fresh, so this agent's guard does too (one governor for every robot the model runs); every other
+        # state's age counts
+        modelled = self.predictor.modelled if self.predictor is not None else frozenset()
+        ages = {rid: 0.0 if rid in modelled else age for rid, age in view.ages.items()} if modelled else view.ages
         carry = self.settings.compensation == "none"
         if carry:
             q, theta, _ = self._carried_pose(now)
@@ -286,7 +270,7 @@ class AgentCore:
         own_age = 0.0 if carried or p is None else now - p.stamp  # (odometry: the wheels' own, 100 Hz, local)
         guard = self.settings.guard_settings
         limited = False
-        if self.model is None:  # (predict's model carries the states to the tick: their raw age is not its error)
+        if not modelled:  # (predict's model carries the states to the tick: their raw age is not its error)
             seen = max((ages[rid] for rid in view.ids if rid in self._graph), default=0.0)
             k = blind_limit(v, r, self._ages.add(now, seen + own_age), self._horizon, guard.blind)
             if k < 1.0:
@@ -301,9 +285,8 @@ class AgentCore:
         """What compensation and the guard did (the agent's exit summary)."""
         out: dict[str, object] = {"mode": self.settings.compensation,
                                   "adaptive_timeouts": self.settings.adaptive_timeouts}
-        if self.model is not None:
-            out["model"] = {"resyncs": self.model.resyncs, "evaluations": self.model.evaluations,
-                            "largest_innovation_m": self.model.innovation, "failures": self.model_failures}
+        if self.predictor is not None:
+            out["model"] = self.predictor.summary()
         if self.settings.guard:
             out["guard"] = {"limited_ticks": self.guarded, "slowed_for_age_ticks": self.slowed}
         return out

@@ -55,6 +55,13 @@ class Odometry:
             self.vr.popleft()
             self.track.popleft()
 
+    def clear(self) -> None:
+        """Forget every sample (the odometry starts again from the next two)."""
+        self._right = self._left = None
+        self.t.clear()
+        self.vr.clear()
+        self.track.clear()
+
     def covers(self, t0: float) -> bool:
         """Whether the samples reach back to ``t0`` (else the pose cannot be carried by them)."""
         return bool(self.t) and self.t[0] <= t0

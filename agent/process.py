@@ -228,6 +228,14 @@ class AgentProcess:
         elif out.command is not None and self.core.pose is not None and len(self.command_ages) < MAX_SAMPLES:
             self.command_ages.append(self.clock() - self.core.pose.stamp)  # type: ignore[operator]
 
+    def _pass_encoders(self, bus: can.BusABC, drive: DriveConfig, passed: bool | None) -> bool:
+        """The bus's filters: the axes' heartbeats, and their encoder estimates while predict's odometry runs and
+        only then (:mod:`zswarm.agent.predictor`); whether they pass now (``passed`` None: no filters set yet)."""
+        wanted = self.core.predictor is not None and self.core.predictor.encoders
+        if wanted != passed:
+            bus.set_filters(heartbeat_filters(drive, encoders=wanted))
+        return wanted
+
     def _drain_can(self, bus: can.BusABC, monitor: AxisMonitor, now: float) -> None:
         """Take what the axes sent: the bus passes only their heartbeats (state, errors), decoded strictly here;
         encoder estimates, which the law does not use (it has the robot's pose), are filtered out in the kernel
@@ -352,8 +360,7 @@ class AgentProcess:
         log.info("robot %d: control loop scheduling: %s", opts.robot_id, self.scheduling)
         now: float = self.clock()  # type: ignore[assignment]
         monitor = AxisMonitor(drive, now, opts.heartbeat_timeout)
-        odometry = self.core.odometry is not None
-        bus.set_filters(heartbeat_filters(drive, encoders=odometry))  # the mission's axes
+        encoders = self._pass_encoders(bus, drive, None)  # the mission's axes' heartbeats (encoders: _pass_encoders)
         self._send(bus, [f for a in (drive.right, drive.left) for f in enable_frames(a.node_id, clear=True)])
         period = 1.0 / opts.settings.rate
         trigger = self._poses if isinstance(self._poses, PoseTrigger) else None
@@ -378,11 +385,12 @@ class AgentProcess:
                 break
             if now >= next_can:
                 self._drain_can(bus, monitor, now)
-                next_can = now + (0.0 if odometry else CAN_POLL)  # odometry: every tick
+                next_can = now + (0.0 if encoders else CAN_POLL)  # odometry: every tick
             for queue, kind, cls in self.queues:
                 self._drain(queue, kind, cls, now)
             out = self._tick(now)
             self._command(bus, drive, out, tick_log)
+            encoders = self._pass_encoders(bus, drive, encoders)
             if not out.failsafe:
                 self._send(bus, monitor.actions(now))
             for event in monitor.events:

@@ -1,20 +1,28 @@
-"""``--compensation predict``'s neighbour predictor: the whole swarm's closed loop run forward over the delay (pure).
+"""``--compensation predict``'s neighbour predictor: the closed loop around this robot run forward over the delay
+(pure).
 
 A neighbour's state arrives old -- about twice the one-way delay -- and in that time its robot did not
-hold its speed and turn: it ran the same law, reacting to everyone. Carrying a state along its arc
-(``linear``) ignores that reaction, and past ~0.25 s of age the error feeds back through the
+hold its speed and turn: it ran the same law, reacting to its own neighbours. Carrying a state along its
+arc (``linear``) ignores that reaction, and past ~0.25 s of age the error feeds back through the
 formation terms and the swarm oscillates. Every agent knows the law, the scenario, the gains and the
 mission clock, and it holds every robot's last state (for S), so it can run what the others do: from
-the oldest state in use to the tick, every robot's command by (23)-(31) evaluated for all at once
-(:class:`zswarm.agent.law.swarm.PairLaw`), through the wheel limit and the motor lag, along its
-arc (16) -- a Smith predictor whose plant model is the swarm itself. Each robot enters the model at its
-own state's stamp (before that it is carried along its arc); this agent's own robot follows the track
-this agent itself estimated (its pose fix carried by odometry), since what its wheels did is known.
+the oldest state in use to the tick, the commands by (23)-(31) (:class:`zswarm.agent.law.swarm.PairLaw`),
+through the wheel limit and the motor lag, along their arcs (16) -- a Smith predictor whose plant model
+is the swarm around this robot. Each robot enters the model at its own state's stamp (before that it is
+carried along its arc); this agent's own robot follows the track this agent itself estimated (its pose
+fix carried by odometry), since what its wheels did is known.
 
-The model is exact where the world is the model (no contacts, the unicycle, its lag) and the others see
-what this agent sees; its cost is one evaluation of the law per step (one a tick while the states are
-consistent, the whole age's at a resync), growing with the number of graph edges (the exit summary's
-``compensation.model`` counts the evaluations and resyncs).
+The model is local, as the law is: this robot's command depends on its graph neighbours' positions, on the
+robots it may meet, and on S. So the robots the law steps (``active``) are the graph neighbours and every
+robot within ``near`` of this one (kept until ``KEEP_NEAR`` x ``near``, so the set does not flicker); their
+own graph neighbours outside that set enter their formation terms carried along their arcs (the boundary);
+every other robot counts only in S, by its shared |O_j|^2 and its rate carried to each instant, as the law
+takes them without a model. Its cost grows with the robots around this one, not with the swarm (a complete
+graph, such as the presets', models everyone). Where the world is the model (no contacts, the unicycle, its
+lag) and the others see what this agent sees, the model is exact up to the boundary's arcs; its cost is one
+evaluation of the law per step (one a tick while the states are consistent, the whole age's at a resync),
+growing with the active robots' edges (the exit summary's ``compensation.model`` counts the evaluations and
+resyncs).
 """
 
 from __future__ import annotations
@@ -34,7 +42,8 @@ from zswarm.protocol.messages import AgentState
 from zswarm.scenarios.model import Scenario
 
 KEEP = 2.0  # s of the own track and the model's kept: longer than any age the model starts from
-FLOATS_UP_TO = 8  # robots: up to this many the law runs in floats (PairLaw.floats), beyond in numpy
+FLOATS_UP_TO = 48  # edges: up to this many the law runs in floats (PairLaw.floats), beyond in numpy
+KEEP_NEAR = 1.25  # a robot taken in for being within ``near`` stays in until this many times ``near``
 RESYNC = 0.02  # m: an innovation larger than this runs the model again from the states
 RESYNC_HEADING = 0.05  # rad: likewise for a heading
 RESYNC_EVERY = 0.2  # s: at most one run again in this time (the innovations carry the model in between)
@@ -50,23 +59,35 @@ class Heard:
 
 @dataclass(frozen=True)
 class Predicted:
-    """The swarm model's robots at the tick: arrays over the robots it was given, in their order."""
+    """The swarm model's robots at the tick: arrays over ``ids``, the robots it modelled (1-based, ascending);
+    ``lawful`` marks those the law stepped, whose |O_j|^2 and rate it computed (the others keep their shares')."""
 
+    ids: tuple[int, ...]
     positions: np.ndarray  # (M, 2)
     velocities: np.ndarray  # (M, 2)
     s_terms: np.ndarray  # (M,)
     s_rates: np.ndarray  # (M,)
+    lawful: np.ndarray  # (M,) bool
     evaluations: int  # evaluations of the law so far (the model's cost)
 
 
 class SwarmModel:
     """One agent's model of the swarm (module docstring)."""
 
-    def __init__(self, scenario: Scenario, own_id: int, rate: float, guard: GuardSettings | None = None) -> None:
+    def __init__(self, scenario: Scenario, own_id: int, rate: float, guard: GuardSettings | None = None,
+                 near: float = 1.0) -> None:
         self.scenario, self.own = scenario, own_id - 1
         self.dt = 1.0 / rate
         self.f = scenario.formation
         self.adjacency = self.f.graph.adjacency
+        self._nbrs = [np.flatnonzero(row).tolist() for row in self.adjacency]  # each robot's graph neighbours
+        self._graph = frozenset(self._nbrs[self.own])
+        self.near = near  # m: robots this close are stepped by the law too (module docstring)
+        self._active: frozenset[int] = frozenset()  # 0-based: the robots besides the own the law steps
+        self._lawful: list[int] = []
+        self._active_at_resync: frozenset[int] = frozenset()  # the active set the model's law was made for
+        self._lawful_mask = np.zeros(self.f.n_robots, dtype=bool)  # the own and the active robots
+        self._outside: tuple[list[float], list[float], list[float]] = ([], [], [])  # the rest's S: terms, rates, stamps
         self.tau = scenario.robot.motor_time_constant
         self.guard = guard  # the others run the collision guard too: the model governs them as they do
         self._contact = 2.0 * scenario.robot.body_radius
@@ -111,18 +132,21 @@ class SwarmModel:
 
     def predict(self, now: float, own: tuple[float, float, float, float, float],
                 heard: dict[int, Heard]) -> Predicted:
-        """The robots of ``heard`` (1-based ids, none the own) carried to ``now``; ``own`` is this robot at
-        ``now`` (x, y, theta, v, r). Robots in neither are out of the model (lost or never heard).
+        """The robots of ``heard`` (1-based ids, none the own) around this one (module docstring) carried to
+        ``now``; ``own`` is this robot at ``now`` (x, y, theta, v, r). Robots in neither are out of the model
+        (lost or never heard); those of ``heard`` outside it count in S by their shares.
 
         Incremental: a state newer than the last one taken of its robot shifts that robot's model track
         from its stamp on by its innovation (what it is minus what the model had at that stamp), and the
         model steps from its last instant to ``now``; it is run again from the oldest state (a resync)
         when it has no track yet, the robots in it change, or an innovation exceeds ``RESYNC`` (at most
         once per ``RESYNC_EVERY``)."""
+        heard = self._local(own, heard)
         ids = tuple(heard)
         stamps = {i: heard[i].state.mission_time for i in ids}
         times = self._times
-        if not len(times) or ids != self._ids or now < times[-1] or min(stamps.values(), default=now) < times[0]:
+        if not len(times) or ids != self._ids or self._active != self._active_at_resync or now < times[-1] or \
+                min(stamps.values(), default=now) < times[0]:
             self._resync(now, own, heard)
         else:
             self._advance(now, own)  # first to now, so that every new state's stamp lies on the track
@@ -134,6 +158,44 @@ class SwarmModel:
         if drop > 0:
             self._times, self._rows = self._times[drop:], self._rows[drop:]
         return self._output(now, ids)
+
+    def _local(self, own: tuple[float, float, float, float, float], heard: dict[int, Heard]) -> dict[int, Heard]:
+        """The robots of ``heard`` the model runs, ascending: the active ones (graph neighbours, robots within
+        ``near``) and their graph neighbours (the boundary); the others' S terms kept for :meth:`_law`."""
+        x, y = own[0], own[1]
+        keep, near, graph = self._active, self.near, self._graph
+        active = set()
+        for rid, h in heard.items():
+            k = rid - 1
+            if k in graph:
+                active.add(k)
+                continue
+            d = math.hypot(h.state.x - x, h.state.y - y)
+            if d < near or (k in keep and d < KEEP_NEAR * near):
+                active.add(k)
+        self._active = frozenset(active)
+        modelled = set(active)
+        for a in active:
+            modelled.update(j for j in self._nbrs[a] if j != self.own and j + 1 in heard)
+        terms, rates, stamps = [], [], []
+        for rid, h in heard.items():
+            if rid - 1 not in active:
+                terms.append(h.state.s_term)
+                rates.append(h.state.s_rate)
+                stamps.append(h.state.mission_time)
+        self._outside = (terms, rates, stamps)
+        return {k + 1: heard[k + 1] for k in sorted(modelled)}
+
+    def _s_outside(self, t: float) -> tuple[float, float]:
+        """(sum of |O_j|^2, sum of their rates) at ``t`` of the robots the law does not step, from their
+        shares carried by their rates (as the law without a model takes them)."""
+        total = rate = 0.0
+        for term, r, stamp in zip(*self._outside, strict=True):
+            value = term + r * (t - stamp)
+            if value > 0.0:
+                total += value
+                rate += r
+        return total, rate
 
     # -- the model's track: times (H,) and rows (H, N, 5) of x, y, theta, v, r ---------------------
 
@@ -153,7 +215,9 @@ class SwarmModel:
             jump = math.hypot(d[0], d[1])
             if (jump > RESYNC or abs(d[2]) > RESYNC_HEADING) and self._resync_slot(now):
                 return False
-            self._rows[times >= s - 1e-9, k] += d  # the innovation, from the stamp on
+            self._rows[int(np.searchsorted(times, s - 1e-9)):, k] += d  # the innovation, from the stamp on
+            if k not in self._active:  # a boundary robot holds what it last shared
+                self._held[k] = (math.hypot(st.vx, st.vy), heard[i].turn)
             self.innovation = max(self.innovation, jump)
         return True
 
@@ -184,9 +248,15 @@ class SwarmModel:
         idx = np.array([i - 1 for i in ids], dtype=int)
         present[idx] = True
         self._ids = tuple(ids)
-        self._pair_law = PairLaw(self.adjacency & present[:, None] & present[None, :], self.scenario.gains)
+        rows = np.zeros(n, dtype=bool)  # the robots whose O the law computes: the own and the active ones
+        rows[self.own] = True
+        rows[list(self._active)] = True
+        self._pair_law = PairLaw(self.adjacency & rows[:, None] & present[None, :], self.scenario.gains)
         self._present_ids = np.flatnonzero(present).tolist()
         self._moving_ids = [i for i in self._present_ids if i != self.own]
+        self._lawful = [i for i in self._moving_ids if rows[i]]  # (the boundary holds its shared speeds)
+        self._active_at_resync = self._active
+        self._lawful_mask = rows & present
         stamps = np.array([heard[i].state.mission_time for i in ids])
         st = [heard[i].state for i in ids]
         start = np.array([[s.x, s.y, s.theta, math.hypot(s.vx, s.vy), heard[i].turn] for s, i in zip(st, ids,
@@ -249,9 +319,9 @@ class SwarmModel:
         self.evaluations += 1
         if self._offsets_at is None or self._offsets_at[0] != eta:  # the offsets, kept while eta stands still
             self._offsets_at = (eta, self.f.offsets(eta_v))
-        law = self._pair_law.floats if self.f.n_robots <= FLOATS_UP_TO else self._pair_law
+        law = self._pair_law.floats if len(self._pair_law.edges) <= FLOATS_UP_TO else self._pair_law
         return law(row[:, :2], row[:, 2], row[:, 3], self._offsets_at[1], ldot, self.scenario.u_d.at(t),
-                   self.scenario.u_d.rate(t))
+                   self.scenario.u_d.rate(t), self._s_outside(t))
 
     def _due(self, i: int, t: float) -> bool:
         """Whether robot i ticks at ``t`` (within 0.1 ms of one of its instants)."""
@@ -262,14 +332,14 @@ class SwarmModel:
         """The first instant after ``t`` at which a modelled robot ticks."""
         dt = self.dt
         return min((p + dt * math.floor((t - p) / dt + 1e-6 / dt) + dt for p in
-                    (self._phase[i] for i in self._moving_ids)), default=t + dt)
+                    (self._phase[i] for i in self._lawful)), default=t + dt)
 
     def _step(self, t: float, dt: float, row: np.ndarray) -> None:
         """Every modelled robot over ``dt`` from ``t``, in place. A robot that ticks at ``t`` takes its command
         by the law (through the guard, when the swarm runs one, and the wheel limit, both wheels scaled by one
         factor as the drive does); every robot holds its command over the step, through the motor lag (exact
         for a held command), along the arc of its mean speeds (16)."""
-        due = [i for i in self._moving_ids if self._due(i, t)]
+        due = [i for i in self._lawful if self._due(i, t)]
         if due and t < -1e-9:  # before the mission's start every agent holds its wheels at zero
             for i in due:
                 self._held[i] = (0.0, 0.0)
@@ -309,7 +379,8 @@ class SwarmModel:
             _, _, o, o_dot = self._law(now, row)
             self._terms = (now, o, o_dot)
         t, o, o_dot = self._terms
+        o, o_dot = o[idx], o_dot[idx]
         terms, rates = s_term(o), s_rate(o, o_dot)
         vel = unicycle_velocity(theta[idx], v[idx])
-        return Predicted(q[idx].copy(), vel, np.maximum(terms[idx] + rates[idx] * (now - t), 0.0), rates[idx].copy(),
-                         self.evaluations)
+        return Predicted(ids, q[idx], vel, np.maximum(terms + rates * (now - t), 0.0), rates,
+                         self._lawful_mask[idx], self.evaluations)

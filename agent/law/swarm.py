@@ -140,13 +140,20 @@ class PairLaw:
     def __init__(self, adjacency: np.ndarray, gains: Gains) -> None:
         self.i, self.j = np.nonzero(adjacency)
         self.edges = list(zip(self.i.tolist(), self.j.tolist(), strict=True))
+        self.rows = sorted(set(self.i.tolist()))  # the robots with edges: those the law gives a command
+        self.involved = sorted(set(self.rows) | set(self.j.tolist()))
         self.n = adjacency.shape[0]
         self.gains = gains
+        self._offsets_of: np.ndarray | None = None  # (floats) the offsets array the edges' offsets were taken from
+        self._edge_offsets: list[list[float]] = []
 
     def __call__(self, q: np.ndarray, theta: np.ndarray, v_actual: np.ndarray, l: np.ndarray,
-                 ldot: np.ndarray | None, u_d: np.ndarray, u_d_dot: np.ndarray) -> tuple[np.ndarray, ...]:
+                 ldot: np.ndarray | None, u_d: np.ndarray, u_d_dot: np.ndarray,
+                 s_extra: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, ...]:
         """(v, r, O (N, 2), dO/dt (N, 2)) of every robot; ``v_actual`` is each robot's actual speed along its
-        heading (its q_dot), ``l``/``ldot`` the (N, N, 2) offsets and their rate (None: standing still)."""
+        heading (its q_dot), ``l``/``ldot`` the (N, N, 2) offsets and their rate (None: standing still).
+        ``s_extra``: (sum of |O_j|^2, sum of their rates) of robots whose O this graph does not compute (a
+        robot without edges here has O = 0), added in S and dS/dt (23), (29)."""
         g, i, j, n = self.gains, self.i, self.j, self.n
         dk, k = g.delta * g.k, g.k
         cos, sin = np.cos(theta), np.sin(theta)
@@ -168,8 +175,8 @@ class PairLaw:
             h_l = (2.0 * dk * k) * bl_2k / beta_l * b_k1 * (lx * dlx + ly * dly)
             rx, ry = rx - h_l * qx - dlx, ry - h_l * qy - dly
         odx, ody = np.bincount(i, rx, n), np.bincount(i, ry, n)
-        s = math.sqrt(1.0 + math.fsum((ox * ox + oy * oy).tolist()))
-        s_dot = math.fsum((2.0 * (ox * odx + oy * ody)).tolist()) / (2.0 * s)
+        s = math.sqrt(1.0 + math.fsum((ox * ox + oy * oy).tolist()) + s_extra[0])
+        s_dot = (math.fsum((2.0 * (ox * odx + oy * ody)).tolist()) + s_extra[1]) / (2.0 * s)
         ux, uy, dux, duy = float(u_d[0]), float(u_d[1]), float(u_d_dot[0]), float(u_d_dot[1])
         speed = math.hypot(ux, uy)
         speed_dot = (ux * dux + uy * duy) / speed
@@ -188,21 +195,26 @@ class PairLaw:
         return v, r, np.column_stack([ox, oy]), np.column_stack([odx, ody])
 
     def floats(self, q: np.ndarray, theta: np.ndarray, v_actual: np.ndarray, l: np.ndarray, ldot: np.ndarray | None,
-               u_d: np.ndarray, u_d_dot: np.ndarray) -> tuple[np.ndarray, ...]:
-        """:meth:`__call__` in plain floats, edge by edge: for a few robots (~a dozen edges) ~10x cheaper
-        than numpy, whose per-call cost dominates there; the same formulas term by term."""
+               u_d: np.ndarray, u_d_dot: np.ndarray,
+               s_extra: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, ...]:
+        """:meth:`__call__` in plain floats, edge by edge: for a few dozen edges ~10x cheaper than numpy, whose
+        per-call cost dominates there; the same formulas term by term. Only the robots with edges get a command
+        (the others' v, r and O are 0: no term of theirs is computed), and the edges' offsets are taken from
+        ``l`` once while the same array is passed (the swarm model keeps one while eta stands still)."""
         g, n = self.gains, self.n
         dk, k, d = g.delta * g.k, g.k, g.d
         c1, c2 = g.c
         xs, ys, th, vs = q[:, 0].tolist(), q[:, 1].tolist(), theta.tolist(), v_actual.tolist()
-        vx = [v * math.cos(t) for v, t in zip(vs, th, strict=True)]
-        vy = [v * math.sin(t) for v, t in zip(vs, th, strict=True)]
+        vx, vy = [0.0] * n, [0.0] * n
+        for m in self.involved:
+            vx[m], vy[m] = vs[m] * math.cos(th[m]), vs[m] * math.sin(th[m])
         ox, oy, odx, ody = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n
-        lt = l.tolist()
-        ldt = ldot.tolist() if ldot is not None else None
-        for i, j in self.edges:
+        if l is not self._offsets_of:
+            self._offsets_of, self._edge_offsets = l, l[self.i, self.j].tolist()
+        ldt = ldot[self.i, self.j].tolist() if ldot is not None else None
+        for e, (i, j) in enumerate(self.edges):
             qx, qy = xs[i] - xs[j], ys[i] - ys[j]
-            lx, ly = lt[i][j]
+            lx, ly = self._edge_offsets[e]
             beta, beta_l = 0.5 * (qx * qx + qy * qy), 0.5 * (lx * lx + ly * ly)
             bk = beta**k
             bl_2k, b_k1, b_mk1 = beta_l ** (-2.0 * k), bk / beta, 1.0 / (bk * beta)
@@ -213,18 +225,19 @@ class PairLaw:
             h = ((dk * (k - 1.0)) * bl_2k * b_k1 + (dk * (k + 1.0)) * b_mk1) / beta * (qx * dqx + qy * dqy)
             rx, ry = one_f * dqx + h * qx, one_f * dqy + h * qy
             if ldt is not None:
-                dlx, dly = ldt[i][j]
+                dlx, dly = ldt[e]
                 h_l = (2.0 * dk * k) * bl_2k / beta_l * b_k1 * (lx * dlx + ly * dly)
                 rx, ry = rx - h_l * qx - dlx, ry - h_l * qy - dly
             odx[i] += rx
             ody[i] += ry
-        s = math.sqrt(1.0 + math.fsum(a * a + b * b for a, b in zip(ox, oy, strict=True)))
-        s_dot = math.fsum(2.0 * (a * da + b * db) for a, b, da, db in zip(ox, oy, odx, ody, strict=True)) / (2.0 * s)
+        rows = self.rows
+        s = math.sqrt(1.0 + math.fsum(ox[i] * ox[i] + oy[i] * oy[i] for i in rows) + s_extra[0])
+        s_dot = (math.fsum(2.0 * (ox[i] * odx[i] + oy[i] * ody[i]) for i in rows) + s_extra[1]) / (2.0 * s)
         ux, uy, dux, duy = float(u_d[0]), float(u_d[1]), float(u_d_dot[0]), float(u_d_dot[1])
         speed = math.hypot(ux, uy)
         speed_dot = (ux * dux + uy * duy) / speed
         v_out, r_out = [0.0] * n, [0.0] * n
-        for i in range(n):
+        for i in rows:
             a, b = -c1 * speed * ox[i] + s * ux, -c2 * speed * oy[i] + s * uy
             alpha, v = math.atan2(b, a), math.hypot(a, b)
             da = -c1 * (speed_dot * ox[i] + speed * odx[i]) + s_dot * ux + s * dux

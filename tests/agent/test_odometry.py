@@ -44,7 +44,10 @@ def test_predict_takes_the_own_pose_from_odometry_and_linear_from_the_pose_alone
     out = {}
     for comp in ("linear", "predict"):
         core = AgentCore(s, 1, AgentSettings(compensation=comp, join_timeout=0.0))
-        core.on_pose(RobotPose(1, 1, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0))  # standing, as of 1.0 s
+        core.on_pose(RobotPose(1, 1, 0.9, 0.0, 0.0, 0.0, 0.0, 0.0))
+        core.tick(1.0)  # a pose 0.1 s old at its first tick: a slow pose link, so predict's odometry runs
+        assert core.predictor is None if comp == "linear" else core.predictor.encoders
+        core.on_pose(RobotPose(1, 2, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0))  # standing, as of 1.0 s
         for k in range(11):  # but the wheels say it has been driving at 0.5 m/s since
             sp = wheel_setpoints(0.5, 0.0, drive)
             core.on_encoder(drive.right.node_id, 0.995 + 0.01 * k, sp.right_rev_s)
