@@ -270,7 +270,9 @@ class AgentCore:
         own_age = 0.0 if carried or p is None else now - p.stamp  # (odometry: the wheels' own, 100 Hz, local)
         guard = self.settings.guard_settings
         limited = False
-        if not modelled:  # (predict's model carries the states to the tick: their raw age is not its error)
+        # predict: its model carries slow links' states to the tick (their raw age is not its error), and while it
+        # does not run the links are quiet (agent.predictor); the blind limit is linear's and none's
+        if self.predictor is None:
             seen = max((ages[rid] for rid in view.ids if rid in self._graph), default=0.0)
             k = blind_limit(v, r, self._ages.add(now, seen + own_age), self._horizon, guard.blind)
             if k < 1.0:

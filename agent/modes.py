@@ -13,10 +13,11 @@ aligned (every state then crosses the router alone, none batched with another) a
 ALPHA_DOT_MODES = ("analytic", "numerical")
 TICK_PHASES = ("aligned", "spread")
 
-# latency compensation: ``auto`` (default) is ``predict`` up to 4 robots, ``linear`` beyond (the swarm
-# model's cost grows with N^2; zswarm.agent.core.PREDICT_UP_TO); ``predict`` carries the own pose forward by
-# wheel odometry (the axes' encoder estimates on the local bus) and runs the whole swarm's closed loop from
-# the states heard to the tick (zswarm.agent.swarm_model); ``linear`` predicts each neighbour's state
+# latency compensation: ``auto`` (default) is ``predict`` up to 4 robots, ``linear`` beyond
+# (zswarm.agent.settings.PREDICT_UP_TO); ``predict``, while the links are slow (zswarm.agent.predictor), carries
+# the own pose forward by wheel odometry (the axes' encoder estimates on the local bus) and runs the closed loop
+# of the robots around this one from the states heard to the tick (zswarm.agent.swarm_model); ``linear`` predicts
+# each neighbour's state
 # forward by its shared velocity and |O_j|^2 rate over its age, and the own pose along its arc over the
 # pose's age; ``none`` uses every message as it is (the paper's law fed stale values)
 COMPENSATIONS = ("auto", "predict", "linear", "none")

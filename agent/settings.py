@@ -10,9 +10,10 @@ from zswarm.agent.guard import GuardSettings
 from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, POSE_RESUME, TICK_PHASES, TICK_TRIGGERS
 from zswarm.agent.neighbours import NeighbourPolicy
 
-# robots up to which ``--compensation auto`` runs the swarm model (predict): measured at 4 agents it costs 17 %
-# of a core per agent against linear's 9 %; at 32 (128 edges) its law alone is ~0.4 ms a step, which the
-# scale budget (32 agents on 2 cores at 4.5 % each) has no room for, and 8 agents with it overloaded 2 cores
+# robots up to which ``--compensation auto`` is predict: its swarm model is local and runs only while the links
+# are slow (zswarm.agent.predictor), but a machine that cannot carry the swarm makes every state old, which switches
+# it on in every agent at once, where there is least CPU to spare; beyond, ``--compensation predict`` where the
+# machine carries it (``zswarm bench swarm --compensations auto,predict``)
 PREDICT_UP_TO = 4
 # s: how old a graph neighbour's states are when used, on average over 2 s (their age on arrival plus half the
 # gap between them: ``LatencyFloor.staleness``), past which a compensation holds the robot still
@@ -80,7 +81,7 @@ class AgentSettings:
 
     def resolved(self, n_robots: int) -> AgentSettings:
         """The settings with ``auto`` and the None defaults decided for a swarm of ``n_robots``: ``predict`` up
-        to ``PREDICT_UP_TO`` robots (its swarm model costs O(N^2) a step), ``linear`` beyond; adaptive
+        to ``PREDICT_UP_TO`` robots, ``linear`` beyond; adaptive
         timeouts on with ``predict``; the slow-link hold at the compensation's measured limit."""
         comp = self.compensation
         if comp == "auto":

@@ -79,8 +79,9 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
                        help="Hz at which every agent hears an agent's state for S; graph neighbours get every tick's "
                             "(default 10; 0: every state to every agent, as many deliveries as N(N-1) per tick)")
     group.add_argument("--compensation", choices=COMPENSATIONS, default=COMPENSATIONS[0],
-                       help="auto (default): predict up to 4 robots, linear beyond; predict: the own pose by wheel "
-                            "odometry, the neighbours by running the swarm's closed loop over their age; linear: "
+                       help="auto (default): predict up to 4 robots, linear beyond; predict: while the links are slow, "
+                            "the own pose by wheel odometry and the robots around by running their closed loop "
+                            "over their age; linear: "
                             "states and the own pose carried along "
                             "their velocity over their age; none: every message used as it is (docs/experiments.md)")
     group.add_argument("--adaptive-timeouts", action=argparse.BooleanOptionalAction, default=None,
