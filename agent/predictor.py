@@ -4,15 +4,16 @@ gives the tick's view (pure).
 The swarm model (:mod:`zswarm.agent.swarm_model`) carries the states of the robots around this one over
 their age by the law itself; odometry (:mod:`zswarm.agent.odometry`) carries the own pose fix by the wheels'
 encoder estimates. Both cost CPU every tick, the odometry 200 CAN frames a second to read, and on a quiet link
-neither changes what the tick computes: a state 20-40 ms old is carried along its arc as well as by the model,
-and a pose a few milliseconds old along its own. So each runs only while its link is slow, with hysteresis:
+little changes for the tick: a state a few ticks old has had little time to leave its arc, and a pose a few
+milliseconds old hardly its own. So each runs only while its link is slow, with hysteresis:
 
 - the model while the graph neighbours' states are older, on average when used, than ``MODEL_FROM``
   (:attr:`zswarm.agent.neighbours.LatencyFloor.staleness`, the largest over the graph neighbours), until they
   are younger than ``MODEL_UNTIL``; between, the states are carried along their arcs, as ``linear`` does;
 - the odometry while the model runs or the own poses' latency floor is above ``ODOMETRY_FROM`` (until it is
   below ``ODOMETRY_UNTIL``); the agent passes the encoder frames through its bus filter only then
-  (:attr:`Predictor.encoders`), and the odometry starts afresh each time.
+  (:attr:`Predictor.encoders`), and the odometry starts afresh each time it switches, on or off (a sample
+  from before the switch would carry a pose on the speeds of then).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ class Predictor:
         self.odometry = Odometry(scenario.robot.drive)
         self.model_on = False
         self.encoders = False  # whether the odometry runs: the encoder frames wanted
-        self.modelled: frozenset[int] = frozenset()  # the robots the model carried to the last tick
+        self.modelled: frozenset[int] = frozenset()  # the robots the law stepped to the last tick (not the boundary)
         self.failures = 0  # ticks at which the model failed (not finite): the arcs were used
         self.switches = 0  # times the model was switched on
 
@@ -52,8 +53,8 @@ class Predictor:
         self.model_on = model
         floor = pose_floor if pose_floor < float("inf") else 0.0
         encoders = model or floor > (ODOMETRY_UNTIL if self.encoders else ODOMETRY_FROM)
-        if encoders and not self.encoders:
-            self.odometry.clear()  # (samples from before a gap in them would carry a pose across it)
+        if encoders != self.encoders:  # either way, from no samples: old ones would carry a pose on speeds of then
+            self.odometry.clear()
         self.encoders = encoders
 
     def carry(self, now: float, own: tuple[float, float, float, float, float], view: View,
@@ -82,7 +83,7 @@ class Predictor:
             self.failures += 1
             self.model.reset()
             return
-        self.modelled = frozenset(p.ids)
+        self.modelled = frozenset(rid for rid, ok in zip(p.ids, p.lawful.tolist(), strict=True) if ok)
         at = {rid: k for k, rid in enumerate(view.ids)}  # the modelled robots' rows in the view
         rows = [at[rid] for rid in p.ids]
         view.positions[rows], view.velocities[rows] = p.positions, p.velocities

@@ -90,7 +90,7 @@ class AgentProcess:
         self._alive: dict[int, bool] = {}  # liveliness seen so far, replayed into a rebuilt core
         self._key_ids = {kind: {self.keys.key(kind, i): i for i in range(1, 256)}
                          for kind in ("pose", "state", "share")}
-        self._states: tuple[frozenset[int], list[Any]] | None = None  # the graph subscribed to, its subscribers
+        self._states: tuple[tuple[frozenset[int], int, bool], list[Any]] | None = None  # (graph, n, sharing), subs
         self.limited = RateLimitedLog()
         self.bus: can.BusABC | None = None
         self.frames_sent = 0
@@ -123,7 +123,7 @@ class AgentProcess:
         its robot had before this drain is a replay (or reordered on the way): counted as ``old-<kind>``. The
         core keeps only a newer stamp, so once a robot's newest plausible message is kept its older ones are
         superseded unchecked (a pose queue holds two poses a tick: one check, not two). A graph neighbour's share is
-        skipped undecoded (its states come on their own key). How many were taken."""
+        skipped undecoded (its states come on their own key). How many samples the queue held."""
         n = 0
         ids, own, graph = self._key_ids[kind], self.options.robot_id, self.core.graph_ids
         taken: list[Any] = []
@@ -237,9 +237,10 @@ class AgentProcess:
         return wanted
 
     def _drain_can(self, bus: can.BusABC, monitor: AxisMonitor, now: float) -> None:
-        """Take what the axes sent: the bus passes only their heartbeats (state, errors), decoded strictly here;
-        encoder estimates, which the law does not use (it has the robot's pose), are filtered out in the kernel
-        (SocketCAN's filters; zswarm_udp's BPF socket filter) -- 200 of the 220 frames a second."""
+        """Take what the axes sent: their heartbeats (state, errors), decoded strictly here, and while predict's
+        odometry runs their encoder estimates (:meth:`_pass_encoders`); otherwise those, which the law does not use
+        (it has the robot's pose), are filtered out in the kernel (SocketCAN's filters; zswarm_udp's BPF socket
+        filter) -- 200 of the 220 frames a second."""
         for _ in range(256):
             msg = bus.recv(0.0)
             if msg is None:
@@ -250,7 +251,7 @@ class AgentProcess:
             except ProtocolError as err:
                 self._drop("can", err)
                 continue
-            if isinstance(frame, EncoderEstimates):  # (only passed for --compensation predict's odometry)
+            if isinstance(frame, EncoderEstimates):  # (passed only while predict's odometry runs)
                 with self.lock:
                     self.core.on_encoder(frame.node_id, self.clock(msg.timestamp), frame.velocity)
                 continue
@@ -327,21 +328,21 @@ class AgentProcess:
         of their own, so an agent flooding its key (the router does not rate-limit states:
         :mod:`zswarm.protocol.access`) displaces only its own; shares share one queue (the router limits their
         rate). Made again when a mission brings another graph."""
-        graph = self.core.graph_ids
+        graph, n = self.core.graph_ids, self.core.scenario.n_robots
+        sharing = bool(self.options.settings.share_rate) and len(graph) < n - 1
         if self._states is not None:
-            if self._states[0] == graph:
+            if self._states[0] == (graph, n, sharing):
                 return
             for sub in self._states[1]:
                 sub.undeclare()
-        keys, n = self.keys, self.core.scenario.n_robots
-        sharing = bool(self.options.settings.share_rate) and len(graph) < n - 1
+        keys = self.keys
         heard = sorted(graph) if sharing else [j for j in range(1, n + 1) if j != self.options.robot_id]
         subs = [(self._subscribe(session, "state", keys.state(j), STATE_QUEUE), "state") for j in heard]
         if sharing:
             room = STATE_QUEUE * max(n, 16)  # a wildcard queue, for every robot's shares
             subs.append((self._subscribe(session, "state", keys.wildcard("share"), room, zenoh.Locality.REMOTE),
                          "share"))
-        self._states = (graph, [sub for sub, _ in subs])
+        self._states = ((graph, n, sharing), [sub for sub, _ in subs])
         self.queues = [(self._poses, "pose", RobotPose), *((sub, kind, AgentState) for sub, kind in subs)]
 
     def _subscribe(self, session: zenoh.Session, link: str, key: str, room: int,

@@ -37,7 +37,7 @@ class AgentSettings:
     policy: NeighbourPolicy = field(default_factory=NeighbourPolicy)
     alpha_dot: str = "analytic"
     alpha_filter: float = 0.04  # s, numerical alpha_dot low-pass
-    obstacle_radius: float = 1.0  # m, influence of a lost neighbour's last position
+    obstacle_radius: float = 1.0  # m, a lost neighbour's last position's reach (and predict's model's: agent.predictor)
     plausibility: bool = True  # refuse poses and states a robot cannot have (zswarm.agent.plausibility)
     join_timeout: float = 5.0  # s the agent holds, from its first mission tick, for robots it has never heard
     # Hz at which every agent hears this one's state for the global S (graph neighbours: every tick); 0: every

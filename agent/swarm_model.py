@@ -102,7 +102,7 @@ class SwarmModel:
         self._taken: dict[int, float] = {}  # the stamp of each robot's state the model last took
         self.resyncs = 0  # full runs of the model
         self._resynced = -math.inf  # when the last one was
-        self.evaluations = 0  # evaluations of the vectorised law (the cost)
+        self.evaluations = 0  # evaluations of the law (the cost)
         self.innovation = 0.0  # m, the largest position innovation taken incrementally
         self._terms: tuple[float, np.ndarray, np.ndarray] | None = None  # (t, O, dO/dt) of the last evaluation
         self._offsets_at: tuple[tuple[float, ...], np.ndarray] | None = None
@@ -141,7 +141,7 @@ class SwarmModel:
         model steps from its last instant to ``now``; it is run again from the oldest state (a resync)
         when it has no track yet, the robots in it change, or an innovation exceeds ``RESYNC`` (at most
         once per ``RESYNC_EVERY``)."""
-        heard = self._local(own, heard)
+        heard = self._local(now, own, heard)
         ids = tuple(heard)
         stamps = {i: heard[i].state.mission_time for i in ids}
         times = self._times
@@ -159,9 +159,12 @@ class SwarmModel:
             self._times, self._rows = self._times[drop:], self._rows[drop:]
         return self._output(now, ids)
 
-    def _local(self, own: tuple[float, float, float, float, float], heard: dict[int, Heard]) -> dict[int, Heard]:
-        """The robots of ``heard`` the model runs, ascending: the active ones (graph neighbours, robots within
-        ``near``) and their graph neighbours (the boundary); the others' S terms kept for :meth:`_law`."""
+    def _local(self, now: float, own: tuple[float, float, float, float, float],
+               heard: dict[int, Heard]) -> dict[int, Heard]:
+        """The robots of ``heard`` the model runs, ascending: the active ones (graph neighbours, and robots within
+        ``near`` with a graph neighbour heard: the law needs one to give them a command) and their graph
+        neighbours (the boundary); the others' S terms kept for :meth:`_law`. A change of the active set waits for
+        a resync slot (:meth:`_resync_slot`), as a large innovation does."""
         x, y = own[0], own[1]
         keep, near, graph = self._active, self.near, self._graph
         active = set()
@@ -171,8 +174,11 @@ class SwarmModel:
                 active.add(k)
                 continue
             d = math.hypot(h.state.x - x, h.state.y - y)
-            if d < near or (k in keep and d < KEEP_NEAR * near):
+            if (d < near or (k in keep and d < KEEP_NEAR * near)) and \
+                    any(j == self.own or j + 1 in heard for j in self._nbrs[k]):
                 active.add(k)
+        if active != self._active_at_resync and len(self._times) and not self._resync_slot(now):
+            active = {k for k in self._active_at_resync if k + 1 in heard}  # (a robot no longer heard goes now)
         self._active = frozenset(active)
         modelled = set(active)
         for a in active:
@@ -192,9 +198,8 @@ class SwarmModel:
         total = rate = 0.0
         for term, r, stamp in zip(*self._outside, strict=True):
             value = term + r * (t - stamp)
-            if value > 0.0:
-                total += value
-                rate += r
+            total += value if value > 0.0 else 0.0  # (clipped at 0, its rate kept: as the neighbour view does)
+            rate += r
         return total, rate
 
     # -- the model's track: times (H,) and rows (H, N, 5) of x, y, theta, v, r ---------------------
@@ -312,7 +317,7 @@ class SwarmModel:
         row[self.own] = self._own_at(t) if t < now - 1e-9 else own
 
     def _law(self, t: float, row: np.ndarray) -> tuple[np.ndarray, ...]:
-        """(v, r, O, dO/dt) of every modelled robot at ``t`` (:class:`~zswarm.agent.law.swarm.PairLaw`)."""
+        """(v, r, O, dO/dt) of every robot the law steps at ``t`` (:class:`~zswarm.agent.law.swarm.PairLaw`)."""
         eta, eta_dot = self.clock(t)
         eta_v = np.array(eta)
         ldot = self.f.offsets_rate(eta_v, np.array(eta_dot)) if any(eta_dot) else None

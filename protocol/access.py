@@ -19,14 +19,16 @@ allows a declaration only if its key expression *includes* the declared one, and
 to ``P/**``). That tells it which keys are listened to, never what is said on them.
 
 Sizes and rates are limited too (:func:`flood_limits`): a message larger than ``MAX_PAYLOAD`` is dropped at the
-router, and each agent's share and diagnostics keys pass at most ``MAX_STATE_RATE`` a second, so one agent
+router, and each agent's share and diagnostics keys pass at most ``MAX_SHARE_RATE`` a second, so one agent
 flooding them (which it may) cannot bury the others' shares in a receiver's wildcard queue. An agent's state
 key is not rate-limited: Zenoh's limiter is an interarrival filter (it drops a message arriving less than
 ``1 / freq`` after the last one it passed on that client's transport), and a client whose Zenoh thread ran late
 sends its queued states in one batch, which reaches the router at once -- the limiter kept the oldest of the
-batch and dropped the newer (measured: ``zswarm launch ring-32`` lost 46 % of its states under the limit, 0 %
-without it). A flood on a state key buries nothing else either: every agent receives each robot's states in
-that robot's own queue (:mod:`zswarm.agent.process`), so a flooder displaces only its own.
+batch and dropped the newer (``zswarm launch ring-32`` under load lost a large share of its states under the
+limit, none without it). A flood on a state key buries no other robot's states: every agent receives each
+robot's states in that robot's own queue (:mod:`zswarm.agent.process`), so in the receivers' queues a flooder
+displaces only its own; it still costs the router and the receivers' Zenoh threads the traffic, and their
+loops the decoding of up to a queue's worth a tick.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ ROLES = ("router", "world", "operator", "recorder")
 MAX_PAYLOAD = 16384
 # Hz per agent and key, on shares and diagnostics (never states: see the module docstring); agents share their state
 # at 10 Hz by default, at most at the control rate (a few hundred Hz)
-MAX_STATE_RATE = 1000.0
+MAX_SHARE_RATE = 1000.0
 
 RATE_LIMITED = ("share", "diag")  # the keys of flood_limits' rate limit
 PUB = ("put", "delete")
@@ -121,14 +123,14 @@ def flood_limits(keys: KeySpace) -> dict[str, Any]:
     """The router's ``low_pass_filter`` (size) and ``downsampling`` (rate) on what clients send it.
 
     Zenoh applies downsampling before the size filter, so an oversized message still takes its key's rate slot:
-    a normal one arriving less than ``1 / MAX_STATE_RATE`` after it is dropped too. States are not rate-limited
+    a normal one arriving less than ``1 / MAX_SHARE_RATE`` after it is dropped too. States are not rate-limited
     (the module docstring says why); their size is.
     """
     p = keys.prefix
     return {
         "low_pass_filter": [{"id": "size", "flows": ["ingress"], "messages": ["put", "delete", "query", "reply"],
                              "key_exprs": [f"{p}/**"], "size_limit": MAX_PAYLOAD}],
-        "downsampling": [{"id": "state-rate", "flows": ["ingress"], "messages": ["put"],
-                          "rules": [{"key_expr": keys.wildcard(kind), "freq": MAX_STATE_RATE}
+        "downsampling": [{"id": "share-rate", "flows": ["ingress"], "messages": ["put"],
+                          "rules": [{"key_expr": keys.wildcard(kind), "freq": MAX_SHARE_RATE}
                                     for kind in RATE_LIMITED]}],
     }

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from zswarm.agent.core import AgentCore, AgentSettings
+from zswarm.agent.law.drive import wheel_setpoints
+from zswarm.agent.law.swarm import PairLaw
 from zswarm.agent.predictor import MODEL_FROM, MODEL_UNTIL
+from zswarm.agent.swarm_model import Heard
 from zswarm.protocol.messages import AgentState, RobotPose
 from zswarm.scenarios.generate import ring_scenario
+from zswarm.scenarios.loader import load_scenario
 from zswarm.sim_bridge.sampled import simulate_sampled
 
 
@@ -53,9 +58,10 @@ def test_the_model_runs_the_robots_around_this_one_whatever_the_swarm_size() -> 
         _drive(core, s, 1.0, 1.0, 0.2)
         assert core.predictor.model_on
         edges[n] = len(core.model._pair_law.edges)
-        modelled[n] = core.predictor.modelled
+        modelled[n] = (core.predictor.modelled, set(core.model._ids))
     assert edges[16] == edges[64] == 5 * 4  # the own robot and its 4 neighbours, 4 edges each
-    assert modelled[16] == {2, 3, 4, 5, 13, 14, 15, 16} and modelled[64] == {2, 3, 4, 5, 61, 62, 63, 64}
+    assert modelled[16] == ({2, 3, 15, 16}, {2, 3, 4, 5, 13, 14, 15, 16})  # (stepped, and with the boundary)
+    assert modelled[64] == ({2, 3, 63, 64}, {2, 3, 4, 5, 61, 62, 63, 64})
 
 
 def _spread(run, scenario) -> float:
@@ -67,7 +73,7 @@ def _spread(run, scenario) -> float:
 
 def test_ring_16_over_a_100_ms_link_converges_with_the_local_model_as_on_a_quiet_link() -> None:
     """In process, 100 ms each way (states 0.2 s old, poses 0.1 s): the local model reaches the error a quiet
-    link reaches in the same time; the arcs (linear, same adaptive timeouts) stay ten times off."""
+    link reaches in the same time; the arcs (linear, same adaptive timeouts) stay five times off or more."""
     s = ring_scenario(16)
     settings = {c: AgentSettings(compensation=c, adaptive_timeouts=True, max_state_age=0.0)
                 for c in ("predict", "linear")}
@@ -76,3 +82,70 @@ def test_ring_16_over_a_100_ms_link_converges_with_the_local_model_as_on_a_quiet
             for c in settings}
     assert slow["predict"] < 1.2 * quiet, (slow, quiet)
     assert slow["linear"] > 5.0 * quiet, (slow, quiet)
+
+
+def test_the_odometry_starts_afresh_when_it_switches_off() -> None:
+    """Samples kept from before a switch-off would carry every later pose on the wheel speeds of then."""
+    s = load_scenario("paper-unicycle")
+    drive = s.robot.drive
+    core = AgentCore(s, 1, AgentSettings(compensation="predict", join_timeout=0.0))
+    core.on_pose(RobotPose(1, 1, 0.9, 0.0, 0.0, 0.0, 0.0, 0.0))
+    core.tick(1.0)  # a pose 0.1 s old: the pose link is slow, the odometry runs
+    assert core.predictor.encoders
+    sp = wheel_setpoints(0.5, 0.0, drive)
+    for k in range(11):
+        core.on_encoder(drive.right.node_id, 1.0 + 0.01 * k, sp.right_rev_s)
+        core.on_encoder(drive.left.node_id, 1.0 + 0.01 * k, sp.left_rev_s)
+    assert core.odometry.covers(1.0)
+    now = 1.1
+    for k in range(150):  # fresh poses for 3 s (the latency floor is a 2 s window): the odometry stops
+        now = 1.1 + 0.02 * k
+        core.on_pose(RobotPose(1, k + 2, now - 0.002, 0.0, 0.0, 0.0, 0.0, 0.0))
+        out = core.tick(now)
+    assert not core.predictor.encoders and not core.odometry.covers(now - 0.002)
+    assert out.state.x == pytest.approx(0.0, abs=1e-9)  # the standing pose as it is, not moved on at 0.5 m/s
+
+
+def test_a_robot_near_enough_is_stepped_by_the_law_and_kept_until_it_is_further() -> None:
+    s = ring_scenario(16)
+    core = AgentCore(s, 1, AgentSettings(compensation="predict"))
+    model = core.model
+    own = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def heard_with_robot_8_at(x: float) -> dict:
+        states = {j: AgentState(j, 1, 1.0, 10.0 * j, 10.0, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,)) for j in range(2, 17)}
+        states[8] = AgentState(8, 1, 1.0, x, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,))
+        return {j: Heard(st, 0.0) for j, st in states.items()}
+
+    def active(x: float) -> set[int]:
+        model._local(1.0, own, heard_with_robot_8_at(x))
+        return {k + 1 for k in model._active}
+
+    graph = {2, 3, 15, 16}
+    assert active(3.0) == graph
+    assert active(0.9 * model.near) == graph | {8}  # near: the law steps it (its neighbours 6, 7, 9, 10 are heard)
+    assert active(1.1 * model.near) == graph | {8}  # kept while under KEEP_NEAR x near
+    assert active(1.3 * model.near) == graph
+
+
+def test_the_law_on_part_of_a_graph_is_the_law_with_the_rest_of_s_added() -> None:
+    """The edge list of the robots the model steps, floats and numpy alike: each stepped robot's command is the
+    whole-graph law's when the S of the robots outside is given as ``s_extra``."""
+    s = ring_scenario(8)
+    rng = np.random.default_rng(3)
+    q = s.initial_positions + rng.normal(0.0, 0.1, (8, 2))
+    theta, v = rng.uniform(-1, 1, 8), rng.uniform(0.0, 1.0, 8)
+    l = s.formation.offsets(s.eta0)
+    u_d, u_d_dot = s.u_d.at(1.0), s.u_d.rate(1.0)
+    adjacency = s.formation.graph.adjacency
+    whole = PairLaw(adjacency, s.gains)(q, theta, v, l, None, u_d, u_d_dot)
+    rows = np.zeros(8, dtype=bool)
+    rows[[0, 1, 7]] = True
+    outside = ~rows
+    o, o_dot = whole[2], whole[3]
+    extra = (float((o[outside] ** 2).sum()), float(2.0 * (o[outside] * o_dot[outside]).sum()))
+    part = PairLaw(adjacency & rows[:, None], s.gains)
+    args = (q, theta, v, l, None, u_d, u_d_dot, extra)
+    for out in (part(*args), part.floats(*args)):
+        for k in range(4):
+            np.testing.assert_allclose(out[k][rows], whole[k][rows], rtol=1e-12, atol=1e-12)

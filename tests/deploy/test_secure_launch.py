@@ -4,7 +4,7 @@ holding agent 2's own certificate, which the router lets speak for robot 2.
 - Replay: states of agent 2 captured early in the run and put again later, unchanged. The agents drop
   them as older than what they hold (counted ``old-state``), and the formation does not notice.
 - Flood: 10,000 puts a second for 10 s on agent 2's keys -- garbage, and 64 KiB payloads. The router
-  passes none of the large ones and at most ``MAX_STATE_RATE`` a second of its shares; its states reach the
+  passes none of the large ones and at most ``MAX_SHARE_RATE`` a second of its shares; its states reach the
   others in robot 2's own queue, where they displace only robot 2's states. The other agents keep their ticks
   (under 1 % missed, on a machine that kept the world on time) and count what reached them.
 

@@ -21,7 +21,7 @@ import zenoh
 
 from zswarm.deploy.certs import issue, load_ca, make_certs, router_config
 from zswarm.deploy.processes import free_port
-from zswarm.protocol.access import MAX_PAYLOAD, MAX_STATE_RATE, access_control
+from zswarm.protocol.access import MAX_PAYLOAD, MAX_SHARE_RATE, access_control
 from zswarm.protocol.identity import IdentityError, TlsIdentity, check_identity
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.zenoh_session import ZenohConfigError, ZenohSettings, open_session
@@ -195,7 +195,7 @@ def test_the_router_drops_oversized_messages_and_floods_of_shares_beyond_the_rat
         time.sleep(0.5)
         passed = len(heard.payloads(KEYS.share(1))) - len(before)
         window = time.monotonic() - start  # the router cannot have passed them over a longer time than this
-        assert 0 < passed <= MAX_STATE_RATE * window + 1, (passed, window)
+        assert 0 < passed <= MAX_SHARE_RATE * window + 1, (passed, window)
         assert passed < n
 
 
