@@ -72,12 +72,13 @@ class AgentCore:
         self._pose_floor = LatencyFloor()  # the own poses' latency floor (each pose's age at its first tick)
         self._pose_floor_stamp = -math.inf
         self._pose_held_until = -math.inf  # held for late own poses until then (settings.pose_resume)
-        self.table = NeighbourTable(robot_id, scenario.n_robots, policy, self.limits)
+        self._graph = {int(j) + 1 for j in scenario.formation.graph.neighbours(robot_id - 1)}
+        # the latency floors: of the graph neighbours (_staleness, _too_slow), of every robot with adaptive timeouts
+        self.table = NeighbourTable(robot_id, scenario.n_robots, policy, self.limits, frozenset(self._graph))
         self.pose: RobotPose | None = None
         self.seq = 0
         self._alpha_prev: tuple[float, float] | None = None
         self._alpha_dot_filtered = 0.0
-        self._graph = {int(j) + 1 for j in scenario.formation.graph.neighbours(robot_id - 1)}
         self.graph_ids = frozenset(self._graph)  # the robots whose every state this agent needs
         self._graph_order = sorted(self._graph)
         self._held_slow = False  # held by the slow-link limit (released only below RELEASE x the limit)

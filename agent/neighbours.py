@@ -121,9 +121,13 @@ class View:
 
 
 class NeighbourTable:
-    def __init__(self, own_id: int, n_robots: int, policy: NeighbourPolicy, limits: Limits | None = None) -> None:
+    def __init__(self, own_id: int, n_robots: int, policy: NeighbourPolicy, limits: Limits | None = None,
+                 floored: frozenset[int] | None = None) -> None:
+        """``floored``: the robots whose :class:`LatencyFloor` is kept (None: every robot; adaptive timeouts
+        judge every robot beyond its floor, so they always keep all)."""
         self.own_id, self.n, self.policy, self.limits = own_id, n_robots, policy, limits
         self.entries = {i: Entry() for i in range(1, n_robots + 1) if i != own_id}
+        self.floored = None if policy.adaptive else floored
 
     def update(self, state: AgentState, now: float | None = None) -> str | None:
         """Keep the newest plausible state per robot; why it was refused (None: kept, or older than the held one).
@@ -176,7 +180,7 @@ class NeighbourTable:
         standing: dict[int, Standing] = {}
         policy = self.policy
         adaptive, horizon, stale_after = policy.adaptive, policy.horizon, policy.stale_after
-        predict, arcs = policy.predict, policy.arcs
+        predict, arcs, floored = policy.predict, policy.arcs, self.floored
         fresh, stale, lost, unknown = Standing.FRESH, Standing.STALE, Standing.LOST, Standing.UNKNOWN
         for rid, entry in self.entries.items():
             s = entry.state
@@ -185,12 +189,13 @@ class NeighbourTable:
                 continue
             stamp = s.mission_time
             raw = now - stamp
-            if raw < entry.min_age:
-                entry.min_age = raw
             floor = entry.floor
-            if stamp != entry.floor_stamp:  # a state new since the last tick: its age at its first tick
-                entry.floor_stamp = stamp
-                floor.add(now, raw)
+            if stamp != entry.floor_stamp:  # a state new since the last tick: its age at its first tick, its
+                entry.floor_stamp = stamp  # smallest (a held state only ages)
+                if raw < entry.min_age:
+                    entry.min_age = raw
+                if floored is None or rid in floored:
+                    floor.add(now, raw)
             ages[rid], min_ages[rid] = raw, entry.min_age
             # the standing (_standing, inlined: this loop runs every tick over every robot of the swarm)
             judged = raw - max(floor.value, 0.0) if adaptive and floor.value != math.inf else raw

@@ -103,6 +103,12 @@ class Limits:
 
     def check_state(self, state: AgentState, prev: AgentState | None, now: float | None) -> str | None:
         """Why a neighbour's shared state is impossible after ``prev`` (its last accepted), or None."""
+        if self._plausible_state(state, prev, now):
+            return None  # (every message an agent receives passes here: the reasons only for one that fails)
+        return self.state_reason(state, prev, now)
+
+    def state_reason(self, state: AgentState, prev: AgentState | None, now: float | None) -> str | None:
+        """The checks of :meth:`check_state` one by one: the first that fails, named (None: none fails)."""
         t = state.mission_time
         reason = (self._timing(t, state.seq, None if prev is None else prev.seq, now)
                   or self._speed(math.hypot(state.vx, state.vy)) or self._place(state.robot_id, state.x, state.y, t))
@@ -113,6 +119,33 @@ class Limits:
         if reason is None and prev is not None:
             reason = self._step(state.x, state.y, t, prev.x, prev.y, prev.mission_time)
         return reason
+
+    def _plausible_state(self, state: AgentState, prev: AgentState | None, now: float | None) -> bool:
+        """Every check of :meth:`check_state` in one pass of plain comparisons: True when all pass (then
+        :meth:`check_state` needs no reason); False sends it through the checks one by one, which name the
+        failed one. The same conditions, in the same arithmetic."""
+        t, x, y = state.mission_time, state.x, state.y
+        if now is not None and t - now > self.max_ahead:
+            return False
+        if prev is not None:
+            seq, before = state.seq, prev.seq
+            if not seq_after(seq, before) and not seq_restarted(seq, before):
+                return False
+        reach = self.max_speed * self.speed_factor
+        if abs(math.hypot(state.vx, state.vy)) > reach or state.s_term < 0:
+            return False
+        q0 = self.start[state.robot_id - 1]
+        if math.hypot(x - q0[0], y - q0[1]) > reach * (t if t > 0.0 else 0.0) + self.start_margin:
+            return False
+        if prev is not None and math.hypot(x - prev.x, y - prev.y) > \
+                reach * abs(t - prev.mission_time) + self.position_margin:
+            return False
+        if t < 0:
+            return True
+        expected, got, tol = self.eta_at(t), state.eta, self.eta_tolerance
+        if len(got) != len(expected):
+            return False
+        return all(abs(a - b) <= tol * (1 + abs(b)) for a, b in zip(got, expected))  # noqa: B905 (equal lengths)
 
     def _eta(self, state: AgentState) -> str | None:
         if state.mission_time < 0:

@@ -40,7 +40,7 @@ from zswarm.agent.reporting import (
 )
 from zswarm.agent.tick_log import TickLog
 from zswarm.errors import ProtocolError
-from zswarm.protocol.canbus import CanConfig, from_message, open_bus, to_message
+from zswarm.protocol.canbus import CanConfig, from_message, open_bus, send_frame, to_message
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import AgentState, Mission, RobotPose
 from zswarm.protocol.mission_service import wait_for_mission
@@ -116,25 +116,32 @@ class AgentProcess:
         self.dropped[kind] += 1
         self.limited.warn(kind, f"dropped a {kind} message ({self.dropped[kind]} so far): {err}")
 
-    def _drain(self, queue: Any, kind: str, cls: type[RobotPose] | type[AgentState], now: float) -> int:
+    def _drain(self, queue: Any, kind: str, cls: type[RobotPose] | type[AgentState], now: float,
+               sender: int | None = None) -> int:
         """Everything a receive queue holds, on the loop's thread, before the tick: each sample's key and payload
         decoded strictly (malformed: counted as ``kind``), then offered to the core newest first (refused as
         implausible: counted as ``implausible-<kind>``), one lock for the lot. A message not newer than the one
         its robot had before this drain is a replay (or reordered on the way): counted as ``old-<kind>``. The
         core keeps only a newer stamp, so once a robot's newest plausible message is kept its older ones are
         superseded unchecked (a pose queue holds two poses a tick: one check, not two). A graph neighbour's share is
-        skipped undecoded (its states come on their own key). How many samples the queue held."""
+        skipped undecoded (its states come on their own key). ``sender``: the one robot whose key the queue
+        subscribes to (its own pose, a graph neighbour's state), whose id the decoder checks without the key
+        being read. How many samples the queue held."""
         n = 0
         ids, own, graph = self._key_ids[kind], self.options.robot_id, self.core.graph_ids
+        decode = cls.decode
         taken: list[Any] = []
         while (sample := queue.try_recv()) is not None:
             n += 1
-            key = str(sample.key_expr)
             try:
+                if sender is not None:
+                    taken.append(decode(sample.payload.to_bytes(), robot_id=sender))
+                    continue
+                key = str(sample.key_expr)
                 rid = ids.get(key) or self.keys.robot_id_of(key, kind)  # the swarm's own keys: a dict lookup
                 if kind == "share" and rid in graph:
                     continue  # a graph neighbour's every state comes on its own key: its share adds nothing
-                msg = cls.decode(sample.payload.to_bytes(), robot_id=rid)
+                msg = decode(sample.payload.to_bytes(), robot_id=rid)
             except ProtocolError as err:
                 self._drop(kind, err)
                 continue
@@ -203,12 +210,12 @@ class AgentProcess:
         ok = True
         for f in frames:
             try:
-                msg = to_message(f)
-                now = self.clock() if self.line is not None and self.options.impairment.can_delay else None
-                if now is None:
-                    bus.send(msg)
+                if self.line is None or not self.options.impairment.can_delay:
+                    send_frame(bus, f)
                 else:  # a slow adapter: the frame reaches the bus can_delay later (errors: the line's count)
-                    self.line.call_at(now + self.options.impairment.can_delay, lambda m=msg: bus.send(m))
+                    msg = to_message(f)
+                    self.line.call_at(self.clock() + self.options.impairment.can_delay,  # type: ignore[operator]
+                                      lambda m=msg: bus.send(m))
                 self.frames_sent += 1
             except (can.CanError, ProtocolError) as err:
                 ok = False
@@ -343,7 +350,9 @@ class AgentProcess:
             subs.append((self._subscribe(session, "state", keys.wildcard("share"), room, zenoh.Locality.REMOTE),
                          "share"))
         self._states = ((graph, n, sharing), [sub for sub, _ in subs])
-        self.queues = [(self._poses, "pose", RobotPose), *((sub, kind, AgentState) for sub, kind in subs)]
+        senders = [*heard, None] if sharing else heard
+        self.queues = [(self._poses, "pose", RobotPose, self.options.robot_id),
+                       *((sub, kind, AgentState, j) for (sub, kind), j in zip(subs, senders, strict=True))]
 
     def _subscribe(self, session: zenoh.Session, link: str, key: str, room: int,
                    origin: zenoh.Locality | None = None) -> Any:
@@ -387,8 +396,8 @@ class AgentProcess:
             if now >= next_can:
                 self._drain_can(bus, monitor, now)
                 next_can = now + (0.0 if encoders else CAN_POLL)  # odometry: every tick
-            for queue, kind, cls in self.queues:
-                self._drain(queue, kind, cls, now)
+            for queue, kind, cls, sender in self.queues:
+                self._drain(queue, kind, cls, now, sender)
             out = self._tick(now)
             self._command(bus, drive, out, tick_log)
             encoders = self._pass_encoders(bus, drive, encoders)

@@ -94,6 +94,18 @@ def open_bus(config: CanConfig, robot_id: int, **kwargs: Any) -> can.BusABC:
         raise CanBusError(f"cannot open CAN interface {config.interface} channel {channel!r}: {reason}") from err
 
 
+def send_frame(bus: can.BusABC, frame: Frame) -> None:
+    """Encode one frame strictly and send it: through the bus's own ``send_data(arbitration_id, data)`` where it
+    has one (``zswarm_udp``: the same datagram, without a ``can.Message``), else ``bus.send``. Raises what
+    :meth:`Frame.encode` and the bus raise (CanFrameError, can.CanError)."""
+    arbitration_id, data = frame.encode()
+    send_data = getattr(bus, "send_data", None)
+    if send_data is not None:
+        send_data(arbitration_id, data)
+    else:
+        bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False))
+
+
 def to_message(frame: Frame) -> can.Message:
     arbitration_id, data = frame.encode()
     return can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)

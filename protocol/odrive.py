@@ -50,6 +50,8 @@ def _template(cmd: int):
 
 
 def frame_id(node_id: int, cmd: Cmd | int) -> int:
+    if type(node_id) is int and 0 <= node_id <= MAX_NODE:
+        return (node_id << 5) | cmd
     if isinstance(node_id, bool) or not isinstance(node_id, int) or not 0 <= node_id <= MAX_NODE:
         raise CanFrameError(f"node id {node_id!r} must be an integer in 0..{MAX_NODE}")
     return (node_id << 5) | int(cmd)

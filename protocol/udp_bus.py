@@ -160,6 +160,20 @@ class LoopbackMulticastBus(can.BusABC):
         except OSError as err:
             raise can.CanOperationError(f"zswarm_udp send failed: {err}") from err
 
+    def send_data(self, arbitration_id: int, data: bytes) -> None:
+        """A classic data frame with an 11-bit id, sent as :meth:`send` sends ``can.Message(arbitration_id=...,
+        data=data, is_extended_id=False)``, the same datagram, without making the message (the world sends
+        7,000 frames a second at 32 robots: :func:`zswarm.protocol.canbus.send_frame`)."""
+        if not 0 <= arbitration_id <= 0x7FF or len(data) > 8:
+            raise can.CanOperationError(f"zswarm_udp: frame 0x{arbitration_id:X} with {len(data)} bytes is not "
+                                        "a classic 11-bit data frame")
+        n = len(data)
+        try:
+            self._sock.sendto(_HEAD.pack(MAGIC, VERSION, 0, self._sender, time.time(), arbitration_id, n, n)
+                              + data + b"\x00", (self.group, self.port))
+        except OSError as err:
+            raise can.CanOperationError(f"zswarm_udp send failed: {err}") from err
+
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:

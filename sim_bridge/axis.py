@@ -30,6 +30,7 @@ from zswarm.protocol.odrive import (
 )
 from zswarm.protocol.odrive_enums import AxisError, AxisState, ControlMode
 
+_CLOSED, _VELOCITY = AxisState.CLOSED_LOOP_CONTROL, ControlMode.VELOCITY_CONTROL
 HEARTBEAT_PERIOD = 0.1
 ENCODER_PERIOD = 0.01
 
@@ -58,6 +59,7 @@ class EmulatedAxis:
         # mission time 0: an agent must see its axes, and re-arm a tripped one, before the mission starts)
         self._next_heartbeat = -math.inf
         self._next_encoder = -math.inf
+        self._gain_dt, self._gain = math.nan, 0.0  # MotorLag.gain(dt) of the last dt stepped
 
     @property
     def node_id(self) -> int:
@@ -87,20 +89,25 @@ class EmulatedAxis:
             self.error = AxisError.NONE
 
     def step(self, dt: float, now: float) -> None:
-        """Advance the watchdog and the motor by ``dt`` ending at ``now``."""
-        if self.state == AxisState.CLOSED_LOOP_CONTROL and now - self.last_command > self.motor.watchdog_timeout:
+        """Advance the watchdog and the motor by ``dt`` ending at ``now`` (the world steps 64 axes 200 times a
+        second at 32 robots: the lag's gain is kept per ``dt``, the rest is plain float arithmetic)."""
+        state = self.state
+        if state == _CLOSED and now - self.last_command > self.motor.watchdog_timeout:
             self.error |= AxisError.WATCHDOG_TIMER_EXPIRED
-            self.state = AxisState.IDLE
+            self.state = state = AxisState.IDLE
             self.watchdog_trips.append(now)
-        running = self.state == AxisState.CLOSED_LOOP_CONTROL and self.control_mode == ControlMode.VELOCITY_CONTROL
-        if not running:
+        if state != _CLOSED or self.control_mode != _VELOCITY:
             self.velocity = 0.0
             return
-        target = self._lag.step(self.velocity, self.setpoint, dt)  # the shared wheel model, then the clamps
+        if dt != self._gain_dt:
+            self._gain_dt, self._gain = dt, self._lag.gain(dt)
+        speed, limit = self.velocity, self.motor.speed_limit
+        target = speed + self._gain * (self.setpoint - speed)  # the shared wheel model (MotorLag.step), then clamps
         max_dv = self.motor.accel_limit * dt
-        target = self.velocity + max(-max_dv, min(max_dv, target - self.velocity))
-        new = max(-self.motor.speed_limit, min(self.motor.speed_limit, target))
-        self.position += 0.5 * (self.velocity + new) * dt
+        step = target - speed
+        target = speed + (max_dv if step > max_dv else -max_dv if step < -max_dv else step)
+        new = limit if target > limit else -limit if target < -limit else target
+        self.position += 0.5 * (speed + new) * dt
         self.velocity = new
 
     def due_frames(self, now: float) -> list[Frame]:

@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 import can
 
 from zswarm.errors import ProtocolError
-from zswarm.protocol.canbus import from_message, to_message
+from zswarm.protocol.canbus import from_message, send_frame
 from zswarm.protocol.odrive import EncoderEstimates, Frame, Heartbeat
 from zswarm.sim_bridge.world import Robot
 
@@ -77,7 +77,7 @@ class RobotCanPort:
         for axis in (self.robot.right, self.robot.left):
             for frame in axis.due_frames(now):
                 try:
-                    self.bus.send(to_message(frame))
+                    send_frame(self.bus, frame)
                     self.sent += 1
                 except can.CanError:
                     self.send_errors += 1

@@ -78,6 +78,10 @@ def motor_model(robot: RobotSpec, gear_ratio: float) -> MotorModel:
     )
 
 
+_SET_VELOCITY = pymunk.Body.velocity.fset
+_SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset
+
+
 class Robot:
     """A body and its two emulated axes (right, left)."""
 
@@ -97,6 +101,7 @@ class Robot:
         self.right = EmulatedAxis(spec.right_axis, motor_model(spec, spec.right_axis.gear_ratio))
         self.left = EmulatedAxis(spec.left_axis, motor_model(spec, spec.left_axis.gear_ratio))
         self.axes = {self.right.node_id: self.right, self.left.node_id: self.left}
+        self.vr = (0.0, 0.0)  # (v, r) of the wheels' speeds, for the coming physics step
 
     @property
     def pose(self) -> tuple[float, float, float]:
@@ -108,9 +113,12 @@ class Robot:
         return body_pair(self.right.wheel_speed, self.left.wheel_speed, self.spec.geometry)
 
     def _velocity_func(self, body: pymunk.Body, gravity: object, damping: float, dt: float) -> None:
-        v, r = self.body_speeds()
-        body.velocity = chord_velocity(body.angle, v, r, dt)
-        body.angular_velocity = r
+        """pymunk's velocity step (after it moved the bodies, before it solves the contacts): the body's velocity
+        is the drive's (14), along the chord of its arc (:func:`chord_velocity`). ``self.vr``: the wheels' (v, r),
+        which :meth:`World.step` sets before each physics step (the axes do not move during it)."""
+        v, r = self.vr
+        _SET_VELOCITY(body, chord_velocity(body.angle, v, r, dt))  # (pymunk's setters, without the
+        _SET_ANGULAR_VELOCITY(body, r)  # attribute hook its Body adds: 32 bodies, 200 times a second)
 
 
 class World:
@@ -164,11 +172,12 @@ class World:
 
     def step(self) -> None:
         """One physics step: axes (watchdog, motor lag), then bodies by (14), then pymunk's contacts."""
-        now = self.time + self.dt
+        now, dt = self.time + self.dt, self.dt
         for robot in self.robots:
-            robot.right.step(self.dt, now)
-            robot.left.step(self.dt, now)
-        self.space.step(self.dt)
+            robot.right.step(dt, now)
+            robot.left.step(dt, now)
+            robot.vr = robot.body_speeds()
+        self.space.step(dt)
         self.time = now
         self.steps += 1
 

@@ -181,3 +181,30 @@ def test_a_held_state_is_replaced_only_by_a_newer_stamp_and_clock_skew_is_report
     assert view.ages[2] == pytest.approx(-0.03) and view.min_ages[2] == pytest.approx(-0.03)
     assert math.isclose(view.positions[0, 0], -0.3)  # a stamp ahead is not predicted backwards
     np.testing.assert_allclose(core.table.view(1.2).min_ages[2], -0.03)  # the minimum is kept
+
+
+def test_the_one_pass_state_check_accepts_exactly_what_the_checks_one_by_one_accept() -> None:
+    # every received state goes through Limits._plausible_state; a state it passes is never looked at again, so
+    # it must refuse whatever one of the named checks refuses: states drawn around every check's edge, both ways
+    rng = np.random.default_rng(7)
+    eta = LIMITS.eta_at(1.0)
+    prev = AgentState(2, 10, 0.98, -0.3, 0.15, 0.0, 0.5, 0.0, 1.0, 0.0, LIMITS.eta_at(0.98))
+    edges = {"mission_time": (1.0, 1.05), "seq": (11, 10 - 25, 10 - 26, 10, 9, 2**31 + 10),
+             "x": (-0.3, -0.3 + 0.25 + 5.5 * 0.02, -0.3 - 1.3, 1.3 + 5.5), "vx": (0.5, 5.5, -5.6, 5.49),
+             "s_term": (1.0, 0.0, -1e-12), "eta": (eta, (eta[0] + 2e-6,), (eta[0] * (1 + 5e-7),), (), (*eta, 0.0))}
+    kinds = {"accepted": 0, "refused": 0}
+    for _ in range(3000):
+        fields = dict(robot_id=2, seq=11, mission_time=1.0, x=-0.3, y=0.15, theta=0.0, vx=0.5, vy=0.0, s_term=1.0,
+                      s_rate=0.0, eta=eta)
+        for name in rng.choice(list(edges), size=rng.integers(1, 3), replace=False):
+            options = edges[name]
+            fields[name] = options[rng.integers(len(options))]
+        fields["x"] += rng.normal(0.0, 0.01)
+        state = AgentState(**fields)
+        before = None if rng.uniform() < 0.2 else prev
+        fast = LIMITS._plausible_state(state, before, now=1.0)
+        named = LIMITS.state_reason(state, before, now=1.0)
+        assert fast == (named is None), (fields, before, named)
+        assert LIMITS.check_state(state, before, now=1.0) == named
+        kinds["accepted" if fast else "refused"] += 1
+    assert min(kinds.values()) > 300, kinds  # both sides of the edges were drawn

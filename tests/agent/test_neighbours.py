@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -63,3 +65,20 @@ def test_a_robot_held_still_is_an_obstacle_whether_a_graph_neighbour_or_not() ->
     v = table.view(5.01)
     assert v.ids == [2] and v.standing[4] is Standing.LOST
     np.testing.assert_allclose(v.obstacles, [[1.5, 2.0]])
+
+
+def test_latency_floors_are_kept_for_the_robots_that_need_them_and_the_smallest_age_for_every_robot() -> None:
+    # the floors feed the graph neighbours' staleness (the slow-link limit, predict's switch): measuring them for
+    # every robot of the swarm each tick cost the view ~10 floor updates a tick at 32 robots for nothing
+    table = NeighbourTable(1, 4, NeighbourPolicy(), floored=frozenset({2}))
+    adaptive = NeighbourTable(1, 4, NeighbourPolicy(adaptive=True), floored=frozenset({2}))
+    for t in (1.0, 1.02, 1.04):
+        for tab in (table, adaptive):
+            for rid, age in ((2, 0.01), (3, 0.03)):
+                assert tab.update(AgentState(rid, round(t * 50), t - age, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, ())) \
+                    is None
+            view = tab.view(t + 0.005)
+    assert table.entries[2].floor.value == pytest.approx(0.015) and table.entries[3].floor.value == math.inf
+    assert adaptive.entries[3].floor.value == pytest.approx(0.035)  # adaptive timeouts judge every robot by it
+    assert view.min_ages == pytest.approx({2: 0.015, 3: 0.035}) and table.view(1.2).min_ages[3] == \
+        pytest.approx(0.035)  # the smallest age: at a state's first tick (it only ages while held)

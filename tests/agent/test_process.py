@@ -252,7 +252,9 @@ def test_a_ring_agent_takes_its_neighbours_states_and_everyones_shares_and_count
                              CanConfig("virtual", f"shares{port}"), ZenohSettings())
         agent._poses = session.declare_subscriber(keys.pose(1), zenoh.handlers.RingChannel(4))
         agent._subscribe_states(session)
-        assert [kind for _, kind, _ in agent.queues] == ["pose", "state", "state", "state", "state", "share"]
+        # one queue per graph neighbour's state key, whose sender is known without reading the key; one for shares
+        assert [(kind, sender) for _, kind, _, sender in agent.queues] == [
+            ("pose", 1), ("state", 2), ("state", 3), ("state", 7), ("state", 8), ("share", None)]
         pubs = {k: hub.declare_publisher(k) for k in (keys.state(2), keys.state(5), keys.share(5), keys.share(1))}
         deadline = time.monotonic() + 10
         taken = [pubs[k] for k in (keys.state(2), keys.share(5), keys.share(1))]  # (no one takes robot 5's states)
@@ -264,11 +266,13 @@ def test_a_ring_agent_takes_its_neighbours_states_and_everyones_shares_and_count
         pubs[keys.share(5)].put(b"garbage")
         pubs[keys.share(5)].put(good)
         pubs[keys.share(1)].put(good)  # robot 5's state on robot 1's share key
+        pubs[keys.state(2)].put(good)  # robot 5's state on robot 2's state key
         time.sleep(0.5)
-        for queue, kind, cls in agent.queues:
-            agent._drain(queue, kind, cls, 0.0)
-        assert agent.received["share"] == 3 and agent.received["state"] == 0
+        for queue, kind, cls, sender in agent.queues:
+            agent._drain(queue, kind, cls, 0.0, sender)
+        assert agent.received["share"] == 3 and agent.received["state"] == 1
         assert agent.dropped["share"] == 2  # the garbage, and the state on another robot's key
+        assert agent.dropped["state"] == 1 and agent.core.table.entries[2].state is None  # the same on a state key
         assert agent.core.table.entries[5].state is not None  # the good share reached S
 
 

@@ -20,6 +20,7 @@ from zswarm.protocol.canbus import (
     can_config,
     from_message,
     open_bus,
+    send_frame,
     socketcan_unavailable_reason,
     to_message,
 )
@@ -92,6 +93,33 @@ class TestBackToBack:
             got = [from_message(b.recv(1.0)) for _ in frames]
             assert got == frames
             assert a.recv(0.05) is None  # no echo of one's own frames
+        finally:
+            a.shutdown()
+            b.shutdown()
+
+    def test_send_frame_is_the_same_frame_as_a_message_sent(self, interface: str, udp_channel) -> None:
+        # send_frame takes zswarm_udp's send_data (no can.Message made) and bus.send elsewhere: what the other
+        # end reads is the same either way, every field of the message, and a frame send_data cannot carry is
+        # refused as a CAN error, as bus.send refuses it
+        channel = {"socketcan": "vcan0", "zswarm_udp": udp_channel(), "virtual": f"sf{os.getpid()}"}[interface]
+        config = CanConfig(interface, channel)
+        a, b = open_bus(config, 1), open_bus(config, 1)
+        try:
+            frames = [SetInputVel(3, v / 4, 0.5) for v in range(-4, 5)]
+            for f in frames:
+                send_frame(a, f)
+                a.send(to_message(f))
+            got = [b.recv(1.0) for _ in range(2 * len(frames))]
+            assert [from_message(m) for m in got[::2]] == frames
+            for fast, sent in zip(got[::2], got[1::2], strict=True):
+                assert (fast.arbitration_id, bytes(fast.data), fast.dlc, fast.is_extended_id, fast.is_remote_frame,
+                        fast.is_error_frame) == (sent.arbitration_id, bytes(sent.data), sent.dlc,
+                                                 sent.is_extended_id, sent.is_remote_frame, sent.is_error_frame)
+                assert abs(fast.timestamp - sent.timestamp) < 1.0
+            if interface == "zswarm_udp":
+                for arbitration_id, data in ((0x800, b"\x00"), (0x10, bytes(9))):
+                    with pytest.raises(can.CanOperationError, match="classic 11-bit"):
+                        a.send_data(arbitration_id, data)
         finally:
             a.shutdown()
             b.shutdown()
