@@ -116,38 +116,42 @@ class AgentProcess:
         self.dropped[kind] += 1
         self.limited.warn(kind, f"dropped a {kind} message ({self.dropped[kind]} so far): {err}")
 
-    def _drain(self, queue: Any, kind: str, cls: type[RobotPose] | type[AgentState], now: float,
-               sender: int | None = None) -> int:
-        """Everything a receive queue holds, on the loop's thread, before the tick: each sample's key and payload
-        decoded strictly (malformed: counted as ``kind``), then offered to the core newest first (refused as
+    def _drain(self, queues: list[tuple[Any, int | None]], kind: str, cls: type[RobotPose] | type[AgentState],
+               now: float) -> int:
+        """Everything receive queues of one kind hold, on the loop's thread, before the tick: each sample's key and
+        payload decoded strictly (malformed: counted as ``kind``), then offered to the core newest first (refused as
         implausible: counted as ``implausible-<kind>``), one lock for the lot. A message not newer than the one
         its robot had before this drain is a replay (or reordered on the way): counted as ``old-<kind>``. The
         core keeps only a newer stamp, so once a robot's newest plausible message is kept its older ones are
         superseded unchecked (a pose queue holds two poses a tick: one check, not two). A graph neighbour's share is
-        skipped undecoded (its states come on their own key). ``sender``: the one robot whose key the queue
-        subscribes to (its own pose, a graph neighbour's state), whose id the decoder checks without the key
-        being read. How many samples the queue held."""
+        skipped undecoded (its states come on their own key). Each queue comes with its ``sender``: the one robot
+        whose key it subscribes to (its own pose, a graph neighbour's state), whose id the decoder checks without
+        the key being read, or None (the shares' wildcard). How many samples the queues held."""
         n = 0
         ids, own, graph = self._key_ids[kind], self.options.robot_id, self.core.graph_ids
         decode = cls.decode
         taken: list[Any] = []
-        while (sample := queue.try_recv()) is not None:
-            n += 1
-            try:
-                if sender is not None:
-                    taken.append(decode(sample.payload.to_bytes(), robot_id=sender))
+        for queue, sender in queues:
+            while (sample := queue.try_recv()) is not None:
+                n += 1
+                try:
+                    if sender is not None:
+                        taken.append(decode(sample.payload.to_bytes(), robot_id=sender))
+                        continue
+                    key = str(sample.key_expr)
+                    rid = ids.get(key) or self.keys.robot_id_of(key, kind)  # the swarm's own keys: a dict lookup
+                    if kind == "share" and rid in graph:
+                        continue  # a graph neighbour's every state comes on its own key: its share adds nothing
+                    msg = decode(sample.payload.to_bytes(), robot_id=rid)
+                except ProtocolError as err:
+                    self._drop(kind, err)
                     continue
-                key = str(sample.key_expr)
-                rid = ids.get(key) or self.keys.robot_id_of(key, kind)  # the swarm's own keys: a dict lookup
-                if kind == "share" and rid in graph:
-                    continue  # a graph neighbour's every state comes on its own key: its share adds nothing
-                msg = decode(sample.payload.to_bytes(), robot_id=rid)
-            except ProtocolError as err:
-                self._drop(kind, err)
-                continue
-            if kind != "pose" and rid == own:
-                continue  # (another session of this process: not a neighbour)
-            taken.append(msg)
+                if kind != "pose" and rid == own:
+                    continue  # (another session of this process: not a neighbour)
+                taken.append(msg)
+        if not taken:
+            self.received[kind] += n
+            return n
         if len(taken) > 1:
             taken.sort(key=_POSE_STAMP if kind == "pose" else _STATE_STAMP, reverse=True)
         if kind != "pose":
@@ -350,9 +354,10 @@ class AgentProcess:
             subs.append((self._subscribe(session, "state", keys.wildcard("share"), room, zenoh.Locality.REMOTE),
                          "share"))
         self._states = ((graph, n, sharing), [sub for sub, _ in subs])
-        senders = [*heard, None] if sharing else heard
-        self.queues = [(self._poses, "pose", RobotPose, self.options.robot_id),
-                       *((sub, kind, AgentState, j) for (sub, kind), j in zip(subs, senders, strict=True))]
+        self.queues = [("pose", RobotPose, [(self._poses, self.options.robot_id)]),
+                       ("state", AgentState, [(sub, j) for (sub, _), j in zip(subs[:len(heard)], heard, strict=True)])]
+        if sharing:
+            self.queues.append(("share", AgentState, [(subs[-1][0], None)]))
 
     def _subscribe(self, session: zenoh.Session, link: str, key: str, room: int,
                    origin: zenoh.Locality | None = None) -> Any:
@@ -396,8 +401,8 @@ class AgentProcess:
             if now >= next_can:
                 self._drain_can(bus, monitor, now)
                 next_can = now + (0.0 if encoders else CAN_POLL)  # odometry: every tick
-            for queue, kind, cls, sender in self.queues:
-                self._drain(queue, kind, cls, now, sender)
+            for kind, cls, queues in self.queues:
+                self._drain(queues, kind, cls, now)
             out = self._tick(now)
             self._command(bus, drive, out, tick_log)
             encoders = self._pass_encoders(bus, drive, encoders)

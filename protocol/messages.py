@@ -27,8 +27,8 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import dataclass, field
-from typing import ClassVar
+from dataclasses import dataclass, field, fields
+from typing import Any, ClassVar
 
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import valid_swarm_name
@@ -78,7 +78,17 @@ def _finite(name: str, values: tuple[float, ...] | list[float]) -> None:
 
 
 def _all_finite(values: tuple[float, ...]) -> bool:
-    return all(map(math.isfinite, values))
+    """True only if every value is finite: a NaN or an infinity makes the sum NaN or infinite. (A sum of finite
+    values that overflows says False too, which sends the message to the strict path: it decides.)"""
+    return math.isfinite(sum(values))
+
+
+def _built(cls: type, names: tuple[str, ...], values: tuple) -> Any:
+    """An instance of the frozen dataclass ``cls`` with its fields ``names`` set to ``values``, as its ``__init__``
+    sets them (one dict update instead of a frozen ``__setattr__`` per field: half the cost of a decode)."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(zip(names, values))  # noqa: B905 (the decoders give every field)
+    return obj
 
 
 def _fast_fields(payload: Bytes, whole: struct.Struct, kind: int) -> tuple | None:
@@ -207,7 +217,7 @@ class AgentState:
                 eta = _ETA[m].unpack_from(payload, _STATE_WHOLE.size)
                 floats = fast[6:14]
                 if _all_finite(floats) and _all_finite(eta):
-                    return cls(rid, seq, *floats, eta=eta, flags=flags)
+                    return _built(cls, _STATE_FIELDS, (rid, seq, *floats, eta, flags))
         return cls._decode_strictly(payload, robot_id)  # ... anything else: the checks that name what is wrong
 
     @classmethod
@@ -228,6 +238,7 @@ class AgentState:
 
 _STATE_WHOLE = struct.Struct("<BBBB" + AgentState._S.format[1:])  # header and fixed body
 _ETA = [struct.Struct(f"<{m}d") for m in range(MAX_ETA + 1)]
+_STATE_FIELDS = tuple(f.name for f in fields(AgentState))
 
 
 @dataclass(frozen=True)
@@ -262,7 +273,7 @@ class RobotPose:
         if fast is not None and len(payload) == _POSE_WHOLE.size:
             rid, floats, flags = fast[4], fast[6:12], fast[12]
             if not flags and rid and (robot_id is None or rid == robot_id) and _all_finite(floats):
-                return cls(rid, fast[5], *floats)
+                return _built(cls, _POSE_FIELDS, (rid, fast[5], *floats, 0))
         body = _body(payload, cls.TYPE, "RobotPose")
         _expect_size("RobotPose", body, cls._S.size)
         rid, seq, *floats, flags = cls._S.unpack_from(body)
@@ -273,6 +284,7 @@ class RobotPose:
 
 
 _POSE_WHOLE = struct.Struct("<BBBB" + RobotPose._S.format[1:])
+_POSE_FIELDS = tuple(f.name for f in fields(RobotPose))
 
 
 @dataclass(frozen=True)

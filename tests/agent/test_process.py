@@ -253,8 +253,8 @@ def test_a_ring_agent_takes_its_neighbours_states_and_everyones_shares_and_count
         agent._poses = session.declare_subscriber(keys.pose(1), zenoh.handlers.RingChannel(4))
         agent._subscribe_states(session)
         # one queue per graph neighbour's state key, whose sender is known without reading the key; one for shares
-        assert [(kind, sender) for _, kind, _, sender in agent.queues] == [
-            ("pose", 1), ("state", 2), ("state", 3), ("state", 7), ("state", 8), ("share", None)]
+        assert [(kind, [sender for _, sender in queues]) for kind, _, queues in agent.queues] == [
+            ("pose", [1]), ("state", [2, 3, 7, 8]), ("share", [None])]
         pubs = {k: hub.declare_publisher(k) for k in (keys.state(2), keys.state(5), keys.share(5), keys.share(1))}
         deadline = time.monotonic() + 10
         taken = [pubs[k] for k in (keys.state(2), keys.share(5), keys.share(1))]  # (no one takes robot 5's states)
@@ -268,8 +268,8 @@ def test_a_ring_agent_takes_its_neighbours_states_and_everyones_shares_and_count
         pubs[keys.share(1)].put(good)  # robot 5's state on robot 1's share key
         pubs[keys.state(2)].put(good)  # robot 5's state on robot 2's state key
         time.sleep(0.5)
-        for queue, kind, cls, sender in agent.queues:
-            agent._drain(queue, kind, cls, 0.0, sender)
+        for kind, cls, queues in agent.queues:
+            agent._drain(queues, kind, cls, 0.0)
         assert agent.received["share"] == 3 and agent.received["state"] == 1
         assert agent.dropped["share"] == 2  # the garbage, and the state on another robot's key
         assert agent.dropped["state"] == 1 and agent.core.table.entries[2].state is None  # the same on a state key
@@ -292,7 +292,7 @@ def test_a_drain_offers_the_newest_pose_first_and_falls_back_past_a_refused_one(
         assert agent.core.on_pose(RobotPose(1, 0, 0.99, x, y, 0.0, 0.1, 0.0)) is None  # the last one kept
         for pose in (too_fast, genuine, forged):
             session.put(keys.pose(1), pose.encode())  # (a local subscriber has it at once)
-        assert agent._drain(queue, "pose", RobotPose, 1.03) == 3
+        assert agent._drain([(queue, 1)], "pose", RobotPose, 1.03) == 3
         assert agent.core.pose == genuine
         assert agent.dropped == {"implausible-pose": 1}
 
