@@ -88,8 +88,6 @@ class AgentProcess:
         self.gate = MissionGate(options.swarm, options.robot_id)
         self.start_epoch = options.start_epoch
         self._alive: dict[int, bool] = {}  # liveliness seen so far, replayed into a rebuilt core
-        self._key_ids = {kind: {self.keys.key(kind, i): i for i in range(1, 256)}
-                         for kind in ("pose", "state", "share")}
         self._states: tuple[tuple[frozenset[int], int, bool], list[Any]] | None = None  # (graph, n, sharing), subs
         self.limited = RateLimitedLog()
         self.bus: can.BusABC | None = None
@@ -128,7 +126,7 @@ class AgentProcess:
         whose key it subscribes to (its own pose, a graph neighbour's state), whose id the decoder checks without
         the key being read, or None (the shares' wildcard). How many samples the queues held."""
         n = 0
-        ids, own, graph = self._key_ids[kind], self.options.robot_id, self.core.graph_ids
+        own, graph, robot_id_of = self.options.robot_id, self.core.graph_ids, self.keys.robot_id_of
         decode = cls.decode
         taken: list[Any] = []
         for queue, sender in queues:
@@ -139,7 +137,7 @@ class AgentProcess:
                         taken.append(decode(sample.payload.to_bytes(), robot_id=sender))
                         continue
                     key = str(sample.key_expr)
-                    rid = ids.get(key) or self.keys.robot_id_of(key, kind)  # the swarm's own keys: a dict lookup
+                    rid = robot_id_of(key, kind)  # (a key read before: a dict lookup)
                     if kind == "share" and rid in graph:
                         continue  # a graph neighbour's every state comes on its own key: its share adds nothing
                     msg = decode(sample.payload.to_bytes(), robot_id=rid)

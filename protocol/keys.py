@@ -26,6 +26,7 @@ ROOT = "zswarm"
 _CHUNK = re.compile(r"[A-Za-z0-9_\-.]+")  # matched with fullmatch (a trailing newline is no chunk)
 _CANONICAL_ID = re.compile(r"[1-9][0-9]{0,4}")  # ASCII digits, no leading zero (fullmatch)
 MAX_ROBOT_ID = 65535
+KEYS_REMEMBERED = 4096  # valid received keys a KeySpace remembers (the robots of a swarm, times their key kinds)
 
 
 def valid_swarm_name(swarm: object) -> bool:
@@ -67,6 +68,7 @@ class KeySpace:
     world_alive: str = field(init=False, repr=False, compare=False)
     world_diag: str = field(init=False, repr=False, compare=False)
     everything: str = field(init=False, repr=False, compare=False)
+    _read: dict[tuple[str, str], int] = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         _check_swarm(self.swarm)
@@ -101,7 +103,18 @@ class KeySpace:
         return self.key("diag", robot_id)
 
     def robot_id_of(self, key: str, kind: str) -> int:
-        """The robot id in a received key of ``kind`` (state, alive, pose, diag); ProtocolError otherwise."""
+        """The robot id in a received key of ``kind`` (state, alive, pose, diag); ProtocolError otherwise. Every
+        message a recorder or an agent takes off a wildcard passes here: a key read once is remembered (up to
+        ``KEYS_REMEMBERED`` of them; a malformed one never is)."""
+        rid = self._read.get((key, kind))
+        if rid is not None:
+            return rid
+        rid = self._parse_id(key, kind)
+        if len(self._read) < KEYS_REMEMBERED:
+            self._read[(key, kind)] = rid
+        return rid
+
+    def _parse_id(self, key: str, kind: str) -> int:
         if kind not in PER_ROBOT:
             raise ProtocolError(f"unknown key kind {kind!r}")
         before, _, after = f"{self.prefix}/{PER_ROBOT[kind]}".partition("{id}")

@@ -36,3 +36,17 @@ def test_foreign_or_bad_keys_are_refused(key: str) -> None:
 def test_bad_swarm_names(name: str) -> None:
     with pytest.raises(ProtocolError, match="swarm name"):
         KeySpace(name)
+
+
+def test_a_key_read_once_is_remembered_up_to_a_bound_and_a_malformed_one_never() -> None:
+    from zswarm.protocol.keys import KEYS_REMEMBERED
+    keys = KeySpace("remember")
+    assert keys.robot_id_of(keys.state(7), "state") == 7 and keys.robot_id_of(keys.state(7), "state") == 7
+    with pytest.raises(ProtocolError):
+        keys.robot_id_of(keys.state(7), "pose")  # the same key, read as another kind: still refused
+    with pytest.raises(ProtocolError):
+        keys.robot_id_of("zswarm/remember/agent/07/state", "state")
+    assert keys._read == {(keys.state(7), "state"): 7}
+    for i in range(1, KEYS_REMEMBERED + 50):  # a peer naming every robot id there is: memory stays bounded
+        assert keys.robot_id_of(keys.pose(i), "pose") == i
+    assert len(keys._read) == KEYS_REMEMBERED and keys == KeySpace("remember")
