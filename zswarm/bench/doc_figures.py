@@ -176,8 +176,24 @@ def delay_loss_margins() -> str:
     return "\n".join(lines + ["", f"*{cells} cells, `experiments/results/delay-loss/results.csv`.*"]) + "\n"
 
 
+def bench_tick() -> str:
+    """``zswarm bench tick --results experiments/results/bench-tick.json``: a row per ring size and mode."""
+    doc = _load("bench-tick.json")
+    parts = ("poses", "states", "shares", "tick", "encode", "total")
+    lines = ["| N | mode | " + " | ".join(parts) + " |", "|---|---|" + "---|" * len(parts)]
+    for n, row in doc["rows"].items():
+        for mode in ("back_to_back", "paced"):
+            lines.append(f"| {n} | {mode.replace('_', ' ')} | " + " | ".join(f"{row[mode][p]:.0f}" for p in parts)
+                         + " |")
+    ratios = ", ".join(f"ring-{n} {row['paced_over_back_to_back']['total']:.2f}" for n, row in doc["rows"].items())
+    lines += ["", f"CPU us a tick, robot {doc['robot']}, the median of {doc['rounds']} interleaved rounds of "
+              f"{doc['ticks']} ticks. Paced over back to back: {ratios}.", "", _source(doc, "bench-tick.json")]
+    return "\n".join(lines) + "\n"
+
+
 BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm, "bench-latency": bench_latency,
-                                        "bench-agent": bench_agent, "delay-loss-margins": delay_loss_margins}
+                                        "bench-agent": bench_agent, "bench-tick": bench_tick,
+                                        "delay-loss-margins": delay_loss_margins}
 
 
 def render(text: str, source: str) -> str:
