@@ -135,7 +135,7 @@ class Limits:
         if abs(math.hypot(state.vx, state.vy)) > reach or state.s_term < 0:
             return False
         q0 = self.start[state.robot_id - 1]
-        if math.hypot(x - q0[0], y - q0[1]) > reach * (t if t > 0.0 else 0.0) + self.start_margin:
+        if math.hypot(x - q0[0], y - q0[1]) > reach * max(t, 0.0) + self.start_margin:
             return False
         if prev is not None and math.hypot(x - prev.x, y - prev.y) > \
                 reach * abs(t - prev.mission_time) + self.position_margin:

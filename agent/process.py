@@ -116,8 +116,9 @@ class AgentProcess:
 
     def _drain(self, queues: list[tuple[Any, int | None]], kind: str, cls: type[RobotPose] | type[AgentState],
                now: float) -> int:
-        """Everything receive queues of one kind hold, on the loop's thread, before the tick: each sample's key and
-        payload decoded strictly (malformed: counted as ``kind``), then offered to the core newest first (refused as
+        """Everything receive queues of one kind hold, on the loop's thread, before the tick: each sample's payload
+        decoded strictly (malformed: counted as ``kind``), its sender read from its key where the queue has no
+        single sender, then offered to the core newest first (refused as
         implausible: counted as ``implausible-<kind>``), one lock for the lot. A message not newer than the one
         its robot had before this drain is a replay (or reordered on the way): counted as ``old-<kind>``. The
         core keeps only a newer stamp, so once a robot's newest plausible message is kept its older ones are
@@ -212,12 +213,12 @@ class AgentProcess:
         ok = True
         for f in frames:
             try:
-                if self.line is None or not self.options.impairment.can_delay:
+                now = self.clock() if self.line is not None and self.options.impairment.can_delay else None
+                if now is None:
                     send_frame(bus, f)
                 else:  # a slow adapter: the frame reaches the bus can_delay later (errors: the line's count)
                     msg = to_message(f)
-                    self.line.call_at(self.clock() + self.options.impairment.can_delay,  # type: ignore[operator]
-                                      lambda m=msg: bus.send(m))
+                    self.line.call_at(now + self.options.impairment.can_delay, lambda m=msg: bus.send(m))
                 self.frames_sent += 1
             except (can.CanError, ProtocolError) as err:
                 ok = False

@@ -189,7 +189,7 @@ def test_the_one_pass_state_check_accepts_exactly_what_the_checks_one_by_one_acc
     rng = np.random.default_rng(7)
     eta = LIMITS.eta_at(1.0)
     prev = AgentState(2, 10, 0.98, -0.3, 0.15, 0.0, 0.5, 0.0, 1.0, 0.0, LIMITS.eta_at(0.98))
-    edges = {"mission_time": (1.0, 1.05), "seq": (11, 10 - 25, 10 - 26, 10, 9, 2**31 + 10),
+    edges = {"mission_time": (1.0, 1.05, -0.5, math.nan), "seq": (11, 10 - 25, 10 - 26, 10, 9, 2**31 + 10),
              "x": (-0.3, -0.3 + 0.25 + 5.5 * 0.02, -0.3 - 1.3, 1.3 + 5.5), "vx": (0.5, 5.5, -5.6, 5.49),
              "s_term": (1.0, 0.0, -1e-12), "eta": (eta, (eta[0] + 2e-6,), (eta[0] * (1 + 5e-7),), (), (*eta, 0.0))}
     kinds = {"accepted": 0, "refused": 0}
@@ -202,9 +202,10 @@ def test_the_one_pass_state_check_accepts_exactly_what_the_checks_one_by_one_acc
         fields["x"] += rng.normal(0.0, 0.01)
         state = AgentState(**fields)
         before = None if rng.uniform() < 0.2 else prev
-        fast = LIMITS._plausible_state(state, before, now=1.0)
-        named = LIMITS.state_reason(state, before, now=1.0)
-        assert fast == (named is None), (fields, before, named)
-        assert LIMITS.check_state(state, before, now=1.0) == named
+        now = None if rng.uniform() < 0.1 else 1.0
+        fast = LIMITS._plausible_state(state, before, now=now)
+        named = LIMITS.state_reason(state, before, now=now)
+        assert fast == (named is None), (fields, before, now, named)
+        assert LIMITS.check_state(state, before, now=now) == named
         kinds["accepted" if fast else "refused"] += 1
     assert min(kinds.values()) > 300, kinds  # both sides of the edges were drawn

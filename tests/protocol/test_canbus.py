@@ -99,8 +99,8 @@ class TestBackToBack:
 
     def test_send_frame_is_the_same_frame_as_a_message_sent(self, interface: str, udp_channel) -> None:
         # send_frame takes zswarm_udp's send_data (no can.Message made) and bus.send elsewhere: what the other
-        # end reads is the same either way, every field of the message, and a frame send_data cannot carry is
-        # refused as a CAN error, as bus.send refuses it
+        # end reads is the same either way, every field of the message; send_data refuses, as a CAN error, what
+        # is not a classic 11-bit data frame (Frame.encode never makes one)
         channel = {"socketcan": "vcan0", "zswarm_udp": udp_channel(), "virtual": f"sf{os.getpid()}"}[interface]
         config = CanConfig(interface, channel)
         a, b = open_bus(config, 1), open_bus(config, 1)
