@@ -58,8 +58,9 @@ class AgentCore:
         policy = replace(settings.policy, predict=settings.compensation != "none", arcs=predict,
                          adaptive=settings.adaptive_timeouts)
         guard = settings.guard_settings if settings.guard else None
-        self.predictor = Predictor(scenario, robot_id, settings.rate, guard, settings.obstacle_radius) if predict \
-            else None
+        phases = tuple(settings.phase_of(i, scenario.n_robots) for i in range(1, scenario.n_robots + 1))
+        self.predictor = Predictor(scenario, robot_id, settings.rate, guard, settings.obstacle_radius, phases) \
+            if predict else None
         self.odometry = self.predictor.odometry if self.predictor else None
         self.model = self.predictor.model if self.predictor else None
         self._own_vr = (0.0, 0.0)
@@ -91,15 +92,8 @@ class AgentCore:
 
     @property
     def phase(self) -> float:
-        """Seconds into each period at which this agent ticks: its ticks are due at mission times
-        k / rate + phase, ``tick_offset`` after the instants of the world's poses. ``spread``: robot i of N
-        (i - 1) / N of the period later still, so agents sharing a machine's cores wake one after another
-        instead of all at once."""
-        period = 1.0 / self.settings.rate
-        if self.settings.tick_phase == "aligned":
-            return self.settings.tick_offset
-        return (self.settings.tick_offset + (self.id - 1) % self.scenario.n_robots / self.scenario.n_robots
-                * period) % period
+        """Seconds into each period at which this agent ticks (:meth:`AgentSettings.phase_of`)."""
+        return self.settings.phase_of(self.id, self.scenario.n_robots)
 
     def on_pose(self, pose: RobotPose, now: float | None = None) -> str | None:
         """Take the robot's pose if it is newer and plausible; why it was refused, or None."""

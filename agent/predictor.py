@@ -34,8 +34,8 @@ class Predictor:
     """One agent's swarm model and odometry, switched by how slow its links are (module docstring)."""
 
     def __init__(self, scenario: Scenario, robot_id: int, rate: float, guard: GuardSettings | None,
-                 near: float) -> None:
-        self.model = SwarmModel(scenario, robot_id, rate, guard, near)
+                 near: float, phases: tuple[float, ...] | None = None) -> None:
+        self.model = SwarmModel(scenario, robot_id, rate, guard, near, phases)
         self.odometry = Odometry(scenario.robot.drive)
         self.model_on = False
         self.encoders = False  # whether the odometry runs: the encoder frames wanted

@@ -91,6 +91,17 @@ class AgentSettings:
                        adaptive_timeouts=predict if self.adaptive_timeouts is None else self.adaptive_timeouts,
                        max_state_age=MAX_STATE_AGE[comp] if self.max_state_age is None else self.max_state_age)
 
+    def phase_of(self, robot_id: int, n_robots: int) -> float:
+        """Seconds into each period at which robot ``robot_id`` of ``n_robots`` ticks: its ticks are due at
+        mission times k / rate + phase, ``tick_offset`` after the instants of the world's poses. ``spread``:
+        robot i (i - 1) / N of the period later still, so agents sharing a machine's cores wake one after
+        another instead of all at once (every agent of a swarm runs the same settings: the swarm model of
+        ``predict`` steps the others at their phases by this same rule)."""
+        period = 1.0 / self.rate
+        if self.tick_phase == "aligned":
+            return self.tick_offset
+        return (self.tick_offset + (robot_id - 1) % n_robots / n_robots * period) % period
+
     @property
     def share_every(self) -> int:
         """Ticks between states shared with every agent (1: all of them)."""

@@ -47,6 +47,7 @@ KEEP_NEAR = 1.25  # a robot taken in for being within ``near`` stays in until th
 RESYNC = 0.02  # m: an innovation larger than this runs the model again from the states
 RESYNC_HEADING = 0.05  # rad: likewise for a heading
 RESYNC_EVERY = 0.2  # s: at most one run again in this time (the innovations carry the model in between)
+STAMP_EARLY = 0.25  # of a period: how much before its tick's instant a state's stamp may be (SwarmModel._instant)
 
 
 @dataclass(frozen=True)
@@ -75,9 +76,13 @@ class SwarmModel:
     """One agent's model of the swarm (module docstring)."""
 
     def __init__(self, scenario: Scenario, own_id: int, rate: float, guard: GuardSettings | None = None,
-                 near: float = 1.0) -> None:
+                 near: float = 1.0, phases: tuple[float, ...] | None = None) -> None:
         self.scenario, self.own = scenario, own_id - 1
         self.dt = 1.0 / rate
+        # s into each period at which each robot (0-based) ticks (AgentSettings.phase_of; None: all at 0)
+        self._phase = list(phases) if phases is not None else [0.0] * scenario.n_robots
+        if len(self._phase) != scenario.n_robots:
+            raise ValueError(f"phases: {len(self._phase)} given for {scenario.n_robots} robots")
         self.f = scenario.formation
         self.adjacency = self.f.graph.adjacency
         self._nbrs = [np.flatnonzero(row).tolist() for row in self.adjacency]  # each robot's graph neighbours
@@ -267,13 +272,13 @@ class SwarmModel:
         start = np.array([[s.x, s.y, s.theta, math.hypot(s.vx, s.vy), heard[i].turn] for s, i in zip(st, ids,
                                                                                                       strict=True)])
         row = np.zeros((n, 5))
-        # each robot ticks at its own instants k / rate + phase (its states' stamps): its command changes there
-        self._phase = [0.0] * n
-        for i, stamp in zip(idx.tolist(), stamps.tolist(), strict=True):
-            self._phase[i] = stamp % self.dt
+        # each robot ticks at its instants k / rate + phase, its command changing there; a state is stamped when
+        # its tick ran, a little after its instant (the agent's wake-up): it enters the model at that instant,
+        # carried back along its arc, so that the model steps once a period for robots of one phase
+        enter = np.array([self._instant(i, stamp) for i, stamp in zip(idx.tolist(), stamps.tolist(), strict=True)])
         self._held = {i: (float(start[k, 3]), float(start[k, 4])) for k, i in enumerate(idx.tolist())}
         entered = np.zeros(len(ids), dtype=bool)
-        t = float(stamps.min()) if ids else now
+        t = float(enter.min()) if ids else now
         if now - t > KEEP or not self.track:
             t = now  # nothing to run over (or no track yet): the states carried along their arcs
         times, rows = [], []
@@ -284,7 +289,7 @@ class SwarmModel:
                 w = start[wait]
                 x_w, y_w, th_w = arc_poses(w[:, 0], w[:, 1], w[:, 2], w[:, 3], w[:, 4], t - stamps[wait])
                 row[idx[wait]] = np.column_stack([x_w, y_w, th_w, w[:, 3], w[:, 4]])
-                entered |= stamps <= t + 1e-9
+                entered |= enter <= t + 1e-9
             self._set_own(t, now, own, row)
             times.append(t)
             rows.append(row.copy())
@@ -327,6 +332,13 @@ class SwarmModel:
         law = self._pair_law.floats if len(self._pair_law.edges) <= FLOATS_UP_TO else self._pair_law
         return law(row[:, :2], row[:, 2], row[:, 3], self._offsets_at[1], ldot, self.scenario.u_d.at(t),
                    self.scenario.u_d.rate(t), self._s_outside(t))
+
+    def _instant(self, i: int, stamp: float) -> float:
+        """The instant of robot i's tick that stamped a state ``stamp``: the last of its instants at most
+        ``STAMP_EARLY`` of a period after the stamp (a tick runs at or a little after its instant; a stamp a
+        little before it is a clock rounded to a plant step)."""
+        p, dt = self._phase[i], self.dt
+        return p + dt * math.floor((stamp - p) / dt + STAMP_EARLY)
 
     def _due(self, i: int, t: float) -> bool:
         """Whether robot i ticks at ``t`` (within 0.1 ms of one of its instants)."""
