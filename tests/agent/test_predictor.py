@@ -149,3 +149,27 @@ def test_the_law_on_part_of_a_graph_is_the_law_with_the_rest_of_s_added() -> Non
     for out in (part(*args), part.floats(*args)):
         for k in range(4):
             np.testing.assert_allclose(out[k][rows], whole[k][rows], rtol=1e-12, atol=1e-12)
+
+
+def test_the_model_steps_once_a_tick_however_late_each_agent_woke() -> None:
+    """Agents tick a little after their instants (the wake-up), each by its own lateness, and stamp their
+    states then; the model steps the others on their nominal grid (``AgentSettings.phase_of``), so a tick's
+    advance is one evaluation of the law however the stamps scatter within the period (stepping at each
+    stamp's own phase made one per robot)."""
+    s = ring_scenario(16)
+    core = AgentCore(s, 1, AgentSettings(compensation="predict"))
+    q = s.initial_positions
+    lateness = {j: 0.0004 * j for j in range(1, 17)}  # 0.4-6.4 ms after the instant, each agent its own
+    per_tick = []
+    for k in range(150):
+        now = 1.0 + k * 0.02 + 0.003 + lateness[1]
+        core.on_pose(RobotPose(1, k + 1, now - 0.002, q[0, 0], q[0, 1], 0.0, 0.1, 0.0))
+        for j in range(2, 17):
+            stamp = now - 0.2 - lateness[1] + lateness[j]
+            core.on_state(AgentState(j, k + 1, stamp, q[j - 1, 0], q[j - 1, 1], 0.0, 0.1, 0.0, 0.01, 0.0, (0.0,)),
+                          now)
+        before = (core.model.evaluations, core.model.resyncs)
+        core.tick(now)
+        if core.predictor.model_on and core.model.resyncs == before[1] and k > 75:
+            per_tick.append(core.model.evaluations - before[0])
+    assert len(per_tick) > 30 and set(per_tick) == {1}, per_tick
