@@ -40,7 +40,7 @@ from zswarm.agent.reporting import (
 )
 from zswarm.agent.tick_log import TickLog
 from zswarm.errors import ProtocolError
-from zswarm.protocol.canbus import CanConfig, from_message, open_bus, send_frame, to_message
+from zswarm.protocol.canbus import CanConfig, open_bus, recv_frame, send_frame, to_message
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import AgentState, Mission, RobotPose
 from zswarm.protocol.mission_service import wait_for_mission
@@ -252,18 +252,19 @@ class AgentProcess:
         (it has the robot's pose), are filtered out in the kernel (SocketCAN's filters; zswarm_udp's BPF socket
         filter) -- 200 of the 220 frames a second."""
         for _ in range(256):
-            msg = bus.recv(0.0)
-            if msg is None:
-                return
-            self.received["can"] += 1
             try:
-                frame = from_message(msg)
+                got = recv_frame(bus)
             except ProtocolError as err:
+                self.received["can"] += 1
                 self._drop("can", err)
                 continue
+            if got is None:
+                return
+            self.received["can"] += 1
+            frame, stamp = got
             if isinstance(frame, EncoderEstimates):  # (passed only while predict's odometry runs)
                 with self.lock:
-                    self.core.on_encoder(frame.node_id, self.clock(msg.timestamp), frame.velocity)
+                    self.core.on_encoder(frame.node_id, self.clock(stamp), frame.velocity)
                 continue
             monitor.on_frame(frame, now)
 

@@ -99,19 +99,29 @@ def encode_datagram(msg: can.Message, sender: int) -> bytes:
                       msg.dlc, len(data)) + data + b"\x00"
 
 
-def decode_datagram(raw: bytes) -> tuple[int, can.Message] | None:
+def parse_datagram(raw: bytes) -> tuple[int, int, int, int, bytes] | None:
+    """A datagram's (sender, flags, arbitration id, dlc, data), or None if it is not a well-formed classic CAN frame
+    (module docstring)."""
     if len(raw) < _HEAD.size + 1:
         return None
-    magic, version, flags, sender, stamp, arb, dlc, n = _HEAD.unpack_from(raw)
+    magic, version, flags, sender, _, arb, dlc, n = _HEAD.unpack_from(raw)
     if magic != MAGIC or version != VERSION or flags & ~7 or n > 64 or len(raw) != _HEAD.size + n + 1:
         return None
     if raw[-1] != 0 or arb > 0x1FFFFFFF or (not flags & 1 and arb > 0x7FF) or dlc > 8 or n > 8:
         return None  # classic CAN: at most 8 data bytes
     if (flags & 2 and n != 0) or (not flags & 6 and dlc != n):
         return None  # a remote frame carries no data; a data frame's dlc is its data's length
-    msg = can.Message(timestamp=stamp, arbitration_id=arb, is_extended_id=bool(flags & 1),
-                      is_remote_frame=bool(flags & 2), is_error_frame=bool(flags & 4), dlc=dlc,
-                      data=raw[_HEAD.size : _HEAD.size + n], check=False)
+    return sender, flags, arb, dlc, raw[_HEAD.size : _HEAD.size + n]
+
+
+def decode_datagram(raw: bytes) -> tuple[int, can.Message] | None:
+    parsed = parse_datagram(raw)
+    if parsed is None:
+        return None
+    sender, flags, arb, dlc, data = parsed
+    msg = can.Message(timestamp=_HEAD.unpack_from(raw)[4], arbitration_id=arb, is_extended_id=bool(flags & 1),
+                      is_remote_frame=bool(flags & 2), is_error_frame=bool(flags & 4), dlc=dlc, data=data,
+                      check=False)
     return sender, msg
 
 
@@ -174,6 +184,34 @@ class LoopbackMulticastBus(can.BusABC):
         except OSError as err:
             raise can.CanOperationError(f"zswarm_udp send failed: {err}") from err
 
+    def _read(self) -> tuple[bytes, list[tuple[int, int, bytes]]] | None:
+        """One datagram and its ancillary data, without waiting; None: nothing waiting, or a socket error (counted
+        in ``receive_errors``, never mistaken for "no frame" silently)."""
+        try:
+            raw, ancillary, _, _ = self._sock.recvmsg(256, _ANCILLARY)
+        except BlockingIOError:
+            return None
+        except OSError as err:
+            if not self._is_shutdown:
+                self.receive_errors += 1
+                self.last_receive_error = str(err)
+            return None
+        return raw, ancillary
+
+    def _wanted(self, raw: bytes) -> tuple[int, int, int, int, bytes] | None:
+        """A datagram parsed, if it passes the filters, is well formed and is not this bus's own (unless it
+        receives its own messages); each refusal counted as the module docstring says."""
+        if self._filters is not None and not self._id_passes(raw):
+            self.filtered += 1  # as a kernel filter would: never made into a frame
+            return None
+        parsed = parse_datagram(raw)
+        if parsed is None:
+            self.dropped += 1
+            return None
+        if parsed[0] == self._sender and not self.receive_own_messages:
+            return None
+        return parsed
+
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
@@ -185,34 +223,40 @@ class LoopbackMulticastBus(can.BusABC):
                     return None, False
                 if not ready:
                     return None, False
-            try:
-                raw, ancillary, _, _ = self._sock.recvmsg(256, _ANCILLARY)
-            except BlockingIOError:
-                if remaining == 0.0:
+            errors = self.receive_errors
+            got = self._read()
+            if got is None:
+                if self.receive_errors != errors:
+                    # a socket that keeps failing stays readable: back off instead of spinning until the timeout
+                    time.sleep(0.1 if remaining is None else min(remaining, 0.1))
+                    return None, False
+                if remaining == 0.0 or self._is_shutdown:
                     return None, False
                 continue
-            except OSError as err:
-                if self._is_shutdown:
-                    return None, False
-                self.receive_errors += 1  # counted, never mistaken for "no frame" silently
-                self.last_receive_error = str(err)
-                # a socket that keeps failing stays readable: back off instead of spinning until the timeout
-                time.sleep(0.1 if remaining is None else min(remaining, 0.1))
-                return None, False
-            if self._filters is not None and not self._id_passes(raw):
-                self.filtered += 1  # as a kernel filter would: never made into a Message
-                continue
-            received = _kernel_time(ancillary)
-            parsed = decode_datagram(raw)
+            raw, ancillary = got
+            parsed = self._wanted(raw)
             if parsed is None:
-                self.dropped += 1
                 continue
-            sender, msg = parsed
-            if sender == self._sender and not self.receive_own_messages:
-                continue
-            msg.timestamp = received  # when the frame reached this host, not when we read it
-            msg.channel = self.channel_info
+            _, flags, arb, dlc, data = parsed
+            msg = can.Message(timestamp=_kernel_time(ancillary), arbitration_id=arb, is_extended_id=bool(flags & 1),
+                              is_remote_frame=bool(flags & 2), is_error_frame=bool(flags & 4), dlc=dlc, data=data,
+                              check=False, channel=self.channel_info)  # stamped when it reached this host
             return msg, self._filters is not None
+
+    def recv_data(self) -> tuple[int, bytes, float, int] | None:
+        """The next frame waiting, without waiting and without a ``can.Message``: ``(arbitration_id, data,
+        timestamp, flags)`` (flags as in the datagram: bit 0 extended id, bit 1 remote, bit 2 error frame), the
+        same frames :meth:`recv` gives, filtered and counted alike; None: none waiting (the agents read 200
+        encoder frames a second each while predict's odometry runs, the world 2 commands per robot per tick:
+        :func:`zswarm.protocol.canbus.recv_frame`)."""
+        while True:
+            got = self._read()
+            if got is None:
+                return None
+            raw, ancillary = got
+            parsed = self._wanted(raw)
+            if parsed is not None:
+                return parsed[2], parsed[4], _kernel_time(ancillary), parsed[1]
 
     def _apply_filters(self, filters: Any) -> None:
         """Attach the filters to the socket as a BPF program (python-can calls this from ``set_filters``, also

@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 import can
 
 from zswarm.errors import ProtocolError
-from zswarm.protocol.canbus import from_message, send_frame
+from zswarm.protocol.canbus import recv_frame, send_frame
 from zswarm.protocol.odrive import EncoderEstimates, Frame, Heartbeat
 from zswarm.sim_bridge.world import Robot
 
@@ -51,19 +51,20 @@ class RobotCanPort:
         nothing new (:class:`ReadablePorts`), so only the frames already waiting for their step are applied.
         """
         for _ in range(MAX_FRAMES_PER_POLL if readable else 0):
-            msg = self.bus.recv(0.0)
-            if msg is None:
-                break
-            self.received += 1
             try:
-                frame = from_message(msg)
+                got = recv_frame(self.bus)
             except ProtocolError:
+                self.received += 1
                 self.malformed += 1
                 continue
+            if got is None:
+                break
+            self.received += 1
+            frame, stamp = got
             if self.robot.axes.get(frame.node_id) is None or isinstance(frame, Heartbeat | EncoderEstimates):
                 self.foreign += 1
                 continue
-            arrival = now if epoch is None or not msg.timestamp else (msg.timestamp - epoch) / scale
+            arrival = now if epoch is None or not stamp else (stamp - epoch) / scale
             self._pending.append((arrival, frame))
         while self._pending and self._pending[0][0] <= now + step:
             arrival, frame = self._pending.popleft()

@@ -14,17 +14,19 @@ import time
 import can
 import pytest
 
+from zswarm.errors import ProtocolError
 from zswarm.protocol.canbus import (
     CanBusError,
     CanConfig,
     can_config,
     from_message,
     open_bus,
+    recv_frame,
     send_frame,
     socketcan_unavailable_reason,
     to_message,
 )
-from zswarm.protocol.odrive import SetInputVel
+from zswarm.protocol.odrive import EncoderEstimates, Heartbeat, SetInputVel
 from zswarm.protocol.udp_bus import decode_datagram, encode_datagram
 
 INTERFACES = ["virtual", "zswarm_udp"] + ([] if socketcan_unavailable_reason() else ["socketcan"])
@@ -123,6 +125,55 @@ class TestBackToBack:
         finally:
             a.shutdown()
             b.shutdown()
+
+
+    def test_recv_frame_reads_what_recv_and_from_message_read(self, interface: str, udp_channel) -> None:
+        # recv_frame takes zswarm_udp's recv_data (no can.Message made) and bus.recv elsewhere: beside a bus read
+        # the python-can way, the same frames, stamps and refusals, in order, through the same filters
+        channel = {"socketcan": "vcan0", "zswarm_udp": udp_channel(), "virtual": f"rf{os.getpid()}"}[interface]
+        config = CanConfig(interface, channel)
+        a, fast, slow = open_bus(config, 1), open_bus(config, 1), open_bus(config, 1)
+        try:
+            for bus in (fast, slow):  # node 3's frames only (the agent's filters: its axes)
+                bus.set_filters([{"can_id": 3 << 5, "can_mask": 0x7E0, "extended": False}])
+            sent = [SetInputVel(3, 0.5), Heartbeat(3, 0, 8), EncoderEstimates(3, 1.5, -2.0)]
+            for f in sent:
+                a.send(to_message(f))
+            a.send(can.Message(arbitration_id=(3 << 5) | 0x1F, data=bytes(8), is_extended_id=False))  # no command
+            a.send(can.Message(arbitration_id=(3 << 5) | 0x0D, is_remote_frame=True, is_extended_id=False))
+            a.send(to_message(SetInputVel(3, -0.25)))
+            a.send(to_message(SetInputVel(4, 1.0)))  # filtered out (last: python-can's recv(0.0) on a bus that
+            # filters in userspace, virtual, gives None for it, as for an empty bus)
+            time.sleep(0.1)
+
+            def read(bus: can.BusABC, fast_path: bool) -> list:
+                out: list = []
+                for _ in range(20):
+                    try:
+                        if fast_path:
+                            got = recv_frame(bus)
+                        else:
+                            msg = bus.recv(0.0)
+                            got = None if msg is None else (from_message(msg), msg.timestamp)
+                    except ProtocolError as err:
+                        out.append(type(err).__name__)
+                        continue
+                    if got is None:
+                        return out
+                    out.append(got)
+                raise AssertionError(f"more frames than sent: {out}")
+
+            quick, python_can = read(fast, True), read(slow, False)
+            assert [x if isinstance(x, str) else x[0] for x in quick] == \
+                [*sent, "CanFrameError", "CanFrameError", SetInputVel(3, -0.25)]
+            assert [x if isinstance(x, str) else x[0] for x in python_can] == \
+                [x if isinstance(x, str) else x[0] for x in quick]
+            for q, p in zip(quick, python_can, strict=True):
+                if not isinstance(q, str):
+                    assert abs(q[1] - p[1]) < 0.05 and q[1] > 0.0  # both stamped on arrival (Unix time)
+        finally:
+            for bus in (a, fast, slow):
+                bus.shutdown()
 
 
 def test_robots_have_separate_buses(udp_channel) -> None:
