@@ -13,14 +13,25 @@ aligned (every state then crosses the router alone, none batched with another) a
 ALPHA_DOT_MODES = ("analytic", "numerical")
 TICK_PHASES = ("aligned", "spread")
 
-# latency compensation: ``auto`` (default) is ``predict`` up to 4 robots, ``linear`` beyond
-# (zswarm.agent.settings.PREDICT_UP_TO); ``predict``, while the links are slow (zswarm.agent.predictor), carries
+# latency compensation: ``auto`` (default) is ``predict`` up to PREDICT_UP_TO robots, ``linear`` beyond;
+# ``predict``, while the links are slow (zswarm.agent.predictor), carries
 # the own pose forward by wheel odometry (the axes' encoder estimates on the local bus) and runs the closed loop
 # of the robots around this one from the states heard to the tick (zswarm.agent.swarm_model); ``linear`` predicts
 # each neighbour's state
 # forward by its shared velocity and |O_j|^2 rate over its age, and the own pose along its arc over the
 # pose's age; ``none`` uses every message as it is (the paper's law fed stale values)
 COMPENSATIONS = ("auto", "predict", "linear", "none")
+
+# robots up to which ``--compensation auto`` is predict. Its swarm model is local and runs only while the links are
+# slow (zswarm.agent.predictor), but while it runs it costs each agent about half as much again as ``linear``
+# (ring-8 at 100 ms: 14 against 9 % of a core per agent on a 2-core AMD EPYC VM), and a machine that cannot
+# carry the swarm makes every state old, which switches it on in every agent at once, where there is least CPU to
+# spare. Measured there: ring-8 converged with zero contacts by ``predict`` at 300 ms one way, 30 ms of jitter and
+# 10 % loss (the whole swarm 141 % of a core; ``linear`` held it still from 50 ms on); ring-16 by ``predict`` at
+# 100 ms took both cores and did not converge (it did at ``--time-scale 2``: the law carries it, the machine does
+# not). Beyond, ``--compensation predict`` where the machine carries it (``zswarm bench swarm --compensations
+# auto,predict``)
+PREDICT_UP_TO = 8
 
 # what starts a tick: ``clock`` (default), the grid instant k/rate plus tick_offset; ``pose``, the arrival of
 # the robot's pose of the grid instant (at most tick_offset after it) -- zswarm.agent.pose_trigger

@@ -7,14 +7,16 @@ import math
 from dataclasses import dataclass, field, replace
 
 from zswarm.agent.guard import GuardSettings
-from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, POSE_RESUME, TICK_PHASES, TICK_TRIGGERS
+from zswarm.agent.modes import (
+    ALPHA_DOT_MODES,
+    COMPENSATIONS,
+    POSE_RESUME,
+    PREDICT_UP_TO,
+    TICK_PHASES,
+    TICK_TRIGGERS,
+)
 from zswarm.agent.neighbours import NeighbourPolicy
 
-# robots up to which ``--compensation auto`` is predict: its swarm model is local and runs only while the links
-# are slow (zswarm.agent.predictor), but a machine that cannot carry the swarm makes every state old, which switches
-# it on in every agent at once, where there is least CPU to spare; beyond, ``--compensation predict`` where the
-# machine carries it (``zswarm bench swarm --compensations auto,predict``)
-PREDICT_UP_TO = 4
 # s: how old a graph neighbour's states are when used, on average over 2 s (their age on arrival plus half the
 # gap between them: ``LatencyFloor.staleness``), past which a compensation holds the robot still
 # (``AgentSettings.max_state_age``); measured one way on every agent link (states arrive ~2 x delay + 20 ms

@@ -69,7 +69,7 @@ def _can_interface(name: str) -> str:
 def add_control_arguments(parser: argparse.ArgumentParser) -> None:
     """The agents' control rate, share rate, tick timing and alpha_dot choice (``zswarm agent``; ``zswarm
     launch`` passes them on)."""
-    from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, TICK_PHASES, TICK_TRIGGERS
+    from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, PREDICT_UP_TO, TICK_PHASES, TICK_TRIGGERS
 
     group = parser.add_argument_group("control")
     group.add_argument("--rate", type=float, default=50.0, help="agents' control rate in Hz (default 50)")
@@ -79,11 +79,10 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
                        help="Hz at which every agent hears an agent's state for S; graph neighbours get every tick's "
                             "(default 10; 0: every state to every agent, as many deliveries as N(N-1) per tick)")
     group.add_argument("--compensation", choices=COMPENSATIONS, default=COMPENSATIONS[0],
-                       help="auto (default): predict up to 4 robots, linear beyond; predict: while the links are slow, "
-                            "the own pose by wheel odometry and the robots around by running their closed loop "
-                            "over their age; linear: "
-                            "states and the own pose carried along "
-                            "their velocity over their age; none: every message used as it is (docs/experiments.md)")
+                       help=f"auto (default): predict up to {PREDICT_UP_TO} robots, linear beyond; predict: while the "
+                            "links are slow, the own pose by wheel odometry and the robots around by running their "
+                            "closed loop over their age; linear: states and the own pose carried along their "
+                            "velocity over their age; none: every message used as it is (docs/experiments.md)")
     group.add_argument("--adaptive-timeouts", action=argparse.BooleanOptionalAction, default=None,
                        help="pose timeout and neighbour horizon counted beyond each link's measured latency floor "
                             "(default: on with predict, off otherwise: linear and none are held still by "
