@@ -26,11 +26,15 @@ from zswarm.agent.plausibility import Limits
 from zswarm.agent.predictor import Predictor
 from zswarm.agent.settings import MAX_STATE_AGE, PREDICT_UP_TO, AgentSettings
 from zswarm.errors import ScenarioError
-from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose, next_seq
+from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_SLOW_LINKS, AgentState, RobotPose, next_seq
 from zswarm.scenarios.model import Scenario
 
 WAITING = "waiting"  # the reason of a hold that is no fail-safe
 RELEASE = 0.8  # a robot held for slow links drives again once they are under this share of the limit
+# s: a robot heard holding for its slow links (SLOW_LINKS) within this holds every agent that hears it (longer than
+# the shares' gap over the slowest link any compensation drives on; an agent gone quiet while so held is then lost,
+# an obstacle, and holds nobody)
+SLOW_HEARD_WITHIN = 1.0
 __all__ = ["MAX_STATE_AGE", "PREDICT_UP_TO", "AgentCore", "AgentSettings", "TickOutput"]
 @dataclass
 class TickOutput:
@@ -149,9 +153,10 @@ class AgentCore:
         """Take a neighbour's state if it is newer and plausible; why it was refused, or None."""
         return self.table.update(state, now)
 
-    def stopped(self, now: float, reason: str, view: View | None = None) -> TickOutput:
+    def stopped(self, now: float, reason: str, view: View | None = None, slow_links: bool = False) -> TickOutput:
         """Zero wheel speed; fail-safe (flagged in the state) unless the agent is only waiting: for the
-        mission to start, or for robots it has never heard (a reason starting with ``"waiting"``)."""
+        mission to start, or for robots it has never heard (a reason starting with ``"waiting"``); ``slow_links``:
+        held for its own links being too slow (flagged SLOW_LINKS too: every agent that hears it holds)."""
         zero = wheel_setpoints(0.0, 0.0, self.scenario.robot.drive)
         failsafe = not reason.startswith(WAITING)
         state = None
@@ -166,8 +171,9 @@ class AgentCore:
             else:  # no way to carry it that far: the fix as it is
                 q_i, theta = (p.x, p.y), p.theta
             eta, _ = self._eta_clock(now)
+            flags = (FLAG_FAILSAFE | (FLAG_SLOW_LINKS if slow_links else 0)) if failsafe else 0
             state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta), 0.0, 0.0, 0.0, 0.0,
-                               eta=eta, flags=FLAG_FAILSAFE if failsafe else 0)
+                               eta=eta, flags=flags)
         return TickOutput(now, failsafe, reason, zero, state, None, math.nan, view)
 
     def tick(self, now: float) -> TickOutput:
@@ -191,7 +197,10 @@ class AgentCore:
                                 view)
         slow = self._too_slow(view)
         if slow:
-            return self.stopped(now, slow, view)
+            return self.stopped(now, slow, view, slow_links=True)
+        held = self._held_with(now)
+        if held:
+            return self.stopped(now, held, view)
         eta, eta_dot = self._eta_clock(now)
         nb = [k for k, rid in enumerate(view.ids) if rid in self._graph]
         l_nb, ldot_nb = self._offsets(eta, eta_dot, tuple(view.ids[k] - 1 for k in nb))
@@ -311,6 +320,21 @@ class AgentCore:
                 return (f"robot {rid}'s states are {stale:.2f} s old on average when used, beyond the {limit:g} s "
                         f"the agent drives on (held until under {limit * RELEASE:g} s)")
         self._held_slow = False
+        return ""
+
+    def _held_with(self, now: float) -> str:
+        """Why this robot holds with others (empty: it does not): a robot heard within ``SLOW_HEARD_WITHIN`` holds
+        for its own slow links. A swarm on slow links holds as one: where only the agents whose links crossed the
+        limit held, the rest drove on after the moving reference and the shape came apart (measured: ring-8,
+        ``linear``, every link through a TCP proxy 50 ms each way: 3 of 8 held, the error grew from 0.26 to
+        11 m). Only the agents that measured their links too slow say so (SLOW_LINKS); those holding with them do
+        not, so the swarm drives again once those links are back under the limit."""
+        slow = self.table.slow
+        if not slow:
+            return ""
+        for rid, stamp in slow.items():
+            if now - stamp <= SLOW_HEARD_WITHIN:
+                return f"robot {rid} holds for its slow links: the swarm holds with it"
         return ""
 
     def _never_heard(self, now: float, view: View) -> list[int]:

@@ -14,7 +14,8 @@ Header (4 bytes): ``0 u8 magic 0x5A ('Z') | 1 u8 version (2) | 2 u8 type | 3 u8 
 | 4 | AgentDiagnostics | 0 u16 robot_id, 2 u32 seq, 6 f64 mission_time, 14 f64 tick_mean, 22 f64 tick_max (s), 30 u32 ticks, 34 u32 missed, 38 u32 dropped, 42 f64 formation_error, 50 u8 flags, 51 u8 k, 52 {u16 id, f64 age, f64 min_age}[k] (s; -1: never heard) | 56 + 18k |
 | 5 | WorldDiagnostics | 0 u32 seq, 4 f64 mission_time, 12 f64 real_time_factor, 20 u32 steps, 24 u32 overruns, 28 u32 contacts, 32 u8 k, 33 {u16 a, u16 b, f64 t, f64 impulse}[k] | 37 + 20k |
 
-Flags: AgentState bit 0 ``FAILSAFE`` (no own pose: wheels commanded to zero); AgentDiagnostics bit 0
+Flags: AgentState bit 0 ``FAILSAFE`` (held: wheels commanded to zero), bit 2 ``SLOW_LINKS`` (with FAILSAFE: held
+for its own links being slower than it drives on; every agent that hears it holds too); AgentDiagnostics bit 0
 ``FAILSAFE``, bit 1 ``UNREACHABLE`` (no axis heartbeat); RobotPose none yet.
 
 Counters and sequence numbers are u32 and wrap (:func:`next_seq`, :func:`seq_after`: serial-number
@@ -34,13 +35,17 @@ from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import valid_swarm_name
 
 MAGIC = 0x5A
-VERSION = 2  # 2: Mission names its swarm; AgentDiagnostics ages are f64 with each sender's minimum
+VERSION = 3  # 2: Mission names its swarm; AgentDiagnostics ages are f64 with each sender's minimum; 3: SLOW_LINKS
 HEADER = struct.Struct("<BBBB")
 MAX_ETA = 8
 MAX_ROBOT_ID = 65535
 
 FLAG_FAILSAFE = 0x01
-FLAG_UNREACHABLE = 0x02
+FLAG_UNREACHABLE = 0x02  # (AgentDiagnostics)
+# (AgentState, with FAILSAFE) the agent holds its robot because its own links are slower than it drives on: every
+# agent that hears it holds too (zswarm.agent.core), so a swarm on slow links holds as one
+FLAG_SLOW_LINKS = 0x04
+STATE_FLAGS = FLAG_FAILSAFE | FLAG_SLOW_LINKS
 
 Bytes = bytes | bytearray | memoryview
 U32 = 1 << 32
@@ -200,7 +205,7 @@ class AgentState:
         floats = (self.mission_time, self.x, self.y, self.theta, self.vx, self.vy, self.s_term, self.s_rate)
         _finite("AgentState", [*floats, *self.eta])
         _check_robot("AgentState", self.robot_id, None)
-        _check_flags("AgentState", self.flags, FLAG_FAILSAFE)
+        _check_flags("AgentState", self.flags, STATE_FLAGS)
         try:
             return (_header(self.TYPE) + self._S.pack(self.robot_id, self.seq, *floats, self.flags, len(self.eta))
                     + struct.pack(f"<{len(self.eta)}d", *self.eta))
@@ -212,7 +217,7 @@ class AgentState:
         fast = _fast_fields(payload, _STATE_WHOLE, cls.TYPE)  # a well-formed message in one unpack (~2 us) ...
         if fast is not None:
             rid, seq, flags, m = fast[4], fast[5], fast[14], fast[15]
-            if m <= MAX_ETA and len(payload) == _STATE_WHOLE.size + 8 * m and not flags & ~FLAG_FAILSAFE \
+            if m <= MAX_ETA and len(payload) == _STATE_WHOLE.size + 8 * m and not flags & ~STATE_FLAGS \
                     and rid and (robot_id is None or rid == robot_id):
                 eta = _ETA[m].unpack_from(payload, _STATE_WHOLE.size)
                 floats = fast[6:14]
@@ -231,7 +236,7 @@ class AgentState:
         _expect_size("AgentState", body, cls._S.size + 8 * m)
         eta = struct.unpack_from(f"<{m}d", body, cls._S.size)
         _finite("AgentState", [*floats, *eta])
-        _check_flags("AgentState", flags, FLAG_FAILSAFE)
+        _check_flags("AgentState", flags, STATE_FLAGS)
         _check_robot("AgentState", rid, robot_id)
         return cls(rid, seq, *floats, eta=tuple(eta), flags=flags)
 

@@ -39,7 +39,8 @@ FIELDS: dict[str, dict[str, dict[str, Any]]] = {
         "s_rate": _num("d|O_i|^2/dt in m^2/s: for the analytic alpha_dot"),
         "eta": {"type": "array", "items": {"type": "number"},
                 "description": "formation parameter eta(t) (dimensionless: expansion, rad for rotation, morph)"},
-        "flags": _int("bit 0: FAILSAFE (wheels commanded to zero)"),
+        "flags": _int("bit 0: FAILSAFE (wheels commanded to zero), bit 2: SLOW_LINKS (held for its own slow "
+                      "links: every agent hearing it holds too)"),
     },
     "RobotPose": {
         "robot_id": _ROBOT_ID, "seq": _SEQ, "stamp": _num("mission time in s at which the pose holds"),

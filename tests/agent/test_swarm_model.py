@@ -170,6 +170,43 @@ def test_links_slower_than_the_compensation_carries_hold_the_robot_still(compens
                 assert ("when used" in out.reason) is stays, (later, out.reason)
 
 
+def test_a_swarm_on_slow_links_holds_as_one() -> None:
+    """An agent held for its own slow links says so (SLOW_LINKS); every agent that hears it holds too, without
+    saying so itself, and drives again once it is heard driving (or not heard holding for SLOW_HEARD_WITHIN)."""
+    from zswarm.agent.core import SLOW_HEARD_WITHIN
+    from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_SLOW_LINKS, AgentState
+
+    s = ring_scenario(8)
+    q = s.initial_positions
+
+    def run(core: AgentCore, ticks: range, five_flags: int = 0, five_heard: bool = True, age: float = 0.01):
+        for k in ticks:
+            now = 1.0 + 0.02 * k
+            core.on_pose(RobotPose(1, k + 1, now, q[0, 0], q[0, 1], 0.0, 0.0, 0.0))
+            for j in range(2, 9):
+                if j != 5 or five_heard:
+                    core.on_state(AgentState(j, k + 1, now - age, q[j - 1, 0], q[j - 1, 1], 0.0, 0.0, 0.0, 0.0,
+                                             0.0, (0.0,), flags=five_flags if j == 5 else 0), now)
+            out = core.tick(now)
+        return out
+
+    core = AgentCore(s, 1, AgentSettings(compensation="linear", join_timeout=0.0))
+    assert 5 not in core.graph_ids  # a robot this one hears only in its shares
+    assert not run(core, range(0, 1)).failsafe
+    held = run(core, range(1, 2), FLAG_FAILSAFE | FLAG_SLOW_LINKS)
+    assert held.failsafe and "robot 5 holds for its slow links" in held.reason
+    assert held.state.flags == FLAG_FAILSAFE  # it holds with robot 5; its own links are not slow
+    assert not run(core, range(2, 3)).failsafe  # robot 5 drives again: so does this one
+    assert run(core, range(3, 4), FLAG_FAILSAFE | FLAG_SLOW_LINKS).failsafe
+    # robot 5 gone quiet while holding: after SLOW_HEARD_WITHIN it holds nobody (lost: an obstacle)
+    quiet = round(SLOW_HEARD_WITHIN / 0.02)
+    assert run(core, range(4, 4 + quiet - 2), five_heard=False).failsafe
+    assert not run(core, range(4 + quiet - 2, 4 + quiet + 2), five_heard=False).failsafe
+    # the originator: its graph neighbours' states beyond linear's limit hold it, flagged SLOW_LINKS
+    out = run(AgentCore(s, 1, AgentSettings(compensation="linear", join_timeout=0.0)), range(5), age=0.3)
+    assert out.failsafe and "when used" in out.reason and out.state.flags == FLAG_FAILSAFE | FLAG_SLOW_LINKS
+
+
 def test_the_speed_allowed_falls_as_the_information_ages_and_the_path_is_kept() -> None:
     from zswarm.agent.guard import GuardSettings, RecentMax, blind_limit
 
