@@ -28,6 +28,9 @@ def test_only_machine_evidence_is_a_disturbance_and_reactions_are_listed_apart()
     seen = reactions(world, {3: [[-1.8, -1.7], [7.7, 7.76]]}, watchdog_timeout=0.2)
     assert [d["what"] for d in seen] == ["agent 3: fail-safe", "robot 7: axis watchdog expired"]
     assert abs(seen[1]["from"] - 7.75) < 1e-12
+    slow = reactions(None, {4: [[1.0, 2.0, 1.0], [3.0, 3.5, 0.0]]}, watchdog_timeout=0.2)  # the recorder's episodes
+    assert [d["what"] for d in slow] == ["agent 4: fail-safe: its links too slow, the swarm held with it",
+                                         "agent 4: fail-safe"]
 
 
 def test_undisturbed_masks_each_disturbance_and_its_recovery() -> None:

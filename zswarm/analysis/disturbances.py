@@ -41,14 +41,16 @@ def collect(world: Mapping[str, Any] | None, agents: Mapping[int, Mapping[str, A
 
 def reactions(world: Mapping[str, Any] | None, failsafe: Mapping[int, Sequence[Sequence[float]]],
               watchdog_timeout: float) -> list[dict[str, Any]]:
-    """The system's own reactions: axis watchdog expiries (the world's summary) and agents' fail-safe episodes."""
+    """The system's own reactions: axis watchdog expiries (the world's summary) and agents' fail-safe episodes
+    (``[from, to]``, or ``[from, to, slow]``: slow true if the agent held for its own slow links, SLOW_LINKS)."""
     out: list[dict[str, Any]] = []
     for rid, trips in (world or {}).get("watchdog_trips", {}).items():
         for t in trips:  # the last command arrived one timeout before the trip
             out.append({"from": t - watchdog_timeout, "to": t, "what": f"robot {rid}: axis watchdog expired"})
     for rid, episodes in failsafe.items():
-        for a, b in episodes:
-            out.append({"from": a, "to": b, "what": f"agent {rid}: fail-safe"})
+        for a, b, *slow in episodes:
+            why = ": its links too slow, the swarm held with it" if slow and slow[0] else ""
+            out.append({"from": a, "to": b, "what": f"agent {rid}: fail-safe{why}"})
     return _starts_after_zero(out)
 
 

@@ -33,7 +33,14 @@ import zenoh
 
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
-from zswarm.protocol.messages import FLAG_FAILSAFE, AgentDiagnostics, AgentState, RobotPose, WorldDiagnostics
+from zswarm.protocol.messages import (
+    FLAG_FAILSAFE,
+    FLAG_SLOW_LINKS,
+    AgentDiagnostics,
+    AgentState,
+    RobotPose,
+    WorldDiagnostics,
+)
 from zswarm.recording.npylog import NpyLog
 from zswarm.runtime.closing import Closing
 
@@ -54,7 +61,8 @@ class Recorder(Closing):
         self.lock = threading.Lock()
         self.agent_diag: dict[int, AgentDiagnostics] = {}
         self.world_diag: WorldDiagnostics | None = None
-        self.failsafe: dict[int, list[list[float]]] = defaultdict(list)  # per agent: [from, to] mission times
+        # per agent: [from, to, slow] (mission times; slow 1.0 if the agent said SLOW_LINKS in the episode, else 0.0)
+        self.failsafe: dict[int, list[list[float]]] = defaultdict(list)
         self._in_failsafe: set[int] = set()
         self.malformed: dict[str, int] = defaultdict(int)
         self.loss, self._rng, self.dropped_on_purpose = loss, random.Random(seed), 0
@@ -134,10 +142,13 @@ class Recorder(Closing):
         if not st.flags & FLAG_FAILSAFE:
             self._in_failsafe.discard(rid)
         elif rid in self._in_failsafe:
-            self.failsafe[rid][-1][1] = max(self.failsafe[rid][-1][1], st.mission_time)
+            episode = self.failsafe[rid][-1]
+            episode[1] = max(episode[1], st.mission_time)
+            if st.flags & FLAG_SLOW_LINKS:
+                episode[2] = 1.0
         else:
             self._in_failsafe.add(rid)
-            self.failsafe[rid].append([st.mission_time, st.mission_time])
+            self.failsafe[rid].append([st.mission_time, st.mission_time, 1.0 if st.flags & FLAG_SLOW_LINKS else 0.0])
 
     def _on_agent_diag(self, sample: zenoh.Sample, rx: float) -> None:
         got = self._decode(sample, "diag", AgentDiagnostics)
