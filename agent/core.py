@@ -189,15 +189,15 @@ class AgentCore:
         if self.predictor is not None:
             self.predictor.switch(self._staleness(), self._pose_floor.value)
             self.predictor.carry(now, (float(q_i[0]), float(q_i[1]), theta, *self._own_vr), view, self.table.entries)
+        slow = self._too_slow(now)  # (before the mission starts too: the others hold from its first tick)
+        if slow:
+            return self.stopped(now, slow, view, slow_links=True)
         if now < 0.0:
             return self.stopped(now, WAITING, view)
         unknown = self._never_heard(now, view)
         if unknown:
             return self.stopped(now, f"{WAITING} for robots {unknown}: never heard, so neither avoidable nor in S",
                                 view)
-        slow = self._too_slow(view)
-        if slow:
-            return self.stopped(now, slow, view, slow_links=True)
         held = self._held_with(now)
         if held:
             return self.stopped(now, held, view)
@@ -297,7 +297,7 @@ class AgentCore:
             out["guard"] = {"limited_ticks": self.guarded, "slowed_for_age_ticks": self.slowed}
         return out
 
-    def _too_slow(self, view: View) -> str:
+    def _too_slow(self, now: float) -> str:
         """Why the links are too slow to drive on (empty: they are not): a graph neighbour's states are, on
         average over the last 2 s, older than ``max_state_age`` when used -- their typical age at the first
         tick that holds them plus half the mean gap between them (:attr:`LatencyFloor.staleness`: jitter
@@ -307,15 +307,21 @@ class AgentCore:
         compensation was measured to let robots collide (``MAX_STATE_AGE``), so the robot holds still,
         flagged fail-safe, as it does without a pose; the others see the flag and avoid it as a lost robot.
         Once held it drives again only below ``RELEASE`` x the limit (no stop-and-go at the edge). Lost
-        neighbours count too: how their states arrived says how slow the link is."""
+        neighbours count too (how their states arrived says how slow the link is), but not a silent one -- no
+        liveliness token, or nothing new within its floor's window: its staleness stopped where it was, and
+        would hold this robot, and the swarm with it (SLOW_LINKS), for good."""
         limit = self.settings.max_state_age
         if not limit:
             return ""
         bound = limit * RELEASE if self._held_slow else limit
         entries = self.table.entries
         for rid in self._graph_order:  # lost ones too: a neighbour held for the same reason is flagged lost
-            stale = entries[rid].floor.staleness
-            if bound < stale < math.inf:  # (inf: never heard)
+            entry = entries[rid]
+            floor, state = entry.floor, entry.state
+            if state is None or not entry.alive or now - state.mission_time > floor.window:
+                continue  # never heard, or silent: nothing says how slow its link is now
+            stale = floor.staleness
+            if bound < stale < math.inf:
                 self._held_slow = True
                 return (f"robot {rid}'s states are {stale:.2f} s old on average when used, beyond the {limit:g} s "
                         f"the agent drives on (held until under {limit * RELEASE:g} s)")

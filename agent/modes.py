@@ -39,3 +39,12 @@ TICK_TRIGGERS = ("clock", "pose")
 
 # s the own poses must be on time again before a robot held for their timeout drives (AgentSettings.pose_resume)
 POSE_RESUME = 0.5
+
+# s: how old a graph neighbour's states are when used, on average over 2 s (their age on arrival plus half the
+# gap between them: ``LatencyFloor.staleness``), past which a compensation holds the robot still
+# (``AgentSettings.max_state_age``, ``--max-state-age``); measured one way on every agent link (states arrive
+# ~2 x delay + 20 ms old; 50 % loss on every link doubles the gap twice): predict converged at 0.63-0.68 s
+# (300 ms, loss up to 50 %, jitter 30 ms) and collided at 1.06 s (500 ms); linear converged at 0.13-0.14 s
+# (50 ms, 30 ms jitter) and collided at 0.17 s (75 ms); none converged at 0.03-0.07 s (0 ms at any loss, 25 ms)
+# and collided at 0.10 s (25 ms, 50 % loss)
+MAX_STATE_AGE = {"predict": 0.75, "linear": 0.15, "none": 0.075}

@@ -10,21 +10,13 @@ from zswarm.agent.guard import GuardSettings
 from zswarm.agent.modes import (
     ALPHA_DOT_MODES,
     COMPENSATIONS,
+    MAX_STATE_AGE,
     POSE_RESUME,
     PREDICT_UP_TO,
     TICK_PHASES,
     TICK_TRIGGERS,
 )
 from zswarm.agent.neighbours import NeighbourPolicy
-
-# s: how old a graph neighbour's states are when used, on average over 2 s (their age on arrival plus half the
-# gap between them: ``LatencyFloor.staleness``), past which a compensation holds the robot still
-# (``AgentSettings.max_state_age``); measured one way on every agent link (states arrive ~2 x delay + 20 ms
-# old; 50 % loss on every link doubles the gap twice): predict converged at 0.63-0.68 s (300 ms, loss up to
-# 50 %, jitter 30 ms) and collided at 1.06 s (500 ms); linear converged at 0.13-0.14 s (50 ms, 30 ms jitter)
-# and collided at 0.17 s (75 ms); none converged at 0.03-0.07 s (0 ms at any loss, 25 ms) and collided at
-# 0.10 s (25 ms, 50 % loss)
-MAX_STATE_AGE = {"predict": 0.75, "linear": 0.15, "none": 0.075}
 
 
 @dataclass(frozen=True)
@@ -55,8 +47,9 @@ class AgentSettings:
     # far), off otherwise (``linear`` and ``none`` are held still by ``max_state_age`` long before)
     adaptive_timeouts: bool | None = None
     tick_trigger: str = "clock"  # what starts a tick (zswarm.agent.modes)
-    # s: a graph neighbour whose states arrive older than this even at their fastest holds the robot still
-    # (fail-safe); 0: never; None: the compensation's own limit (MAX_STATE_AGE, measured)
+    # s: a graph neighbour whose states are, on average over the last 2 s, older than this when used
+    # (LatencyFloor.staleness) holds the robot still (fail-safe, SLOW_LINKS); 0: never; None: the compensation's
+    # own limit (MAX_STATE_AGE, measured)
     max_state_age: float | None = None
     guard: bool = True  # the collision guard's speed governor (zswarm.agent.guard)
     guard_settings: GuardSettings = field(default_factory=GuardSettings)

@@ -8,9 +8,10 @@ formation terms and the swarm oscillates. Every agent knows the law, the scenari
 mission clock, and it holds every robot's last state (for S), so it can run what the others do: from
 the oldest state in use to the tick, the commands by (23)-(31) (:class:`zswarm.agent.law.swarm.PairLaw`),
 through the wheel limit and the motor lag, along their arcs (16) -- a Smith predictor whose plant model
-is the swarm around this robot. Each robot enters the model at its own state's stamp (before that it is
-carried along its arc); this agent's own robot follows the track this agent itself estimated (its pose
-fix carried by odometry), since what its wheels did is known.
+is the swarm around this robot. Each robot enters the model at the instant of the tick that stamped its
+state (the agents' nominal grid, ``AgentSettings.phase_of``; before that it is carried along its arc); this
+agent's own robot follows the track this agent itself estimated (its pose fix carried by odometry), since what
+its wheels did is known.
 
 The model is local, as the law is: this robot's command depends on its graph neighbours' positions, on the
 robots it may meet, and on S. So the robots the law steps (``active``) are the graph neighbours and every
@@ -150,8 +151,10 @@ class SwarmModel:
         ids = tuple(heard)
         stamps = {i: heard[i].state.mission_time for i in ids}
         times = self._times
+        # (a state enters at its tick's instant, which may lie after its stamp: a pose-triggered tick runs up to
+        # tick_offset early; the track must reach back to the instants, not the stamps)
         if not len(times) or ids != self._ids or self._active != self._active_at_resync or now < times[-1] or \
-                min(stamps.values(), default=now) < times[0]:
+                min((self._instant(i - 1, s) for i, s in stamps.items()), default=now) < times[0] - 1e-9:
             self._resync(now, own, heard)
         else:
             self._advance(now, own)  # first to now, so that every new state's stamp lies on the track
@@ -278,7 +281,7 @@ class SwarmModel:
         enter = np.array([self._instant(i, stamp) for i, stamp in zip(idx.tolist(), stamps.tolist(), strict=True)])
         self._held = {i: (float(start[k, 3]), float(start[k, 4])) for k, i in enumerate(idx.tolist())}
         entered = np.zeros(len(ids), dtype=bool)
-        t = float(enter.min()) if ids else now
+        t = min(float(enter.min()), now) if ids else now
         if now - t > KEEP or not self.track:
             t = now  # nothing to run over (or no track yet): the states carried along their arcs
         times, rows = [], []

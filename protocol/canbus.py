@@ -110,9 +110,10 @@ def recv_frame(bus: can.BusABC) -> tuple[Frame, float] | None:
     """The next frame waiting on the bus, without waiting, decoded strictly, and its receive time (the bus's
     timestamp, Unix seconds; 0.0 where the interface gives none); None: nothing waiting. Through the bus's own
     ``recv_data()`` where it has one (``zswarm_udp``: the same frames, without a ``can.Message``), else
-    ``bus.recv(0.0)`` (which, where python-can filters in userspace -- the ``virtual`` bus --, also gives None when
-    the frame it read was filtered out: the frames behind it wait for the next call). Raises CanFrameError (a ProtocolError) for a frame that is not one of ours (it is
-    consumed: the next call reads the next one), and what the bus raises (can.CanError)."""
+    ``bus.recv(0.0)`` (which, where python-can filters in userspace -- the ``virtual`` bus --, also gives None
+    when the frame it read was filtered out: the frames behind it wait for the next call). Raises CanFrameError
+    (a ProtocolError) for a frame that is not one of ours (it is consumed: the next call reads the next one), and
+    what the bus raises (can.CanError)."""
     recv_data = getattr(bus, "recv_data", None)
     if recv_data is not None:
         got = recv_data()

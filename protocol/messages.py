@@ -4,7 +4,7 @@ Every message starts with a 4-byte header; all fields are little-endian, floats 
 must be finite; reserved bits must be zero. Decoding anything else raises
 :class:`~zswarm.errors.ProtocolError` (never another exception).
 
-Header (4 bytes): ``0 u8 magic 0x5A ('Z') | 1 u8 version (2) | 2 u8 type | 3 u8 reserved (0)``
+Header (4 bytes): ``0 u8 magic 0x5A ('Z') | 1 u8 version (3) | 2 u8 type | 3 u8 reserved (0)``
 
 | type | message | body after the header (offset: field) | size |
 |---|---|---|---|
@@ -46,6 +46,7 @@ FLAG_UNREACHABLE = 0x02  # (AgentDiagnostics)
 # agent that hears it holds too (zswarm.agent.core), so a swarm on slow links holds as one
 FLAG_SLOW_LINKS = 0x04
 STATE_FLAGS = FLAG_FAILSAFE | FLAG_SLOW_LINKS
+_STATE_FLAG_VALUES = frozenset({0, FLAG_FAILSAFE, FLAG_FAILSAFE | FLAG_SLOW_LINKS})  # (SLOW_LINKS only when held)
 
 Bytes = bytes | bytearray | memoryview
 U32 = 1 << 32
@@ -159,6 +160,12 @@ def _check_flags(name: str, flags: int, allowed: int) -> None:
         raise ProtocolError(f"{name}: reserved flag bits set (0x{flags:02X})")
 
 
+def _check_state_flags(flags: int) -> None:
+    _check_flags("AgentState", flags, STATE_FLAGS)
+    if flags & FLAG_SLOW_LINKS and not flags & FLAG_FAILSAFE:
+        raise ProtocolError(f"AgentState: SLOW_LINKS without FAILSAFE (0x{flags:02X}): only a held robot says so")
+
+
 def _pack_with_items(name: str, kind: int, head: struct.Struct, values: tuple, item: struct.Struct,
                      items: tuple[tuple, ...], what: str) -> bytes:
     """Header, a fixed head whose last field is the item count, then up to 255 fixed-size items."""
@@ -205,7 +212,7 @@ class AgentState:
         floats = (self.mission_time, self.x, self.y, self.theta, self.vx, self.vy, self.s_term, self.s_rate)
         _finite("AgentState", [*floats, *self.eta])
         _check_robot("AgentState", self.robot_id, None)
-        _check_flags("AgentState", self.flags, STATE_FLAGS)
+        _check_state_flags(self.flags)
         try:
             return (_header(self.TYPE) + self._S.pack(self.robot_id, self.seq, *floats, self.flags, len(self.eta))
                     + struct.pack(f"<{len(self.eta)}d", *self.eta))
@@ -217,7 +224,7 @@ class AgentState:
         fast = _fast_fields(payload, _STATE_WHOLE, cls.TYPE)  # a well-formed message in one unpack (~2 us) ...
         if fast is not None:
             rid, seq, flags, m = fast[4], fast[5], fast[14], fast[15]
-            if m <= MAX_ETA and len(payload) == _STATE_WHOLE.size + 8 * m and not flags & ~STATE_FLAGS \
+            if m <= MAX_ETA and len(payload) == _STATE_WHOLE.size + 8 * m and flags in _STATE_FLAG_VALUES \
                     and rid and (robot_id is None or rid == robot_id):
                 eta = _ETA[m].unpack_from(payload, _STATE_WHOLE.size)
                 floats = fast[6:14]
@@ -236,7 +243,7 @@ class AgentState:
         _expect_size("AgentState", body, cls._S.size + 8 * m)
         eta = struct.unpack_from(f"<{m}d", body, cls._S.size)
         _finite("AgentState", [*floats, *eta])
-        _check_flags("AgentState", flags, STATE_FLAGS)
+        _check_state_flags(flags)
         _check_robot("AgentState", rid, robot_id)
         return cls(rid, seq, *floats, eta=tuple(eta), flags=flags)
 

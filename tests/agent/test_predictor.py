@@ -9,7 +9,7 @@ from zswarm.agent.core import AgentCore, AgentSettings
 from zswarm.agent.law.drive import wheel_setpoints
 from zswarm.agent.law.swarm import PairLaw
 from zswarm.agent.predictor import MODEL_FROM, MODEL_UNTIL
-from zswarm.agent.swarm_model import Heard
+from zswarm.agent.swarm_model import RESYNC_EVERY, Heard
 from zswarm.protocol.messages import AgentState, RobotPose
 from zswarm.scenarios.generate import ring_scenario
 from zswarm.scenarios.loader import load_scenario
@@ -151,25 +151,36 @@ def test_the_law_on_part_of_a_graph_is_the_law_with_the_rest_of_s_added() -> Non
             np.testing.assert_allclose(out[k][rows], whole[k][rows], rtol=1e-12, atol=1e-12)
 
 
-def test_the_model_steps_once_a_tick_however_late_each_agent_woke() -> None:
+@pytest.mark.parametrize("when", ["late", "early"])
+def test_the_model_steps_once_a_tick_however_late_each_agent_woke(when: str) -> None:
     """Agents tick a little after their instants (the wake-up), each by its own lateness, and stamp their
-    states then; the model steps the others on their nominal grid (``AgentSettings.phase_of``), so a tick's
-    advance is one evaluation of the law however the stamps scatter within the period (stepping at each
-    stamp's own phase made one per robot)."""
+    states then -- or, pose-triggered, up to ``tick_offset`` before (``early``; robot 9 here woke most of a period
+    late); the model steps the others on their nominal grid (``AgentSettings.phase_of``), so a tick's advance is
+    one evaluation of the law however the stamps scatter within the period (stepping at each stamp's own phase
+    made one per robot), and the model is not run again every tick for a stamp before its instant."""
     s = ring_scenario(16)
     core = AgentCore(s, 1, AgentSettings(compensation="predict"))
     q = s.initial_positions
-    lateness = {j: 0.0004 * j for j in range(1, 17)}  # 0.4-6.4 ms after the instant, each agent its own
-    per_tick = []
+    if when == "late":  # 0.4-6.4 ms after the instant, each agent its own
+        lateness = {j: 0.0004 * j for j in range(1, 17)}
+    else:  # the pose trigger: up to 3 ms before (tick_offset), one agent 16 ms late
+        lateness = {j: -0.003 + 0.0002 * j for j in range(1, 17)} | {9: 0.016}
+    per_tick, resyncs = [], []
     for k in range(150):
         now = 1.0 + k * 0.02 + 0.003 + lateness[1]
         core.on_pose(RobotPose(1, k + 1, now - 0.002, q[0, 0], q[0, 1], 0.0, 0.1, 0.0))
-        for j in range(2, 17):
-            stamp = now - 0.2 - lateness[1] + lateness[j]
-            core.on_state(AgentState(j, k + 1, stamp, q[j - 1, 0], q[j - 1, 1], 0.0, 0.1, 0.0, 0.01, 0.0, (0.0,)),
-                          now)
+        for j in range(2, 17):  # graph neighbours every tick, the others' shares every 5th (10 Hz)
+            if j in core.graph_ids or (k + j) % 5 == 0:
+                stamp = now - 0.2 - lateness[1] + lateness[j]
+                jump = 0.05 * ((k // 10) % 2) if j == 2 else 0.0  # robot 2 moves 5 cm now and then: resyncs
+                core.on_state(AgentState(j, k + 1, stamp, q[j - 1, 0] + jump, q[j - 1, 1], 0.0, 0.1, 0.0, 0.01, 0.0,
+                                         (0.0,)), now)
         before = (core.model.evaluations, core.model.resyncs)
         core.tick(now)
-        if core.predictor.model_on and core.model.resyncs == before[1] and k > 75:
-            per_tick.append(core.model.evaluations - before[0])
+        if core.predictor.model_on and k > 75:
+            resyncs.append(core.model.resyncs - before[1])
+            if not resyncs[-1]:
+                per_tick.append(core.model.evaluations - before[0])
     assert len(per_tick) > 30 and set(per_tick) == {1}, per_tick
+    # robot 2's jumps: innovations beyond RESYNC, a resync in a RESYNC_EVERY slot at most, no more
+    assert 0 < sum(resyncs) <= len(resyncs) * 0.02 / RESYNC_EVERY + 1, resyncs

@@ -23,7 +23,7 @@ from zswarm.agent.process import AgentOptions, AgentProcess
 from zswarm.deploy.processes import free_port
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus
 from zswarm.protocol.keys import KeySpace
-from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose
+from zswarm.protocol.messages import FLAG_FAILSAFE, HEADER, MAGIC, VERSION, AgentState, RobotPose
 from zswarm.protocol.odrive import SetAxisState, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
@@ -166,7 +166,7 @@ def test_garbage_on_every_subscribed_key_is_counted_and_survived(rig, wait_for) 
     assert wait_for(lambda: mission_pub.matching_status.matching), "the agent's mission subscriber never matched"
     base = dict(d)
     good = AgentState(3, 1, 0.0, 0, 0, 0, 0, 0, 0, 0, (0.0,)).encode()
-    for payload in [b"", b"garbage", b"\x5a\x02\x01\x00" + bytes(10)]:
+    for payload in [b"", b"garbage", HEADER.pack(MAGIC, VERSION, 1, 0) + bytes(10)]:  # (short body)
         rig.hub.put(rig.keys.pose(1), payload)
         rig.hub.put(rig.keys.state(2), payload)
         mission_pub.put(payload)

@@ -179,12 +179,13 @@ def test_a_swarm_on_slow_links_holds_as_one() -> None:
     s = ring_scenario(8)
     q = s.initial_positions
 
-    def run(core: AgentCore, ticks: range, five_flags: int = 0, five_heard: bool = True, age: float = 0.01):
+    def run(core: AgentCore, ticks: range, five_flags: int = 0, five_heard: bool = True, age: float = 0.01,
+            silent: frozenset[int] = frozenset()):
         for k in ticks:
             now = 1.0 + 0.02 * k
             core.on_pose(RobotPose(1, k + 1, now, q[0, 0], q[0, 1], 0.0, 0.0, 0.0))
             for j in range(2, 9):
-                if j != 5 or five_heard:
+                if (j != 5 or five_heard) and j not in silent:
                     core.on_state(AgentState(j, k + 1, now - age, q[j - 1, 0], q[j - 1, 1], 0.0, 0.0, 0.0, 0.0,
                                              0.0, (0.0,), flags=five_flags if j == 5 else 0), now)
             out = core.tick(now)
@@ -203,8 +204,14 @@ def test_a_swarm_on_slow_links_holds_as_one() -> None:
     assert run(core, range(4, 4 + quiet - 2), five_heard=False).failsafe
     assert not run(core, range(4 + quiet - 2, 4 + quiet + 2), five_heard=False).failsafe
     # the originator: its graph neighbours' states beyond linear's limit hold it, flagged SLOW_LINKS
-    out = run(AgentCore(s, 1, AgentSettings(compensation="linear", join_timeout=0.0)), range(5), age=0.3)
+    origin = AgentCore(s, 1, AgentSettings(compensation="linear", join_timeout=0.0))
+    out = run(origin, range(5), age=0.3)
     assert out.failsafe and "when used" in out.reason and out.state.flags == FLAG_FAILSAFE | FLAG_SLOW_LINKS
+    # a graph neighbour gone silent while its states came slow (its token gone) no longer holds it once the others
+    # are fresh again: its staleness stopped where it was, and would have held this robot, and the swarm, for good
+    origin.table.set_alive(2, False)
+    out = run(origin, range(5, 120), silent=frozenset({2}))
+    assert "when used" not in out.reason and not out.state.flags & FLAG_SLOW_LINKS, out.reason
 
 
 def test_the_speed_allowed_falls_as_the_information_ages_and_the_path_is_kept() -> None:

@@ -52,6 +52,15 @@ def test_the_shipped_sweep_reads_and_covers_what_it_promises() -> None:
     assert {c.compensation for c in spec.cells()} == set(COMPENSATIONS) - {"auto"}  # every mode, side by side
 
 
+def test_the_shipped_scale_sweep_reads_and_covers_the_sizes_and_links_it_promises() -> None:
+    spec = load_spec(REPO / "experiments" / "scale-delay.toml")
+    cells = list(spec.cells())
+    assert set(spec.scenarios) == {"ring-4", "ring-8", "ring-16", "ring-32"} and len(spec.seeds) >= 2
+    assert {c.delay for c in cells} == {"0ms", "50ms", "100ms", "200ms", "300ms"}
+    assert {c.jitter for c in cells} == {"0ms", "30ms"} and {c.loss for c in cells} == {0.0, 0.1}
+    assert len(cells) == 4 * 5 * 2 * 2 * len(spec.seeds)  # every size at every link, each seed
+
+
 def test_grids_of_a_spec_are_a_union_each_cell_once(tmp_path) -> None:
     spec = load_spec(_spec(tmp_path, "[experiment]\nseeds = [1, 2]\n"
                                      "[[grid]]\ndelay = ['0ms', '100ms']\nloss = [0.0, 0.5]\n"

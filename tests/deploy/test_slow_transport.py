@@ -4,10 +4,11 @@
 runs on, batches and all, in order (late, never reordered or lost: TCP). Here a proxy on loopback forwards
 each direction of each connection ``DELAY`` plus up to ``JITTER`` later, and the launch uses it as its router
 (``--router``): every process's link crosses it, so a pose (world -> router -> agent) and a state (agent ->
-router -> agent) each cross it twice. ring-8 (``auto``: predict) converges through it with zero contacts; with
-``linear``, which does not carry states that old, the swarm holds as one and its shape never grows past its start
-(before the swarm-wide hold, the agents whose links crossed the limit held and the rest drove on after the moving
-reference: the error grew from 0.26 to 11 m).
+router -> agent) each cross it twice. ring-8 (``auto``: predict) converges through it with zero contacts. With
+``linear``, which carries states about that old at the edge of its limit, and robot 1's own links slower still
+(``--impair 1:delay=100ms``: its agent surely holds, whatever the others measure), the swarm holds as one and its
+shape never grows past its start (before the swarm-wide hold, the agents whose links crossed the limit held and
+the rest drove on after the moving reference: the error grew from 0.26 to 11 m).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ class DelayProxy:
         self.upstream, self.delay, self.jitter = upstream, delay, jitter
         self.rng = random.Random(seed)
         self.forwarded = 0  # bytes, both directions
+        self._writers: list[asyncio.StreamWriter] = []
         self.loop = asyncio.new_event_loop()
         self.server = self.loop.run_until_complete(asyncio.start_server(self._client, "127.0.0.1", 0))
         self.port = self.server.sockets[0].getsockname()[1]
@@ -48,6 +50,7 @@ class DelayProxy:
 
     async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         up_reader, up_writer = await asyncio.open_connection("127.0.0.1", self.upstream)
+        self._writers += [writer, up_writer]
         await asyncio.gather(self._pump(reader, up_writer), self._pump(up_reader, writer), return_exceptions=True)
 
     async def _pump(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
@@ -73,9 +76,16 @@ class DelayProxy:
             await sender
 
     def close(self) -> None:
-        self.loop.call_soon_threadsafe(self.server.close)
-        self.loop.call_soon_threadsafe(self.loop.stop)
+        """Stop serving, close every connection, stop the loop and close it."""
+        def stop() -> None:
+            self.server.close()
+            for writer in self._writers:
+                writer.close()
+            self.loop.stop()
+        self.loop.call_soon_threadsafe(stop)
         self.thread.join(5.0)
+        if not self.thread.is_alive():
+            self.loop.close()
 
 
 @pytest.mark.parametrize("compensation", ["auto", "linear"])
@@ -91,7 +101,8 @@ def test_ring_8_through_a_slow_tcp_link_converges_or_holds_as_one_with_zero_cont
         out = tmp_path / "run"
         summary = launch(load_scenario("ring-8"), LaunchOptions(
             out=out, duration=20.0, progress=False, reference=False, insecure=True,
-            router=f"tcp/127.0.0.1:{proxy.port}", agent_args=["--compensation", compensation]))
+            router=f"tcp/127.0.0.1:{proxy.port}", agent_args=["--compensation", compensation],
+            impair=["1:delay=100ms"] if compensation == "linear" else []))
     finally:
         if proxy is not None:
             proxy.close()

@@ -28,7 +28,7 @@ rid = st.integers(1, 65535)
 u32 = st.integers(0, 2**32 - 1)
 
 states = st.builds(AgentState, rid, u32, finite, finite, finite, finite, finite, finite, finite, finite,
-                   eta=st.lists(finite, max_size=8).map(tuple), flags=st.sampled_from([0, 1]))
+                   eta=st.lists(finite, max_size=8).map(tuple), flags=st.sampled_from([0, 1, 5]))
 poses = st.builds(RobotPose, rid, u32, finite, finite, finite, finite, finite, finite)
 agent_diags = st.builds(AgentDiagnostics, rid, u32, finite, finite, finite, u32, u32, u32, finite,
                         flags=st.integers(0, 3),
@@ -78,6 +78,8 @@ STATE = AgentState(2, 5, 1.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, eta=(0.0,))
         (STATE.encode()[:18] + struct.pack("<d", math.nan) + STATE.encode()[26:], "must be finite"),
         (STATE.encode()[:18] + struct.pack("<d", math.inf) + STATE.encode()[26:], "must be finite"),
         (STATE.encode()[:74] + b"\x80" + STATE.encode()[75:], "reserved flag bits"),
+        (STATE.encode()[:74] + b"\x02" + STATE.encode()[75:], "reserved flag bits"),  # (a diagnostics-only bit)
+        (STATE.encode()[:74] + b"\x04" + STATE.encode()[75:], "SLOW_LINKS without FAILSAFE"),
         (STATE.encode()[:75] + b"\x09" + STATE.encode()[76:], "9 eta components exceed 8"),
     ],
 )

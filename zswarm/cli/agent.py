@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from zswarm.agent.modes import POSE_RESUME
+from zswarm.agent.modes import MAX_STATE_AGE, POSE_RESUME
 from zswarm.cli.options import (
     add_can_arguments,
     add_control_arguments,
@@ -37,9 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stale-after", type=float, default=0.1, help="neighbour state age counted stale (s)")
     parser.add_argument("--horizon", type=float, default=0.5, help="neighbour state age counted lost (s)")
     parser.add_argument("--max-state-age", type=float, default=None,
-                        help="hold the robot (fail-safe) while a graph neighbour's states arrive older than this "
-                             "even at their fastest (s; default by compensation, measured: predict 0.75, linear "
-                             "0.185, none 0.09; 0: never)")
+                        help="hold the robot (fail-safe) while a graph neighbour's states are, on average over the "
+                             "last 2 s, older than this when used (s; default by compensation, measured: "
+                             + ", ".join(f"{c} {a:g}" for c, a in MAX_STATE_AGE.items()) + "; 0: never)")
     parser.add_argument("--join-timeout", type=float, default=5.0,
                         help="hold the wheels at zero, from the first mission tick, until every robot has been heard "
                              "or this many seconds have passed (default 5)")
