@@ -56,6 +56,8 @@ def test_the_truth_is_what_the_world_published_and_what_happened(tmp_path, virtu
     buses = {rid: open_bus(virtual_can, rid) for rid in (1, 2, 3)}
     result: dict = {}
 
+    sent: dict[int, list[float]] = {rid: [] for rid in buses}  # when the feeder sent each robot its commands
+
     def feeder() -> None:  # forward at 0.31 m/s; robot 1's commands stop after 1 s: its watchdog trips
         start = time.monotonic()
         while not options.stop.is_set():
@@ -65,6 +67,7 @@ def test_the_truth_is_what_the_world_published_and_what_happened(tmp_path, virtu
                 for f in (ENABLE if time.monotonic() - start < 0.5 else ()) + (SetInputVel(0, 1.0),
                                                                                 SetInputVel(1, -1.0)):
                     bus.send(to_message(f))
+                sent[rid].append(time.monotonic())
             time.sleep(0.02)
 
     try:
@@ -101,7 +104,12 @@ def test_the_truth_is_what_the_world_published_and_what_happened(tmp_path, virtu
     assert [(c["a"], c["b"]) for c in contacts][:1] == [(1, 2)] and 0.3 < contacts[0]["start"] < 1.0
     assert {e["robot"] for e in truth.of_kind("wall_touch")} == {3}
     trips = truth.of_kind("watchdog_trip")
-    assert {(e["robot"], e["axis"]) for e in trips} == {(1, 0), (1, 1)}
+    # robot 1's axes trip; robots 2 and 3 were fed every 20 ms -- unless this test's own feeder thread was held up
+    # longer than the watchdog (a machine stall: then their trips are right, and say so)
+    timeout = _crash_scenario().robot.watchdog_timeout
+    late = {rid for rid in (2, 3) if len(sent[rid]) > 1 and float(np.diff(sent[rid]).max()) > timeout}
+    assert {(e["robot"], e["axis"]) for e in trips} == {(rid, axis) for rid in {1} | late for axis in (0, 1)}, \
+        (trips, {rid: float(np.diff(t).max()) for rid, t in sent.items() if len(t) > 1})
     assert [e["late"] > 0.2 for e in truth.of_kind("stall")] == [True]
     assert len(result["contacts"]) == len(contacts) and result["wall_touches"] == len(truth.of_kind("wall_touch"))
     meta = json.loads((tmp_path / META_FILE).read_text())
