@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from zswarm.agent.law.drive import DriveConfig
 from zswarm.protocol.odrive import (
     ClearErrors,
     EncoderEstimates,
@@ -23,6 +22,7 @@ from zswarm.protocol.odrive import (
     frame_id,
 )
 from zswarm.protocol.odrive_enums import AxisError, AxisState, Cmd, ControlMode, InputMode
+from zswarm.robot.drive import DriveConfig
 
 
 @dataclass

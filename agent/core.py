@@ -19,7 +19,6 @@ import numpy as np
 from zswarm.agent.guard import RecentMax, blind_limit, govern, guard_horizon, others_in_view
 from zswarm.agent.law.command import UnicycleCommand, unicycle_command, wrap
 from zswarm.agent.law.control import wrap_angle
-from zswarm.agent.law.drive import WheelSetpoints, wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
 from zswarm.agent.neighbours import LatencyFloor, NeighbourTable, Standing, View
 from zswarm.agent.plausibility import Limits
@@ -27,6 +26,7 @@ from zswarm.agent.predictor import Predictor
 from zswarm.agent.settings import MAX_STATE_AGE, PREDICT_UP_TO, AgentSettings
 from zswarm.errors import ScenarioError
 from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_SLOW_LINKS, AgentState, RobotPose, next_seq
+from zswarm.robot.drive import WheelSetpoints, wheel_setpoints
 from zswarm.scenarios.model import Scenario
 
 WAITING = "waiting"  # the reason of a hold that is no fail-safe

@@ -15,21 +15,19 @@ from __future__ import annotations
 import heapq
 import itertools
 import threading
-import time
 from collections.abc import Callable
 from typing import Any
 
 import zenoh
 
 from zswarm.agent.impairment import Link
-
-MissionClock = Callable[..., float | None]  # mission time (now, or at a Unix time), None before the epoch is known
+from zswarm.mission.clock import AwaitedClock
 
 
 class ImpairedInbox:
     """A subscriber whose samples are released by a :class:`Link`; ``try_recv`` as a Zenoh ring channel's."""
 
-    def __init__(self, session: zenoh.Session, key: str, link: Link, clock: MissionClock,
+    def __init__(self, session: zenoh.Session, key: str, link: Link, clock: AwaitedClock,
                  allowed_origin: zenoh.Locality | None = None) -> None:
         self.link, self.clock = link, clock
         self._heap: list[tuple[float, int, zenoh.Sample]] = []
@@ -72,7 +70,7 @@ class ImpairedInbox:
 class DelayLine:
     """One thread that runs each queued call at its mission time (the agent's delayed puts and CAN frames)."""
 
-    def __init__(self, clock: MissionClock) -> None:
+    def __init__(self, clock: AwaitedClock) -> None:
         self.clock = clock
         self._heap: list[tuple[float, int, Callable[[], None]]] = []
         self._count = itertools.count()
@@ -130,12 +128,3 @@ class ImpairedPublisher:
             self.publisher.put(payload)
         elif release is not None:
             self.line.call_at(release, lambda: self.publisher.put(payload))
-
-
-def mission_clock(epoch: Callable[[], float | None], scale: Callable[[], float] = lambda: 1.0) -> MissionClock:
-    """Mission time (now, or at a given Unix time) from a start epoch that may not be known yet, on a clock
-    ``scale()`` times slower than the wall clock (the mission's ``time_scale``)."""
-    def at(unix: float | None = None) -> float | None:
-        e = epoch()
-        return None if e is None else ((time.time() if unix is None else unix) - e) / scale()
-    return at

@@ -29,9 +29,9 @@ from enum import Enum
 import numpy as np
 
 from zswarm.agent.law.command import wrap
-from zswarm.agent.law.kinematics import arc_displacement
 from zswarm.agent.plausibility import Limits
 from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_SLOW_LINKS, AgentState
+from zswarm.robot.kinematics import arc_displacement
 
 
 class LatencyFloor:

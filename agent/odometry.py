@@ -15,8 +15,8 @@ import bisect
 import math
 from collections import deque
 
-from zswarm.agent.law.drive import DriveConfig, body_from_motors
-from zswarm.agent.law.kinematics import arc_displacement
+from zswarm.robot.drive import DriveConfig, body_from_motors
+from zswarm.robot.kinematics import arc_displacement
 
 KEEP = 2.0  # s of samples kept: longer than any pose age the agent accepts
 

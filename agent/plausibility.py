@@ -3,7 +3,7 @@
 A decoder accepts any well-formed message with finite numbers; these checks refuse the values a robot
 cannot have, before they reach the law. They sit where the context is: the agent's own pose and the
 neighbours' states are checked by :class:`~zswarm.agent.core.AgentCore` and the neighbour table (they
-know the scenario's robot and the mission clock); missions by :mod:`zswarm.agent.mission_gate`.
+know the scenario's robot and the mission clock); missions by :mod:`zswarm.mission.gate`.
 
 Each check, and why a real robot always passes it:
 

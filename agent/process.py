@@ -25,10 +25,8 @@ import zenoh
 
 from zswarm.agent.axes import AxisMonitor, enable_frames, heartbeat_filters
 from zswarm.agent.core import AgentCore, AgentSettings, TickOutput
-from zswarm.agent.impaired import DelayLine, ImpairedInbox, ImpairedPublisher, mission_clock
+from zswarm.agent.impaired import DelayLine, ImpairedInbox, ImpairedPublisher
 from zswarm.agent.impairment import LINKS, Impairment, Link
-from zswarm.agent.law.drive import DriveConfig
-from zswarm.agent.mission_gate import MissionGate
 from zswarm.agent.pose_trigger import PoseTrigger
 from zswarm.agent.reporting import (
     MAX_SAMPLES,
@@ -38,8 +36,9 @@ from zswarm.agent.reporting import (
     agent_summary,
     count_ages,
 )
-from zswarm.agent.tick_log import TickLog
 from zswarm.errors import ProtocolError
+from zswarm.mission.clock import AwaitedClock, MissionClock
+from zswarm.mission.gate import MissionGate
 from zswarm.protocol.canbus import CanConfig, open_bus, recv_frame, send_frame, to_message
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import AgentState, Mission, RobotPose
@@ -47,6 +46,8 @@ from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.odrive import EncoderEstimates, Frame, SetAxisState, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.records.tick_log import TickLog
+from zswarm.robot.drive import DriveConfig
 from zswarm.runtime.health import health_file
 from zswarm.runtime.pacer import mission_pacer
 from zswarm.runtime.priority import request_realtime
@@ -71,7 +72,7 @@ class AgentOptions:
     duration: float | None = None  # mission seconds after which the agent stops (None: run until stopped)
     realtime: int = 0  # SCHED_FIFO priority of the loop's thread (zswarm.runtime.priority); 0: normal scheduling
     impairment: Impairment = field(default_factory=Impairment)  # its links, for experiments (inactive: none)
-    tick_log: Path | None = None  # a line per tick: the law's (v, r) and the setpoints sent (agent/tick_log.py)
+    tick_log: Path | None = None  # a line per tick: the law's (v, r), the setpoints sent (zswarm/records/tick_log.py)
     health_file: Path | None = None  # rewritten with the diagnostics every diag_period (zswarm/runtime/health.py)
     stop: threading.Event = field(default_factory=threading.Event)
 
@@ -86,7 +87,6 @@ class AgentProcess:
         self._mission_lock = threading.Lock()  # one mission adoption at a time
         self.dropped = Counter[str]()
         self.gate = MissionGate(options.swarm, options.robot_id)
-        self.start_epoch = options.start_epoch
         self._alive: dict[int, bool] = {}  # liveliness seen so far, replayed into a rebuilt core
         self._states: tuple[tuple[frozenset[int], int, bool], list[Any]] | None = None  # (graph, n, sharing), subs
         self.limited = RateLimitedLog()
@@ -98,11 +98,17 @@ class AgentProcess:
         self.stalls: list[list[float]] = []  # [mission time, lateness] of every loop stall over 0.1 s
         self.last_output: TickOutput | None = None
         self.scheduling = "normal scheduling (the loop never ran)"
-        self.clock = mission_clock(lambda: self.start_epoch, lambda: self.core.scenario.time_scale)
+        self.clock = AwaitedClock(None if options.start_epoch is None  # (else: the mission's, once adopted)
+                                  else MissionClock(options.start_epoch, scenario.time_scale))
         self.links = {name: Link(options.impairment, options.robot_id, name) for name in LINKS}
         self.line: DelayLine | None = None  # delayed puts and CAN frames, when impaired
         self.ages: dict[int, list[float]] = {}  # per sender: [states taken, sum of their ages, largest age]
         self.command_ages: list[float] = []  # s from the sample time of the pose a command used to its send
+
+    @property
+    def start_epoch(self) -> float | None:
+        """Unix time of mission t = 0; None until the mission is known."""
+        return None if self.clock.known is None else self.clock.known.epoch
 
     def summary(self) -> dict[str, Any]:
         """What the agent prints as its last line (JSON): its own counts, which no network can alter."""
@@ -202,7 +208,7 @@ class AgentProcess:
                     core.table.set_alive(rid, alive)
                 core.seq = self.core.seq  # the state sequence goes on (neighbours refuse a repeated one)
                 self.core = core
-                self.start_epoch = mission.start_epoch
+                self.clock.start(MissionClock(mission.start_epoch, verdict.scenario.time_scale))
         log.info("mission %d (%s, %d robots) starts at epoch %.3f", mission.mission_seq, verdict.scenario.name,
                  verdict.scenario.n_robots, mission.start_epoch)
 
@@ -226,17 +232,21 @@ class AgentProcess:
                 self.limited.warn("can-send", f"CAN send failed ({self.dropped['can-send']} so far): {err}")
         return ok
 
-    def _command(self, bus: can.BusABC, drive: DriveConfig, out: TickOutput, tick_log: TickLog | None) -> None:
+    def _command(self, bus: can.BusABC, drive: DriveConfig, out: TickOutput, tick_log: TickLog | None,
+                 clock: MissionClock) -> None:
         """The tick's wheel speeds to both axes (zero if one cannot be sent), and the loop's latency: from the
         sample time of the pose the command was computed from to its send; the tick in the tick log, if asked."""
         if tick_log is not None:
-            tick_log.write(out)
+            c, nan = out.command, float("nan")
+            tick_log.write(out.now, nan if c is None else c.v, nan if c is None else c.r,
+                           nan if out.v_sent is None else out.v_sent, out.setpoints.right_rev_s,
+                           out.setpoints.left_rev_s, out.failsafe)
         sp = out.setpoints
         if not self._send(bus, [SetInputVel(drive.right.node_id, sp.right_rev_s),
                                 SetInputVel(drive.left.node_id, sp.left_rev_s)]):
             self._send(bus, [SetInputVel(a.node_id, 0.0) for a in (drive.right, drive.left)])
         elif out.command is not None and self.core.pose is not None and len(self.command_ages) < MAX_SAMPLES:
-            self.command_ages.append(self.clock() - self.core.pose.stamp)  # type: ignore[operator]
+            self.command_ages.append(clock.now() - self.core.pose.stamp)
 
     def _pass_encoders(self, bus: can.BusABC, drive: DriveConfig, passed: bool | None) -> bool:
         """The bus's filters: the axes' heartbeats, and their encoder estimates while predict's odometry runs and
@@ -246,7 +256,7 @@ class AgentProcess:
             bus.set_filters(heartbeat_filters(drive, encoders=wanted))
         return wanted
 
-    def _drain_can(self, bus: can.BusABC, monitor: AxisMonitor, now: float) -> None:
+    def _drain_can(self, bus: can.BusABC, monitor: AxisMonitor, now: float, clock: MissionClock) -> None:
         """Take what the axes sent: their heartbeats (state, errors), decoded strictly here, and while predict's
         odometry runs their encoder estimates (:meth:`_pass_encoders`); otherwise those, which the law does not use
         (it has the robot's pose), are filtered out in the kernel (SocketCAN's filters; zswarm_udp's BPF socket
@@ -264,7 +274,7 @@ class AgentProcess:
             frame, stamp = got
             if isinstance(frame, EncoderEstimates):  # (passed only while predict's odometry runs)
                 with self.lock:
-                    self.core.on_encoder(frame.node_id, self.clock(stamp), frame.velocity)
+                    self.core.on_encoder(frame.node_id, clock.at(stamp), frame.velocity)
                 continue
             monitor.on_frame(frame, now)
 
@@ -295,12 +305,13 @@ class AgentProcess:
                 state_pub = ImpairedPublisher(state_pub, self.links["out"], self.line)  # type: ignore[assignment]
                 share_pub = ImpairedPublisher(share_pub, self.links["out"], self.line)  # type: ignore[assignment]
             diag_pub = session.declare_publisher(keys.agent_diag(rid))
-            if self.start_epoch is None and not self._wait_for_mission(session):
+            clock = self.clock.known or self._wait_for_mission(session)
+            if clock is None:
                 return 0  # stopped while waiting
             drive = self.core.scenario.robot.drive  # the mission's robot, not the file's
             tick_log = stack.enter_context(TickLog(opts.tick_log, rid)) if opts.tick_log else None
             try:
-                self._loop(session, bus, (state_pub, share_pub), diag_pub, drive, tick_log)
+                self._loop(session, bus, (state_pub, share_pub), diag_pub, drive, clock, tick_log)
             finally:
                 # wheels first: zero velocity, then IDLE, on every exit path
                 self._send(bus, [SetInputVel(a.node_id, 0.0) for a in (drive.right, drive.left)])
@@ -321,8 +332,8 @@ class AgentProcess:
         self.last_output = out
         return out
 
-    def _wait_for_mission(self, session: zenoh.Session) -> bool:
-        """Until a mission is adopted (True) or the agent is stopped (False)."""
+    def _wait_for_mission(self, session: zenoh.Session) -> MissionClock | None:
+        """Until a mission is adopted (its clock) or the agent is stopped (None)."""
         log.info("robot %d: waiting for the mission on %s", self.options.robot_id, self.keys.mission)
         def take(mission: Mission) -> bool:
             self._adopt(mission)
@@ -330,7 +341,7 @@ class AgentProcess:
 
         wait_for_mission(session, self.keys, self.options.stop, take,
                          on_error=lambda err: self._drop("mission", ProtocolError(err)))
-        return self.start_epoch is not None
+        return self.clock.known
 
     def _subscribe_states(self, session: zenoh.Session) -> None:
         """Receive queues for the states this agent needs: every tick's from its graph neighbours (their
@@ -368,12 +379,13 @@ class AgentProcess:
         return session.declare_subscriber(key, zenoh.handlers.RingChannel(room), **kwargs)
 
     def _loop(self, session: zenoh.Session, bus: can.BusABC, pubs: tuple[zenoh.Publisher, zenoh.Publisher],
-              diag_pub: zenoh.Publisher, drive: DriveConfig, tick_log: TickLog | None = None) -> None:
+              diag_pub: zenoh.Publisher, drive: DriveConfig, clock: MissionClock,
+              tick_log: TickLog | None = None) -> None:
         opts = self.options
         # this thread alone: Zenoh's threads, started with the session, stay at normal priority and batch
         self.scheduling = request_realtime(opts.realtime)
         log.info("robot %d: control loop scheduling: %s", opts.robot_id, self.scheduling)
-        now: float = self.clock()  # type: ignore[assignment]
+        now = clock.now()
         monitor = AxisMonitor(drive, now, opts.heartbeat_timeout)
         encoders = self._pass_encoders(bus, drive, None)  # the mission's axes' heartbeats (encoders: _pass_encoders)
         self._send(bus, [f for a in (drive.right, drive.left) for f in enable_frames(a.node_id, clear=True)])
@@ -381,8 +393,7 @@ class AgentProcess:
         trigger = self._poses if isinstance(self._poses, PoseTrigger) else None
         wait = opts.settings.tick_offset if trigger else 0.0  # on a pose trigger: wake at the grid, wait for it
         phase = self.core.phase - wait
-        scale = self.core.scenario.time_scale  # (every time here is mission time; the pacer sleeps scaled)
-        pacer = mission_pacer(period, scale, grid=(phase, self.clock))  # type: ignore[arg-type]  # k * period + phase
+        pacer = mission_pacer(period, clock.time_scale, grid=(phase, clock.now))  # due at k * period + phase
         loop_start = now
         stats = TickStats(opts.robot_id, now, opts.diag_period, opts.log_period, health_file(opts.health_file))
         watch = Transitions(opts.robot_id, opts.heartbeat_timeout)
@@ -391,20 +402,20 @@ class AgentProcess:
         next_can = now
         while not opts.stop.is_set():
             if trigger is not None:  # the pose of this grid instant, or tick_offset at most
-                instant = round((self.clock() - phase) / period) * period + phase  # type: ignore[operator]
-                trigger.wait_after(self.start_epoch + instant * scale, wait * scale)  # type: ignore[operator]
+                instant = round((clock.now() - phase) / period) * period + phase
+                trigger.wait_after(clock.unix(instant), clock.wall(wait))
             work_start = time.perf_counter()
             self._subscribe_states(session)  # (a new mission may bring another graph)
-            now = self.clock()  # type: ignore[assignment]
+            now = clock.now()
             if opts.duration is not None and now >= opts.duration:
                 break
             if now >= next_can:
-                self._drain_can(bus, monitor, now)
+                self._drain_can(bus, monitor, now, clock)
                 next_can = now + (0.0 if encoders else CAN_POLL)  # odometry: every tick
             for kind, cls, queues in self.queues:
                 self._drain(queues, kind, cls, now)
             out = self._tick(now)
-            self._command(bus, drive, out, tick_log)
+            self._command(bus, drive, out, tick_log, clock)
             encoders = self._pass_encoders(bus, drive, encoders)
             if not out.failsafe:
                 self._send(bus, monitor.actions(now))

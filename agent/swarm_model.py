@@ -37,9 +37,9 @@ import numpy as np
 from zswarm.agent.guard import GuardSettings, govern, guard_horizon
 from zswarm.agent.law.command import wrap
 from zswarm.agent.law.control import s_rate, s_term, unicycle_velocity
-from zswarm.agent.law.kinematics import arc_displacement, arc_poses, body_pair, wheel_pair
 from zswarm.agent.law.swarm import PairLaw
 from zswarm.protocol.messages import AgentState
+from zswarm.robot.kinematics import arc_displacement, arc_poses, body_pair, wheel_pair
 from zswarm.scenarios.model import Scenario
 
 KEEP = 2.0  # s of the own track and the model's kept: longer than any age the model starts from

@@ -27,6 +27,7 @@ from typing import Any
 
 from zswarm.deploy.containers import ContainerError, Podman
 from zswarm.deploy.kube import COMPOSE, POD
+from zswarm.mission.clock import MissionClock
 
 POD_NAME = "zswarm"
 KILL_AT, STOP_AT, HEALTH_AT = 20.0, 28.0, 30.0
@@ -41,22 +42,23 @@ def _compose_name(service: str) -> str:
     return f"{POD_NAME}_{service}_1"  # podman-compose's names
 
 
-def mission_epoch(podman: Podman, timeout: float = 120.0, name: Callable[[str], str] = _name) -> float:
-    """The start epoch the mission container announced (``... starts at epoch E``)."""
+def mission_clock(podman: Podman, timeout: float = 120.0, name: Callable[[str], str] = _name) -> MissionClock:
+    """The mission's clock, as the mission container announced it (``... starts at epoch E, time scale S``)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         logs = podman("logs", name("mission"), check=False)
-        found = re.search(r"starts at epoch ([0-9.]+)", logs.stdout + logs.stderr)
+        found = re.search(r"starts at epoch ([0-9.]+), time scale ([0-9.e+-]+)", logs.stdout + logs.stderr)
         if found:
-            return float(found.group(1))
+            return MissionClock(float(found.group(1)), float(found.group(2)))
         if not _state(podman, name("mission"))["Running"]:
             raise ContainerError(f"the mission container exited: {(logs.stdout + logs.stderr).strip()[-600:]}")
         time.sleep(0.5)
     raise TimeoutError(f"the mission container announced no start epoch in {timeout:g} s")
 
 
-def wait_until(epoch: float, t: float) -> None:
-    time.sleep(max(0.0, epoch + t - time.time()))
+def wait_until(clock: MissionClock, t: float) -> None:
+    """Until mission time ``t``."""
+    time.sleep(max(0.0, clock.unix(t) - time.time()))
 
 
 def health(podman: Podman, container: str) -> bool:
@@ -77,21 +79,21 @@ def run_pod(podman: Podman, out: Path) -> dict[str, Any]:
     # no network but the pod's loopback: Zenoh on 127.0.0.1 and each robot's loopback CAN bus, no route off
     podman.timed("play kube", "play", "kube", "--network", "none", str(POD), timeout=300.0)
     try:
-        epoch = mission_epoch(podman)
-        facts["epoch"] = epoch
-        wait_until(epoch, KILL_AT)
+        clock = mission_clock(podman)
+        facts["epoch"] = clock.epoch
+        wait_until(clock, KILL_AT)
         podman("kill", "--signal", "KILL", _name("agent2"))
-        facts["killed_at"] = time.time() - epoch
-        wait_until(epoch, STOP_AT)
+        facts["killed_at"] = clock.now()
+        wait_until(clock, STOP_AT)
         start = time.monotonic()
         podman("stop", "--time", "10", _name("agent4"))
         facts["stop_s"] = time.monotonic() - start
-        facts["stopped_at"] = time.time() - epoch
+        facts["stopped_at"] = clock.now()
         facts["agent4_state"] = state(podman, "agent4")
         logs = podman("logs", _name("agent4"))
         facts["agent4_log"] = (logs.stdout + logs.stderr)[-4000:]  # (its log lines are the container's stderr)
         facts["agent2_state"] = state(podman, "agent2")
-        wait_until(epoch, HEALTH_AT)
+        wait_until(clock, HEALTH_AT)
         facts["health"]["agent1 running"] = health(podman, "agent1")
         facts["health"]["world running"] = health(podman, "world")
         podman("pause", _name("agent1"))
@@ -105,7 +107,7 @@ def run_pod(podman: Podman, out: Path) -> dict[str, Any]:
         shutil.rmtree(out / "results", ignore_errors=True)
         (out / "results").mkdir(parents=True)
         podman("cp", f"{_name('world')}:/results/.", str(out / "results"))
-        facts["end"] = time.time() - epoch
+        facts["end"] = clock.now()
     finally:
         podman.timed("remove", "play", "kube", "--down", str(POD), check=False, timeout=300.0)
         podman("pod", "rm", "--force", "--ignore", POD_NAME, check=False)
@@ -126,13 +128,13 @@ def run_compose(podman: Podman, out: Path) -> dict[str, Any]:
     try:
         if up.returncode != 0:
             raise ContainerError(f"podman-compose up failed: {up.stderr.strip()[-600:]}")
-        epoch = mission_epoch(podman, name=_compose_name)
-        wait_until(epoch, COMPOSE_UNTIL)
+        clock = mission_clock(podman, name=_compose_name)
+        wait_until(clock, COMPOSE_UNTIL)
         podman("stop", "--time", "20", _compose_name("world"))
         shutil.rmtree(out / "compose-results", ignore_errors=True)
         (out / "compose-results").mkdir(parents=True)
         podman("cp", f"{_compose_name('world')}:/results/.", str(out / "compose-results"))
-        return {"epoch": epoch, "until": COMPOSE_UNTIL}
+        return {"epoch": clock.epoch, "until": COMPOSE_UNTIL}
     finally:
         start = time.monotonic()
         compose("down", "--volumes")

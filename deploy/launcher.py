@@ -27,6 +27,7 @@ from zswarm.deploy import cpu
 from zswarm.deploy.parts import Capture, ChildGroup, RouterProcess, wait_until_ready
 from zswarm.deploy.plan import Fault, LaunchOptions, LaunchPlan
 from zswarm.deploy.processes import Child
+from zswarm.mission.clock import MissionClock
 from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
@@ -120,16 +121,16 @@ class Supervision:
         return True
 
 
-def _supervise(sup: Supervision, epoch: float, plan: LaunchPlan) -> None:
+def _supervise(sup: Supervision, clock: MissionClock, plan: LaunchPlan) -> None:
     from tqdm import tqdm
 
-    options, duration, scale = plan.options, plan.duration, plan.scenario.time_scale
+    options, duration = plan.options, plan.duration
     bar = tqdm(total=duration, unit="s", disable=not options.progress, desc=f"launch {plan.scenario.name}",
                mininterval=1.0, bar_format=BAR_FORMAT)
     shown = 0.0
     try:
         while not options.stop.is_set():
-            now = (time.time() - epoch) / scale  # mission time
+            now = clock.now()
             if now >= duration:
                 break
             sup.apply_faults(now)
@@ -142,7 +143,7 @@ def _supervise(sup: Supervision, epoch: float, plan: LaunchPlan) -> None:
             time.sleep(0.1)
     finally:
         bar.close()
-        sup.end_time = min(duration, (time.time() - epoch) / scale)
+        sup.end_time = min(duration, clock.now())
         sup.measure_cost(sup.end_time, last=True)
 
 
@@ -181,9 +182,10 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
             sup.event(f"the mission started without {', '.join(missing)}: not ready after "
                       f"{options.ready_timeout:g} s")
             log.warning(sup.events[-1])
-        epoch = time.time() + options.lead * scenario.time_scale
-        stack.enter_context(MissionServer(session, keys, Mission(epoch, 1, scenario_to_toml(scenario), plan.swarm)))
-        _supervise(sup, epoch, plan)
+        clock = MissionClock(time.time() + options.lead * scenario.time_scale, scenario.time_scale)
+        stack.enter_context(MissionServer(session, keys, Mission(clock.epoch, 1, scenario_to_toml(scenario),
+                                                                 plan.swarm)))
+        _supervise(sup, clock, plan)
     truth = read_truth(plan.out)  # the world's own record of the run, once every process has stopped
     facts = truth_facts(truth)
     launch_facts = _run_facts(plan, sup, recorder, capture, facts)

@@ -21,10 +21,10 @@ import numpy as np
 import tomli_w
 
 from zswarm.agent.law.control import Gains
-from zswarm.agent.law.drive import AxisConfig
 from zswarm.agent.law.formation import ETA_KINDS, Formation, FormationError, Graph
 from zswarm.errors import ConditionError, ScenarioError
 from zswarm.protocol.dbc import signal_range
+from zswarm.robot.drive import AxisConfig
 from zswarm.scenarios.model import MODELS, U_D_KINDS, DesiredVelocity, EtaSchedule, RobotSpec, Scenario
 from zswarm.scenarios.reader import TableReader
 

@@ -13,9 +13,9 @@ import numpy as np
 from zswarm.agent.law.closed_loop import MissionFunctions
 from zswarm.agent.law.conditions import ConditionReport, check_conditions
 from zswarm.agent.law.control import Gains
-from zswarm.agent.law.drive import AxisConfig, DriveConfig
 from zswarm.agent.law.formation import Formation
-from zswarm.agent.law.kinematics import WheelGeometry
+from zswarm.robot.drive import AxisConfig, DriveConfig
+from zswarm.robot.kinematics import WheelGeometry
 
 MODELS = ("unicycle", "point_mass")
 RIGHT_AXIS = AxisConfig(node_id=0, direction=1)

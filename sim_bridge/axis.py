@@ -17,8 +17,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from zswarm.agent.law.drive import AxisConfig
-from zswarm.agent.law.motor import MotorLag
 from zswarm.protocol.odrive import (
     ClearErrors,
     EncoderEstimates,
@@ -29,6 +27,8 @@ from zswarm.protocol.odrive import (
     SetInputVel,
 )
 from zswarm.protocol.odrive_enums import AxisError, AxisState, ControlMode
+from zswarm.robot.drive import AxisConfig
+from zswarm.robot.motor import MotorLag
 
 _CLOSED, _VELOCITY = AxisState.CLOSED_LOOP_CONTROL, ControlMode.VELOCITY_CONTROL
 HEARTBEAT_PERIOD = 0.1

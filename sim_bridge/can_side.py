@@ -19,6 +19,7 @@ from collections.abc import Callable, Sequence
 import can
 
 from zswarm.errors import ProtocolError
+from zswarm.mission.clock import MissionClock
 from zswarm.protocol.canbus import recv_frame, send_frame
 from zswarm.protocol.odrive import EncoderEstimates, Frame, Heartbeat
 from zswarm.sim_bridge.world import Robot
@@ -39,14 +40,13 @@ class RobotCanPort:
         self.send_errors = 0
         self._pending: deque[tuple[float, Frame]] = deque()
 
-    def poll(self, now: float, epoch: float | None = None, step: float = 0.0, scale: float = 1.0,
-             readable: bool = True) -> None:
+    def poll(self, now: float, clock: MissionClock | None = None, step: float = 0.0, readable: bool = True) -> None:
         """Take every frame waiting on the bus; apply those that arrive before the coming step ends.
 
         The coming physics step covers mission time (``now``, ``now + step``]; a command that arrived in
         it or before takes effect at the step's start (a zero-order hold, as before any catch-up), later
-        ones wait for their step. ``epoch`` (Unix time of mission t = 0) turns receive timestamps into
-        arrival times (on a mission clock ``scale`` times slower than the wall clock); without it (unit tests
+        ones wait for their step. ``clock`` (the mission's) turns receive timestamps into
+        arrival times; without it (unit tests
         stepping faster than real time) every frame applies now. ``readable`` False: the bus is known to hold
         nothing new (:class:`ReadablePorts`), so only the frames already waiting for their step are applied.
         """
@@ -64,7 +64,7 @@ class RobotCanPort:
             if self.robot.axes.get(frame.node_id) is None or isinstance(frame, Heartbeat | EncoderEstimates):
                 self.foreign += 1
                 continue
-            arrival = now if epoch is None or not stamp else (stamp - epoch) / scale
+            arrival = now if clock is None or not stamp else clock.at(stamp)
             self._pending.append((arrival, frame))
         while self._pending and self._pending[0][0] <= now + step:
             arrival, frame = self._pending.popleft()

@@ -19,7 +19,8 @@ from typing import Any
 
 import zenoh
 
-from zswarm.agent.mission_gate import MissionGate
+from zswarm.mission.clock import MissionClock
+from zswarm.mission.gate import MissionGate
 from zswarm.protocol.canbus import CanConfig, open_bus
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import Mission, RobotPose, WorldDiagnostics, next_seq, u32
@@ -137,15 +138,15 @@ def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, opt
             view = LiveView(world)
         # mission time now (negative before the start); by default the mission starts as the loop does,
         # after the buses and the session are open
-        start_epoch = time.time() if options.start_epoch is None else options.start_epoch
+        clock = MissionClock(time.time() if options.start_epoch is None else options.start_epoch, scenario.time_scale)
         truth = None
         if options.out is not None:
-            truth = stack.enter_context(TruthRecord(options.out, world, _truth_meta(scenario, options, start_epoch)))
+            truth = stack.enter_context(TruthRecord(options.out, world, _truth_meta(scenario, options, clock.epoch)))
         # steps on the mission clock's grid: the poses describe the instants j / pose_rate, on which the agents'
         # ticks fall too (a little after them: AgentSettings.tick_offset), whenever each process started
-        pacer = _start_on_grid(world, start_epoch)
+        pacer = _start_on_grid(world, clock)
         sim_start = world.time
-        _loop(world, ports, publisher, truth, view, options, start_epoch, duration, pacer)
+        _loop(world, ports, publisher, truth, view, options, clock, duration, pacer)
         wall = pacer.elapsed()
     return _summary(world, ports, pacer, sim_start, wall)
 
@@ -159,45 +160,39 @@ def _truth_meta(scenario: Scenario, options: SimOptions, start_epoch: float) -> 
             "scenario": scenario_to_toml(scenario)}
 
 
-def _start_on_grid(world: World, start_epoch: float) -> Pacer:
+def _start_on_grid(world: World, clock: MissionClock) -> Pacer:
     """The world's pacer, its steps due at the mission instants ``k * dt`` (its elapsed time, lateness and
     stalls in mission seconds), and ``world.time`` one step before the first: each step's results go out at
     the instant they describe, on the grid the agents tick on, however late this process got here (a start
     late by some milliseconds made every pose of a run that much late: the pose-triggered agents of one run
     took their poses 14-17 ms old, of another 3-5 ms)."""
-    scale = world.scenario.time_scale  # wall seconds per mission second
-
-    def mission() -> float:
-        return (time.time() - start_epoch) / scale
-
-    pacer = mission_pacer(world.dt, scale, grid=(0.0, mission))
-    first = mission() + (pacer.deadline(1) - pacer.clock())  # the first step's mission instant, on the grid
+    pacer = mission_pacer(world.dt, clock.time_scale, grid=(0.0, clock.now))
+    first = clock.now() + (pacer.deadline(1) - pacer.clock())  # the first step's mission instant, on the grid
     world.time = round(first / world.dt) * world.dt - world.dt
     return pacer
 
 
 def _loop(world: World, ports: list[RobotCanPort], publisher: _Publisher, truth: TruthRecord | None, view: Any,
-          options: SimOptions, start_epoch: float, duration: float, pacer: Pacer) -> None:
+          options: SimOptions, clock: MissionClock, duration: float, pacer: Pacer) -> None:
     readable = ReadablePorts(ports)
     try:
-        _steps(world, ports, readable, publisher, truth, view, options, start_epoch, duration, pacer)
+        _steps(world, ports, readable, publisher, truth, view, options, clock, duration, pacer)
     finally:
         readable.close()
 
 
 def _steps(world: World, ports: list[RobotCanPort], readable: ReadablePorts, publisher: _Publisher,
-           truth: TruthRecord | None, view: Any, options: SimOptions, start_epoch: float, duration: float,
+           truth: TruthRecord | None, view: Any, options: SimOptions, clock: MissionClock, duration: float,
            pacer: Pacer) -> None:
     pose_every = max(1, round(options.rate / options.pose_rate))
     diag_every = max(1, round(options.rate))
     view_every = max(1, round(options.rate / 20))
-    scale = world.scenario.time_scale
     sim_start = world.time
     hooks = options.hooks
     health = health_file(options.health_file)
     while not options.stop.is_set() and world.time < duration:
         for port, ready in zip(ports, readable.readable(), strict=True):
-            port.poll(world.time, start_epoch, scale=scale, readable=ready)
+            port.poll(world.time, clock, readable=ready)
         if hooks.before_step is not None:
             hooks.before_step(world)
         world.step()

@@ -5,7 +5,7 @@ In the folder given to ``zswarm sim --out`` (the launcher passes its results fol
 - ``truth.npy`` -- one row per robot at every pose publication (the instants, sequence numbers and values
   the world publishes), with the wheels' measured speeds: ``t`` (mission s), ``seq``, ``robot``, ``x``,
   ``y`` (m), ``theta`` (rad), ``v`` (m/s), ``r`` (rad/s), ``omega_right``, ``omega_left`` (rad/s at the
-  wheels). A growing ``.npy`` (:mod:`zswarm.recording.npylog`): ``pandas.DataFrame(numpy.load(path))``.
+  wheels). A growing ``.npy`` (:mod:`zswarm.records.npylog`): ``pandas.DataFrame(numpy.load(path))``.
 - ``truth_events.jsonl`` -- one JSON object per event, ``t`` in mission seconds: ``contact_begin`` and
   ``contact_end`` (``robots`` [a, b]; the end adds ``start``, ``peak_impulse``, ``total_impulse`` in N s),
   ``wall_touch`` (``robot``), ``watchdog_trip`` (``robot``, ``axis`` node id), ``stall`` (the world's loop
@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from zswarm.errors import ZswarmError
-from zswarm.recording.npylog import NpyLog, read_log
+from zswarm.records.npylog import NpyLog, read_log
 from zswarm.runtime.closing import Closing
 
 if TYPE_CHECKING:  # reading a record back needs no physics engine

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pymunk
 
-from zswarm.agent.law.kinematics import body_pair, chord_velocity
+from zswarm.robot.kinematics import body_pair, chord_velocity
 from zswarm.scenarios.model import RobotSpec, Scenario
 from zswarm.sim_bridge.axis import EmulatedAxis, MotorModel
 

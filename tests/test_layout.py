@@ -11,7 +11,6 @@ import importlib
 import inspect
 import re
 from collections import defaultdict
-from graphlib import CycleError, TopologicalSorter
 from pathlib import Path
 
 import pytest
@@ -23,11 +22,28 @@ ROOT = Path(__file__).resolve().parents[1]
 FOLDERS = {"zswarm": ROOT / "zswarm", "zswarm.agent": ROOT / "agent", "zswarm.sim_bridge": ROOT / "sim_bridge",
            "zswarm.protocol": ROOT / "protocol", "zswarm.scenarios": ROOT / "scenarios",
            "zswarm.deploy": ROOT / "deploy"}
-# the units the layering is stated over: sub-packages, and the base package's own modules
-UNITS = ["zswarm.agent.law", "zswarm.agent", "zswarm.sim_bridge", "zswarm.protocol", "zswarm.scenarios",
-         "zswarm.deploy", "zswarm.cli", "zswarm.bench", "zswarm.runtime", "zswarm.analysis", "zswarm.reference",
-         "zswarm.results", "zswarm.recording", "zswarm.errors", "zswarm.extras", "zswarm"]
-THIRD_PARTY_OF_THE_LAW = {"numpy"}
+# The layering, bottom first, as the README states it: a unit imports only units in tiers below its own, never
+# one beside it or above it. (The units are sub-packages, and the base package's own modules.)
+TIERS = [
+    ["zswarm.errors"],
+    ["zswarm.runtime", "zswarm.extras"],
+    ["zswarm.robot", "zswarm.records"],
+    ["zswarm.agent.law", "zswarm.protocol"],
+    ["zswarm.scenarios"],
+    ["zswarm.mission"],
+    ["zswarm.agent", "zswarm.analysis"],
+    ["zswarm.sim_bridge", "zswarm.reference", "zswarm.recording"],
+    ["zswarm.results"],
+    ["zswarm.deploy"],
+    ["zswarm.experiments"],
+    ["zswarm.bench"],
+    ["zswarm.cli"],
+    ["zswarm"],
+]
+UNITS = sorted((u for tier in TIERS for u in tier), key=lambda u: -u.count("."))  # the most specific first
+TIER_OF = {u: k for k, tier in enumerate(TIERS) for u in tier}
+PURE = ("zswarm.agent.law", "zswarm.robot", "zswarm.mission", "zswarm.records")  # numpy and the stdlib only
+THIRD_PARTY_OF_THE_PURE = {"numpy"}
 
 
 def _modules() -> dict[str, Path]:
@@ -71,50 +87,65 @@ def _unit(module: str) -> str | None:
     return None
 
 
-def _graph() -> dict[str, set[str]]:
-    graph: dict[str, set[str]] = defaultdict(set)
-    for module, path in MODULES.items():
-        src = _unit(module)
-        for target in _imports(path, module):
-            dst = _unit(target) if target.startswith("zswarm") else None
-            if src and dst and dst != src and not (src == "zswarm" and module != "zswarm"):
-                graph[src].add(dst)
-    return graph
-
-
 def test_every_module_is_in_a_unit() -> None:
     assert all(_unit(m) for m in MODULES), [m for m in MODULES if not _unit(m)]
 
 
-def test_the_law_imports_only_numpy_the_stdlib_and_its_own_errors() -> None:
+def test_the_pure_packages_import_no_third_party_but_numpy() -> None:
+    """The law, the robot model, the mission and the run records: plain functions over numpy arrays, never zenoh,
+    python-can or pymunk (which they would drag into every process and test that imports them)."""
     import sys
 
     for module, path in MODULES.items():
-        if not module.startswith("zswarm.agent.law"):
+        if not module.startswith(PURE):
             continue
         for target in _imports(path, module):
             top = target.split(".")[0]
-            if top == "zswarm":
-                assert target.startswith(("zswarm.agent.law", "zswarm.errors")), f"{module} imports {target}"
-            else:
-                assert top in sys.stdlib_module_names or top in THIRD_PARTY_OF_THE_LAW, f"{module} imports {target}"
+            if top != "zswarm":
+                assert top in sys.stdlib_module_names or top in THIRD_PARTY_OF_THE_PURE, f"{module} imports {target}"
 
 
-def test_the_agent_imports_neither_the_simulator_nor_the_launcher() -> None:
-    graph = _graph()
-    for unit in ("zswarm.agent", "zswarm.agent.law"):
-        assert not graph[unit] & {"zswarm.sim_bridge", "zswarm.deploy", "zswarm.reference", "zswarm.results",
-                                  "zswarm.recording", "zswarm.bench", "zswarm.cli"}, (unit, graph[unit])
+def test_the_law_is_the_law_alone() -> None:
+    """``agent/law`` imports only itself, the robot model and the errors."""
+    for module, path in MODULES.items():
+        if module.startswith("zswarm.agent.law"):
+            for target in _imports(path, module):
+                if target.startswith("zswarm"):
+                    assert target.startswith(("zswarm.agent.law", "zswarm.robot", "zswarm.errors")), \
+                        f"{module} imports {target}"
 
 
-def test_no_import_cycle_between_packages() -> None:
-    graph = _graph()
-    try:
-        order = list(TopologicalSorter(graph).static_order())
-    except CycleError as err:
-        pytest.fail(f"import cycle between packages: {' -> '.join(err.args[1])}")
-    # what a robot's computer runs sits below everything that simulates, records or launches
-    assert order.index("zswarm.agent") < min(order.index(u) for u in ("zswarm.sim_bridge", "zswarm.deploy"))
+def _arrows() -> dict[tuple[str, str], list[str]]:
+    """(importing unit, imported unit) -> the imports that make the arrow."""
+    arrows: dict[tuple[str, str], list[str]] = defaultdict(list)
+    for module, path in MODULES.items():
+        src = _unit(module)
+        for target in _imports(path, module):
+            dst = _unit(target) if target.startswith("zswarm") else None
+            if src and dst and dst != src:
+                arrows[(src, dst)].append(f"{module} imports {target}")
+    return arrows
+
+
+def test_every_import_points_down_the_tiers() -> None:
+    wrong = [f"{src} (tier {TIER_OF[src]}) -> {dst} (tier {TIER_OF[dst]}): {why[0]}"
+             for (src, dst), why in sorted(_arrows().items()) if TIER_OF[dst] >= TIER_OF[src]]
+    assert not wrong, "\n".join(wrong)
+
+
+def test_the_world_imports_nothing_of_the_agent() -> None:
+    """The world and the agent are peers over the robot model and the mission (both below them)."""
+    wrong = [why for (src, dst), why in _arrows().items()
+             if src == "zswarm.sim_bridge" and dst in ("zswarm.agent", "zswarm.agent.law")]
+    assert not wrong, wrong
+
+
+def test_the_readme_states_the_tiers_of_this_test() -> None:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text.split("Layering (checked by `tests/test_layout.py`)", 1)[1].split("\n\n", 1)[0]
+    stated = [re.findall(r"`([\w.]+)`", line) for line in section.split(";")]
+    expected = [[u.removeprefix("zswarm.") if u != "zswarm" else "zswarm" for u in tier] for tier in TIERS]
+    assert [s for s in stated if s] == expected, "README's layering paragraph differs from TIERS"
 
 
 def test_no_function_over_60_lines() -> None:

@@ -8,7 +8,7 @@ The base classes live here; each adapter defines its own next to the code that r
     +-- ConditionError(ZswarmError, ValueError)     a formation/gains violate Theorem 1's conditions
     +-- ScenarioError(ZswarmError, ValueError)      a scenario file or value is malformed
     +-- FormationError(ZswarmError, ValueError)     (agent/law/formation.py) a formation or graph spec
-    +-- DriveError(ZswarmError, ValueError)         (agent/law/drive.py) an axis config or wheel command
+    +-- DriveError(ZswarmError, ValueError)         (zswarm/robot/drive.py) an axis config or wheel command
     +-- ImpairmentError(ZswarmError, ValueError)    (agent/impairment.py) a link impairment spec
     +-- ProtocolError(ZswarmError, ValueError)      a message or CAN frame failed strict decoding
     |   +-- CanFrameError                           (protocol/odrive.py) a CAN Simple frame

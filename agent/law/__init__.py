@@ -8,11 +8,10 @@
 | :mod:`.command` | one agent's unicycle command, fused for an agent's tick | (23)-(31) |
 | :mod:`.swarm` | the same for all robots at once (vectorised), the Lyapunov function | (10), (23)-(33) |
 | :mod:`.conditions` | Theorem 1's conditions, checked over the eta range | (28), (59) |
-| :mod:`.kinematics` | wheels <-> (v, r), the exact arc, the wheel speed limit | (14)-(16) |
-| :mod:`.drive` | a robot's two axes: node ids, direction, gear; (v, r) -> motor setpoints | (15) |
 | :mod:`.closed_loop` | the centralised closed loops as ODE right-hand sides (the reference) | (10), (12), (16) |
 
-These modules import numpy, the standard library, :mod:`zswarm.errors` and each other -- never
-zenoh, python-can or pymunk (a test checks it). The corrected forms of the printed equations are in
+These modules import numpy, the standard library, :mod:`zswarm.errors`, the robot model
+(:mod:`zswarm.robot`: kinematics, drive, motor) and each other -- never zenoh, python-can or pymunk (a test
+checks it). The corrected forms of the printed equations are in
 ``docs/control-law.md``.
 """

@@ -6,7 +6,7 @@ The ideal systems the reference integrates (and the yardstick for every networke
 - unicycle (16) under (23)-(31): state ``[q (N*2), theta (N), eta (m)]``;
 - unicycle with robot limits: the same plus the actual wheel speeds ``omega (N*2)`` that follow the
   commanded ones through a first-order motor lag, after the wheel mapping (15) and a common scaling
-  of both wheels to the speed limit (see :mod:`zswarm.agent.law.kinematics`).
+  of both wheels to the speed limit (see :mod:`zswarm.robot.kinematics`).
 
 The mission (u_d(t), its derivative, eta_f(t)) is passed in as plain callables.
 """
@@ -20,9 +20,9 @@ import numpy as np
 
 from zswarm.agent.law.control import Gains, eta_rate, unicycle_velocity
 from zswarm.agent.law.formation import Formation
-from zswarm.agent.law.kinematics import WheelGeometry, body_to_wheels, saturate_wheels, wheels_to_body
-from zswarm.agent.law.motor import MotorLag
 from zswarm.agent.law.swarm import point_mass_swarm, unicycle_swarm
+from zswarm.robot.kinematics import WheelGeometry, body_to_wheels, saturate_wheels, wheels_to_body
+from zswarm.robot.motor import MotorLag
 
 Vector = Callable[[float], np.ndarray]
 

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from zswarm.agent.axes import AxisMonitor
-from zswarm.agent.law.drive import AxisConfig, DriveConfig
-from zswarm.agent.law.kinematics import WheelGeometry
 from zswarm.protocol.odrive import ClearErrors, Heartbeat, SetAxisState, SetControllerMode
 from zswarm.protocol.odrive_enums import AxisError, AxisState
+from zswarm.robot.drive import AxisConfig, DriveConfig
+from zswarm.robot.kinematics import WheelGeometry
 
 DRIVE = DriveConfig(WheelGeometry(0.05, 0.1), 100.0, AxisConfig(0), AxisConfig(1, -1))
 

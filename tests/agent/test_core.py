@@ -11,13 +11,13 @@ import pytest
 from zswarm.agent.core import AgentCore, AgentSettings
 from zswarm.agent.guard import GuardSettings
 from zswarm.agent.law.command import unicycle_command
-from zswarm.agent.law.drive import wheel_setpoints
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
+from zswarm.agent.sampled_cores import simulate_sampled
 from zswarm.analysis.metrics import formation_errors, summarise
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose
 from zswarm.reference.integrate import integrate_reference
+from zswarm.robot.drive import wheel_setpoints
 from zswarm.scenarios.loader import load_scenario
-from zswarm.sim_bridge.sampled import simulate_sampled
 
 Q = np.array([[0.6, 0.9], [-0.1, 1.1], [-0.9, -0.7], [1.2, -0.8]])
 TH = np.array([0.3, -0.2, 1.0, 2.5])

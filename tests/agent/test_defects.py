@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from zswarm.agent.core import AgentCore, AgentSettings
-from zswarm.agent.mission_gate import MissionGate
 from zswarm.agent.plausibility import Limits
 from zswarm.agent.process import AgentOptions, AgentProcess
 from zswarm.cli import main
 from zswarm.errors import ScenarioError
+from zswarm.mission.clock import MissionClock
 from zswarm.protocol.canbus import CanConfig, open_bus
 from zswarm.protocol.messages import RESTART_DROP, U32, AgentState, Mission, RobotPose, seq_restarted
 from zswarm.protocol.odrive import SetInputVel
@@ -49,6 +49,7 @@ def test_a_mission_rebuilds_the_graph_table_and_drive_from_its_own_scenario() ->
     assert core._graph == {int(j) + 1 for j in ring.formation.graph.neighbours(1)}
     assert (core.scenario.robot.drive.right.node_id, core.scenario.robot.drive.left.node_id) == (7, 9)
     assert agent.start_epoch == 1.7e9 and agent.dropped["mission"] == 0
+    assert agent.clock.known == MissionClock(1.7e9, core.scenario.time_scale)  # the mission's clock, its time scale
 
 
 def test_a_mission_that_is_not_the_one_running_is_refused_and_the_running_one_kept() -> None:
@@ -66,14 +67,6 @@ def test_a_mission_that_is_not_the_one_running_is_refused_and_the_running_one_ke
     assert agent.dropped["mission"] == len(offers)
     agent._adopt(running)  # the running mission again (a re-put, the queryable's answer): nothing happens
     assert agent.dropped["mission"] == len(offers)
-
-
-def test_the_gate_refuses_a_mission_without_this_robot_or_with_a_bad_scenario() -> None:
-    gate = MissionGate("s", robot_id=5)
-    assert "robots 1..4" in gate.offer(Mission(1.0, 1, preset_text("paper-unicycle"), "s")).refused
-    bad = preset_text("paper-unicycle").replace("delta = 0.1", "delta = 0.6")
-    assert "exceeds the bound" in gate.offer(Mission(1.0, 2, bad, "s")).refused
-    assert gate.running is None and gate.refusals == 2
 
 
 def test_a_gear_the_dbc_cannot_carry_is_refused_when_the_scenario_loads() -> None:

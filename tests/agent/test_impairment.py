@@ -12,6 +12,7 @@ import pytest
 
 from zswarm.agent.impaired import DelayLine, ImpairedInbox, ImpairedPublisher
 from zswarm.agent.impairment import Impairment, ImpairmentError, Link, check_specs, for_robot, parse_items
+from zswarm.mission.clock import AwaitedClock, MissionClock
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 
 
@@ -102,8 +103,7 @@ def test_each_robot_and_link_draws_its_own_seeded_stream() -> None:
 
 
 def test_an_impaired_inbox_releases_real_samples_when_their_link_does() -> None:
-    epoch = time.time()
-    clock = lambda: time.time() - epoch  # noqa: E731
+    clock = AwaitedClock(MissionClock(time.time()))
     with open_session(ZenohSettings()) as session:
         inbox = ImpairedInbox(session, "imptest/x", Link(parse_items("delay=150ms"), 1, "state"), clock)
         session.put("imptest/x", b"one")  # a local subscriber has it at once: stamped now, released +150 ms
@@ -119,24 +119,23 @@ def test_an_impaired_inbox_releases_real_samples_when_their_link_does() -> None:
 def test_a_sample_from_before_the_mission_clock_still_crosses_the_link_delay() -> None:
     """Poses arrive before an agent knows its mission's epoch; passed at once they would teach its adaptive
     timeouts a latency floor the link does not have (seen: agents fail-safe at the start of a 300 ms run)."""
-    epoch: list[float] = []
-    clock = lambda: time.time() - epoch[0] if epoch else None  # noqa: E731
+    clock = AwaitedClock()
     with open_session(ZenohSettings()) as session:
         inbox = ImpairedInbox(session, "imptest/early", Link(parse_items("delay=150ms"), 1, "pose"), clock)
         session.put("imptest/early", b"early")
         time.sleep(0.05)
         assert inbox.try_recv() is None  # no clock yet: held
-        epoch.append(time.time())
+        clock.start(MissionClock(time.time()))
         known = clock()
         while (sample := inbox.try_recv()) is None:
             time.sleep(0.005)
-        assert sample.payload.to_bytes() == b"early" and clock() - known >= 0.15
+        assert known is not None and sample.payload.to_bytes() == b"early" and clock() - known >= 0.15
         inbox.undeclare()
 
 
 def test_a_delay_line_runs_calls_at_their_time_in_order_and_flushes_on_close() -> None:
     epoch = time.time()
-    line = DelayLine(lambda: time.time() - epoch)
+    line = DelayLine(AwaitedClock(MissionClock(epoch)))
     out: list[tuple[str, float]] = []
     done = threading.Event()
     line.call_at(0.10, lambda: out.append(("b", time.time() - epoch)))
@@ -152,8 +151,7 @@ def test_a_delay_line_runs_calls_at_their_time_in_order_and_flushes_on_close() -
 
 
 def test_an_impaired_publisher_puts_what_its_link_releases() -> None:
-    epoch = time.time()
-    clock = lambda: time.time() - epoch  # noqa: E731
+    clock = AwaitedClock(MissionClock(time.time()))
     got: list[float] = []
     with open_session(ZenohSettings()) as session:
         session.declare_subscriber("imptest/pub", lambda s: got.append(clock()))

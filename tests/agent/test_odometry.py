@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from zswarm.agent.core import AgentCore, AgentSettings
-from zswarm.agent.law.drive import wheel_setpoints
-from zswarm.agent.law.kinematics import arc_displacement
 from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable
 from zswarm.agent.odometry import Odometry
 from zswarm.protocol.messages import AgentState, RobotPose
+from zswarm.robot.drive import wheel_setpoints
+from zswarm.robot.kinematics import arc_displacement
 from zswarm.scenarios.loader import load_scenario
 
 

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 from zswarm.agent.core import AgentCore, AgentSettings
-from zswarm.agent.law.drive import wheel_setpoints
 from zswarm.agent.law.swarm import PairLaw
 from zswarm.agent.predictor import MODEL_FROM, MODEL_UNTIL
+from zswarm.agent.sampled_cores import simulate_sampled
 from zswarm.agent.swarm_model import RESYNC_EVERY, Heard
 from zswarm.protocol.messages import AgentState, RobotPose
+from zswarm.robot.drive import wheel_setpoints
 from zswarm.scenarios.generate import ring_scenario
 from zswarm.scenarios.loader import load_scenario
-from zswarm.sim_bridge.sampled import simulate_sampled
 
 
 def _drive(core: AgentCore, scenario, start: float, seconds: float, state_age: float) -> None:

@@ -18,7 +18,6 @@ import zenoh
 
 from zswarm.agent.core import AgentSettings
 from zswarm.agent.law.command import unicycle_command
-from zswarm.agent.law.drive import wheel_setpoints
 from zswarm.agent.process import AgentOptions, AgentProcess
 from zswarm.deploy.processes import free_port
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus
@@ -27,6 +26,7 @@ from zswarm.protocol.messages import FLAG_FAILSAFE, HEADER, MAGIC, VERSION, Agen
 from zswarm.protocol.odrive import SetAxisState, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.robot.drive import wheel_setpoints
 from zswarm.scenarios.loader import load_scenario
 
 REPO = Path(__file__).resolve().parents[2]

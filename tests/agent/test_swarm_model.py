@@ -11,10 +11,10 @@ from zswarm.agent.core import MAX_STATE_AGE, PREDICT_UP_TO, AgentCore, AgentSett
 from zswarm.agent.guard import govern, guard_horizon
 from zswarm.agent.law.control import unicycle_velocity
 from zswarm.agent.law.swarm import PairLaw, unicycle_swarm
+from zswarm.agent.sampled_cores import simulate_sampled
 from zswarm.protocol.messages import RobotPose
 from zswarm.scenarios.generate import ring_scenario
 from zswarm.scenarios.loader import load_scenario
-from zswarm.sim_bridge.sampled import simulate_sampled
 
 
 @pytest.mark.parametrize("moving_offsets", [False, True])

@@ -8,7 +8,6 @@ from pathlib import Path
 import can
 import numpy as np
 
-from zswarm.agent.law.drive import wheel_setpoints
 from zswarm.analysis.hil import (
     KERNEL_CROSSING,
     WATCHDOG_BIT,
@@ -34,6 +33,7 @@ from zswarm.protocol.odrive import (
     SetInputVel,
 )
 from zswarm.protocol.odrive_enums import AxisState, ControlMode, InputMode
+from zswarm.robot.drive import wheel_setpoints
 from zswarm.scenarios.loader import load_scenario, scenario_to_dict
 
 SCALE, EPOCH, RATE = 10.0, 1_800_000_000.0, 50.0
@@ -107,7 +107,7 @@ def test_a_killed_and_restarted_agent_passes_every_check(tmp_path: Path) -> None
     frames, bad = read_candump(tmp_path / "candump.log")
     assert bad == 0 and {f.bus for f in frames} == {"vcan2"}
     agent, axes = split_frames(frames)["vcan2"]
-    from zswarm.agent.tick_log import read_tick_log
+    from zswarm.records.tick_log import read_tick_log
 
     logged = read_tick_log(_log(tmp_path / "ticks.csv", [rows1, rows2]))
     runs = _incarnations(agent, run_splits(logged, EPOCH, SCALE))

@@ -31,8 +31,8 @@ from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import HEADER, RobotPose
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
-from zswarm.recording.npylog import read_log
 from zswarm.recording.recorder import COUNTS_FILE, POSES_FILE, STATES_FILE
+from zswarm.records.npylog import read_log
 from zswarm.results.replot import plot_results
 from zswarm.scenarios.loader import load_scenario
 from zswarm.sim_bridge.truth import read_truth

@@ -7,10 +7,10 @@ import time
 import numpy as np
 import pytest
 
-from zswarm.agent.tick_log import read_tick_log
 from zswarm.deploy.launcher import launch
 from zswarm.deploy.plan import LaunchOptions
 from zswarm.errors import ScenarioError
+from zswarm.records.tick_log import read_tick_log
 from zswarm.scenarios.loader import load_scenario, parse_scenario, scenario_to_dict, with_time_scale
 from zswarm.sim_bridge.truth import read_truth
 

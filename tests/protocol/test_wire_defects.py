@@ -39,7 +39,7 @@ def test_sequence_numbers_and_counters_wrap_instead_of_failing() -> None:
 
 def test_mission_decoding_does_not_run_the_theorem_checks() -> None:
     m = Mission(1.0, 1, "this is not TOML at all", "s")
-    assert Mission.decode(m.encode()) == m  # validation is the acceptor's (zswarm.agent.mission_gate)
+    assert Mission.decode(m.encode()) == m  # validation is the acceptor's (zswarm.mission.gate)
 
 
 def _datagram(dlc: int, data: bytes, flags: int = 0) -> bytes:

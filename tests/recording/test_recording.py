@@ -26,9 +26,9 @@ from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import RobotPose
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.recording.foxglove import read_mcap
-from zswarm.recording.npylog import read_log
 from zswarm.recording.recorder import POSES_FILE
 from zswarm.recording.replay import replay
+from zswarm.records.npylog import read_log
 from zswarm.scenarios.loader import load_scenario
 from zswarm.sim_bridge.truth import read_truth
 

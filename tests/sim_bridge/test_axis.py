@@ -6,7 +6,6 @@ import math
 
 import pytest
 
-from zswarm.agent.law.drive import AxisConfig
 from zswarm.protocol.odrive import (
     ClearErrors,
     EncoderEstimates,
@@ -16,6 +15,7 @@ from zswarm.protocol.odrive import (
     SetInputVel,
 )
 from zswarm.protocol.odrive_enums import AxisError, AxisState, ControlMode
+from zswarm.robot.drive import AxisConfig
 from zswarm.sim_bridge.axis import EmulatedAxis, MotorModel
 
 MOTOR = MotorModel(time_constant=0.02, speed_limit=10.0, accel_limit=1e6, watchdog_timeout=0.2)

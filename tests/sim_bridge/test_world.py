@@ -12,6 +12,7 @@ import can
 import numpy as np
 import pytest
 
+from zswarm.mission.clock import MissionClock
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus, to_message
 from zswarm.protocol.odrive import (
     ClearErrors,
@@ -195,14 +196,14 @@ def test_walls_are_counted(virtual_can) -> None:
 
 def test_commands_take_effect_at_their_arrival_time_when_the_world_catches_up(rig) -> None:
     port, bus = rig.ports[0], rig.ctrl[0]
-    epoch = time.time() - 10.0  # mission time is about 10 s now
+    clock = MissionClock(time.time() - 10.0)  # mission time is about 10 s now
     for ax in (rig.world.robot(1).right, rig.world.robot(1).left):
         bus.send(to_message(SetControllerMode(ax.node_id)))
         bus.send(to_message(SetAxisState(ax.node_id, AxisState.CLOSED_LOOP_CONTROL)))
-    arrival = time.time() - epoch
-    port.poll(arrival - 0.5, epoch)  # a world half a second behind: nothing has arrived yet in its time
+    arrival = clock.now()
+    port.poll(arrival - 0.5, clock)  # a world half a second behind: nothing has arrived yet in its time
     assert rig.world.robot(1).right.state == AxisState.IDLE
-    port.poll(arrival + 0.01, epoch)  # the world reaches the arrival instant
+    port.poll(arrival + 0.01, clock)  # the world reaches the arrival instant
     right = rig.world.robot(1).right
     assert right.state == AxisState.CLOSED_LOOP_CONTROL
     assert right.last_command == pytest.approx(arrival, abs=0.05)  # fed at the arrival, not at the poll

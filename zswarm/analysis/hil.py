@@ -19,8 +19,8 @@ from typing import Any
 import can
 import numpy as np
 
-from zswarm.agent.tick_log import read_tick_log
 from zswarm.protocol.odrive import database, split_id
+from zswarm.records.tick_log import read_tick_log
 
 WATCHDOG_BIT = 0x01000000  # AxisError.WATCHDOG_TIMER_EXPIRED (firmware 0.6)
 CLOSED_LOOP, IDLE = 8, 1

@@ -1,7 +1,7 @@
 """``zswarm bench alpha-dot``: what the agent's alpha_dot choice costs, against the limited reference.
 
 For paper-unicycle and square-constant: the continuous reference with robot limits, and the sampled
-agents (:func:`zswarm.sim_bridge.sampled.simulate_sampled`, no network) at 50 Hz and 20 Hz with analytic and
+agents (:func:`zswarm.agent.sampled_cores.simulate_sampled`, no network) at 50 Hz and 20 Hz with analytic and
 with numerical alpha_dot. Shape metrics only (the centroid drifts with the transient).
 """
 
@@ -38,8 +38,8 @@ def _row(label: str, s, t, q, eta, theta, sat) -> str:
 
 
 def run_bench_alpha_dot(names: tuple[str, ...] = ("paper-unicycle", "square-constant"), duration: float = 20.0) -> int:
+    from zswarm.agent.sampled_cores import simulate_sampled
     from zswarm.reference.integrate import integrate_reference
-    from zswarm.sim_bridge.sampled import simulate_sampled
 
     for name in names:
         s = dataclasses.replace(load_scenario(name), duration=duration)

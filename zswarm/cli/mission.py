@@ -35,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
     mission = Mission(epoch, args.seq, scenario_to_toml(scenario), args.swarm)
     with open_session(zenoh_settings(args, identity="operator")) as session, \
             MissionServer(session, KeySpace(args.swarm), mission):
-        print(f"mission {args.seq} ({scenario.name}) on swarm {args.swarm!r} starts at epoch {epoch:.3f}", flush=True)
+        print(f"mission {args.seq} ({scenario.name}) on swarm {args.swarm!r} starts at epoch {epoch:.3f}, "
+              f"time scale {scenario.time_scale:g}", flush=True)
         stop.wait()
     return 0

@@ -41,7 +41,7 @@ from zswarm.protocol.messages import (
     RobotPose,
     WorldDiagnostics,
 )
-from zswarm.recording.npylog import NpyLog
+from zswarm.records.npylog import NpyLog
 from zswarm.runtime.closing import Closing
 
 T = TypeVar("T")

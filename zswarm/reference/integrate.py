@@ -16,9 +16,9 @@ from tqdm import tqdm
 
 from zswarm.agent.law.closed_loop import limited_unicycle_rhs, point_mass_rhs, split_state, unicycle_rhs
 from zswarm.agent.law.control import eta_rate, point_mass_velocity
-from zswarm.agent.law.kinematics import body_to_wheels, saturate_wheels, wheels_to_body
 from zswarm.agent.law.swarm import omega_sums, unicycle_swarm
 from zswarm.errors import ZswarmError
+from zswarm.robot.kinematics import body_to_wheels, saturate_wheels, wheels_to_body
 from zswarm.scenarios.model import Scenario
 
 SAMPLE_DT = 0.01

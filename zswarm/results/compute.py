@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 
-from zswarm.agent.law.kinematics import body_to_wheels, saturate_wheels
 from zswarm.analysis import figures
 from zswarm.analysis.disturbances import first_settle_time
 from zswarm.analysis.metrics import formation_errors, summarise
@@ -22,6 +21,7 @@ from zswarm.analysis.outputs import write_scenario, write_summary, write_traject
 from zswarm.errors import ZswarmError
 from zswarm.reference.integrate import sample_times
 from zswarm.reference.run import reference_summary
+from zswarm.robot.kinematics import body_to_wheels, saturate_wheels
 from zswarm.scenarios.model import Scenario
 
 Poses = dict[int, np.ndarray]  # per robot, rows (t, x, y, theta, v, r)

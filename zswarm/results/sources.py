@@ -11,8 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from zswarm.analysis.network import pose_report, state_report
-from zswarm.recording.npylog import read_log
 from zswarm.recording.recorder import COUNTS_FILE, POSES_FILE, STATES_FILE
+from zswarm.records.npylog import read_log
 from zswarm.sim_bridge.truth import TRUTH_FILE, Truth
 
 TRUTH_SOURCE = f"ground truth ({TRUTH_FILE}: written by the world, never over the network)"

@@ -4,7 +4,7 @@ zswarm has three plants, and they share this one model of a motor, in the form e
 
 - the reference with robot limits (:func:`zswarm.agent.law.closed_loop.limited_unicycle_rhs`) takes
   :meth:`MotorLag.rate` inside its ODE;
-- the sampled agents (:mod:`zswarm.sim_bridge.sampled`) take :meth:`MotorLag.step`, exact over 1 ms;
+- the sampled agents (:mod:`zswarm.agent.sampled_cores`) take :meth:`MotorLag.step`, exact over 1 ms;
 - the world's emulated axis (:mod:`zswarm.sim_bridge.axis`) takes :meth:`MotorLag.step` over a physics
   step, then adds what a real controller has: acceleration and speed clamps, the axis state machine
   and watchdog, and motor units (rev/s through gear ratio and direction).
@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from zswarm.robot.drive import DriveError
+
 
 @dataclass(frozen=True)
 class MotorLag:
@@ -32,7 +34,7 @@ class MotorLag:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.time_constant) and self.time_constant > 0):
-            raise ValueError(f"motor time constant {self.time_constant!r} must be a positive number of seconds")
+            raise DriveError(f"motor time constant {self.time_constant!r} must be a positive number of seconds")
 
     def rate(self, speed: np.ndarray, command: np.ndarray) -> np.ndarray:
         """The continuous-time derivative (for an ODE solver)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zswarm.recording.npylog import HEADER_SIZE, NpyLog, read_log, row_struct
+from zswarm.records.npylog import HEADER_SIZE, NpyLog, read_log, row_struct
 
 DTYPE = np.dtype([("t", "<f8"), ("seq", "<u4"), ("robot", "<u2"), ("x", "<f8")])
 

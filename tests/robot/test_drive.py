@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from zswarm.agent.law.drive import AxisConfig, DriveConfig, DriveError, body_from_motors, wheel_setpoints
-from zswarm.agent.law.kinematics import WheelGeometry
+from zswarm.robot.drive import AxisConfig, DriveConfig, DriveError, body_from_motors, wheel_setpoints
+from zswarm.robot.kinematics import WheelGeometry
 
 GEOM = WheelGeometry(wheel_radius=0.05, half_axle=0.1)
 DRIVE = DriveConfig(GEOM, 100.0, AxisConfig(0, 1, 1.0), AxisConfig(1, -1, 1.0))

@@ -19,10 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from zswarm.agent.core import AgentCore, AgentSettings
-from zswarm.agent.law.drive import DriveConfig
-from zswarm.agent.law.kinematics import arc_displacement, wheels_to_body
-from zswarm.agent.law.motor import MotorLag
 from zswarm.protocol.messages import AgentState, RobotPose, next_seq
+from zswarm.robot.drive import DriveConfig
+from zswarm.robot.kinematics import arc_displacement, wheels_to_body
+from zswarm.robot.motor import MotorLag
 from zswarm.scenarios.model import Scenario
 
 PLANT_DT = 0.001
@@ -76,7 +76,7 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
     cmd = np.zeros((n, 2))
     sat = np.zeros(n, dtype=bool)
     robot = scenario.robot
-    motor = MotorLag(robot.motor_time_constant)  # the shared wheel model: zswarm.agent.law.motor
+    motor = MotorLag(robot.motor_time_constant)  # the shared wheel model: zswarm.robot.motor
     tick_every = round(1.0 / (settings.rate * PLANT_DT))
     offsets = [round(core.phase / PLANT_DT) for core in cores]  # each agent's tick phase, to the plant step
     pose_every = round(1.0 / (pose_rate * PLANT_DT))

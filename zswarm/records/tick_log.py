@@ -1,5 +1,6 @@
 """An agent's command log (``zswarm agent --tick-log PATH``): a line per tick with the law's (v, r) and the
 wheel setpoints sent for it, so what crossed the CAN bus can be checked against the law (the HIL checks).
+The agent writes it, :mod:`zswarm.analysis.hil` reads it; both through this module.
 
 Flushed every tick: a killed agent's log ends at its last tick. Appended: a restarted agent adds its
 incarnation after a ``# start`` line. ``{id}`` in the path is the robot id.
@@ -10,8 +11,6 @@ from __future__ import annotations
 import os
 from pathlib import Path
 from typing import TextIO
-
-from zswarm.agent.core import TickOutput
 
 COLUMNS = ("t", "v", "r", "v_sent", "right_rev_s", "left_rev_s", "failsafe")
 
@@ -24,14 +23,11 @@ class TickLog:
         self._file.write(f"# start pid {os.getpid()}\n{','.join(COLUMNS)}\n")
         self._file.flush()
 
-    def write(self, out: TickOutput) -> None:
-        """The tick's mission time, the law's (v, r), the v sent (the collision guard's where it limited it; nan on
-        fail-safe: no command) and the setpoints sent (rev/s)."""
-        c, sp, nan = out.command, out.setpoints, float("nan")
-        v, r = (c.v, c.r) if c is not None else (nan, nan)
-        sent = nan if out.v_sent is None else out.v_sent
-        self._file.write(f"{out.now!r},{v!r},{r!r},{sent!r},{sp.right_rev_s!r},{sp.left_rev_s!r},"
-                         f"{int(out.failsafe)}\n")
+    def write(self, t: float, v: float, r: float, v_sent: float, right_rev_s: float, left_rev_s: float,
+              failsafe: bool) -> None:
+        """A tick: its mission time, the law's (v, r) (nan on fail-safe: no command), the v sent (the collision
+        guard's where it limited it; nan on fail-safe) and the setpoints sent (rev/s)."""
+        self._file.write(f"{t!r},{v!r},{r!r},{v_sent!r},{right_rev_s!r},{left_rev_s!r},{int(failsafe)}\n")
         self._file.flush()
 
     def close(self) -> None:

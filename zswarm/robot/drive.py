@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from zswarm.agent.law.kinematics import WheelGeometry, body_pair, wheel_pair
 from zswarm.errors import ZswarmError
+from zswarm.robot.kinematics import WheelGeometry, body_pair, wheel_pair
 
 TWO_PI = 2.0 * math.pi
 

@@ -1,0 +1,25 @@
+"""The mission gate: which mission a process takes, decided once."""
+
+from __future__ import annotations
+
+from zswarm.mission.gate import MissionGate
+from zswarm.protocol.messages import Mission
+from zswarm.scenarios.loader import preset_text
+
+
+def test_the_gate_refuses_a_mission_without_this_robot_or_with_a_bad_scenario() -> None:
+    gate = MissionGate("s", robot_id=5)
+    assert "robots 1..4" in gate.offer(Mission(1.0, 1, preset_text("paper-unicycle"), "s")).refused
+    bad = preset_text("paper-unicycle").replace("delta = 0.1", "delta = 0.6")
+    assert "exceeds the bound" in gate.offer(Mission(1.0, 2, bad, "s")).refused
+    assert gate.running is None and gate.refusals == 2
+
+
+def test_the_gate_takes_one_mission_and_refuses_every_other() -> None:
+    gate = MissionGate("s")
+    first = Mission(1.0, 1, preset_text("paper-unicycle"), "s")
+    assert gate.offer(first).scenario is not None and gate.running == first
+    assert gate.offer(first).scenario is None and gate.offer(first).refused is None  # the same one again: nothing
+    assert "a new mission needs a new launch" in gate.offer(Mission(2.0, 2, preset_text("paper-unicycle"), "s")).refused
+    assert "for swarm 'other'" in gate.offer(Mission(1.0, 3, preset_text("paper-unicycle"), "other")).refused
+    assert gate.running == first and gate.refusals == 2
