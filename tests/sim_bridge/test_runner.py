@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from zswarm.deploy.processes import free_port
+from zswarm.mission.clock import MissionClock
 from zswarm.protocol.canbus import open_bus, to_message
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import RobotPose, WorldDiagnostics
@@ -216,8 +217,8 @@ def test_the_world_starts_on_the_mission_grid_one_step_before_its_first_deadline
     from zswarm.sim_bridge.runner import _start_on_grid
 
     world = World(load_scenario("paper-unicycle"))
-    start_epoch = time.time() - 7.0137  # mission time 7.0137 s: between two 5 ms steps
-    pacer = _start_on_grid(world, start_epoch)
+    clock = MissionClock(time.time() - 7.0137)  # mission time 7.0137 s: between two 5 ms steps
+    pacer = _start_on_grid(world, clock)
     first = world.time + world.dt  # what the first step publishes, at its deadline
     assert first == pytest.approx(round(first / world.dt) * world.dt, abs=1e-9)  # on the step grid
     assert 7.0137 < first <= 7.0137 + world.dt + 0.5  # the next instant after the start (+ a liveness bound)
