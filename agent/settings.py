@@ -17,6 +17,15 @@ from zswarm.agent.modes import (
     TICK_TRIGGERS,
 )
 from zswarm.agent.neighbours import NeighbourPolicy
+from zswarm.errors import ZswarmError
+
+
+class SettingsError(ZswarmError, ValueError):
+    """An agent setting is out of its range; ``field`` names it (the ``zswarm agent`` option of the same name)."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(f"agent setting {field} {reason}")
+        self.field, self.reason = field, reason
 
 
 @dataclass(frozen=True)
@@ -55,24 +64,32 @@ class AgentSettings:
     guard_settings: GuardSettings = field(default_factory=GuardSettings)
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.pose_resume) and self.pose_resume >= 0.0):
-            raise ValueError(f"pose_resume must be a finite number >= 0 s, got {self.pose_resume!r}")
-        if not self.join_timeout >= 0.0:
-            raise ValueError(f"join_timeout must be >= 0 s, got {self.join_timeout!r}")
+        finite_at_least = ((self.pose_resume, "pose_resume", 0.0), (self.join_timeout, "join_timeout", 0.0))
+        for value, name, low in finite_at_least:
+            if not (math.isfinite(value) and value >= low):
+                raise SettingsError(name, f"must be a finite number >= {low:g} s, got {value!r}")
+        if not (math.isfinite(self.rate) and self.rate > 0.0):
+            raise SettingsError("rate", f"must be a positive number of Hz, got {self.rate!r}")
+        if not (math.isfinite(self.pose_timeout) and self.pose_timeout > 0.0):
+            raise SettingsError("pose_timeout", f"must be a positive number of seconds, got {self.pose_timeout!r}")
         if not 0.0 <= self.share_rate <= self.rate:
-            raise ValueError(f"share_rate must be in [0, rate = {self.rate:g}] Hz, got {self.share_rate!r}")
-        if self.alpha_dot not in ALPHA_DOT_MODES:
-            raise ValueError(f"alpha_dot must be one of {ALPHA_DOT_MODES}, got {self.alpha_dot!r}")
+            raise SettingsError("share_rate", f"must be in [0, rate = {self.rate:g}] Hz, got {self.share_rate!r}")
         if not 0.0 <= self.tick_offset < 1.0 / self.rate:
-            raise ValueError(f"tick_offset must be in [0, 1/rate = {1.0 / self.rate:g}) s, got {self.tick_offset!r}")
-        if self.tick_trigger not in TICK_TRIGGERS:
-            raise ValueError(f"tick_trigger must be one of {TICK_TRIGGERS}, got {self.tick_trigger!r}")
-        if self.compensation not in COMPENSATIONS:
-            raise ValueError(f"compensation must be one of {COMPENSATIONS}, got {self.compensation!r}")
+            raise SettingsError("tick_offset", f"must be in [0, 1/rate = {1.0 / self.rate:g}) s, got "
+                                               f"{self.tick_offset!r}")
+        for value, name, allowed in ((self.alpha_dot, "alpha_dot", ALPHA_DOT_MODES),
+                                     (self.tick_trigger, "tick_trigger", TICK_TRIGGERS),
+                                     (self.compensation, "compensation", COMPENSATIONS),
+                                     (self.tick_phase, "tick_phase", TICK_PHASES)):
+            if value not in allowed:
+                raise SettingsError(name, f"must be one of {', '.join(allowed)}, got {value!r}")
         if self.max_state_age is not None and not (self.max_state_age >= 0.0 and math.isfinite(self.max_state_age)):
-            raise ValueError(f"max_state_age must be a finite number >= 0 s, got {self.max_state_age!r}")
-        if self.tick_phase not in TICK_PHASES:
-            raise ValueError(f"tick_phase must be one of {TICK_PHASES}, got {self.tick_phase!r}")
+            raise SettingsError("max_state_age", f"must be a finite number >= 0 s, got {self.max_state_age!r}")
+        stale, horizon = self.policy.stale_after, self.policy.horizon
+        if not (math.isfinite(horizon) and horizon > 0.0):
+            raise SettingsError("horizon", f"must be a positive number of seconds, got {horizon!r}")
+        if not (math.isfinite(stale) and 0.0 < stale <= horizon):
+            raise SettingsError("stale_after", f"must be in (0, horizon = {horizon:g}] s, got {stale!r}")
 
     def resolved(self, n_robots: int) -> AgentSettings:
         """The settings with ``auto`` and the None defaults decided for a swarm of ``n_robots``: ``predict`` up

@@ -76,7 +76,7 @@ class LaunchOptions:
     stop: threading.Event = field(default_factory=threading.Event)
 
 
-def _endpoint_address(options: LaunchOptions) -> tuple[str, int]:
+def check_router(options: LaunchOptions) -> tuple[str, int]:
     """``--router``'s host and port; its protocol must match the certificates (tls/ with --certs, tcp/ insecure)."""
     text = options.router or ""
     proto, _, address = text.partition("/")
@@ -113,7 +113,7 @@ class LaunchPlan:
                 raise ZswarmError(f"--agents names robot {a}, the scenario has 1..{scenario.n_robots}")
         topo = None
         if options.router is not None:
-            host, port = _endpoint_address(options)
+            host, port = check_router(options)
         elif options.netns:
             topo = Topology(options.netns, scenario.n_robots)
             port, host = ROUTER_PORT, topo.address("router")

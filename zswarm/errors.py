@@ -10,6 +10,8 @@ The base classes live here; each adapter defines its own next to the code that r
     +-- FormationError(ZswarmError, ValueError)     (agent/law/formation.py) a formation or graph spec
     +-- DriveError(ZswarmError, ValueError)         (zswarm/robot/drive.py) an axis config or wheel command
     +-- ImpairmentError(ZswarmError, ValueError)    (agent/impairment.py) a link impairment spec
+    +-- SettingsError(ZswarmError, ValueError)      (agent/settings.py) an agent setting out of its range
+    +-- UsageError(ZswarmError, ValueError)         (zswarm/runtime/arguments.py) an option, against the others
     +-- ProtocolError(ZswarmError, ValueError)      a message or CAN frame failed strict decoding
     |   +-- CanFrameError                           (protocol/odrive.py) a CAN Simple frame
     +-- CanBusError(ZswarmError, OSError)           (protocol/canbus.py) a bus cannot be opened
@@ -26,7 +28,9 @@ The base classes live here; each adapter defines its own next to the code that r
 
     ConditionWarning(UserWarning)                   (agent/law/conditions.py) a violation run anyway
 
-The command line prints a deliberate error as one line (``zswarm: error: ...``) and exits with status 2.
+The command line prints a deliberate error as one line (``zswarm: error: ...``; a :class:`UsageError` as
+``zswarm CMD: error: argument --OPTION: ...``, as argparse does for a value its type refuses) and exits with
+status 2.
 A test keeps this tree complete. Errors raised while handling another one are chained with
 ``raise ... from err``.
 """

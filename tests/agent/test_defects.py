@@ -115,7 +115,7 @@ def test_an_unexpected_error_in_a_tick_is_a_fail_safe_episode(monkeypatch) -> No
 def test_an_agent_for_a_robot_the_scenario_lacks_is_one_line_and_status_2(capsys) -> None:
     assert main(["agent", "--id", "9", "paper-unicycle", "--can-interface", "virtual"]) == 2
     err = capsys.readouterr().err
-    assert err == "zswarm: error: robot id 9 is not in scenario paper-unicycle's robots 1..4\n"
+    assert err == "zswarm agent: error: argument --id: robot 9 is not in scenario paper-unicycle's robots 1..4\n"
 
 
 LIMITS = Limits.of(load_scenario("paper-unicycle"))  # 5 m/s at the wheel limit; robot 1 starts at (0.1, 0.2)

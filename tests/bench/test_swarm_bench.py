@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import pytest
 
-from zswarm.bench.swarm import _positive_int, _write_results, cost_model, predicted_total, sustained
+from zswarm.bench.swarm import _write_results, cost_model, predicted_total, sustained
 
 
 def _row(n: int, **kw) -> dict:
@@ -46,10 +45,3 @@ def test_the_results_file_holds_every_row_and_the_model_and_is_strict_json(tmp_p
     assert [r["n"] for r in doc["rows"]] == [4, 8] and doc["rows"][1]["worst_missed"] is None
     assert doc["cost_model"]["world"]["per_unit"] == pytest.approx(0.005) and "machine" in doc
     assert not list(tmp_path.glob("sub/*.tmp"))
-
-
-def test_repeats_must_be_a_positive_whole_number() -> None:
-    assert _positive_int("5") == 5
-    for bad in ("0", "-1", "x"):
-        with pytest.raises(argparse.ArgumentTypeError):
-            _positive_int(bad)

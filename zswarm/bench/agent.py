@@ -34,6 +34,7 @@ from zswarm.agent.core import AgentCore, AgentSettings
 from zswarm.bench.tools import machine_line, write_results
 from zswarm.protocol.messages import AgentState, RobotPose
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.runtime.arguments import OUT_FILE
 from zswarm.scenarios.generate import ring_scenario
 
 HELP = "one agent tick's cost vs neighbours; state latency over Zenoh vs a raw ping-pong"
@@ -61,7 +62,7 @@ ECHO = textwrap.dedent("""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--results", type=Path, default=None, metavar="FILE",
+    parser.add_argument("--results", type=OUT_FILE, default=None, metavar="FILE",
                         help="write the figures and the machine as JSON to FILE (the repository keeps the file the "
                              "docs quote: experiments/results/bench-agent.json)")
 

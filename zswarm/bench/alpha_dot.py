@@ -14,6 +14,7 @@ import numpy as np
 
 from zswarm.agent.core import AgentSettings
 from zswarm.analysis.metrics import formation_errors, summarise
+from zswarm.runtime.arguments import SECONDS
 from zswarm.scenarios.loader import load_scenario
 
 HELP = "analytic vs numerical alpha_dot of the sampled agents against the limited reference"
@@ -21,7 +22,7 @@ EXTRAS = ("sim",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--duration", type=float, default=20.0, help="mission seconds per run (default 20)")
+    parser.add_argument("--duration", type=SECONDS, default=20.0, help="mission seconds per run (default 20)")
 
 
 def run(args: argparse.Namespace) -> int:

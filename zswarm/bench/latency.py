@@ -26,7 +26,7 @@ import numpy as np
 from zswarm.agent.modes import TICK_TRIGGERS
 from zswarm.analysis.outputs import write_scenario
 from zswarm.bench.agent import ping_latency
-from zswarm.bench.tools import choice_list, jsonable, machine_line, write_results
+from zswarm.bench.tools import jsonable, machine_line, write_results
 from zswarm.deploy.parts import ChildGroup, RouterProcess
 from zswarm.deploy.plan import LaunchOptions, LaunchPlan
 from zswarm.deploy.processes import Child, zswarm_command
@@ -35,6 +35,7 @@ from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer
 from zswarm.protocol.odrive import Frame, SetInputVel
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.runtime.arguments import OUT_FILE, SECONDS, TICK_OFFSET, choice_list, number_list
 from zswarm.runtime.priority import WORLD_REALTIME, request_realtime
 from zswarm.scenarios.loader import load_scenario, scenario_to_toml
 
@@ -87,14 +88,14 @@ class KickWatch:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--duration", type=float, default=40.0, help="mission seconds (default 40)")
-    parser.add_argument("--tick-offsets", type=lambda s: tuple(float(x) for x in s.split(",")), default=(0.003,),
+    parser.add_argument("--duration", type=SECONDS, default=40.0, help="mission seconds (default 40)")
+    parser.add_argument("--tick-offsets", type=number_list(TICK_OFFSET), default=(0.003,),
                         help="the agents' tick offsets after the pose instants to run, side by side, comma-separated "
                              "(default 0.003 s: the agents' default)")
     parser.add_argument("--tick-triggers", type=choice_list("tick trigger", TICK_TRIGGERS), default=("clock",),
                         help="the agents' tick triggers to run, side by side, comma-separated (clock, pose; "
                              "default clock)")
-    parser.add_argument("--results", type=Path, default=None, metavar="FILE",
+    parser.add_argument("--results", type=OUT_FILE, default=None, metavar="FILE",
                         help="write every run's figures and the machine as JSON to FILE, after every run (the "
                              "repository keeps the file the docs quote: experiments/results/bench-latency.json)")
     parser.add_argument("--one-run", default=None, help=argparse.SUPPRESS)  # a run in its own process (below)

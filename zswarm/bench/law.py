@@ -14,6 +14,7 @@ import numpy as np
 from zswarm.agent.law.command import unicycle_command
 from zswarm.agent.law.control import Gains
 from zswarm.bench.tools import machine_line, side_by_side
+from zswarm.runtime.arguments import COUNT
 
 HELP = "per-agent unicycle command time vs neighbours, side by side with a bare Omega sum"
 EXTRAS = ()
@@ -21,7 +22,7 @@ NEIGHBOUR_COUNTS = (4, 16, 64, 256)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--repeats", type=int, default=2000, help="timed calls per point (default 2000)")
+    parser.add_argument("--repeats", type=COUNT, default=2000, help="timed calls per point (default 2000)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -12,13 +12,14 @@ import struct
 from zswarm.bench.tools import machine_line, side_by_side
 from zswarm.protocol.messages import AgentState
 from zswarm.protocol.odrive import SetInputVel, decode_frame
+from zswarm.runtime.arguments import COUNT
 
 HELP = "codec time per message and CAN frame, side by side with plain struct"
 EXTRAS = ()
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--calls", type=int, default=2000, help="timed calls per case (default 2000)")
+    parser.add_argument("--calls", type=COUNT, default=2000, help="timed calls per case (default 2000)")
 
 
 def run(args: argparse.Namespace) -> int:

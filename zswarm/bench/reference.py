@@ -10,6 +10,7 @@ import argparse
 import time
 
 from zswarm.bench.tools import machine_line
+from zswarm.runtime.arguments import SECONDS
 from zswarm.scenarios.generate import ring_scenario
 
 HELP = "real-time factor of the reference for 4, 16 and 64 unicycles"
@@ -18,7 +19,7 @@ SIZES = (4, 16, 64)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--duration", type=float, default=10.0, help="mission seconds per run (default 10)")
+    parser.add_argument("--duration", type=SECONDS, default=10.0, help="mission seconds per run (default 10)")
 
 
 def run(args: argparse.Namespace) -> int:

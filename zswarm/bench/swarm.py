@@ -42,7 +42,8 @@ from typing import Any
 import numpy as np
 
 from zswarm.agent.modes import COMPENSATIONS, TICK_PHASES, TICK_TRIGGERS
-from zswarm.bench.tools import choice_list, machine_line, write_results
+from zswarm.bench.tools import machine_line, write_results
+from zswarm.runtime.arguments import COUNT, OUT_FILE, RING, SECONDS, choice_list, number, number_list
 
 HELP = "the swarm sizes this machine sustains (converged, zero contacts), and each role's CPU, as the swarm grows"
 EXTRAS = ("sim", "viz")
@@ -53,11 +54,11 @@ LEAD = 2.0  # s: the launch's lead from the mission's publication to t = 0 (agen
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--sizes", type=lambda s: tuple(int(x) for x in s.split(",")), default=SIZES,
+    parser.add_argument("--sizes", type=number_list(RING), default=SIZES,
                         help="agent counts, comma-separated (default 4,8,16,24,32,48,64)")
-    parser.add_argument("--duration", type=float, default=30.0, help="mission seconds per launch (default 30)")
-    parser.add_argument("--figure", type=Path, default=None, help="also draw the cost against N into this PNG")
-    parser.add_argument("--share-rates", type=lambda s: tuple(float(x) for x in s.split(",")), default=(10.0,),
+    parser.add_argument("--duration", type=SECONDS, default=30.0, help="mission seconds per launch (default 30)")
+    parser.add_argument("--figure", type=OUT_FILE, default=None, help="also draw the cost against N into this PNG")
+    parser.add_argument("--share-rates", type=number_list(number(0.0, 1000.0, unit="Hz")), default=(10.0,),
                         help="the agents' share rates to run each N at, comma-separated (default 10)")
     parser.add_argument("--tick-phases", type=choice_list("tick phase", TICK_PHASES), default=("aligned",),
                         help="the agents' tick phases to run each N at, comma-separated (default aligned)")
@@ -67,20 +68,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compensations", type=choice_list("compensation", COMPENSATIONS), default=("auto",),
                         help="the agents' latency compensations to run each N at, comma-separated (auto, predict, "
                              "linear, none; default auto)")
-    parser.add_argument("--repeats", type=_positive_int, default=1,
+    parser.add_argument("--repeats", type=COUNT, default=1,
                         help="launches per cell (default 1): the outcome at a machine's edge varies from run to run")
-    parser.add_argument("--results", type=Path, default=None,
+    parser.add_argument("--results", type=OUT_FILE, default=None,
                         help="write every row, the cost model and the machine to this JSON file")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
 
 
 def run(args: argparse.Namespace) -> int:

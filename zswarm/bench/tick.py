@@ -27,6 +27,7 @@ from typing import Any
 from zswarm.agent.core import AgentCore, AgentSettings
 from zswarm.bench.tools import machine_line, write_results
 from zswarm.protocol.messages import AgentState, RobotPose
+from zswarm.runtime.arguments import COUNT, OUT_FILE, RING, number_list
 from zswarm.scenarios.loader import load_scenario
 
 HELP = "one agent's tick at ring-N load, part by part, back to back and paced at 50 Hz (CPU time)"
@@ -35,31 +36,14 @@ PARTS = ("poses", "states", "shares", "tick", "encode")
 ROBOT = 7  # the agent measured (any robot of a ring: they are alike)
 
 
-def _at_least(low: int, what: str) -> Any:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number ({what})") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"{value} is below {low} ({what})")
-        return value
-    return parse
-
-
-def _sizes(text: str) -> tuple[int, ...]:
-    ring = _at_least(3, "a ring of at least 3 robots")
-    return tuple(ring(x) for x in text.split(","))
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--sizes", type=_sizes, default=(16, 32),
+    parser.add_argument("--sizes", type=number_list(RING), default=(16, 32),
                         help="ring sizes, comma-separated (default 16,32; presets ring-N)")
-    parser.add_argument("--ticks", type=_at_least(1, "ticks per timing"), default=250,
+    parser.add_argument("--ticks", type=COUNT, default=250,
                         help="ticks per timing (default 250)")
-    parser.add_argument("--rounds", type=_at_least(1, "interleaved rounds"), default=3,
+    parser.add_argument("--rounds", type=COUNT, default=3,
                         help="interleaved rounds (default 3)")
-    parser.add_argument("--results", type=Path, default=None, metavar="FILE",
+    parser.add_argument("--results", type=OUT_FILE, default=None, metavar="FILE",
                         help="write the figures and the machine as JSON to FILE (the repository keeps "
                              "experiments/results/bench-tick.json)")
 

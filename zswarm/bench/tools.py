@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -13,17 +12,6 @@ from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
-
-
-def choice_list(what: str, allowed: tuple[str, ...]) -> Callable[[str], tuple[str, ...]]:
-    """An argparse type: a comma-separated list of ``allowed`` values, each checked."""
-    def parse(text: str) -> tuple[str, ...]:
-        values = tuple(text.split(","))
-        for v in values:
-            if v not in allowed:
-                raise argparse.ArgumentTypeError(f"{what} {v!r} is not one of {', '.join(allowed)}")
-        return values
-    return parse
 
 
 def cpu_model() -> str:

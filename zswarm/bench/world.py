@@ -23,6 +23,7 @@ from zswarm.bench.tools import machine_line
 from zswarm.protocol.canbus import CanConfig, open_bus, to_message
 from zswarm.protocol.odrive import SetAxisState, SetControllerMode, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
+from zswarm.runtime.arguments import COUNT
 from zswarm.scenarios.generate import ring_scenario
 
 if TYPE_CHECKING:
@@ -37,8 +38,8 @@ RATE = 200.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--steps", type=int, default=2000, help="physics steps per timing (default 2000)")
-    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds, best of each (default 3)")
+    parser.add_argument("--steps", type=COUNT, default=2000, help="physics steps per timing (default 2000)")
+    parser.add_argument("--rounds", type=COUNT, default=3, help="interleaved rounds, best of each (default 3)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -13,9 +13,19 @@ import importlib
 import sys
 from collections.abc import Sequence
 from types import ModuleType
+from typing import NoReturn
 
 COMMANDS = ("demo", "reference", "sim", "agent", "router", "launch", "record", "plot", "live", "replay", "mission",
             "netns", "experiment", "certs", "hil", "containers", "bench")
+
+
+class Parser(argparse.ArgumentParser):
+    """A parser whose usage error is one line (``zswarm CMD: error: argument --OPTION: ...``, exit status 2): the
+    option and what it accepts, not the whole usage block (``--help`` has that). Sub-commands' parsers are made of
+    this class too (argparse gives a sub-parser its parent's class)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def command_module(name: str) -> ModuleType:
@@ -25,7 +35,7 @@ def command_module(name: str) -> ModuleType:
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The whole command line, or (``only``) every command listed but only that one's arguments added:
     a process started as ``zswarm agent`` does not import what ``zswarm bench`` needs to describe itself."""
-    parser = argparse.ArgumentParser(prog="zswarm", description="Decentralised formation control (K.D. Do) over "
+    parser = Parser(prog="zswarm", description="Decentralised formation control (K.D. Do) over "
                                      "Zenoh, a pymunk world and CAN wheel frames.")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
@@ -59,6 +69,7 @@ def _run(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one subcommand; a deliberate zswarm error is one line on stderr and exit status 2."""
     from zswarm.errors import ZswarmError
+    from zswarm.runtime.arguments import UsageError
     from zswarm.runtime.lifecycle import finished
 
     words = sys.argv[1:] if argv is None else list(argv)
@@ -66,6 +77,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser(command).parse_args(words)
     try:
         code = _run(args)
+    except UsageError as err:  # an option's value against the others or the scenario: as argparse says it
+        print(f"zswarm {args.command}: error: {err}", file=sys.stderr)
+        code = 2
     except ZswarmError as err:
         print(f"zswarm: error: {err}", file=sys.stderr)
         code = 2

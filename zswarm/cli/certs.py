@@ -4,18 +4,22 @@ from __future__ import annotations
 
 import argparse
 
+from zswarm.cli.options import SWARM
+from zswarm.runtime.arguments import OUT_FOLDER, ROBOTS, TEXT
+
 HELP = "make a swarm's CA and certificates (router, world, operator, recorder, robot-<id>) and its router config"
 EXTRAS = ()
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("directory", help="where the certificates go (made 0700; private keys 0600)")
-    parser.add_argument("--swarm", required=True, help="the swarm's name (its key prefix; the router's access control)")
-    parser.add_argument("--robots", type=int, required=True, help="how many robots (identities robot-1..robot-N)")
-    parser.add_argument("--router-name", action="append", default=[], metavar="NAME",
+    parser.add_argument("directory", type=OUT_FOLDER, help="where the certificates go (made 0700; private keys 0600)")
+    parser.add_argument("--swarm", type=SWARM, required=True,
+                        help="the swarm's name (its key prefix; the router's access control)")
+    parser.add_argument("--robots", type=ROBOTS, required=True, help="how many robots (identities robot-1..robot-N)")
+    parser.add_argument("--router-name", action="append", type=TEXT, default=[], metavar="NAME",
                         help="another name or address clients reach the router by (repeatable; always: localhost, "
                              "127.0.0.1, router)")
-    parser.add_argument("--listen", default="tls/127.0.0.1:7447",
+    parser.add_argument("--listen", type=TEXT, default="tls/127.0.0.1:7447",
                         help="the router config's endpoints, comma-separated (default tls/127.0.0.1:7447)")
     parser.add_argument("--rotate", action="store_true", help="issue every identity anew (the CA stays)")
 

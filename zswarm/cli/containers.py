@@ -8,14 +8,16 @@ import time
 from pathlib import Path
 from typing import Any
 
+from zswarm.runtime.arguments import OUT_FOLDER
+
 HELP = "build zswarm's images with podman, run the swarm as one container per agent, check it (make containers)"
 EXTRAS = ("sim", "viz")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=Path("results") / "containers",
+    parser.add_argument("--out", type=OUT_FOLDER, default=Path("results") / "containers",
                         help="results folder (default results/containers)")
-    parser.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "zswarm" / "containers",
+    parser.add_argument("--cache", type=OUT_FOLDER, default=Path.home() / ".cache" / "zswarm" / "containers",
                         help="podman's storage for the run and the Debian base tarball (default ~/.cache/zswarm/"
                              "containers)")
     parser.add_argument("--keep-images", action="store_true", help="leave the images built (default: removed)")

@@ -10,12 +10,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from zswarm.runtime.arguments import OUT_FOLDER
+
 HELP = "run the main demonstration on embedded defaults (zswarm launch paper-unicycle)"
 EXTRAS = ("sim", "viz")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=Path("results") / "demo",
+    parser.add_argument("--out", type=OUT_FOLDER, default=Path("results") / "demo",
                         help="results folder (default results/demo under the current directory)")
 
 

@@ -5,14 +5,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from zswarm.runtime.arguments import IN_FILE, OUT_FOLDER
+
 HELP = "run a latency/dropout sweep (a grid of impaired launches), resumable; results.csv, report.md, figures"
 EXTRAS = ("sim",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("spec", type=Path, help="the sweep's TOML spec (docs/experiments.md; e.g. "
+    parser.add_argument("spec", type=IN_FILE, help="the sweep's TOML spec (docs/experiments.md; e.g. "
                                                 "experiments/delay-loss.toml)")
-    parser.add_argument("--out", type=Path, default=None,
+    parser.add_argument("--out", type=OUT_FOLDER, default=None,
                         help="results folder (default: experiment-<name>); a folder with finished cells resumes")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 

@@ -6,31 +6,33 @@ import argparse
 import json
 from pathlib import Path
 
+from zswarm.runtime.arguments import IN_FOLDER, OUT_FOLDER, PRIORITY, SECONDS, TEXT, TIME_SCALE
+
 HELP = "run the swarm on a real SocketCAN bus (vcan; a QEMU VM where this kernel has no CAN) and check it"
 EXTRAS = ("sim", "viz")
 VM_TIME_SCALE = 10.0  # measured (docs/hil.md): the VM carries the swarm at a tenth of real time
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=Path("results") / "hil",
+    parser.add_argument("--out", type=OUT_FOLDER, default=Path("results") / "hil",
                         help="results folder (default results/hil)")
     parser.add_argument("--where", choices=["auto", "native", "vm"], default="auto",
                         help="native (this kernel's vcan: needs root), vm (QEMU), auto: native when vcan works")
-    parser.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "zswarm" / "hil",
+    parser.add_argument("--cache", type=OUT_FOLDER, default=Path.home() / ".cache" / "zswarm" / "hil",
                         help="the VM's kernel and initramfs (default ~/.cache/zswarm/hil)")
-    parser.add_argument("--time-scale", type=float, default=None, metavar="S",
+    parser.add_argument("--time-scale", type=TIME_SCALE, default=None, metavar="S",
                         help=f"the mission clock S times slower than the wall clock (default: 1 native, "
                              f"{VM_TIME_SCALE:g} in the VM)")
-    parser.add_argument("--scenario", default="paper-unicycle", help="scenario (default paper-unicycle)")
-    parser.add_argument("--duration", type=float, default=28.0, help="mission seconds (default 28)")
-    parser.add_argument("--kill", type=float, default=20.0, help="mission time of agent 2's SIGKILL (default 20)")
-    parser.add_argument("--restart", type=float, default=21.0, help="mission time of its restart (default 21)")
-    parser.add_argument("--timeout", type=float, default=2400.0, help="wall seconds the VM may take (default 2400)")
-    parser.add_argument("--ready-timeout", type=float, default=600.0, help=argparse.SUPPRESS)
-    parser.add_argument("--router", default=None, help=argparse.SUPPRESS)
-    parser.add_argument("--certs", type=Path, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--scenario", type=TEXT, default="paper-unicycle", help="scenario (default paper-unicycle)")
+    parser.add_argument("--duration", type=SECONDS, default=28.0, help="mission seconds (default 28)")
+    parser.add_argument("--kill", type=SECONDS, default=20.0, help="mission time of agent 2's SIGKILL (default 20)")
+    parser.add_argument("--restart", type=SECONDS, default=21.0, help="mission time of its restart (default 21)")
+    parser.add_argument("--timeout", type=SECONDS, default=2400.0, help="wall seconds the VM may take (default 2400)")
+    parser.add_argument("--ready-timeout", type=SECONDS, default=600.0, help=argparse.SUPPRESS)
+    parser.add_argument("--router", type=TEXT, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--certs", type=IN_FOLDER, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)  # the part that runs on vcan
-    parser.add_argument("--softirq-realtime", type=int, default=0, help=argparse.SUPPRESS)  # (the VM sets it)
+    parser.add_argument("--softirq-realtime", type=PRIORITY, default=0, help=argparse.SUPPRESS)  # (the VM sets it)
 
 
 def run(args: argparse.Namespace) -> int:

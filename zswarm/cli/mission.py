@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from zswarm.cli.options import add_scenario_argument, add_swarm_argument, add_zenoh_arguments
+from zswarm.runtime.arguments import SECONDS_OR_ZERO, U32, UNIX_TIME
 
 HELP = "publish a mission (put + queryable) until stopped"
 EXTRAS = ()
@@ -13,9 +14,10 @@ EXTRAS = ()
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_argument(parser)
     add_swarm_argument(parser)
-    parser.add_argument("--lead", type=float, default=5.0, help="seconds from now to mission t = 0 (default 5)")
-    parser.add_argument("--start-epoch", type=float, default=None, help="Unix time of mission t = 0")
-    parser.add_argument("--seq", type=int, default=1, help="mission sequence number (a higher one replaces)")
+    parser.add_argument("--lead", type=SECONDS_OR_ZERO, default=5.0,
+                        help="seconds from now to mission t = 0 (default 5)")
+    parser.add_argument("--start-epoch", type=UNIX_TIME, default=None, help="Unix time of mission t = 0")
+    parser.add_argument("--seq", type=U32, default=1, help="mission sequence number (a higher one replaces)")
     add_zenoh_arguments(parser, identity="operator")
 
 

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import argparse
 
+from zswarm.runtime.arguments import ROBOTS, TEXT
+
 HELP = "create or remove the multi-host topology in network namespaces (root)"
 EXTRAS = ()
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("action", choices=["up", "down"])
-    parser.add_argument("--prefix", default="zsw", help="namespace name prefix (default zsw)")
-    parser.add_argument("--agents", type=int, default=4, help="agent hosts (default 4)")
+    parser.add_argument("--prefix", type=TEXT, default="zsw", help="namespace name prefix (default zsw)")
+    parser.add_argument("--agents", type=ROBOTS, default=4, help="agent hosts (default 4)")
 
 
 def run(args: argparse.Namespace) -> int:

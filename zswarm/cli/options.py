@@ -11,22 +11,35 @@ import argparse
 import logging
 import os
 import threading
-from pathlib import Path
 
 from zswarm.protocol.canbus import INTERFACES
+from zswarm.protocol.keys import valid_swarm_name
 from zswarm.protocol.zenoh_session import MODES
+from zswarm.runtime.arguments import (
+    AGENT_HZ,
+    IN_FILE,
+    IN_FOLDER,
+    OUT_FILE,
+    PRIORITY,
+    SHARE_HZ,
+    TEXT,
+    TICK_OFFSET,
+    Value,
+)
 
 LOG_LEVELS = ("debug", "info", "warning", "error")
+CAN_INTERFACE = Value(f"one of python-can's interfaces ({', '.join(INTERFACES)})", str, lambda name: name in INTERFACES)
+SWARM = Value("a swarm name (one key chunk: letters, digits, '_', '-', '.'; at most 255)", str, valid_swarm_name)
 
 
 def add_scenario_argument(parser: argparse.ArgumentParser, help_suffix: str = "") -> None:
-    parser.add_argument("scenario", help="a preset name (e.g. paper-unicycle), ring-N, or a scenario .toml file"
-                        + help_suffix)
+    parser.add_argument("scenario", type=TEXT,
+                        help="a preset name (e.g. paper-unicycle), ring-N, or a scenario .toml file" + help_suffix)
 
 
 def add_swarm_argument(parser: argparse.ArgumentParser, default: str | None = "default",
                        help_text: str = "swarm name (the Zenoh key prefix)") -> None:
-    parser.add_argument("--swarm", default=default, help=help_text)
+    parser.add_argument("--swarm", type=SWARM, default=default, help=help_text)
 
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser, *, router: bool = False, identity: str = "") -> None:
@@ -34,36 +47,33 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, *, router: bool = False
     takes ``--listen``. ``identity``: the command's default identity (help text; the command passes it to
     :func:`zswarm.protocol.zenoh_session.zenoh_settings`)."""
     group = parser.add_argument_group("Zenoh (flags > environment ZSWARM_ZENOH_* > config file)")
-    group.add_argument("--zenoh-certs", default=None, metavar="DIR",
+    group.add_argument("--zenoh-certs", type=IN_FOLDER, default=None, metavar="DIR",
                        help="mutual TLS with the certificates of zswarm certs in DIR (use tls/ endpoints). "
                             "Env: ZSWARM_ZENOH_CERTS")
-    group.add_argument("--zenoh-identity", default=None, metavar="NAME",
+    group.add_argument("--zenoh-identity", type=TEXT, default=None, metavar="NAME",
                        help=f"whose certificate in --zenoh-certs (default: {identity or 'none'}). "
                             "Env: ZSWARM_ZENOH_IDENTITY")
-    group.add_argument("--zenoh-config", default=None, help="Zenoh config file (json5). Env: ZSWARM_ZENOH_CONFIG")
+    group.add_argument("--zenoh-config", type=IN_FILE, default=None,
+                       help="Zenoh config file (json5). Env: ZSWARM_ZENOH_CONFIG")
     if not router:
         group.add_argument("--zenoh-mode", choices=MODES, default=None, help="peer, client or router")
-        group.add_argument("--zenoh-connect", default=None, help="endpoints to connect to, comma-separated")
+        group.add_argument("--zenoh-connect", type=TEXT, default=None,
+                           help="endpoints to connect to, comma-separated")
     listen = ("--zenoh-listen", "--listen") if router else ("--zenoh-listen",)
-    group.add_argument(*listen, dest="zenoh_listen", default=None, help="endpoints to listen on, comma-separated"
-                       + (" (default tcp/127.0.0.1:7447 unless the config file or env names some)" if router else ""))
+    default = " (default tcp/127.0.0.1:7447 unless the config file or env names some)" if router else ""
+    group.add_argument(*listen, dest="zenoh_listen", type=TEXT, default=None,
+                       help="endpoints to listen on, comma-separated" + default)
 
 
 def add_can_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("CAN bus (flags > environment ZSWARM_CAN_*)")
-    group.add_argument("--can-interface", type=_can_interface, default=None, metavar="NAME",
+    group.add_argument("--can-interface", type=CAN_INTERFACE, default=None, metavar="NAME",
                        help="socketcan (a kernel with CAN: can0, vcan0), zswarm_udp (processes on this machine; "
                             "default), virtual (one process), or any other of python-can's (slcan, gs_usb, pcan, "
                             "kvaser, ...: a USB adapter). Env: ZSWARM_CAN_INTERFACE")
-    group.add_argument("--can-channel", default=None,
+    group.add_argument("--can-channel", type=TEXT, default=None,
                        help="channel; '{id}' becomes the robot id (default: can0 / {id} / zswarm{id}; an adapter's: "
                             "its driver's, e.g. slcan /dev/ttyACM0). Env: ZSWARM_CAN_CHANNEL")
-
-
-def _can_interface(name: str) -> str:
-    if name not in INTERFACES:
-        raise argparse.ArgumentTypeError(f"{name!r} is not one of python-can's interfaces: {', '.join(INTERFACES)}")
-    return name
 
 
 def add_control_arguments(parser: argparse.ArgumentParser) -> None:
@@ -72,10 +82,10 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
     from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, PREDICT_UP_TO, TICK_PHASES, TICK_TRIGGERS
 
     group = parser.add_argument_group("control")
-    group.add_argument("--rate", type=float, default=50.0, help="agents' control rate in Hz (default 50)")
+    group.add_argument("--rate", type=AGENT_HZ, default=50.0, help="agents' control rate in Hz (default 50)")
     group.add_argument("--alpha-dot", choices=ALPHA_DOT_MODES, default=ALPHA_DOT_MODES[0],
                        help="analytic from shared terms (default) or filtered numerical derivative")
-    group.add_argument("--share-rate", type=float, default=10.0,
+    group.add_argument("--share-rate", type=SHARE_HZ, default=10.0,
                        help="Hz at which every agent hears an agent's state for S; graph neighbours get every tick's "
                             "(default 10; 0: every state to every agent, as many deliveries as N(N-1) per tick)")
     group.add_argument("--compensation", choices=COMPENSATIONS, default=COMPENSATIONS[0],
@@ -90,10 +100,10 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--guard", action=argparse.BooleanOptionalAction, default=True,
                        help="the collision guard: closing speed toward any robot limited to what can be stopped "
                             "before the bodies' margin (default: on; predict's model runs it for the others too)")
-    group.add_argument("--impair", action="append", default=None, metavar="SPEC",
+    group.add_argument("--impair", action="append", type=TEXT, default=None, metavar="SPEC",
                        help="impair the agents' links for an experiment, e.g. 'delay=100ms,jitter=20ms,loss=0.1' "
                             "or '2:outage=0.5s@8s' (robot 2 only); repeatable, applied in order (docs/experiments.md)")
-    group.add_argument("--tick-offset", type=float, default=0.003,
+    group.add_argument("--tick-offset", type=TICK_OFFSET, default=0.003,
                        help="s after the mission instants k/rate (the world's pose instants) at which the agents "
                             "tick, so the pose of that instant is in hand (default 0.003)")
     group.add_argument("--tick-trigger", choices=TICK_TRIGGERS, default=TICK_TRIGGERS[0],
@@ -133,7 +143,7 @@ def _control_actions() -> list[argparse.Action]:
 
 def add_realtime_argument(parser: argparse.ArgumentParser, what: str, launch_asks: int) -> None:
     """``--realtime PRIO``: SCHED_FIFO for ``what`` (:mod:`zswarm.runtime.priority`)."""
-    parser.add_argument("--realtime", type=int, default=0, metavar="PRIO",
+    parser.add_argument("--realtime", type=PRIORITY, default=0, metavar="PRIO",
                         help=f"run {what} at SCHED_FIFO priority PRIO (1..99; needs root or CAP_SYS_NICE; default 0: "
                              f"normal scheduling); zswarm launch asks for {launch_asks}")
 
@@ -157,6 +167,6 @@ def stop_on_signals() -> threading.Event:
 
 
 def add_health_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--health-file", type=Path, default=os.environ.get("ZSWARM_HEALTH_FILE") or None,
+    parser.add_argument("--health-file", type=OUT_FILE, default=os.environ.get("ZSWARM_HEALTH_FILE") or None,
                         metavar="PATH", help="rewrite PATH with the loop's diagnostics every second, for a "
                                              "container's HEALTHCHECK (env ZSWARM_HEALTH_FILE)")

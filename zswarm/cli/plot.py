@@ -3,17 +3,18 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+
+from zswarm.runtime.arguments import IN_FOLDER, OUT_FOLDER
 
 HELP = "recompute a results folder's summary and figures from the world's ground truth"
 EXTRAS = ("sim", "viz")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("folder", type=Path,
+    parser.add_argument("folder", type=IN_FOLDER,
                         help="a results folder: zswarm launch --out, or zswarm sim --out (truth.npy; "
                              "without one, recording.mcap)")
-    parser.add_argument("--out", type=Path, default=None, help="write there instead of into the folder")
+    parser.add_argument("--out", type=OUT_FOLDER, default=None, help="write there instead of into the folder")
 
 
 def run(args: argparse.Namespace) -> int:

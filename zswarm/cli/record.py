@@ -9,18 +9,18 @@ world never sent -- what ``zswarm launch`` does by itself.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from zswarm.cli.options import add_swarm_argument, add_zenoh_arguments
+from zswarm.runtime.arguments import OUT_FOLDER, SECONDS
 
 HELP = "record what reaches this process over Zenoh (poses, states, diagnostics) into a results folder"
 EXTRAS = ()
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("folder", type=Path, help="results folder (the world's --out, to compare with its truth)")
+    parser.add_argument("folder", type=OUT_FOLDER, help="results folder (the world's --out, to compare with its truth)")
     add_swarm_argument(parser)
-    parser.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: when "
+    parser.add_argument("--duration", type=SECONDS, default=None, help="stop after this many seconds (default: when "
                         "stopped, SIGINT or SIGTERM)")
     parser.add_argument("--mcap", action="store_true", help="also everything on Zenoh into DIR/recording.mcap")
     add_zenoh_arguments(parser, identity="recorder")

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from zswarm.cli.options import add_scenario_argument
+from zswarm.runtime.arguments import OUT_FOLDER
 
 HELP = "integrate the paper's ideal closed loop of a scenario"
 EXTRAS = ("sim", "viz")
@@ -13,7 +13,7 @@ EXTRAS = ("sim", "viz")
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_argument(parser)
-    parser.add_argument("--out", type=Path, required=True, help="results folder")
+    parser.add_argument("--out", type=OUT_FOLDER, required=True, help="results folder")
     parser.add_argument("--robot-limits", action="store_true",
                         help="add the scenario robot's wheel speed limit and motor lag")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

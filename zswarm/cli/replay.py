@@ -3,17 +3,19 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from zswarm.cli.options import add_swarm_argument, add_zenoh_arguments
+from zswarm.runtime.arguments import IN_FILE, number
+
+SPEED = number(0.0, 1000.0, lo_open=True, unit="(times the recorded pace)")
 
 HELP = "re-publish a recording on Zenoh at recorded pace"
 EXTRAS = ("record",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("file", type=Path, help="a recording.mcap")
-    parser.add_argument("--speed", type=float, default=1.0, help="pace factor (2 = twice as fast)")
+    parser.add_argument("file", type=IN_FILE, help="a recording.mcap")
+    parser.add_argument("--speed", type=SPEED, default=1.0, help="pace factor (2 = twice as fast)")
     add_swarm_argument(parser, default=None, help_text="publish under this swarm name instead of the recorded one")
     add_zenoh_arguments(parser, identity="operator")
 

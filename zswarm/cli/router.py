@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from zswarm.cli.options import add_zenoh_arguments
+from zswarm.cli.options import SWARM, add_zenoh_arguments
+from zswarm.runtime.arguments import ROBOTS
 
 HELP = "a Python-hosted Zenoh router (no zenohd needed)"
 EXTRAS = ()
@@ -14,8 +15,8 @@ DEFAULT_LISTEN = ("tcp/127.0.0.1:7447",)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_zenoh_arguments(parser, router=True, identity="router")
     group = parser.add_argument_group("access control (with --zenoh-certs)")
-    group.add_argument("--swarm", default=None, help="the swarm whose access control the router enforces")
-    group.add_argument("--robots", type=int, default=None,
+    group.add_argument("--swarm", type=SWARM, default=None, help="the swarm whose access control the router enforces")
+    group.add_argument("--robots", type=ROBOTS, default=None,
                        help="its robots: agent i may publish only its own keys (docs/security.md)")
 
 
