@@ -13,7 +13,6 @@ from zswarm.analysis.hil import Check
 from zswarm.deploy.container_run import KILL_AT, STOP_AT
 
 BOUND = 0.05  # m: the shape error (and the survivors' sub-formation error) that counts as held
-WATCHDOG = 0.2  # s, paper-unicycle's axes; a trip within it plus a heartbeat and the kill's own latency
 KILL_SLACK = 0.3  # s: from the kill command to the process's death and its last frame (podman, the kernel)
 
 
@@ -44,16 +43,17 @@ def evaluate(results: Path, facts: dict[str, Any], summary: dict[str, Any]) -> l
     checks.append(Check("no contact", not contacts, f"{len(contacts)} contacts over the run, min distance "
                         f"{summary.get('min_distance', float('nan')):.3f} m"))
     truth = read_truth(results)
+    scenario = parse_scenario(tomllib.loads(truth.meta["scenario"]), check=False)  # the mission's, as run
+    watchdog = scenario.robot.watchdog_timeout  # the axes' (mission s): a trip within it and the kill's latency
     trips = {rid: [ev["t"] for ev in truth.of_kind("watchdog_trip") if ev["robot"] == rid] for rid in (2, 4)}
     killed = facts["killed_at"]
-    ok = any(killed <= tt <= killed + WATCHDOG + KILL_SLACK for tt in trips[2])
+    ok = any(killed <= tt <= killed + watchdog + KILL_SLACK for tt in trips[2])
     checks.append(Check("SIGKILL: the watchdog stops the robot", ok, f"agent 2 killed at t = {killed:.2f} s; robot 2's "
-                        f"watchdog trips at {trips[2]} (within {WATCHDOG + KILL_SLACK:g} s); exit "
+                        f"watchdog trips at {trips[2]} (within {watchdog + KILL_SLACK:g} s); exit "
                         f"{facts['agent2_state'].get('ExitCode')}", {"trips": trips[2]}))
     header, data = read_trajectory_csv(results / "trajectory.csv")
     tt = data[:, 0]
     q = np.stack([data[:, [header.index(f"x{i}"), header.index(f"y{i}")]] for i in range(1, 5)], axis=1)
-    scenario = parse_scenario(tomllib.loads(truth.meta["scenario"]), check=False)  # the mission's, as run
     offsets = scenario.formation.offsets(scenario.eta0)
     still = (tt >= killed + 0.6) & (tt < STOP_AT)
     moved = float(np.ptp(q[still, 1], axis=0).max()) if still.any() else float("inf")

@@ -15,9 +15,10 @@ import subprocess
 from dataclasses import dataclass
 
 from zswarm.errors import ZswarmError
+from zswarm.protocol.zenoh_session import PORT
 
 SUBNET = "10.77.0"
-ROUTER_PORT = 7447
+ROUTER_PORT = PORT  # (Zenoh's, in the namespaces' own network)
 
 
 class NetnsError(ZswarmError, OSError):

@@ -43,6 +43,7 @@ import zenoh
 from zswarm.errors import ZswarmError
 
 MODES = ("peer", "client", "router")
+PORT = 7447  # the router's TCP port, by Zenoh's convention (the deploy files' too: a test compares them)
 RUNTIME_ENV = "ZENOH_RUNTIME"
 COMPACT_RUNTIME = ("(rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app), "
                    "app: (worker_threads: 1))")

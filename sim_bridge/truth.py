@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from zswarm.errors import ZswarmError
-from zswarm.records.npylog import NpyLog, read_log
+from zswarm.records.npylog import FLUSH_PERIOD, NpyLog, read_log
 from zswarm.runtime.closing import Closing
 
 if TYPE_CHECKING:  # reading a record back needs no physics engine
@@ -39,7 +39,6 @@ TRUTH_FILE, EVENTS_FILE, META_FILE = "truth.npy", "truth_events.jsonl", "truth.j
 TRUTH_DTYPE = np.dtype([("t", "<f8"), ("seq", "<u4"), ("robot", "<u2"), ("x", "<f8"), ("y", "<f8"),
                         ("theta", "<f8"), ("v", "<f8"), ("r", "<f8"), ("omega_right", "<f8"),
                         ("omega_left", "<f8")])
-FLUSH_PERIOD = 0.5  # s
 
 
 def _write_json(path: Path, content: dict[str, Any]) -> None:

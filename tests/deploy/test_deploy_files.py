@@ -152,3 +152,14 @@ def test_the_health_check_passes_only_while_the_health_file_is_fresh(tmp_path) -
     os.utime(path, (old, old))
     assert subprocess.run([str(script)], env=env).returncode == 1
     assert subprocess.run([str(script)], env={**env, "ZSWARM_HEALTH_MAX_AGE": "10"}).returncode == 0
+
+
+def test_every_router_port_the_deploy_files_name_is_the_codes() -> None:
+    """The router's port has one source (``zenoh_session.PORT``); the files a user deploys, which cannot import it,
+    name the same one wherever they name a port on the router's address."""
+    from zswarm.protocol.zenoh_session import PORT
+
+    files = [*DEPLOY.joinpath("zenoh").glob("*.json5"), DEPLOY / "docker-compose.yml", DEPLOY / "zswarm-pod.yaml",
+             *DEPLOY.joinpath("systemd").iterdir()]
+    ports = {(f.name, int(p)) for f in files for p in re.findall(r"(?:tcp|tls)/[\w.\[\]:-]+?:(\d+)", f.read_text())}
+    assert ports and {p for _, p in ports} == {PORT}, sorted(ports)

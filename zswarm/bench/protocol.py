@@ -10,7 +10,8 @@ import argparse
 import struct
 
 from zswarm.bench.tools import machine_line, side_by_side
-from zswarm.protocol.messages import AgentState
+from zswarm.errors import ZswarmError
+from zswarm.protocol.messages import HEADER, MAGIC, VERSION, AgentState
 from zswarm.protocol.odrive import SetInputVel, decode_frame
 from zswarm.runtime.arguments import COUNT
 
@@ -29,8 +30,11 @@ def run(args: argparse.Namespace) -> int:
 def run_bench_protocol(calls: int = 2000, batches: int = 10) -> int:
     state = AgentState(3, 7, 12.5, 1.0, 2.0, 0.3, 0.4, 0.5, 0.6, 0.7, eta=(0.0,))
     payload = state.encode()
-    raw = struct.Struct("<BBBBHIddddddddBBd")
-    fields = (0x5A, 1, 1, 0, 3, 7, 12.5, 1.0, 2.0, 0.3, 0.4, 0.5, 0.6, 0.7, 0, 1, 0.0)
+    # the same layout as the codec's (its header and body structs, one eta), at the code's own version
+    raw = struct.Struct(HEADER.format + AgentState._S.format.lstrip("<") + "d")
+    fields = (MAGIC, VERSION, AgentState.TYPE, 0, 3, 7, 12.5, 1.0, 2.0, 0.3, 0.4, 0.5, 0.6, 0.7, 0, 1, 0.0)
+    if raw.pack(*fields) != payload:
+        raise ZswarmError("bench protocol: the struct floor's layout is not the codec's")
     frame = SetInputVel(1, -2.5, 0.25)
     arb, data = frame.encode()
     vel = struct.Struct("<ff")

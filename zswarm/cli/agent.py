@@ -6,7 +6,8 @@ import argparse
 import json
 from typing import TYPE_CHECKING
 
-from zswarm.agent.modes import MAX_STATE_AGE, POSE_RESUME
+from zswarm.agent.modes import MAX_STATE_AGE
+from zswarm.agent.settings import AgentSettings
 from zswarm.cli.options import (
     add_can_arguments,
     add_control_arguments,
@@ -31,25 +32,29 @@ EXTRAS = ()
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    d = AgentSettings()  # every default from the settings themselves
     parser.add_argument("--id", type=ROBOT_ID, required=True, help="robot id (from 1)")
     add_scenario_argument(parser, " (the mission on Zenoh wins)")
     add_control_arguments(parser)
     parser.add_argument("--start-epoch", type=UNIX_TIME, default=None,
                         help="Unix time of mission t = 0 (default: from the mission on Zenoh)")
     parser.add_argument("--duration", type=SECONDS, default=None, help="stop at this mission time")
-    parser.add_argument("--pose-timeout", type=SECONDS, default=0.2, help="own pose age before fail-safe (s)")
-    parser.add_argument("--pose-resume", type=SECONDS_OR_ZERO, default=POSE_RESUME,
+    parser.add_argument("--pose-timeout", type=SECONDS, default=d.pose_timeout,
+                        help=f"own pose age before fail-safe (s; default {d.pose_timeout:g})")
+    parser.add_argument("--pose-resume", type=SECONDS_OR_ZERO, default=d.pose_resume,
                         help="s the own poses must be on time again before a robot held for their timeout drives "
-                             f"(default {POSE_RESUME:g})")
-    parser.add_argument("--stale-after", type=SECONDS, default=0.1, help="neighbour state age counted stale (s)")
-    parser.add_argument("--horizon", type=SECONDS, default=0.5, help="neighbour state age counted lost (s)")
-    parser.add_argument("--max-state-age", type=SECONDS_OR_ZERO, default=None,
+                             f"(default {d.pose_resume:g})")
+    parser.add_argument("--stale-after", type=SECONDS, default=d.policy.stale_after,
+                        help=f"neighbour state age counted stale (s; default {d.policy.stale_after:g})")
+    parser.add_argument("--horizon", type=SECONDS, default=d.policy.horizon,
+                        help=f"neighbour state age counted lost (s; default {d.policy.horizon:g})")
+    parser.add_argument("--max-state-age", type=SECONDS_OR_ZERO, default=d.max_state_age,
                         help="hold the robot (fail-safe) while a graph neighbour's states are, on average over the "
                              "last 2 s, older than this when used (s; default by compensation, measured: "
                              + ", ".join(f"{c} {a:g}" for c, a in MAX_STATE_AGE.items()) + "; 0: never)")
-    parser.add_argument("--join-timeout", type=SECONDS_OR_ZERO, default=5.0,
+    parser.add_argument("--join-timeout", type=SECONDS_OR_ZERO, default=d.join_timeout,
                         help="hold the wheels at zero, from the first mission tick, until every robot has been heard "
-                             "or this many seconds have passed (default 5)")
+                             f"or this many seconds have passed (default {d.join_timeout:g})")
     parser.add_argument("--tick-log", type=OUT_FILE, default=None, metavar="PATH",
                         help="append a line per tick: mission time, the law's (v, r), the wheel setpoints sent "
                              "(rev/s), fail-safe; '{id}' becomes the robot id")
@@ -67,7 +72,7 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, AgentOptions, CanConfig
     from zswarm.agent.impairment import for_robot
     from zswarm.agent.neighbours import NeighbourPolicy
     from zswarm.agent.process import AgentOptions
-    from zswarm.agent.settings import AgentSettings, SettingsError
+    from zswarm.agent.settings import SettingsError
     from zswarm.protocol.access import robot_identity
     from zswarm.protocol.canbus import can_config
     from zswarm.protocol.zenoh_session import zenoh_settings

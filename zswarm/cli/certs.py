@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from zswarm.cli.options import SWARM
+from zswarm.protocol.zenoh_session import PORT
 from zswarm.runtime.arguments import OUT_FOLDER, ROBOTS, TEXT
 
 HELP = "make a swarm's CA and certificates (router, world, operator, recorder, robot-<id>) and its router config"
@@ -19,8 +20,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--router-name", action="append", type=TEXT, default=[], metavar="NAME",
                         help="another name or address clients reach the router by (repeatable; always: localhost, "
                              "127.0.0.1, router)")
-    parser.add_argument("--listen", type=TEXT, default="tls/127.0.0.1:7447",
-                        help="the router config's endpoints, comma-separated (default tls/127.0.0.1:7447)")
+    parser.add_argument("--listen", type=TEXT, default=f"tls/127.0.0.1:{PORT}",
+                        help=f"the router config's endpoints, comma-separated (default tls/127.0.0.1:{PORT})")
     parser.add_argument("--rotate", action="store_true", help="issue every identity anew (the CA stays)")
 
 

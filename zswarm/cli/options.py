@@ -14,12 +14,11 @@ import threading
 
 from zswarm.protocol.canbus import INTERFACES
 from zswarm.protocol.keys import valid_swarm_name
-from zswarm.protocol.zenoh_session import MODES
+from zswarm.protocol.zenoh_session import MODES, PORT
 from zswarm.runtime.arguments import (
     AGENT_HZ,
-    IN_FILE,
-    IN_FOLDER,
     OUT_FILE,
+    PATH,
     PRIORITY,
     SHARE_HZ,
     TEXT,
@@ -47,20 +46,20 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, *, router: bool = False
     takes ``--listen``. ``identity``: the command's default identity (help text; the command passes it to
     :func:`zswarm.protocol.zenoh_session.zenoh_settings`)."""
     group = parser.add_argument_group("Zenoh (flags > environment ZSWARM_ZENOH_* > config file)")
-    group.add_argument("--zenoh-certs", type=IN_FOLDER, default=None, metavar="DIR",
+    group.add_argument("--zenoh-certs", type=PATH, default=None, metavar="DIR",
                        help="mutual TLS with the certificates of zswarm certs in DIR (use tls/ endpoints). "
                             "Env: ZSWARM_ZENOH_CERTS")
     group.add_argument("--zenoh-identity", type=TEXT, default=None, metavar="NAME",
                        help=f"whose certificate in --zenoh-certs (default: {identity or 'none'}). "
                             "Env: ZSWARM_ZENOH_IDENTITY")
-    group.add_argument("--zenoh-config", type=IN_FILE, default=None,
+    group.add_argument("--zenoh-config", type=PATH, default=None,
                        help="Zenoh config file (json5). Env: ZSWARM_ZENOH_CONFIG")
     if not router:
         group.add_argument("--zenoh-mode", choices=MODES, default=None, help="peer, client or router")
         group.add_argument("--zenoh-connect", type=TEXT, default=None,
                            help="endpoints to connect to, comma-separated")
     listen = ("--zenoh-listen", "--listen") if router else ("--zenoh-listen",)
-    default = " (default tcp/127.0.0.1:7447 unless the config file or env names some)" if router else ""
+    default = f" (default tcp/127.0.0.1:{PORT} unless the config file or env names some)" if router else ""
     group.add_argument(*listen, dest="zenoh_listen", type=TEXT, default=None,
                        help="endpoints to listen on, comma-separated" + default)
 
@@ -80,36 +79,40 @@ def add_control_arguments(parser: argparse.ArgumentParser) -> None:
     """The agents' control rate, share rate, tick timing and alpha_dot choice (``zswarm agent``; ``zswarm
     launch`` passes them on)."""
     from zswarm.agent.modes import ALPHA_DOT_MODES, COMPENSATIONS, PREDICT_UP_TO, TICK_PHASES, TICK_TRIGGERS
+    from zswarm.agent.settings import AgentSettings
+
+    d = AgentSettings()  # every default from the settings themselves
 
     group = parser.add_argument_group("control")
-    group.add_argument("--rate", type=AGENT_HZ, default=50.0, help="agents' control rate in Hz (default 50)")
-    group.add_argument("--alpha-dot", choices=ALPHA_DOT_MODES, default=ALPHA_DOT_MODES[0],
+    group.add_argument("--rate", type=AGENT_HZ, default=d.rate, help=f"agents' control rate in Hz (default {d.rate:g})")
+    group.add_argument("--alpha-dot", choices=ALPHA_DOT_MODES, default=d.alpha_dot,
                        help="analytic from shared terms (default) or filtered numerical derivative")
-    group.add_argument("--share-rate", type=SHARE_HZ, default=10.0,
+    group.add_argument("--share-rate", type=SHARE_HZ, default=d.share_rate,
                        help="Hz at which every agent hears an agent's state for S; graph neighbours get every tick's "
-                            "(default 10; 0: every state to every agent, as many deliveries as N(N-1) per tick)")
-    group.add_argument("--compensation", choices=COMPENSATIONS, default=COMPENSATIONS[0],
+                            f"(default {d.share_rate:g}; 0: every state to every agent, as many deliveries as N(N-1) "
+                            "per tick)")
+    group.add_argument("--compensation", choices=COMPENSATIONS, default=d.compensation,
                        help=f"auto (default): predict up to {PREDICT_UP_TO} robots, linear beyond; predict: while the "
                             "links are slow, the own pose by wheel odometry and the robots around by running their "
                             "closed loop over their age; linear: states and the own pose carried along their "
                             "velocity over their age; none: every message used as it is (docs/experiments.md)")
-    group.add_argument("--adaptive-timeouts", action=argparse.BooleanOptionalAction, default=None,
+    group.add_argument("--adaptive-timeouts", action=argparse.BooleanOptionalAction, default=d.adaptive_timeouts,
                        help="pose timeout and neighbour horizon counted beyond each link's measured latency floor "
                             "(default: on with predict, off otherwise: linear and none are held still by "
                             "--max-state-age long before)")
-    group.add_argument("--guard", action=argparse.BooleanOptionalAction, default=True,
+    group.add_argument("--guard", action=argparse.BooleanOptionalAction, default=d.guard,
                        help="the collision guard: closing speed toward any robot limited to what can be stopped "
                             "before the bodies' margin (default: on; predict's model runs it for the others too)")
     group.add_argument("--impair", action="append", type=TEXT, default=None, metavar="SPEC",
                        help="impair the agents' links for an experiment, e.g. 'delay=100ms,jitter=20ms,loss=0.1' "
                             "or '2:outage=0.5s@8s' (robot 2 only); repeatable, applied in order (docs/experiments.md)")
-    group.add_argument("--tick-offset", type=TICK_OFFSET, default=0.003,
+    group.add_argument("--tick-offset", type=TICK_OFFSET, default=d.tick_offset,
                        help="s after the mission instants k/rate (the world's pose instants) at which the agents "
-                            "tick, so the pose of that instant is in hand (default 0.003)")
-    group.add_argument("--tick-trigger", choices=TICK_TRIGGERS, default=TICK_TRIGGERS[0],
+                            f"tick, so the pose of that instant is in hand (default {d.tick_offset:g})")
+    group.add_argument("--tick-trigger", choices=TICK_TRIGGERS, default=d.tick_trigger,
                        help="clock (default): tick at the grid instant plus --tick-offset; pose: tick when the "
                             "robot's pose of the instant arrives (at most --tick-offset after it)")
-    group.add_argument("--tick-phase", choices=TICK_PHASES, default=TICK_PHASES[0],
+    group.add_argument("--tick-phase", choices=TICK_PHASES, default=d.tick_phase,
                        help="aligned (default): every agent ticks at the same mission instants; spread: agent i "
                             "of N (i-1)/N of a period after agent 1, so agents sharing cores wake one after another")
 

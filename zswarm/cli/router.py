@@ -5,11 +5,12 @@ from __future__ import annotations
 import argparse
 
 from zswarm.cli.options import SWARM, add_zenoh_arguments
+from zswarm.protocol.zenoh_session import PORT
 from zswarm.runtime.arguments import ROBOTS
 
 HELP = "a Python-hosted Zenoh router (no zenohd needed)"
 EXTRAS = ()
-DEFAULT_LISTEN = ("tcp/127.0.0.1:7447",)
+DEFAULT_LISTEN = (f"tcp/127.0.0.1:{PORT}",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

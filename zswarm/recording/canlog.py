@@ -13,9 +13,8 @@ from pathlib import Path
 import can
 
 from zswarm.protocol.canbus import CanConfig, open_bus
+from zswarm.records.npylog import FLUSH_PERIOD
 from zswarm.runtime.closing import Closing
-
-FLUSH_PERIOD = 0.5  # s
 
 
 class _ChannelNamer(can.Listener):

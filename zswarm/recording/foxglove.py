@@ -39,10 +39,9 @@ from zswarm.errors import ProtocolError, ScenarioError, ZswarmError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import MESSAGE_TYPES, AgentDiagnostics, AgentState, Mission, RobotPose, message_type
 from zswarm.protocol.schemas import json_schema_bytes, schema_name
+from zswarm.records.npylog import FLUSH_PERIOD
 from zswarm.runtime.closing import Closing
 from zswarm.scenarios.loader import parse_scenario_text
-
-FLUSH_PERIOD = 0.5
 
 
 class LiveViewError(ZswarmError, OSError):

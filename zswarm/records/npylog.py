@@ -26,6 +26,8 @@ HEADER_SIZE = 512  # bytes, magic included: room for the dtype and a row count o
 _STRUCT_CODES = {"f8": "d", "f4": "f", "u1": "B", "u2": "H", "u4": "I", "u8": "Q", "i1": "b", "i2": "h", "i4": "i",
                  "i8": "q"}
 
+FLUSH_PERIOD = 0.5  # s between appends to disk: what a killed process loses at most, of every log a run writes
+
 
 def row_struct(dtype: np.dtype) -> struct.Struct:
     """The :class:`struct.Struct` that packs one record of a packed little-endian structured ``dtype``."""
@@ -57,7 +59,7 @@ def _header(dtype: np.dtype, rows: int) -> bytes:
 class NpyLog(Closing):
     """Rows of ``dtype`` appended to ``path`` (created, replacing an old file), flushed every ``flush_period`` s."""
 
-    def __init__(self, path: Path, dtype: np.dtype, flush_period: float = 0.5,
+    def __init__(self, path: Path, dtype: np.dtype, flush_period: float = FLUSH_PERIOD,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.path, self.dtype = path, np.dtype(dtype)
         self._pack = row_struct(self.dtype).pack

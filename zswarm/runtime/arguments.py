@@ -157,6 +157,8 @@ def writable_folder(path: Path) -> bool:
     return mode is None or (mode >= 0 and stat.S_ISDIR(mode))
 
 
+# a path as given, read where it is used (which names it if it is missing: a container's paths are not the host's)
+PATH = Value("a path", lambda text: str(_path(text)) and text)
 OUT_FILE = Value("a path to write a file at (absent, or a regular file)", _path, writable_file)
 OUT_FOLDER = Value("a folder to write into (absent, or a folder)", _path, writable_folder)
 IN_FILE = Value("an existing regular file", _path, lambda p: p.is_file())
