@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from zswarm.agent.guard import RecentMax, blind_limit, govern, guard_horizon, others_in_view
+from zswarm.agent.holds import Hold
 from zswarm.agent.law.command import UnicycleCommand, unicycle_command, wrap
 from zswarm.agent.law.control import wrap_angle
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
@@ -29,7 +30,6 @@ from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_SLOW_LINKS, AgentState,
 from zswarm.robot.drive import WheelSetpoints, wheel_setpoints
 from zswarm.scenarios.model import Scenario
 
-WAITING = "waiting"  # the reason of a hold that is no fail-safe
 RELEASE = 0.8  # a robot held for slow links drives again once they are under this share of the limit
 # s: a robot heard holding for its slow links (SLOW_LINKS) within this holds every agent that hears it (longer than
 # the shares' gap over the slowest link any compensation drives on; an agent gone quiet while so held is then lost,
@@ -47,6 +47,7 @@ class TickOutput:
     formation_error: float
     view: View | None
     v_sent: float | None = None  # the v the wheels were given: the law's, or less where the collision guard limited it
+    hold: Hold | None = None  # why the wheels were given zero (None: the law drove them)
 
 
 class AgentCore:
@@ -153,12 +154,12 @@ class AgentCore:
         """Take a neighbour's state if it is newer and plausible; why it was refused, or None."""
         return self.table.update(state, now)
 
-    def stopped(self, now: float, reason: str, view: View | None = None, slow_links: bool = False) -> TickOutput:
-        """Zero wheel speed; fail-safe (flagged in the state) unless the agent is only waiting: for the
-        mission to start, or for robots it has never heard (a reason starting with ``"waiting"``); ``slow_links``:
-        held for its own links being too slow (flagged SLOW_LINKS too: every agent that hears it holds)."""
+    def stopped(self, now: float, hold: Hold, reason: str = "", view: View | None = None) -> TickOutput:
+        """Zero wheel speed, for ``hold`` (:class:`~zswarm.agent.holds.Hold`; ``reason``: why, in words, its name by
+        default); fail-safe (flagged in the state) unless the agent is only waiting; held for its own links being
+        too slow, flagged SLOW_LINKS too (every agent that hears it holds)."""
         zero = wheel_setpoints(0.0, 0.0, self.scenario.robot.drive)
-        failsafe = not reason.startswith(WAITING)
+        failsafe, slow_links = hold.failsafe, hold is Hold.SLOW_LINKS
         state = None
         if self.pose is not None:
             self.seq = next_seq(self.seq)
@@ -174,16 +175,16 @@ class AgentCore:
             flags = (FLAG_FAILSAFE | (FLAG_SLOW_LINKS if slow_links else 0)) if failsafe else 0
             state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta), 0.0, 0.0, 0.0, 0.0,
                                eta=eta, flags=flags)
-        return TickOutput(now, failsafe, reason, zero, state, None, math.nan, view)
+        return TickOutput(now, failsafe, reason or hold.what, zero, state, None, math.nan, view, hold=hold)
 
     def tick(self, now: float) -> TickOutput:
         """One control step at mission time ``now``."""
         s, g = self.scenario, self.scenario.gains
         if self.pose is None:
-            return self.stopped(now, "no pose of its own yet")
+            return self.stopped(now, Hold.NO_POSE_YET)
         late = self._pose_late(now)
-        if late:
-            return self.stopped(now, late)
+        if late is not None:
+            return self.stopped(now, *late)
         q_i, theta, vel_i = self._own_motion(now)
         view = self.table.view(now)
         if self.predictor is not None:
@@ -191,16 +192,16 @@ class AgentCore:
             self.predictor.carry(now, (float(q_i[0]), float(q_i[1]), theta, *self._own_vr), view, self.table.entries)
         slow = self._too_slow(now)  # (before the mission starts too: the others hold from its first tick)
         if slow:
-            return self.stopped(now, slow, view, slow_links=True)
+            return self.stopped(now, Hold.SLOW_LINKS, slow, view)
         if now < 0.0:
-            return self.stopped(now, WAITING, view)
+            return self.stopped(now, Hold.MISSION_NOT_STARTED, "waiting", view)
         unknown = self._never_heard(now, view)
         if unknown:
-            return self.stopped(now, f"{WAITING} for robots {unknown}: never heard, so neither avoidable nor in S",
-                                view)
+            return self.stopped(now, Hold.NEVER_HEARD,
+                                f"waiting for robots {unknown}: never heard, so neither avoidable nor in S", view)
         held = self._held_with(now)
         if held:
-            return self.stopped(now, held, view)
+            return self.stopped(now, Hold.SWARM_HELD, held, view)
         eta, eta_dot = self._eta_clock(now)
         nb = [k for k, rid in enumerate(view.ids) if rid in self._graph]
         l_nb, ldot_nb = self._offsets(eta, eta_dot, tuple(view.ids[k] - 1 for k in nb))
@@ -210,8 +211,8 @@ class AgentCore:
                                view.s_terms, view.s_rates, u_d, u_d_dot, g, own_velocity=vel_i,
                                alpha_dot=numeric, extra=self._obstacles(q_i, view))
         if not all(math.isfinite(x) for x in (cmd.v, cmd.r, cmd.s_term, cmd.s_rate)):
-            return self.stopped(now, f"the law's command is not finite (v={cmd.v}, r={cmd.r}, |O|^2={cmd.s_term})",
-                              view)
+            return self.stopped(now, Hold.NOT_FINITE,
+                                f"the law's command is not finite (v={cmd.v}, r={cmd.r}, |O|^2={cmd.s_term})", view)
         if self.settings.alpha_dot == "numerical":
             self._update_numeric(now, cmd.alpha)
         v_cmd, r_cmd = self._guard(now, cmd.v, cmd.r, q_i, theta, view) if self.settings.guard else (cmd.v, cmd.r)
@@ -225,8 +226,8 @@ class AgentCore:
             err = math.sqrt(float((diff * diff).sum()) / len(nb))  # RMS over the graph neighbours
         return TickOutput(now, False, "", setpoints, state, cmd, err, view, v_cmd)
 
-    def _pose_late(self, now: float) -> str:
-        """Why the own pose is too old to drive on (empty: it is not): older than the pose timeout (counted beyond
+    def _pose_late(self, now: float) -> tuple[Hold, str] | None:
+        """Why the own pose is too old to drive on (None: it is not): older than the pose timeout (counted beyond
         the link's latency floor with adaptive timeouts), or it was within the last ``pose_resume`` seconds."""
         assert self.pose is not None
         age = now - self.pose.stamp
@@ -238,10 +239,11 @@ class AgentCore:
             timeout += self._pose_floor.value
         if age > timeout:
             self._pose_held_until = now + self.settings.pose_resume
-            return f"no pose of its own for {age:.2f} s"
+            return Hold.POSE_TIMEOUT, f"no pose of its own for {age:.2f} s"
         if now < self._pose_held_until:  # back, but not yet on time for pose_resume: still held
-            return f"own poses late (beyond {timeout:.2f} s) within the last {self.settings.pose_resume:g} s"
-        return ""
+            return Hold.POSE_RESUMING, (f"own poses late (beyond {timeout:.2f} s) within the last "
+                                        f"{self.settings.pose_resume:g} s")
+        return None
 
     def _staleness(self) -> float:
         """How old the graph neighbours' states are when used, on average (the largest; 0: none heard yet)."""

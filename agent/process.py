@@ -25,6 +25,7 @@ import zenoh
 
 from zswarm.agent.axes import AxisMonitor, enable_frames, heartbeat_filters
 from zswarm.agent.core import AgentCore, AgentSettings, TickOutput
+from zswarm.agent.holds import Hold
 from zswarm.agent.impaired import DelayLine, ImpairedInbox, ImpairedPublisher
 from zswarm.agent.impairment import LINKS, Impairment, Link
 from zswarm.agent.pose_trigger import PoseTrigger
@@ -328,7 +329,7 @@ class AgentProcess:
                 self.dropped["tick-error"] += 1
                 self.limited.warn("tick-error", f"tick failed ({self.dropped['tick-error']} so far), "
                                                 f"wheels to zero: {type(err).__name__}: {err}")
-                out = self.core.stopped(now, f"the tick failed: {type(err).__name__}: {err}")
+                out = self.core.stopped(now, Hold.TICK_FAILED, f"the tick failed: {type(err).__name__}: {err}")
         self.last_output = out
         return out
 

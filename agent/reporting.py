@@ -11,7 +11,8 @@ from typing import Any
 
 import zenoh
 
-from zswarm.agent.core import WAITING, TickOutput
+from zswarm.agent.core import TickOutput
+from zswarm.agent.holds import Hold
 from zswarm.agent.impaired import DelayLine
 from zswarm.agent.impairment import Impairment, Link
 from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_UNREACHABLE, AgentDiagnostics, next_seq, u32
@@ -45,7 +46,7 @@ class Transitions:
         self.holding, self.said_joined_without = "", False
 
     def update(self, out: TickOutput, unreachable: list[int], joined_without: list[int]) -> None:
-        holding = out.reason if out.reason.startswith(f"{WAITING} for") else ""
+        holding = out.reason if out.hold is Hold.NEVER_HEARD else ""
         if holding != self.holding:
             if holding:
                 log.info("robot %d: wheels held at zero, %s", self.rid, holding)

@@ -10,6 +10,7 @@ import pytest
 
 from zswarm.agent.core import AgentCore, AgentSettings
 from zswarm.agent.guard import GuardSettings
+from zswarm.agent.holds import Hold
 from zswarm.agent.law.command import unicycle_command
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
 from zswarm.agent.sampled_cores import simulate_sampled
@@ -105,7 +106,7 @@ def test_losing_its_own_pose_stops_the_wheels_and_says_so() -> None:
     core.on_pose(RobotPose(1, 1, 1.0, 0.1, 0.2, 0.3, 0.5, 0.0))
     assert not core.tick(1.1).failsafe
     out = core.tick(1.25)
-    assert out.failsafe and "no pose of its own for 0.25 s" in out.reason
+    assert out.failsafe and out.hold is Hold.POSE_TIMEOUT and "no pose of its own for 0.25 s" in out.reason
     assert out.setpoints.right_rev_s == 0.0 and out.setpoints.left_rev_s == 0.0
     assert out.state.flags & FLAG_FAILSAFE
 
@@ -121,7 +122,8 @@ def test_a_robot_held_for_late_poses_drives_only_once_they_have_been_on_time_for
     for k, t in enumerate((1.26, 1.5, 1.74)):  # poses on time again, but not yet for 0.5 s
         core.on_pose(RobotPose(1, 2 + k, t, 0.1, 0.2, 0.3))
         out = core.tick(t + 0.003)
-        assert out.failsafe and "own poses late" in out.reason and out.setpoints.right_rev_s == 0.0
+        assert out.failsafe and out.hold is Hold.POSE_RESUMING and "own poses late" in out.reason
+        assert out.setpoints.right_rev_s == 0.0
         assert out.state.flags & FLAG_FAILSAFE  # the others see it held, and avoid it
     core.on_pose(RobotPose(1, 9, 1.76, 0.1, 0.2, 0.3))
     assert not core.tick(1.763).failsafe  # 0.5 s after the last late one
@@ -183,12 +185,13 @@ def test_an_agent_holds_its_wheels_until_it_has_heard_every_robot() -> None:
     out = core.tick(0.02)
     assert not out.failsafe and out.command is None
     assert out.setpoints.right_rev_s == 0.0 and out.setpoints.left_rev_s == 0.0
-    assert out.reason.startswith("waiting for robots [3, 4]: never heard")
+    assert out.reason.startswith("waiting for robots [3, 4]: never heard") and out.hold is Hold.NEVER_HEARD
+    assert not out.failsafe  # waiting is no fail-safe
     assert out.state is not None and out.state.flags == 0  # shared, and not a fail-safe: the others may drive
     for rid in (3, 4):
         core.on_state(_start(s, rid, 0.02)[1])
     out = core.tick(0.04)
-    assert out.command is not None and out.reason == "" and out.setpoints.right_rev_s != 0.0
+    assert out.command is not None and out.reason == "" and out.hold is None and out.setpoints.right_rev_s != 0.0
     assert core.joined_without == []
 
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from zswarm.agent.core import AgentCore, AgentSettings
+from zswarm.agent.holds import Hold
 from zswarm.agent.plausibility import Limits
 from zswarm.agent.process import AgentOptions, AgentProcess
 from zswarm.cli import main
@@ -95,7 +96,7 @@ def test_a_non_finite_command_is_a_fail_safe_episode() -> None:
     core.on_pose(RobotPose(1, 1, 1.0, q[0, 0], q[0, 1], 0.0))
     core.on_state(AgentState(2, 1, 1.0, q[0, 0], q[0, 1], 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,)))  # beta = 0: inf * 0
     out = core.tick(1.0)
-    assert out.failsafe and "not finite" in out.reason
+    assert out.failsafe and out.hold is Hold.NOT_FINITE and "not finite" in out.reason
     assert out.setpoints.right_rev_s == 0.0 and out.setpoints.left_rev_s == 0.0
 
 
@@ -108,7 +109,8 @@ def test_an_unexpected_error_in_a_tick_is_a_fail_safe_episode(monkeypatch) -> No
 
     monkeypatch.setattr(agent.core, "tick", broken)
     out = agent._tick(1.0)
-    assert out.failsafe and "IndexError: a defect" in out.reason and out.setpoints.right_rev_s == 0.0
+    assert out.failsafe and out.hold is Hold.TICK_FAILED and "IndexError: a defect" in out.reason
+    assert out.setpoints.right_rev_s == 0.0
     assert agent.dropped["tick-error"] == 1
 
 

@@ -9,6 +9,7 @@ import pytest
 
 from zswarm.agent.core import MAX_STATE_AGE, PREDICT_UP_TO, AgentCore, AgentSettings
 from zswarm.agent.guard import govern, guard_horizon
+from zswarm.agent.holds import Hold
 from zswarm.agent.law.control import unicycle_velocity
 from zswarm.agent.law.swarm import PairLaw, unicycle_swarm
 from zswarm.agent.sampled_cores import simulate_sampled
@@ -195,7 +196,7 @@ def test_a_swarm_on_slow_links_holds_as_one() -> None:
     assert 5 not in core.graph_ids  # a robot this one hears only in its shares
     assert not run(core, range(0, 1)).failsafe
     held = run(core, range(1, 2), FLAG_FAILSAFE | FLAG_SLOW_LINKS)
-    assert held.failsafe and "robot 5 holds for its slow links" in held.reason
+    assert held.failsafe and held.hold is Hold.SWARM_HELD and "robot 5 holds for its slow links" in held.reason
     assert held.state.flags == FLAG_FAILSAFE  # it holds with robot 5; its own links are not slow
     assert not run(core, range(2, 3)).failsafe  # robot 5 drives again: so does this one
     assert run(core, range(3, 4), FLAG_FAILSAFE | FLAG_SLOW_LINKS).failsafe
@@ -206,7 +207,8 @@ def test_a_swarm_on_slow_links_holds_as_one() -> None:
     # the originator: its graph neighbours' states beyond linear's limit hold it, flagged SLOW_LINKS
     origin = AgentCore(s, 1, AgentSettings(compensation="linear", join_timeout=0.0))
     out = run(origin, range(5), age=0.3)
-    assert out.failsafe and "when used" in out.reason and out.state.flags == FLAG_FAILSAFE | FLAG_SLOW_LINKS
+    assert out.failsafe and out.hold is Hold.SLOW_LINKS and "when used" in out.reason
+    assert out.state.flags == FLAG_FAILSAFE | FLAG_SLOW_LINKS
     # a graph neighbour gone silent while its states came slow (its token gone) no longer holds it once the others
     # are fresh again: its staleness stopped where it was, and would have held this robot, and the swarm, for good
     origin.table.set_alive(2, False)
