@@ -47,6 +47,7 @@ from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.odrive import EncoderEstimates, Frame, SetAxisState, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.records.exits import AgentExit
 from zswarm.records.tick_log import TickLog
 from zswarm.robot.drive import DriveConfig
 from zswarm.runtime.health import health_file
@@ -111,8 +112,8 @@ class AgentProcess:
         """Unix time of mission t = 0; None until the mission is known."""
         return None if self.clock.known is None else self.clock.known.epoch
 
-    def summary(self) -> dict[str, Any]:
-        """What the agent prints as its last line (JSON): its own counts, which no network can alter."""
+    def summary(self) -> AgentExit:
+        """What the agent prints as its last line (:func:`zswarm.records.exits.exit_line`): its own counts."""
         return agent_summary(self)
 
     # --- callbacks (zenoh threads) ------------------------------------------------------------

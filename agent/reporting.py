@@ -7,7 +7,7 @@ import logging
 import math
 import time
 from collections import Counter
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import zenoh
 
@@ -16,7 +16,11 @@ from zswarm.agent.holds import Hold
 from zswarm.agent.impaired import DelayLine
 from zswarm.agent.impairment import Impairment, Link
 from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_UNREACHABLE, AgentDiagnostics, next_seq, u32
+from zswarm.records.exits import AgentExit
 from zswarm.runtime.health import HealthFile
+
+if TYPE_CHECKING:
+    from zswarm.agent.process import AgentProcess
 
 log = logging.getLogger("zswarm.agent")
 # A state stamped this far ahead of the receiver's clock says the clocks disagree: one host's processes
@@ -155,15 +159,16 @@ def count_ages(ages: dict[int, list[float]], states: list, now: float) -> None:
             age[2] = a
 
 
-def agent_summary(agent: Any) -> dict[str, Any]:
-    """What an agent (an AgentProcess) prints as its last line (JSON): its own counts, which no network can alter."""
+def agent_summary(agent: AgentProcess) -> AgentExit:
+    """What an agent prints as its last line: its own counts, which no network can alter."""
     running = agent.gate.running
-    return {"robot": agent.options.robot_id, "mission": None if running is None else running.mission_seq,
-            "ticks": agent.ticks, "missed": agent.missed, "stalls": agent.stalls, "states_sent": agent.states_sent,
-            "frames_sent": agent.frames_sent, "received": dict(sorted(agent.received.items())),
-            "dropped": dict(sorted(agent.dropped.items())),
-            "can_receive_errors": getattr(agent.bus, "receive_errors", 0),
-            "can_malformed": getattr(agent.bus, "dropped", 0), "joined_without": agent.core.joined_without,
-            "scheduling": agent.scheduling, "ages": age_summary(agent.ages),
-            "command_latency": latency_summary(agent.command_ages), "compensation": agent.core.compensation_summary(),
-            "impairment": impairment_summary(agent.options.impairment, agent.links, agent.line)}
+    return AgentExit(robot=agent.options.robot_id, mission=None if running is None else running.mission_seq,
+                     ticks=agent.ticks, missed=agent.missed, stalls=agent.stalls, states_sent=agent.states_sent,
+                     frames_sent=agent.frames_sent, received=dict(sorted(agent.received.items())),
+                     dropped=dict(sorted(agent.dropped.items())),
+                     can_receive_errors=getattr(agent.bus, "receive_errors", 0),
+                     can_malformed=getattr(agent.bus, "dropped", 0), joined_without=agent.core.joined_without,
+                     scheduling=agent.scheduling, ages=age_summary(agent.ages),
+                     command_latency=latency_summary(agent.command_ages),
+                     compensation=agent.core.compensation_summary(),
+                     impairment=impairment_summary(agent.options.impairment, agent.links, agent.line))

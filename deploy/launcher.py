@@ -32,7 +32,8 @@ from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.recording.recorder import Recorder
-from zswarm.results.compute import compute_results, read_exit_summary
+from zswarm.records.exits import AgentExit, WorldExit, read_exit
+from zswarm.results.compute import compute_results
 from zswarm.results.sources import assemble, network_facts, truth_facts
 from zswarm.scenarios.loader import scenario_to_toml
 from zswarm.scenarios.model import Scenario
@@ -197,15 +198,18 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
 OVERLOAD = 0.01  # of an agent's ticks missed, or of the world's steps overrun: more, and the machine is overloaded
 
 
-def world_overran(world: dict[str, Any] | None) -> str | None:
-    """The world's physics steps overrun, in words, when more than OVERLOAD of them were (else None)."""
-    steps, late = (world or {}).get("steps") or 0, (world or {}).get("overruns") or 0
+WORLD_FACTS = ("real_time_factor", "overruns", "steps", "max_lateness", "scheduling")  # its summary's
+
+
+def world_overran(steps: int | None, late: int | None) -> str | None:
+    """The world's physics steps overrun, in words, when more than OVERLOAD of its ``steps`` were (else None)."""
+    steps, late = steps or 0, late or 0
     if steps and late > OVERLOAD * steps:
         return f"the world overran {late} of {steps} physics steps ({late / steps:.1%})"
     return None
 
 
-def overload_warnings(agents: dict[str, dict[str, Any]], world: dict[str, Any] | None) -> list[str]:
+def overload_warnings(agents: dict[str, dict[str, Any]], world: WorldExit | None) -> list[str]:
     """What says this machine could not carry this swarm at its rates (said in the summary and logged)."""
     out = []
     over = {rid: a["missed_ticks"] / a["ticks"] for rid, a in agents.items()
@@ -214,7 +218,7 @@ def overload_warnings(agents: dict[str, dict[str, Any]], world: dict[str, Any] |
         worst = max(over, key=over.__getitem__)
         out.append(f"{len(over)} of {len(agents)} agents missed more than {OVERLOAD:.0%} of their ticks (worst: agent "
                    f"{worst}, {over[worst]:.1%}): this machine cannot carry this swarm at this rate")
-    late = world_overran(world)
+    late = None if world is None else world_overran(world.steps, world.overruns)
     if late is not None:
         out.append(f"{late}: it could not keep real time")
     for text in out:
@@ -222,15 +226,15 @@ def overload_warnings(agents: dict[str, dict[str, Any]], world: dict[str, Any] |
     return out
 
 
-def _agent_counts(own: dict[str, Any] | None, recorder: Recorder, rid: int) -> dict[str, Any]:
+def _agent_counts(own: AgentExit | None, recorder: Recorder, rid: int) -> dict[str, Any]:
     """An agent's ticks, missed ticks and drops: its own exit summary when it printed one (a killed agent did
     not), else its last diagnostics as the recorder received them."""
     if own is None:
         return {**recorder.agent_counts(rid), "source": "diagnostics"}
-    return {"missed_ticks": own["missed"], "ticks": own["ticks"], "dropped_messages": sum(own["dropped"].values()),
-            "dropped": own["dropped"], "states_sent": own["states_sent"], "stalls": len(own["stalls"]),
-            "received": own.get("received"), "scheduling": own.get("scheduling"), "ages": own.get("ages"),
-            "impairment": own.get("impairment"), "source": "exit summary"}
+    return {"missed_ticks": own.missed, "ticks": own.ticks, "dropped_messages": sum(own.dropped.values()),
+            "dropped": own.dropped, "states_sent": own.states_sent, "stalls": len(own.stalls),
+            "received": own.received, "scheduling": own.scheduling, "ages": own.ages,
+            "impairment": own.impairment, "source": "exit summary"}
 
 
 def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: Capture,
@@ -240,16 +244,15 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
     The world's loop stalls and watchdog trips come from its ground truth (``truth``: also there when the
     world was killed); its timing from its exit summary.
     """
-    world_summary = read_exit_summary(plan.logs / "world.log")
-    agent_summaries = {rid: read_exit_summary(plan.logs / f"agent{rid}.log") for rid in sup.agents}
-    ws = world_summary or {}
+    world_summary = read_exit(plan.logs / "world.log", WorldExit)
+    agent_summaries = {rid: read_exit(plan.logs / f"agent{rid}.log", AgentExit) for rid in sup.agents}
     world_truth = {"stalls": truth["world_stalls"], "watchdog_trips": truth["watchdog_trips"]}
     agents = {str(rid): {"exit_codes": c.exit_codes, **_agent_counts(agent_summaries[rid], recorder, rid)}
               for rid, c in sup.agents.items()}
     return {
-        "world": {k: ws.get(k) for k in ("real_time_factor", "overruns", "steps", "max_lateness", "scheduling")}
-        if world_summary else None,
-        "disturbances": disturbances.collect(world_truth, agent_summaries),
+        "world": None if world_summary is None else {k: getattr(world_summary, k) for k in WORLD_FACTS},
+        "disturbances": disturbances.collect(world_truth["stalls"],
+                                             {rid: s.stalls for rid, s in agent_summaries.items() if s is not None}),
         "reactions": disturbances.reactions(world_truth, recorder.failsafe, plan.scenario.robot.watchdog_timeout),
         "agents": agents,
         "overload": overload_warnings(agents, world_summary),

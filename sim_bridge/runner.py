@@ -27,6 +27,7 @@ from zswarm.protocol.messages import Mission, RobotPose, WorldDiagnostics, next_
 from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.odrive import Frame
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.records.exits import WorldExit
 from zswarm.runtime.health import health_file
 from zswarm.runtime.pacer import Pacer, mission_pacer
 from zswarm.scenarios.model import Scenario
@@ -118,8 +119,8 @@ class _Publisher:
         self.token.undeclare()
 
 
-def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, options: SimOptions) -> dict[str, Any]:
-    """Run the world until the mission's duration or ``options.stop``; returns its summary (printed as JSON)."""
+def run_sim(scenario: Scenario, can_config: CanConfig, zenoh: ZenohSettings, options: SimOptions) -> WorldExit:
+    """Run the world until the mission's duration or ``options.stop``; returns its exit record (printed last)."""
     world = World(scenario, options.rate)
     duration = scenario.duration if options.duration is None else options.duration
     with ExitStack() as stack:
@@ -216,19 +217,19 @@ def _steps(world: World, ports: list[RobotCanPort], readable: ReadablePorts, pub
             view.update()
 
 
-def _summary(world: World, ports: list[RobotCanPort], pacer: Pacer, sim_start: float, wall: float) -> dict[str, Any]:
-    return {
-        "steps": world.steps,
-        "mission_time": world.time,
-        "real_time_factor": (world.time - sim_start) / max(wall, 1e-9),
-        "overruns": pacer.overruns,
-        "max_lateness": pacer.max_lateness,
-        "stalls": [[sim_start + since, late] for since, late in pacer.stalls[:1000]],
-        "watchdog_trips": {str(r.id): sorted({t for axis in r.axes.values() for t in axis.watchdog_trips})
-                           for r in world.robots},
-        "contacts": [dict(vars(c)) for c in world.log.contacts],
-        "wall_touches": world.log.wall_touches,
-        "can": {f"robot{p.robot.id}": {"received": p.received, "malformed": p.malformed, "foreign": p.foreign,
-                                        "sent": p.sent, "bus_dropped": getattr(p.bus, "dropped", 0),
-                                        "receive_errors": getattr(p.bus, "receive_errors", 0)} for p in ports},
-    }
+def _summary(world: World, ports: list[RobotCanPort], pacer: Pacer, sim_start: float, wall: float) -> WorldExit:
+    return WorldExit(
+        steps=world.steps,
+        mission_time=world.time,
+        real_time_factor=(world.time - sim_start) / max(wall, 1e-9),
+        overruns=pacer.overruns,
+        max_lateness=pacer.max_lateness,
+        stalls=[[sim_start + since, late] for since, late in pacer.stalls[:1000]],
+        watchdog_trips={str(r.id): sorted({t for axis in r.axes.values() for t in axis.watchdog_trips})
+                        for r in world.robots},
+        contacts=[dict(vars(c)) for c in world.log.contacts],
+        wall_touches=world.log.wall_touches,
+        can={f"robot{p.robot.id}": {"received": p.received, "malformed": p.malformed, "foreign": p.foreign,
+                                     "sent": p.sent, "bus_dropped": getattr(p.bus, "dropped", 0),
+                                     "receive_errors": getattr(p.bus, "receive_errors", 0)} for p in ports},
+    )

@@ -102,7 +102,8 @@ def _machine_lost_time(summary: dict) -> str | None:
     of it on average while tests run, up to 22 % in a second)."""
     from zswarm.deploy.launcher import world_overran
 
-    late = world_overran(summary.get("world"))
+    world = summary.get("world") or {}
+    late = world_overran(world.get("steps"), world.get("overruns"))
     return None if late is None else f"{late}: the machine lost time"
 
 

@@ -43,7 +43,7 @@ TIERS = [
 UNITS = sorted((u for tier in TIERS for u in tier), key=lambda u: -u.count("."))  # the most specific first
 TIER_OF = {u: k for k, tier in enumerate(TIERS) for u in tier}
 PURE = ("zswarm.agent.law", "zswarm.robot", "zswarm.mission", "zswarm.records")  # numpy and the stdlib only
-THIRD_PARTY_OF_THE_PURE = {"numpy"}
+THIRD_PARTY_OF_THE_PURE = {"numpy", "_typeshed"}  # (_typeshed: type hints only, never imported at run time)
 
 
 def _modules() -> dict[str, Path]:

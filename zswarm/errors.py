@@ -11,6 +11,7 @@ The base classes live here; each adapter defines its own next to the code that r
     +-- DriveError(ZswarmError, ValueError)         (zswarm/robot/drive.py) an axis config or wheel command
     +-- ImpairmentError(ZswarmError, ValueError)    (agent/impairment.py) a link impairment spec
     +-- SettingsError(ZswarmError, ValueError)      (agent/settings.py) an agent setting out of its range
+    +-- RecordError(ZswarmError, ValueError)        (zswarm/records/exits.py) a record's JSON is not that record
     +-- UsageError(ZswarmError, ValueError)         (zswarm/runtime/arguments.py) an option, against the others
     +-- ProtocolError(ZswarmError, ValueError)      a message or CAN frame failed strict decoding
     |   +-- CanFrameError                           (protocol/odrive.py) a CAN Simple frame

@@ -18,12 +18,12 @@ from zswarm.analysis.disturbances import (
 
 def test_only_machine_evidence_is_a_disturbance_and_reactions_are_listed_apart() -> None:
     world = {"stalls": [[-2.0, 0.3], [3.0, 0.12], [7.5, 0.27]], "watchdog_trips": {"7": [7.95], "2": []}}
-    agents = {1: {"stalls": [[4.0, 0.11]]}, 2: None}  # agent 2 was killed: no exit summary
-    found = collect(world, agents)  # -2.0: before the start, nothing moved
+    agents = {1: [[4.0, 0.11]]}  # (agent 2 was killed: no exit record, no stalls known)
+    found = collect(world["stalls"], agents)  # -2.0: before the start, nothing moved
     assert [d["what"] for d in found] == ["world frozen for 0.12 s", "agent 1 frozen for 0.11 s",
                                           "world frozen for 0.27 s"]
     assert found[2]["to"] == 7.5 + 0.27
-    assert collect(None, {}) == [] and describe([]) == "no disturbances"
+    assert collect([], {}) == [] and describe([]) == "no disturbances"
     assert describe(found, limit=1) == "3 disturbance(s): t=3.00: world frozen for 0.12 s; and 2 more"
     seen = reactions(world, {3: [[-1.8, -1.7], [7.7, 7.76]]}, watchdog_timeout=0.2)
     assert [d["what"] for d in seen] == ["agent 3: fail-safe", "robot 7: axis watchdog expired"]

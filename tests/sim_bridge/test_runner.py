@@ -115,8 +115,8 @@ def test_poses_go_out_over_zenoh_and_can_commands_drive_the_robots(virtual_can) 
                     ctrl.send(to_message(SetInputVel(1, -1.0)))
                     time.sleep(0.02)
 
-            runner = threading.Thread(target=lambda: result.update(run_sim(
-                scenario, virtual_can, ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",)), options)))
+            runner = threading.Thread(target=lambda: result.update(vars(run_sim(
+                scenario, virtual_can, ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",)), options))))
             feed = threading.Thread(target=feeder, daemon=True)
             runner.start()
             feed.start()

@@ -74,8 +74,8 @@ def test_the_truth_is_what_the_world_published_and_what_happened(tmp_path, virtu
         with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))) as listener:
             listener.declare_subscriber(keys.wildcard("pose"),
                                         lambda s: received.append(RobotPose.decode(s.payload.to_bytes())))
-            runner = threading.Thread(target=lambda: result.update(run_sim(
-                _crash_scenario(), virtual_can, ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",)), options)))
+            runner = threading.Thread(target=lambda: result.update(vars(run_sim(
+                _crash_scenario(), virtual_can, ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",)), options))))
             feed = threading.Thread(target=feeder, daemon=True)
             runner.start()
             feed.start()

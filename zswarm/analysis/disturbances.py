@@ -28,13 +28,13 @@ def _starts_after_zero(items: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return sorted((d for d in items if d["to"] >= 0.0), key=lambda d: (d["from"], d["what"]))
 
 
-def collect(world: Mapping[str, Any] | None, agents: Mapping[int, Mapping[str, Any] | None]) -> list[dict[str, Any]]:
-    """Machine evidence: the world's and each agent's loop stalls, from their own exit summaries."""
+def collect(world: Sequence[Sequence[float]], agents: Mapping[int, Sequence[Sequence[float]]]) -> list[dict[str, Any]]:
+    """Machine evidence: the world's and each agent's loop stalls (``[from, lateness]``), from their own records."""
     out: list[dict[str, Any]] = []
-    for start, late in (world or {}).get("stalls", []):
+    for start, late in world:
         out.append({"from": start, "to": start + late, "what": f"world frozen for {late:.2f} s"})
-    for rid, summary in agents.items():
-        for start, late in (summary or {}).get("stalls", []):
+    for rid, stalls in agents.items():
+        for start, late in stalls:
             out.append({"from": start, "to": start + late, "what": f"agent {rid} frozen for {late:.2f} s"})
     return _starts_after_zero(out)
 

@@ -40,6 +40,7 @@ from zswarm.runtime.priority import WORLD_REALTIME, request_realtime
 from zswarm.scenarios.loader import load_scenario, scenario_to_toml
 
 if TYPE_CHECKING:
+    from zswarm.records.exits import WorldExit
     from zswarm.sim_bridge.world import Robot, World
 
 HELP = "pose-to-wheel latency with 4 agent processes, the world instrumented in this process"
@@ -131,8 +132,8 @@ def run(args: argparse.Namespace) -> int:
     return worst
 
 
-def _run_world(plan: LaunchPlan, watch: KickWatch, duration: float) -> dict[str, Any]:
-    """The router and four agents as children, the world here with ``watch``'s hooks; the world's summary."""
+def _run_world(plan: LaunchPlan, watch: KickWatch, duration: float) -> WorldExit:
+    """The router and four agents as children, the world here with ``watch``'s hooks; the world's exit record."""
     from zswarm.sim_bridge.runner import SimHooks, SimOptions, run_sim
 
     agents = [Child(f"agent{rid}", plan.agent_command(rid), plan.logs / f"agent{rid}.log") for rid in plan.agents]
@@ -154,7 +155,8 @@ def _run_world(plan: LaunchPlan, watch: KickWatch, duration: float) -> dict[str,
         hooks = SimHooks(before_step=watch.before_step, after_poses=watch.after_poses, on_apply=watch.on_apply)
         summary = run_sim(plan.scenario, CanConfig("zswarm_udp", plan.can_channel), client("world"),
                           SimOptions(duration=duration, start_epoch=epoch, swarm=plan.swarm, hooks=hooks))
-        return {**summary, "scheduling": scheduling}
+        summary.scheduling = scheduling
+        return summary
 
 
 def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str = "/tmp/zswarm-bench-latency",
@@ -186,19 +188,19 @@ def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str 
           f"min {lat.min():.1f} ms, max {lat.max():.1f} ms")
     print("  (includes the wait for the agent's next tick: a kick lands in either of the two 100 Hz pose instants "
           "of a 20 ms tick; and the world's next 5 ms step)")
-    print(f"  world ({world['scheduling']}): real-time factor {world['real_time_factor']:.3f}, "
-          f"{len(world['stalls'])} stalls over 0.1 s")
-    row.update(_print_loop_latency(plan), world_stalls=len(world["stalls"]), world_scheduling=world["scheduling"])
+    print(f"  world ({world.scheduling}): real-time factor {world.real_time_factor:.3f}, "
+          f"{len(world.stalls)} stalls over 0.1 s")
+    row.update(_print_loop_latency(plan), world_stalls=len(world.stalls), world_scheduling=world.scheduling)
     return 0, row
 
 
 def _print_loop_latency(plan: LaunchPlan) -> dict[str, float]:
     """The loop's own latency, as each agent measured it -- from the sample time of the pose a command was
     computed from to the command's send (the CAN hop after it is the loopback bus, about 0.1 ms)."""
-    from zswarm.results.compute import read_exit_summary
+    from zswarm.records.exits import AgentExit, read_exit
 
-    lat = [read_exit_summary(plan.logs / f"agent{rid}.log") for rid in plan.agents]
-    got = [s["command_latency"] for s in lat if s and s.get("command_latency")]
+    lat = [read_exit(plan.logs / f"agent{rid}.log", AgentExit) for rid in plan.agents]
+    got = [s.command_latency for s in lat if s is not None and s.command_latency]
     if not got:
         print("  loop latency: no agent reported one")
         return {}

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from typing import TYPE_CHECKING
 
 from zswarm.agent.modes import MAX_STATE_AGE
@@ -100,11 +99,12 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, AgentOptions, CanConfig
 def run(args: argparse.Namespace) -> int:
     from zswarm.agent.process import AgentProcess
     from zswarm.cli.options import setup_logging, stop_on_signals
+    from zswarm.records.exits import exit_line
 
     setup_logging(args)
     scenario, options, can, zenoh = prepare(args)
     options.stop = stop_on_signals()
     agent = AgentProcess(scenario, options, can, zenoh)
     code = agent.run()
-    print(json.dumps(agent.summary()), flush=True)  # the launcher reads the agent's own counts from this line
+    print(exit_line(agent.summary()), flush=True)  # the launcher reads the agent's own counts from this line
     return code

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 from typing import TYPE_CHECKING
 
@@ -69,6 +68,7 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, SimOptions, CanConfig, 
 def run(args: argparse.Namespace) -> int:
     from zswarm.cli.options import setup_logging, stop_on_signals
     from zswarm.extras import require
+    from zswarm.records.exits import exit_line
     from zswarm.runtime.priority import request_realtime
     from zswarm.sim_bridge.runner import await_mission, run_sim
 
@@ -86,6 +86,6 @@ def run(args: argparse.Namespace) -> int:
         mission, scenario = taken
         options.start_epoch = mission.start_epoch
     result = run_sim(scenario, can, zenoh, options)
-    result["scheduling"] = scheduling
-    print(json.dumps(result), flush=True)
+    result.scheduling = scheduling
+    print(exit_line(result), flush=True)
     return 0

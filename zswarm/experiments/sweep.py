@@ -11,25 +11,59 @@ installed) are written after every cell from every ``cell.json`` there is.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from zswarm.experiments.spec import Cell, ExperimentSpec
+from zswarm.records.exits import parse_record
 
 BOUND = 0.05  # m: converged means the shape error stays under this over the last JUDGED seconds, no contact
 JUDGED = 10.0  # s
-COLUMNS = ("cell", "scenario", "delay", "jitter", "loss", "burst", "outage", "rate", "links", "compensation", "seed",
-           "verdict",
-           "max_error", "final_error", "min_distance", "contacts", "settle_time", "failsafe_fraction",
-           "undisturbed_time", "disturbances", "mean_state_age", "max_state_age", "lost_messages", "wall_s")
+VERDICTS = ("converged", "not converged", "contact", "disturbed")
 
 
-def judge_cell(cell: Cell, summary: dict[str, Any], out: Path, duration: float) -> dict[str, Any]:
+@dataclass
+class CellVerdict:
+    """A cell's outcome: its ``cell.json`` (read back by the same code when a sweep resumes) and its results.csv row."""
+
+    KIND: ClassVar[str] = "cell"
+    cell: str
+    scenario: str
+    delay: str
+    jitter: str
+    loss: float
+    burst: float
+    outage: str
+    rate: float
+    links: str
+    compensation: str
+    seed: int
+    verdict: str  # one of VERDICTS
+    max_error: float  # m, over the last JUDGED seconds, undisturbed
+    final_error: float
+    min_distance: float
+    contacts: int
+    settle_time: float | None
+    failsafe_fraction: float  # of the agents' mission time held fail-safe
+    undisturbed_time: float
+    disturbances: int
+    mean_state_age: float
+    max_state_age: float
+    lost_messages: int
+    wall_s: float = math.nan  # wall seconds the cell took
+
+
+COLUMNS = tuple(f.name for f in dataclasses.fields(CellVerdict))
+
+
+def judge_cell(cell: Cell, summary: dict[str, Any], out: Path, duration: float) -> CellVerdict:
     """One cell's row: converged (under the bound over the last 10 s, zero contacts), not converged, or too
     disturbed by the machine to judge."""
     from zswarm.analysis.disturbances import judge
@@ -49,18 +83,18 @@ def judge_cell(cell: Cell, summary: dict[str, Any], out: Path, duration: float) 
     ages = [v for a in agents for v in (a.get("ages") or {}).values()]
     lost = sum(link["lost"] + link["outage_lost"] for a in agents if a.get("impairment")
                for link in a["impairment"]["links"].values())
-    return {
-        "cell": cell.name, "scenario": cell.scenario, "delay": cell.delay, "jitter": cell.jitter, "loss": cell.loss,
-        "burst": cell.burst, "outage": cell.outage, "rate": cell.rate, "links": cell.links,
-        "compensation": cell.compensation, "seed": cell.seed,
-        "verdict": verdict, "max_error": j.max_error, "final_error": float(e[-1]),
-        "min_distance": summary["min_distance"], "contacts": contacts, "settle_time": summary["settle_time"],
-        "failsafe_fraction": failsafe / max(len(summary["agents"]) * duration, 1e-9),
-        "undisturbed_time": j.undisturbed_time, "disturbances": len(summary["disturbances"]),
-        "mean_state_age": float(np.average([a["mean"] for a in ages], weights=[a["n"] for a in ages]))
+    return CellVerdict(
+        cell=cell.name, scenario=cell.scenario, delay=cell.delay, jitter=cell.jitter, loss=cell.loss,
+        burst=cell.burst, outage=cell.outage, rate=cell.rate, links=cell.links,
+        compensation=cell.compensation, seed=cell.seed,
+        verdict=verdict, max_error=j.max_error, final_error=float(e[-1]),
+        min_distance=summary["min_distance"], contacts=contacts, settle_time=summary["settle_time"],
+        failsafe_fraction=failsafe / max(len(summary["agents"]) * duration, 1e-9),
+        undisturbed_time=j.undisturbed_time, disturbances=len(summary["disturbances"]),
+        mean_state_age=float(np.average([a["mean"] for a in ages], weights=[a["n"] for a in ages]))
         if ages else math.nan,
-        "max_state_age": max((a["max"] for a in ages), default=math.nan), "lost_messages": lost,
-    }
+        max_state_age=max((a["max"] for a in ages), default=math.nan), lost_messages=lost,
+    )
 
 
 def run_cell(cell: Cell, spec: ExperimentSpec, folder: Path) -> dict[str, Any]:
@@ -73,16 +107,21 @@ def run_cell(cell: Cell, spec: ExperimentSpec, folder: Path) -> dict[str, Any]:
                      LaunchOptions(out=folder, duration=spec.duration, progress=False, reference=False,
                                    impair=[cell.impairment()],
                                    agent_args=["--rate", str(cell.rate), "--compensation", cell.compensation]))
-    row = {**judge_cell(cell, summary, folder, spec.duration), "wall_s": time.monotonic() - start}
+    verdict = judge_cell(cell, summary, folder, spec.duration)
+    verdict.wall_s = time.monotonic() - start
+    row = dataclasses.asdict(verdict)
     (folder / "cell.json").write_text(json.dumps(row, indent=1) + "\n", encoding="utf-8")
     return row
 
 
 def finished(folder: Path) -> dict[str, Any] | None:
+    """A finished cell's row, read back as it was written (:class:`CellVerdict`); None: not finished (or its file
+    is not a verdict: it runs again)."""
     try:
-        return json.loads((folder / "cell.json").read_text(encoding="utf-8"))
+        verdict = parse_record(CellVerdict, json.loads((folder / "cell.json").read_text(encoding="utf-8")))
     except (OSError, ValueError):
         return None
+    return dataclasses.asdict(verdict)
 
 
 def run_sweep(spec: ExperimentSpec, out: Path, progress: bool = True) -> list[dict[str, Any]]:

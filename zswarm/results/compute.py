@@ -8,7 +8,6 @@ reported beside them (``network``), never used in their place.
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 from typing import Any
 
@@ -103,18 +102,3 @@ def compute_results(out: Path, scenario: Scenario, poses: Poses, end_time: float
         figures.plot_headings(out / "headings.png", scenario, t, theta)
     figures.plot_formation_error(out / "formation_error.png", scenario, curves)
     return summary
-
-
-def read_exit_summary(log_path: Path) -> dict[str, Any] | None:
-    """The world and each agent print one JSON line at a clean exit: the last parseable one in the log."""
-    try:
-        lines = log_path.read_text(encoding="utf-8", errors="replace").splitlines()
-    except OSError:
-        return None
-    for line in reversed(lines):
-        if line.startswith("{"):
-            try:
-                return json.loads(line)
-            except json.JSONDecodeError:
-                continue
-    return None
