@@ -1,5 +1,5 @@
 """The docs' performance figures come from result files: every generated block equals its rendering, and the
-README's Status and Measured limits state no figure outside them."""
+README and docs/performance.md state no figure outside them."""
 
 from __future__ import annotations
 
@@ -31,13 +31,13 @@ def _section(text: str, heading: str) -> str:
 
 def test_every_generated_block_equals_its_result_file() -> None:
     assert stale() == []  # else: `make docs` after the benchmark, and commit both
-    readme = (REPO / "README.md").read_text(encoding="utf-8")
-    assert {m["name"] for m in doc_blocks.BLOCK.finditer(readme)} == set(BLOCKS)  # every result file is quoted
+    quoted = {m["name"] for doc in doc_blocks.DOCS for m in doc_blocks.BLOCK.finditer((REPO / doc).read_text())}
+    assert quoted == set(BLOCKS)  # every result file is quoted somewhere
 
 
-@pytest.mark.parametrize("heading", ["Status", "Measured limits"])
-def test_the_readme_states_its_performance_only_through_result_files(heading: str) -> None:
-    prose = _prose(_section((REPO / "README.md").read_text(encoding="utf-8"), heading))
+@pytest.mark.parametrize("doc", ["README.md", "docs/performance.md"])
+def test_the_docs_state_performance_only_through_result_files(doc: str) -> None:
+    prose = _prose((REPO / doc).read_text(encoding="utf-8"))
     assert [m.group(0) for m in FIGURE.finditer(prose)] == []
 
 

@@ -28,7 +28,7 @@ from zswarm.errors import ZswarmError
 
 REPO = Path(__file__).resolve().parents[2]
 RESULTS = REPO / "experiments" / "results"
-DOCS = ("README.md", "docs/experiments.md")
+DOCS = ("README.md", "docs/performance.md", "docs/experiments.md")
 BLOCK = re.compile(r"(<!-- results: (?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(<!-- results: end -->)", re.S)
 
 
