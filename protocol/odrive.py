@@ -1,15 +1,9 @@
-"""ODrive CAN Simple frames, encoded and decoded strictly through the DBC with cantools.
+"""ODrive CAN Simple frames: packed and unpacked from the layouts the DBC is rendered from, strictly.
 
-11-bit id = ``(node_id << 5) | cmd``; little-endian payloads (``docs/can.md``):
-
-| cmd | frame | dlc | layout | sent by |
-|---|---|---|---|---|
-| 0x01 | Heartbeat | 8 | u32 axis error, u8 axis state, u8 procedure result, u8 trajectory-done flags, u8 unused | axis, every 100 ms |
-| 0x07 | Set_Axis_State | 4 | u32 requested state (1 IDLE, 8 CLOSED_LOOP_CONTROL) | controller |
-| 0x09 | Get_Encoder_Estimates | 8 | f32 position (rev), f32 velocity (rev/s) | axis, every 10 ms |
-| 0x0B | Set_Controller_Mode | 8 | u32 control mode (2 velocity), u32 input mode (1 passthrough) | controller |
-| 0x0D | Set_Input_Vel | 8 | f32 velocity (rev/s), f32 torque feed-forward (Nm) | controller |
-| 0x18 | Clear_Errors | 1 | u8 identify | controller |
+11-bit id = ``(node_id << 5) | cmd``; little-endian payloads. The frames' one table is
+:data:`zswarm.protocol.dbc.LAYOUTS` (``docs/can.md`` renders it); each command's :class:`_Packing` is a
+``struct`` built from it, giving cantools' own bytes (a test checks every frame), and a value outside its DBC
+range takes cantools' strict encoder, which names what is wrong.
 
 Frames are plain ``(arbitration_id, data)`` pairs here (no python-can import: the bus adapter converts).
 Anything malformed -- unknown command, wrong length, extended or remote frame, NaN, a value outside

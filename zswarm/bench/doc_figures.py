@@ -7,7 +7,7 @@ A performance figure in ``README.md`` or ``docs/*.md`` is never typed by hand: i
     <!-- results: end -->
 
 whose body is ``BLOCKS[NAME]`` rendered from its result file (``experiments/results/...``, written by the
-benchmark or sweep that measured it). Re-running a benchmark and ``make docs`` updates every block that
+benchmark or sweep that measured it), or from the code itself (a table the code defines: ``can-frames``). Re-running a benchmark and ``make docs`` updates every block that
 quotes it; ``tests/test_doc_figures.py`` fails while a block differs from its file. ``python -m
 zswarm.bench.doc_figures [--check]`` from a source checkout.
 """
@@ -28,7 +28,7 @@ from zswarm.errors import ZswarmError
 
 REPO = Path(__file__).resolve().parents[2]
 RESULTS = REPO / "experiments" / "results"
-DOCS = ("README.md", "docs/performance.md", "docs/experiments.md")
+DOCS = ("README.md", "docs/performance.md", "docs/experiments.md", "docs/can.md")
 BLOCK = re.compile(r"(<!-- results: (?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(<!-- results: end -->)", re.S)
 
 
@@ -191,9 +191,25 @@ def bench_tick() -> str:
     return "\n".join(lines) + "\n"
 
 
+def can_frames() -> str:
+    """The ODrive CAN Simple frames zswarm uses, from the layouts the DBC is rendered from (``protocol/dbc.py``
+    ``LAYOUTS``) and the periods the emulated axis sends at (``sim_bridge/axis.py``): a table from the code."""
+    from zswarm.protocol.dbc import LAYOUTS
+    from zswarm.sim_bridge.axis import ENCODER_PERIOD, HEARTBEAT_PERIOD
+
+    period = {"Heartbeat": HEARTBEAT_PERIOD, "Get_Encoder_Estimates": ENCODER_PERIOD}
+    lines = ["| cmd | frame | dlc | signals (start bit: type, unit) | sent by |", "|---|---|---|---|---|"]
+    for cmd, name, dlc, from_axis, signals in LAYOUTS:
+        sigs = ", ".join(f"{sig} ({start}: {'f' if is_float else ('i' if signed else 'u')}{bits}"
+                         f"{', ' + unit if unit else ''})" for sig, start, bits, signed, is_float, _, _, unit in signals)
+        sender = f"axis, every {period[name] * 1e3:g} ms" if from_axis else "controller"
+        lines.append(f"| 0x{int(cmd):02X} | {name} | {dlc} | {sigs} | {sender} |")
+    return "\n".join(lines) + "\n"
+
+
 BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm, "bench-latency": bench_latency,
                                         "bench-agent": bench_agent, "bench-tick": bench_tick,
-                                        "delay-loss-margins": delay_loss_margins}
+                                        "delay-loss-margins": delay_loss_margins, "can-frames": can_frames}
 
 
 def render(text: str, source: str) -> str:
