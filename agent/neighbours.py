@@ -247,7 +247,3 @@ def _along_arc(s: AgentState, turn: float, age: float) -> tuple[tuple[float, flo
     dx, dy = arc_displacement(heading, speed, turn, age)
     h = heading + turn * age
     return (s.x + dx, s.y + dy), (speed * math.cos(h), speed * math.sin(h))
-
-
-def oldest_age(view: View) -> float:
-    return max(view.ages.values(), default=math.nan)

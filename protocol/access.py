@@ -45,7 +45,6 @@ MAX_PAYLOAD = 16384
 MAX_SHARE_RATE = 1000.0
 
 RATE_LIMITED = ("share", "diag")  # the keys of flood_limits' rate limit
-PUB = ("put", "delete")
 SUB = ("declare_subscriber",)
 
 

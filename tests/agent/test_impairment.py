@@ -116,15 +116,15 @@ def test_an_impaired_inbox_releases_real_samples_when_their_link_does() -> None:
         inbox.undeclare()
 
 
-def test_a_sample_from_before_the_mission_clock_still_crosses_the_link_delay() -> None:
+def test_a_sample_from_before_the_mission_clock_still_crosses_the_link_delay(wait_for) -> None:
     """Poses arrive before an agent knows its mission's epoch; passed at once they would teach its adaptive
     timeouts a latency floor the link does not have (seen: agents fail-safe at the start of a 300 ms run)."""
     clock = AwaitedClock()
     with open_session(ZenohSettings()) as session:
         inbox = ImpairedInbox(session, "imptest/early", Link(parse_items("delay=150ms"), 1, "pose"), clock)
         session.put("imptest/early", b"early")
-        time.sleep(0.05)
-        assert inbox.try_recv() is None  # no clock yet: held
+        assert wait_for(lambda: len(inbox._early) == 1, timeout=10)  # it arrived ...
+        assert inbox.try_recv() is None  # ... and, no clock yet, is held
         clock.start(MissionClock(time.time()))
         known = clock()
         while (sample := inbox.try_recv()) is None:
@@ -144,7 +144,6 @@ def test_a_delay_line_runs_calls_at_their_time_in_order_and_flushes_on_close() -
     line.call_at(0.13, lambda: 1 / 0)  # an error is counted, the line goes on
     line.call_at(60.0, lambda: out.append(("late", 0.0)))
     assert done.wait(5)
-    time.sleep(0.05)
     assert [k for k, _ in out] == ["a", "b"] and out[0][1] >= 0.05 and out[1][1] >= 0.10
     line.close()
     assert [k for k, _ in out] == ["a", "b", "late"] and line.errors == 1  # what it still held went out

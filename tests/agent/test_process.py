@@ -242,7 +242,7 @@ def test_sigterm_stops_the_wheels_and_exits_cleanly(udp_channel) -> None:
         assert said.startswith("normal scheduling") and policies[proc.pid] == (os.SCHED_OTHER, 0), (said, policies)
 
 
-def test_a_ring_agent_takes_its_neighbours_states_and_everyones_shares_and_counts_bad_ones() -> None:
+def test_a_ring_agent_takes_its_neighbours_states_and_everyones_shares_and_counts_bad_ones(wait_for) -> None:
     port = free_port()
     keys = KeySpace(f"shares{port}")
     with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))) as hub, \
@@ -267,9 +267,12 @@ def test_a_ring_agent_takes_its_neighbours_states_and_everyones_shares_and_count
         pubs[keys.share(5)].put(good)
         pubs[keys.share(1)].put(good)  # robot 5's state on robot 1's share key
         pubs[keys.state(2)].put(good)  # robot 5's state on robot 2's state key
-        time.sleep(0.5)
-        for kind, cls, queues in agent.queues:
-            agent._drain(queues, kind, cls, 0.0)
+
+        def drained() -> bool:  # what arrived by now, taken as a tick would: until all of it has
+            for kind, cls, queues in agent.queues:
+                agent._drain(queues, kind, cls, 0.0)
+            return agent.received["share"] >= 3 and agent.received["state"] >= 1
+        assert wait_for(drained, timeout=20)
         assert agent.received["share"] == 3 and agent.received["state"] == 1
         assert agent.dropped["share"] == 2  # the garbage, and the state on another robot's key
         assert agent.dropped["state"] == 1 and agent.core.table.entries[2].state is None  # the same on a state key

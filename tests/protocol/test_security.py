@@ -72,11 +72,22 @@ class Heard:
 
     def payloads(self, key: str) -> list[bytes]:
         with self.lock:
-            return [p for k, p in self.samples if k == key]
+            return [p for k, p in self.samples if k == key and p != PROBE]
+
+    def heard(self, key: str, payload: bytes) -> bool:
+        with self.lock:
+            return (key, payload) in self.samples
 
 
-def _settle() -> None:
-    time.sleep(0.5)  # declarations reach the router and back (a put before that reaches nobody)
+PROBE = b"probe"  # a permitted put sent until it is heard: the declarations have reached the router and back
+
+
+def _until_heard(wait_for, put, heard: Heard, key: str, payload: bytes = PROBE) -> None:
+    """Put ``payload`` on ``key`` until ``heard`` has it: what a test waits for instead of a guessed sleep."""
+    def arrived() -> bool:
+        put(key, payload)
+        return heard.heard(key, payload)
+    assert wait_for(arrived, timeout=20), f"{key}: {payload!r} never arrived"
 
 
 def test_certs_are_private_and_kept_on_a_second_run(tmp_path: Path) -> None:
@@ -130,13 +141,19 @@ def test_clients_without_a_certificate_of_the_swarm_are_refused(tmp_path: Path, 
         pass  # plain TCP to a TLS listener
 
 
-def test_each_identity_publishes_only_its_own_keys(router: str, certs: Path) -> None:
+def test_each_identity_publishes_only_its_own_keys(router: str, certs: Path, wait_for) -> None:
+    """What is refused never arrives: each identity's refused puts are followed, on its own session (one ordered
+    link to the router), by a marker it may send, and the test waits for every marker (the recorder, which may put
+    nothing, asks the operator's queryable instead)."""
     with ExitStack() as stack:
         sessions = {name: stack.enter_context(client(router, certs, name))
                     for name in ("operator", "world", "recorder", "robot-1", "robot-2", "robot-3")}
         everything = Heard(sessions["operator"], f"{KEYS.prefix}/**")
         world_heard = Heard(sessions["world"], KEYS.mission)
-        _settle()
+        asked: list[str] = []
+        stack.callback(sessions["operator"].declare_queryable(KEYS.mission, lambda q: asked.append("asked")).undeclare)
+        _until_heard(wait_for, sessions["world"].put, everything, KEYS.pose(9))
+        _until_heard(wait_for, sessions["operator"].put, world_heard, KEYS.mission)
         for who, key, payload in [
             ("robot-2", KEYS.state(2), b"genuine 2"),
             ("robot-3", KEYS.state(2), b"spoofed by 3"),  # agent 3 speaking for agent 2
@@ -149,10 +166,14 @@ def test_each_identity_publishes_only_its_own_keys(router: str, certs: Path) -> 
             ("world", KEYS.pose(1), b"pose 1"),
         ]:  # declared publishers, as the agents use: they send only to subscribers they know of
             publisher = sessions[who].declare_publisher(key)
-            time.sleep(0.2)  # (the wildcard subscriptions reach the publisher)
+            wait_for(lambda p=publisher: p.matching_status.matching, timeout=20)  # (it knows the subscribers)
             publisher.put(payload)
             publisher.undeclare()
-        time.sleep(0.5)
+        markers = {"robot-1": KEYS.agent_diag(1), "robot-3": KEYS.agent_diag(3), "world": KEYS.world_diag}
+        for who, key in markers.items():  # after every refused put of each identity, on its own link
+            sessions[who].put(key, b"marker")
+        sessions["recorder"].get(KEYS.mission)  # the recorder's marker: a query, which it may send
+        assert wait_for(lambda: all(everything.heard(k, b"marker") for k in markers.values()) and asked, timeout=20)
         assert everything.payloads(KEYS.state(2)) == [b"genuine 2"]
         assert everything.payloads(KEYS.state(3)) == [b"genuine 3"]
         assert everything.payloads(KEYS.state(1)) == []
@@ -160,24 +181,26 @@ def test_each_identity_publishes_only_its_own_keys(router: str, certs: Path) -> 
         assert world_heard.payloads(KEYS.mission) == [b"the mission"]
 
 
-def test_an_agent_hears_its_own_pose_only(router: str, certs: Path) -> None:
+def test_an_agent_hears_its_own_pose_only(router: str, certs: Path, wait_for) -> None:
     with client(router, certs, "world") as world, client(router, certs, "robot-1") as agent:
         own, other, every = (Heard(agent, k) for k in (KEYS.pose(1), KEYS.pose(2), KEYS.wildcard("pose")))
-        _settle()
-        world.put(KEYS.pose(1), b"yours")
-        time.sleep(0.01)
+        _until_heard(wait_for, world.put, own, KEYS.pose(1))
         world.put(KEYS.pose(2), b"robot 2's")
-        time.sleep(0.5)
-        assert own.payloads(KEYS.pose(1)) == [b"yours"]
+        world.put(KEYS.pose(1), b"yours")  # the marker: on the same link, after robot 2's
+        assert wait_for(lambda: own.payloads(KEYS.pose(1)) == [b"yours"], timeout=20)
         assert other.samples == []  # robot 2's pose never reaches agent 1 ...
-        assert [k for k, _ in every.samples] == [KEYS.pose(1)]  # ... whatever it subscribes to
+        assert {k for k, _ in every.samples} == {KEYS.pose(1)}  # ... whatever it subscribes to
 
 
-def test_the_router_drops_oversized_messages_and_floods_of_shares_beyond_the_rate_limit(router: str,
-                                                                                          certs: Path) -> None:
+def test_the_router_drops_oversized_messages_and_floods_of_shares_beyond_the_rate_limit(router: str, certs: Path,
+                                                                                          wait_for) -> None:
     with client(router, certs, "robot-1") as agent, client(router, certs, "recorder") as rec:
         heard = Heard(rec, KEYS.share(1))
-        _settle()
+        states = Heard(rec, KEYS.state(1))  # markers: states are not rate-limited, and go on the same link
+
+        def marker(name: bytes) -> None:
+            agent.put(KEYS.state(1), name)
+            assert wait_for(lambda: states.heard(KEYS.state(1), name), timeout=20)
         agent.put(KEYS.share(1), b"x" * (MAX_PAYLOAD + 1))
         # Zenoh's router rate-limits before it filters by size, so the oversized message takes its key's slot, and
         # a small one the client's transport sends in the same batch (under load) is rate-limited away with it: send
@@ -186,36 +209,35 @@ def test_the_router_drops_oversized_messages_and_floods_of_shares_beyond_the_rat
         while not heard.payloads(KEYS.share(1)) and time.monotonic() < deadline:
             agent.put(KEYS.share(1), b"x" * 100)
             time.sleep(0.05)
-        time.sleep(0.3)
+        marker(b"after the probes")
         before = heard.payloads(KEYS.share(1))
         assert before and {len(p) for p in before} == {100}
         n, start = 5000, time.monotonic()
         for _ in range(n):
             agent.put(KEYS.share(1), b"flood")
-        time.sleep(0.5)
+        marker(b"after the flood")
         passed = len(heard.payloads(KEYS.share(1))) - len(before)
         window = time.monotonic() - start  # the router cannot have passed them over a longer time than this
         assert 0 < passed <= MAX_SHARE_RATE * window + 1, (passed, window)
         assert passed < n
 
 
-def test_a_burst_of_states_passes_the_router_whole_and_an_oversized_one_does_not(router: str, certs: Path) -> None:
+def test_a_burst_of_states_passes_the_router_whole_and_an_oversized_one_does_not(router: str, certs: Path,
+                                                                                 wait_for) -> None:
     """A client whose Zenoh thread ran late sends the states queued meanwhile in one batch, which reaches the router
     at once: every one passes (an interarrival rate limit on states kept the first of such a batch and dropped the
     newer ones: ring-32 lost 46 % of its states under load). The size limit still holds for states."""
     with client(router, certs, "robot-1") as agent, client(router, certs, "recorder") as rec:
         heard = Heard(rec, KEYS.state(1))
-        _settle()
+        _until_heard(wait_for, agent.put, heard, KEYS.state(1))
         pub = agent.declare_publisher(KEYS.state(1), express=False)
         pub.put(b"x" * (MAX_PAYLOAD + 1))
         burst = [f"state {k}".encode() for k in range(500)]
         for payload in burst:
             pub.put(payload)
-        deadline = time.monotonic() + 10.0
-        while len(heard.payloads(KEYS.state(1))) < len(burst) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(0.2)
-        assert heard.payloads(KEYS.state(1)) == burst
+        pub.put(b"marker")  # after the burst, on the same publisher
+        assert wait_for(lambda: heard.heard(KEYS.state(1), b"marker"), timeout=20)
+        assert heard.payloads(KEYS.state(1)) == [*burst, b"marker"]
 
 
 def test_the_access_control_grants_every_role_and_robot() -> None:
@@ -242,5 +264,7 @@ def test_the_certs_command_writes_a_router_config_zenoh_takes(tmp_path: Path, ca
     zenoh.Config.from_file(str(tmp_path / "c" / "router.json5"))
     assert main(["router", "--zenoh-certs", str(tmp_path / "c")]) == 2  # no access control named: refused
     assert "needs the access control of its swarm" in capsys.readouterr().err
-    assert main(["certs", str(tmp_path / "d"), "--swarm", "no/slash", "--robots", "2"]) == 2
+    with pytest.raises(SystemExit) as refused:  # refused where it is parsed
+        main(["certs", str(tmp_path / "d"), "--swarm", "no/slash", "--robots", "2"])
+    assert refused.value.code == 2 and "argument --swarm: expected a swarm name" in capsys.readouterr().err
     assert not (tmp_path / "d").exists()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import select
 import socket
 import sys
 import time
@@ -64,8 +65,8 @@ def test_a_datagram_too_short_to_filter_still_reaches_the_bus_to_be_counted_as_m
             s.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton("127.0.0.1"))
             s.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 0)
             s.sendto(b"ZC\x01", (group, int(port)))
-        time.sleep(0.05)
-        assert rx.recv(0.0) is None and rx.dropped == 1
+        assert select.select([rx._sock], [], [], 10)[0]  # it reached the socket (the filter let it through) ...
+        assert rx.recv(0.0) is None and rx.dropped == 1  # ... and was counted as malformed
 
 
 @LINUX
@@ -81,7 +82,7 @@ def test_the_kernel_drops_a_bus_s_own_frames_before_they_reach_its_socket(filter
         assert a.kernel_own_drop and not b.kernel_filter and not echo.kernel_own_drop
         a.send(can.Message(arbitration_id=0x101, is_extended_id=False, data=b"\x01"))
         echo.send(can.Message(arbitration_id=0x101, is_extended_id=False, data=b"\x02"))
-        time.sleep(0.05)
+        assert select.select([a._sock], [], [], 10)[0]  # echo's frame, sent after a's own, has arrived
         raw = a._sock.recv(256)  # a's socket holds echo's frame only: one datagram (echo's data), then none
         assert raw[26:27] == b"\x02"
         with pytest.raises(BlockingIOError):

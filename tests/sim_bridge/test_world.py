@@ -210,7 +210,7 @@ def test_commands_take_effect_at_their_arrival_time_when_the_world_catches_up(ri
 
 
 @pytest.mark.skipif(not hasattr(select, "epoll"), reason="epoll is Linux's")
-def test_only_the_buses_holding_frames_are_read_and_a_bus_without_a_descriptor_always_is(virtual_can) -> None:
+def test_only_the_buses_holding_frames_are_read_and_a_bus_without_a_descriptor_always_is(virtual_can, wait_for) -> None:
     """The world asks epoll which of its buses hold frames, once a step, instead of reading every bus; a frame
     that arrived is read and applied, and a port marked unreadable still applies what waits for its step."""
     scenario = load_scenario("paper-unicycle")
@@ -228,7 +228,7 @@ def test_only_the_buses_holding_frames_are_read_and_a_bus_without_a_descriptor_a
         assert readable.readable() == [False] * len(ports) + [True]  # nothing sent yet; virtual: always
         axis = world.robot(2).right
         ctrl.send(to_message(SetControllerMode(axis.node_id)))
-        time.sleep(0.05)
+        assert wait_for(lambda: readable.readable()[1], timeout=10)  # (robot 2's bus has the frame)
         ready = readable.readable()
         assert ready == [k == 1 for k in range(len(ports))] + [True]
         for port, r in zip(ports, ready, strict=False):
