@@ -7,8 +7,8 @@ A performance figure in ``README.md`` or ``docs/*.md`` is never typed by hand: i
     <!-- results: end -->
 
 whose body is ``BLOCKS[NAME]`` rendered from its result file (``experiments/results/...``, written by the
-benchmark or sweep that measured it), or from the code itself (a table the code defines: ``can-frames``). Re-running a benchmark and ``make docs`` updates every block that
-quotes it; ``tests/test_doc_figures.py`` fails while a block differs from its file. ``python -m
+benchmark or sweep that measured it), or from the code itself (a table the code defines: ``can-frames``).
+Re-running a benchmark and ``make docs`` updates every block that quotes it; ``tests/test_doc_figures.py`` fails while a block differs from its file. ``python -m
 zswarm.bench.doc_figures [--check]`` from a source checkout.
 """
 
@@ -201,7 +201,8 @@ def can_frames() -> str:
     lines = ["| cmd | frame | dlc | signals (start bit: type, unit) | sent by |", "|---|---|---|---|---|"]
     for cmd, name, dlc, from_axis, signals in LAYOUTS:
         sigs = ", ".join(f"{sig} ({start}: {'f' if is_float else ('i' if signed else 'u')}{bits}"
-                         f"{', ' + unit if unit else ''})" for sig, start, bits, signed, is_float, _, _, unit in signals)
+                         f"{', ' + unit if unit else ''})"
+                         for sig, start, bits, signed, is_float, _, _, unit in signals)
         sender = f"axis, every {period[name] * 1e3:g} ms" if from_axis else "controller"
         lines.append(f"| 0x{int(cmd):02X} | {name} | {dlc} | {sigs} | {sender} |")
     return "\n".join(lines) + "\n"
