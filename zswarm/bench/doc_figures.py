@@ -8,8 +8,8 @@ A performance figure in ``README.md`` or ``docs/*.md`` is never typed by hand: i
 
 whose body is ``BLOCKS[NAME]`` rendered from its result file (``experiments/results/...``, written by the
 benchmark or sweep that measured it), or from the code itself (a table the code defines: ``can-frames``).
-Re-running a benchmark and ``make docs`` updates every block that quotes it; ``tests/test_doc_figures.py`` fails while a block differs from its file. ``python -m
-zswarm.bench.doc_figures [--check]`` from a source checkout.
+Re-running a benchmark and ``make docs`` updates every block that quotes it; ``tests/test_doc_figures.py`` fails
+while a block differs from its file. ``python -m zswarm.bench.doc_figures [--check]`` from a source checkout.
 """
 
 from __future__ import annotations
