@@ -80,7 +80,7 @@ def run_pod(podman: Podman, out: Path) -> dict[str, Any]:
     podman.timed("play kube", "play", "kube", "--network", "none", str(POD), timeout=300.0)
     try:
         clock = mission_clock(podman)
-        facts["epoch"] = clock.epoch
+        facts.update(epoch=clock.epoch, kill_at=KILL_AT, stop_at=STOP_AT)
         wait_until(clock, KILL_AT)
         podman("kill", "--signal", "KILL", _name("agent2"))
         facts["killed_at"] = clock.now()

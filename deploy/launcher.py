@@ -23,6 +23,7 @@ from typing import Any
 
 from zswarm.analysis import disturbances
 from zswarm.analysis.outputs import write_scenario
+from zswarm.analysis.overload import overload_warnings
 from zswarm.deploy import cpu
 from zswarm.deploy.parts import Capture, ChildGroup, RouterProcess, wait_until_ready
 from zswarm.deploy.plan import Fault, LaunchOptions, LaunchPlan
@@ -195,35 +196,13 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
                            reference=options.reference)
 
 
-OVERLOAD = 0.01  # of an agent's ticks missed, or of the world's steps overrun: more, and the machine is overloaded
-
-
 WORLD_FACTS = ("real_time_factor", "overruns", "steps", "max_lateness", "scheduling")  # its summary's
 
 
-def world_overran(steps: int | None, late: int | None) -> str | None:
-    """The world's physics steps overrun, in words, when more than OVERLOAD of its ``steps`` were (else None)."""
-    steps, late = steps or 0, late or 0
-    if steps and late > OVERLOAD * steps:
-        return f"the world overran {late} of {steps} physics steps ({late / steps:.1%})"
-    return None
-
-
-def overload_warnings(agents: dict[str, dict[str, Any]], world: WorldExit | None) -> list[str]:
-    """What says this machine could not carry this swarm at its rates (said in the summary and logged)."""
-    out = []
-    over = {rid: a["missed_ticks"] / a["ticks"] for rid, a in agents.items()
-            if a.get("ticks") and a.get("missed_ticks") is not None and a["missed_ticks"] > OVERLOAD * a["ticks"]}
-    if over:
-        worst = max(over, key=over.__getitem__)
-        out.append(f"{len(over)} of {len(agents)} agents missed more than {OVERLOAD:.0%} of their ticks (worst: agent "
-                   f"{worst}, {over[worst]:.1%}): this machine cannot carry this swarm at this rate")
-    late = None if world is None else world_overran(world.steps, world.overruns)
-    if late is not None:
-        out.append(f"{late}: it could not keep real time")
-    for text in out:
+def _logged(warnings: list[str]) -> list[str]:
+    for text in warnings:
         log.warning(text)
-    return out
+    return warnings
 
 
 def _agent_counts(own: AgentExit | None, recorder: Recorder, rid: int) -> dict[str, Any]:
@@ -246,6 +225,7 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
     """
     world_summary = read_exit(plan.logs / "world.log", WorldExit)
     agent_summaries = {rid: read_exit(plan.logs / f"agent{rid}.log", AgentExit) for rid in sup.agents}
+    ws = world_summary
     world_truth = {"stalls": truth["world_stalls"], "watchdog_trips": truth["watchdog_trips"]}
     agents = {str(rid): {"exit_codes": c.exit_codes, **_agent_counts(agent_summaries[rid], recorder, rid)}
               for rid, c in sup.agents.items()}
@@ -255,7 +235,7 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
                                              {rid: s.stalls for rid, s in agent_summaries.items() if s is not None}),
         "reactions": disturbances.reactions(world_truth, recorder.failsafe, plan.scenario.robot.watchdog_timeout),
         "agents": agents,
-        "overload": overload_warnings(agents, world_summary),
+        "overload": _logged(overload_warnings(agents, ws.steps if ws else None, ws.overruns if ws else None)),
         "exit_codes": {"router": None if sup.router is None else sup.router.exit_codes,
                        "world": sup.world.exit_codes,
                        **{f"agent{rid}": c.exit_codes for rid, c in sup.agents.items()}},

@@ -100,7 +100,7 @@ def _machine_lost_time(summary: dict) -> str | None:
     traffic reaches. More of its steps late than the launcher's overload threshold (1 %) means the CPU was taken
     from the whole swarm: this machine is a guest whose hypervisor takes back CPU time under load (measured: 7 %
     of it on average while tests run, up to 22 % in a second)."""
-    from zswarm.deploy.launcher import world_overran
+    from zswarm.analysis.overload import world_overran
 
     world = summary.get("world") or {}
     late = world_overran(world.get("steps"), world.get("overruns"))

@@ -42,12 +42,13 @@ def _image_checks(podman: Any, sizes: dict[str, int]) -> list[Any]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from zswarm.analysis.containers import compose_check, evaluate
     from zswarm.analysis.hil import Check
     from zswarm.deploy import containers as c
-    from zswarm.deploy.container_checks import compose_check, evaluate
     from zswarm.deploy.container_run import run_compose, run_pod
     from zswarm.errors import ZswarmError
     from zswarm.results.replot import plot_results
+    from zswarm.sim_bridge.truth import read_truth
 
     c.ensure_packages()
     reason = c.unavailable_reason()
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         checks = _image_checks(podman, sizes)
         facts = run_pod(podman, out)
         summary = plot_results(out / "results")
-        checks += evaluate(out / "results", facts, summary)
+        checks += evaluate(out / "results", facts, summary, read_truth(out / "results"))
         composed = run_compose(podman, out)
         checks.append(compose_check(out / "compose-results", plot_results(out / "compose-results"),
                                     composed["until"]))
