@@ -151,12 +151,8 @@ def bench_agent() -> str:
     return "\n".join(lines) + "\n"
 
 
-def delay_loss_margins() -> str:
-    """The margins of ``experiments/results/delay-loss/`` (``zswarm experiment``): per compensation and impairment,
-    the largest delay every seed converged at with zero contacts."""
-    from zswarm.experiments.report import margins
-
-    path = RESULTS / "delay-loss" / "results.csv"
+def _sweep_rows(name: str) -> list[dict[str, Any]]:
+    path = RESULTS / name / "results.csv"
     try:
         with path.open(encoding="utf-8", newline="") as f:
             rows = list(csv.DictReader(f))
@@ -164,7 +160,38 @@ def delay_loss_margins() -> str:
         raise DocBlockError(f"{path}: cannot read the sweep's results: {err}") from err
     for r in rows:
         for key in ("loss", "burst", "rate"):
-            r[key] = float(r[key])  # type: ignore[assignment]
+            r[key] = float(r[key])
+        r["contacts"] = int(r["contacts"])
+    return rows
+
+
+def scale_delay_margins() -> str:
+    """The margins of ``experiments/results/scale-delay/`` per swarm size: for each N, jitter and loss, the largest
+    one-way delay every seed converged at with zero contacts, the first at which one did not, and the contacts."""
+    from zswarm.experiments.report import margins
+
+    rows = _sweep_rows("scale-delay")
+    contacts: dict[tuple[str, str, float], int] = {}
+    for r in rows:
+        key = (r["scenario"], r["jitter"], r["loss"])
+        contacts[key] = contacts.get(key, 0) + r["contacts"]
+    lines = ["| swarm | compensation | jitter | loss | margin (ms) | first failed (ms) | contacts |",
+             "|---|---|---|---|---|---|---|"]
+    size = lambda m: int(m["scenario"].rsplit("-", 1)[-1])  # noqa: E731  (ring-N)
+    for m in sorted(margins(rows), key=lambda m: (size(m), m["jitter"], m["loss"])):
+        first = "--" if m["first_failed"] is None else f"{1e3 * m['first_failed']:.0f}"
+        margin = "--" if m["margin"] is None else f"{1e3 * m['margin']:.0f}"
+        lines.append(f"| {m['scenario']} | {m['compensation']} | {m['jitter']} | {m['loss']:g} | {margin} | {first} | "
+                     f"{contacts[m['scenario'], m['jitter'], m['loss']]} |")
+    return "\n".join(lines + ["", f"*{len(rows)} cells, `experiments/results/scale-delay/results.csv`.*"]) + "\n"
+
+
+def delay_loss_margins() -> str:
+    """The margins of ``experiments/results/delay-loss/`` (``zswarm experiment``): per compensation and impairment,
+    the largest delay every seed converged at with zero contacts."""
+    from zswarm.experiments.report import margins
+
+    rows = _sweep_rows("delay-loss")
     lines = ["| compensation | jitter | loss | outage | margin (ms) | first failed (ms) |",
              "|---|---|---|---|---|---|"]
     for m in sorted(margins(rows), key=lambda m: (m["compensation"], m["jitter"], m["loss"], m["outage"])):
@@ -210,7 +237,8 @@ def can_frames() -> str:
 
 BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm, "bench-latency": bench_latency,
                                         "bench-agent": bench_agent, "bench-tick": bench_tick,
-                                        "delay-loss-margins": delay_loss_margins, "can-frames": can_frames}
+                                        "delay-loss-margins": delay_loss_margins, "can-frames": can_frames,
+                                        "scale-delay-margins": scale_delay_margins}
 
 
 def render(text: str, source: str) -> str:
