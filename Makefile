@@ -30,6 +30,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/python tools/typecheck.py
 	$(VENV)/bin/python -m pytest -q
 
 # Hardware-in-the-loop on Linux SocketCAN: this kernel's vcan (root), or a QEMU VM built from Debian's
@@ -44,6 +45,7 @@ containers: $(STAMP)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/python tools/typecheck.py
 
 bench: $(STAMP)
 	$(VENV)/bin/zswarm bench law

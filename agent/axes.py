@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 from zswarm.protocol.odrive import (
     ClearErrors,
@@ -23,6 +23,9 @@ from zswarm.protocol.odrive import (
 )
 from zswarm.protocol.odrive_enums import AxisError, AxisState, Cmd, ControlMode, InputMode
 from zswarm.robot.drive import DriveConfig
+
+if TYPE_CHECKING:  # (type hints only: this module imports no python-can)
+    from can.typechecking import CanFilter
 
 
 @dataclass
@@ -82,7 +85,7 @@ class AxisMonitor:
         return out
 
 
-def heartbeat_filters(drive: DriveConfig, encoders: bool = False) -> list[dict[str, Any]]:
+def heartbeat_filters(drive: DriveConfig, encoders: bool = False) -> list[CanFilter]:
     """python-can filters that pass only the heartbeats of this robot's two axes (and, for odometry, their
     encoder estimates)."""
     cmds = (Cmd.HEARTBEAT, Cmd.GET_ENCODER_ESTIMATES) if encoders else (Cmd.HEARTBEAT,)

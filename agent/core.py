@@ -12,6 +12,7 @@ and low-pass filtered (time constant ``alpha_filter``).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -60,6 +61,8 @@ class AgentCore:
         self.scenario = scenario
         self.limits = Limits.of(scenario) if settings.plausibility else None
         predict = settings.compensation == "predict"
+        if settings.adaptive_timeouts is None:  # (resolved() decides it)
+            raise ValueError("the resolved settings leave adaptive_timeouts undecided")
         policy = replace(settings.policy, predict=settings.compensation != "none", arcs=predict,
                          adaptive=settings.adaptive_timeouts)
         guard = settings.guard_settings if settings.guard else None
@@ -119,7 +122,6 @@ class AgentCore:
         A message not newer (by stamp) than the one its robot had before is a replay, or reordered on the
         way: dropped as ``old-<kind>``, even from an authorised sender. One refused by the plausibility
         checks: ``implausible-<kind>``. An older one in the same batch is superseded, not counted."""
-        offer = self.on_pose if kind == "pose" else self.on_state  # (a share is a state)
         held = self.held_stamps(kind, messages)
         drops = []
         for msg in messages:
@@ -128,7 +130,8 @@ class AgentCore:
                 drops.append((f"old-{kind}", f"robot {msg.robot_id}'s {kind} of t = {stamp:.3f} s: not newer than "
                                              f"the one held (t = {held[msg.robot_id]:.3f} s)"))
                 continue
-            refused = offer(msg, now)  # type: ignore[arg-type]
+            # (a share is a state)
+            refused = self.on_pose(msg, now) if isinstance(msg, RobotPose) else self.on_state(msg, now)
             if refused is not None:
                 drops.append((f"implausible-{kind}", refused))
         return drops
@@ -250,7 +253,7 @@ class AgentCore:
         entries = self.table.entries
         return max((st for rid in self._graph_order if (st := entries[rid].floor.staleness) < math.inf), default=0.0)
 
-    def _guard(self, now: float, v: float, r: float, q_i: np.ndarray, theta: float,
+    def _guard(self, now: float, v: float, r: float, q_i: tuple[float, float], theta: float,
                view: View) -> tuple[float, float]:
         """The law's ``(v, r)`` through the collision guard (:mod:`zswarm.agent.guard`): both scaled by the blind
         limit, then ``v`` governed against every robot in view and every lost one's last position (turning is
@@ -405,7 +408,8 @@ class AgentCore:
         return (p.x + step * math.cos(mid), p.y + step * math.sin(mid)), theta, \
             (p.v * math.cos(theta), p.v * math.sin(theta))
 
-    def _obstacles(self, q_i: np.ndarray, view: View):
+    def _obstacles(self, q_i: tuple[float, float],
+                   view: View) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]] | None:
         """The lost neighbours' last positions as obstacles: (gradient, its rate as a function of our velocity)."""
         if not len(view.obstacles):
             return None

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 
@@ -56,7 +57,7 @@ def guard_horizon(rate: float, motor_time_constant: float) -> float:
 Other = tuple[float, float] | tuple[float, float, float]  # a robot to keep clear of: x, y (m)[, age (s)]
 
 
-def govern(v: float, x: float, y: float, theta: float, others: list[Other], contact: float, horizon: float,
+def govern(v: float, x: float, y: float, theta: float, others: Sequence[Other], contact: float, horizon: float,
            margin: float, own_age: float = 0.0) -> float:
     """The speed ``v`` limited so that its half of no gap to ``others`` closes faster than it can be stopped
     (module docstring). ``contact``: the centre distance at which two bodies touch. Each other is ``(x, y)``

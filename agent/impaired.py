@@ -16,7 +16,7 @@ import heapq
 import itertools
 import threading
 from collections.abc import Callable
-from typing import Any
+from typing import Protocol
 
 import zenoh
 
@@ -115,13 +115,28 @@ class DelayLine:
             self._call(heapq.heappop(self._heap)[2])
 
 
+class Inbox(Protocol):
+    """A receive queue the loop drains before each tick: a Zenoh subscriber's ring channel, an
+    :class:`ImpairedInbox`, the pose trigger (:class:`zswarm.agent.pose_trigger.PoseTrigger`)."""
+
+    def try_recv(self) -> zenoh.Sample | None: ...
+
+    def undeclare(self) -> None: ...
+
+
+class Publisher(Protocol):
+    """Where an agent puts its messages: a Zenoh publisher, or an :class:`ImpairedPublisher` in front of one."""
+
+    def put(self, payload: bytes) -> None: ...
+
+
 class ImpairedPublisher:
     """A publisher whose puts go out when a :class:`Link` releases them (several may share one link)."""
 
     def __init__(self, publisher: zenoh.Publisher, link: Link, line: DelayLine) -> None:
         self.publisher, self.link, self.line = publisher, link, line
 
-    def put(self, payload: Any) -> None:
+    def put(self, payload: bytes) -> None:
         now = self.line.clock()
         release = None if now is None else self.link.admit(now)
         if now is None:

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import random
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from zswarm.errors import ZswarmError
@@ -139,14 +140,18 @@ def _links(key: str, value: str) -> frozenset[str]:
     return frozenset(_choice(key, v.strip(), LINKS) for v in value.split("+"))
 
 
-_FIELDS = {  # key: how its value is read
-    "delay": parse_duration, "jitter": parse_duration, "can_delay": parse_duration,
-    "loss": lambda k, v: _number(k, v, 0.0, 1.0, "must be in [0, 1]"),
-    "burst": lambda k, v: _number(k, v, 1.0, math.inf, "a mean burst length in messages, >= 1"),
-    "outage_mode": lambda k, v: _choice(k, v, ("stall", "drop")),
-    "order": lambda k, v: _choice(k, v, ("keep", "free")),
-    "jitter_dist": lambda k, v: _choice(k, v, ("uniform", "normal")),
-    "links": _links, "seed": _seed,
+_FIELDS: dict[str, Callable[[Impairment, str, str], Impairment]] = {  # key: its value read (key, text) into it
+    "delay": lambda imp, k, v: replace(imp, delay=parse_duration(k, v)),
+    "jitter": lambda imp, k, v: replace(imp, jitter=parse_duration(k, v)),
+    "can_delay": lambda imp, k, v: replace(imp, can_delay=parse_duration(k, v)),
+    "loss": lambda imp, k, v: replace(imp, loss=_number(k, v, 0.0, 1.0, "must be in [0, 1]")),
+    "burst": lambda imp, k, v: replace(imp, burst=_number(k, v, 1.0, math.inf,
+                                                          "a mean burst length in messages, >= 1")),
+    "outage_mode": lambda imp, k, v: replace(imp, outage_mode=_choice(k, v, ("stall", "drop"))),
+    "order": lambda imp, k, v: replace(imp, order=_choice(k, v, ("keep", "free"))),
+    "jitter_dist": lambda imp, k, v: replace(imp, jitter_dist=_choice(k, v, ("uniform", "normal"))),
+    "links": lambda imp, k, v: replace(imp, links=_links(k, v)),
+    "seed": lambda imp, k, v: replace(imp, seed=_seed(k, v)),
 }
 
 
@@ -162,7 +167,7 @@ def parse_items(text: str, base: Impairment | None = None) -> Impairment:
         if key == "outage":
             outages.append(_outage(value))
         elif key in _FIELDS:
-            imp = replace(imp, **{key: _FIELDS[key](key, value)})
+            imp = _FIELDS[key](imp, key, value)
         else:
             raise ImpairmentError(f"impairment key {key!r} is unknown (outage, {', '.join(_FIELDS)})")
     if imp.loss >= 1.0 and imp.burst is not None:

@@ -16,6 +16,7 @@ from collections import Counter
 from collections.abc import Iterable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
+from functools import partial
 from operator import attrgetter
 from pathlib import Path
 from typing import Any
@@ -26,7 +27,7 @@ import zenoh
 from zswarm.agent.axes import AxisMonitor, enable_frames, heartbeat_filters
 from zswarm.agent.core import AgentCore, AgentSettings, TickOutput
 from zswarm.agent.holds import Hold
-from zswarm.agent.impaired import DelayLine, ImpairedInbox, ImpairedPublisher
+from zswarm.agent.impaired import DelayLine, ImpairedInbox, ImpairedPublisher, Inbox, Publisher
 from zswarm.agent.impairment import LINKS, Impairment, Link
 from zswarm.agent.pose_trigger import PoseTrigger
 from zswarm.agent.reporting import (
@@ -58,6 +59,7 @@ from zswarm.scenarios.model import Scenario
 log = logging.getLogger("zswarm.agent")
 POSE_QUEUE = 64  # poses: 100 Hz, drained at 50 Hz; room for a 0.6 s freeze (each is decoded: bad ones counted)
 CAN_POLL = 0.1  # s between reads of the axes' heartbeats (10 Hz per axis; the heartbeat timeout is 0.5 s)
+Queues = list[tuple[Inbox, int | None]]  # receive queues of one kind, each with its one sender (None: any)
 STATE_QUEUE = 32  # states (or shares) per robot: room for a 0.6 s freeze at 50 Hz
 _POSE_STAMP, _STATE_STAMP = attrgetter("stamp"), attrgetter("mission_time")
 
@@ -90,7 +92,7 @@ class AgentProcess:
         self.dropped = Counter[str]()
         self.gate = MissionGate(options.swarm, options.robot_id)
         self._alive: dict[int, bool] = {}  # liveliness seen so far, replayed into a rebuilt core
-        self._states: tuple[tuple[frozenset[int], int, bool], list[Any]] | None = None  # (graph, n, sharing), subs
+        self._states: tuple[tuple[frozenset[int], int, bool], list[Inbox]] | None = None  # (graph, n, sharing), subs
         self.limited = RateLimitedLog()
         self.bus: can.BusABC | None = None
         self.frames_sent = 0
@@ -122,7 +124,7 @@ class AgentProcess:
         self.dropped[kind] += 1
         self.limited.warn(kind, f"dropped a {kind} message ({self.dropped[kind]} so far): {err}")
 
-    def _drain(self, queues: list[tuple[Any, int | None]], kind: str, cls: type[RobotPose] | type[AgentState],
+    def _drain(self, queues: Queues, kind: str, cls: type[RobotPose] | type[AgentState],
                now: float) -> int:
         """Everything receive queues of one kind hold, on the loop's thread, before the tick: each sample's payload
         decoded strictly (malformed: counted as ``kind``), its sender read from its key where the queue has no
@@ -221,12 +223,12 @@ class AgentProcess:
         ok = True
         for f in frames:
             try:
-                now = self.clock() if self.line is not None and self.options.impairment.can_delay else None
-                if now is None:
+                line, delay = self.line, self.options.impairment.can_delay
+                now = self.clock() if line is not None and delay else None
+                if line is None or now is None:
                     send_frame(bus, f)
                 else:  # a slow adapter: the frame reaches the bus can_delay later (errors: the line's count)
-                    msg = to_message(f)
-                    self.line.call_at(now + self.options.impairment.can_delay, lambda m=msg: bus.send(m))
+                    line.call_at(now + delay, partial(bus.send, to_message(f)))
                 self.frames_sent += 1
             except (can.CanError, ProtocolError) as err:
                 ok = False
@@ -292,20 +294,21 @@ class AgentProcess:
             # poses and states wait in ring queues that the loop drains before each tick: no Python thread
             # wakes per message, and a queue that overflows loses its oldest (a newer one supersedes it anyway)
             trigger = self.options.settings.tick_trigger == "pose" and not self.options.impairment.on("pose")
-            self._poses = (PoseTrigger(session, keys.pose(rid), POSE_QUEUE) if trigger
-                           else self._subscribe(session, "pose", keys.pose(rid), POSE_QUEUE))
+            self._poses: Inbox = (PoseTrigger(session, keys.pose(rid), POSE_QUEUE) if trigger
+                                  else self._subscribe(session, "pose", keys.pose(rid), POSE_QUEUE))
             self._subscribe_states(session)
             session.declare_subscriber(keys.mission, self._on_mission)
             session.liveliness().declare_subscriber(keys.wildcard("alive"), self._on_alive, history=True)
             state_pub = session.declare_publisher(keys.state(rid), express=False)
             share_pub = session.declare_publisher(keys.share(rid), express=False)
             imp = self.options.impairment
-            if imp.active:
-                self.line = DelayLine(self.clock)
-                stack.callback(self.line.close)  # (before the session closes: what it still holds goes out)
-            if imp.on("out"):
-                state_pub = ImpairedPublisher(state_pub, self.links["out"], self.line)  # type: ignore[assignment]
-                share_pub = ImpairedPublisher(share_pub, self.links["out"], self.line)  # type: ignore[assignment]
+            line = self.line = DelayLine(self.clock) if imp.active else None
+            if line is not None:
+                stack.callback(line.close)  # (before the session closes: what it still holds goes out)
+            pubs: tuple[Publisher, Publisher] = (state_pub, share_pub)
+            if line is not None and imp.on("out"):  # (a link is on only when the impairment is active)
+                pubs = (ImpairedPublisher(state_pub, self.links["out"], line),
+                        ImpairedPublisher(share_pub, self.links["out"], line))
             diag_pub = session.declare_publisher(keys.agent_diag(rid))
             clock = self.clock.known or self._wait_for_mission(session)
             if clock is None:
@@ -313,7 +316,7 @@ class AgentProcess:
             drive = self.core.scenario.robot.drive  # the mission's robot, not the file's
             tick_log = stack.enter_context(TickLog(opts.tick_log, rid)) if opts.tick_log else None
             try:
-                self._loop(session, bus, (state_pub, share_pub), diag_pub, drive, clock, tick_log)
+                self._loop(session, bus, pubs, diag_pub, drive, clock, tick_log)
             finally:
                 # wheels first: zero velocity, then IDLE, on every exit path
                 self._send(bus, [SetInputVel(a.node_id, 0.0) for a in (drive.right, drive.left)])
@@ -367,20 +370,21 @@ class AgentProcess:
             subs.append((self._subscribe(session, "state", keys.wildcard("share"), room, zenoh.Locality.REMOTE),
                          "share"))
         self._states = ((graph, n, sharing), [sub for sub, _ in subs])
-        self.queues = [("pose", RobotPose, [(self._poses, self.options.robot_id)]),
-                       ("state", AgentState, [(sub, j) for (sub, _), j in zip(subs[:len(heard)], heard, strict=True)])]
+        self.queues: list[tuple[str, type[RobotPose] | type[AgentState], Queues]] = [
+            ("pose", RobotPose, [(self._poses, self.options.robot_id)]),
+            ("state", AgentState, [(sub, j) for (sub, _), j in zip(subs[:len(heard)], heard, strict=True)])]
         if sharing:
             self.queues.append(("share", AgentState, [(subs[-1][0], None)]))
 
     def _subscribe(self, session: zenoh.Session, link: str, key: str, room: int,
-                   origin: zenoh.Locality | None = None) -> Any:
+                   origin: zenoh.Locality | None = None) -> Inbox:
         """A receive queue on ``key``: Zenoh's ring channel, or an impaired inbox when ``link`` is impaired."""
         if self.options.impairment.on(link):
             return ImpairedInbox(session, key, self.links[link], self.clock, origin)
         kwargs = {} if origin is None else {"allowed_origin": origin}
         return session.declare_subscriber(key, zenoh.handlers.RingChannel(room), **kwargs)
 
-    def _loop(self, session: zenoh.Session, bus: can.BusABC, pubs: tuple[zenoh.Publisher, zenoh.Publisher],
+    def _loop(self, session: zenoh.Session, bus: can.BusABC, pubs: tuple[Publisher, Publisher],
               diag_pub: zenoh.Publisher, drive: DriveConfig, clock: MissionClock,
               tick_log: TickLog | None = None) -> None:
         opts = self.options

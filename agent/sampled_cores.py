@@ -40,8 +40,7 @@ class SampledRun:
 Pending = deque[tuple[float, AgentState, frozenset[int] | None]]  # (due, state, only to these robots)
 
 
-def _deliver(pending: Pending, cores: list[AgentCore], t: float, loss: float = 0.0,
-             rng: np.random.Generator | None = None) -> None:
+def _deliver(pending: Pending, cores: list[AgentCore], t: float, loss: float, rng: np.random.Generator) -> None:
     """States due by ``t``; one not shared with every agent reaches only the sender's graph neighbours,
     and each receiver loses it with probability ``loss``."""
     while pending and pending[0][0] <= t + 1e-12:
@@ -57,7 +56,8 @@ def _sense(cores: list[AgentCore], pose: np.ndarray, omega: np.ndarray, drive: D
     encoder estimates straight to its agent (the robot's local bus has no such delay)."""
     v, r = wheels_to_body(omega, drive.geometry)
     for i, core in enumerate(cores):
-        poses.append((t + pose_delay, RobotPose(i + 1, seq, t, *pose[i], float(v[i]), float(r[i]))))
+        x, y, theta = pose[i]
+        poses.append((t + pose_delay, RobotPose(i + 1, seq, t, x, y, theta, float(v[i]), float(r[i]))))
         core.on_encoder(drive.right.node_id, t, drive.right.to_motor(float(omega[i, 0])))
         core.on_encoder(drive.left.node_id, t, drive.left.to_motor(float(omega[i, 1])))
 

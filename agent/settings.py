@@ -77,12 +77,12 @@ class AgentSettings:
         if not 0.0 <= self.tick_offset < 1.0 / self.rate:
             raise SettingsError("tick_offset", f"must be in [0, 1/rate = {1.0 / self.rate:g}) s, got "
                                                f"{self.tick_offset!r}")
-        for value, name, allowed in ((self.alpha_dot, "alpha_dot", ALPHA_DOT_MODES),
-                                     (self.tick_trigger, "tick_trigger", TICK_TRIGGERS),
-                                     (self.compensation, "compensation", COMPENSATIONS),
-                                     (self.tick_phase, "tick_phase", TICK_PHASES)):
-            if value not in allowed:
-                raise SettingsError(name, f"must be one of {', '.join(allowed)}, got {value!r}")
+        for choice, name, allowed in ((self.alpha_dot, "alpha_dot", ALPHA_DOT_MODES),
+                                      (self.tick_trigger, "tick_trigger", TICK_TRIGGERS),
+                                      (self.compensation, "compensation", COMPENSATIONS),
+                                      (self.tick_phase, "tick_phase", TICK_PHASES)):
+            if choice not in allowed:
+                raise SettingsError(name, f"must be one of {', '.join(allowed)}, got {choice!r}")
         if self.max_state_age is not None and not (self.max_state_age >= 0.0 and math.isfinite(self.max_state_age)):
             raise SettingsError("max_state_age", f"must be a finite number >= 0 s, got {self.max_state_age!r}")
         stale, horizon = self.policy.stale_after, self.policy.horizon

@@ -284,7 +284,8 @@ class SwarmModel:
         t = min(float(enter.min()), now) if ids else now
         if now - t > KEEP or not self.track:
             t = now  # nothing to run over (or no track yet): the states carried along their arcs
-        times, rows = [], []
+        times: list[float] = []
+        snapshots: list[np.ndarray] = []  # the model's rows at each of the times
         self._terms = None
         while True:
             wait = ~entered  # robots not yet in the model: along their arcs to t (backwards before their stamps)
@@ -295,13 +296,13 @@ class SwarmModel:
                 entered |= enter <= t + 1e-9
             self._set_own(t, now, own, row)
             times.append(t)
-            rows.append(row.copy())
+            snapshots.append(row.copy())
             if t >= now - 1e-9:
                 break
             dt = min(self._next_instant(t), now) - t
             self._step(t, dt, row)
             t += dt
-        self._times, self._rows = np.array(times), np.array(rows)
+        self._times, self._rows = np.array(times), np.array(snapshots)
 
     def _advance(self, now: float, own: tuple[float, float, float, float, float]) -> None:
         """The model from its last instant to ``now``, in steps of at most ``1 / rate``."""

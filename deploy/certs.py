@@ -132,7 +132,8 @@ def issue(directory: Path, identity: str, ca: x509.Certificate, ca_key: ec.Ellip
                                             data_encipherment=False, key_agreement=False, key_cert_sign=False,
                                             crl_sign=False, encipher_only=False, decipher_only=False), critical=True)
                .add_extension(x509.ExtendedKeyUsage(usages), critical=False)
-               .add_extension(x509.AuthorityKeyIdentifier.from_issuer_public_key(ca.public_key()), critical=False)
+               # (the key that signs: the CA certificate's own)
+               .add_extension(x509.AuthorityKeyIdentifier.from_issuer_public_key(ca_key.public_key()), critical=False)
                .add_extension(_san(names or [identity]), critical=False))
     cert = builder.sign(ca_key, hashes.SHA256())
     _write_private(key_path(directory, identity), _key_pem(key))

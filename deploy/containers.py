@@ -74,10 +74,11 @@ class Podman:
             raise ContainerError(f"podman {' '.join(args[:3])}...: {done.stderr.strip()[-600:]}")
         return done
 
-    def timed(self, step: str, *args: str, **kwargs: object) -> subprocess.CompletedProcess[str]:
+    def timed(self, step: str, *args: str, check: bool = True,
+              timeout: float = 900.0) -> subprocess.CompletedProcess[str]:
         start = time.monotonic()
         try:
-            return self(*args, **kwargs)  # type: ignore[arg-type]
+            return self(*args, check=check, timeout=timeout)
         finally:
             self.steps[step] = self.steps.get(step, 0.0) + time.monotonic() - start
 

@@ -65,8 +65,10 @@ def shares(first: Sample, last: Sample) -> dict[str, float | None]:
     out: dict[str, float | None] = {}
     for name, end in last.cpu.items():
         start = first.cpu.get(name)
-        same = start is not None and end is not None and start[0] == end[0]
-        out[name] = round((end[1] - start[1]) / wall, 4) if same and wall > 0 else None  # type: ignore[index]
+        if start is not None and end is not None and start[0] == end[0] and wall > 0:  # (the same process)
+            out[name] = round((end[1] - start[1]) / wall, 4)
+        else:
+            out[name] = None
     return out
 
 

@@ -21,8 +21,9 @@ def dbc_text() -> str:
     return resources.files("zswarm.protocol").joinpath(DBC_NAME).read_text(encoding="ascii")
 DBC_NODES = 8
 
-# (cmd, name, dlc, sender is axis?, [(signal, start bit, bits, signed, float, min, max, unit)])
-LAYOUTS = [
+Signal = tuple[str, int, int, bool, bool, float, float, str]  # (signal, start bit, bits, signed, float, min, max, unit)
+Layout = tuple[Cmd, str, int, bool, list[Signal]]  # (cmd, name, dlc, sender is axis?, signals)
+LAYOUTS: list[Layout] = [
     (Cmd.HEARTBEAT, "Heartbeat", 8, True, [
         ("Axis_Error", 0, 32, False, False, 0, 4294967295, ""),
         ("Axis_State", 32, 8, False, False, 0, 255, ""),

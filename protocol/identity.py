@@ -20,6 +20,7 @@ from cryptography import x509
 from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives import serialization
 from cryptography.hazmat.primitives.asymmetric import ec, padding, rsa
+from cryptography.hazmat.primitives.asymmetric.types import PublicKeyTypes
 from cryptography.x509.oid import NameOID
 
 from zswarm.errors import ZswarmError
@@ -46,18 +47,26 @@ def load_certificate(path: Path) -> x509.Certificate:
         raise IdentityError(f"{path}: not a PEM certificate: {err}") from err
 
 
+def _public_der(key: PublicKeyTypes) -> bytes:
+    """A public key as DER (SubjectPublicKeyInfo): equal for the same key whatever its type."""
+    return key.public_bytes(serialization.Encoding.DER, serialization.PublicFormat.SubjectPublicKeyInfo)
+
+
 def verify_signed_by(cert: x509.Certificate, ca: x509.Certificate) -> None:
     """Raise ValueError unless ``ca``'s key signed ``cert``."""
     if cert.issuer != ca.subject:
         raise ValueError(f"issued by {cert.issuer.rfc4514_string()}, not by {ca.subject.rfc4514_string()}")
     key = ca.public_key()
+    if not isinstance(key, ec.EllipticCurvePublicKey | rsa.RSAPublicKey):
+        raise ValueError(f"a CA key of type {type(key).__name__} is not supported")
+    algorithm = cert.signature_hash_algorithm
+    if algorithm is None:  # (an Ed25519 or Ed448 signature, which neither of these keys makes)
+        raise ValueError("the signature names no hash algorithm")
     try:
         if isinstance(key, ec.EllipticCurvePublicKey):
-            key.verify(cert.signature, cert.tbs_certificate_bytes, ec.ECDSA(cert.signature_hash_algorithm))
-        elif isinstance(key, rsa.RSAPublicKey):
-            key.verify(cert.signature, cert.tbs_certificate_bytes, padding.PKCS1v15(), cert.signature_hash_algorithm)
+            key.verify(cert.signature, cert.tbs_certificate_bytes, ec.ECDSA(algorithm))
         else:
-            raise ValueError(f"a CA key of type {type(key).__name__} is not supported")
+            key.verify(cert.signature, cert.tbs_certificate_bytes, padding.PKCS1v15(), algorithm)
     except InvalidSignature as err:
         raise ValueError(f"the signature does not verify with {ca.subject.rfc4514_string()}'s key "
                          "(another CA of the same name?)") from err
@@ -104,6 +113,6 @@ def check_identity(tls: TlsIdentity, now: dt.datetime | None = None) -> str:
         key = serialization.load_pem_private_key(tls.key.read_bytes(), password=None)
     except (OSError, ValueError, TypeError) as err:
         raise IdentityError(f"{tls.key}: cannot read the private key: {err}") from err
-    if key.public_key().public_numbers() != cert.public_key().public_numbers():  # type: ignore[union-attr]
+    if _public_der(key.public_key()) != _public_der(cert.public_key()):
         raise IdentityError(f"{tls.key}: the private key does not belong to the certificate {tls.cert}")
     return name

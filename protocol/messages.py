@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass, field, fields
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import valid_swarm_name
@@ -50,6 +50,8 @@ _STATE_FLAG_VALUES = frozenset({0, FLAG_FAILSAFE, FLAG_FAILSAFE | FLAG_SLOW_LINK
 
 Bytes = bytes | bytearray | memoryview
 U32 = 1 << 32
+Fields = tuple[Any, ...]  # values as struct unpacks them (struct types them no closer)
+_M = TypeVar("_M")
 
 
 def next_seq(seq: int) -> int:
@@ -89,15 +91,15 @@ def _all_finite(values: tuple[float, ...]) -> bool:
     return math.isfinite(sum(values))
 
 
-def _built(cls: type, names: tuple[str, ...], values: tuple) -> Any:
+def _built(cls: type[_M], names: tuple[str, ...], values: tuple[object, ...]) -> _M:
     """An instance of the frozen dataclass ``cls`` with its fields ``names`` set to ``values``, as its ``__init__``
     sets them (one dict update instead of a frozen ``__setattr__`` per field: half the cost of a decode)."""
-    obj = object.__new__(cls)
+    obj: _M = object.__new__(cls)
     obj.__dict__.update(zip(names, values))  # noqa: B905 (the decoders give every field)
     return obj
 
 
-def _fast_fields(payload: Bytes, whole: struct.Struct, kind: int) -> tuple | None:
+def _fast_fields(payload: Bytes, whole: struct.Struct, kind: int) -> Fields | None:
     """Header and fixed body of a ``bytes`` payload in one unpack, if its header is exactly ours; else None
     (the caller then takes the strict path, which says what is wrong)."""
     if type(payload) is not bytes or len(payload) < whole.size:
@@ -149,7 +151,7 @@ def _swarm_bytes(swarm: str) -> bytes:
     return swarm.encode("ascii")
 
 
-def _check_contacts(contacts: tuple[tuple, ...]) -> None:
+def _check_contacts(contacts: tuple[tuple[object, ...], ...]) -> None:
     for a, b, *_ in contacts:
         if a == 0 or b == 0:
             raise ProtocolError("WorldDiagnostics: contact names robot 0 (ids start at 1)")
@@ -166,8 +168,8 @@ def _check_state_flags(flags: int) -> None:
         raise ProtocolError(f"AgentState: SLOW_LINKS without FAILSAFE (0x{flags:02X}): only a held robot says so")
 
 
-def _pack_with_items(name: str, kind: int, head: struct.Struct, values: tuple, item: struct.Struct,
-                     items: tuple[tuple, ...], what: str) -> bytes:
+def _pack_with_items(name: str, kind: int, head: struct.Struct, values: tuple[object, ...], item: struct.Struct,
+                     items: tuple[tuple[object, ...], ...], what: str) -> bytes:
     """Header, a fixed head whose last field is the item count, then up to 255 fixed-size items."""
     if len(items) > 255:
         raise ProtocolError(f"{name}: more than 255 {what}")
@@ -178,7 +180,7 @@ def _pack_with_items(name: str, kind: int, head: struct.Struct, values: tuple, i
 
 
 def _unpack_with_items(name: str, body: memoryview, head: struct.Struct, item: struct.Struct
-                       ) -> tuple[tuple, tuple[tuple, ...]]:
+                       ) -> tuple[Fields, tuple[Fields, ...]]:
     """The inverse of :func:`_pack_with_items` (after the header): (head fields without the count, items)."""
     if len(body) < head.size:
         raise ProtocolError(f"{name}: body is {len(body)} bytes, shorter than {head.size}")
@@ -245,7 +247,8 @@ class AgentState:
         _finite("AgentState", [*floats, *eta])
         _check_state_flags(flags)
         _check_robot("AgentState", rid, robot_id)
-        return cls(rid, seq, *floats, eta=tuple(eta), flags=flags)
+        mission_time, x, y, theta, vx, vy, s_term, s_rate = floats
+        return cls(rid, seq, mission_time, x, y, theta, vx, vy, s_term, s_rate, eta=tuple(eta), flags=flags)
 
 
 _STATE_WHOLE = struct.Struct("<BBBB" + AgentState._S.format[1:])  # header and fixed body
@@ -283,16 +286,17 @@ class RobotPose:
     def decode(cls, payload: Bytes, robot_id: int | None = None) -> RobotPose:
         fast = _fast_fields(payload, _POSE_WHOLE, cls.TYPE)
         if fast is not None and len(payload) == _POSE_WHOLE.size:
-            rid, floats, flags = fast[4], fast[6:12], fast[12]
-            if not flags and rid and (robot_id is None or rid == robot_id) and _all_finite(floats):
-                return _built(cls, _POSE_FIELDS, (rid, fast[5], *floats, 0))
+            rid, fixed, flags = fast[4], fast[6:12], fast[12]
+            if not flags and rid and (robot_id is None or rid == robot_id) and _all_finite(fixed):
+                return _built(cls, _POSE_FIELDS, (rid, fast[5], *fixed, 0))
         body = _body(payload, cls.TYPE, "RobotPose")
         _expect_size("RobotPose", body, cls._S.size)
         rid, seq, *floats, flags = cls._S.unpack_from(body)
         _finite("RobotPose", floats)
         _check_flags("RobotPose", flags, 0)
         _check_robot("RobotPose", rid, robot_id)
-        return cls(rid, seq, *floats, flags=flags)
+        stamp, x, y, theta, v, r = floats
+        return cls(rid, seq, stamp, x, y, theta, v, r, flags=flags)
 
 
 _POSE_WHOLE = struct.Struct("<BBBB" + RobotPose._S.format[1:])
@@ -424,10 +428,12 @@ class WorldDiagnostics:
         return cls(seq, t, rtf, steps, overruns, contacts, recent)
 
 
-MESSAGE_TYPES = {cls.TYPE: cls for cls in (AgentState, RobotPose, Mission, AgentDiagnostics, WorldDiagnostics)}
+AnyMessage = AgentState | RobotPose | Mission | AgentDiagnostics | WorldDiagnostics
+MESSAGE_TYPES: dict[int, type[AnyMessage]] = {
+    cls.TYPE: cls for cls in (AgentState, RobotPose, Mission, AgentDiagnostics, WorldDiagnostics)}
 
 
-def message_type(payload: Bytes) -> type:
+def message_type(payload: Bytes) -> type[AnyMessage]:
     """The message class a payload's header names (for recorders); ProtocolError if none."""
     if not isinstance(payload, bytes | bytearray | memoryview) or len(payload) < HEADER.size:
         raise ProtocolError("payload is shorter than the header")

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache, lru_cache
 from typing import ClassVar
@@ -22,10 +23,11 @@ import cantools
 from cantools.database.errors import Error as CantoolsError
 
 from zswarm.errors import ProtocolError
-from zswarm.protocol.dbc import CHOICES, LAYOUTS, dbc_text
+from zswarm.protocol.dbc import CHOICES, DBC_NAME, LAYOUTS, Signal, dbc_text
 from zswarm.protocol.odrive_enums import AxisState, Cmd, ControlMode, InputMode
 
 MAX_NODE = 63
+Signals = dict[str, float | int]  # a frame's signals by name, as the DBC names them
 
 
 class CanFrameError(ProtocolError):
@@ -35,11 +37,14 @@ class CanFrameError(ProtocolError):
 @lru_cache(maxsize=1)
 def database() -> cantools.database.Database:
     """The DBC, loaded once (package data)."""
-    return cantools.database.load_string(dbc_text(), database_format="dbc", strict=True)
+    db = cantools.database.load_string(dbc_text(), database_format="dbc", strict=True)
+    if not isinstance(db, cantools.database.Database):  # (a DBC always loads as a CAN database)
+        raise TypeError(f"{DBC_NAME} loaded as a {type(db).__name__}, not a CAN database")
+    return db
 
 
 @cache
-def _template(cmd: int):
+def _template(cmd: int) -> cantools.database.Message:
     return database().get_message_by_frame_id(int(cmd))  # node 0 holds the layout of every node
 
 
@@ -62,7 +67,7 @@ class Frame:
     CMD: ClassVar[Cmd]
     node_id: int
 
-    def signals(self) -> dict[str, float | int]:
+    def signals(self) -> Signals:
         raise NotImplementedError
 
     def encode(self) -> tuple[int, bytes]:
@@ -91,7 +96,7 @@ class SetAxisState(Frame):
     CMD: ClassVar[Cmd] = Cmd.SET_AXIS_STATE
     state: AxisState
 
-    def signals(self):
+    def signals(self) -> Signals:
         return {"Axis_Requested_State": int(self.state)}
 
 
@@ -101,7 +106,7 @@ class SetControllerMode(Frame):
     control_mode: ControlMode = ControlMode.VELOCITY_CONTROL
     input_mode: InputMode = InputMode.PASSTHROUGH
 
-    def signals(self):
+    def signals(self) -> Signals:
         return {"Control_Mode": int(self.control_mode), "Input_Mode": int(self.input_mode)}
 
 
@@ -111,7 +116,7 @@ class SetInputVel(Frame):
     velocity: float  # rev/s at the motor
     torque_ff: float = 0.0  # Nm
 
-    def signals(self):
+    def signals(self) -> Signals:
         return {"Input_Vel": float(self.velocity), "Input_Torque_FF": float(self.torque_ff)}
 
 
@@ -120,7 +125,7 @@ class ClearErrors(Frame):
     CMD: ClassVar[Cmd] = Cmd.CLEAR_ERRORS
     identify: int = 0
 
-    def signals(self):
+    def signals(self) -> Signals:
         return {"Identify": int(self.identify)}
 
 
@@ -132,7 +137,7 @@ class Heartbeat(Frame):
     procedure_result: int = 0
     trajectory_done: int = 0
 
-    def signals(self):
+    def signals(self) -> Signals:
         return {"Axis_Error": int(self.axis_error), "Axis_State": int(self.axis_state),
                 "Procedure_Result": int(self.procedure_result), "Trajectory_Done_Flag": int(self.trajectory_done)}
 
@@ -143,7 +148,7 @@ class EncoderEstimates(Frame):
     position: float  # rev
     velocity: float  # rev/s
 
-    def signals(self):
+    def signals(self) -> Signals:
         return {"Pos_Estimate": float(self.position), "Vel_Estimate": float(self.velocity)}
 
 
@@ -154,10 +159,11 @@ class _Packing:
     _CODES: ClassVar[dict[tuple[int, bool], str]] = {(8, False): "B", (16, False): "H", (32, False): "I",
                                                      (8, True): "b", (16, True): "h", (32, True): "i"}
 
-    def __init__(self, command: Cmd, dlc: int, signals: list[tuple]) -> None:
+    def __init__(self, command: Cmd, dlc: int, signals: list[Signal]) -> None:
         self.command = command
         fmt, at = "<", 0
-        self.names, self.ranges = [], []
+        self.names: list[str] = []
+        self.ranges: list[tuple[float, float, bool]] = []
         for name, start, bits, signed, is_float, lo, hi, _unit in sorted(signals, key=lambda sig: sig[1]):
             if start % 8 or start < at:
                 raise ValueError(f"signal {name} is not byte-aligned after the previous one")
@@ -168,7 +174,7 @@ class _Packing:
         self.struct = struct.Struct(fmt + "x" * (dlc - at // 8))
         self.choices = {n: frozenset(int(v) for v in CHOICES[n]) for n in self.names if n in CHOICES}
 
-    def fits(self, values: dict[str, float | int]) -> bool:
+    def fits(self, values: Signals) -> bool:
         """Every value in its DBC range, of its kind (NaN fails every comparison)."""
         for name, (lo, hi, is_float) in zip(self.names, self.ranges, strict=True):
             v = values[name]
@@ -176,10 +182,10 @@ class _Packing:
                 return False
         return True
 
-    def pack(self, values: dict[str, float | int]) -> bytes:
+    def pack(self, values: Signals) -> bytes:
         return self.struct.pack(*[values[n] for n in self.names])
 
-    def unpack(self, data: bytes, frame: str) -> dict[str, float | int]:
+    def unpack(self, data: bytes, frame: str) -> Signals:
         """The signals of ``data``, checked as the DBC declares them (length, finiteness, range, value set);
         CanFrameError naming the ``frame`` and the signal otherwise."""
         if len(data) != self.struct.size:
@@ -198,13 +204,13 @@ class _Packing:
 
 _PACKINGS = {cmd: _Packing(cmd, dlc, signals) for cmd, _, dlc, _, signals in LAYOUTS}
 
-_BUILD = {
-    Cmd.SET_AXIS_STATE: lambda n, s: SetAxisState(n, AxisState(s["Axis_Requested_State"])),
-    Cmd.SET_CONTROLLER_MODE: lambda n, s: SetControllerMode(n, ControlMode(s["Control_Mode"]),
-                                                            InputMode(s["Input_Mode"])),
+_BUILD: dict[Cmd, Callable[[int, Signals], Frame]] = {
+    Cmd.SET_AXIS_STATE: lambda n, s: SetAxisState(n, AxisState(int(s["Axis_Requested_State"]))),
+    Cmd.SET_CONTROLLER_MODE: lambda n, s: SetControllerMode(n, ControlMode(int(s["Control_Mode"])),
+                                                            InputMode(int(s["Input_Mode"]))),
     Cmd.SET_INPUT_VEL: lambda n, s: SetInputVel(n, float(s["Input_Vel"]), float(s["Input_Torque_FF"])),
     Cmd.CLEAR_ERRORS: lambda n, s: ClearErrors(n, int(s["Identify"])),
-    Cmd.HEARTBEAT: lambda n, s: Heartbeat(n, int(s["Axis_Error"]), AxisState(s["Axis_State"]),
+    Cmd.HEARTBEAT: lambda n, s: Heartbeat(n, int(s["Axis_Error"]), AxisState(int(s["Axis_State"])),
                                           int(s["Procedure_Result"]), int(s["Trajectory_Done_Flag"])),
     Cmd.GET_ENCODER_ESTIMATES: lambda n, s: EncoderEstimates(n, float(s["Pos_Estimate"]), float(s["Vel_Estimate"])),
 }

@@ -68,7 +68,7 @@ def _kernel_time(ancillary: list[tuple[int, int, bytes]]) -> float:
     for level, kind, data in ancillary:
         if level == socket.SOL_SOCKET and kind == SO_TIMESTAMP and len(data) >= _TIMEVAL.size:
             sec, usec = _TIMEVAL.unpack_from(data)
-            return sec + usec * 1e-6
+            return float(sec + usec * 1e-6)
     return time.time()
 
 
@@ -262,7 +262,7 @@ class LoopbackMulticastBus(can.BusABC):
         """Attach the filters to the socket as a BPF program (python-can calls this from ``set_filters``, also
         with none at start); unless the bus receives its own messages, the program also drops the datagrams
         this bus sent, which the kernel loops back to it (``bus.kernel_own_drop``)."""
-        if SO_ATTACH_FILTER is None:
+        if SO_ATTACH_FILTER is None or SO_DETACH_FILTER is None:  # (both or neither)
             raise NotImplementedError  # python-can then filters every Message; ours filter the datagrams
         exclude = None if self.receive_own_messages else self._sender
         if not filters and exclude is None:

@@ -32,6 +32,7 @@ KEEP, DROP = 0xFFFFFFFF, 0
 _INSN = struct.Struct("=HBBI")  # struct sock_filter: code, jt, jf, k
 
 Insn = tuple[int, int, int, int]
+Labelled = tuple[int, str | int, str | int, int]  # an instruction with its jumps as labels, before the layout
 
 
 def _swap32(x: int) -> int:
@@ -47,14 +48,14 @@ def compile_filters(filters: Sequence[dict[str, Any]], exclude_sender: int | Non
         raise ValueError("no filters: a bus without filters receives everything and needs no program")
     # each instruction's jumps as labels: "keep", "drop", "next" (the next filter's block, or DROP after the last)
     # or "+n" (n instructions on); resolved once the program is laid out
-    body: list[tuple[int, str | int, str | int, int]] = []
+    body: list[Labelled] = []
     if exclude_sender is not None:
         lo, hi = exclude_sender & 0xFFFFFFFF, (exclude_sender >> 32) & 0xFFFFFFFF
         body += [(LD_W_ABS, 0, 0, UDP_HEADER + SENDER_OFFSET), (JMP_JEQ_K, "+0", "filters", _swap32(lo)),
                  (LD_W_ABS, 0, 0, UDP_HEADER + SENDER_OFFSET + 4), (JMP_JEQ_K, "drop", "filters", _swap32(hi))]
-    blocks: list[list[tuple[int, str | int, str | int, int]]] = []
+    blocks: list[list[Labelled]] = []
     for f in filters:
-        block: list[tuple[int, str | int, str | int, int]] = []
+        block: list[Labelled] = []
         if "extended" in f:
             block += [(LD_B_ABS, 0, 0, UDP_HEADER + FLAGS_OFFSET), (ALU_AND_K, 0, 0, 1),
                       (JMP_JEQ_K, "+0", "next", 1 if f["extended"] else 0)]
@@ -62,13 +63,14 @@ def compile_filters(filters: Sequence[dict[str, Any]], exclude_sender: int | Non
         block += [(LD_W_ABS, 0, 0, UDP_HEADER + ID_OFFSET), (ALU_AND_K, 0, 0, _swap32(mask)),
                   (JMP_JEQ_K, "keep", "next", _swap32(int(f["can_id"]) & mask))]
         blocks.append(block)
-    head = [(LD_W_LEN, 0, 0, 0), (JMP_JGE_K, "+0", "keep", UDP_HEADER + HEAD_SIZE)]  # too short: kept, to count
+    # too short: kept, to count
+    head: list[Labelled] = [(LD_W_LEN, 0, 0, 0), (JMP_JGE_K, "+0", "keep", UDP_HEADER + HEAD_SIZE)]
     filters_at = len(head) + len(body)
     total = filters_at + sum(len(b) for b in blocks)
     drop_at, keep_at = total, total + 1
     if not blocks:  # only the sender's exclusion: whatever it does not drop is kept
         drop_at, keep_at = total + 1, total
-    laid: list[tuple[tuple[int, str | int, str | int, int], int]] = [(insn, keep_at) for insn in head + body]
+    laid: list[tuple[Labelled, int]] = [(insn, keep_at) for insn in head + body]
     at = filters_at
     for block in blocks:
         next_at = at + len(block)

@@ -230,10 +230,9 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", *, check: b
     top = TableReader(source, data)
     model = top.string("model", choices=MODELS)
     unicycle = model == "unicycle"
-    formation, eta0, schedule = _formation(top.sub("formation"))  # type: ignore[arg-type]
+    formation, eta0, schedule = _formation(top.sub("formation"))
     n = formation.n_robots
     init = top.sub("initial")
-    assert init is not None
     positions = init.points("positions", count=n)
     if unicycle:
         headings = init.numbers("headings", length=n)
@@ -251,8 +250,8 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", *, check: b
         formation=formation,
         eta0=eta0,
         schedule=schedule,
-        gains=_gains(top.sub("gains"), formation.n_eta, unicycle),  # type: ignore[arg-type]
-        u_d=_u_d(top.sub("u_d")),  # type: ignore[arg-type]
+        gains=_gains(top.sub("gains"), formation.n_eta, unicycle),
+        u_d=_u_d(top.sub("u_d")),
         initial_positions=positions,
         initial_headings=headings,
         allow_violations=top.boolean("allow_violations", False),

@@ -7,7 +7,7 @@ for example ``scenarios/x.toml: gains.delta: expected a positive number, got -1`
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -37,9 +37,14 @@ class TableReader:
             raise self.error(key, "required key is missing")
         return default
 
+    @overload
+    def sub(self, key: str, required: Literal[True] = True) -> TableReader: ...
+    @overload
+    def sub(self, key: str, required: bool) -> TableReader | None: ...
     def sub(self, key: str, required: bool = True) -> TableReader | None:
+        """The sub-table ``key``; None if it is absent and not ``required``."""
         value = self.raw(key, _MISSING if required else None)
-        if value is None:
+        if value is None and not required:
             return None
         if not isinstance(value, dict):
             raise self.error(key, f"expected a table, got {value!r}")

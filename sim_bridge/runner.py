@@ -32,7 +32,7 @@ from zswarm.runtime.health import health_file
 from zswarm.runtime.pacer import Pacer, mission_pacer
 from zswarm.scenarios.model import Scenario
 from zswarm.sim_bridge.can_side import ReadablePorts, RobotCanPort
-from zswarm.sim_bridge.truth import TruthRecord, truth_rows
+from zswarm.sim_bridge.truth import TruthRecord, TruthRow, truth_rows
 from zswarm.sim_bridge.world import Robot, World
 
 log = logging.getLogger("zswarm.sim")
@@ -100,7 +100,7 @@ class _Publisher:
         self.diag_pub = session.declare_publisher(keys.world_diag)
         self.seq = 0
 
-    def poses(self) -> list[tuple]:
+    def poses(self) -> list[TruthRow]:
         """Publish every robot's pose now; returns the rows the truth record keeps (see ``TRUTH_DTYPE``)."""
         self.seq = next_seq(self.seq)
         rows = truth_rows(self.world, self.seq)

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from zswarm.errors import ZswarmError
-from zswarm.records.npylog import FLUSH_PERIOD, NpyLog, read_log
+from zswarm.records.npylog import FLUSH_PERIOD, NpyLog, Row, read_log
 from zswarm.runtime.closing import Closing
 
 if TYPE_CHECKING:  # reading a record back needs no physics engine
@@ -47,10 +47,13 @@ def _write_json(path: Path, content: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
-def truth_rows(world: World, seq: int) -> list[tuple]:
+TruthRow = tuple[float, int, int, float, float, float, float, float, float, float]  # a TRUTH_DTYPE record
+
+
+def truth_rows(world: World, seq: int) -> list[TruthRow]:
     """Every robot's row of ``TRUTH_DTYPE`` now: what the world publishes as its poses, with the wheel speeds."""
     t = world.time
-    rows = []
+    rows: list[TruthRow] = []
     for robot in world.robots:
         x, y, th = robot.pose
         v, r = robot.body_speeds()
@@ -74,7 +77,7 @@ class TruthRecord(Closing):
         self.stalls: Sequence[tuple[float, float]] = ()  # (mission time, lateness), kept up to date by the runner
         self.events = 0
 
-    def poses(self, rows: list[tuple]) -> None:
+    def poses(self, rows: Sequence[Row]) -> None:
         """One publication's rows ``(t, seq, robot, x, y, theta, v, r, omega_right, omega_left)``."""
         self.log.extend(rows)
         if self.log.due():
@@ -94,8 +97,8 @@ class TruthRecord(Closing):
             self._emit({"t": c.end, "event": "contact_end", "robots": [c.a, c.b], "start": c.start,
                         "peak_impulse": c.peak_impulse, "total_impulse": c.total_impulse})
             self._open.remove(c)
-        for robot, t in log.walls[self._walls:]:
-            self._emit({"t": t, "event": "wall_touch", "robot": robot})
+        for robot_id, t in log.walls[self._walls:]:
+            self._emit({"t": t, "event": "wall_touch", "robot": robot_id})
         self._walls = len(log.walls)
         for robot in self.world.robots:
             for node, axis in robot.axes.items():

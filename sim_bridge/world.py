@@ -78,8 +78,9 @@ def motor_model(robot: RobotSpec, gear_ratio: float) -> MotorModel:
     )
 
 
-_SET_VELOCITY = pymunk.Body.velocity.fset
-_SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset
+# the properties' own setters (mypy types a property read off its class as its accessor functions, without fset)
+_SET_VELOCITY = pymunk.Body.velocity.fset  # type: ignore[attr-defined]  # mypy: a class's property has no fset
+_SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset  # type: ignore[attr-defined]  # mypy: property, no fset
 
 
 class Robot:
@@ -95,7 +96,7 @@ class Robot:
         self.shape.collision_type = ROBOT_TYPE
         self.shape.friction = 0.5
         self.shape.elasticity = 0.0
-        self.shape.robot_id = robot_id  # type: ignore[attr-defined]
+        self.shape.robot_id = robot_id
         space.add(self.body, self.shape)
         self.body.velocity_func = self._velocity_func
         self.right = EmulatedAxis(spec.right_axis, motor_model(spec, spec.right_axis.gear_ratio))
@@ -152,7 +153,7 @@ class World:
 
     def _ids(self, arbiter: pymunk.Arbiter) -> tuple[int, int]:
         s1, s2 = arbiter.shapes
-        return s1.robot_id, s2.robot_id  # type: ignore[attr-defined]
+        return s1.robot_id, s2.robot_id
 
     def _begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         self.log.begin(*self._ids(arbiter), self.time)
@@ -164,7 +165,7 @@ class World:
         self.log.separate(*self._ids(arbiter), self.time)
 
     def _wall(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        robot = next(s.robot_id for s in arbiter.shapes if s.collision_type == ROBOT_TYPE)  # type: ignore[attr-defined]
+        robot = next(s.robot_id for s in arbiter.shapes if s.collision_type == ROBOT_TYPE)
         self.log.wall(robot, self.time)
 
     def robot(self, robot_id: int) -> Robot:

@@ -15,8 +15,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal, overload
 
 import numpy as np
+from numpy.typing import NDArray
 
 from zswarm.agent.law.control import Gains, eta_rate, unicycle_velocity
 from zswarm.agent.law.formation import Formation
@@ -24,7 +26,9 @@ from zswarm.agent.law.swarm import point_mass_swarm, unicycle_swarm
 from zswarm.robot.kinematics import WheelGeometry, body_to_wheels, saturate_wheels, wheels_to_body
 from zswarm.robot.motor import MotorLag
 
-Vector = Callable[[float], np.ndarray]
+FloatArray = NDArray[np.float64]  # an array of floats (the shape is in the docstrings)
+
+Vector = Callable[[float], FloatArray]
 
 
 @dataclass(frozen=True)
@@ -36,7 +40,20 @@ class MissionFunctions:
     eta_f: Vector
 
 
-def split_state(x: np.ndarray, n: int, m: int, unicycle: bool, wheels: bool = False):
+@overload
+def split_state(x: FloatArray, n: int, m: int, unicycle: Literal[False],
+                wheels: Literal[False] = False) -> tuple[FloatArray, None, FloatArray, None]: ...
+@overload
+def split_state(x: FloatArray, n: int, m: int, unicycle: Literal[True],
+                wheels: Literal[False] = False) -> tuple[FloatArray, FloatArray, FloatArray, None]: ...
+@overload
+def split_state(x: FloatArray, n: int, m: int, unicycle: Literal[True],
+                wheels: Literal[True]) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]: ...
+@overload
+def split_state(x: FloatArray, n: int, m: int, unicycle: bool,
+                wheels: bool = False) -> tuple[FloatArray, FloatArray | None, FloatArray, FloatArray | None]: ...
+def split_state(x: FloatArray, n: int, m: int, unicycle: bool,
+                wheels: bool = False) -> tuple[FloatArray, FloatArray | None, FloatArray, FloatArray | None]:
     """Views (q (N,2), theta (N,) or None, eta (m,), omega (N,2) or None) into a state vector."""
     q = x[: 2 * n].reshape(n, 2)
     pos = 2 * n
@@ -51,8 +68,8 @@ def split_state(x: np.ndarray, n: int, m: int, unicycle: bool, wheels: bool = Fa
 
 
 def point_mass_rhs(
-    t: float, x: np.ndarray, formation: Formation, gains: Gains, mission: MissionFunctions
-) -> np.ndarray:
+    t: float, x: FloatArray, formation: Formation, gains: Gains, mission: MissionFunctions
+) -> FloatArray:
     n, m = formation.n_robots, formation.n_eta
     q, _, eta, _ = split_state(x, n, m, unicycle=False)
     qdot = point_mass_swarm(q, formation.offsets(eta), formation.graph.adjacency, mission.u_d(t), gains)
@@ -60,8 +77,8 @@ def point_mass_rhs(
 
 
 def unicycle_rhs(
-    t: float, x: np.ndarray, formation: Formation, gains: Gains, mission: MissionFunctions
-) -> np.ndarray:
+    t: float, x: FloatArray, formation: Formation, gains: Gains, mission: MissionFunctions
+) -> FloatArray:
     n, m = formation.n_robots, formation.n_eta
     q, theta, eta, _ = split_state(x, n, m, unicycle=True)
     eta_dot = eta_rate(eta, mission.eta_f(t), gains)
@@ -74,14 +91,14 @@ def unicycle_rhs(
 
 def limited_unicycle_rhs(
     t: float,
-    x: np.ndarray,
+    x: FloatArray,
     formation: Formation,
     gains: Gains,
     mission: MissionFunctions,
     geometry: WheelGeometry,
     wheel_limit: float,
     motor_tau: float,
-) -> np.ndarray:
+) -> FloatArray:
     """Unicycle with wheel speed limit and first-order motor lag (time constant ``motor_tau``)."""
     n, m = formation.n_robots, formation.n_eta
     q, theta, eta, omega = split_state(x, n, m, unicycle=True, wheels=True)

@@ -20,8 +20,13 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from zswarm.agent.law.control import Gains
+
+FloatArray = NDArray[np.float64]  # an array of floats (the shape is in the docstrings)
+Vector = Sequence[float] | FloatArray  # (x, y): a point or a velocity in the plane
+Rows = FloatArray | Sequence[Sequence[float]]  # M (x, y): the neighbours' points, velocities or offsets
 
 TWO_PI = 2.0 * math.pi
 
@@ -35,15 +40,15 @@ class UnicycleCommand:
     alpha: float
     alpha_dot: float
     theta_e: float
-    omega_sum: np.ndarray
-    omega_sum_rate: np.ndarray
+    omega_sum: FloatArray
+    omega_sum_rate: FloatArray
     s_term: float
     s_rate: float
     s: float
     s_dot: float
 
 
-def _rows(a: np.ndarray | Sequence[Sequence[float]]) -> list[list[float]]:
+def _rows(a: Rows) -> list[list[float]]:
     """An (M, 2) array as M [x, y] lists of floats (what the pair loops run over)."""
     return a.tolist() if isinstance(a, np.ndarray) else [[float(x), float(y)] for x, y in a]
 
@@ -55,7 +60,7 @@ class _Pairs:
     operation costs more than the arithmetic it does (~1 us each, several with the caches cold, as they are
     when 32 agent processes share two cores; measured: the law 101 -> 33 us a tick)."""
 
-    def __init__(self, q_i: Sequence[float], q_nb: np.ndarray, l_nb: np.ndarray, delta: float, k: float) -> None:
+    def __init__(self, q_i: Vector, q_nb: Rows, l_nb: Rows, delta: float, k: float) -> None:
         xi, yi = float(q_i[0]), float(q_i[1])
         dk = delta * k
         self.dk, self.k = dk, k
@@ -82,7 +87,7 @@ class _Pairs:
             oy += one_f * qy - ly
         return ox, oy
 
-    def omega_sum_rate(self, vx: float, vy: float, qdot_nb: np.ndarray, ldot_nb: np.ndarray) -> tuple[float, float]:
+    def omega_sum_rate(self, vx: float, vy: float, qdot_nb: Rows, ldot_nb: Rows) -> tuple[float, float]:
         """dO_i/dt = sum_j (1 + f) dq + (df/dbeta (q . dq) + df/dbeta_l (l . dl)) q - dl, dq = q_i' - q_j'."""
         k, dk = self.k, self.dk
         c_beta_k1, c_beta_mk1, c_beta_l = dk * (k - 1.0), dk * (k + 1.0), 2.0 * dk * k
@@ -116,21 +121,21 @@ def _lambda_over_theta_e(theta_e: float, alpha: float, v: float) -> tuple[float,
 
 
 def unicycle_command(
-    q_i: np.ndarray,
+    q_i: Vector,
     theta_i: float,
-    q_nb: np.ndarray,
-    qdot_nb: np.ndarray,
-    l_nb: np.ndarray,
-    ldot_nb: np.ndarray,
-    other_s_terms: Sequence[float] | np.ndarray,
-    other_s_rates: Sequence[float] | np.ndarray,
-    u_d: np.ndarray,
-    u_d_dot: np.ndarray,
+    q_nb: Rows,
+    qdot_nb: Rows,
+    l_nb: Rows,
+    ldot_nb: Rows,
+    other_s_terms: Sequence[float] | FloatArray,
+    other_s_rates: Sequence[float] | FloatArray,
+    u_d: Vector,
+    u_d_dot: Vector,
     gains: Gains,
     *,
-    own_velocity: np.ndarray | None = None,
+    own_velocity: Vector | None = None,
     alpha_dot: float | None = None,
-    extra: tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]] | None = None,
+    extra: tuple[FloatArray, Callable[[FloatArray], FloatArray]] | None = None,
 ) -> UnicycleCommand:
     """The unicycle law (23)-(31) for one agent, from what it knows.
 
@@ -145,7 +150,7 @@ def unicycle_command(
     if extra is not None:
         ox, oy = ox + float(extra[0][0]), oy + float(extra[0][1])
     term = ox * ox + oy * oy  # (23): this agent's |O_i|^2
-    s = math.sqrt(1.0 + math.fsum([*np.asarray(other_s_terms, dtype=float).tolist(), term]))
+    s = math.sqrt(1.0 + math.fsum([*np.asarray(other_s_terms, dtype=np.float64).tolist(), term]))
     ux, uy = float(u_d[0]), float(u_d[1])
     dux, duy = float(u_d_dot[0]), float(u_d_dot[1])
     speed = math.hypot(ux, uy)
@@ -161,7 +166,7 @@ def unicycle_command(
         rate_extra = extra[1](np.array([vx, vy]))
         odx, ody = odx + float(rate_extra[0]), ody + float(rate_extra[1])
     rate = 2.0 * (ox * odx + oy * ody)
-    s_dot = math.fsum([*np.asarray(other_s_rates, dtype=float).tolist(), rate]) / (2.0 * s)
+    s_dot = math.fsum([*np.asarray(other_s_rates, dtype=np.float64).tolist(), rate]) / (2.0 * s)
     if alpha_dot is None:  # d/dt atan2(B, A) = (A dB - B dA) / (A^2 + B^2)
         speed_dot = (ux * dux + uy * duy) / speed
         da = -c1 * (speed_dot * ox + speed * odx) + s_dot * ux + s * dux

@@ -17,10 +17,13 @@ import warnings
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from zswarm.agent.law.control import Gains
 from zswarm.agent.law.formation import Formation
 from zswarm.errors import ConditionError
+
+FloatArray = NDArray[np.float64]  # an array of floats (the shape is in the docstrings)
 
 N_DIM = 2
 MIN_SEPARATION = 1e-6  # metres: below this two desired or initial spots count as one
@@ -56,14 +59,14 @@ class ConditionReport:
         return {c.name: {k: v for k, v in asdict(c).items() if k != "name"} for c in self.checks}
 
 
-def _fmt_eta(eta: np.ndarray) -> str:
+def _fmt_eta(eta: FloatArray) -> str:
     eta = np.asarray(eta).reshape(-1)
     if eta.size == 1:
         return f"{eta[0]:.4g}"
     return "(" + ", ".join(f"{x:.4g}" for x in eta) + ")"
 
 
-def delta_bound(formation: Formation, eta: np.ndarray, k: float) -> float:
+def delta_bound(formation: Formation, eta: FloatArray, k: float) -> float:
     """The right-hand side of (59) at one eta."""
     edges = formation.graph.edges
     if len(edges) == 0:
@@ -75,8 +78,8 @@ def delta_bound(formation: Formation, eta: np.ndarray, k: float) -> float:
     return float(n_robots * np.min(beta_l ** (k + 2)) / (4 * k * k * N_DIM * len(edges) * np.max(l * l)))
 
 
-def _separation_checks(formation: Formation, eta_path: np.ndarray,
-                       initial_positions: np.ndarray | None) -> tuple[list[Check], float]:
+def _separation_checks(formation: Formation, eta_path: FloatArray,
+                       initial_positions: FloatArray | None) -> tuple[list[Check], float]:
     """Distinct desired positions over the eta range (all pairs, not only edges), distinct initial ones."""
     iu = np.triu_indices(formation.n_robots, 1)
     worst_sep, worst_eta = np.inf, eta_path[0]
@@ -93,7 +96,7 @@ def _separation_checks(formation: Formation, eta_path: np.ndarray,
         f"at eta = {_fmt_eta(worst_eta)} (eq. (2) needs |l_ij| >= eps2 > 0)",
     )]
     if initial_positions is not None:
-        q0 = np.asarray(initial_positions, dtype=float)
+        q0 = np.asarray(initial_positions, dtype=np.float64)
         sep = np.linalg.norm(q0[iu[0]] - q0[iu[1]], axis=1)
         m = int(np.argmin(sep))
         checks.append(Check(
@@ -104,7 +107,7 @@ def _separation_checks(formation: Formation, eta_path: np.ndarray,
     return checks, worst_sep
 
 
-def _gain_checks(formation: Formation, gains: Gains, eta_path: np.ndarray, separated: bool) -> list[Check]:
+def _gain_checks(formation: Formation, gains: Gains, eta_path: FloatArray, separated: bool) -> list[Check]:
     """k (63), the delta bound (59) over the eta range, C and Gamma positive (10)."""
     k_min = N_DIM / 2 - 1
     checks = [Check("k", gains.k > k_min, gains.k, k_min,
@@ -120,20 +123,20 @@ def _gain_checks(formation: Formation, gains: Gains, eta_path: np.ndarray, separ
     c = gains.c_vec
     checks.append(Check("c_positive", bool(np.all(c > 0)), float(c.min()), 0.0,
                         f"C = diag({c[0]:.4g}, {c[1]:.4g}) must be positive definite (eq. (10))"))
-    gamma = np.asarray(gains.gamma, dtype=float)
+    gamma = np.asarray(gains.gamma, dtype=np.float64)
     checks.append(Check("gamma_positive", bool(np.all(gamma > 0)), float(gamma.min()), 0.0,
                         f"Gamma = diag{tuple(float(g) for g in gamma)} must be positive definite (eq. (10))"))
     return checks
 
 
-def _unicycle_checks(gains: Gains, u_d_samples: np.ndarray | None) -> list[Check]:
+def _unicycle_checks(gains: Gains, u_d_samples: FloatArray | None) -> list[Check]:
     """c1 + c2 < 1 (28), d > 0 (31), |u_d| bounded away from 0 (section 5)."""
     c = gains.c_vec
     checks = [Check("c1_plus_c2", float(c.sum()) < 1.0, float(c.sum()), 1.0,
                     f"c1 + c2 = {c.sum():.4g} must be below 1 (eq. (28))"),
               Check("d_positive", gains.d > 0, gains.d, 0.0, f"d = {gains.d:.4g} must be positive (eq. (31))")]
     if u_d_samples is not None:
-        speed = np.linalg.norm(np.asarray(u_d_samples, dtype=float).reshape(-1, 2), axis=1)
+        speed = np.linalg.norm(np.asarray(u_d_samples, dtype=np.float64).reshape(-1, 2), axis=1)
         checks.append(Check(
             "u_d_nonzero", bool(speed.min() > MIN_SPEED), float(speed.min()), MIN_SPEED,
             f"|u_d| reaches {speed.min():.3g} m/s; the unicycle law needs |u_d| > 0 (section 5)",
@@ -144,15 +147,15 @@ def _unicycle_checks(gains: Gains, u_d_samples: np.ndarray | None) -> list[Check
 def check_conditions(
     formation: Formation,
     gains: Gains,
-    eta_path: np.ndarray,
+    eta_path: FloatArray,
     *,
     unicycle: bool,
-    u_d_samples: np.ndarray | None = None,
-    initial_positions: np.ndarray | None = None,
+    u_d_samples: FloatArray | None = None,
+    initial_positions: FloatArray | None = None,
     allow_violations: bool = False,
 ) -> ConditionReport:
     """Check every condition over ``eta_path`` ((K, m): every eta the schedule visits)."""
-    eta_path = np.asarray(eta_path, dtype=float).reshape(-1, formation.n_eta)
+    eta_path = np.asarray(eta_path, dtype=np.float64).reshape(-1, formation.n_eta)
     checks, worst_sep = _separation_checks(formation, eta_path, initial_positions)
     checks += _gain_checks(formation, gains, eta_path, worst_sep >= MIN_SEPARATION)
     if unicycle:

@@ -19,43 +19,48 @@ Pure numpy; nothing here knows about robots, networks or buses.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]  # an array of floats (the shape is in the docstrings)
 
 
-def _betas(q: np.ndarray, l: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _betas(q: FloatArray, l: FloatArray) -> tuple[FloatArray, FloatArray]:
     return 0.5 * np.sum(q * q, axis=-1), 0.5 * np.sum(l * l, axis=-1)
 
 
-def pair_potential(q: np.ndarray, l: np.ndarray, delta: float, k: float) -> np.ndarray:
+def pair_potential(q: FloatArray, l: FloatArray, delta: float, k: float) -> FloatArray:
     """phi_ij = gamma_ij + delta * (beta^k / beta_l^(2k) + beta^-k), eqs. (4)-(7). Shape (...)."""
     beta, beta_l = _betas(q, l)
     e = q - l
-    return 0.5 * np.sum(e * e, axis=-1) + delta * (beta**k / beta_l ** (2 * k) + beta ** (-k))
+    gamma: FloatArray = 0.5 * np.sum(e * e, axis=-1)
+    return gamma + delta * (beta**k / beta_l ** (2 * k) + beta ** (-k))
 
 
-def _gain(beta: np.ndarray, beta_l: np.ndarray, delta: float, k: float) -> np.ndarray:
+def _gain(beta: FloatArray, beta_l: FloatArray, delta: float, k: float) -> FloatArray:
     # delta k (beta_l^-2k - beta^-2k) beta^(k-1), written without the cancelling product.
     return delta * k * (beta_l ** (-2 * k) * beta ** (k - 1) - beta ** (-k - 1))
 
 
-def omega(q: np.ndarray, l: np.ndarray, delta: float, k: float) -> np.ndarray:
+def omega(q: FloatArray, l: FloatArray, delta: float, k: float) -> FloatArray:
     """Omega_ij of eq. (9), corrected: the gradient of phi_ij with respect to q_i. Shape (..., 2)."""
     beta, beta_l = _betas(q, l)
     return q - l + _gain(beta, beta_l, delta, k)[..., None] * q
 
 
-def psi(q: np.ndarray, l: np.ndarray, dl_deta: np.ndarray, delta: float, k: float) -> np.ndarray:
+def psi(q: FloatArray, l: FloatArray, dl_deta: FloatArray, delta: float, k: float) -> FloatArray:
     """Psi_ij of eq. (9), corrected: minus the derivative of phi_ij with respect to eta. Shape (..., m).
 
     ``dl_deta`` is ``(..., 2, m)``.
     """
     beta, beta_l = _betas(q, l)
     w = q - l + (2 * delta * k * beta**k / beta_l ** (2 * k + 1))[..., None] * l
-    return np.einsum("...a,...am->...m", w, dl_deta)
+    psi_ij: FloatArray = np.einsum("...a,...am->...m", w, dl_deta)
+    return psi_ij
 
 
 def omega_rate(
-    q: np.ndarray, l: np.ndarray, q_dot: np.ndarray, l_dot: np.ndarray, delta: float, k: float
-) -> np.ndarray:
+    q: FloatArray, l: FloatArray, q_dot: FloatArray, l_dot: FloatArray, delta: float, k: float
+) -> FloatArray:
     """d Omega_ij / dt for relative velocity ``q_dot`` and offset rate ``l_dot``. Shape (..., 2).
 
     With f(beta, beta_l) the gain of :func:`omega`:
@@ -65,12 +70,12 @@ def omega_rate(
     f = _gain(beta, beta_l, delta, k)
     df_dbeta = delta * k * ((k - 1) * beta_l ** (-2 * k) * beta ** (k - 2) + (k + 1) * beta ** (-k - 2))
     df_dbeta_l = -2 * delta * k * k * beta_l ** (-2 * k - 1) * beta ** (k - 1)
-    q_dq = np.sum(q * q_dot, axis=-1)
-    l_dl = np.sum(l * l_dot, axis=-1)
+    q_dq: FloatArray = np.sum(q * q_dot, axis=-1)
+    l_dl: FloatArray = np.sum(l * l_dot, axis=-1)
     return (1 + f)[..., None] * q_dot + (df_dbeta * q_dq + df_dbeta_l * l_dl)[..., None] * q - l_dot
 
 
-def omega_jacobian(q: np.ndarray, l: np.ndarray, delta: float, k: float) -> np.ndarray:
+def omega_jacobian(q: FloatArray, l: FloatArray, delta: float, k: float) -> FloatArray:
     """dOmega_ij / dq_ij, a symmetric (..., 2, 2) matrix (the block H_ij of (56) for one pair)."""
     beta, beta_l = _betas(q, l)
     f = _gain(beta, beta_l, delta, k)
@@ -79,7 +84,7 @@ def omega_jacobian(q: np.ndarray, l: np.ndarray, delta: float, k: float) -> np.n
     return (1 + f)[..., None, None] * eye + df_dbeta[..., None, None] * (q[..., :, None] * q[..., None, :])
 
 
-def obstacle_gradient(q: np.ndarray, delta: float, k: float, radius: float) -> np.ndarray:
+def obstacle_gradient(q: FloatArray, delta: float, k: float, radius: float) -> FloatArray:
     """Gradient w.r.t. q_i of the repulsive part of (6) kept for a *lost* neighbour (an obstacle).
 
     Not in the paper: a neighbour that stopped talking is still a body, so an agent keeps the
@@ -94,11 +99,12 @@ def obstacle_gradient(q: np.ndarray, delta: float, k: float, radius: float) -> n
     return g[..., None] * q
 
 
-def obstacle_gradient_rate(q: np.ndarray, q_dot: np.ndarray, delta: float, k: float, radius: float) -> np.ndarray:
+def obstacle_gradient_rate(q: FloatArray, q_dot: FloatArray, delta: float, k: float, radius: float) -> FloatArray:
     """d/dt of :func:`obstacle_gradient` for relative velocity ``q_dot`` (the obstacle is at rest)."""
     beta = 0.5 * np.sum(q * q, axis=-1)
     beta_c = 0.5 * radius * radius
     inside = beta < beta_c
     c = np.where(inside, delta * k * (beta_c ** (-k - 1) - beta ** (-k - 1)), 0.0)
     dc = np.where(inside, delta * k * (k + 1) * beta ** (-k - 2), 0.0)
-    return c[..., None] * q_dot + (dc * np.sum(q * q_dot, axis=-1))[..., None] * q
+    q_dq: FloatArray = np.sum(q * q_dot, axis=-1)
+    return c[..., None] * q_dot + (dc * q_dq)[..., None] * q

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from zswarm.agent.law.command import _lambda_over_theta_e, wrap
 from zswarm.agent.law.control import (
@@ -27,51 +28,58 @@ from zswarm.agent.law.control import (
 )
 from zswarm.agent.law.potential import omega, omega_rate, pair_potential, psi
 
+FloatArray = NDArray[np.float64]  # an array of floats (the shape is in the docstrings)
+BoolArray = NDArray[np.bool_]  # an adjacency
+
 _SAFE = np.array([1.0, 0.0])
 
 
-def _pairs(q: np.ndarray, l: np.ndarray, adjacency: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _pairs(q: FloatArray, l: FloatArray, adjacency: BoolArray) -> tuple[FloatArray, FloatArray]:
     """q_ij and l_ij for all ordered pairs, with non-neighbour pairs replaced by a harmless value."""
-    q = np.asarray(q, dtype=float)
+    q = np.asarray(q, dtype=np.float64)
     q_ij = q[:, None, :] - q[None, :, :]
     mask = adjacency[..., None]
     return np.where(mask, q_ij, _SAFE), np.where(mask, l, _SAFE)
 
 
-def omega_sums(q: np.ndarray, l: np.ndarray, adjacency: np.ndarray, gains: Gains) -> np.ndarray:
+def _neighbour_sums(mask: BoolArray, terms: FloatArray) -> FloatArray:
+    """sum_{j in N_i} of the (N, N, ...) pair terms, over the pairs ``mask`` (the adjacency, broadcast) holds."""
+    total: FloatArray = np.where(mask, terms, 0.0).sum(axis=1)
+    return total
+
+
+def omega_sums(q: FloatArray, l: FloatArray, adjacency: BoolArray, gains: Gains) -> FloatArray:
     """O_i = sum_{j in N_i} Omega_ij for all robots, shape (N, 2)."""
     q_ij, l_ij = _pairs(q, l, adjacency)
-    om = omega(q_ij, l_ij, gains.delta, gains.k)
-    return np.where(adjacency[..., None], om, 0.0).sum(axis=1)
+    return _neighbour_sums(adjacency[..., None], omega(q_ij, l_ij, gains.delta, gains.k))
 
 
 def omega_sum_rates(
-    q: np.ndarray, qdot: np.ndarray, l: np.ndarray, ldot: np.ndarray, adjacency: np.ndarray, gains: Gains
-) -> np.ndarray:
+    q: FloatArray, qdot: FloatArray, l: FloatArray, ldot: FloatArray, adjacency: BoolArray, gains: Gains
+) -> FloatArray:
     """dO_i/dt for all robots, shape (N, 2)."""
     q_ij, l_ij = _pairs(q, l, adjacency)
-    qdot = np.asarray(qdot, dtype=float)
+    qdot = np.asarray(qdot, dtype=np.float64)
     qdot_ij = qdot[:, None, :] - qdot[None, :, :]
     rate = omega_rate(q_ij, l_ij, qdot_ij, np.where(adjacency[..., None], ldot, 0.0), gains.delta, gains.k)
-    return np.where(adjacency[..., None], rate, 0.0).sum(axis=1)
+    return _neighbour_sums(adjacency[..., None], rate)
 
 
-def potentials(q: np.ndarray, l: np.ndarray, adjacency: np.ndarray, gains: Gains) -> np.ndarray:
+def potentials(q: FloatArray, l: FloatArray, adjacency: BoolArray, gains: Gains) -> FloatArray:
     """phi_i = sum_{j in N_i} phi_ij (4) for all robots, shape (N,)."""
     q_ij, l_ij = _pairs(q, l, adjacency)
-    return np.where(adjacency, pair_potential(q_ij, l_ij, gains.delta, gains.k), 0.0).sum(axis=1)
+    return _neighbour_sums(adjacency, pair_potential(q_ij, l_ij, gains.delta, gains.k))
 
 
 def psi_sums(
-    q: np.ndarray, l: np.ndarray, dl_deta: np.ndarray, adjacency: np.ndarray, gains: Gains
-) -> np.ndarray:
+    q: FloatArray, l: FloatArray, dl_deta: FloatArray, adjacency: BoolArray, gains: Gains
+) -> FloatArray:
     """sum_{j in N_i} Psi_ij (9) for all robots, shape (N, m)."""
     q_ij, l_ij = _pairs(q, l, adjacency)
-    ps = psi(q_ij, l_ij, dl_deta, gains.delta, gains.k)
-    return np.where(adjacency[..., None], ps, 0.0).sum(axis=1)
+    return _neighbour_sums(adjacency[..., None], psi(q_ij, l_ij, dl_deta, gains.delta, gains.k))
 
 
-def point_mass_swarm(q: np.ndarray, l: np.ndarray, adjacency: np.ndarray, u_d: np.ndarray, gains: Gains) -> np.ndarray:
+def point_mass_swarm(q: FloatArray, l: FloatArray, adjacency: BoolArray, u_d: FloatArray, gains: Gains) -> FloatArray:
     """Closed loop (12): q_dot_i = -C O_i + u_d for all robots, shape (N, 2)."""
     return point_mass_velocity(omega_sums(q, l, adjacency, gains), u_d, gains)
 
@@ -80,28 +88,28 @@ def point_mass_swarm(q: np.ndarray, l: np.ndarray, adjacency: np.ndarray, u_d: n
 class SwarmUnicycle:
     """The unicycle law (23)-(31) evaluated for every robot (arrays of length N)."""
 
-    v: np.ndarray
-    r: np.ndarray
-    alpha: np.ndarray
-    alpha_dot: np.ndarray
-    theta_e: np.ndarray
-    omega_sum: np.ndarray
-    omega_sum_rate: np.ndarray
+    v: FloatArray
+    r: FloatArray
+    alpha: FloatArray
+    alpha_dot: FloatArray
+    theta_e: FloatArray
+    omega_sum: FloatArray
+    omega_sum_rate: FloatArray
     s: float
     s_dot: float
 
 
 def unicycle_swarm(
-    q: np.ndarray,
-    theta: np.ndarray,
-    l: np.ndarray,
-    ldot: np.ndarray,
-    adjacency: np.ndarray,
-    u_d: np.ndarray,
-    u_d_dot: np.ndarray,
+    q: FloatArray,
+    theta: FloatArray,
+    l: FloatArray,
+    ldot: FloatArray,
+    adjacency: BoolArray,
+    u_d: FloatArray,
+    u_d_dot: FloatArray,
     gains: Gains,
     *,
-    velocity: np.ndarray | None = None,
+    velocity: FloatArray | None = None,
 ) -> SwarmUnicycle:
     """All robots' (v, r) with the analytic alpha_dot.
 
@@ -120,7 +128,7 @@ def unicycle_swarm(
 
 
 def unicycle_lyapunov(
-    q: np.ndarray, theta_e: np.ndarray, l: np.ndarray, adjacency: np.ndarray, gains: Gains
+    q: FloatArray, theta_e: FloatArray, l: FloatArray, adjacency: BoolArray, gains: Gains
 ) -> float:
     """log(1 + sum_i (phi_i + theta_e_i^2)), the eta-independent part of (33)."""
     return float(np.log1p(np.sum(potentials(q, l, adjacency, gains)) + np.sum(np.square(theta_e))))
@@ -137,19 +145,19 @@ class PairLaw:
     (a test checks it). Offsets standing still (eta constant) skip the beta_l rate terms.
     """
 
-    def __init__(self, adjacency: np.ndarray, gains: Gains) -> None:
+    def __init__(self, adjacency: BoolArray, gains: Gains) -> None:
         self.i, self.j = np.nonzero(adjacency)
         self.edges = list(zip(self.i.tolist(), self.j.tolist(), strict=True))
         self.rows = sorted(set(self.i.tolist()))  # the robots with edges: those the law gives a command
         self.involved = sorted(set(self.rows) | set(self.j.tolist()))
         self.n = adjacency.shape[0]
         self.gains = gains
-        self._offsets_of: np.ndarray | None = None  # (floats) the offsets array the edges' offsets were taken from
+        self._offsets_of: FloatArray | None = None  # (floats) the offsets array the edges' offsets were taken from
         self._edge_offsets: list[list[float]] = []
 
-    def __call__(self, q: np.ndarray, theta: np.ndarray, v_actual: np.ndarray, l: np.ndarray,
-                 ldot: np.ndarray | None, u_d: np.ndarray, u_d_dot: np.ndarray,
-                 s_extra: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, ...]:
+    def __call__(self, q: FloatArray, theta: FloatArray, v_actual: FloatArray, l: FloatArray,
+                 ldot: FloatArray | None, u_d: FloatArray, u_d_dot: FloatArray,
+                 s_extra: tuple[float, float] = (0.0, 0.0)) -> tuple[FloatArray, ...]:
         """(v, r, O (N, 2), dO/dt (N, 2)) of every robot; ``v_actual`` is each robot's actual speed along its
         heading (its q_dot), ``l``/``ldot`` the (N, N, 2) offsets and their rate (None: standing still).
         ``s_extra``: (sum of |O_j|^2, sum of their rates) of robots whose O this graph does not compute (a
@@ -194,9 +202,9 @@ class PairLaw:
         r = alpha_dot - g.d * theta_e - cross
         return v, r, np.column_stack([ox, oy]), np.column_stack([odx, ody])
 
-    def floats(self, q: np.ndarray, theta: np.ndarray, v_actual: np.ndarray, l: np.ndarray, ldot: np.ndarray | None,
-               u_d: np.ndarray, u_d_dot: np.ndarray,
-               s_extra: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, ...]:
+    def floats(self, q: FloatArray, theta: FloatArray, v_actual: FloatArray, l: FloatArray, ldot: FloatArray | None,
+               u_d: FloatArray, u_d_dot: FloatArray,
+               s_extra: tuple[float, float] = (0.0, 0.0)) -> tuple[FloatArray, ...]:
         """:meth:`__call__` in plain floats, edge by edge: for a few dozen edges ~10x cheaper than numpy, whose
         per-call cost dominates there; the same formulas term by term. Only the robots with edges get a command
         (the others' v, r and O are 0: no term of theirs is computed), and the edges' offsets are taken from

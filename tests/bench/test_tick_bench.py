@@ -30,9 +30,11 @@ def test_every_part_is_timed_for_both_modes_and_written_as_strict_json(tmp_path,
         capsys.readouterr().out
 
 
-@pytest.mark.parametrize(("argv", "said"), [(["--ticks", "0"], "--ticks: 0 is below 1"),
-                                           (["--rounds", "x"], "--rounds: 'x' is not a whole number"),
-                                           (["--sizes", "16,2"], "--sizes: 2 is below 3")])
+@pytest.mark.parametrize(("argv", "said"), [(["--ticks", "0"], "--ticks: expected a count in 1..1000000000, got '0'"),
+                                           (["--rounds", "x"], "--rounds: expected a count in 1..1000000000, got 'x'"),
+                                           (["--sizes", "16,2"], "--sizes: expected a comma-separated list of a "
+                                                                 "ring's number of robots in 3..4096, got '16,2': "
+                                                                 "'2' is not")])
 def test_nonsense_options_are_one_line_and_status_2(argv, said, capsys) -> None:
     with pytest.raises(SystemExit) as exit_info:
         main(["bench", "tick", *argv])

@@ -16,7 +16,8 @@ from zswarm.analysis.hil import Check
 class Truth(Protocol):
     """What the checks read of the world's truth record (:class:`zswarm.sim_bridge.truth.Truth`)."""
 
-    meta: dict[str, Any]
+    @property
+    def meta(self) -> dict[str, Any]: ...
 
     def of_kind(self, kind: str) -> list[dict[str, Any]]: ...
 

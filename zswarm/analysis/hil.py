@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 from collections import defaultdict
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from itertools import pairwise
 from pathlib import Path
@@ -44,6 +45,16 @@ class Check:
     measured: dict[str, Any] = field(default_factory=dict)
 
 
+def _numbers(signals: Mapping[str, object]) -> dict[str, float]:
+    """A frame's signals as floats (decoded without their choices, every one is a number)."""
+    out = {}
+    for name, value in signals.items():
+        if not isinstance(value, int | float):
+            raise ValueError(f"signal {name} decoded as {value!r}, not a number")
+        out[name] = float(value)
+    return out
+
+
 def read_candump(path: Path) -> tuple[list[BusFrame], int]:
     """Every frame of a candump log decoded with the DBC (strict); how many could not be (not ours, bad)."""
     db = database()
@@ -51,14 +62,13 @@ def read_candump(path: Path) -> tuple[list[BusFrame], int]:
     for msg in can.CanutilsLogReader(str(path)):
         try:
             message = db.get_message_by_frame_id(msg.arbitration_id)
-            signals = message.decode(bytes(msg.data), decode_choices=False, scaling=True)
+            signals = _numbers(message.decode_simple(bytes(msg.data), decode_choices=False, scaling=True))
         except (KeyError, ValueError) as err:  # (cantools' DecodeError is a ValueError... and KeyError for ids)
             del err
             bad += 1
             continue
         node, _ = split_id(msg.arbitration_id)
-        frames.append(BusFrame(float(msg.timestamp), str(msg.channel), node, message.name.split("_", 1)[1],
-                               {k: float(v) for k, v in signals.items()}))  # type: ignore[arg-type]
+        frames.append(BusFrame(float(msg.timestamp), str(msg.channel), node, message.name.split("_", 1)[1], signals))
     return frames, bad
 
 

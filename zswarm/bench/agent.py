@@ -90,6 +90,8 @@ def _tick_cost(count: int, ticks: int = 300) -> float:
                 core.on_state(AgentState(st.robot_id, k + 1, now, st.x, st.y, st.theta, st.vx, st.vy, st.s_term,
                                          st.s_rate, st.eta))
             out = core.tick(now)
+            if out.state is None:  # (the core has its pose: it always states where it is)
+                raise RuntimeError(f"the benchmark's agent shares no state at t = {now:g} s: {out.reason}")
             pub.put(out.state.encode())
             samples.append(time.perf_counter() - start)
     return statistics.median(samples) * 1e6

@@ -37,7 +37,7 @@ import argparse
 import os
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -151,7 +151,15 @@ def sustained(row: dict[str, Any]) -> bool:
     return row["late_error"] < CONVERGED and row["contacts"] == 0
 
 
-def cost_model(rows: list[dict[str, Any]], cores: float | None = None) -> dict[str, dict[str, float]]:
+class CostLine(TypedDict):
+    """One role's CPU (cores): ``fixed`` + ``per_unit`` x its ``unit`` (``n``, ``deliveries`` or ``none``)."""
+
+    fixed: float
+    per_unit: float
+    unit: str
+
+
+def cost_model(rows: list[dict[str, Any]], cores: float | None = None) -> dict[str, CostLine]:
     """Per role, a least-squares line through the rows (in cores): ``fixed`` + ``per_unit`` x unit, where the
     unit is N for the world and the launcher, deliveries a second for the router; one agent's cost is that of the
     largest swarm fitted (it falls a little with N as more messages share each batch, and ``auto`` runs the
@@ -167,20 +175,20 @@ def cost_model(rows: list[dict[str, Any]], cores: float | None = None) -> dict[s
         slope, intercept = np.polyfit(np.array(xs, float), np.array(ys, float), 1)
         return {"fixed": float(intercept), "per_unit": float(slope)}
 
-    out: dict[str, dict[str, float]] = {}
+    out: dict[str, CostLine] = {}
     agents = [r for r in rows if r.get("agent_cpu_mean") is not None]
     if agents:
         largest = max(agents, key=lambda r: r["n"])
-        out["agent"] = {"fixed": float(largest["agent_cpu_mean"]), "per_unit": 0.0, "unit": "none"}  # type: ignore[dict-item]
+        out["agent"] = {"fixed": float(largest["agent_cpu_mean"]), "per_unit": 0.0, "unit": "none"}
     for role, unit in (("world", "n"), ("launcher", "n"), ("router", "deliveries")):
         pts = [(float(r[unit]), float(r[role])) for r in rows if r.get(role) is not None]
         line = fit([x for x, _ in pts], [y for _, y in pts])
         if line is not None:
-            out[role] = {**line, "unit": unit}  # type: ignore[dict-item]
+            out[role] = {"fixed": line["fixed"], "per_unit": line["per_unit"], "unit": unit}
     return out
 
 
-def predicted_total(model: dict[str, dict[str, float]], n: int, deliveries: float) -> float | None:
+def predicted_total(model: dict[str, CostLine], n: int, deliveries: float) -> float | None:
     """The model's whole-swarm CPU (cores) at N agents and that many deliveries a second."""
     if not all(k in model for k in ("agent", "world", "launcher", "router")):
         return None
@@ -188,7 +196,7 @@ def predicted_total(model: dict[str, dict[str, float]], n: int, deliveries: floa
     total = n * model["agent"]["fixed"]
     for role in ("world", "launcher", "router"):
         m = model[role]
-        total += m["fixed"] + m["per_unit"] * units[str(m["unit"])]
+        total += m["fixed"] + m["per_unit"] * units[m["unit"]]
     return total
 
 

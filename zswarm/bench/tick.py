@@ -120,10 +120,10 @@ def run_bench_tick(sizes: tuple[int, ...] = (16, 32), ticks: int = 250, rounds: 
         rows[str(n)] = medians
     print(f"one agent's tick at ring-N load, CPU us a tick (median of {rounds} interleaved rounds of {ticks} ticks)")
     print(f"{'N':>3} {'mode':>13} " + " ".join(f"{p:>7}" for p in (*PARTS, "total")))
-    for n, medians in rows.items():
+    for size, medians in rows.items():
         for mode in ("back_to_back", "paced"):
-            print(f"{n:>3} {mode.replace('_', ' '):>13} " + " ".join(f"{medians[mode][p]:7.1f}"
-                                                                  for p in (*PARTS, "total")))
+            print(f"{size:>3} {mode.replace('_', ' '):>13} " + " ".join(f"{medians[mode][p]:7.1f}"
+                                                                     for p in (*PARTS, "total")))
         print(f"    paced / back to back: {medians['paced_over_back_to_back']['total']:.2f} "
               "(the rest is waking up cold)")
     if results is not None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 from zswarm.runtime.arguments import IN_FOLDER, OUT_FOLDER, PRIORITY, SECONDS, TEXT, TIME_SCALE
 
@@ -53,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if where == "native":
         if reason is not None:
             raise ZswarmError(f"--where native: {reason}")
-        facts = {"where": "native", "tx_before": {}, "tx_after": {}}
+        facts: dict[str, Any] = {"where": "native", "tx_before": {}, "tx_after": {}}  # (as in_vm's, JSON)
         inside(opts)
     else:
         print(f"zswarm hil: no vcan here ({reason}): booting the VM", flush=True)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import threading
 import time
 from pathlib import Path
+from typing import Protocol
 
 import can
 
@@ -17,8 +18,14 @@ from zswarm.records.npylog import FLUSH_PERIOD
 from zswarm.runtime.closing import Closing
 
 
+class _Receiver(Protocol):
+    """What takes the named messages: python-can's listeners, and :class:`CanRecording` itself."""
+
+    def on_message_received(self, msg: can.Message) -> None: ...
+
+
 class _ChannelNamer(can.Listener):
-    def __init__(self, writer: can.Listener, name: str) -> None:
+    def __init__(self, writer: _Receiver, name: str) -> None:
         self.writer, self.name = writer, name
 
     def on_message_received(self, msg: can.Message) -> None:
@@ -31,7 +38,7 @@ class CanRecording(Closing):
 
     def __init__(self, path: Path, config: CanConfig, robot_ids: list[int]) -> None:
         self.buses = [open_bus(config, rid, receive_own_messages=False) for rid in robot_ids]
-        self.writer = can.Logger(str(path))
+        self.writer = can.CanutilsLogWriter(str(path))  # (what can.Logger opens for a .log)
         self._lock = threading.Lock()
         self.count = 0
         self._last_flush = time.monotonic()

@@ -179,8 +179,8 @@ class FoxgloveBridge(Closing):
         sc = self._scenario
         if sc is None or last.robot_id != sc.n_robots or len(self._latest) < sc.n_robots:
             return
-        poses = [self._latest.get(i) for i in range(1, sc.n_robots + 1)]
-        if any(p is None for p in poses):
+        poses = [p for i in range(1, sc.n_robots + 1) if (p := self._latest.get(i)) is not None]
+        if len(poses) < sc.n_robots:
             return
         t = max(last.stamp, 0.0)
         eta, _ = sc.schedule.eta_at(sc.eta0, sc.gamma, t)
@@ -211,17 +211,17 @@ def read_mcap(path: Path) -> Iterator[tuple[str, dict[str, str], int, bytes]]:
     a truncated last chunk.
     """
     from mcap.exceptions import McapError
+    from mcap.records import Channel, Message
     from mcap.stream_reader import StreamReader
 
-    channels: dict[int, Any] = {}
+    channels: dict[int, Channel] = {}
     with path.open("rb") as fh:
         reader = StreamReader(fh, skip_magic=False, emit_chunks=False)
         try:
             for record in reader.records:
-                kind = type(record).__name__
-                if kind == "Channel":
+                if isinstance(record, Channel):
                     channels[record.id] = record
-                elif kind == "Message":
+                elif isinstance(record, Message):
                     ch = channels.get(record.channel_id)
                     if ch is not None:
                         yield ch.topic, dict(ch.metadata), record.log_time, record.data

@@ -26,7 +26,7 @@ import threading
 import time
 from collections import defaultdict
 from pathlib import Path
-from typing import TypeVar
+from typing import Protocol, TypeVar
 
 import numpy as np
 import zenoh
@@ -38,13 +38,22 @@ from zswarm.protocol.messages import (
     FLAG_SLOW_LINKS,
     AgentDiagnostics,
     AgentState,
+    Bytes,
     RobotPose,
     WorldDiagnostics,
 )
 from zswarm.records.npylog import NpyLog
 from zswarm.runtime.closing import Closing
 
-T = TypeVar("T")
+M_co = TypeVar("M_co", covariant=True)
+
+
+class _RobotMessage(Protocol[M_co]):
+    """A message class whose decode checks the robot id its key names (RobotPose, AgentState, AgentDiagnostics)."""
+
+    def decode(self, payload: Bytes, robot_id: int | None = None) -> M_co: ...
+
+
 QUEUE = 1 << 16  # samples per queue: 0.6 s of a 64-robot swarm's poses at 100 Hz
 DRAIN_PERIOD = 0.05  # s
 POSES_FILE, STATES_FILE, COUNTS_FILE = "network_poses.npy", "network_states.npy", "network.json"
@@ -118,11 +127,11 @@ class Recorder(Closing):
 
     # the handlers run in drain(), with the lock held
 
-    def _decode(self, sample: zenoh.Sample, kind: str, cls: type[T]) -> tuple[int, T] | None:
+    def _decode(self, sample: zenoh.Sample, kind: str, cls: _RobotMessage[M_co]) -> tuple[int, M_co] | None:
         """(robot id, message) of a sample on a per-robot key of ``kind``; None (counted) if malformed."""
         try:
             rid = self.keys.robot_id_of(str(sample.key_expr), kind)
-            return rid, cls.decode(sample.payload.to_bytes(), robot_id=rid)  # type: ignore[attr-defined]
+            return rid, cls.decode(sample.payload.to_bytes(), robot_id=rid)
         except ProtocolError:
             self.malformed[kind] += 1
             return None

@@ -26,16 +26,18 @@ HEADER_SIZE = 512  # bytes, magic included: room for the dtype and a row count o
 _STRUCT_CODES = {"f8": "d", "f4": "f", "u1": "B", "u2": "H", "u4": "I", "u8": "Q", "i1": "b", "i2": "h", "i4": "i",
                  "i8": "q"}
 
+Row = tuple[float, ...]  # one record's fields in its dtype's order (ints and bools are numbers too)
 FLUSH_PERIOD = 0.5  # s between appends to disk: what a killed process loses at most, of every log a run writes
 
 
 def row_struct(dtype: np.dtype) -> struct.Struct:
     """The :class:`struct.Struct` that packs one record of a packed little-endian structured ``dtype``."""
-    if dtype.names is None:
+    fields = dtype.fields
+    if dtype.names is None or fields is None:
         raise TypeError(f"{dtype}: not a structured dtype")
     codes = []
     for name in dtype.names:
-        field = dtype.fields[name][0]  # type: ignore[index]
+        field = fields[name][0]
         code = _STRUCT_CODES.get(field.str[1:])
         if code is None or field.byteorder == ">":
             raise TypeError(f"{dtype}: field {name!r} of type {field.str} has no little-endian struct code")
@@ -72,11 +74,11 @@ class NpyLog(Closing):
         self.flushed_rows = 0
         self._last_flush = clock()
 
-    def append(self, row: tuple) -> None:
+    def append(self, row: Row) -> None:
         self._buffer += self._pack(*row)
         self.rows += 1
 
-    def extend(self, rows: Iterable[tuple]) -> None:
+    def extend(self, rows: Iterable[Row]) -> None:
         pack = self._pack
         before = len(self._buffer)
         self._buffer += b"".join([pack(*row) for row in rows])

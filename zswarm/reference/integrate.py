@@ -127,11 +127,12 @@ def derive_trajectory(scenario: Scenario, t: np.ndarray, states: np.ndarray, rob
             v[k] = v_cmd[k] = np.linalg.norm(u[k], axis=1)
             saturated[k] = v[k] > robot.top_speed
             continue
-        _, th, _, omega = split_state(states[k], n, m, unicycle=True, wheels=robot_limits)
         if robot_limits:
+            _, th, _, omega = split_state(states[k], n, m, unicycle=True, wheels=True)
             v[k], r[k] = wheels_to_body(omega, robot.geometry)
             vel = np.stack([np.cos(th), np.sin(th)], axis=1) * v[k][:, None]
         else:
+            _, th, _, _ = split_state(states[k], n, m, unicycle=True)
             vel = None
         law = unicycle_swarm(q[k], th, l, f.offsets_rate(eta[k], eta_dot), adj, mission.u_d(tk),
                              mission.u_d_dot(tk), g, velocity=vel)

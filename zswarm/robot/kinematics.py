@@ -10,6 +10,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]  # an array of floats (the shape is in the docstrings)
 
 
 @dataclass(frozen=True)
@@ -18,16 +21,16 @@ class WheelGeometry:
     half_axle: float  # b, metres
 
 
-def body_to_wheels(v: np.ndarray, r: np.ndarray, g: WheelGeometry) -> np.ndarray:
+def body_to_wheels(v: FloatArray, r: FloatArray, g: WheelGeometry) -> FloatArray:
     """(v, r) -> (omega_1 right, omega_2 left) in rad/s, eq. (15). Shape (..., 2)."""
-    v = np.asarray(v, dtype=float)
-    r = np.asarray(r, dtype=float)
+    v = np.asarray(v, dtype=np.float64)
+    r = np.asarray(r, dtype=np.float64)
     return np.stack([(v + g.half_axle * r) / g.wheel_radius, (v - g.half_axle * r) / g.wheel_radius], axis=-1)
 
 
-def wheels_to_body(omega: np.ndarray, g: WheelGeometry) -> tuple[np.ndarray, np.ndarray]:
+def wheels_to_body(omega: FloatArray, g: WheelGeometry) -> tuple[FloatArray, FloatArray]:
     """(omega_1, omega_2) -> (v, r), the inverse of (15); (14) in body form."""
-    omega = np.asarray(omega, dtype=float)
+    omega = np.asarray(omega, dtype=np.float64)
     v = g.wheel_radius * (omega[..., 0] + omega[..., 1]) / 2
     r = g.wheel_radius * (omega[..., 0] - omega[..., 1]) / (2 * g.half_axle)
     return v, r
@@ -44,13 +47,13 @@ def body_pair(omega_right: float, omega_left: float, g: WheelGeometry) -> tuple[
             g.wheel_radius * (omega_right - omega_left) / (2 * g.half_axle))
 
 
-def saturate_wheels(omega: np.ndarray, limit: float) -> tuple[np.ndarray, np.ndarray]:
+def saturate_wheels(omega: FloatArray, limit: float) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Scale both wheels of a robot by one factor so neither exceeds ``limit`` (rad/s).
 
     Keeps the ratio of the two wheels, hence the path's curvature. Returns the scaled speeds and a
     boolean array telling which robots were saturated.
     """
-    omega = np.asarray(omega, dtype=float)
+    omega = np.asarray(omega, dtype=np.float64)
     peak = np.max(np.abs(omega), axis=-1)
     saturated = peak > limit
     scale = np.where(saturated, limit / np.where(saturated, peak, 1.0), 1.0)
@@ -67,8 +70,8 @@ def arc_displacement(theta: float, v: float, r: float, dt: float) -> tuple[float
     return chord * math.cos(mean), chord * math.sin(mean)
 
 
-def arc_poses(x: np.ndarray, y: np.ndarray, theta: np.ndarray, v: np.ndarray, r: np.ndarray,
-              dt: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def arc_poses(x: FloatArray, y: FloatArray, theta: FloatArray, v: FloatArray, r: FloatArray,
+              dt: FloatArray | float) -> tuple[FloatArray, FloatArray, FloatArray]:
     """:func:`arc_displacement` elementwise over arrays of poses, added to them: (x, y, theta) after ``dt``."""
     half = 0.5 * r * dt
     chord = v * dt * np.sinc(half / np.pi)

@@ -20,10 +20,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
+from numpy.typing import NDArray
 
 from zswarm.robot.drive import DriveError
+
+FloatArray = NDArray[np.float64]  # an array of floats (the shape is in the docstrings)
 
 
 @dataclass(frozen=True)
@@ -36,7 +40,7 @@ class MotorLag:
         if not (math.isfinite(self.time_constant) and self.time_constant > 0):
             raise DriveError(f"motor time constant {self.time_constant!r} must be a positive number of seconds")
 
-    def rate(self, speed: np.ndarray, command: np.ndarray) -> np.ndarray:
+    def rate(self, speed: FloatArray, command: FloatArray) -> FloatArray:
         """The continuous-time derivative (for an ODE solver)."""
         return (command - speed) / self.time_constant
 
@@ -44,6 +48,10 @@ class MotorLag:
         """The fraction of the gap closed in ``dt`` under a held command: ``1 - exp(-dt / tau)``."""
         return 1.0 - math.exp(-dt / self.time_constant)
 
-    def step(self, speed: np.ndarray | float, command: np.ndarray | float, dt: float) -> np.ndarray | float:
+    @overload
+    def step(self, speed: FloatArray, command: FloatArray | float, dt: float) -> FloatArray: ...
+    @overload
+    def step(self, speed: float, command: float, dt: float) -> float: ...
+    def step(self, speed: FloatArray | float, command: FloatArray | float, dt: float) -> FloatArray | float:
         """The speed after ``dt`` with the command held (the exact solution of :meth:`rate`)."""
         return speed + self.gain(dt) * (command - speed)

@@ -82,19 +82,18 @@ def integer(lo: int, hi: int, what: str = "a whole number") -> Value:
 
 
 def number_list(item: Value) -> Value:
-    """Comma-separated values, each of ``item``."""
+    """Comma-separated values, each of ``item``; a refusal names the item that is not."""
+    accepts = f"a comma-separated list of {item.accepts}"
+
     def convert(text: str) -> tuple[object, ...]:
-        return tuple(item(x) for x in text.split(","))
-    return Value(f"a comma-separated list of {item.accepts}", _no_type_error(convert), lambda v: len(v) > 0)
-
-
-def _no_type_error(fn: Callable[[str], T]) -> Callable[[str], T]:
-    def convert(text: str) -> T:
-        try:
-            return fn(text)
-        except argparse.ArgumentTypeError as err:
-            raise ValueError(str(err)) from err
-    return convert
+        out = []
+        for x in text.split(","):
+            try:
+                out.append(item(x))
+            except argparse.ArgumentTypeError as err:
+                raise argparse.ArgumentTypeError(f"expected {accepts}, got {text!r}: {x!r} is not one") from err
+        return tuple(out)
+    return Value(accepts, convert, lambda v: len(v) > 0)
 
 
 def choice_list(what: str, allowed: tuple[str, ...]) -> Value:

@@ -12,10 +12,12 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+STALL_THRESHOLD = 0.1  # s late: a stall
+
 
 class Pacer:
     def __init__(self, period: float, clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep, stall_threshold: float = 0.1,
+                 sleep: Callable[[float], None] = time.sleep, stall_threshold: float = STALL_THRESHOLD,
                  first: float = 0.0) -> None:
         """``first``: seconds from now to step 1's deadline, modulo ``period`` (0: one period from now)."""
         self.period, self.clock, self.sleep = period, clock, sleep
@@ -50,16 +52,19 @@ class Pacer:
 
 
 def mission_pacer(period: float, scale: float = 1.0, *, grid: tuple[float, Callable[[], float]] | None = None,
-                  **kwargs: float) -> Pacer:
+                  clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
+                  stall_threshold: float = STALL_THRESHOLD, first: float = 0.0) -> Pacer:
     """A pacer in mission seconds on a mission clock ``scale`` times slower than the wall clock: every period,
     lateness, stall threshold and stall it reports is in mission seconds (scale 1: the wall clock itself).
+    ``clock`` and ``sleep`` are the wall clock's; the rest as :class:`Pacer`'s.
 
     ``grid=(phase, mission_clock)``: steps due at the mission instants ``k * period + phase``, the clock read here,
-    next to the pacer's own first reading. (A mission time read by the caller before some setup made every
-    step of a run late by that setup's length: an agent's ticks ran ~1 ms after their instants.)"""
+    next to the pacer's own first reading (in place of ``first``). (A mission time read by the caller before some
+    setup made every step of a run late by that setup's length: an agent's ticks ran ~1 ms after their instants.)"""
     if grid is not None:
         phase, mission_clock = grid
-        kwargs["first"] = (phase - mission_clock()) % period
-    if scale == 1.0:
-        return Pacer(period, **kwargs)
-    return Pacer(period, clock=lambda: time.monotonic() / scale, sleep=lambda dt: time.sleep(dt * scale), **kwargs)
+        first = (phase - mission_clock()) % period
+    if scale != 1.0:
+        wall_clock, wall_sleep = clock, sleep
+        clock, sleep = (lambda: wall_clock() / scale), (lambda dt: wall_sleep(dt * scale))
+    return Pacer(period, clock=clock, sleep=sleep, stall_threshold=stall_threshold, first=first)
