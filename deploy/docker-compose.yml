@@ -5,7 +5,7 @@
 # Secure: mutual TLS and the router's access control. The certificates are made at start by the one-shot
 # `certs` service into a volume (never baked into an image) that every other service mounts read-only.
 # The Zenoh configs are in the images (/etc/zswarm, from deploy/zenoh).
-# deploy/zswarm-pod.yaml is generated from this file (python -m zswarm.deploy.kube; a test keeps them equal).
+# deploy/zswarm-pod.yaml is generated from this file (python -m zswarm.deploy.containers.kube; a test keeps them equal).
 # Build the images first (deploy/Dockerfile), then: docker compose -f deploy/docker-compose.yml up
 name: zswarm
 x-agent: &agent

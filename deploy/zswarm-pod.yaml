@@ -1,5 +1,5 @@
-# GENERATED from deploy/docker-compose.yml by `python -m zswarm.deploy.kube`: edit the compose file,
-# then render this again (a test keeps the two equal). Run: podman play kube deploy/zswarm-pod.yaml
+# GENERATED from deploy/docker-compose.yml by `python -m zswarm.deploy.containers.kube`: edit the compose
+# file, then render this again (a test keeps the two equal). Run: podman play kube deploy/zswarm-pod.yaml
 apiVersion: v1
 kind: Pod
 metadata:

@@ -6,7 +6,7 @@ files first with :func:`check_identity` and says what is wrong in one line; a re
 from here (the router trusts another CA, the router's access control) is named as the likely cause
 when the session then fails to open.
 
-A directory made by ``zswarm certs`` (:mod:`zswarm.deploy.certs`) holds ``<identity>.pem`` and
+A directory made by ``zswarm certs`` (:mod:`zswarm.deploy.certs.make`) holds ``<identity>.pem`` and
 ``<identity>-key.pem`` per identity and ``ca.pem``.
 """
 

@@ -18,10 +18,10 @@ The base classes live here; each adapter defines its own next to the code that r
     +-- CanBusError(ZswarmError, OSError)           (protocol/canbus.py) a bus cannot be opened
     +-- ZenohConfigError(ZswarmError, ValueError)   (protocol/zenoh_session.py) a Zenoh config file or flag
     +-- IdentityError(ZswarmError, ValueError)      (protocol/identity.py) a TLS identity's files
-    +-- NetnsError(ZswarmError, OSError)            (deploy/netns.py) the namespace topology
-    +-- VmError(ZswarmError, RuntimeError)          (deploy/vm.py) the HIL VM cannot be built or booted
-    +-- HilError(ZswarmError, RuntimeError)         (deploy/hil.py) a HIL run could not be made
-    +-- ContainerError(ZswarmError, RuntimeError)   (deploy/containers.py) images or containers cannot be made here
+    +-- NetnsError(ZswarmError, OSError)            (deploy/launch/netns.py) the namespace topology
+    +-- VmError(ZswarmError, RuntimeError)          (deploy/hil/vm.py) the HIL VM cannot be built or booted
+    +-- HilError(ZswarmError, RuntimeError)         (deploy/hil/run.py) a HIL run could not be made
+    +-- ContainerError(ZswarmError, RuntimeError)   (deploy/containers/podman.py) no images or containers here
     +-- LiveViewError(ZswarmError, OSError)         (zswarm/recording/foxglove.py) the Foxglove live WebSocket
     +-- MissingExtraError(ZswarmError, ImportError) (zswarm/extras.py) a command needs an extra not installed
     +-- ExperimentError(ZswarmError, ValueError)    (zswarm/experiments/spec.py) an experiment spec

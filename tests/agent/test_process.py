@@ -19,7 +19,7 @@ import zenoh
 from zswarm.agent.core import AgentSettings
 from zswarm.agent.law.command import unicycle_command
 from zswarm.agent.process import AgentOptions, AgentProcess
-from zswarm.deploy.processes import free_port
+from zswarm.deploy.launch.processes import free_port
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import FLAG_FAILSAFE, HEADER, MAGIC, VERSION, AgentState, RobotPose

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 def test_podman_missing_or_no_root_is_said_with_what_to_do(monkeypatch) -> None:
-    from zswarm.deploy import containers
+    from zswarm.deploy.containers import podman as containers
 
     monkeypatch.setattr(containers.shutil, "which", lambda cmd: None if cmd == "debootstrap" else "/usr/bin/x")
     monkeypatch.setattr(containers.os, "geteuid", lambda: 1000)

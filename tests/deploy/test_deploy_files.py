@@ -119,9 +119,9 @@ def test_zenoh_configs_load_and_turn_multicast_scouting_off(name: str) -> None:
 
 
 def test_the_pod_manifest_is_the_compose_files_rendering() -> None:
-    from zswarm.deploy.kube import POD, render
+    from zswarm.deploy.containers.kube import POD, render
 
-    assert POD.read_text() == render(), "deploy/zswarm-pod.yaml is stale: run python -m zswarm.deploy.kube"
+    assert POD.read_text() == render(), "deploy/zswarm-pod.yaml is stale: run python -m zswarm.deploy.containers.kube"
     pod = yaml.safe_load(POD.read_text())
     services = _compose()["services"]
     names = [c["name"] for c in pod["spec"]["initContainers"] + pod["spec"]["containers"]]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from zswarm.deploy.plan import LaunchOptions, LaunchPlan
+from zswarm.deploy.launch.plan import LaunchOptions, LaunchPlan
 from zswarm.errors import ZswarmError
 from zswarm.scenarios.loader import load_scenario
 

@@ -22,9 +22,9 @@ import pytest
 
 from zswarm.analysis.disturbances import judge
 from zswarm.analysis.metrics import formation_errors
-from zswarm.deploy.launcher import launch
-from zswarm.deploy.plan import LaunchOptions
-from zswarm.deploy.processes import free_port
+from zswarm.deploy.launch.launcher import launch
+from zswarm.deploy.launch.plan import LaunchOptions
+from zswarm.deploy.launch.processes import free_port
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import RobotPose

@@ -23,10 +23,10 @@ import zenoh
 
 from zswarm.analysis.metrics import formation_errors
 from zswarm.analysis.outputs import read_trajectory_csv
-from zswarm.deploy.launcher import launch
-from zswarm.deploy.parts import wait_for_port
-from zswarm.deploy.plan import LaunchOptions
-from zswarm.deploy.processes import free_port, zswarm_command
+from zswarm.deploy.launch.launcher import launch
+from zswarm.deploy.launch.parts import wait_for_port
+from zswarm.deploy.launch.plan import LaunchOptions
+from zswarm.deploy.launch.processes import free_port, zswarm_command
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import HEADER, RobotPose

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from zswarm.deploy.launcher import launch
-from zswarm.deploy.plan import LaunchOptions
+from zswarm.deploy.launch.launcher import launch
+from zswarm.deploy.launch.plan import LaunchOptions
 from zswarm.scenarios.loader import load_scenario
 
 TICK = 0.02  # s: a state is taken at the first tick after it comes out of its links

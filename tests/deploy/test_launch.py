@@ -21,8 +21,8 @@ import pytest
 
 from zswarm.analysis.disturbances import RECOVERY_TIME, Judgement, describe, judge, undisturbed
 from zswarm.analysis.outputs import read_trajectory_csv
-from zswarm.deploy.launcher import launch
-from zswarm.deploy.plan import Fault, LaunchOptions
+from zswarm.deploy.launch.launcher import launch
+from zswarm.deploy.launch.plan import Fault, LaunchOptions
 from zswarm.runtime.priority import AGENT_REALTIME, WORLD_REALTIME
 from zswarm.scenarios.loader import load_scenario
 

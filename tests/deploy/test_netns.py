@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from zswarm.analysis.disturbances import RECOVERY_TIME, judge
-from zswarm.deploy import netns
+from zswarm.deploy.launch import netns
 
 REPO = Path(__file__).resolve().parents[2]
 REASON = netns.unavailable_reason()

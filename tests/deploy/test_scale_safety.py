@@ -20,8 +20,8 @@ import time
 import numpy as np
 import pytest
 
-from zswarm.deploy.launcher import launch
-from zswarm.deploy.plan import LaunchOptions
+from zswarm.deploy.launch.launcher import launch
+from zswarm.deploy.launch.plan import LaunchOptions
 from zswarm.scenarios.loader import load_scenario
 
 DURATION = 15.0  # mission s

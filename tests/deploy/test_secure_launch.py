@@ -21,10 +21,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from zswarm.deploy.certs import make_certs
-from zswarm.deploy.launcher import launch
-from zswarm.deploy.plan import LaunchOptions
-from zswarm.deploy.processes import free_port
+from zswarm.deploy.certs.make import make_certs
+from zswarm.deploy.launch.launcher import launch
+from zswarm.deploy.launch.plan import LaunchOptions
+from zswarm.deploy.launch.processes import free_port
 from zswarm.protocol.access import MAX_PAYLOAD
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import AgentState

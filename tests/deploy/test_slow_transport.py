@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from zswarm.deploy.launcher import launch
-from zswarm.deploy.parts import wait_for_port
-from zswarm.deploy.plan import LaunchOptions
-from zswarm.deploy.processes import free_port, zswarm_command
+from zswarm.deploy.launch.launcher import launch
+from zswarm.deploy.launch.parts import wait_for_port
+from zswarm.deploy.launch.plan import LaunchOptions
+from zswarm.deploy.launch.processes import free_port, zswarm_command
 from zswarm.scenarios.loader import load_scenario
 
 REPO = Path(__file__).resolve().parents[2]

@@ -7,8 +7,8 @@ import time
 import numpy as np
 import pytest
 
-from zswarm.deploy.launcher import launch
-from zswarm.deploy.plan import LaunchOptions
+from zswarm.deploy.launch.launcher import launch
+from zswarm.deploy.launch.plan import LaunchOptions
 from zswarm.errors import ScenarioError
 from zswarm.records.tick_log import read_tick_log
 from zswarm.scenarios.loader import load_scenario, parse_scenario, scenario_to_dict, with_time_scale

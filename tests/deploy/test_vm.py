@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from zswarm.deploy import vm
-from zswarm.deploy.hil import HilOptions, guest_script
+from zswarm.deploy.hil import vm
+from zswarm.deploy.hil.run import HilOptions, guest_script
 
 
 def _ko(path: Path, depends: str) -> Path:
@@ -71,7 +71,7 @@ def test_the_guest_runs_the_same_zswarm_inside_with_the_hosts_router(tmp_path: P
 
 
 def test_the_guest_gives_the_kernels_softirq_threads_a_priority_above_the_swarms() -> None:
-    from zswarm.deploy.hil import VM_SOFTIRQ_REALTIME, softirq_threads
+    from zswarm.deploy.hil.run import VM_SOFTIRQ_REALTIME, softirq_threads
     from zswarm.runtime.priority import AGENT_REALTIME, WORLD_REALTIME
 
     assert max(WORLD_REALTIME, AGENT_REALTIME) < VM_SOFTIRQ_REALTIME
@@ -82,7 +82,7 @@ def test_the_guest_gives_the_kernels_softirq_threads_a_priority_above_the_swarms
 
 @pytest.mark.skipif(os.geteuid() != 0, reason="setting SCHED_FIFO needs root (or CAP_SYS_NICE)")
 def test_threads_are_real_time_for_the_block_and_as_they_were_after() -> None:
-    from zswarm.deploy.hil import realtime_for
+    from zswarm.deploy.hil.run import realtime_for
 
     proc = subprocess.Popen(["sleep", "30"])  # a thread of our own stands in for ksoftirqd
     try:
@@ -99,7 +99,7 @@ def test_threads_are_real_time_for_the_block_and_as_they_were_after() -> None:
 
 
 def test_a_second_run_starts_from_empty_folders(tmp_path: Path) -> None:
-    from zswarm.deploy.hil import fresh_folders
+    from zswarm.deploy.hil.run import fresh_folders
 
     (tmp_path / "run" / "logs").mkdir(parents=True)
     (tmp_path / "run" / "logs" / "agent2-ticks.csv").write_text("t,v,r\n")  # an earlier run's tick log
@@ -121,7 +121,7 @@ def test_missing_packages_are_named_with_the_command_that_installs_them(monkeypa
 
 
 def test_a_process_the_run_left_behind_is_found_named_and_killed() -> None:
-    from zswarm.deploy.hil import _leftovers
+    from zswarm.deploy.hil.run import _leftovers
 
     mark = "987.654321"  # a relay or QEMU would carry the router's port or the initramfs path in its command line
     proc = subprocess.Popen(["sleep", mark])

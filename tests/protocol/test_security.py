@@ -19,8 +19,8 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from zswarm.deploy.certs import issue, load_ca, make_certs, router_config
-from zswarm.deploy.processes import free_port
+from zswarm.deploy.certs.make import issue, load_ca, make_certs, router_config
+from zswarm.deploy.launch.processes import free_port
 from zswarm.protocol.access import MAX_PAYLOAD, MAX_SHARE_RATE, access_control
 from zswarm.protocol.identity import IdentityError, TlsIdentity, check_identity
 from zswarm.protocol.keys import KeySpace

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from zswarm.deploy.processes import free_port
+from zswarm.deploy.launch.processes import free_port
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer, fetch_mission

@@ -14,7 +14,7 @@ import threading
 import pytest
 from websockets.sync.client import connect
 
-from zswarm.deploy.processes import free_port
+from zswarm.deploy.launch.processes import free_port
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import Mission, RobotPose
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session

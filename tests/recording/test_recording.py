@@ -19,8 +19,8 @@ import pytest
 from mcap.reader import make_reader
 
 from zswarm.cli import main
-from zswarm.deploy.launcher import launch
-from zswarm.deploy.plan import LaunchOptions
+from zswarm.deploy.launch.launcher import launch
+from zswarm.deploy.launch.plan import LaunchOptions
 from zswarm.protocol.dbc import DBC_NAME
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import RobotPose

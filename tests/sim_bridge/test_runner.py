@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from zswarm.deploy.processes import free_port
+from zswarm.deploy.launch.processes import free_port
 from zswarm.mission.clock import MissionClock
 from zswarm.protocol.canbus import open_bus, to_message
 from zswarm.protocol.keys import KeySpace

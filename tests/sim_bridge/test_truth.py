@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from zswarm.deploy.processes import free_port
+from zswarm.deploy.launch.processes import free_port
 from zswarm.errors import ZswarmError
 from zswarm.protocol.canbus import open_bus, to_message
 from zswarm.protocol.keys import KeySpace

@@ -1,4 +1,4 @@
-"""The checks of a containers run (:mod:`zswarm.deploy.container_run`): from the world's truth copied out of its
+"""The checks of a containers run (:mod:`zswarm.deploy.containers.run`): from the world's truth copied out of its
 container, the containers' states and logs, and podman's own answers (``facts``, with the run's timeline: the
 mission times of the kill and the stop). Same bounds as the process end-to-end tests."""
 

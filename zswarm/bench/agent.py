@@ -157,7 +157,7 @@ def agent_cpu(rounds: int = 2, duration: float = 12.0) -> dict[str, list[float]]
 
 
 def run_bench_agent(results: Path | None = None) -> int:
-    from zswarm.deploy.certs import make_certs
+    from zswarm.deploy.certs.make import make_certs
 
     print(machine_line())
     print(f"{'neighbours':>10} {'tick us (median)':>17}")

@@ -16,8 +16,8 @@ import threading
 import time
 from pathlib import Path
 
-from zswarm.deploy.cpu import cpu_seconds
-from zswarm.deploy.processes import free_port
+from zswarm.deploy.launch.cpu import cpu_seconds
+from zswarm.deploy.launch.processes import free_port
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 

@@ -27,9 +27,9 @@ from zswarm.agent.modes import TICK_TRIGGERS
 from zswarm.analysis.outputs import write_scenario
 from zswarm.bench.agent import ping_latency
 from zswarm.bench.tools import jsonable, machine_line, write_results
-from zswarm.deploy.parts import ChildGroup, RouterProcess
-from zswarm.deploy.plan import LaunchOptions, LaunchPlan
-from zswarm.deploy.processes import Child, zswarm_command
+from zswarm.deploy.launch.parts import ChildGroup, RouterProcess
+from zswarm.deploy.launch.plan import LaunchOptions, LaunchPlan
+from zswarm.deploy.launch.processes import Child, zswarm_command
 from zswarm.protocol.canbus import CanConfig
 from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer

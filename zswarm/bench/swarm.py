@@ -106,8 +106,8 @@ def measure(n: int, duration: float, out: Path, share_rate: float = 10.0, tick_p
 def measure_launch(scenario_name: str, duration: float, out: Path, agent_args: list[str] | None = None,
                    insecure: bool = False) -> dict[str, Any]:
     """One launch as ``zswarm launch`` runs it (secure unless ``insecure``), and what it cost."""
-    from zswarm.deploy.launcher import launch
-    from zswarm.deploy.plan import LaunchOptions
+    from zswarm.deploy.launch.launcher import launch
+    from zswarm.deploy.launch.plan import LaunchOptions
     from zswarm.scenarios.loader import load_scenario
 
     scenario = load_scenario(scenario_name)

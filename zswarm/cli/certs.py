@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from zswarm.deploy.certs import make_certs, write_router_config
+    from zswarm.deploy.certs.make import make_certs, write_router_config
     from zswarm.errors import ZswarmError
     from zswarm.protocol.keys import KeySpace
 

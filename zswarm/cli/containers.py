@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _image_checks(podman: Any, sizes: dict[str, int]) -> list[Any]:
     from zswarm.analysis.hil import Check
-    from zswarm.deploy.containers import AGENT_IMAGE, FULL_IMAGE
+    from zswarm.deploy.containers.podman import AGENT_IMAGE, FULL_IMAGE
 
     out = []
     for image in (AGENT_IMAGE, FULL_IMAGE):
@@ -44,8 +44,8 @@ def _image_checks(podman: Any, sizes: dict[str, int]) -> list[Any]:
 def run(args: argparse.Namespace) -> int:
     from zswarm.analysis.containers import compose_check, evaluate
     from zswarm.analysis.hil import Check
-    from zswarm.deploy import containers as c
-    from zswarm.deploy.container_run import run_compose, run_pod
+    from zswarm.deploy.containers import podman as c
+    from zswarm.deploy.containers.run import run_compose, run_pod
     from zswarm.errors import ZswarmError
     from zswarm.results.replot import plot_results
     from zswarm.sim_bridge.truth import read_truth

@@ -23,8 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from zswarm.cli.options import stop_on_signals
-    from zswarm.deploy.launcher import launch
-    from zswarm.deploy.plan import LaunchOptions
+    from zswarm.deploy.launch.launcher import launch
+    from zswarm.deploy.launch.plan import LaunchOptions
     from zswarm.results.describe import describe_launch
     from zswarm.scenarios.loader import load_scenario
 

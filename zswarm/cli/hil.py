@@ -38,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from zswarm.analysis.hil import Check, evaluate, network_check
-    from zswarm.deploy.hil import HilOptions, in_vm, inside, vcan_unavailable_reason
+    from zswarm.deploy.hil.run import HilOptions, in_vm, inside, vcan_unavailable_reason
     from zswarm.errors import ZswarmError
 
     out = args.out.resolve()

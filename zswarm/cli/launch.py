@@ -16,7 +16,7 @@ from zswarm.cli.options import (
 from zswarm.runtime.arguments import OUT_FOLDER, PORT, ROBOTS, SECONDS, SHARE, TEXT, TIME_SCALE
 
 if TYPE_CHECKING:
-    from zswarm.deploy.plan import LaunchOptions
+    from zswarm.deploy.launch.plan import LaunchOptions
     from zswarm.scenarios.model import Scenario
 
 HELP = "run the whole swarm: router, world, one process per agent"
@@ -73,7 +73,7 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, LaunchOptions]:
     from zswarm.agent.impairment import check_specs
     from zswarm.cli import build_parser, command_module
     from zswarm.cli.options import control_args
-    from zswarm.deploy.plan import Fault, LaunchOptions, check_router
+    from zswarm.deploy.launch.plan import Fault, LaunchOptions, check_router
     from zswarm.protocol.canbus import can_config
     from zswarm.runtime.arguments import UsageError
     from zswarm.scenarios.loader import load_scenario, with_time_scale
@@ -105,7 +105,7 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, LaunchOptions]:
 
 def run(args: argparse.Namespace) -> int:
     from zswarm.cli.options import setup_logging, stop_on_signals
-    from zswarm.deploy.launcher import launch
+    from zswarm.deploy.launch.launcher import launch
     from zswarm.extras import require
     from zswarm.results.describe import describe_launch
 

@@ -17,7 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from zswarm.deploy import netns
+    from zswarm.deploy.launch import netns
 
     topo = netns.Topology(args.prefix, args.agents)
     if args.action == "up":

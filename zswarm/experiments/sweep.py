@@ -98,8 +98,8 @@ def judge_cell(cell: Cell, summary: dict[str, Any], out: Path, duration: float) 
 
 
 def run_cell(cell: Cell, spec: ExperimentSpec, folder: Path) -> dict[str, Any]:
-    from zswarm.deploy.launcher import launch
-    from zswarm.deploy.plan import LaunchOptions
+    from zswarm.deploy.launch.launcher import launch
+    from zswarm.deploy.launch.plan import LaunchOptions
     from zswarm.scenarios.loader import load_scenario
 
     start = time.monotonic()

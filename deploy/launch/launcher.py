@@ -24,10 +24,10 @@ from typing import Any
 from zswarm.analysis import disturbances
 from zswarm.analysis.outputs import write_scenario
 from zswarm.analysis.overload import overload_warnings
-from zswarm.deploy import cpu
-from zswarm.deploy.parts import Capture, ChildGroup, RouterProcess, wait_until_ready
-from zswarm.deploy.plan import Fault, LaunchOptions, LaunchPlan
-from zswarm.deploy.processes import Child
+from zswarm.deploy.launch import cpu
+from zswarm.deploy.launch.parts import Capture, ChildGroup, RouterProcess, wait_until_ready
+from zswarm.deploy.launch.plan import Fault, LaunchOptions, LaunchPlan
+from zswarm.deploy.launch.processes import Child
 from zswarm.mission.clock import MissionClock
 from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer

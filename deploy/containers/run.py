@@ -25,8 +25,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from zswarm.deploy.containers import ContainerError, Podman
-from zswarm.deploy.kube import COMPOSE, POD
+from zswarm.deploy.containers.kube import COMPOSE, POD
+from zswarm.deploy.containers.podman import ContainerError, Podman
 from zswarm.mission.clock import MissionClock
 
 POD_NAME = "zswarm"

@@ -1,7 +1,7 @@
 """The Kubernetes pod manifest of the swarm, generated from the compose file: one source of truth.
 
 ``deploy/docker-compose.yml`` is the topology; ``deploy/zswarm-pod.yaml`` is made from it by
-``python -m zswarm.deploy.kube`` (a test keeps the committed file equal to a fresh rendering), and runs
+``python -m zswarm.deploy.containers.kube`` (a test keeps the committed file equal to a fresh rendering), and runs
 with ``podman play kube`` or on a cluster. The mapping:
 
 - the compose project is one Pod: every service shares the router's network namespace there
@@ -21,10 +21,10 @@ from typing import Any
 
 import yaml
 
-DEPLOY = Path(__file__).resolve().parent
+DEPLOY = Path(__file__).resolve().parents[1]
 COMPOSE, POD = DEPLOY / "docker-compose.yml", DEPLOY / "zswarm-pod.yaml"
-HEADER = ("# GENERATED from deploy/docker-compose.yml by `python -m zswarm.deploy.kube`: edit the compose file,\n"
-          "# then render this again (a test keeps the two equal). Run: podman play kube deploy/zswarm-pod.yaml\n")
+HEADER = ("# GENERATED from deploy/docker-compose.yml by `python -m zswarm.deploy.containers.kube`: edit the compose\n"
+          "# file, then render this again (a test keeps the two equal). Run: podman play kube deploy/zswarm-pod.yaml\n")
 
 
 def _seconds(text: str) -> int:

@@ -26,7 +26,7 @@ from pathlib import Path
 from zswarm.deploy import host_packages
 from zswarm.errors import ZswarmError
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SUITE = "bookworm"
 MIRROR = "http://deb.debian.org/debian"
 BASE, PAUSE = f"localhost/zswarm-base:{SUITE}", f"localhost/zswarm-pause:{SUITE}"

@@ -1,5 +1,5 @@
 #!/bin/busybox sh
-# /init of zswarm's hardware-in-the-loop VM (deploy/vm.py builds the initramfs around it).
+# /init of zswarm's hardware-in-the-loop VM (deploy/hil/vm.py builds the initramfs around it).
 # Loads the modules listed in /modules (virtio, 9p, CAN, vcan), mounts the host's root read-only over
 # virtio-9p (and the folders its tmpfs on /tmp and /run would hide, read-only, at their own paths) and the
 # run's folder read-write at its own path, brings up loopback and the user-mode NIC, runs the run folder's

@@ -141,8 +141,8 @@ def fresh_folders(out: Path) -> tuple[Path, Path]:
 
 def inside(opts: HilOptions) -> dict[str, Any]:
     """The run where vcan exists (natively or in the VM): buses up, candump on, one launch, buses down."""
-    from zswarm.deploy.launcher import launch
-    from zswarm.deploy.plan import Fault, LaunchOptions
+    from zswarm.deploy.launch.launcher import launch
+    from zswarm.deploy.launch.plan import Fault, LaunchOptions
     from zswarm.scenarios.loader import load_scenario, with_time_scale
 
     scenario = with_time_scale(load_scenario(opts.scenario), opts.time_scale)
@@ -225,10 +225,10 @@ def _font_cache(cache: Path) -> Path:
 
 def in_vm(opts: HilOptions, cache: Path, timeout: float) -> dict[str, Any]:
     """Boot the VM with the host's router on a forwarded port, run :func:`inside` there, report the boot."""
-    from zswarm.deploy import vm
-    from zswarm.deploy.certs import make_certs
-    from zswarm.deploy.parts import wait_for_port
-    from zswarm.deploy.processes import Child, free_port, stop_in_order, zswarm_command
+    from zswarm.deploy.certs.make import make_certs
+    from zswarm.deploy.hil import vm
+    from zswarm.deploy.launch.parts import wait_for_port
+    from zswarm.deploy.launch.processes import Child, free_port, stop_in_order, zswarm_command
     from zswarm.scenarios.loader import load_scenario
 
     t0 = time.monotonic()
@@ -251,7 +251,7 @@ def in_vm(opts: HilOptions, cache: Path, timeout: float) -> dict[str, Any]:
             raise HilError(f"the host's router did not listen on 127.0.0.1:{port}: {''.join(router.last_lines())}")
         before = _tx_packets()
         script = f"cp -r {shlex.quote(str(fonts))} /tmp/matplotlib\n" + guest_script(guest, env)
-        needs = [Path(__file__).resolve().parents[1], Path(sys.prefix), cache]  # the code, the venv, fonts
+        needs = [Path(__file__).resolve().parents[2], Path(sys.prefix), cache]  # the code, the venv, fonts
         run = vm.run(assets, opts.out, script, router_port=port, timeout=timeout, needs=needs)
         after = _tx_packets()
     finally:

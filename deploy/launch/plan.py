@@ -11,8 +11,8 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from zswarm.deploy.netns import ROUTER_PORT, Topology
-from zswarm.deploy.processes import free_port, zswarm_command
+from zswarm.deploy.launch.netns import ROUTER_PORT, Topology
+from zswarm.deploy.launch.processes import free_port, zswarm_command
 from zswarm.errors import ZswarmError
 from zswarm.protocol.access import robot_identity
 from zswarm.protocol.canbus import CanConfig
@@ -60,7 +60,7 @@ class LaunchOptions:
     record: bool = False  # MCAP of everything on Zenoh + candump log of every robot's bus
     view: bool = False  # the world's live window
     live_port: int | None = None  # the Foxglove live WebSocket on 127.0.0.1 (0: any free port)
-    netns: str | None = None  # run each process in its own namespace of this prefix (deploy/netns.py)
+    netns: str | None = None  # run each process in its own namespace of this prefix (deploy/launch/netns.py)
     router_port: int | None = None  # the embedded router's port on 127.0.0.1 (None: a free one)
     router: str | None = None  # a running router's endpoint (tcp/ or tls/HOST:PORT): none is started
     can_interface: str = "zswarm_udp"  # every process's CAN (zswarm.protocol.canbus): loopback multicast by default
@@ -69,7 +69,7 @@ class LaunchOptions:
     impair: list[str] = field(default_factory=list)  # the agents' link impairment specs (zswarm.agent.impairment)
     # mutual TLS and the router's access control (default); True: plain TCP, anyone on loopback may put anything
     insecure: bool = False
-    certs: Path | None = None  # a zswarm certs directory to use (default: made in the cache, zswarm.deploy.certs)
+    certs: Path | None = None  # a zswarm certs directory to use (default: made in the cache, zswarm.deploy.certs.make)
     # SCHED_FIFO priorities when permitted (zswarm.runtime.priority); 0: normal scheduling
     world_realtime: int = WORLD_REALTIME  # the world process
     agent_realtime: int = AGENT_REALTIME  # each agent's loop thread
@@ -123,7 +123,7 @@ class LaunchPlan:
         if options.router is not None:
             certs = options.certs
         elif not options.insecure:
-            from zswarm.deploy.certs import launch_certs
+            from zswarm.deploy.certs.make import launch_certs
 
             names = [host] if topo is not None else []
             certs = launch_certs(scenario.n_robots, names, options.certs) if options.certs is None else options.certs

@@ -23,7 +23,7 @@ from typing import Any
 
 import zenoh
 
-from zswarm.deploy.processes import Child, stop_in_order
+from zswarm.deploy.launch.processes import Child, stop_in_order
 from zswarm.errors import ZswarmError
 from zswarm.protocol.canbus import CanConfig
 from zswarm.protocol.keys import KeySpace
