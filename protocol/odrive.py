@@ -27,6 +27,9 @@ from zswarm.protocol.dbc import CHOICES, DBC_NAME, LAYOUTS, Signal, dbc_text
 from zswarm.protocol.odrive_enums import AxisState, Cmd, ControlMode, InputMode
 
 MAX_NODE = 63
+# s: how often an axis sends its heartbeat and its encoder estimates (the ODrive firmware's defaults, which the
+# emulated axes keep and the HIL checks expect)
+HEARTBEAT_PERIOD, ENCODER_PERIOD = 0.1, 0.01
 Signals = dict[str, float | int]  # a frame's signals by name, as the DBC names them
 
 

@@ -18,6 +18,8 @@ import math
 from dataclasses import dataclass
 
 from zswarm.protocol.odrive import (
+    ENCODER_PERIOD,
+    HEARTBEAT_PERIOD,
     ClearErrors,
     EncoderEstimates,
     Frame,
@@ -31,8 +33,6 @@ from zswarm.robot.drive import AxisConfig
 from zswarm.robot.motor import MotorLag
 
 _CLOSED, _VELOCITY = AxisState.CLOSED_LOOP_CONTROL, ControlMode.VELOCITY_CONTROL
-HEARTBEAT_PERIOD = 0.1
-ENCODER_PERIOD = 0.01
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ from zswarm.records.exits import WorldExit
 from zswarm.runtime.health import health_file
 from zswarm.runtime.pacer import Pacer, mission_pacer
 from zswarm.scenarios.model import Scenario
+from zswarm.sim_bridge import POSE_RATE, WORLD_RATE
 from zswarm.sim_bridge.can_side import ReadablePorts, RobotCanPort
 from zswarm.sim_bridge.truth import TruthRecord, TruthRow, truth_rows
 from zswarm.sim_bridge.world import Robot, World
@@ -53,8 +54,8 @@ class SimHooks:
 
 @dataclass
 class SimOptions:
-    rate: float = 200.0
-    pose_rate: float = 100.0
+    rate: float = WORLD_RATE
+    pose_rate: float = POSE_RATE
     duration: float | None = None  # mission seconds; default: the scenario's
     start_epoch: float | None = None  # Unix time of mission t = 0; default: now
     swarm: str = "default"

@@ -31,8 +31,8 @@ TIERS = [
     ["zswarm.agent.law", "zswarm.protocol"],
     ["zswarm.scenarios"],
     ["zswarm.mission"],
-    ["zswarm.agent", "zswarm.analysis"],
-    ["zswarm.sim_bridge", "zswarm.reference", "zswarm.recording"],
+    ["zswarm.agent", "zswarm.sim_bridge", "zswarm.analysis", "zswarm.recording"],  # (the agent and the world: peers)
+    ["zswarm.reference"],
     ["zswarm.results"],
     ["zswarm.deploy"],
     ["zswarm.experiments"],

@@ -33,6 +33,8 @@ SWARM = "hil"
 
 class HilError(ZswarmError, RuntimeError):
     """A HIL run could not be made (vcan, candump or the router would not start; the VM's run failed)."""
+
+
 VCAN = "vcan{id}"
 
 

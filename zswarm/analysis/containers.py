@@ -10,6 +10,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from zswarm.analysis.disturbances import CONVERGED
 from zswarm.analysis.hil import Check
 
 
@@ -21,7 +22,7 @@ class Truth(Protocol):
 
     def of_kind(self, kind: str) -> list[dict[str, Any]]: ...
 
-BOUND = 0.05  # m: the shape error (and the survivors' sub-formation error) that counts as held
+BOUND = CONVERGED  # m: the shape error (and the survivors' sub-formation error) that counts as held
 KILL_SLACK = 0.3  # s: from the kill command to the process's death and its last frame (podman, the kernel)
 
 

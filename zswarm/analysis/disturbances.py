@@ -28,6 +28,9 @@ def _starts_after_zero(items: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return sorted((d for d in items if d["to"] >= 0.0), key=lambda d: (d["from"], d["what"]))
 
 
+CONVERGED = 0.05  # m: a run converged when its shape error stays under this over its judged window, no contact
+
+
 def collect(world: Sequence[Sequence[float]], agents: Mapping[int, Sequence[Sequence[float]]]) -> list[dict[str, Any]]:
     """Machine evidence: the world's and each agent's loop stalls (``[from, lateness]``), from their own records."""
     out: list[dict[str, Any]] = []
@@ -46,11 +49,12 @@ def reactions(world: Mapping[str, Any] | None, failsafe: Mapping[int, Sequence[S
     out: list[dict[str, Any]] = []
     for rid, trips in (world or {}).get("watchdog_trips", {}).items():
         for t in trips:  # the last command arrived one timeout before the trip
-            out.append({"from": t - watchdog_timeout, "to": t, "what": f"robot {rid}: axis watchdog expired"})
+            out.append({"from": t - watchdog_timeout, "to": t, "what": f"robot {rid}: axis watchdog expired",
+                        "kind": "watchdog"})
     for rid, episodes in failsafe.items():
         for a, b, *slow in episodes:
             why = ": its links too slow, the swarm held with it" if slow and slow[0] else ""
-            out.append({"from": a, "to": b, "what": f"agent {rid}: fail-safe{why}"})
+            out.append({"from": a, "to": b, "what": f"agent {rid}: fail-safe{why}", "kind": "failsafe"})
     return _starts_after_zero(out)
 
 

@@ -20,7 +20,8 @@ from typing import Any
 import can
 import numpy as np
 
-from zswarm.protocol.odrive import database, split_id
+from zswarm.analysis.disturbances import CONVERGED
+from zswarm.protocol.odrive import ENCODER_PERIOD, HEARTBEAT_PERIOD, database, split_id
 from zswarm.records.tick_log import read_tick_log
 
 WATCHDOG_BIT = 0x01000000  # AxisError.WATCHDOG_TIMER_EXPIRED (firmware 0.6)
@@ -246,8 +247,7 @@ def split_frames(frames: list[BusFrame]) -> dict[str, tuple[list[BusFrame], list
 RATE_TOLERANCE = 0.03
 PHYSICS_STEP, KERNEL_CROSSING = 0.005, 0.010
 WATCHDOG_SLACK = PHYSICS_STEP + KERNEL_CROSSING
-HEARTBEAT_PERIOD, ENCODER_PERIOD = 0.1, 0.01  # the ODrive defaults the emulated axes keep
-SETTLED_AFTER, BOUND = 10.0, 0.05  # converged: shape error under BOUND from t = SETTLED_AFTER, no contact
+SETTLED_AFTER, BOUND = 10.0, CONVERGED  # converged: shape error under BOUND from t = SETTLED_AFTER, no contact
 
 
 def evaluate(out: Path, agent_rate: float = 50.0) -> list[Check]:

@@ -220,9 +220,9 @@ def bench_tick() -> str:
 
 def can_frames() -> str:
     """The ODrive CAN Simple frames zswarm uses, from the layouts the DBC is rendered from (``protocol/dbc.py``
-    ``LAYOUTS``) and the periods the emulated axis sends at (``sim_bridge/axis.py``): a table from the code."""
+    ``LAYOUTS``) and the periods an axis sends at (``protocol/odrive.py``): a table from the code."""
     from zswarm.protocol.dbc import LAYOUTS
-    from zswarm.sim_bridge.axis import ENCODER_PERIOD, HEARTBEAT_PERIOD
+    from zswarm.protocol.odrive import ENCODER_PERIOD, HEARTBEAT_PERIOD
 
     period = {"Heartbeat": HEARTBEAT_PERIOD, "Get_Encoder_Estimates": ENCODER_PERIOD}
     lines = ["| cmd | frame | dlc | signals (start bit: type, unit) | sent by |", "|---|---|---|---|---|"]

@@ -42,6 +42,7 @@ from typing import Any, TypedDict
 import numpy as np
 
 from zswarm.agent.modes import COMPENSATIONS, TICK_PHASES, TICK_TRIGGERS
+from zswarm.analysis.disturbances import CONVERGED
 from zswarm.bench.tools import machine_line, write_results
 from zswarm.runtime.arguments import COUNT, OUT_FILE, RING, SECONDS, choice_list, number, number_list
 
@@ -143,7 +144,6 @@ def measure_launch(scenario_name: str, duration: float, out: Path, agent_args: l
     }
 
 
-CONVERGED = 0.05  # m: the largest shape error over the last 10 s of a converged run
 
 
 def sustained(row: dict[str, Any]) -> bool:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from zswarm.agent.modes import MAX_STATE_AGE
@@ -17,7 +18,7 @@ from zswarm.cli.options import (
     add_swarm_argument,
     add_zenoh_arguments,
 )
-from zswarm.runtime.arguments import OUT_FILE, ROBOT_ID, SECONDS, SECONDS_OR_ZERO, UNIX_TIME
+from zswarm.runtime.arguments import CHILD_SECONDS, OUT_FILE, ROBOT_ID, SECONDS, SECONDS_OR_ZERO, UNIX_TIME
 from zswarm.runtime.priority import AGENT_REALTIME
 
 if TYPE_CHECKING:
@@ -37,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_control_arguments(parser)
     parser.add_argument("--start-epoch", type=UNIX_TIME, default=None,
                         help="Unix time of mission t = 0 (default: from the mission on Zenoh)")
-    parser.add_argument("--duration", type=SECONDS, default=None, help="stop at this mission time")
+    parser.add_argument("--duration", type=CHILD_SECONDS, default=None, help="stop at this mission time")
     parser.add_argument("--pose-timeout", type=SECONDS, default=d.pose_timeout,
                         help=f"own pose age before fail-safe (s; default {d.pose_timeout:g})")
     parser.add_argument("--pose-resume", type=SECONDS_OR_ZERO, default=d.pose_resume,
@@ -75,7 +76,7 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, AgentOptions, CanConfig
     from zswarm.protocol.access import robot_identity
     from zswarm.protocol.canbus import can_config
     from zswarm.protocol.zenoh_session import zenoh_settings
-    from zswarm.runtime.arguments import UsageError
+    from zswarm.runtime.arguments import UsageError, writable_file
     from zswarm.scenarios.loader import load_scenario
 
     try:
@@ -90,6 +91,9 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, AgentOptions, CanConfig
     options = AgentOptions(robot_id=args.id, swarm=args.swarm, start_epoch=args.start_epoch, settings=settings,
                            duration=args.duration, realtime=args.realtime, tick_log=args.tick_log,
                            health_file=args.health_file, impairment=for_robot(args.impair or [], args.id))
+    if args.tick_log is not None and not writable_file(Path(str(args.tick_log).replace("{id}", str(args.id)))):
+        raise UsageError("--tick-log", f"{args.tick_log}: expected a path to write a file at (absent, or a regular "
+                                       "file), for this robot")
     scenario = load_scenario(args.scenario)
     if args.id > scenario.n_robots:
         raise UsageError("--id", f"robot {args.id} is not in scenario {scenario.name}'s robots 1..{scenario.n_robots}")

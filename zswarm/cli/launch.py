@@ -13,10 +13,10 @@ from zswarm.cli.options import (
     add_scenario_argument,
     add_swarm_argument,
 )
-from zswarm.runtime.arguments import OUT_FOLDER, PORT, ROBOTS, SECONDS, SHARE, TEXT, TIME_SCALE
+from zswarm.deploy.launch.plan import LaunchOptions
+from zswarm.runtime.arguments import IN_FOLDER, LIVE_PORT, OUT_FOLDER, PORT, ROBOTS, SECONDS, SHARE, TEXT, TIME_SCALE
 
 if TYPE_CHECKING:
-    from zswarm.deploy.launch.plan import LaunchOptions
     from zswarm.scenarios.model import Scenario
 
 HELP = "run the whole swarm: router, world, one process per agent"
@@ -40,8 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="MCAP of everything on Zenoh (Foxglove) and a candump log of every robot's bus")
     parser.add_argument("--view", action="store_true",
                         help="the world's live window: robots, headings, desired formation, contacts (needs a display)")
-    parser.add_argument("--live", type=PORT, nargs="?", const=8765, default=None, metavar="PORT",
-                        help="Foxglove live WebSocket on 127.0.0.1:PORT (default 8765; 0 picks a free port)")
+    parser.add_argument("--live", type=PORT, nargs="?", const=LIVE_PORT, default=None, metavar="PORT",
+                        help=f"Foxglove live WebSocket on 127.0.0.1:PORT (default {LIVE_PORT}; 0 picks a free port)")
     parser.add_argument("--netns", type=TEXT, default=None, metavar="PREFIX",
                         help="each process in its own network namespace PREFIX-* (zswarm netns up); "
                              "run the launcher itself in PREFIX-ctl")
@@ -51,7 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--insecure", action="store_true",
                         help="plain TCP and no access control (default: mutual TLS, each process its own identity, "
                              "the router's access control; docs/security.md)")
-    parser.add_argument("--certs", type=OUT_FOLDER, default=None, metavar="DIR",
+    parser.add_argument("--certs", type=IN_FOLDER, default=None, metavar="DIR",
                         help="the certificates of zswarm certs to use (default: made for the run, kept in a cache)")
     parser.add_argument("--router", type=TEXT, default=None, metavar="ENDPOINT",
                         help="use the Zenoh router running at tcp/HOST:PORT (with --insecure) or tls/HOST:PORT (with "
@@ -60,8 +60,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run the mission clock S times slower than the wall clock, every rate, timeout and "
                              "watchdog with it: the same closed loop on a machine that cannot keep real time "
                              "(default: the scenario's time_scale, 1)")
-    parser.add_argument("--ready-timeout", type=SECONDS, default=60.0, metavar="SECONDS",
-                        help="wait this long for every process to be ready before the mission starts (default 60)")
+    parser.add_argument("--ready-timeout", type=SECONDS, default=LaunchOptions.ready_timeout, metavar="SECONDS",
+                        help="wait this long for every process to be ready before the mission starts (default "
+                             f"{LaunchOptions.ready_timeout:g})")
     add_can_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_logging_arguments(parser, default="warning")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from zswarm.cli.options import add_swarm_argument, add_zenoh_arguments
-from zswarm.runtime.arguments import OUT_FILE, PORT
+from zswarm.runtime.arguments import LIVE_PORT, OUT_FILE, PORT
 
 HELP = "a running swarm, live in Foxglove (WebSocket on 127.0.0.1), until stopped"
 EXTRAS = ("record",)
@@ -13,7 +13,8 @@ EXTRAS = ("record",)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_swarm_argument(parser)
-    parser.add_argument("--port", type=PORT, default=8765, help="WebSocket port on 127.0.0.1 (0: any free port)")
+    parser.add_argument("--port", type=PORT, default=LIVE_PORT,
+                        help=f"WebSocket port on 127.0.0.1 (default {LIVE_PORT}; 0: any free port)")
     parser.add_argument("--mcap", type=OUT_FILE, default=None, help="also record what is bridged into this MCAP file")
     add_zenoh_arguments(parser, identity="recorder")
 

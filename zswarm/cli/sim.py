@@ -15,8 +15,9 @@ from zswarm.cli.options import (
     add_swarm_argument,
     add_zenoh_arguments,
 )
-from zswarm.runtime.arguments import HZ, OUT_FOLDER, SECONDS, UNIX_TIME
+from zswarm.runtime.arguments import CHILD_SECONDS, HZ, OUT_FOLDER, UNIX_TIME
 from zswarm.runtime.priority import WORLD_REALTIME
+from zswarm.sim_bridge import POSE_RATE, WORLD_RATE
 
 if TYPE_CHECKING:
     from zswarm.protocol.canbus import CanConfig
@@ -30,9 +31,11 @@ EXTRAS = ("sim",)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_argument(parser)
-    parser.add_argument("--rate", type=HZ, default=200.0, help="physics rate in Hz (default 200)")
-    parser.add_argument("--pose-rate", type=HZ, default=100.0, help="pose publication rate in Hz (default 100)")
-    parser.add_argument("--duration", type=SECONDS, default=None, help="mission seconds to run (default: scenario's)")
+    parser.add_argument("--rate", type=HZ, default=WORLD_RATE, help=f"physics rate in Hz (default {WORLD_RATE:g})")
+    parser.add_argument("--pose-rate", type=HZ, default=POSE_RATE,
+                        help=f"pose publication rate in Hz (default {POSE_RATE:g})")
+    parser.add_argument("--duration", type=CHILD_SECONDS, default=None,
+                        help="mission seconds to run (default: scenario's)")
     parser.add_argument("--start-epoch", type=UNIX_TIME, default=None, help="Unix time of mission t = 0 (default: now)")
     add_swarm_argument(parser)
     parser.add_argument("--view", action="store_true", help="live window of robots and desired formation")

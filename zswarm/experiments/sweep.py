@@ -21,10 +21,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from zswarm.analysis.disturbances import CONVERGED
 from zswarm.experiments.spec import Cell, ExperimentSpec
 from zswarm.records.exits import parse_record
 
-BOUND = 0.05  # m: converged means the shape error stays under this over the last JUDGED seconds, no contact
+BOUND = CONVERGED  # m: converged means the shape error stays under this over the last JUDGED seconds, no contact
 JUDGED = 10.0  # s
 VERDICTS = ("converged", "not converged", "contact", "disturbed")
 
@@ -79,7 +80,7 @@ def judge_cell(cell: Cell, summary: dict[str, Any], out: Path, duration: float) 
         verdict = "converged" if j.max_error < BOUND else "not converged"
     agents = summary["agents"].values()
     failsafe = sum(max(0.0, min(r["to"], duration) - max(r["from"], 0.0))  # within the mission
-                   for r in summary["reactions"] if "fail-safe" in r["what"])
+                   for r in summary["reactions"] if r.get("kind") == "failsafe")
     ages = [v for a in agents for v in (a.get("ages") or {}).values()]
     lost = sum(link["lost"] + link["outage_lost"] for a in agents if a.get("impairment")
                for link in a["impairment"]["links"].values())

@@ -1,4 +1,5 @@
-"""The mission, as every process shares it (pure: numpy and the standard library, below the agent and the world).
+"""The mission, as every process shares it, below the agent and the world (no third party of its own: the gate
+parses a mission's scenario with :mod:`zswarm.scenarios`).
 
 | module | what |
 |---|---|

@@ -2,7 +2,6 @@
 
 - :mod:`.recorder` -- the network's view: every pose and state received, streamed to ``network_*.npy``,
   diagnostics, fail-safe episodes (``zswarm launch`` and ``zswarm record``);
-- :mod:`.npylog` -- a ``.npy`` record log that is valid at every moment while it grows (the truth's too);
 - :mod:`.foxglove` -- everything on Zenoh as Foxglove topics, into MCAP and/or the live WebSocket
   (the ``record`` extra), and reading such a file back;
 - :mod:`.canlog` -- every robot's CAN bus as a candump log;

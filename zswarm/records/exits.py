@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import types
 import typing
 from dataclasses import dataclass, field
@@ -20,6 +21,9 @@ from zswarm.errors import ZswarmError
 
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
+
+
+log = logging.getLogger(__name__)
 
 
 class RecordError(ZswarmError, ValueError):
@@ -123,6 +127,9 @@ def read_exit(path: Path, kind: type[R]) -> R | None:
         if line.startswith("{"):
             try:
                 return parse_record(kind, json.loads(line))
-            except (json.JSONDecodeError, RecordError):
+            except json.JSONDecodeError:
+                continue
+            except RecordError as err:  # a line of the process's own, not this record: said, then skipped
+                log.warning("%s: %s", path, err)
                 continue
     return None

@@ -23,6 +23,7 @@ from zswarm.errors import ZswarmError
 T = TypeVar("T")
 MAX_UNIX_TIME = 1e11  # s: year 5138; any later start epoch is a typo
 MAX_ROBOTS = 65535  # the messages' u16 robot id
+LIVE_PORT = 8765  # the Foxglove live view's WebSocket port on 127.0.0.1 (Foxglove's own default)
 MAX_SECONDS = 1e12  # s of mission time (a duration past this is a typo; 1e12 itself is valid and simply long)
 
 
@@ -107,6 +108,8 @@ SHARE_HZ = number(0.0, 1000.0, unit="Hz (at most --rate; 0: every state to every
 TICK_OFFSET = number(0.0, 1.0, hi_open=True, unit="s (less than a period)")
 HZ = number(0.0, 10_000.0, lo_open=True, unit="Hz")
 SECONDS = number(0.0, MAX_SECONDS, lo_open=True, unit="s")
+# a process's own duration: a launcher gives its children a margin beyond the mission's (the world one more second)
+CHILD_SECONDS = number(0.0, 2 * MAX_SECONDS, lo_open=True, unit="s")
 SECONDS_OR_ZERO = number(0.0, MAX_SECONDS, unit="s")
 UNIX_TIME = number(0.0, MAX_UNIX_TIME, unit="s (a Unix time)")
 SHARE = number(0.0, 1.0, unit="(a share of what is received)")

@@ -1,6 +1,6 @@
 """How a zswarm process ends: SIGINT/SIGTERM, and -- for a launcher's children -- the launcher's death.
 
-A launcher's children get SIGTERM when it dies (``PR_SET_PDEATHSIG``, set in ``deploy.processes``), but
+A launcher's children get SIGTERM when it dies (``PR_SET_PDEATHSIG``, set in ``zswarm.deploy.launch.processes``), but
 that signal is lost when the launcher dies before the child has set it up. So the launcher also names
 itself in ``ZSWARM_LAUNCHER_PID``, and a child watches it: when its parent changes or that process is
 gone, the child stops as if signalled. A process started by hand (no variable) is never stopped this way.
