@@ -121,5 +121,7 @@ def test_a_hostile_value_is_one_line_naming_the_option_or_taken(case: tuple[str,
             assert len(lines) == 1 and said.endswith("\n"), f"{argv}: {said!r}"
             assert lines[0].startswith(f"zswarm {' '.join(words)}: error: "), f"{argv}: {said!r}"
             assert f"argument {option}" in lines[0], f"{argv}: {said!r}"
-        elif outcome in ("usage", "refused"):
+        elif outcome == "usage":  # against another option or the scenario: names the option at fault
+            assert "\n" not in said and said.startswith("argument --"), f"{argv}: {said!r}"
+        elif outcome == "refused":  # a later check of the value (a fault spec, an impairment): one line
             assert "\n" not in said and said, f"{argv}: {said!r}"
