@@ -75,6 +75,7 @@ def test_the_base_install_runs_the_agent_and_names_missing_extras(wheel: Path, t
              "print(zswarm.__version__)")
     version = _run(bin_ / "python", "-c", probe, cwd=tmp_path).stdout.strip()
     assert version == _project_version()
+    (tmp_path / "x.mcap").write_bytes(b"")  # (a file there: its options are valid, so the extra is what is missing)
     for command, extra in ((["sim", "paper-unicycle"], "[sim]"), (["demo"], "[sim]"),
                            (["replay", "x.mcap"], "[record]"), (["bench", "world"], "[sim]")):
         out = _run(bin_ / "zswarm", *command, cwd=tmp_path, check=False)
