@@ -1,7 +1,9 @@
 """One agent's tick, free of any network or bus: poses and states in, a command and a state out (pure).
 
 The adapter (:mod:`zswarm.agent.process`) feeds it received messages and sends what it returns. The
-law is the per-agent one of :mod:`zswarm.agent.law.control`, unchanged.
+law is the per-agent fused form, :func:`zswarm.agent.law.command.unicycle_command`, unchanged; the robot's own
+pose fix is carried to the tick by its odometry (``predict``) or by the commands it was given
+(:mod:`zswarm.robot.reckoning`).
 
 alpha_dot: ``analytic`` (default) from what the others share -- their velocities (vx, vy) and
 d|O_j|^2/dt -- with this robot's *measured* velocity, exactly the form the reference with robot limits
@@ -19,8 +21,8 @@ import numpy as np
 
 from zswarm.agent.guard import RecentMax, blind_limit, govern, guard_horizon, others_in_view
 from zswarm.agent.holds import Hold
-from zswarm.agent.law.command import UnicycleCommand, unicycle_command, wrap
-from zswarm.agent.law.control import wrap_angle
+from zswarm.agent.law.command import UnicycleCommand, unicycle_command
+from zswarm.agent.law.control import wrap
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
 from zswarm.agent.neighbours import LatencyFloor, NeighbourTable, Standing, View
 from zswarm.agent.plausibility import Limits
@@ -29,6 +31,8 @@ from zswarm.agent.settings import MAX_STATE_AGE, PREDICT_UP_TO, AgentSettings
 from zswarm.errors import ScenarioError
 from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_SLOW_LINKS, AgentState, RobotPose, next_seq
 from zswarm.robot.drive import WheelSetpoints, wheel_setpoints
+from zswarm.robot.kinematics import body_pair
+from zswarm.robot.reckoning import CommandLog, Motion, reckon
 from zswarm.scenarios.model import Scenario
 
 RELEASE = 0.8  # a robot held for slow links drives again once they are under this share of the limit
@@ -36,6 +40,7 @@ RELEASE = 0.8  # a robot held for slow links drives again once they are under th
 # the shares' gap over the slowest link any compensation drives on; an agent gone quiet while so held is then lost,
 # an obstacle, and holds nobody)
 SLOW_HEARD_WITHIN = 1.0
+COMMANDS_KEPT = 2.0  # s of the commands given kept, to carry a pose fix by them (zswarm.robot.reckoning)
 __all__ = ["MAX_STATE_AGE", "PREDICT_UP_TO", "AgentCore", "AgentSettings", "TickOutput"]
 @dataclass
 class TickOutput:
@@ -72,6 +77,8 @@ class AgentCore:
         self.odometry = self.predictor.odometry if self.predictor else None
         self.model = self.predictor.model if self.predictor else None
         self._own_vr = (0.0, 0.0)
+        self._commands = CommandLog(COMMANDS_KEPT)  # the body speeds given the wheels (after their limit)
+        self._reckoned: tuple[float, float, Motion] | None = None  # (fix stamp, t, the fix carried to t)
         self.guarded = 0  # ticks at which the guard limited the speed
         self.slowed = 0  # of them, ticks at which the age of the information limited it (guard.blind_limit)
         self._ages = RecentMax(settings.guard_settings.blind_window)  # of the information the guard's limit uses
@@ -166,18 +173,19 @@ class AgentCore:
         state = None
         if self.pose is not None:
             self.seq = next_seq(self.seq)
-            # where the robot is now by the agent's best estimate (over a slow link the raw fix is old: a
-            # robot still rolling would seem to jump back by its speed times the pose's age)
+            # where the robot is now by the agent's best estimate, whatever the fix's age: carried by the
+            # odometry, or by the commands given since the fix, the last of them this hold's zero (the raw
+            # fix of a robot that drove on after it is where that robot is not: zswarm.robot.reckoning)
             p = self.pose
-            carried = self.odometry is not None and self.odometry.covers(p.stamp)
-            if carried or now - p.stamp <= self.settings.pose_timeout:
+            if self.odometry is not None and self.odometry.covers(p.stamp) and now > p.stamp:
                 q_i, theta, _ = self._own_motion(now)
-            else:  # no way to carry it that far: the fix as it is
-                q_i, theta = (p.x, p.y), p.theta
+            else:
+                q_i, theta, _ = self._carried_pose(now)
             eta, _ = self._eta_clock(now)
             flags = (FLAG_FAILSAFE | (FLAG_SLOW_LINKS if slow_links else 0)) if failsafe else 0
             state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta), 0.0, 0.0, 0.0, 0.0,
                                eta=eta, flags=flags)
+        self._commands.add(now, 0.0, 0.0)
         return TickOutput(now, failsafe, reason or hold.what, zero, state, None, math.nan, view, hold=hold)
 
     def tick(self, now: float) -> TickOutput:
@@ -220,6 +228,7 @@ class AgentCore:
             self._update_numeric(now, cmd.alpha)
         v_cmd, r_cmd = self._guard(now, cmd.v, cmd.r, q_i, theta, view) if self.settings.guard else (cmd.v, cmd.r)
         setpoints = wheel_setpoints(v_cmd, r_cmd, s.robot.drive)
+        self._commands.add(now, *body_pair(setpoints.omega_right, setpoints.omega_left, s.robot.drive.geometry))
         self.seq = next_seq(self.seq)
         state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta),
                            float(vel_i[0]), float(vel_i[1]), cmd.s_term, cmd.s_rate, eta=eta)
@@ -394,19 +403,27 @@ class AgentCore:
             x, y, theta, v, r = self.odometry.advance(p.x, p.y, p.theta, p.stamp, now)  # the fix carried forward
             self._own_vr = (v, r)
             return (x, y), theta, (v * math.cos(theta), v * math.sin(theta))
-        self._own_vr = (p.v, p.r)
-        return self._carried_pose(now) if self.settings.compensation != "none" else self._carried_pose(p.stamp)
+        if self.settings.compensation == "none":
+            self._own_vr = (p.v, p.r)
+            return (p.x, p.y), p.theta, (p.v * math.cos(p.theta), p.v * math.sin(p.theta))
+        return self._carried_pose(now)
 
     def _carried_pose(self, now: float) -> tuple[tuple[float, float], float, tuple[float, float]]:
-        """The last pose carried along its arc (its v and r) to ``now`` (floats: it runs every tick)."""
+        """The last pose fix carried to ``now`` by the commands given since, through the motor lag
+        (:func:`zswarm.robot.reckoning.reckon`); incremental from the last tick's estimate while the fix is the
+        same (floats: it runs every tick)."""
         p = self.pose
         assert p is not None
-        age = max(now - p.stamp, 0.0)
-        theta = p.theta + p.r * age
-        mid = p.theta + 0.5 * p.r * age
-        step = p.v * age
-        return (p.x + step * math.cos(mid), p.y + step * math.sin(mid)), theta, \
-            (p.v * math.cos(theta), p.v * math.sin(theta))
+        last = self._reckoned
+        if last is not None and last[0] == p.stamp and last[1] <= now:
+            start, t0 = last[2], last[1]
+        else:
+            start, t0 = (p.x, p.y, p.theta, p.v, p.r), p.stamp
+        x, y, theta, v, r = m = reckon(start, t0, self._commands.commands, now, self.scenario.robot.motor_time_constant)
+        if now > p.stamp:
+            self._reckoned = (p.stamp, now, m)
+        self._own_vr = (v, r)
+        return (x, y), theta, (v * math.cos(theta), v * math.sin(theta))
 
     def _obstacles(self, q_i: tuple[float, float],
                    view: View) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]] | None:
@@ -424,7 +441,7 @@ class AgentCore:
             t0, a0 = self._alpha_prev
             dt = now - t0
             if dt > 0:
-                raw = float(wrap_angle(alpha - a0)) / dt  # unwrap across +-pi
+                raw = wrap(alpha - a0) / dt  # unwrap across +-pi
                 w = dt / (self.settings.alpha_filter + dt)
                 self._alpha_dot_filtered += w * (raw - self._alpha_dot_filtered)
         self._alpha_prev = (now, alpha)

@@ -28,7 +28,7 @@ from enum import Enum
 
 import numpy as np
 
-from zswarm.agent.law.command import wrap
+from zswarm.agent.law.control import wrap
 from zswarm.agent.plausibility import Limits
 from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_SLOW_LINKS, AgentState
 from zswarm.robot.kinematics import arc_displacement

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from zswarm.agent.law.command import wrap
+from zswarm.agent.law.control import wrap
 from zswarm.protocol.messages import AgentState, RobotPose, seq_after, seq_restarted
 from zswarm.scenarios.model import Scenario
 

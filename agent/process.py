@@ -17,9 +17,7 @@ from collections.abc import Iterable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from functools import partial
-from operator import attrgetter
 from pathlib import Path
-from typing import Any
 
 import can
 import zenoh
@@ -27,9 +25,10 @@ import zenoh
 from zswarm.agent.axes import AxisMonitor, enable_frames, heartbeat_filters
 from zswarm.agent.core import AgentCore, AgentSettings, TickOutput
 from zswarm.agent.holds import Hold
-from zswarm.agent.impaired import DelayLine, ImpairedInbox, ImpairedPublisher, Inbox, Publisher
+from zswarm.agent.impaired import DelayLine, ImpairedPublisher, Publisher
 from zswarm.agent.impairment import LINKS, Impairment, Link
 from zswarm.agent.pose_trigger import PoseTrigger
+from zswarm.agent.receive_queues import Queues, ReceiveQueues
 from zswarm.agent.reporting import (
     MAX_SAMPLES,
     RateLimitedLog,
@@ -57,11 +56,7 @@ from zswarm.runtime.priority import request_realtime
 from zswarm.scenarios.model import Scenario
 
 log = logging.getLogger("zswarm.agent")
-POSE_QUEUE = 64  # poses: 100 Hz, drained at 50 Hz; room for a 0.6 s freeze (each is decoded: bad ones counted)
 CAN_POLL = 0.1  # s between reads of the axes' heartbeats (10 Hz per axis; the heartbeat timeout is 0.5 s)
-Queues = list[tuple[Inbox, int | None]]  # receive queues of one kind, each with its one sender (None: any)
-STATE_QUEUE = 32  # states (or shares) per robot: room for a 0.6 s freeze at 50 Hz
-_POSE_STAMP, _STATE_STAMP = attrgetter("stamp"), attrgetter("mission_time")
 
 
 @dataclass
@@ -92,7 +87,6 @@ class AgentProcess:
         self.dropped = Counter[str]()
         self.gate = MissionGate(options.swarm, options.robot_id)
         self._alive: dict[int, bool] = {}  # liveliness seen so far, replayed into a rebuilt core
-        self._states: tuple[tuple[frozenset[int], int, bool], list[Inbox]] | None = None  # (graph, n, sharing), subs
         self.limited = RateLimitedLog()
         self.bus: can.BusABC | None = None
         self.frames_sent = 0
@@ -105,6 +99,8 @@ class AgentProcess:
         self.clock = AwaitedClock(None if options.start_epoch is None  # (else: the mission's, once adopted)
                                   else MissionClock(options.start_epoch, scenario.time_scale))
         self.links = {name: Link(options.impairment, options.robot_id, name) for name in LINKS}
+        self.receiving = ReceiveQueues(options.robot_id, self.keys, options.impairment, self.links, self.clock,
+                                       options.settings.share_rate)
         self.line: DelayLine | None = None  # delayed puts and CAN frames, when impaired
         self.ages: dict[int, list[float]] = {}  # per sender: [states taken, sum of their ages, largest age]
         self.command_ages: list[float] = []  # s from the sample time of the pose a command used to its send
@@ -126,43 +122,17 @@ class AgentProcess:
 
     def _drain(self, queues: Queues, kind: str, cls: type[RobotPose] | type[AgentState],
                now: float) -> int:
-        """Everything receive queues of one kind hold, on the loop's thread, before the tick: each sample's payload
-        decoded strictly (malformed: counted as ``kind``), its sender read from its key where the queue has no
-        single sender, then offered to the core newest first (refused as
-        implausible: counted as ``implausible-<kind>``), one lock for the lot. A message not newer than the one
-        its robot had before this drain is a replay (or reordered on the way): counted as ``old-<kind>``. The
-        core keeps only a newer stamp, so once a robot's newest plausible message is kept its older ones are
-        superseded unchecked (a pose queue holds two poses a tick: one check, not two). A graph neighbour's share is
-        skipped undecoded (its states come on their own key). Each queue comes with its ``sender``: the one robot
-        whose key it subscribes to (its own pose, a graph neighbour's state), whose id the decoder checks without
-        the key being read, or None (the shares' wildcard). How many samples the queues held."""
-        n = 0
-        own, graph, robot_id_of = self.options.robot_id, self.core.graph_ids, self.keys.robot_id_of
-        decode = cls.decode
-        taken: list[Any] = []
-        for queue, sender in queues:
-            while (sample := queue.try_recv()) is not None:
-                n += 1
-                try:
-                    if sender is not None:
-                        taken.append(decode(sample.payload.to_bytes(), robot_id=sender))
-                        continue
-                    key = str(sample.key_expr)
-                    rid = robot_id_of(key, kind)  # (a key read before: a dict lookup)
-                    if kind == "share" and rid in graph:
-                        continue  # a graph neighbour's every state comes on its own key: its share adds nothing
-                    msg = decode(sample.payload.to_bytes(), robot_id=rid)
-                except ProtocolError as err:
-                    self._drop(kind, err)
-                    continue
-                if kind != "pose" and rid == own:
-                    continue  # (another session of this process: not a neighbour)
-                taken.append(msg)
+        """Everything receive queues of one kind hold, on the loop's thread, before the tick: decoded strictly
+        (:meth:`ReceiveQueues.collect <zswarm.agent.receive_queues.ReceiveQueues.collect>`; malformed: counted as
+        ``kind``), then offered to the core newest first (refused as implausible: counted as
+        ``implausible-<kind>``), one lock for the lot. A message not newer than the one its robot had before this
+        drain is a replay (or reordered on the way): counted as ``old-<kind>``. The core keeps only a newer stamp,
+        so once a robot's newest plausible message is kept its older ones are superseded unchecked (a pose queue
+        holds two poses a tick: one check, not two). How many samples the queues held."""
+        n, taken = self.receiving.collect(queues, kind, cls, self.core.graph_ids, self._drop)
         if not taken:
             self.received[kind] += n
             return n
-        if len(taken) > 1:
-            taken.sort(key=_POSE_STAMP if kind == "pose" else _STATE_STAMP, reverse=True)
         if kind != "pose":
             count_ages(self.ages, taken, now)  # the ages the law sees: what an impaired or loaded link delivers
         with self.lock:
@@ -291,11 +261,7 @@ class AgentProcess:
             session = stack.enter_context(open_session(self.zenoh_settings))
             token = session.liveliness().declare_token(keys.alive(rid))
             stack.callback(token.undeclare)
-            # poses and states wait in ring queues that the loop drains before each tick: no Python thread
-            # wakes per message, and a queue that overflows loses its oldest (a newer one supersedes it anyway)
-            trigger = self.options.settings.tick_trigger == "pose" and not self.options.impairment.on("pose")
-            self._poses: Inbox = (PoseTrigger(session, keys.pose(rid), POSE_QUEUE) if trigger
-                                  else self._subscribe(session, "pose", keys.pose(rid), POSE_QUEUE))
+            self.receiving.subscribe_poses(session, trigger=self.options.settings.tick_trigger == "pose")
             self._subscribe_states(session)
             session.declare_subscriber(keys.mission, self._on_mission)
             session.liveliness().declare_subscriber(keys.wildcard("alive"), self._on_alive, history=True)
@@ -349,40 +315,8 @@ class AgentProcess:
         return self.clock.known
 
     def _subscribe_states(self, session: zenoh.Session) -> None:
-        """Receive queues for the states this agent needs: every tick's from its graph neighbours (their
-        positions and velocities enter the formation and collision terms), and every other agent's share for S
-        (``share_rate``; 0, or a complete graph: every state of every agent). Each robot's states have a queue
-        of their own, so an agent flooding its key (the router does not rate-limit states:
-        :mod:`zswarm.protocol.access`) displaces only its own; shares share one queue (the router limits their
-        rate). Made again when a mission brings another graph."""
-        graph, n = self.core.graph_ids, self.core.scenario.n_robots
-        sharing = bool(self.options.settings.share_rate) and len(graph) < n - 1
-        if self._states is not None:
-            if self._states[0] == (graph, n, sharing):
-                return
-            for sub in self._states[1]:
-                sub.undeclare()
-        keys = self.keys
-        heard = sorted(graph) if sharing else [j for j in range(1, n + 1) if j != self.options.robot_id]
-        subs = [(self._subscribe(session, "state", keys.state(j), STATE_QUEUE), "state") for j in heard]
-        if sharing:
-            room = STATE_QUEUE * max(n, 16)  # a wildcard queue, for every robot's shares
-            subs.append((self._subscribe(session, "state", keys.wildcard("share"), room, zenoh.Locality.REMOTE),
-                         "share"))
-        self._states = ((graph, n, sharing), [sub for sub, _ in subs])
-        self.queues: list[tuple[str, type[RobotPose] | type[AgentState], Queues]] = [
-            ("pose", RobotPose, [(self._poses, self.options.robot_id)]),
-            ("state", AgentState, [(sub, j) for (sub, _), j in zip(subs[:len(heard)], heard, strict=True)])]
-        if sharing:
-            self.queues.append(("share", AgentState, [(subs[-1][0], None)]))
-
-    def _subscribe(self, session: zenoh.Session, link: str, key: str, room: int,
-                   origin: zenoh.Locality | None = None) -> Inbox:
-        """A receive queue on ``key``: Zenoh's ring channel, or an impaired inbox when ``link`` is impaired."""
-        if self.options.impairment.on(link):
-            return ImpairedInbox(session, key, self.links[link], self.clock, origin)
-        kwargs = {} if origin is None else {"allowed_origin": origin}
-        return session.declare_subscriber(key, zenoh.handlers.RingChannel(room), **kwargs)
+        """The receive queues of the states the running mission's graph needs (made again when it changes)."""
+        self.receiving.follow(session, self.core.graph_ids, self.core.scenario.n_robots)
 
     def _loop(self, session: zenoh.Session, bus: can.BusABC, pubs: tuple[Publisher, Publisher],
               diag_pub: zenoh.Publisher, drive: DriveConfig, clock: MissionClock,
@@ -396,7 +330,7 @@ class AgentProcess:
         encoders = self._pass_encoders(bus, drive, None)  # the mission's axes' heartbeats (encoders: _pass_encoders)
         self._send(bus, [f for a in (drive.right, drive.left) for f in enable_frames(a.node_id, clear=True)])
         period = 1.0 / opts.settings.rate
-        trigger = self._poses if isinstance(self._poses, PoseTrigger) else None
+        trigger = self.receiving.poses if isinstance(self.receiving.poses, PoseTrigger) else None
         wait = opts.settings.tick_offset if trigger else 0.0  # on a pose trigger: wake at the grid, wait for it
         phase = self.core.phase - wait
         pacer = mission_pacer(period, clock.time_scale, grid=(phase, clock.now))  # due at k * period + phase
@@ -418,7 +352,7 @@ class AgentProcess:
             if now >= next_can:
                 self._drain_can(bus, monitor, now, clock)
                 next_can = now + (0.0 if encoders else CAN_POLL)  # odometry: every tick
-            for kind, cls, queues in self.queues:
+            for kind, cls, queues in self.receiving.queues:
                 self._drain(queues, kind, cls, now)
             out = self._tick(now)
             self._command(bus, drive, out, tick_log, clock)

@@ -35,8 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from zswarm.agent.guard import GuardSettings, govern, guard_horizon
-from zswarm.agent.law.command import wrap
-from zswarm.agent.law.control import s_rate, s_term, unicycle_velocity
+from zswarm.agent.law.control import s_rate, s_term, unicycle_velocity, wrap
 from zswarm.agent.law.swarm import PairLaw
 from zswarm.protocol.messages import AgentState
 from zswarm.robot.kinematics import arc_displacement, arc_poses, body_pair, wheel_pair

@@ -26,19 +26,31 @@ that decodes (the tests fuzz both).
 
 from __future__ import annotations
 
-import math
 import struct
 from dataclasses import dataclass, field, fields
-from typing import Any, ClassVar, TypeVar
+from typing import ClassVar
 
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import valid_swarm_name
+from zswarm.protocol.message_codec import (
+    HEADER,
+    MAGIC,
+    VERSION,
+    Bytes,
+    all_finite,
+    body_of,
+    built,
+    check_finite,
+    check_flags,
+    check_robot,
+    expect_size,
+    fast_fields,
+    header_bytes,
+    pack_with_items,
+    unpack_with_items,
+)
 
-MAGIC = 0x5A
-VERSION = 3  # 2: Mission names its swarm; AgentDiagnostics ages are f64 with each sender's minimum; 3: SLOW_LINKS
-HEADER = struct.Struct("<BBBB")
 MAX_ETA = 8
-MAX_ROBOT_ID = 65535
 
 FLAG_FAILSAFE = 0x01
 FLAG_UNREACHABLE = 0x02  # (AgentDiagnostics)
@@ -48,10 +60,7 @@ FLAG_SLOW_LINKS = 0x04
 STATE_FLAGS = FLAG_FAILSAFE | FLAG_SLOW_LINKS
 _STATE_FLAG_VALUES = frozenset({0, FLAG_FAILSAFE, FLAG_FAILSAFE | FLAG_SLOW_LINKS})  # (SLOW_LINKS only when held)
 
-Bytes = bytes | bytearray | memoryview
 U32 = 1 << 32
-Fields = tuple[Any, ...]  # values as struct unpacks them (struct types them no closer)
-_M = TypeVar("_M")
 
 
 def next_seq(seq: int) -> int:
@@ -79,71 +88,6 @@ def u32(count: int) -> int:
     return count % U32
 
 
-def _finite(name: str, values: tuple[float, ...] | list[float]) -> None:
-    for v in values:
-        if not math.isfinite(v):
-            raise ProtocolError(f"{name}: field is {v!r}, must be finite")
-
-
-def _all_finite(values: tuple[float, ...]) -> bool:
-    """True only if every value is finite: a NaN or an infinity makes the sum NaN or infinite. (A sum of finite
-    values that overflows says False too, which sends the message to the strict path: it decides.)"""
-    return math.isfinite(sum(values))
-
-
-def _built(cls: type[_M], names: tuple[str, ...], values: tuple[object, ...]) -> _M:
-    """An instance of the frozen dataclass ``cls`` with its fields ``names`` set to ``values``, as its ``__init__``
-    sets them (one dict update instead of a frozen ``__setattr__`` per field: half the cost of a decode)."""
-    obj: _M = object.__new__(cls)
-    obj.__dict__.update(zip(names, values))  # noqa: B905 (the decoders give every field)
-    return obj
-
-
-def _fast_fields(payload: Bytes, whole: struct.Struct, kind: int) -> Fields | None:
-    """Header and fixed body of a ``bytes`` payload in one unpack, if its header is exactly ours; else None
-    (the caller then takes the strict path, which says what is wrong)."""
-    if type(payload) is not bytes or len(payload) < whole.size:
-        return None
-    fields = whole.unpack_from(payload)
-    if fields[0] != MAGIC or fields[1] != VERSION or fields[2] != kind or fields[3]:
-        return None
-    return fields
-
-
-def _header(kind: int) -> bytes:
-    return HEADER.pack(MAGIC, VERSION, kind, 0)
-
-
-def _body(payload: Bytes, kind: int, name: str) -> memoryview:
-    if not isinstance(payload, bytes | bytearray | memoryview):
-        raise ProtocolError(f"{name}: payload must be bytes, got {type(payload).__name__}")
-    view = memoryview(payload).cast("B") if isinstance(payload, memoryview) else memoryview(payload)
-    if len(view) < HEADER.size:
-        raise ProtocolError(f"{name}: {len(view)} bytes is shorter than the {HEADER.size}-byte header")
-    magic, version, got, reserved = HEADER.unpack_from(view)
-    if magic != MAGIC:
-        raise ProtocolError(f"{name}: bad magic 0x{magic:02X} (expected 0x{MAGIC:02X})")
-    if version != VERSION:
-        raise ProtocolError(f"{name}: unsupported version {version} (this build speaks {VERSION})")
-    if got != kind:
-        raise ProtocolError(f"{name}: message type {got}, expected {kind}")
-    if reserved:
-        raise ProtocolError(f"{name}: reserved header byte is {reserved}, must be 0")
-    return view[HEADER.size :]
-
-
-def _expect_size(name: str, body: memoryview, size: int) -> None:
-    if len(body) != size:
-        raise ProtocolError(f"{name}: body is {len(body)} bytes, expected {size}")
-
-
-def _check_robot(name: str, robot_id: int, expected: int | None) -> None:
-    if robot_id == 0:
-        raise ProtocolError(f"{name}: robot id 0 is not valid (ids start at 1)")
-    if expected is not None and robot_id != expected:
-        raise ProtocolError(f"{name}: robot id {robot_id} disagrees with the key's id {expected}")
-
-
 def _swarm_bytes(swarm: str) -> bytes:
     """A swarm name as it is on the wire: one Zenoh key chunk (the key space's rule), at most 255 bytes."""
     if not valid_swarm_name(swarm):
@@ -157,36 +101,10 @@ def _check_contacts(contacts: tuple[tuple[object, ...], ...]) -> None:
             raise ProtocolError("WorldDiagnostics: contact names robot 0 (ids start at 1)")
 
 
-def _check_flags(name: str, flags: int, allowed: int) -> None:
-    if flags & ~allowed:
-        raise ProtocolError(f"{name}: reserved flag bits set (0x{flags:02X})")
-
-
 def _check_state_flags(flags: int) -> None:
-    _check_flags("AgentState", flags, STATE_FLAGS)
+    check_flags("AgentState", flags, STATE_FLAGS)
     if flags & FLAG_SLOW_LINKS and not flags & FLAG_FAILSAFE:
         raise ProtocolError(f"AgentState: SLOW_LINKS without FAILSAFE (0x{flags:02X}): only a held robot says so")
-
-
-def _pack_with_items(name: str, kind: int, head: struct.Struct, values: tuple[object, ...], item: struct.Struct,
-                     items: tuple[tuple[object, ...], ...], what: str) -> bytes:
-    """Header, a fixed head whose last field is the item count, then up to 255 fixed-size items."""
-    if len(items) > 255:
-        raise ProtocolError(f"{name}: more than 255 {what}")
-    try:
-        return _header(kind) + head.pack(*values, len(items)) + b"".join(item.pack(*i) for i in items)
-    except (struct.error, OverflowError) as err:
-        raise ProtocolError(f"{name}: cannot encode: {err}") from err
-
-
-def _unpack_with_items(name: str, body: memoryview, head: struct.Struct, item: struct.Struct
-                       ) -> tuple[Fields, tuple[Fields, ...]]:
-    """The inverse of :func:`_pack_with_items` (after the header): (head fields without the count, items)."""
-    if len(body) < head.size:
-        raise ProtocolError(f"{name}: body is {len(body)} bytes, shorter than {head.size}")
-    *fields, k = head.unpack_from(body)
-    _expect_size(name, body, head.size + k * item.size)
-    return tuple(fields), tuple(item.unpack_from(body, head.size + i * item.size) for i in range(k))
 
 
 @dataclass(frozen=True)
@@ -212,41 +130,41 @@ class AgentState:
         if len(self.eta) > MAX_ETA:
             raise ProtocolError(f"AgentState: {len(self.eta)} eta components exceed {MAX_ETA}")
         floats = (self.mission_time, self.x, self.y, self.theta, self.vx, self.vy, self.s_term, self.s_rate)
-        _finite("AgentState", [*floats, *self.eta])
-        _check_robot("AgentState", self.robot_id, None)
+        check_finite("AgentState", [*floats, *self.eta])
+        check_robot("AgentState", self.robot_id, None)
         _check_state_flags(self.flags)
         try:
-            return (_header(self.TYPE) + self._S.pack(self.robot_id, self.seq, *floats, self.flags, len(self.eta))
+            return (header_bytes(self.TYPE) + self._S.pack(self.robot_id, self.seq, *floats, self.flags, len(self.eta))
                     + struct.pack(f"<{len(self.eta)}d", *self.eta))
         except (struct.error, OverflowError) as err:
             raise ProtocolError(f"AgentState: cannot encode: {err}") from err
 
     @classmethod
     def decode(cls, payload: Bytes, robot_id: int | None = None) -> AgentState:
-        fast = _fast_fields(payload, _STATE_WHOLE, cls.TYPE)  # a well-formed message in one unpack (~2 us) ...
+        fast = fast_fields(payload, _STATE_WHOLE, cls.TYPE)  # a well-formed message in one unpack (~2 us) ...
         if fast is not None:
             rid, seq, flags, m = fast[4], fast[5], fast[14], fast[15]
             if m <= MAX_ETA and len(payload) == _STATE_WHOLE.size + 8 * m and flags in _STATE_FLAG_VALUES \
                     and rid and (robot_id is None or rid == robot_id):
                 eta = _ETA[m].unpack_from(payload, _STATE_WHOLE.size)
                 floats = fast[6:14]
-                if _all_finite(floats) and _all_finite(eta):
-                    return _built(cls, _STATE_FIELDS, (rid, seq, *floats, eta, flags))
+                if all_finite(floats) and all_finite(eta):
+                    return built(cls, _STATE_FIELDS, (rid, seq, *floats, eta, flags))
         return cls._decode_strictly(payload, robot_id)  # ... anything else: the checks that name what is wrong
 
     @classmethod
     def _decode_strictly(cls, payload: Bytes, robot_id: int | None) -> AgentState:
-        body = _body(payload, cls.TYPE, "AgentState")
+        body = body_of(payload, cls.TYPE, "AgentState")
         if len(body) < cls._S.size:
             raise ProtocolError(f"AgentState: body is {len(body)} bytes, shorter than {cls._S.size}")
         rid, seq, *floats, flags, m = cls._S.unpack_from(body)
         if m > MAX_ETA:
             raise ProtocolError(f"AgentState: {m} eta components exceed {MAX_ETA}")
-        _expect_size("AgentState", body, cls._S.size + 8 * m)
+        expect_size("AgentState", body, cls._S.size + 8 * m)
         eta = struct.unpack_from(f"<{m}d", body, cls._S.size)
-        _finite("AgentState", [*floats, *eta])
+        check_finite("AgentState", [*floats, *eta])
         _check_state_flags(flags)
-        _check_robot("AgentState", rid, robot_id)
+        check_robot("AgentState", rid, robot_id)
         mission_time, x, y, theta, vx, vy, s_term, s_rate = floats
         return cls(rid, seq, mission_time, x, y, theta, vx, vy, s_term, s_rate, eta=tuple(eta), flags=flags)
 
@@ -274,27 +192,27 @@ class RobotPose:
 
     def encode(self) -> bytes:
         floats = (self.stamp, self.x, self.y, self.theta, self.v, self.r)
-        _finite("RobotPose", floats)
-        _check_robot("RobotPose", self.robot_id, None)
-        _check_flags("RobotPose", self.flags, 0)
+        check_finite("RobotPose", floats)
+        check_robot("RobotPose", self.robot_id, None)
+        check_flags("RobotPose", self.flags, 0)
         try:
-            return _header(self.TYPE) + self._S.pack(self.robot_id, self.seq, *floats, self.flags)
+            return header_bytes(self.TYPE) + self._S.pack(self.robot_id, self.seq, *floats, self.flags)
         except (struct.error, OverflowError) as err:
             raise ProtocolError(f"RobotPose: cannot encode: {err}") from err
 
     @classmethod
     def decode(cls, payload: Bytes, robot_id: int | None = None) -> RobotPose:
-        fast = _fast_fields(payload, _POSE_WHOLE, cls.TYPE)
+        fast = fast_fields(payload, _POSE_WHOLE, cls.TYPE)
         if fast is not None and len(payload) == _POSE_WHOLE.size:
             rid, fixed, flags = fast[4], fast[6:12], fast[12]
-            if not flags and rid and (robot_id is None or rid == robot_id) and _all_finite(fixed):
-                return _built(cls, _POSE_FIELDS, (rid, fast[5], *fixed, 0))
-        body = _body(payload, cls.TYPE, "RobotPose")
-        _expect_size("RobotPose", body, cls._S.size)
+            if not flags and rid and (robot_id is None or rid == robot_id) and all_finite(fixed):
+                return built(cls, _POSE_FIELDS, (rid, fast[5], *fixed, 0))
+        body = body_of(payload, cls.TYPE, "RobotPose")
+        expect_size("RobotPose", body, cls._S.size)
         rid, seq, *floats, flags = cls._S.unpack_from(body)
-        _finite("RobotPose", floats)
-        _check_flags("RobotPose", flags, 0)
-        _check_robot("RobotPose", rid, robot_id)
+        check_finite("RobotPose", floats)
+        check_flags("RobotPose", flags, 0)
+        check_robot("RobotPose", rid, robot_id)
         stamp, x, y, theta, v, r = floats
         return cls(rid, seq, stamp, x, y, theta, v, r, flags=flags)
 
@@ -321,7 +239,7 @@ class Mission:
     swarm: str
 
     def encode(self) -> bytes:
-        _finite("Mission", (self.start_epoch,))
+        check_finite("Mission", (self.start_epoch,))
         text = self.scenario_toml.encode("utf-8")
         swarm = _swarm_bytes(self.swarm)
         if len(text) > self.MAX_TEXT:
@@ -330,18 +248,18 @@ class Mission:
             head = self._S.pack(self.start_epoch, self.mission_seq, len(swarm), len(text))
         except (struct.error, OverflowError) as err:
             raise ProtocolError(f"Mission: cannot encode: {err}") from err
-        return _header(self.TYPE) + head + swarm + text
+        return header_bytes(self.TYPE) + head + swarm + text
 
     @classmethod
     def decode(cls, payload: Bytes) -> Mission:
-        body = _body(payload, cls.TYPE, "Mission")
+        body = body_of(payload, cls.TYPE, "Mission")
         if len(body) < cls._S.size:
             raise ProtocolError(f"Mission: body is {len(body)} bytes, shorter than {cls._S.size}")
         epoch, seq, n_swarm, n = cls._S.unpack_from(body)
-        _finite("Mission", (epoch,))
+        check_finite("Mission", (epoch,))
         if n > cls.MAX_TEXT:
             raise ProtocolError(f"Mission: scenario of {n} bytes exceeds {cls.MAX_TEXT}")
-        _expect_size("Mission", body, cls._S.size + n_swarm + n)
+        expect_size("Mission", body, cls._S.size + n_swarm + n)
         at = cls._S.size + n_swarm
         try:
             swarm = bytes(body[cls._S.size : at]).decode("ascii")
@@ -377,22 +295,22 @@ class AgentDiagnostics:
 
     def encode(self) -> bytes:
         floats = (self.mission_time, self.tick_mean, self.tick_max, self.formation_error)
-        _finite("AgentDiagnostics", [*floats, *(a for _, *ages in self.neighbour_ages for a in ages)])
-        _check_robot("AgentDiagnostics", self.robot_id, None)
-        _check_flags("AgentDiagnostics", self.flags, FLAG_FAILSAFE | FLAG_UNREACHABLE)
+        check_finite("AgentDiagnostics", [*floats, *(a for _, *ages in self.neighbour_ages for a in ages)])
+        check_robot("AgentDiagnostics", self.robot_id, None)
+        check_flags("AgentDiagnostics", self.flags, FLAG_FAILSAFE | FLAG_UNREACHABLE)
         values = (self.robot_id, self.seq, self.mission_time, self.tick_mean, self.tick_max, self.ticks, self.missed,
                   self.dropped, self.formation_error, self.flags)
-        return _pack_with_items("AgentDiagnostics", self.TYPE, self._S, values, self._NB, self.neighbour_ages,
+        return pack_with_items("AgentDiagnostics", self.TYPE, self._S, values, self._NB, self.neighbour_ages,
                                 "neighbours")
 
     @classmethod
     def decode(cls, payload: Bytes, robot_id: int | None = None) -> AgentDiagnostics:
-        body = _body(payload, cls.TYPE, "AgentDiagnostics")
-        head, ages = _unpack_with_items("AgentDiagnostics", body, cls._S, cls._NB)
+        body = body_of(payload, cls.TYPE, "AgentDiagnostics")
+        head, ages = unpack_with_items("AgentDiagnostics", body, cls._S, cls._NB)
         rid, seq, t, mean, peak, ticks, missed, dropped, err, flags = head
-        _finite("AgentDiagnostics", [t, mean, peak, err, *(a for _, *pair in ages for a in pair)])
-        _check_flags("AgentDiagnostics", flags, FLAG_FAILSAFE | FLAG_UNREACHABLE)
-        _check_robot("AgentDiagnostics", rid, robot_id)
+        check_finite("AgentDiagnostics", [t, mean, peak, err, *(a for _, *pair in ages for a in pair)])
+        check_flags("AgentDiagnostics", flags, FLAG_FAILSAFE | FLAG_UNREACHABLE)
+        check_robot("AgentDiagnostics", rid, robot_id)
         return cls(rid, seq, t, mean, peak, ticks, missed, dropped, err, flags, ages)
 
 
@@ -412,18 +330,18 @@ class WorldDiagnostics:
     recent_contacts: tuple[tuple[int, int, float, float], ...] = field(default=())
 
     def encode(self) -> bytes:
-        _finite("WorldDiagnostics", [self.mission_time, self.real_time_factor,
+        check_finite("WorldDiagnostics", [self.mission_time, self.real_time_factor,
                                      *(x for c in self.recent_contacts for x in c[2:])])
         _check_contacts(self.recent_contacts)
         values = (self.seq, self.mission_time, self.real_time_factor, self.steps, self.overruns, self.contacts)
-        return _pack_with_items("WorldDiagnostics", self.TYPE, self._S, values, self._C, self.recent_contacts,
+        return pack_with_items("WorldDiagnostics", self.TYPE, self._S, values, self._C, self.recent_contacts,
                                 "recent contacts")
 
     @classmethod
     def decode(cls, payload: Bytes) -> WorldDiagnostics:
-        body = _body(payload, cls.TYPE, "WorldDiagnostics")
-        (seq, t, rtf, steps, overruns, contacts), recent = _unpack_with_items("WorldDiagnostics", body, cls._S, cls._C)
-        _finite("WorldDiagnostics", [t, rtf, *(x for c in recent for x in c[2:])])
+        body = body_of(payload, cls.TYPE, "WorldDiagnostics")
+        (seq, t, rtf, steps, overruns, contacts), recent = unpack_with_items("WorldDiagnostics", body, cls._S, cls._C)
+        check_finite("WorldDiagnostics", [t, rtf, *(x for c in recent for x in c[2:])])
         _check_contacts(recent)
         return cls(seq, t, rtf, steps, overruns, contacts, recent)
 

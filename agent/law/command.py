@@ -1,14 +1,18 @@
 """One agent's unicycle command (23)-(31), fused: what an agent process runs every tick.
 
-The same law as :func:`zswarm.agent.law.swarm.unicycle_swarm` for one robot (the vectorised and this
-agree to 1e-12, a test checks it), written for one agent's cost rather than for broadcasting:
+The law's per-agent form: :meth:`zswarm.agent.core.AgentCore.tick` calls :func:`unicycle_command` with what the
+agent knows (its neighbours' positions and velocities, everyone's shared |O_j|^2 and its rate). The same law as
+the vectorised :func:`zswarm.agent.law.swarm.unicycle_swarm`, row by row (they agree to 1e-12 on random
+states, alpha_dot and the heading rate included: ``tests/agent/law/test_law.py``), written for one agent's cost
+rather than for broadcasting:
 
 - the pair terms of Omega_ij (9) and its rate share one evaluation of beta, beta_l and the gain f and
   its derivatives (one power of beta per neighbour, one loop in floats over the neighbours; the
   offsets' rate term only while the offsets move);
-- everything after the neighbour sums -- S, (27), (29), the analytic alpha_dot, (20), (31) -- is a
+- everything after the neighbour sums -- S (23), (24), (27), (29), the analytic alpha_dot, (20), (31) -- is a
   handful of scalars, computed with ``math`` on floats (a numpy scalar operation costs ~1 us, a float
-  one ~50 ns).
+  one ~50 ns); the angle wrap and Lambda_i / theta_e of (20) are :mod:`zswarm.agent.law.control`'s
+  (:func:`~zswarm.agent.law.control.wrap`, :func:`~zswarm.agent.law.control.lambda_over_theta_e_floats`).
 
 See :mod:`zswarm.agent.law.control` for the corrected forms and ``docs/control-law.md``.
 """
@@ -22,13 +26,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from zswarm.agent.law.control import Gains
+from zswarm.agent.law.control import Gains, lambda_over_theta_e_floats, wrap
 
 FloatArray = NDArray[np.float64]  # an array of floats (the shape is in the docstrings)
 Vector = Sequence[float] | FloatArray  # (x, y): a point or a velocity in the plane
 Rows = FloatArray | Sequence[Sequence[float]]  # M (x, y): the neighbours' points, velocities or offsets
-
-TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -105,21 +107,6 @@ class _Pairs:
         return ox, oy
 
 
-def wrap(x: float) -> float:
-    """Wrap to [-pi, pi), as :func:`zswarm.agent.law.control.wrap_angle`."""
-    return (x + math.pi) % TWO_PI - math.pi
-
-
-def _lambda_over_theta_e(theta_e: float, alpha: float, v: float) -> tuple[float, float]:
-    """Lambda_i / theta_e of (20), exact at theta_e = 0: sin(x)/x and (cos(x) - 1)/x without dividing by 0."""
-    half = 0.5 * theta_e
-    sx = math.sin(theta_e) / theta_e if theta_e else 1.0
-    sinc_half = math.sin(half) / half if half else 1.0
-    cx = -math.sin(half) * sinc_half
-    ca, sa = math.cos(alpha), math.sin(alpha)
-    return (cx * ca - sx * sa) * v, (sx * ca + cx * sa) * v
-
-
 def unicycle_command(
     q_i: Vector,
     theta_i: float,
@@ -173,7 +160,7 @@ def unicycle_command(
         db = -c2 * (speed_dot * oy + speed * ody) + s_dot * uy + s * duy
         alpha_dot = (a * db - b * da) / (a * a + b * b)
     theta_e = wrap(float(theta_i) - alpha)
-    lx, ly = _lambda_over_theta_e(theta_e, alpha, v)
+    lx, ly = lambda_over_theta_e_floats(theta_e, alpha, v)
     r = alpha_dot - gains.d * theta_e - (ox * lx + oy * ly)  # (31), corrected
     return UnicycleCommand(v=v, r=r, alpha=alpha, alpha_dot=float(alpha_dot), theta_e=theta_e,
                            omega_sum=np.array([ox, oy]), omega_sum_rate=np.array([odx, ody]), s_term=term,

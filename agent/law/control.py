@@ -1,15 +1,24 @@
-"""The formation law for one agent: the point-mass law (10) and the unicycle law (23)-(31).
+"""The law's shared pieces: the gains, the one angle wrap, S (23) and its rate, and the elementwise steps of the
+point-mass law (10) and the unicycle law (23)-(31).
 
-Everything here is a plain function over numpy arrays, used unchanged by the agent process
-(one robot, its neighbours, the shared S terms) and, through :mod:`zswarm.agent.law.swarm`, by the
-vectorised simulation. The elementwise unicycle functions broadcast over leading axes.
+The law has two forms, and this module is what they share:
+
+- the fused per-agent form, :func:`zswarm.agent.law.command.unicycle_command` -- what an agent process runs
+  every tick, in plain floats -- calls :func:`wrap` and :func:`lambda_over_theta_e_floats` from here;
+- the vectorised form, :mod:`zswarm.agent.law.swarm` -- :func:`~zswarm.agent.law.swarm.unicycle_swarm`
+  (simulation: the reference's closed loops) and :class:`~zswarm.agent.law.swarm.PairLaw` (the agents' swarm
+  model, in numpy or in floats) -- calls the numpy functions here, which broadcast over leading axes
+  (PairLaw's float form calls the float ones).
+
+Tests check the forms equal to 1e-12 (``tests/agent/law/test_law.py``, ``tests/agent/test_swarm_model.py``).
 
 Corrected forms (``docs/control-law.md``), with ``O_i = sum_j Omega_ij`` and C = diag(c1, c2):
 
 - (23)-(24): ``S = sqrt(1 + sum_over_all_robots |O_i|^2)``, ``u_d* = S u_d``,
   ``A = -c1 |u_d| O_x + S u_dx``, ``B = -c2 |u_d| O_y + S u_dy`` (``|u_d| cos theta_d = u_dx``);
 - (27): ``alpha_i = atan2(B, A)``; (29): ``v_i = sqrt(A^2 + B^2)``;
-- (31): ``r_i = alpha_dot_i - d theta_e - O_i^T (Lambda_i / theta_e)``, ``theta_e = wrap(theta_i - alpha_i)``.
+- (31): ``r_i = alpha_dot_i - d theta_e - O_i^T (Lambda_i / theta_e)``, ``theta_e = wrap(theta_i - alpha_i)``,
+  Lambda_i of (20).
 
 Decentralisation: S needs every agent's ``|O_i|^2`` (:func:`s_term`) and an analytic alpha_dot
 needs every agent's ``d|O_i|^2/dt`` (:func:`s_rate`); agents share both with their pose.
@@ -20,13 +29,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import overload
 
 import numpy as np
 from numpy.typing import NDArray
 
-from zswarm.agent.law.potential import omega, omega_rate
-
 FloatArray = NDArray[np.float64]  # an array of floats (the shape is in the docstrings)
+
+TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -44,36 +54,21 @@ class Gains:
         return np.asarray(self.c, dtype=np.float64)
 
 
-def wrap_angle(x: FloatArray | float) -> FloatArray:
-    """Wrap to [-pi, pi)."""
-    return np.mod(np.asarray(x, dtype=np.float64) + np.pi, 2 * np.pi) - np.pi
+@overload
+def wrap(x: float) -> float: ...
+@overload
+def wrap(x: FloatArray) -> FloatArray: ...
+def wrap(x: float | FloatArray) -> float | FloatArray:
+    """The angle ``x`` wrapped to [-pi, pi): a float for a float, an array for an array (elementwise).
+
+    The one angle wrap of the code, on the agent's hot path and in the vectorised law alike: Python's float ``%``
+    and numpy's ``%`` (``np.remainder``) are the same floored modulo, so a float and an array give the same bits
+    (a test checks it). At the cut rounding can give pi instead of -pi, for the float just below -pi for one.
+    """
+    return (x + math.pi) % TWO_PI - math.pi
 
 
-# --- neighbour sums for one agent -------------------------------------------------------------
-
-
-def agent_omega_sum(q_i: FloatArray, q_nb: FloatArray, l_nb: FloatArray, gains: Gains) -> FloatArray:
-    """O_i = sum_{j in N_i} Omega_ij (9) from the agent's position, its neighbours' (M, 2) and l_ij (M, 2)."""
-    q_ij = np.asarray(q_i, dtype=np.float64)[None, :] - np.asarray(q_nb, dtype=np.float64)
-    total: FloatArray = omega(q_ij, np.asarray(l_nb, dtype=np.float64), gains.delta, gains.k).sum(axis=0)
-    return total
-
-
-def agent_omega_sum_rate(
-    q_i: FloatArray,
-    qdot_i: FloatArray,
-    q_nb: FloatArray,
-    qdot_nb: FloatArray,
-    l_nb: FloatArray,
-    ldot_nb: FloatArray,
-    gains: Gains,
-) -> FloatArray:
-    """dO_i/dt from the agent's and its neighbours' velocities and the offset rates dl_ij/dt (M, 2)."""
-    q_ij = np.asarray(q_i, dtype=np.float64)[None, :] - np.asarray(q_nb, dtype=np.float64)
-    qdot_ij = np.asarray(qdot_i, dtype=np.float64)[None, :] - np.asarray(qdot_nb, dtype=np.float64)
-    l_ij, ldot_ij = np.asarray(l_nb, dtype=np.float64), np.asarray(ldot_nb, dtype=np.float64)
-    total: FloatArray = omega_rate(q_ij, l_ij, qdot_ij, ldot_ij, gains.delta, gains.k).sum(axis=0)
-    return total
+# --- S (23) and its rate, from the shared terms ----------------------------------------------
 
 
 def s_term(o: FloatArray) -> FloatArray:
@@ -168,16 +163,28 @@ def virtual_control_rate(
     return alpha_dot
 
 
-def lambda_over_theta_e(theta_e: FloatArray, alpha: FloatArray, v: FloatArray) -> FloatArray:
-    """Lambda_i / theta_e of (20), exact at theta_e = 0. Shape (..., 2).
+def lambda_over_theta_e(theta_e: FloatArray, alpha: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(x, y) of Lambda_i / theta_e of (20), elementwise, exact at theta_e = 0.
 
-    sin(x)/x = sinc(x/pi) and (cos(x) - 1)/x = -sin(x/2) sinc(x/(2 pi)) have no division by x.
+    sin(x)/x = sinc(x/pi) and (cos(x) - 1)/x = -sin(x/2) sinc(x/(2 pi)) have no division by x. The float form
+    is :func:`lambda_over_theta_e_floats`.
     """
-    theta_e = np.asarray(theta_e, dtype=np.float64)
     sx = np.sinc(theta_e / np.pi)
-    cx = -np.sin(theta_e / 2) * np.sinc(theta_e / (2 * np.pi))
+    cx = -np.sin(0.5 * theta_e) * np.sinc(theta_e / (2.0 * np.pi))
     ca, sa = np.cos(alpha), np.sin(alpha)
-    return np.stack([cx * ca - sx * sa, sx * ca + cx * sa], axis=-1) * np.asarray(v)[..., None]
+    return (cx * ca - sx * sa) * v, (sx * ca + cx * sa) * v
+
+
+def lambda_over_theta_e_floats(theta_e: float, alpha: float, v: float) -> tuple[float, float]:
+    """:func:`lambda_over_theta_e` for one robot in floats (``math``: a numpy call on a scalar costs ~1 us), what
+    the fused command and :meth:`~zswarm.agent.law.swarm.PairLaw.floats` call: sin(x)/x and (cos(x) - 1)/x
+    = -sin(x/2) (sin(x/2) / (x/2)), exact at theta_e = 0 without dividing by 0."""
+    half = 0.5 * theta_e
+    sx = math.sin(theta_e) / theta_e if theta_e else 1.0
+    sinc_half = math.sin(half) / half if half else 1.0
+    cx = -math.sin(half) * sinc_half
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    return (cx * ca - sx * sa) * v, (sx * ca + cx * sa) * v
 
 
 def heading_rate(
@@ -189,9 +196,10 @@ def heading_rate(
     gains: Gains,
 ) -> tuple[FloatArray, FloatArray]:
     """(r_i, theta_e) of (31), corrected: r = alpha_dot - d theta_e - O^T Lambda / theta_e."""
-    theta_e = wrap_angle(np.asarray(theta, dtype=np.float64) - alpha)
-    cross = np.sum(np.asarray(o, dtype=np.float64) * lambda_over_theta_e(theta_e, alpha, v), axis=-1)
-    return alpha_dot - gains.d * theta_e - cross, theta_e
+    theta_e = wrap(np.asarray(theta, dtype=np.float64) - alpha)
+    lx, ly = lambda_over_theta_e(theta_e, alpha, v)
+    o = np.asarray(o, dtype=np.float64)
+    return alpha_dot - gains.d * theta_e - (o[..., 0] * lx + o[..., 1] * ly), theta_e
 
 
 def unicycle_velocity(theta: FloatArray, v: FloatArray) -> FloatArray:

@@ -1,8 +1,19 @@
-"""The same law evaluated for all N robots at once (vectorised), for simulation and the reference.
+"""The law's vectorised form: all N robots at once, for simulation and the agents' swarm model.
 
-Pairs are laid out as (N, N, ...) arrays masked by the graph's adjacency; the per-pair kernels and
-the elementwise unicycle steps are the very functions the agent uses (:mod:`zswarm.agent.law.potential`,
-:mod:`zswarm.agent.law.control`), so the two evaluations differ only in how neighbour sums are assembled.
+- :func:`unicycle_swarm` (and :func:`point_mass_swarm`): pairs laid out as (N, N, ...) arrays masked by the
+  graph's adjacency, the pair kernels of :mod:`zswarm.agent.law.potential` and the elementwise steps of
+  :mod:`zswarm.agent.law.control`: what the reference's closed loops integrate
+  (:mod:`zswarm.agent.law.closed_loop`, :mod:`zswarm.reference.integrate`), the yardstick of every run;
+- :class:`PairLaw`: the same law on one graph's edge list, what the agents' swarm model
+  (:mod:`zswarm.agent.swarm_model`, ``--compensation predict``) runs every tick, in numpy or, up to a few dozen
+  edges, in plain floats (:meth:`PairLaw.floats`).
+
+An agent's own command is the fused per-agent form, :func:`zswarm.agent.law.command.unicycle_command`. Tests
+check the forms equal to 1e-12: the per-agent command and :func:`unicycle_swarm` row by row
+(``tests/agent/law/test_law.py``), PairLaw's numpy and float forms and :func:`unicycle_swarm`
+(``tests/agent/test_swarm_model.py``, ``tests/agent/test_predictor.py``). :func:`unicycle_lyapunov`,
+:func:`potentials` and :func:`psi_sums` are the theorem's yardsticks (33), (4), (9), which the tests hold the
+law to.
 """
 
 from __future__ import annotations
@@ -13,18 +24,20 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from zswarm.agent.law.command import _lambda_over_theta_e, wrap
 from zswarm.agent.law.control import (
     Gains,
     global_s,
     global_s_rate,
     heading_rate,
+    lambda_over_theta_e,
+    lambda_over_theta_e_floats,
     point_mass_velocity,
     s_rate,
     s_term,
     unicycle_velocity,
     virtual_control,
     virtual_control_rate,
+    wrap,
 )
 from zswarm.agent.law.potential import omega, omega_rate, pair_potential, psi
 
@@ -138,11 +151,13 @@ class PairLaw:
     """:func:`unicycle_swarm` for one graph, on its edge list instead of (N, N) masked arrays.
 
     The same formulas -- (9) and its rate with the gain f of :class:`zswarm.agent.law.command._Pairs`,
-    S and dS/dt of (23), (24), (27), (29), the analytic alpha_dot and (31) -- written with one numpy
-    operation per term over the P directed edges and the N robots: for a handful of robots a call is
-    dominated by the count of numpy calls, and this one makes ~5x fewer (the agents' swarm model,
-    :mod:`zswarm.agent.swarm_model`, runs it every tick). Agrees with :func:`unicycle_swarm` to 1e-12
-    (a test checks it). Offsets standing still (eta constant) skip the beta_l rate terms.
+    S and dS/dt of (23), (24), (27), (29), the analytic alpha_dot and (31), the angle wrap and (20) being
+    :mod:`zswarm.agent.law.control`'s -- written with one numpy operation per term over the P directed edges and
+    the N robots: for a handful of robots a call is dominated by the count of numpy calls, and this one makes ~5x
+    fewer. The agents' swarm model (:mod:`zswarm.agent.swarm_model`) runs it every tick: :meth:`floats` up to
+    ``FLOATS_UP_TO`` edges, the numpy :meth:`__call__` beyond (a complete graph of 8 robots has 56). Both agree
+    with :func:`unicycle_swarm` to 1e-12 (``tests/agent/test_swarm_model.py``; on part of a graph,
+    ``tests/agent/test_predictor.py``). Offsets standing still (eta constant) skip the beta_l rate terms.
     """
 
     def __init__(self, adjacency: BoolArray, gains: Gains) -> None:
@@ -194,12 +209,9 @@ class PairLaw:
         da = -c1 * (speed_dot * ox + speed * odx) + s_dot * ux + s * dux
         db = -c2 * (speed_dot * oy + speed * ody) + s_dot * uy + s * duy
         alpha_dot = (a * db - b * da) / (a * a + b * b)
-        theta_e = (theta - alpha + math.pi) % (2.0 * math.pi) - math.pi
-        sx = np.sinc(theta_e / np.pi)
-        cx = -np.sin(0.5 * theta_e) * np.sinc(theta_e / (2.0 * np.pi))
-        ca, sa = np.cos(alpha), np.sin(alpha)
-        cross = ((cx * ca - sx * sa) * ox + (sx * ca + cx * sa) * oy) * v
-        r = alpha_dot - g.d * theta_e - cross
+        theta_e = wrap(theta - alpha)
+        lx, ly = lambda_over_theta_e(theta_e, alpha, v)
+        r = alpha_dot - g.d * theta_e - (ox * lx + oy * ly)
         return v, r, np.column_stack([ox, oy]), np.column_stack([odx, ody])
 
     def floats(self, q: FloatArray, theta: FloatArray, v_actual: FloatArray, l: FloatArray, ldot: FloatArray | None,
@@ -252,6 +264,6 @@ class PairLaw:
             db = -c2 * (speed_dot * oy[i] + speed * ody[i]) + s_dot * uy + s * duy
             alpha_dot = (a * db - b * da) / (a * a + b * b)
             theta_e = wrap(th[i] - alpha)
-            lx, ly = _lambda_over_theta_e(theta_e, alpha, v)
+            lx, ly = lambda_over_theta_e_floats(theta_e, alpha, v)
             v_out[i], r_out[i] = v, alpha_dot - d * theta_e - (ox[i] * lx + oy[i] * ly)
         return (np.array(v_out), np.array(r_out), np.column_stack([ox, oy]), np.column_stack([odx, ody]))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -13,11 +14,14 @@ from zswarm.agent.guard import GuardSettings
 from zswarm.agent.holds import Hold
 from zswarm.agent.law.command import unicycle_command
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
+from zswarm.agent.law.swarm import omega_sums
 from zswarm.agent.sampled_cores import simulate_sampled
 from zswarm.analysis.metrics import formation_errors, summarise
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose
 from zswarm.reference.integrate import integrate_reference
 from zswarm.robot.drive import wheel_setpoints
+from zswarm.robot.kinematics import arc_displacement, wheels_to_body
+from zswarm.robot.motor import MotorLag
 from zswarm.scenarios.loader import load_scenario
 
 Q = np.array([[0.6, 0.9], [-0.1, 1.1], [-0.9, -0.7], [1.2, -0.8]])
@@ -71,9 +75,9 @@ def test_a_lost_neighbour_is_left_out_of_the_formation_but_avoided() -> None:
     assert out.view.ids == [3, 4]
     np.testing.assert_allclose(out.view.obstacles, [Q[1]])
     l = s.formation.offsets(s.eta0)
-    from zswarm.agent.law.control import agent_omega_sum
-
-    formation_only = agent_omega_sum(Q[0], Q[[2, 3]], l[0, [2, 3]], s.gains)
+    heard = np.zeros((4, 4), dtype=bool)
+    heard[0, [2, 3]] = True  # robot 1 and the neighbours it still hears
+    formation_only = omega_sums(Q, l, heard, s.gains)[0]
     obstacle = obstacle_gradient(Q[0] - Q[1], s.gains.delta, s.gains.k, 1.0)
     np.testing.assert_allclose(out.command.omega_sum, formation_only + obstacle, rtol=1e-12)
     assert np.linalg.norm(Q[0] - Q[1]) < 1.0  # inside the influence radius: the term is not zero
@@ -295,3 +299,41 @@ def test_a_held_robot_off_the_graph_is_avoided() -> None:
     view = core.table.view(now)
     assert core._guard(now, 2.0, 0.0, q[0], 0.0, view)[0] == pytest.approx(0.5 * gap / core._horizon)
     assert core._guard(now, -2.0, 0.0, q[0], 0.0, view)[0] == -2.0  # away from it: not limited
+
+
+def test_a_robot_whose_poses_stop_is_carried_by_its_commands_and_shared_where_it_is_when_held() -> None:
+    """Poses stop at t = 1 s while robot 1 drives; its agent drives on the fix carried by the commands it gave
+    (through the motor lag) until the pose timeout, then holds, and what it shares stays where the robot is
+    (its wheels' zero command included), never the old fix (measured: shared 0.4 m behind its robot, which a
+    neighbour then drove into). The plant here is the robot model itself, so the estimate is exact up to the
+    arcs' mean speeds."""
+    s = load_scenario("paper-unicycle")
+    core = AgentCore(s, 1, AgentSettings(compensation="linear", pose_timeout=0.2, adaptive_timeouts=False))
+    drive, tau = s.robot.drive, s.robot.motor_time_constant
+    motor = MotorLag(tau)
+    pose, omega, cmd = np.array([Q[0, 0], Q[0, 1], TH[0]]), np.zeros((1, 2)), np.zeros((1, 2))
+    errors, fix_errors, held = [], [], []
+    last_fix = None
+    for k in range(-100, 1600):  # 1 ms steps, mission time -0.1 .. 1.6 s
+        t = k * 0.001
+        v, r = (float(a[0]) for a in wheels_to_body(omega, drive.geometry))
+        if k % 10 == 0 and t < 1.0 - 1e-9:
+            last_fix = RobotPose(1, k + 1000, t, *pose.tolist(), v, r)
+            core.on_pose(last_fix)
+        if k % 20 == 0:
+            for j in (1, 2, 3):
+                core.on_state(AgentState(j + 1, k + 1000, t, Q[j, 0], Q[j, 1], TH[j], 0.0, 0.0, 1.0, 0.0,
+                                         eta=s.eta0))
+            out = core.tick(t)
+            cmd[0] = (out.setpoints.omega_right, out.setpoints.omega_left)
+            if t > 1.0:
+                errors.append(math.hypot(out.state.x - pose[0], out.state.y - pose[1]))
+                fix_errors.append(math.hypot(last_fix.x - pose[0], last_fix.y - pose[1]))
+                held.append(out.hold)
+        omega = motor.step(omega, cmd, 0.001)
+        v, r = (float(a[0]) for a in wheels_to_body(omega, drive.geometry))
+        dx, dy = arc_displacement(pose[2], v, r, 0.001)
+        pose += (dx, dy, r * 0.001)
+    assert held[0] is None and Hold.POSE_TIMEOUT in held and held[-1] is Hold.POSE_TIMEOUT  # drove, then held
+    assert max(fix_errors) > 0.1, "the robot hardly moved after its last fix: the test measured nothing"
+    assert max(errors) < 0.01, errors

@@ -38,23 +38,24 @@ def test_odometry_carries_a_pose_along_the_measured_speeds_piece_by_piece() -> N
     assert (v, r) == pytest.approx((0.4, 1.0), rel=1e-6)
 
 
-def test_predict_takes_the_own_pose_from_odometry_and_linear_from_the_pose_alone() -> None:
+def test_predict_takes_the_own_pose_from_odometry_and_linear_from_the_pose_and_its_commands() -> None:
     s = load_scenario("paper-unicycle")
     drive = s.robot.drive
     out = {}
-    for comp in ("linear", "predict"):
+    for comp, encoders in (("linear", True), ("linear", False), ("predict", True)):
         core = AgentCore(s, 1, AgentSettings(compensation=comp, join_timeout=0.0))
         core.on_pose(RobotPose(1, 1, 0.9, 0.0, 0.0, 0.0, 0.0, 0.0))
         core.tick(1.0)  # a pose 0.1 s old at its first tick: a slow pose link, so predict's odometry runs
         assert core.predictor is None if comp == "linear" else core.predictor.encoders
         core.on_pose(RobotPose(1, 2, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0))  # standing, as of 1.0 s
-        for k in range(11):  # but the wheels say it has been driving at 0.5 m/s since
+        for k in range(11 if encoders else 0):  # but the wheels say it has been driving at 0.5 m/s since
             sp = wheel_setpoints(0.5, 0.0, drive)
             core.on_encoder(drive.right.node_id, 0.995 + 0.01 * k, sp.right_rev_s)
             core.on_encoder(drive.left.node_id, 0.995 + 0.01 * k, sp.left_rev_s)
-        out[comp] = core.tick(1.1).state
-    assert out["linear"].x == pytest.approx(0.0)  # the pose's own speed (0) over its age
-    assert out["predict"].x == pytest.approx(0.05, abs=1e-9) and out["predict"].vx == pytest.approx(0.5)
+        out[comp, encoders] = core.tick(1.1).state
+    # linear: the fix carried by the command its first tick gave (zswarm.robot.reckoning), the encoders unread
+    assert out["linear", True] == out["linear", False] and out["linear", True].x != pytest.approx(0.05, abs=1e-3)
+    assert out["predict", True].x == pytest.approx(0.05, abs=1e-9) and out["predict", True].vx == pytest.approx(0.5)
 
 
 def test_neighbours_predicted_along_their_arc_from_their_successive_headings() -> None:

@@ -71,14 +71,16 @@ def _spread(run, scenario) -> float:
     return float(np.sqrt((((q[:, None] - q[None]) - (p[:, None] - p[None])) ** 2).sum(-1).mean()))
 
 
-def test_ring_16_over_a_100_ms_link_converges_with_the_local_model_as_on_a_quiet_link() -> None:
-    """In process, 100 ms each way (states 0.2 s old, poses 0.1 s): the local model reaches the error a quiet
-    link reaches in the same time; the arcs (linear, same adaptive timeouts) stay five times off or more."""
+def test_ring_16_over_a_150_ms_link_converges_with_the_local_model_as_on_a_quiet_link() -> None:
+    """In process, 150 ms each way (states 0.3 s old, poses 0.15 s): the local model reaches the error a quiet
+    link reaches in the same time; the arcs (linear, same adaptive timeouts) stay five times off or more. (At
+    100 ms each way linear now does as well: its own pose is carried by the commands it gave, not the fix's
+    speeds, zswarm.robot.reckoning; measured here, 150 ms: linear 0.149 m, predict 0.0021 m.)"""
     s = ring_scenario(16)
     settings = {c: AgentSettings(compensation=c, adaptive_timeouts=True, max_state_age=0.0)
                 for c in ("predict", "linear")}
     quiet = _spread(simulate_sampled(s, settings["linear"], duration=20.0), s)
-    slow = {c: _spread(simulate_sampled(s, settings[c], duration=20.0, state_delay=0.2, pose_delay=0.1), s)
+    slow = {c: _spread(simulate_sampled(s, settings[c], duration=20.0, state_delay=0.3, pose_delay=0.15), s)
             for c in settings}
     assert slow["predict"] < 1.2 * quiet, (slow, quiet)
     assert slow["linear"] > 5.0 * quiet, (slow, quiet)
@@ -103,7 +105,10 @@ def test_the_odometry_starts_afresh_when_it_switches_off() -> None:
         core.on_pose(RobotPose(1, k + 2, now - 0.002, 0.0, 0.0, 0.0, 0.0, 0.0))
         out = core.tick(now)
     assert not core.predictor.encoders and not core.odometry.covers(now - 0.002)
-    assert out.state.x == pytest.approx(0.0, abs=1e-9)  # the standing pose as it is, not moved on at 0.5 m/s
+    # the standing pose carried 2 ms by the commands given (zswarm.robot.reckoning), not moved on at 0.5 m/s:
+    # from standing, through the lag, no command moves it more than v_max dt^2 / (2 tau) (0.25 mm here)
+    v_max, tau = drive.wheel_speed_limit * drive.geometry.wheel_radius, s.robot.motor_time_constant
+    assert abs(out.state.x) <= v_max * 0.002 ** 2 / (2.0 * tau) < 0.5 * 0.002
 
 
 def test_a_robot_near_enough_is_stepped_by_the_law_and_kept_until_it_is_further() -> None:

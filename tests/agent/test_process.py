@@ -22,7 +22,8 @@ from zswarm.agent.process import AgentOptions, AgentProcess
 from zswarm.deploy.launch.processes import free_port
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus
 from zswarm.protocol.keys import KeySpace
-from zswarm.protocol.messages import FLAG_FAILSAFE, HEADER, MAGIC, VERSION, AgentState, RobotPose
+from zswarm.protocol.message_codec import HEADER, MAGIC, VERSION
+from zswarm.protocol.messages import FLAG_FAILSAFE, AgentState, RobotPose
 from zswarm.protocol.odrive import SetAxisState, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
@@ -111,19 +112,24 @@ def test_an_agent_fed_synthetic_poses_publishes_the_law_and_drives_its_wheels(ri
     assert len(rig.states) >= 40
     last = rig.states[-1]
     l = rig.scenario.formation.offsets(rig.scenario.eta0)
-    expect = unicycle_command(Q[0], TH[0], Q[1:], np.zeros((3, 2)), l[0, 1:], np.zeros((3, 2)), S_TERMS,
+    # the law at the robot's pose as the agent carried it to the tick: the synthetic fix, a few ms old, moved on by
+    # the commands given since (zswarm.robot.reckoning; this synthetic robot never moves, so by under a cm)
+    own = np.array([last.x, last.y])
+    expect = unicycle_command(own, last.theta, Q[1:], np.zeros((3, 2)), l[0, 1:], np.zeros((3, 2)), S_TERMS,
                               [0.0, 0.0, 0.0], rig.scenario.u_d.at(0), rig.scenario.u_d.rate(0), rig.scenario.gains,
-                              own_velocity=np.zeros(2))
+                              own_velocity=np.array([last.vx, last.vy]))
     assert last.s_term == pytest.approx(expect.s_term, rel=1e-9)
-    assert (last.x, last.y) == pytest.approx((Q[0, 0], Q[0, 1]))
+    assert (last.x, last.y, last.theta) == pytest.approx((Q[0, 0], Q[0, 1], TH[0]), abs=0.01)
     sp = wheel_setpoints(expect.v, expect.r, rig.scenario.robot.drive)
     vel = [f for f in frames if isinstance(f, SetInputVel)]
     in_last_second = [f for f in _frames(rig.listener, 1.0) if isinstance(f, SetInputVel)]
     assert len(in_last_second) >= 2 * 50 * 0.6  # two axes at 50 Hz (0.6: this machine stalls for tens of ms)
     right = [f.velocity for f in vel if f.node_id == 0][-1]
     left = [f.velocity for f in vel if f.node_id == 1][-1]
-    assert right == pytest.approx(sp.right_rev_s, rel=1e-6)  # Set_Input_Vel carries float32
-    assert left == pytest.approx(sp.left_rev_s, rel=1e-6)
+    # the last frames are the last state's tick or one after it (each tick carries its fix by its own age: the
+    # commands differ between ticks by far less than this 1 %)
+    assert right == pytest.approx(sp.right_rev_s, rel=1e-2)
+    assert left == pytest.approx(sp.left_rev_s, rel=1e-2)
     enable = [f for f in frames if isinstance(f, SetAxisState)]
     assert {f.node_id for f in enable} == {0, 1} and all(f.state == AxisState.CLOSED_LOOP_CONTROL for f in enable)
 
@@ -250,10 +256,10 @@ def test_a_ring_agent_takes_its_neighbours_states_and_everyones_shares_and_count
         scenario = load_scenario("ring-8")
         agent = AgentProcess(scenario, AgentOptions(robot_id=1, swarm=keys.swarm, start_epoch=0.0),
                              CanConfig("virtual", f"shares{port}"), ZenohSettings())
-        agent._poses = session.declare_subscriber(keys.pose(1), zenoh.handlers.RingChannel(4))
+        agent.receiving.poses = session.declare_subscriber(keys.pose(1), zenoh.handlers.RingChannel(4))
         agent._subscribe_states(session)
         # one queue per graph neighbour's state key, whose sender is known without reading the key; one for shares
-        assert [(kind, [sender for _, sender in queues]) for kind, _, queues in agent.queues] == [
+        assert [(kind, [sender for _, sender in queues]) for kind, _, queues in agent.receiving.queues] == [
             ("pose", [1]), ("state", [2, 3, 7, 8]), ("share", [None])]
         pubs = {k: hub.declare_publisher(k) for k in (keys.state(2), keys.state(5), keys.share(5), keys.share(1))}
         deadline = time.monotonic() + 10
@@ -269,7 +275,7 @@ def test_a_ring_agent_takes_its_neighbours_states_and_everyones_shares_and_count
         pubs[keys.state(2)].put(good)  # robot 5's state on robot 2's state key
 
         def drained() -> bool:  # what arrived by now, taken as a tick would: until all of it has
-            for kind, cls, queues in agent.queues:
+            for kind, cls, queues in agent.receiving.queues:
                 agent._drain(queues, kind, cls, 0.0)
             return agent.received["share"] >= 3 and agent.received["state"] >= 1
         assert wait_for(drained, timeout=20)
@@ -306,7 +312,7 @@ def test_a_pose_triggered_agent_ticks_on_a_pose_arrival_or_at_its_offset(rig, wa
     # tick_offset (3 ms) of the grid instant, else at the offset; either way the loop keeps its rate
     _wait_until_ticking(rig, wait_for)
     assert wait_for(lambda: len(rig.states) >= 100), "fewer than 100 states"
-    trigger = rig.agent._poses
+    trigger = rig.agent.receiving.poses
     assert trigger.triggered > 0 and trigger.timed_out > 0, (trigger.triggered, trigger.timed_out)
     period = 1.0 / rig.agent.options.settings.rate
     late = [(st.mission_time % period) for st in rig.states[-50:]]

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from zswarm.agent.law.control import wrap_angle
+from zswarm.agent.law.control import wrap
 from zswarm.analysis.metrics import SETTLE_THRESHOLD, theta_d_of
 from zswarm.scenarios.model import Scenario
 
@@ -91,7 +91,7 @@ def plot_distances(path: Path, scenario: Scenario, t, q) -> Path:
 
 def plot_headings(path: Path, scenario: Scenario, t, theta) -> Path:
     fig, ax = plt.subplots(figsize=(7, 4))
-    err = wrap_angle(theta - theta_d_of(scenario, t)[:, None])
+    err = wrap(theta - theta_d_of(scenario, t)[:, None])
     for i in range(theta.shape[1]):
         ax.plot(t, err[:, i], color=_color(i), label=f"theta_{i + 1} - theta_d")
     ax.set_xlabel("t (s)")

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from zswarm.agent.law.control import wrap_angle
+from zswarm.agent.law.control import wrap
 from zswarm.agent.law.formation import formation_error
 from zswarm.scenarios.model import Scenario
 
@@ -74,6 +74,6 @@ def summarise(
         "saturated_time": float(np.sum(dt[np.any(saturated, axis=1)])),
     }
     if theta is not None:
-        heading_error = wrap_angle(theta - theta_d_of(scenario, t)[:, None])
+        heading_error = wrap(theta - theta_d_of(scenario, t)[:, None])
         summary["final_heading_error_max"] = float(np.max(np.abs(heading_error[-1])))
     return summary

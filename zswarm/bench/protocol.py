@@ -11,7 +11,8 @@ import struct
 
 from zswarm.bench.tools import machine_line, side_by_side
 from zswarm.errors import ZswarmError
-from zswarm.protocol.messages import HEADER, MAGIC, VERSION, AgentState
+from zswarm.protocol.message_codec import HEADER, MAGIC, VERSION
+from zswarm.protocol.messages import AgentState
 from zswarm.protocol.odrive import SetInputVel, decode_frame
 from zswarm.runtime.arguments import COUNT
 

@@ -23,29 +23,23 @@ import numpy as np
 
 from zswarm.analysis.disturbances import CONVERGED
 from zswarm.experiments.spec import Cell, ExperimentSpec
-from zswarm.records.exits import parse_record
+from zswarm.records.exits import RecordError, parse_record
 
 BOUND = CONVERGED  # m: converged means the shape error stays under this over the last JUDGED seconds, no contact
 JUDGED = 10.0  # s
 VERDICTS = ("converged", "not converged", "contact", "disturbed")
 
 
+CELL_FIELDS = tuple(f.name for f in dataclasses.fields(Cell))  # what a cell is: named once, by spec.Cell
+
+
 @dataclass
 class CellVerdict:
-    """A cell's outcome: its ``cell.json`` (read back by the same code when a sweep resumes) and its results.csv row."""
+    """A cell and its outcome. Its :meth:`row` is its ``cell.json`` (read back by the same code when a sweep
+    resumes: :meth:`from_row`) and its results.csv row, flat: the cell's name, the cell's fields, the outcome's."""
 
     KIND: ClassVar[str] = "cell"
-    cell: str
-    scenario: str
-    delay: str
-    jitter: str
-    loss: float
-    burst: float
-    outage: str
-    rate: float
-    links: str
-    compensation: str
-    seed: int
+    cell: Cell
     verdict: str  # one of VERDICTS
     max_error: float  # m, over the last JUDGED seconds, undisturbed
     final_error: float
@@ -60,8 +54,26 @@ class CellVerdict:
     lost_messages: int
     wall_s: float = math.nan  # wall seconds the cell took
 
+    def row(self) -> dict[str, Any]:
+        """``cell.json``'s object, results.csv's row (:data:`COLUMNS`)."""
+        outcome = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "cell"}
+        return {"cell": self.cell.name, **dataclasses.asdict(self.cell), **outcome}
 
-COLUMNS = tuple(f.name for f in dataclasses.fields(CellVerdict))
+    @classmethod
+    def from_row(cls, row: object) -> CellVerdict:
+        """A verdict from its :meth:`row`, strictly (:func:`~zswarm.records.exits.parse_record`, the cell's fields
+        and the outcome's: each there, no other, each of its kind), its ``cell`` the name of the cell's fields."""
+        if not isinstance(row, dict):
+            raise RecordError(f"{cls.KIND} record: expected a JSON object, got {type(row).__name__}")
+        cell = parse_record(Cell, {k: v for k, v in row.items() if k in CELL_FIELDS})
+        if "cell" not in row:
+            raise RecordError(f"{cls.KIND} record: missing cell")
+        if row["cell"] != cell.name:
+            raise RecordError(f"{cls.KIND} record: cell = {row['cell']!r} is not its fields' name, {cell.name}")
+        return parse_record(cls, {**{k: v for k, v in row.items() if k not in CELL_FIELDS}, "cell": cell})
+
+
+COLUMNS = ("cell", *CELL_FIELDS, *(f.name for f in dataclasses.fields(CellVerdict) if f.name != "cell"))
 
 
 def judge_cell(cell: Cell, summary: dict[str, Any], out: Path, duration: float) -> CellVerdict:
@@ -85,10 +97,7 @@ def judge_cell(cell: Cell, summary: dict[str, Any], out: Path, duration: float) 
     lost = sum(link["lost"] + link["outage_lost"] for a in agents if a.get("impairment")
                for link in a["impairment"]["links"].values())
     return CellVerdict(
-        cell=cell.name, scenario=cell.scenario, delay=cell.delay, jitter=cell.jitter, loss=cell.loss,
-        burst=cell.burst, outage=cell.outage, rate=cell.rate, links=cell.links,
-        compensation=cell.compensation, seed=cell.seed,
-        verdict=verdict, max_error=j.max_error, final_error=float(e[-1]),
+        cell=cell, verdict=verdict, max_error=j.max_error, final_error=float(e[-1]),
         min_distance=summary["min_distance"], contacts=contacts, settle_time=summary["settle_time"],
         failsafe_fraction=failsafe / max(len(summary["agents"]) * duration, 1e-9),
         undisturbed_time=j.undisturbed_time, disturbances=len(summary["disturbances"]),
@@ -110,19 +119,19 @@ def run_cell(cell: Cell, spec: ExperimentSpec, folder: Path) -> dict[str, Any]:
                                    agent_args=["--rate", str(cell.rate), "--compensation", cell.compensation]))
     verdict = judge_cell(cell, summary, folder, spec.duration)
     verdict.wall_s = time.monotonic() - start
-    row = dataclasses.asdict(verdict)
+    row = verdict.row()
     (folder / "cell.json").write_text(json.dumps(row, indent=1) + "\n", encoding="utf-8")
     return row
 
 
 def finished(folder: Path) -> dict[str, Any] | None:
-    """A finished cell's row, read back as it was written (:class:`CellVerdict`); None: not finished (or its file
-    is not a verdict: it runs again)."""
+    """A finished cell's row, read back as it was written (:meth:`CellVerdict.from_row`); None: not finished (or
+    its file is not a verdict: it runs again)."""
     try:
-        verdict = parse_record(CellVerdict, json.loads((folder / "cell.json").read_text(encoding="utf-8")))
+        verdict = CellVerdict.from_row(json.loads((folder / "cell.json").read_text(encoding="utf-8")))
     except (OSError, ValueError):
         return None
-    return dataclasses.asdict(verdict)
+    return verdict.row()
 
 
 def run_sweep(spec: ExperimentSpec, out: Path, progress: bool = True) -> list[dict[str, Any]]:

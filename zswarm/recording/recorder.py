@@ -33,12 +33,12 @@ import zenoh
 
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.message_codec import Bytes
 from zswarm.protocol.messages import (
     FLAG_FAILSAFE,
     FLAG_SLOW_LINKS,
     AgentDiagnostics,
     AgentState,
-    Bytes,
     RobotPose,
     WorldDiagnostics,
 )

@@ -1,4 +1,5 @@
-"""The unicycle and point-mass laws: per-agent == vectorised, shared S, alpha_dot, Lyapunov (33)."""
+"""The unicycle and point-mass laws: the fused per-agent form == the vectorised one row by row, their shared
+pieces (the angle wrap, Lambda / theta_e) in floats == in arrays, shared S, alpha_dot, Lyapunov (33)."""
 
 from __future__ import annotations
 
@@ -9,16 +10,17 @@ from scipy.integrate import solve_ivp
 from zswarm.agent.law.closed_loop import MissionFunctions, point_mass_rhs, split_state, unicycle_rhs
 from zswarm.agent.law.command import unicycle_command
 from zswarm.agent.law.control import (
+    TWO_PI,
     Gains,
-    agent_omega_sum,
-    agent_omega_sum_rate,
     global_s,
     lambda_over_theta_e,
+    lambda_over_theta_e_floats,
     s_rate,
     s_term,
     unicycle_velocity,
     virtual_control,
     virtual_control_rate,
+    wrap,
 )
 from zswarm.agent.law.formation import Formation
 from zswarm.agent.law.swarm import omega_sums, potentials, unicycle_lyapunov, unicycle_swarm
@@ -37,46 +39,65 @@ def _random_state(rng, formation: Formation, sampler):
     return sampler(rng, n), rng.uniform(-np.pi, np.pi, n), rng.uniform(0, 1, m), rng.normal(size=m)
 
 
+def _agents_commands(q, theta, l, ldot, formation: Formation, u_d, u_d_dot, gains: Gains, measured=None):
+    """Every agent's fused command from what it knows: its neighbours' positions, velocities and offsets, and the
+    |O_j|^2 and d|O_j|^2/dt every other agent shares -- each formed as the agents form it, by their own commands
+    (|O_i|^2 needs nothing shared, v_i needs S, d|O_i|^2/dt the neighbours' velocities too). ``measured``: the
+    robots' actual velocities (N, 2), as an agent passes its own; by default each moves as commanded."""
+    n = formation.n_robots
+    nbs = [formation.graph.neighbours(i) for i in range(n)]
+
+    def commands(terms, rates, velocities):
+        return [unicycle_command(q[i], theta[i], q[nbs[i]], velocities[nbs[i]], l[i, nbs[i]], ldot[i, nbs[i]],
+                                 np.delete(terms, i), np.delete(rates, i), u_d, u_d_dot, gains,
+                                 own_velocity=None if measured is None else measured[i]) for i in range(n)]
+
+    nothing = np.zeros(n)
+    terms = np.array([c.s_term for c in commands(nothing, nothing, np.zeros((n, 2)))])
+    velocities = measured if measured is not None else unicycle_velocity(
+        theta, np.array([c.v for c in commands(terms, nothing, np.zeros((n, 2)))]))
+    rates = np.array([c.s_rate for c in commands(terms, nothing, velocities)])
+    return commands(terms, rates, velocities), terms, rates
+
+
 @pytest.mark.parametrize("seed", range(10))
 @pytest.mark.parametrize("which", ["paper", "vector"])
-def test_per_agent_and_vectorised_agree(seed, which, request, positions_sampler) -> None:
+@pytest.mark.parametrize("measured", [False, True])
+def test_the_fused_command_is_the_vectorised_law_row_by_row(seed, which, measured, request,
+                                                            positions_sampler) -> None:
+    """unicycle_command (what an agent runs) against unicycle_swarm (what the reference integrates), every
+    output: the shared terms, S and dS/dt, O_i and its rate, v, alpha, the analytic alpha_dot, theta_e, r --
+    moving offsets, a changing u_d, the robots moving as commanded or at measured velocities."""
     formation: Formation = request.getfixturevalue(f"{which}_formation")
     gains: Gains = request.getfixturevalue(f"{which}_gains")
     rng = np.random.default_rng(seed)
     q, theta, eta, eta_dot = _random_state(rng, formation, positions_sampler)
     u_d, u_d_dot = rng.normal(size=2) + [0.5, 0], rng.normal(size=2)
     l, ldot, adj = formation.offsets(eta), formation.offsets_rate(eta, eta_dot), formation.graph.adjacency
-    swarm = unicycle_swarm(q, theta, l, ldot, adj, u_d, u_d_dot, gains)
+    velocity = rng.normal(size=(formation.n_robots, 2)) if measured else None
+    swarm = unicycle_swarm(q, theta, l, ldot, adj, u_d, u_d_dot, gains, velocity=velocity)
+    cmds, terms, rates = _agents_commands(q, theta, l, ldot, formation, u_d, u_d_dot, gains, velocity)
 
-    # What every agent shares, computed agent by agent: |O_i|^2 first, then (knowing S) d|O_i|^2/dt.
-    n = formation.n_robots
-    nbs = [formation.graph.neighbours(i) for i in range(n)]
-    o = np.array([agent_omega_sum(q[i], q[nbs[i]], l[i, nbs[i]], gains) for i in range(n)])
-    terms = s_term(o)
-    s = global_s(terms)
-    vel = np.array([unicycle_velocity(theta[i], virtual_control(o[i], s, u_d, gains)[1]) for i in range(n)])
-    rates = np.array([
-        s_rate(o[i], agent_omega_sum_rate(q[i], vel[i], q[nbs[i]], vel[nbs[i]], l[i, nbs[i]], ldot[i, nbs[i]], gains))
-        for i in range(n)
-    ])
-    # each agent shares the |O_i|^2 its own command computes (it does not depend on the others' terms)
-    shared = np.array([unicycle_command(q[i], theta[i], q[nbs[i]], vel[nbs[i]], l[i, nbs[i]], ldot[i, nbs[i]],
-                                        np.zeros(n - 1), np.zeros(n - 1), u_d, u_d_dot, gains).s_term
-                       for i in range(n)])
-    np.testing.assert_allclose(shared, terms, rtol=1e-12)
-    s_seen = set()
-    for i in range(n):
-        others = np.arange(n) != i
-        cmd = unicycle_command(q[i], theta[i], q[nbs[i]], vel[nbs[i]], l[i, nbs[i]], ldot[i, nbs[i]],
-                               shared[others], rates[others], u_d, u_d_dot, gains)
-        s_seen.add(cmd.s)
-        assert cmd.s_term == shared[i] and cmd.s == pytest.approx(swarm.s, rel=1e-14)
-        for name, ref in [("v", swarm.v), ("r", swarm.r), ("alpha", swarm.alpha),
-                          ("alpha_dot", swarm.alpha_dot), ("theta_e", swarm.theta_e)]:
-            assert getattr(cmd, name) == pytest.approx(ref[i], rel=1e-12, abs=1e-12), name
-        np.testing.assert_allclose(cmd.omega_sum, swarm.omega_sum[i], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(terms, s_term(swarm.omega_sum), rtol=1e-12)
+    np.testing.assert_allclose(rates, s_rate(swarm.omega_sum, swarm.omega_sum_rate), rtol=1e-12, atol=1e-12)
+    for i, cmd in enumerate(cmds):
+        assert cmd.s_term == terms[i] and cmd.s_rate == rates[i]  # what it shares is what it used
+        assert cmd.s == pytest.approx(swarm.s, rel=1e-14)
         assert cmd.s_dot == pytest.approx(swarm.s_dot, rel=1e-12, abs=1e-12)
-    assert len(s_seen) == 1  # every agent forms bit for bit the same S from the shared terms: fsum is exact
+        for name in ("v", "r", "alpha", "alpha_dot", "theta_e"):
+            assert getattr(cmd, name) == pytest.approx(getattr(swarm, name)[i], rel=1e-12, abs=1e-12), name
+        np.testing.assert_allclose(cmd.omega_sum, swarm.omega_sum[i], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(cmd.omega_sum_rate, swarm.omega_sum_rate[i], rtol=1e-12, atol=1e-12)
+    assert len({cmd.s for cmd in cmds}) == 1  # every agent forms bit for bit the same S from the shared terms: fsum
+
+
+def test_an_alpha_dot_given_to_the_command_replaces_the_analytic_one_in_r(paper_formation, paper_gains) -> None:
+    l, nb = paper_formation.offsets([0.0]), [1, 2, 3]
+    args = (Q0[0], THETA0[0], Q0[nb], np.zeros((3, 2)), l[0, nb], np.zeros((3, 2)), [0.1] * 3, [0.0] * 3,
+            np.array([1.0, 0.2]), np.array([0.0, 0.1]), paper_gains)
+    analytic, given = unicycle_command(*args), unicycle_command(*args, alpha_dot=0.25)
+    assert given.alpha_dot == 0.25 and given.v == analytic.v and given.theta_e == analytic.theta_e
+    assert given.r == pytest.approx(analytic.r + 0.25 - analytic.alpha_dot, rel=1e-14, abs=1e-14)
 
 
 def test_every_agent_forms_the_same_s(positions_sampler) -> None:
@@ -89,11 +110,45 @@ def test_every_agent_forms_the_same_s(positions_sampler) -> None:
 
 def test_lambda_over_theta_e_is_exact_at_zero_and_matches_the_quotient() -> None:
     alpha, v = 0.7, 2.0
-    np.testing.assert_allclose(lambda_over_theta_e(0.0, alpha, v), [-v * np.sin(alpha), v * np.cos(alpha)], atol=0)
+    at_zero = [-v * np.sin(alpha), v * np.cos(alpha)]
+    np.testing.assert_allclose(lambda_over_theta_e(0.0, alpha, v), at_zero, atol=0)
+    np.testing.assert_allclose(lambda_over_theta_e_floats(0.0, alpha, v), at_zero, atol=0)
     for x in [1e-9, 1e-4, 0.3, -1.2, 3.0]:
         lam = v * np.array([(np.cos(x) - 1) * np.cos(alpha) - np.sin(x) * np.sin(alpha),
                             np.sin(x) * np.cos(alpha) + (np.cos(x) - 1) * np.sin(alpha)])
         np.testing.assert_allclose(lambda_over_theta_e(x, alpha, v), lam / x, rtol=1e-7, atol=1e-12)
+        np.testing.assert_allclose(lambda_over_theta_e_floats(x, alpha, v), lam / x, rtol=1e-7, atol=1e-12)
+
+
+def test_lambda_over_theta_e_in_floats_is_the_array_form() -> None:
+    """The float form (the fused command's, PairLaw.floats') and the numpy one (unicycle_swarm's, PairLaw's)."""
+    rng = np.random.default_rng(11)
+    theta_e = np.concatenate([rng.uniform(-np.pi, np.pi, 2000), rng.normal(0.0, 1e-6, 200),
+                              [0.0, -0.0, 5e-324, -np.pi, np.nextafter(np.pi, 0.0)]])
+    alpha, v = rng.uniform(-np.pi, np.pi, theta_e.size), rng.uniform(0.0, 10.0, theta_e.size)
+    lx, ly = lambda_over_theta_e(theta_e, alpha, v)
+    floats = np.array([lambda_over_theta_e_floats(*x) for x in zip(theta_e.tolist(), alpha.tolist(), v.tolist(),
+                                                                    strict=True)])
+    np.testing.assert_allclose(floats, np.column_stack([lx, ly]), rtol=1e-13, atol=1e-14)
+
+
+def test_the_one_angle_wrap_gives_the_same_bits_for_floats_and_arrays() -> None:
+    """wrap: [-pi, pi), a float for a float (the agent's hot path), an array for an array, the same bits, and the
+    numpy floored modulo it always was."""
+    rng = np.random.default_rng(5)
+    x = np.concatenate([rng.uniform(-50.0, 50.0, 20000), rng.normal(-np.pi, 1e-12, 100), rng.normal(np.pi, 1e-12, 100),
+                        [0.0, -0.0, np.pi, -np.pi, 3 * np.pi, -3 * np.pi, TWO_PI, 1e300, -1e300, 5e-324]])
+    arrays = wrap(x)
+    floats = np.array([wrap(float(a)) for a in x])
+    assert isinstance(wrap(0.5), float) and isinstance(arrays, np.ndarray)
+    assert arrays.tobytes() == floats.tobytes() == (np.mod(x + np.pi, 2 * np.pi) - np.pi).tobytes()
+    assert wrap(np.pi) == -np.pi and wrap(-np.pi) == -np.pi and wrap(0.0) == 0.0
+    assert wrap(np.float64(3 * np.pi)) == -np.pi
+    inside = np.abs(x + np.pi) > 1e-9  # (at the cut itself rounding may give pi: the float just below -pi does)
+    assert np.all((-np.pi <= arrays[inside]) & (arrays[inside] < np.pi))
+    small = np.abs(x) < 100.0  # the same angle (2 pi as a float is not quite 2 pi: not for 1e300)
+    np.testing.assert_allclose(np.cos(arrays[small]), np.cos(x[small]), atol=1e-12)
+    np.testing.assert_allclose(np.sin(arrays[small]), np.sin(x[small]), atol=1e-12)
 
 
 def _alpha_of_state(t, x, formation, gains, mission):

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zswarm.agent.law.control import Gains, agent_omega_sum
+from zswarm.agent.law.command import unicycle_command
+from zswarm.agent.law.control import Gains
 from zswarm.agent.law.formation import Formation
 from zswarm.agent.law.potential import omega, omega_jacobian, omega_rate, pair_potential, psi
-from zswarm.agent.law.swarm import potentials, psi_sums
+from zswarm.agent.law.swarm import omega_sums, potentials, psi_sums
 
 H = 1e-6
 
@@ -26,16 +27,20 @@ def test_sum_omega_is_the_gradient_of_phi_i(seed, which, request, positions_samp
     q = positions_sampler(rng, formation.n_robots)
     eta = rng.uniform(0.0, 1.0, formation.n_eta)
     l = formation.offsets(eta)
+    vectorised = omega_sums(q, l, formation.graph.adjacency, gains)
     for i in range(formation.n_robots):
         nb = formation.graph.neighbours(i)
-        analytic = agent_omega_sum(q[i], q[nb], l[i, nb], gains)
+        zeros = np.zeros((len(nb), 2))
+        fused = unicycle_command(q[i], 0.0, q[nb], zeros, l[i, nb], zeros, [], [], np.array([1.0, 0.0]), np.zeros(2),
+                                 gains).omega_sum
         grad = np.zeros(2)
         for a in range(2):
             qp, qm = q.copy(), q.copy()
             qp[i, a] += H
             qm[i, a] -= H
             grad[a] = (_phi_i(qp, i, formation, eta, gains) - _phi_i(qm, i, formation, eta, gains)) / (2 * H)
-        np.testing.assert_allclose(analytic, grad, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(vectorised[i], grad, rtol=1e-6, atol=1e-6)  # both forms of the law
+        np.testing.assert_allclose(fused, grad, rtol=1e-6, atol=1e-6)
 
 
 @pytest.mark.parametrize("seed", range(8))

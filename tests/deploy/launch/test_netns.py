@@ -14,7 +14,7 @@ import pytest
 from zswarm.analysis.disturbances import RECOVERY_TIME, judge
 from zswarm.deploy.launch import netns
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 REASON = netns.unavailable_reason()
 
 

@@ -29,7 +29,7 @@ from zswarm.deploy.launch.plan import LaunchOptions
 from zswarm.deploy.launch.processes import free_port, zswarm_command
 from zswarm.scenarios.loader import load_scenario
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 DELAY, JITTER = 0.05, 0.015  # s, each direction of each connection: a pose or a state crosses it twice
 
 

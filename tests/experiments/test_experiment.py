@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import itertools
 import json
 from pathlib import Path
@@ -11,7 +12,8 @@ import pytest
 from zswarm.agent.modes import COMPENSATIONS
 from zswarm.experiments.report import margins
 from zswarm.experiments.spec import ExperimentError, load_spec
-from zswarm.experiments.sweep import run_sweep
+from zswarm.experiments.sweep import CellVerdict, finished, run_sweep, write_csv
+from zswarm.records.exits import RecordError
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -79,6 +81,33 @@ def test_margins_stop_at_the_first_delay_a_seed_failed() -> None:
         ("75ms", 1, "converged"), ("75ms", 2, "not converged"), ("100ms", 1, "converged"), ("100ms", 2, "converged")]]
     (m,) = margins(rows)
     assert m["margin"] == 0.0 and m["first_failed"] == 0.075 and m["disturbed"] == 1  # 50 ms: one seed unjudged
+
+
+def test_every_shipped_cell_reads_back_as_written_and_makes_its_sweeps_results_csv(tmp_path) -> None:
+    sweeps = sorted(p.parent for p in (REPO / "experiments" / "results").glob("*/cells"))
+    assert sweeps
+    for sweep in sweeps:
+        rows = {}
+        for path in sorted((sweep / "cells").glob("*/cell.json")):
+            row = finished(path.parent)
+            assert row is not None and list(row.items()) == list(json.loads(path.read_text()).items()), path
+            rows[row["cell"]] = row
+        shipped = (sweep / "results.csv").read_bytes()
+        order = [r["cell"] for r in csv.DictReader(shipped.decode().splitlines())]
+        assert sorted(order) == sorted(rows), sweep.name
+        write_csv(tmp_path / "results.csv", [rows[c] for c in order])
+        assert (tmp_path / "results.csv").read_bytes() == shipped, sweep.name
+
+
+def test_a_cell_json_whose_name_is_not_its_cells_is_no_verdict() -> None:
+    path = next((REPO / "experiments" / "results").glob("*/cells/*/cell.json"))
+    row = json.loads(path.read_text())
+    with pytest.raises(RecordError, match="is not its fields' name"):
+        CellVerdict.from_row({**row, "cell": "another"})
+    with pytest.raises(RecordError, match="missing delay"):
+        CellVerdict.from_row({k: v for k, v in row.items() if k != "delay"})
+    with pytest.raises(RecordError, match="unknown extra"):
+        CellVerdict.from_row({**row, "extra": 1})
 
 
 def test_a_short_sweep_judges_from_the_truth_and_a_stopped_one_resumes(tmp_path) -> None:

@@ -29,7 +29,8 @@ from zswarm.deploy.launch.plan import LaunchOptions
 from zswarm.deploy.launch.processes import free_port, zswarm_command
 from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
-from zswarm.protocol.messages import HEADER, RobotPose
+from zswarm.protocol.message_codec import HEADER
+from zswarm.protocol.messages import RobotPose
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.recording.recorder import COUNTS_FILE, POSES_FILE, STATES_FILE
 from zswarm.records.npylog import read_log
@@ -37,7 +38,7 @@ from zswarm.results.replot import plot_results
 from zswarm.scenarios.loader import load_scenario
 from zswarm.sim_bridge.truth import read_truth
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 DURATION = 9.0
 FORGE_FROM, FORGE_FOR = 3.0, 4.5  # mission s: from, and at most for
 FORGE_ROUNDS = 300  # x 4 robots well-formed, and as many malformed
