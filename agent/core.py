@@ -166,10 +166,10 @@ class AgentCore:
 
     def stopped(self, now: float, hold: Hold, reason: str = "", view: View | None = None) -> TickOutput:
         """Zero wheel speed, for ``hold`` (:class:`~zswarm.agent.holds.Hold`; ``reason``: why, in words, its name by
-        default); fail-safe (flagged in the state) unless the agent is only waiting; held for its own links being
-        too slow, flagged SLOW_LINKS too (every agent that hears it holds)."""
+        default); fail-safe (flagged in the state) unless the agent is only waiting; held for its own late data
+        (its links too slow, its poses late), flagged so too (``hold.flag``: every agent that hears it holds)."""
         zero = wheel_setpoints(0.0, 0.0, self.scenario.robot.drive)
-        failsafe, slow_links = hold.failsafe, hold is Hold.SLOW_LINKS
+        failsafe = hold.failsafe
         state = None
         if self.pose is not None:
             self.seq = next_seq(self.seq)
@@ -182,7 +182,7 @@ class AgentCore:
             else:
                 q_i, theta, _ = self._carried_pose(now)
             eta, _ = self._eta_clock(now)
-            flags = (FLAG_FAILSAFE | (FLAG_SLOW_LINKS if slow_links else 0)) if failsafe else 0
+            flags = FLAG_FAILSAFE | hold.flag if failsafe else 0
             state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta), 0.0, 0.0, 0.0, 0.0,
                                eta=eta, flags=flags)
         self._commands.add(now, 0.0, 0.0)
@@ -344,17 +344,18 @@ class AgentCore:
 
     def _held_with(self, now: float) -> str:
         """Why this robot holds with others (empty: it does not): a robot heard within ``SLOW_HEARD_WITHIN`` holds
-        for its own slow links. A swarm on slow links holds as one: where only the agents whose links crossed the
-        limit held, the rest drove on after the moving reference and the shape came apart (measured: ring-8,
-        ``linear``, every link through a TCP proxy 50 ms each way: 3 of 8 held, the error grew from 0.26 to
-        11 m). Only the agents that measured their links too slow say so (SLOW_LINKS); those holding with them do
-        not, so the swarm drives again once those links are back under the limit."""
+        for its own late data (its slow links, its late poses). A swarm holds as one: where only the agents whose
+        links crossed the limit held, the rest drove on after the moving reference and the shape came apart
+        (measured: ring-8, ``linear``, every link through a TCP proxy 50 ms each way: 3 of 8 held, the error grew
+        from 0.26 to 11 m; late poses: :mod:`zswarm.agent.holds`). Only the agents whose own data is late say so
+        (SLOW_LINKS, LATE_POSES); those holding with them do not, so the swarm drives again once it is on time."""
         slow = self.table.slow
         if not slow:
             return ""
-        for rid, stamp in slow.items():
+        for rid, (stamp, flag) in slow.items():
             if now - stamp <= SLOW_HEARD_WITHIN:
-                return f"robot {rid} holds for its slow links: the swarm holds with it"
+                why = "slow links" if flag == FLAG_SLOW_LINKS else "late poses"
+                return f"robot {rid} holds for its {why}: the swarm holds with it"
         return ""
 
     def _never_heard(self, now: float, view: View) -> list[int]:

@@ -30,7 +30,7 @@ import numpy as np
 
 from zswarm.agent.law.control import wrap
 from zswarm.agent.plausibility import Limits
-from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_SLOW_LINKS, AgentState
+from zswarm.protocol.messages import FLAG_FAILSAFE, HOLDS_SWARM, AgentState
 from zswarm.robot.kinematics import arc_displacement
 
 
@@ -128,7 +128,8 @@ class NeighbourTable:
         self.own_id, self.n, self.policy, self.limits = own_id, n_robots, policy, limits
         self.entries = {i: Entry() for i in range(1, n_robots + 1) if i != own_id}
         self.floored = None if policy.adaptive else floored
-        self.slow: dict[int, float] = {}  # robots whose newest state says SLOW_LINKS: its stamp
+        # robots whose newest state holds the swarm (SLOW_LINKS or LATE_POSES): its stamp and that flag
+        self.slow: dict[int, tuple[float, int]] = {}
 
     def update(self, state: AgentState, now: float | None = None) -> str | None:
         """Keep the newest plausible state per robot; why it was refused (None: kept, or older than the held one).
@@ -150,8 +151,8 @@ class NeighbourTable:
             if 0.0 < dt <= self.policy.horizon:
                 entry.turn = wrap(state.theta - held.theta) / dt
         entry.state = state
-        if state.flags & FLAG_SLOW_LINKS:
-            self.slow[state.robot_id] = state.mission_time
+        if state.flags & HOLDS_SWARM:
+            self.slow[state.robot_id] = (state.mission_time, state.flags & HOLDS_SWARM)
         elif self.slow:
             self.slow.pop(state.robot_id, None)
         return None

@@ -62,12 +62,39 @@ def _sense(cores: list[AgentCore], pose: np.ndarray, omega: np.ndarray, drive: D
         core.on_encoder(drive.left.node_id, t, drive.left.to_motor(float(omega[i, 1])))
 
 
+class _Gaps:
+    """Each robot's pose gaps: one starts with probability ``rate`` x 10 ms every 10 ms, and lasts ``length``."""
+
+    def __init__(self, n: int, rate: float, length: float) -> None:
+        self.rate, self.length = rate, length
+        self.until = [-math.inf] * n
+        self._drawn = -math.inf
+
+    def at(self, t: float, rng: np.random.Generator) -> list[float]:
+        if t >= 0.0 and t >= self._drawn + 0.01 - 1e-9:
+            self._drawn = t
+            for i, until in enumerate(self.until):
+                if t >= until and rng.random() < self.rate * 0.01:
+                    self.until[i] = t + self.length
+        return self.until
+
+
+def _localise(cores: list[AgentCore], poses: deque[tuple[float, RobotPose]], t: float,
+              gaps: list[float] | None) -> None:
+    """The poses due by ``t`` to their agents, but those of a robot within its gap (``gaps``: until when)."""
+    while poses and poses[0][0] <= t + 1e-12:
+        fix = poses.popleft()[1]
+        if gaps is None or t >= gaps[fix.robot_id - 1]:
+            cores[fix.robot_id - 1].on_pose(fix)
+
+
 def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: float | None = None,
                      state_delay: float = 0.0, pose_rate: float = 100.0, pose_delay: float = 0.0,
-                     state_loss: float = 0.0,
+                     state_loss: float = 0.0, pose_gaps: float = 0.0, pose_gap: float = 0.3,
                      seed: int = 1) -> SampledRun:
     """``state_delay``/``pose_delay``: the states' and poses' transport delay (s); ``state_loss``: the share of
-    states lost on the way to each receiver (independently, seeded by ``seed``)."""
+    states lost on the way to each receiver (independently, seeded by ``seed``); ``pose_gaps``: how often (per robot
+    and second, seeded) its poses stop for ``pose_gap`` s, as on a machine that cannot carry the swarm."""
     n = scenario.n_robots
     duration = scenario.duration if duration is None else duration
     cores = [AgentCore(scenario, i + 1, settings) for i in range(n)]
@@ -87,6 +114,7 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
     ts, qs, ths, etas, sats = [], [], [], [], []
     steps = round(duration / PLANT_DT)
     seq = 1
+    gaps = _Gaps(n, pose_gaps, pose_gap)
     # before t = 0 the agents tick holding their wheels (waiting for the mission), long enough for every
     # one to hear every other one over the delays -- as a launch's agents do before its mission starts
     pre = 2.0 / settings.rate + 2.0 * state_delay + pose_delay
@@ -97,9 +125,7 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
         if k % pose_every == 0:
             seq = next_seq(seq)
             _sense(cores, pose, omega, robot.drive, seq, t, poses, pose_delay)
-        while poses and poses[0][0] <= t + 1e-12:
-            fix = poses.popleft()[1]
-            cores[fix.robot_id - 1].on_pose(fix)
+        _localise(cores, poses, t, gaps.at(t, rng) if pose_gaps else None)
         _deliver(pending, cores, t, state_loss, rng)
         for i, core in enumerate(cores):
             j, due = divmod(k - offsets[i], tick_every)  # this agent's tick j is at k = offset + j * tick_every

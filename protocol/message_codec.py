@@ -15,7 +15,8 @@ from typing import Any, TypeVar
 from zswarm.errors import ProtocolError
 
 MAGIC = 0x5A
-VERSION = 3  # 2: Mission names its swarm; AgentDiagnostics ages are f64 with each sender's minimum; 3: SLOW_LINKS
+# 2: Mission names its swarm; AgentDiagnostics ages are f64 with each sender's minimum; 3: SLOW_LINKS; 4: LATE_POSES
+VERSION = 4
 HEADER = struct.Struct("<BBBB")
 
 Bytes = bytes | bytearray | memoryview

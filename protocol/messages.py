@@ -15,7 +15,8 @@ Header (4 bytes): ``0 u8 magic 0x5A ('Z') | 1 u8 version (3) | 2 u8 type | 3 u8 
 | 5 | WorldDiagnostics | 0 u32 seq, 4 f64 mission_time, 12 f64 real_time_factor, 20 u32 steps, 24 u32 overruns, 28 u32 contacts, 32 u8 k, 33 {u16 a, u16 b, f64 t, f64 impulse}[k] | 37 + 20k |
 
 Flags: AgentState bit 0 ``FAILSAFE`` (held: wheels commanded to zero), bit 2 ``SLOW_LINKS`` (with FAILSAFE: held
-for its own links being slower than it drives on; every agent that hears it holds too); AgentDiagnostics bit 0
+for its own links being slower than it drives on), bit 3 ``LATE_POSES`` (with FAILSAFE: held for its own poses
+coming late); every agent that hears either holds too, at most one of them is set; AgentDiagnostics bit 0
 ``FAILSAFE``, bit 1 ``UNREACHABLE`` (no axis heartbeat); RobotPose none yet.
 
 Counters and sequence numbers are u32 and wrap (:func:`next_seq`, :func:`seq_after`: serial-number
@@ -57,8 +58,13 @@ FLAG_UNREACHABLE = 0x02  # (AgentDiagnostics)
 # (AgentState, with FAILSAFE) the agent holds its robot because its own links are slower than it drives on: every
 # agent that hears it holds too (zswarm.agent.core), so a swarm on slow links holds as one
 FLAG_SLOW_LINKS = 0x04
-STATE_FLAGS = FLAG_FAILSAFE | FLAG_SLOW_LINKS
-_STATE_FLAG_VALUES = frozenset({0, FLAG_FAILSAFE, FLAG_FAILSAFE | FLAG_SLOW_LINKS})  # (SLOW_LINKS only when held)
+# (AgentState, with FAILSAFE) the agent holds its robot because its own poses come late (its pose timeout, or
+# not yet on time again): every agent that hears it holds too, so a saturated machine holds the swarm as one
+FLAG_LATE_POSES = 0x08
+HOLDS_SWARM = FLAG_SLOW_LINKS | FLAG_LATE_POSES  # a state with either: every agent that hears it holds
+STATE_FLAGS = FLAG_FAILSAFE | HOLDS_SWARM
+# (SLOW_LINKS and LATE_POSES only when held, one at a time: a hold has one reason)
+_STATE_FLAG_VALUES = frozenset({0, FLAG_FAILSAFE, FLAG_FAILSAFE | FLAG_SLOW_LINKS, FLAG_FAILSAFE | FLAG_LATE_POSES})
 
 U32 = 1 << 32
 
@@ -103,8 +109,11 @@ def _check_contacts(contacts: tuple[tuple[object, ...], ...]) -> None:
 
 def _check_state_flags(flags: int) -> None:
     check_flags("AgentState", flags, STATE_FLAGS)
-    if flags & FLAG_SLOW_LINKS and not flags & FLAG_FAILSAFE:
-        raise ProtocolError(f"AgentState: SLOW_LINKS without FAILSAFE (0x{flags:02X}): only a held robot says so")
+    if flags & HOLDS_SWARM and not flags & FLAG_FAILSAFE:
+        raise ProtocolError(f"AgentState: SLOW_LINKS or LATE_POSES without FAILSAFE (0x{flags:02X}): only a held "
+                            f"robot says so")
+    if flags & HOLDS_SWARM == HOLDS_SWARM:
+        raise ProtocolError(f"AgentState: both SLOW_LINKS and LATE_POSES (0x{flags:02X}): a hold has one reason")
 
 
 @dataclass(frozen=True)

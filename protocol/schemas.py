@@ -40,7 +40,8 @@ FIELDS: dict[str, dict[str, dict[str, Any]]] = {
         "eta": {"type": "array", "items": {"type": "number"},
                 "description": "formation parameter eta(t) (dimensionless: expansion, rad for rotation, morph)"},
         "flags": _int("bit 0: FAILSAFE (wheels commanded to zero), bit 2: SLOW_LINKS (held for its own slow "
-                      "links: every agent hearing it holds too)"),
+                      "links), bit 3: LATE_POSES (held for its own poses coming late): every agent hearing either "
+                      "holds too"),
     },
     "RobotPose": {
         "robot_id": _ROBOT_ID, "seq": _SEQ, "stamp": _num("mission time in s at which the pose holds"),

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from zswarm.agent.core import MAX_STATE_AGE, PREDICT_UP_TO, AgentCore, AgentSettings
-from zswarm.agent.guard import govern, guard_horizon
+from zswarm.agent.guard import GuardSettings, govern, guard_horizon
 from zswarm.agent.holds import Hold
 from zswarm.agent.law.control import unicycle_velocity
 from zswarm.agent.law.swarm import PairLaw, unicycle_swarm
 from zswarm.agent.sampled_cores import simulate_sampled
+from zswarm.analysis.metrics import formation_errors
 from zswarm.protocol.messages import RobotPose
 from zswarm.scenarios.generate import ring_scenario
 from zswarm.scenarios.loader import load_scenario
@@ -214,6 +215,48 @@ def test_a_swarm_on_slow_links_holds_as_one() -> None:
     origin.table.set_alive(2, False)
     out = run(origin, range(5, 120), silent=frozenset({2}))
     assert "when used" not in out.reason and not out.state.flags & FLAG_SLOW_LINKS, out.reason
+
+
+def test_a_robot_held_for_its_late_poses_holds_the_swarm_and_nobody_holds_for_those_holding_with_it() -> None:
+    """Its pose timeout holds an agent flagged LATE_POSES (and so while its poses are not yet on time again);
+    an agent that hears it holds too, flagged FAILSAFE only, so two agents never hold each other for good."""
+    from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_LATE_POSES, AgentState
+
+    s = ring_scenario(8)
+    q = s.initial_positions
+    late = AgentCore(s, 1, AgentSettings(compensation="linear", join_timeout=0.0, pose_timeout=0.2))
+    other = AgentCore(s, 5, AgentSettings(compensation="linear", join_timeout=0.0))
+    for k in range(30):  # poses to robot 1 stop after 0.1 s; robot 5's keep coming
+        now = 1.0 + 0.02 * k
+        if k <= 5:
+            late.on_pose(RobotPose(1, k + 1, now, q[0, 0], q[0, 1], 0.0, 0.0, 0.0))
+        other.on_pose(RobotPose(5, k + 1, now, q[4, 0], q[4, 1], 0.0, 0.0, 0.0))
+        for core in (late, other):
+            for j in range(2, 9):
+                if j != core.id and j not in (1, 5):
+                    core.on_state(AgentState(j, k + 1, now - 0.01, q[j - 1, 0], q[j - 1, 1], 0.0, 0.0, 0.0, 0.0,
+                                             0.0, (0.0,)), now)
+        a, b = late.tick(now), other.tick(now)
+        late.on_state(b.state, now)
+        other.on_state(a.state, now)
+    assert a.hold is Hold.POSE_TIMEOUT and a.state.flags == FLAG_FAILSAFE | FLAG_LATE_POSES
+    assert b.hold is Hold.SWARM_HELD and "robot 1 holds for its late poses" in b.reason
+    assert b.state.flags == FLAG_FAILSAFE  # it holds with robot 1; its own data is on time
+
+
+def test_poses_stopping_now_and_then_hold_the_swarm_and_never_let_it_come_apart() -> None:
+    """In process, ring-16 (linear, as ``auto`` runs it), each robot's poses stopping for 0.3 s about once in 5 s
+    (seeded): zero contacts, the shape never past its start, and it still converges. Measured before the
+    swarm held as one (only the robots without poses held): the shape grew from 0.23 to 2.5 m and robots came
+    0.23 m apart (0.10 m before their commands carried their pose fixes)."""
+    s = ring_scenario(16)
+    run = simulate_sampled(s, AgentSettings(), duration=20.0, pose_gaps=0.2, seed=1)
+    d = np.linalg.norm(run.q[:, :, None, :] - run.q[:, None, :, :], axis=-1)
+    d[:, range(16), range(16)] = np.inf
+    e = formation_errors(s, run.q, run.eta)
+    assert d.min() > 2.0 * s.robot.body_radius + GuardSettings().margin, d.min()
+    assert e.max() <= e[0] + 1e-6, (e[0], e.max())
+    assert e[-1] < 0.25 * e[0], (e[0], e[-1])
 
 
 def test_the_speed_allowed_falls_as_the_information_ages_and_the_path_is_kept() -> None:

@@ -79,7 +79,10 @@ STATE = AgentState(2, 5, 1.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, eta=(0.0,))
         (STATE.encode()[:18] + struct.pack("<d", math.inf) + STATE.encode()[26:], "must be finite"),
         (STATE.encode()[:74] + b"\x80" + STATE.encode()[75:], "reserved flag bits"),
         (STATE.encode()[:74] + b"\x02" + STATE.encode()[75:], "reserved flag bits"),  # (a diagnostics-only bit)
-        (STATE.encode()[:74] + b"\x04" + STATE.encode()[75:], "SLOW_LINKS without FAILSAFE"),
+        (STATE.encode()[:74] + b"\x04" + STATE.encode()[75:], "SLOW_LINKS or LATE_POSES without FAILSAFE"),
+        (STATE.encode()[:74] + b"\x08" + STATE.encode()[75:], "SLOW_LINKS or LATE_POSES without FAILSAFE"),
+        (STATE.encode()[:74] + b"\x0d" + STATE.encode()[75:], "both SLOW_LINKS and LATE_POSES"),
+        (STATE.encode()[:74] + b"\x10" + STATE.encode()[75:], "reserved flag bits"),
         (STATE.encode()[:75] + b"\x09" + STATE.encode()[76:], "9 eta components exceed 8"),
     ],
 )
