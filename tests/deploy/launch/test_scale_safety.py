@@ -5,8 +5,8 @@ carries: (1) the machine cannot carry the swarm -- ring-24 (about 1.5 cores of w
 SCHED_FIFO 6 (above the agents' loops at 5, below the world's 10) takes one of the two cores, so the swarm's
 processes share the other (ring-16 is not enough: on a fast day one core carried it); (2) ring-16, every agent link
 delayed 300 ms with 30 ms of jitter and 10 % loss (``linear`` holds its robots still past 0.15 s of state
-age). Either way: zero contacts, no robot driven into another; over the slow links the shape also stays as it
-started (the robots hold still, and the summary says why). Results come from the world's ground truth.
+age). Either way: zero contacts, no robot driven into another, and the shape stays as it started (the robots
+hold still, as one swarm, and the summary says why). Results come from the world's ground truth.
 """
 
 from __future__ import annotations
@@ -54,8 +54,10 @@ def test_ring_24_on_a_machine_that_cannot_carry_it_never_collides(tmp_path) -> N
         hog.wait()
     assert _contacts(summary) == 0, summary["contacts"]
     assert summary["min_distance"] > 2 * 0.1, summary["min_distance"]
-    # (not yet asserted, issue 26 section 3: the shape error never past its start. Measured here it grew from
-    # 0.24 m to 2.6 m in one run: robots that kept apart but drifted out of formation)
+    # the shape never past its start: the agents whose poses come late hold the swarm with them (LATE_POSES;
+    # measured here before they did: the error grew from 0.24 m to 2.6 m, robots apart but out of formation)
+    e = _errors(tmp_path)
+    assert e.max() <= e[0] + 0.01, (e[0], e.max())
     # it was overloaded: the agents reacted (held for late data), and the summary lists it
     assert summary["reactions"], "no reaction: the machine carried the swarm, the test measured nothing"
 
