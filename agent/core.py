@@ -24,23 +24,27 @@ from zswarm.agent.holds import Hold
 from zswarm.agent.law.command import UnicycleCommand, unicycle_command
 from zswarm.agent.law.control import wrap
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
+from zswarm.agent.law_inputs import DesiredOffsets, NumericalAlphaDot
 from zswarm.agent.neighbours import LatencyFloor, NeighbourTable, Standing, View
+from zswarm.agent.own_pose import Estimate, OwnPose
 from zswarm.agent.plausibility import Limits
 from zswarm.agent.predictor import Predictor
 from zswarm.agent.settings import MAX_STATE_AGE, PREDICT_UP_TO, AgentSettings
 from zswarm.errors import ScenarioError
-from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_SLOW_LINKS, AgentState, RobotPose, next_seq
+from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_LATE_POSES, AgentState, RobotPose, next_seq
 from zswarm.robot.drive import WheelSetpoints, wheel_setpoints
 from zswarm.robot.kinematics import body_pair
-from zswarm.robot.reckoning import CommandLog, Motion, reckon
 from zswarm.scenarios.model import Scenario
 
 RELEASE = 0.8  # a robot held for slow links drives again once they are under this share of the limit
-# s: a robot heard holding for its slow links (SLOW_LINKS) within this holds every agent that hears it (longer than
-# the shares' gap over the slowest link any compensation drives on; an agent gone quiet while so held is then lost,
-# an obstacle, and holds nobody)
+# s: a robot heard holding for its own late data (SLOW_LINKS, LATE_POSES) within this holds every agent that hears
+# it (longer than the shares' gap over the slowest link any compensation drives on; an agent gone quiet while so
+# held is then lost, an obstacle, and holds nobody)
 SLOW_HEARD_WITHIN = 1.0
-COMMANDS_KEPT = 2.0  # s of the commands given kept, to carry a pose fix by them (zswarm.robot.reckoning)
+# s: an agent held for its late poses says so (LATE_POSES, the swarm holds) for at most this long in one episode,
+# then only FAILSAFE: a robot whose poses do not come back (its tracker gone) is a lost robot, an obstacle the
+# others drive around, not a reason to hold the swarm for good (a saturated machine's gaps last well under 1 s)
+LATE_POSES_FOR = 2.0
 __all__ = ["MAX_STATE_AGE", "PREDICT_UP_TO", "AgentCore", "AgentSettings", "TickOutput"]
 @dataclass
 class TickOutput:
@@ -76,9 +80,8 @@ class AgentCore:
             if predict else None
         self.odometry = self.predictor.odometry if self.predictor else None
         self.model = self.predictor.model if self.predictor else None
-        self._own_vr = (0.0, 0.0)
-        self._commands = CommandLog(COMMANDS_KEPT)  # the body speeds given the wheels (after their limit)
-        self._reckoned: tuple[float, float, Motion] | None = None  # (fix stamp, t, the fix carried to t)
+        self.own = OwnPose(self.odometry, settings.compensation == "none", scenario.robot.motor_time_constant)
+        self._late_since: float | None = None  # when this episode of late own poses began (LATE_POSES_FOR)
         self.guarded = 0  # ticks at which the guard limited the speed
         self.slowed = 0  # of them, ticks at which the age of the information limited it (guard.blind_limit)
         self._ages = RecentMax(settings.guard_settings.blind_window)  # of the information the guard's limit uses
@@ -93,14 +96,12 @@ class AgentCore:
         self.table = NeighbourTable(robot_id, scenario.n_robots, policy, self.limits, frozenset(self._graph))
         self.pose: RobotPose | None = None
         self.seq = 0
-        self._alpha_prev: tuple[float, float] | None = None
-        self._alpha_dot_filtered = 0.0
+        self._alpha_dot = NumericalAlphaDot(settings.alpha_filter)
         self.graph_ids = frozenset(self._graph)  # the robots whose every state this agent needs
         self._graph_order = sorted(self._graph)
         self._held_slow = False  # held by the slow-link limit (released only below RELEASE x the limit)
         self._eta_clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
-        self._desired_at: tuple[tuple, np.ndarray, np.ndarray] | None = None
-        self._offsets_at: tuple[tuple[int, ...], np.ndarray, np.ndarray] | None = None
+        self._offsets = DesiredOffsets(scenario.formation, robot_id - 1).offsets
         self._join_from: float | None = None  # mission time of the first tick that could have driven
         self.joined_without: list[int] = []  # robots still never heard when the join timeout ran out
         self._joined = False
@@ -176,16 +177,15 @@ class AgentCore:
             # where the robot is now by the agent's best estimate, whatever the fix's age: carried by the
             # odometry, or by the commands given since the fix, the last of them this hold's zero (the raw
             # fix of a robot that drove on after it is where that robot is not: zswarm.robot.reckoning)
-            p = self.pose
-            if self.odometry is not None and self.odometry.covers(p.stamp) and now > p.stamp:
-                q_i, theta, _ = self._own_motion(now)
-            else:
-                q_i, theta, _ = self._carried_pose(now)
+            q_i, theta, _ = self.own.best(self.pose, now)
             eta, _ = self._eta_clock(now)
-            flags = FLAG_FAILSAFE | hold.flag if failsafe else 0
+            flag = hold.flag
+            if flag == FLAG_LATE_POSES and self._late_since is not None and now - self._late_since > LATE_POSES_FOR:
+                flag = 0  # poses gone for good, it seems: a lost robot, no longer a reason for the swarm to hold
+            flags = FLAG_FAILSAFE | flag if failsafe else 0
             state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta), 0.0, 0.0, 0.0, 0.0,
                                eta=eta, flags=flags)
-        self._commands.add(now, 0.0, 0.0)
+        self.own.commanded(now, 0.0, 0.0)
         return TickOutput(now, failsafe, reason or hold.what, zero, state, None, math.nan, view, hold=hold)
 
     def tick(self, now: float) -> TickOutput:
@@ -195,12 +195,14 @@ class AgentCore:
             return self.stopped(now, Hold.NO_POSE_YET)
         late = self._pose_late(now)
         if late is not None:
+            self._late_since = now if self._late_since is None else self._late_since
             return self.stopped(now, *late)
+        self._late_since = None
         q_i, theta, vel_i = self._own_motion(now)
         view = self.table.view(now)
         if self.predictor is not None:
             self.predictor.switch(self._staleness(), self._pose_floor.value)
-            self.predictor.carry(now, (float(q_i[0]), float(q_i[1]), theta, *self._own_vr), view, self.table.entries)
+            self.predictor.carry(now, (float(q_i[0]), float(q_i[1]), theta, *self.own.vr), view, self.table.entries)
         slow = self._too_slow(now)  # (before the mission starts too: the others hold from its first tick)
         if slow:
             return self.stopped(now, Hold.SLOW_LINKS, slow, view)
@@ -216,7 +218,7 @@ class AgentCore:
         eta, eta_dot = self._eta_clock(now)
         nb = [k for k, rid in enumerate(view.ids) if rid in self._graph]
         l_nb, ldot_nb = self._offsets(eta, eta_dot, tuple(view.ids[k] - 1 for k in nb))
-        numeric = self._alpha_dot_filtered if self.settings.alpha_dot == "numerical" else None
+        numeric = self._alpha_dot.value if self.settings.alpha_dot == "numerical" else None
         u_d, u_d_dot = s.u_d.pair(now)
         cmd = unicycle_command(q_i, theta, view.positions[nb], view.velocities[nb], l_nb, ldot_nb,
                                view.s_terms, view.s_rates, u_d, u_d_dot, g, own_velocity=vel_i,
@@ -225,10 +227,10 @@ class AgentCore:
             return self.stopped(now, Hold.NOT_FINITE,
                                 f"the law's command is not finite (v={cmd.v}, r={cmd.r}, |O|^2={cmd.s_term})", view)
         if self.settings.alpha_dot == "numerical":
-            self._update_numeric(now, cmd.alpha)
+            self._alpha_dot.update(now, cmd.alpha)
         v_cmd, r_cmd = self._guard(now, cmd.v, cmd.r, q_i, theta, view) if self.settings.guard else (cmd.v, cmd.r)
         setpoints = wheel_setpoints(v_cmd, r_cmd, s.robot.drive)
-        self._commands.add(now, *body_pair(setpoints.omega_right, setpoints.omega_left, s.robot.drive.geometry))
+        self.own.commanded(now, *body_pair(setpoints.omega_right, setpoints.omega_left, s.robot.drive.geometry))
         self.seq = next_seq(self.seq)
         state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta),
                            float(vel_i[0]), float(vel_i[1]), cmd.s_term, cmd.s_rate, eta=eta)
@@ -268,9 +270,9 @@ class AgentCore:
         limit, then ``v`` governed against every robot in view and every lost one's last position (turning is
         not limited by it: a robot can always turn away). The guard is a safety layer, not the law: it always
         takes the robots where they are by then -- with ``none`` (whose law is fed the messages as received) it
-        carries each other along its shared velocity over its age, and this robot along its pose's arc over the
-        pose's age, as ``linear`` does for the law too (measured: with the raw own pose, 25 ms one way at 50 %
-        loss, the guard limited 200-260 ticks per agent and robots still touched)."""
+        carries each other along its shared velocity over its age, and this robot's fix by the commands given
+        since, as ``linear`` does for the law too (measured: with the raw own pose, 25 ms one way at 50 % loss,
+        the guard limited 200-260 ticks per agent and robots still touched)."""
         x, y = float(q_i[0]), float(q_i[1])
         # predict: the model has carried the states of the robots around this one to now and governs them as if
         # fresh, so this agent's guard does too (one governor for every robot the model runs); every other
@@ -279,7 +281,8 @@ class AgentCore:
         ages = {rid: 0.0 if rid in modelled else age for rid, age in view.ages.items()} if modelled else view.ages
         carry = self.settings.compensation == "none"
         if carry:
-            q, theta, _ = self._carried_pose(now)
+            assert self.pose is not None
+            q, theta, _ = self.own.carried(self.pose, now)
             x, y = float(q[0]), float(q[1])
         others = others_in_view(view.ids, view.positions.tolist(), view.velocities.tolist(), ages,
                                 view.obstacles.tolist(), view.obstacle_ages, self._stopped_within, carry)
@@ -349,12 +352,12 @@ class AgentCore:
         (measured: ring-8, ``linear``, every link through a TCP proxy 50 ms each way: 3 of 8 held, the error grew
         from 0.26 to 11 m; late poses: :mod:`zswarm.agent.holds`). Only the agents whose own data is late say so
         (SLOW_LINKS, LATE_POSES); those holding with them do not, so the swarm drives again once it is on time."""
-        slow = self.table.slow
-        if not slow:
+        holding = self.table.holding
+        if not holding:
             return ""
-        for rid, (stamp, flag) in slow.items():
+        for rid, (stamp, flag) in holding.items():
             if now - stamp <= SLOW_HEARD_WITHIN:
-                why = "slow links" if flag == FLAG_SLOW_LINKS else "late poses"
+                why = "late poses" if flag == FLAG_LATE_POSES else "slow links"
                 return f"robot {rid} holds for its {why}: the swarm holds with it"
         return ""
 
@@ -375,56 +378,14 @@ class AgentCore:
         self._joined = not unknown  # a robot once heard is never unknown again
         return unknown
 
-    def _desired(self, eta: tuple[float, ...], eta_dot: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
-        """The desired positions p(eta) and their rate (N, 2), kept while eta stands still."""
-        if self._desired_at is None or self._desired_at[0] != (eta, eta_dot):
-            f = self.scenario.formation
-            eta_v = np.array(eta)
-            pdot = f.positions_jacobian(eta_v) @ np.array(eta_dot) if any(eta_dot) else np.zeros((f.n_robots, 2))
-            self._desired_at = ((eta, eta_dot), f.positions(eta_v), pdot)
-            self._offsets_at = None
-        return self._desired_at[1], self._desired_at[2]
+    def _own_motion(self, now: float) -> Estimate:
+        """This robot's position, heading and velocity carried from its last pose to ``now`` (:mod:`own_pose`)."""
+        assert self.pose is not None
+        return self.own.for_law(self.pose, now)
 
-    def _offsets(self, eta: tuple[float, ...], eta_dot: tuple[float, ...],
-                 nb_ids: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
-        """l_ij(eta) and its rate for this robot and the neighbours ``nb_ids`` (0-based), (M, 2) each; kept
-        while eta stands still and the same neighbours are in view."""
-        positions, pdot = self._desired(eta, eta_dot)
-        if self._offsets_at is None or self._offsets_at[0] != nb_ids:
-            own = self.id - 1
-            idx = list(nb_ids)
-            self._offsets_at = (nb_ids, positions[own] - positions[idx], pdot[own] - pdot[idx])
-        return self._offsets_at[1], self._offsets_at[2]
-
-    def _own_motion(self, now: float) -> tuple[tuple[float, float], float, tuple[float, float]]:
-        """This robot's position, heading and velocity predicted from its last pose to ``now`` (16)."""
-        p = self.pose
-        assert p is not None
-        if self.odometry is not None and self.odometry.covers(p.stamp) and now > p.stamp:
-            x, y, theta, v, r = self.odometry.advance(p.x, p.y, p.theta, p.stamp, now)  # the fix carried forward
-            self._own_vr = (v, r)
-            return (x, y), theta, (v * math.cos(theta), v * math.sin(theta))
-        if self.settings.compensation == "none":
-            self._own_vr = (p.v, p.r)
-            return (p.x, p.y), p.theta, (p.v * math.cos(p.theta), p.v * math.sin(p.theta))
-        return self._carried_pose(now)
-
-    def _carried_pose(self, now: float) -> tuple[tuple[float, float], float, tuple[float, float]]:
-        """The last pose fix carried to ``now`` by the commands given since, through the motor lag
-        (:func:`zswarm.robot.reckoning.reckon`); incremental from the last tick's estimate while the fix is the
-        same (floats: it runs every tick)."""
-        p = self.pose
-        assert p is not None
-        last = self._reckoned
-        if last is not None and last[0] == p.stamp and last[1] <= now:
-            start, t0 = last[2], last[1]
-        else:
-            start, t0 = (p.x, p.y, p.theta, p.v, p.r), p.stamp
-        x, y, theta, v, r = m = reckon(start, t0, self._commands.commands, now, self.scenario.robot.motor_time_constant)
-        if now > p.stamp:
-            self._reckoned = (p.stamp, now, m)
-        self._own_vr = (v, r)
-        return (x, y), theta, (v * math.cos(theta), v * math.sin(theta))
+    def commanded_zero(self, now: float) -> None:
+        """The adapter could not send the tick's command and gave the wheels zero instead."""
+        self.own.commanded(now, 0.0, 0.0)
 
     def _obstacles(self, q_i: tuple[float, float],
                    view: View) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]] | None:
@@ -436,13 +397,3 @@ class AgentCore:
         grad = obstacle_gradient(rel, g.delta, g.k, radius).sum(axis=0)
         return grad, lambda v: obstacle_gradient_rate(rel, np.broadcast_to(v, rel.shape), g.delta, g.k,
                                                       radius).sum(axis=0)
-
-    def _update_numeric(self, now: float, alpha: float) -> None:
-        if self._alpha_prev is not None:
-            t0, a0 = self._alpha_prev
-            dt = now - t0
-            if dt > 0:
-                raw = wrap(alpha - a0) / dt  # unwrap across +-pi
-                w = dt / (self.settings.alpha_filter + dt)
-                self._alpha_dot_filtered += w * (raw - self._alpha_dot_filtered)
-        self._alpha_prev = (now, alpha)

@@ -1,14 +1,16 @@
 """Why a tick gives the wheels zero: one name per reason (pure), never read back from the text of a message.
 
-A hold is a *fail-safe* (flagged FAILSAFE in the agent's state: the others avoid the robot as a lost one) unless
-the agent is only waiting: for the mission's start, or for robots it has never heard. A hold for the agent's own
-late data -- its links too slow, its own poses late -- holds the swarm as one: its state says so (SLOW_LINKS,
-LATE_POSES) and every agent that hears it holds with it (``SWARM_HELD``, which says neither, so the swarm drives
-again once the data is on time). Measured in the sampled loop, ring-16 with every robot's poses stopping for
-0.3 s now and then (what a saturated machine does to them, 1 in 50 s per robot): where only the robots without
-poses held, the rest drove on, the shape grew from 0.23 to 0.30 m; at 1 in 5 s it came apart (2.5 m) and robots
-touched; held as one, neither, and the shape kept converging. Each tick that holds says
-which hold it is (:attr:`zswarm.agent.core.TickOutput.hold`) and why in words (``reason``), for the logs.
+A hold is a *fail-safe* (flagged FAILSAFE in the agent's state: the others avoid the robot as a lost one, or hold
+with it, below) unless the agent is only waiting: for the mission's start, or for robots it has never heard. A hold
+for the agent's own late data -- its links too slow, its own poses late -- holds the swarm as one: its state says so
+(SLOW_LINKS, LATE_POSES) and every agent that hears it holds with it (``SWARM_HELD``, which says neither, so the
+swarm drives again once the data is on time). Measured in the sampled loop, ring-16 with every robot's poses
+stopping for 0.3 s now and then (what a saturated machine does to them, 1 in 50 s per robot): where only the robots
+without poses held, the rest drove on, the shape grew from 0.23 to 0.30 m; at 1 in 5 s it came apart (2.5 m), robots
+0.23 m apart (0.10 m, touching, before an agent carried its pose fix by its commands); held as one, neither, and the
+shape kept converging. An agent says LATE_POSES for at most ``core.LATE_POSES_FOR`` of one episode: poses gone for
+good make it a lost robot, which the others drive around. Each tick that holds says which hold it is
+(:attr:`zswarm.agent.core.TickOutput.hold`) and why in words (``reason``), for the logs.
 """
 
 from __future__ import annotations

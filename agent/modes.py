@@ -18,8 +18,9 @@ TICK_PHASES = ("aligned", "spread")
 # the own pose forward by wheel odometry (the axes' encoder estimates on the local bus) and runs the closed loop
 # of the robots around this one from the states heard to the tick (zswarm.agent.swarm_model); ``linear`` predicts
 # each neighbour's state
-# forward by its shared velocity and |O_j|^2 rate over its age, and the own pose along its arc over the
-# pose's age; ``none`` uses every message as it is (the paper's law fed stale values)
+# forward by its shared velocity and |O_j|^2 rate over its age, and the own pose by the commands the agent gave since
+# the fix (zswarm.robot.reckoning); ``none`` gives the law every message as it is (the paper's law fed stale values;
+# its guard and what a held agent shares still take the own pose carried by the commands)
 COMPENSATIONS = ("auto", "predict", "linear", "none")
 
 # robots up to which ``--compensation auto`` is predict. Its swarm model is local and runs only while the links are

@@ -129,7 +129,7 @@ class NeighbourTable:
         self.entries = {i: Entry() for i in range(1, n_robots + 1) if i != own_id}
         self.floored = None if policy.adaptive else floored
         # robots whose newest state holds the swarm (SLOW_LINKS or LATE_POSES): its stamp and that flag
-        self.slow: dict[int, tuple[float, int]] = {}
+        self.holding: dict[int, tuple[float, int]] = {}
 
     def update(self, state: AgentState, now: float | None = None) -> str | None:
         """Keep the newest plausible state per robot; why it was refused (None: kept, or older than the held one).
@@ -152,9 +152,9 @@ class NeighbourTable:
                 entry.turn = wrap(state.theta - held.theta) / dt
         entry.state = state
         if state.flags & HOLDS_SWARM:
-            self.slow[state.robot_id] = (state.mission_time, state.flags & HOLDS_SWARM)
-        elif self.slow:
-            self.slow.pop(state.robot_id, None)
+            self.holding[state.robot_id] = (state.mission_time, state.flags & HOLDS_SWARM)
+        elif self.holding:
+            self.holding.pop(state.robot_id, None)
         return None
 
     def set_alive(self, robot_id: int, alive: bool) -> None:

@@ -219,6 +219,7 @@ class AgentProcess:
         if not self._send(bus, [SetInputVel(drive.right.node_id, sp.right_rev_s),
                                 SetInputVel(drive.left.node_id, sp.left_rev_s)]):
             self._send(bus, [SetInputVel(a.node_id, 0.0) for a in (drive.right, drive.left)])
+            self.core.commanded_zero(out.now)  # (what its own pose is carried by)
         elif out.command is not None and self.core.pose is not None and len(self.command_ages) < MAX_SAMPLES:
             self.command_ages.append(clock.now() - self.core.pose.stamp)
 

@@ -4,7 +4,7 @@ Every message starts with a 4-byte header; all fields are little-endian, floats 
 must be finite; reserved bits must be zero. Decoding anything else raises
 :class:`~zswarm.errors.ProtocolError` (never another exception).
 
-Header (4 bytes): ``0 u8 magic 0x5A ('Z') | 1 u8 version (3) | 2 u8 type | 3 u8 reserved (0)``
+Header (4 bytes): ``0 u8 magic 0x5A ('Z') | 1 u8 version (4) | 2 u8 type | 3 u8 reserved (0)``
 
 | type | message | body after the header (offset: field) | size |
 |---|---|---|---|

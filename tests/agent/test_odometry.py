@@ -12,7 +12,8 @@ from zswarm.agent.neighbours import NeighbourPolicy, NeighbourTable
 from zswarm.agent.odometry import Odometry
 from zswarm.protocol.messages import AgentState, RobotPose
 from zswarm.robot.drive import wheel_setpoints
-from zswarm.robot.kinematics import arc_displacement
+from zswarm.robot.kinematics import arc_displacement, body_pair
+from zswarm.robot.reckoning import reckon
 from zswarm.scenarios.loader import load_scenario
 
 
@@ -41,12 +42,13 @@ def test_odometry_carries_a_pose_along_the_measured_speeds_piece_by_piece() -> N
 def test_predict_takes_the_own_pose_from_odometry_and_linear_from_the_pose_and_its_commands() -> None:
     s = load_scenario("paper-unicycle")
     drive = s.robot.drive
-    out = {}
+    out, given = {}, {}
     for comp, encoders in (("linear", True), ("linear", False), ("predict", True)):
         core = AgentCore(s, 1, AgentSettings(compensation=comp, join_timeout=0.0))
         core.on_pose(RobotPose(1, 1, 0.9, 0.0, 0.0, 0.0, 0.0, 0.0))
-        core.tick(1.0)  # a pose 0.1 s old at its first tick: a slow pose link, so predict's odometry runs
+        first = core.tick(1.0)  # a pose 0.1 s old at its first tick: a slow pose link, so predict's odometry runs
         assert core.predictor is None if comp == "linear" else core.predictor.encoders
+        given[comp, encoders] = body_pair(first.setpoints.omega_right, first.setpoints.omega_left, drive.geometry)
         core.on_pose(RobotPose(1, 2, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0))  # standing, as of 1.0 s
         for k in range(11 if encoders else 0):  # but the wheels say it has been driving at 0.5 m/s since
             sp = wheel_setpoints(0.5, 0.0, drive)
@@ -54,7 +56,9 @@ def test_predict_takes_the_own_pose_from_odometry_and_linear_from_the_pose_and_i
             core.on_encoder(drive.left.node_id, 0.995 + 0.01 * k, sp.left_rev_s)
         out[comp, encoders] = core.tick(1.1).state
     # linear: the fix carried by the command its first tick gave (zswarm.robot.reckoning), the encoders unread
-    assert out["linear", True] == out["linear", False] and out["linear", True].x != pytest.approx(0.05, abs=1e-3)
+    assert out["linear", True] == out["linear", False]
+    x = reckon((0.0, 0.0, 0.0, 0.0, 0.0), 1.0, [(1.0, *given["linear", True])], 1.1, s.robot.motor_time_constant)[0]
+    assert out["linear", True].x == pytest.approx(x, abs=1e-12) and abs(x) > 1e-3
     assert out["predict", True].x == pytest.approx(0.05, abs=1e-9) and out["predict", True].vx == pytest.approx(0.5)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -110,26 +111,34 @@ def test_an_agent_fed_synthetic_poses_publishes_the_law_and_drives_its_wheels(ri
             frames.append(from_message(msg))
     frames += _frames(rig.listener, 1.0)
     assert len(rig.states) >= 40
-    last = rig.states[-1]
+    states = list(rig.states)
+    last = states[-1]
     l = rig.scenario.formation.offsets(rig.scenario.eta0)
-    # the law at the robot's pose as the agent carried it to the tick: the synthetic fix, a few ms old, moved on by
-    # the commands given since (zswarm.robot.reckoning; this synthetic robot never moves, so by under a cm)
-    own = np.array([last.x, last.y])
-    expect = unicycle_command(own, last.theta, Q[1:], np.zeros((3, 2)), l[0, 1:], np.zeros((3, 2)), S_TERMS,
-                              [0.0, 0.0, 0.0], rig.scenario.u_d.at(0), rig.scenario.u_d.rate(0), rig.scenario.gains,
-                              own_velocity=np.array([last.vx, last.vy]))
-    assert last.s_term == pytest.approx(expect.s_term, rel=1e-9)
-    assert (last.x, last.y, last.theta) == pytest.approx((Q[0, 0], Q[0, 1], TH[0]), abs=0.01)
-    sp = wheel_setpoints(expect.v, expect.r, rig.scenario.robot.drive)
+
+    def law_at(st):  # the law at the robot's pose as the agent carried it to the tick: the synthetic fix, a few ms
+        # old, moved on by the commands given since (zswarm.robot.reckoning; this synthetic robot never moves)
+        return unicycle_command(np.array([st.x, st.y]), st.theta, Q[1:], np.zeros((3, 2)), l[0, 1:],
+                                np.zeros((3, 2)), S_TERMS, [0.0, 0.0, 0.0], rig.scenario.u_d.at(0),
+                                rig.scenario.u_d.rate(0), rig.scenario.gains, own_velocity=np.array([st.vx, st.vy]))
+
+    assert last.s_term == pytest.approx(law_at(last).s_term, rel=1e-9)
+    # (the agent drives on a fix at most its pose timeout old, carried by commands of at most v_max from standing:
+    # v_max (dt - tau (1 - e^-dt/tau)); here typically a few ms old, millimetres)
+    tau, drive = rig.scenario.robot.motor_time_constant, rig.scenario.robot.drive
+    dt, v_max = rig.agent.core.settings.pose_timeout, drive.wheel_speed_limit * drive.geometry.wheel_radius
+    reach = v_max * (dt - tau * (1.0 - math.exp(-dt / tau)))
+    assert math.hypot(last.x - Q[0, 0], last.y - Q[0, 1]) <= reach, reach
     vel = [f for f in frames if isinstance(f, SetInputVel)]
     in_last_second = [f for f in _frames(rig.listener, 1.0) if isinstance(f, SetInputVel)]
     assert len(in_last_second) >= 2 * 50 * 0.6  # two axes at 50 Hz (0.6: this machine stalls for tens of ms)
-    right = [f.velocity for f in vel if f.node_id == 0][-1]
-    left = [f.velocity for f in vel if f.node_id == 1][-1]
-    # the last frames are the last state's tick or one after it (each tick carries its fix by its own age: the
-    # commands differ between ticks by far less than this 1 %)
-    assert right == pytest.approx(sp.right_rev_s, rel=1e-2)
-    assert left == pytest.approx(sp.left_rev_s, rel=1e-2)
+    # the last whole tick's pair (right, then left; the read may have stopped between the two) is the wheel speeds
+    # of one of the ticks that shared a state (Set_Input_Vel carries float32)
+    pair = next((vel[k - 1], vel[k]) for k in range(len(vel) - 1, 0, -1)
+                if vel[k].node_id == 1 and vel[k - 1].node_id == 0)
+    right, left = pair[0].velocity, pair[1].velocity
+    given = [wheel_setpoints(c.v, c.r, rig.scenario.robot.drive) for c in map(law_at, states[-100:])]
+    assert any(right == pytest.approx(sp.right_rev_s, rel=1e-6) and left == pytest.approx(sp.left_rev_s, rel=1e-6)
+               for sp in given), (right, left, given[-3:])
     enable = [f for f in frames if isinstance(f, SetAxisState)]
     assert {f.node_id for f in enable} == {0, 1} and all(f.state == AxisState.CLOSED_LOOP_CONTROL for f in enable)
 

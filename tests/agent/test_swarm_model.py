@@ -219,29 +219,43 @@ def test_a_swarm_on_slow_links_holds_as_one() -> None:
 
 def test_a_robot_held_for_its_late_poses_holds_the_swarm_and_nobody_holds_for_those_holding_with_it() -> None:
     """Its pose timeout holds an agent flagged LATE_POSES (and so while its poses are not yet on time again);
-    an agent that hears it holds too, flagged FAILSAFE only, so two agents never hold each other for good."""
+    an agent that hears it holds too, flagged FAILSAFE only, so two agents never hold each other for good. Poses
+    gone for longer than LATE_POSES_FOR: a lost robot, the others drive on; poses back: both drive again."""
+    from zswarm.agent.core import LATE_POSES_FOR
     from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_LATE_POSES, AgentState
 
     s = ring_scenario(8)
     q = s.initial_positions
-    late = AgentCore(s, 1, AgentSettings(compensation="linear", join_timeout=0.0, pose_timeout=0.2))
-    other = AgentCore(s, 5, AgentSettings(compensation="linear", join_timeout=0.0))
-    for k in range(30):  # poses to robot 1 stop after 0.1 s; robot 5's keep coming
-        now = 1.0 + 0.02 * k
-        if k <= 5:
-            late.on_pose(RobotPose(1, k + 1, now, q[0, 0], q[0, 1], 0.0, 0.0, 0.0))
-        other.on_pose(RobotPose(5, k + 1, now, q[4, 0], q[4, 1], 0.0, 0.0, 0.0))
-        for core in (late, other):
-            for j in range(2, 9):
-                if j != core.id and j not in (1, 5):
+    settings = AgentSettings(compensation="linear", join_timeout=0.0, pose_timeout=0.2)
+    late, other = AgentCore(s, 1, settings), AgentCore(s, 5, settings)
+
+    def run(ticks: range, poses_to_1: bool):
+        for k in ticks:
+            now = 1.0 + 0.02 * k
+            if poses_to_1:
+                late.on_pose(RobotPose(1, k + 1, now, q[0, 0], q[0, 1], 0.0, 0.0, 0.0))
+            other.on_pose(RobotPose(5, k + 1, now, q[4, 0], q[4, 1], 0.0, 0.0, 0.0))
+            for core in (late, other):
+                for j in (2, 3, 4, 6, 7, 8):
                     core.on_state(AgentState(j, k + 1, now - 0.01, q[j - 1, 0], q[j - 1, 1], 0.0, 0.0, 0.0, 0.0,
                                              0.0, (0.0,)), now)
-        a, b = late.tick(now), other.tick(now)
-        late.on_state(b.state, now)
-        other.on_state(a.state, now)
+            a, b = late.tick(now), other.tick(now)
+            late.on_state(b.state, now)
+            other.on_state(a.state, now)
+        return a, b
+
+    assert all(out.hold is None for out in run(range(0, 6), True))  # both drive
+    a, b = run(range(6, 30), False)  # robot 1's poses stop
     assert a.hold is Hold.POSE_TIMEOUT and a.state.flags == FLAG_FAILSAFE | FLAG_LATE_POSES
     assert b.hold is Hold.SWARM_HELD and "robot 1 holds for its late poses" in b.reason
     assert b.state.flags == FLAG_FAILSAFE  # it holds with robot 1; its own data is on time
+    gone = round((LATE_POSES_FOR + 1.2) / 0.02)
+    a, b = run(range(30, 30 + gone), False)  # still none: robot 1 is a lost robot, no reason to hold the swarm
+    assert a.hold is Hold.POSE_TIMEOUT and a.state.flags == FLAG_FAILSAFE
+    assert b.hold is None, b.reason
+    resume = round((settings.pose_resume + 0.1) / 0.02)
+    a, b = run(range(30 + gone, 30 + gone + resume), True)  # poses back, on time for pose_resume: both drive
+    assert a.hold is None and b.hold is None, (a.reason, b.reason)
 
 
 def test_poses_stopping_now_and_then_hold_the_swarm_and_never_let_it_come_apart() -> None:

@@ -14,6 +14,7 @@ from zswarm.analysis.disturbances import (
     undisturbed,
     worst_recovery,
 )
+from zswarm.protocol.messages import FLAG_LATE_POSES, FLAG_SLOW_LINKS
 
 
 def test_only_machine_evidence_is_a_disturbance_and_reactions_are_listed_apart() -> None:
@@ -28,9 +29,13 @@ def test_only_machine_evidence_is_a_disturbance_and_reactions_are_listed_apart()
     seen = reactions(world, {3: [[-1.8, -1.7], [7.7, 7.76]]}, watchdog_timeout=0.2)
     assert [d["what"] for d in seen] == ["agent 3: fail-safe", "robot 7: axis watchdog expired"]
     assert abs(seen[1]["from"] - 7.75) < 1e-12
-    slow = reactions(None, {4: [[1.0, 2.0, 1.0], [3.0, 3.5, 0.0]]}, watchdog_timeout=0.2)  # the recorder's episodes
+    # the recorder's episodes: the flag the swarm was held with (1.0: slow links, as recorded before LATE_POSES)
+    slow = reactions(None, {4: [[1.0, 2.0, 1.0], [3.0, 3.5, 0.0], [4.0, 4.5, float(FLAG_SLOW_LINKS)],
+                                [5.0, 5.5, float(FLAG_LATE_POSES)]]}, watchdog_timeout=0.2)
     assert [d["what"] for d in slow] == ["agent 4: fail-safe: its links too slow, the swarm held with it",
-                                         "agent 4: fail-safe"]
+                                         "agent 4: fail-safe",
+                                         "agent 4: fail-safe: its links too slow, the swarm held with it",
+                                         "agent 4: fail-safe: its poses late, the swarm held with it"]
 
 
 def test_undisturbed_masks_each_disturbance_and_its_recovery() -> None:

@@ -28,7 +28,7 @@ rid = st.integers(1, 65535)
 u32 = st.integers(0, 2**32 - 1)
 
 states = st.builds(AgentState, rid, u32, finite, finite, finite, finite, finite, finite, finite, finite,
-                   eta=st.lists(finite, max_size=8).map(tuple), flags=st.sampled_from([0, 1, 5]))
+                   eta=st.lists(finite, max_size=8).map(tuple), flags=st.sampled_from([0, 1, 5, 9]))
 poses = st.builds(RobotPose, rid, u32, finite, finite, finite, finite, finite, finite)
 agent_diags = st.builds(AgentDiagnostics, rid, u32, finite, finite, finite, u32, u32, u32, finite,
                         flags=st.integers(0, 3),

@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from zswarm.protocol.messages import FLAG_LATE_POSES
+
 RECOVERY_TIME = 1.5  # s after a disturbance ends: the paper-unicycle law settles from rest in about 2.5 s
 
 
@@ -45,15 +47,18 @@ def collect(world: Sequence[Sequence[float]], agents: Mapping[int, Sequence[Sequ
 def reactions(world: Mapping[str, Any] | None, failsafe: Mapping[int, Sequence[Sequence[float]]],
               watchdog_timeout: float) -> list[dict[str, Any]]:
     """The system's own reactions: axis watchdog expiries (the world's summary) and agents' fail-safe episodes
-    (``[from, to]``, or ``[from, to, slow]``: slow true if the agent held for its own slow links, SLOW_LINKS)."""
+    (``[from, to]``, or ``[from, to, why]``: why the swarm held with it, the state flag FLAG_SLOW_LINKS or
+    FLAG_LATE_POSES it said, 0: neither; 1 in recordings before LATE_POSES: its slow links)."""
     out: list[dict[str, Any]] = []
     for rid, trips in (world or {}).get("watchdog_trips", {}).items():
         for t in trips:  # the last command arrived one timeout before the trip
             out.append({"from": t - watchdog_timeout, "to": t, "what": f"robot {rid}: axis watchdog expired",
                         "kind": "watchdog"})
     for rid, episodes in failsafe.items():
-        for a, b, *slow in episodes:
-            why = ": its links too slow, the swarm held with it" if slow and slow[0] else ""
+        for a, b, *said in episodes:
+            flag = int(said[0]) if said else 0
+            why = (": its poses late, the swarm held with it" if flag == FLAG_LATE_POSES else
+                   ": its links too slow, the swarm held with it" if flag else "")
             out.append({"from": a, "to": b, "what": f"agent {rid}: fail-safe{why}", "kind": "failsafe"})
     return _starts_after_zero(out)
 

@@ -36,7 +36,7 @@ from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.message_codec import Bytes
 from zswarm.protocol.messages import (
     FLAG_FAILSAFE,
-    FLAG_SLOW_LINKS,
+    HOLDS_SWARM,
     AgentDiagnostics,
     AgentState,
     RobotPose,
@@ -70,7 +70,8 @@ class Recorder(Closing):
         self.lock = threading.Lock()
         self.agent_diag: dict[int, AgentDiagnostics] = {}
         self.world_diag: WorldDiagnostics | None = None
-        # per agent: [from, to, slow] (mission times; slow 1.0 if the agent said SLOW_LINKS in the episode, else 0.0)
+        # per agent: [from, to, why] (mission times; why: the flag the agent held the swarm with in the episode,
+        # FLAG_SLOW_LINKS or FLAG_LATE_POSES, the last one said, else 0.0)
         self.failsafe: dict[int, list[list[float]]] = defaultdict(list)
         self._in_failsafe: set[int] = set()
         self.malformed: dict[str, int] = defaultdict(int)
@@ -153,11 +154,11 @@ class Recorder(Closing):
         elif rid in self._in_failsafe:
             episode = self.failsafe[rid][-1]
             episode[1] = max(episode[1], st.mission_time)
-            if st.flags & FLAG_SLOW_LINKS:
-                episode[2] = 1.0
+            if st.flags & HOLDS_SWARM:
+                episode[2] = float(st.flags & HOLDS_SWARM)
         else:
             self._in_failsafe.add(rid)
-            self.failsafe[rid].append([st.mission_time, st.mission_time, 1.0 if st.flags & FLAG_SLOW_LINKS else 0.0])
+            self.failsafe[rid].append([st.mission_time, st.mission_time, float(st.flags & HOLDS_SWARM)])
 
     def _on_agent_diag(self, sample: zenoh.Sample, rx: float) -> None:
         got = self._decode(sample, "diag", AgentDiagnostics)

@@ -68,9 +68,13 @@ class CommandLog:
         self.commands: deque[Command] = deque()
 
     def add(self, t: float, v: float, r: float) -> None:
+        """The command given at ``t``; a second one at the same ``t`` replaces the first (the wheels were given
+        the last: a tick that failed after its command was replaced by zero), an earlier ``t`` is ignored."""
         c = self.commands
-        if c and t <= c[-1][0]:
-            return  # (not after the last: a tick's time never goes back)
+        if c and t < c[-1][0]:
+            return  # (a tick's time never goes back)
+        if c and t == c[-1][0]:
+            c.pop()
         if not (c and c[-1][1] == v and c[-1][2] == r):
             c.append((t, v, r))
         while len(c) > 1 and c[1][0] <= t - self.keep:

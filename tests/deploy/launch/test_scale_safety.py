@@ -58,8 +58,10 @@ def test_ring_24_on_a_machine_that_cannot_carry_it_never_collides(tmp_path) -> N
     # measured here before they did: the error grew from 0.24 m to 2.6 m, robots apart but out of formation)
     e = _errors(tmp_path)
     assert e.max() <= e[0] + 0.01, (e[0], e.max())
-    # it was overloaded: the agents reacted (held for late data), and the summary lists it
+    # it was overloaded: the agents reacted (held for their late poses, the swarm with them), and the summary says so
     assert summary["reactions"], "no reaction: the machine carried the swarm, the test measured nothing"
+    assert any("its poses late, the swarm held with it" in r["what"] for r in summary["reactions"]), \
+        summary["reactions"][:5]
 
 
 def test_ring_16_over_links_slower_than_any_compensation_carries_holds_still(tmp_path) -> None:
