@@ -13,6 +13,8 @@ and (see ``docs/control-law.md``; the print repeats ``beta_ij`` where ``beta_ijl
     Psi_ij   = -d phi_ij / d eta
              = [(q - l + 2 delta k beta^k / beta_l^(2k+1) l)^T dl/deta]^T                (9)
 
+The law evaluates Omega, its rate and the obstacle term; phi_ij and Psi_ij themselves (eta here follows its
+own dynamics (10), so the law never needs Psi) are the tests' yardsticks (``tests/agent/law/conftest.py``).
 Pure numpy; nothing here knows about robots, networks or buses.
 """
 
@@ -28,14 +30,6 @@ def _betas(q: FloatArray, l: FloatArray) -> tuple[FloatArray, FloatArray]:
     return 0.5 * np.sum(q * q, axis=-1), 0.5 * np.sum(l * l, axis=-1)
 
 
-def pair_potential(q: FloatArray, l: FloatArray, delta: float, k: float) -> FloatArray:
-    """phi_ij = gamma_ij + delta * (beta^k / beta_l^(2k) + beta^-k), eqs. (4)-(7). Shape (...)."""
-    beta, beta_l = _betas(q, l)
-    e = q - l
-    gamma: FloatArray = 0.5 * np.sum(e * e, axis=-1)
-    return gamma + delta * (beta**k / beta_l ** (2 * k) + beta ** (-k))
-
-
 def _gain(beta: FloatArray, beta_l: FloatArray, delta: float, k: float) -> FloatArray:
     # delta k (beta_l^-2k - beta^-2k) beta^(k-1), written without the cancelling product.
     return delta * k * (beta_l ** (-2 * k) * beta ** (k - 1) - beta ** (-k - 1))
@@ -45,17 +39,6 @@ def omega(q: FloatArray, l: FloatArray, delta: float, k: float) -> FloatArray:
     """Omega_ij of eq. (9), corrected: the gradient of phi_ij with respect to q_i. Shape (..., 2)."""
     beta, beta_l = _betas(q, l)
     return q - l + _gain(beta, beta_l, delta, k)[..., None] * q
-
-
-def psi(q: FloatArray, l: FloatArray, dl_deta: FloatArray, delta: float, k: float) -> FloatArray:
-    """Psi_ij of eq. (9), corrected: minus the derivative of phi_ij with respect to eta. Shape (..., m).
-
-    ``dl_deta`` is ``(..., 2, m)``.
-    """
-    beta, beta_l = _betas(q, l)
-    w = q - l + (2 * delta * k * beta**k / beta_l ** (2 * k + 1))[..., None] * l
-    psi_ij: FloatArray = np.einsum("...a,...am->...m", w, dl_deta)
-    return psi_ij
 
 
 def omega_rate(
@@ -73,15 +56,6 @@ def omega_rate(
     q_dq: FloatArray = np.sum(q * q_dot, axis=-1)
     l_dl: FloatArray = np.sum(l * l_dot, axis=-1)
     return (1 + f)[..., None] * q_dot + (df_dbeta * q_dq + df_dbeta_l * l_dl)[..., None] * q - l_dot
-
-
-def omega_jacobian(q: FloatArray, l: FloatArray, delta: float, k: float) -> FloatArray:
-    """dOmega_ij / dq_ij, a symmetric (..., 2, 2) matrix (the block H_ij of (56) for one pair)."""
-    beta, beta_l = _betas(q, l)
-    f = _gain(beta, beta_l, delta, k)
-    df_dbeta = delta * k * ((k - 1) * beta_l ** (-2 * k) * beta ** (k - 2) + (k + 1) * beta ** (-k - 2))
-    eye = np.eye(2)
-    return (1 + f)[..., None, None] * eye + df_dbeta[..., None, None] * (q[..., :, None] * q[..., None, :])
 
 
 def obstacle_gradient(q: FloatArray, delta: float, k: float, radius: float) -> FloatArray:

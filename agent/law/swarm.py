@@ -11,9 +11,9 @@
 An agent's own command is the fused per-agent form, :func:`zswarm.agent.law.command.unicycle_command`. Tests
 check the forms equal to 1e-12: the per-agent command and :func:`unicycle_swarm` row by row
 (``tests/agent/law/test_law.py``), PairLaw's numpy and float forms and :func:`unicycle_swarm`
-(``tests/agent/test_swarm_model.py``, ``tests/agent/test_predictor.py``). :func:`unicycle_lyapunov`,
-:func:`potentials` and :func:`psi_sums` are the theorem's yardsticks (33), (4), (9), which the tests hold the
-law to.
+(``tests/agent/test_swarm_model.py``, ``tests/agent/test_predictor.py``). The potential phi (4), Psi (9) and the
+Lyapunov function (33), which the law is the gradient of but never evaluates, are the tests' yardsticks
+(``tests/agent/law/conftest.py``).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from zswarm.agent.law.control import (
     virtual_control_rate,
     wrap,
 )
-from zswarm.agent.law.potential import omega, omega_rate, pair_potential, psi
+from zswarm.agent.law.potential import omega, omega_rate
 
 FloatArray = NDArray[np.float64]  # an array of floats (the shape is in the docstrings)
 BoolArray = NDArray[np.bool_]  # an adjacency
@@ -76,20 +76,6 @@ def omega_sum_rates(
     qdot_ij = qdot[:, None, :] - qdot[None, :, :]
     rate = omega_rate(q_ij, l_ij, qdot_ij, np.where(adjacency[..., None], ldot, 0.0), gains.delta, gains.k)
     return _neighbour_sums(adjacency[..., None], rate)
-
-
-def potentials(q: FloatArray, l: FloatArray, adjacency: BoolArray, gains: Gains) -> FloatArray:
-    """phi_i = sum_{j in N_i} phi_ij (4) for all robots, shape (N,)."""
-    q_ij, l_ij = _pairs(q, l, adjacency)
-    return _neighbour_sums(adjacency, pair_potential(q_ij, l_ij, gains.delta, gains.k))
-
-
-def psi_sums(
-    q: FloatArray, l: FloatArray, dl_deta: FloatArray, adjacency: BoolArray, gains: Gains
-) -> FloatArray:
-    """sum_{j in N_i} Psi_ij (9) for all robots, shape (N, m)."""
-    q_ij, l_ij = _pairs(q, l, adjacency)
-    return _neighbour_sums(adjacency[..., None], psi(q_ij, l_ij, dl_deta, gains.delta, gains.k))
 
 
 def point_mass_swarm(q: FloatArray, l: FloatArray, adjacency: BoolArray, u_d: FloatArray, gains: Gains) -> FloatArray:
@@ -138,13 +124,6 @@ def unicycle_swarm(
     alpha_dot = virtual_control_rate(o, o_dot, s, s_dot, u_d, u_d_dot, gains)
     r, theta_e = heading_rate(theta, alpha, v, alpha_dot, o, gains)
     return SwarmUnicycle(v, r, alpha, alpha_dot, theta_e, o, o_dot, s, s_dot)
-
-
-def unicycle_lyapunov(
-    q: FloatArray, theta_e: FloatArray, l: FloatArray, adjacency: BoolArray, gains: Gains
-) -> float:
-    """log(1 + sum_i (phi_i + theta_e_i^2)), the eta-independent part of (33)."""
-    return float(np.log1p(np.sum(potentials(q, l, adjacency, gains)) + np.sum(np.square(theta_e))))
 
 
 class PairLaw:

@@ -23,7 +23,7 @@ from zswarm.agent.law.control import (
     wrap,
 )
 from zswarm.agent.law.formation import Formation
-from zswarm.agent.law.swarm import omega_sums, potentials, unicycle_lyapunov, unicycle_swarm
+from zswarm.agent.law.swarm import omega_sums, unicycle_swarm
 
 CIRCULAR = MissionFunctions(
     u_d=lambda t: np.array([np.sin(0.5 * t), np.cos(0.5 * t)]),
@@ -176,26 +176,26 @@ def test_analytic_alpha_dot_matches_a_fine_finite_difference_along_the_flow(
     np.testing.assert_allclose(law.alpha_dot, fd, rtol=1e-6, atol=1e-6)
 
 
-def _lyapunov_along(sol, formation, gains, mission):
+def _lyapunov_along(sol, formation, gains, mission, yardsticks):
     values, rates = [], []
     for t, x in zip(sol.t, sol.y.T, strict=True):
         q, theta, eta, _ = split_state(x, formation.n_robots, formation.n_eta, unicycle=True)
         l, adj = formation.offsets(eta), formation.graph.adjacency
         law = unicycle_swarm(q, theta, l, np.zeros_like(l), adj, mission.u_d(t), mission.u_d_dot(t), gains)
-        values.append(unicycle_lyapunov(q, law.theta_e, l, adj, gains))
+        values.append(yardsticks.unicycle_lyapunov(q, law.theta_e, l, adj, gains))
         # (34) with eta constant: dV/dt = -2 (|u_d| sum O^T C O + sum d theta_e^2) / (1 + sum(phi + theta_e^2))
-        denom = 1 + potentials(q, l, adj, gains).sum() + np.sum(law.theta_e**2)
+        denom = 1 + yardsticks.potentials(q, l, adj, gains).sum() + np.sum(law.theta_e**2)
         num = np.linalg.norm(mission.u_d(t)) * np.sum(gains.c_vec * law.omega_sum**2) + gains.d * np.sum(law.theta_e**2)
         rates.append(-2 * num / denom)
     return np.array(values), np.array(rates)
 
 
-def test_lyapunov_33_decreases_along_the_unicycle_closed_loop(paper_formation, paper_gains) -> None:
+def test_lyapunov_33_decreases_along_the_unicycle_closed_loop(paper_formation, paper_gains, yardsticks) -> None:
     x0 = np.concatenate([Q0.ravel(), THETA0, [0.0]])
     sol = solve_ivp(unicycle_rhs, (0, 12), x0, args=(paper_formation, paper_gains, CIRCULAR),
                     method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True, t_eval=np.linspace(0, 12, 1201))
     assert sol.success
-    v, dv = _lyapunov_along(sol, paper_formation, paper_gains, CIRCULAR)
+    v, dv = _lyapunov_along(sol, paper_formation, paper_gains, CIRCULAR, yardsticks)
     assert np.all(np.diff(v) < 1e-12), f"V increased by up to {np.diff(v).max():.3g}"
     assert v[-1] < 0.5 * v[0]
     # and its rate along the solution is (34): check by a central difference of V(t)
@@ -203,12 +203,12 @@ def test_lyapunov_33_decreases_along_the_unicycle_closed_loop(paper_formation, p
     np.testing.assert_allclose(fd[5:-5], dv[5:-5], rtol=2e-3, atol=2e-4)
 
 
-def test_point_mass_potential_decreases_with_constant_eta(paper_formation, paper_gains) -> None:
+def test_point_mass_potential_decreases_with_constant_eta(paper_formation, paper_gains, yardsticks) -> None:
     mission = MissionFunctions(lambda t: np.array([1.0, 0.2]), lambda t: np.zeros(2), lambda t: np.array([1.0]))
     x0 = np.concatenate([Q0.ravel(), [1.0]])
     sol = solve_ivp(point_mass_rhs, (0, 10), x0, args=(paper_formation, paper_gains, mission),
                     method="DOP853", rtol=1e-10, atol=1e-12, t_eval=np.linspace(0, 10, 501))
-    phi = [potentials(x[:8].reshape(4, 2), paper_formation.offsets(x[8:]), paper_formation.graph.adjacency,
+    phi = [yardsticks.potentials(x[:8].reshape(4, 2), paper_formation.offsets(x[8:]), paper_formation.graph.adjacency,
                       paper_gains).sum() for x in sol.y.T]
     assert np.all(np.diff(phi) < 1e-10)
     o = omega_sums(sol.y[:8, -1].reshape(4, 2), paper_formation.offsets([1.0]), paper_formation.graph.adjacency,
