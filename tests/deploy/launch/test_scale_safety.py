@@ -4,8 +4,9 @@ Swarms are launched as ``zswarm launch`` runs them (secure, recorder on) under t
 carries: (1) the machine cannot carry the swarm -- ring-24 (about 1.5 cores of work here) while a busy loop at
 SCHED_FIFO 6 (above the agents' loops at 5, below the world's 10) takes one of the two cores, so the swarm's
 processes share the other (ring-16 is not enough: on a fast day one core carried it); (2) ring-16, every agent link
-delayed 300 ms with 30 ms of jitter and 10 % loss (``linear`` holds its robots still past 0.15 s of state
-age). Either way: zero contacts, no robot driven into another; over the slow links the shape also stays as it
+delayed 500 ms with 30 ms of jitter and 10 % loss (states ~1 s old: ``predict``, ``auto``'s choice at 16 robots,
+holds its robots still past 0.75 s of state age, ``agent/modes.py`` MAX_STATE_AGE; at 300 ms it carried ring-16
+here). Either way: zero contacts, no robot driven into another; over the slow links the shape also stays as it
 started (the robots hold still, as one swarm, and the summary says why). Results come from the world's ground truth.
 """
 
@@ -66,7 +67,7 @@ def test_ring_24_on_a_machine_that_cannot_carry_it_never_collides(tmp_path) -> N
 def test_ring_16_over_links_slower_than_any_compensation_carries_holds_still(tmp_path) -> None:
     summary = launch(load_scenario("ring-16"), LaunchOptions(out=tmp_path, duration=DURATION, progress=False,
                                                              reference=False,
-                                                             impair=["delay=300ms,jitter=30ms,loss=0.1"]))
+                                                             impair=["delay=500ms,jitter=30ms,loss=0.1"]))
     e = _errors(tmp_path)
     assert _contacts(summary) == 0, summary["contacts"]
     assert e.max() <= e[0] + 0.01, (e[0], e.max())  # held still: the shape as it started
