@@ -38,6 +38,18 @@ def test_the_cost_model_recovers_the_lines_it_is_fit_to_and_predicts_the_total()
     assert cost_model([*rows, full], cores=4.0)["world"]["per_unit"] != pytest.approx(0.005)
 
 
+def test_the_cost_model_is_the_first_variants_alone() -> None:
+    """Rows of another variant run side by side (the pose trigger, say) do not move the default's fit."""
+    variant = {"share_rate": 10.0, "tick_phase": "aligned", "compensation": "auto"}
+    clock = [_row(n, tick_trigger="clock", **variant) for n in (4, 8, 16, 32)]
+    pose = [_row(n, tick_trigger="pose", agent_cpu_mean=0.04, world=0.2 + 0.01 * n, **variant) for n in (4, 8, 16, 32)]
+    mixed = [r for pair in zip(clock, pose, strict=True) for r in pair]  # as the benchmark runs them
+    model = cost_model(mixed)
+    assert model["agent"]["fixed"] == pytest.approx(0.03)
+    assert model["world"]["fixed"] == pytest.approx(0.05) and model["world"]["per_unit"] == pytest.approx(0.005)
+    assert cost_model(pose)["world"]["per_unit"] == pytest.approx(0.01)  # (alone, its own line)
+
+
 def test_the_results_file_holds_every_row_and_the_model_and_is_strict_json(tmp_path) -> None:
     path = tmp_path / "sub" / "bench-swarm.json"
     _write_results(path, [_row(4), _row(8, worst_missed=float("inf"))], 30.0)

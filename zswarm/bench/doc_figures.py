@@ -69,13 +69,14 @@ def bench_swarm() -> str:
     from zswarm.bench.swarm import BUDGET, expected_deliveries, predicted_total, sustained
 
     doc = _load("bench-swarm.json")
-    lines = ["| N | compensation | sustained | contacts | e last 10 s (m) | min distance (m) | missed ticks worst / "
-             "mean % | world overruns % | agent CPU mean / max | router | world | launcher + recorder | all | "
-             "deliveries/s |", "|" + "---|" * 14]
+    lines = ["| N | tick trigger | compensation | sustained | contacts | e last 10 s (m) | min distance (m) | missed "
+             "ticks worst / mean % | world overruns % | agent CPU mean / max | router | world | launcher + recorder | "
+             "all | deliveries/s |", "|" + "---|" * 15]
     for r in doc["rows"]:
         ok = r.get("late_error") is not None and sustained(r)
         lines.append(
-            f"| {r['n']} | {r.get('compensation', '')} | {'yes' if ok else '**no**'} | {r.get('contacts', '--')} | "
+            f"| {r['n']} | {r.get('tick_trigger', 'clock')} | {r.get('compensation', '')} | "
+            f"{'yes' if ok else '**no**'} | {r.get('contacts', '--')} | "
             f"{_num(r.get('late_error'), '.2g')} | {_num(r.get('min_distance'), '.3f')} | "
             f"{_num(r.get('worst_missed'), '.2f')} / {_num(r.get('mean_missed'), '.2f')} | "
             f"{_num(r.get('overruns'), '.2f')} | {_pct(r.get('agent_cpu_mean'))} / {_pct(r.get('agent_cpu_max'))} | "

@@ -165,9 +165,13 @@ def cost_model(rows: list[dict[str, Any]], cores: float | None = None) -> dict[s
     largest swarm fitted (it falls a little with N as more messages share each batch, and ``auto`` runs the
     costlier ``predict`` on small swarms only). Only rows that did not fill the machine (``total`` under
     ``SATURATED`` x ``cores``, default this machine's): a saturated row measures what was left for each role, not
-    what it needs. Rows without a figure are left out; a role with fewer than two distinct units has no line."""
+    what it needs; of several variants (share rate, tick phase, trigger, compensation), the first row's only (the
+    benchmark's first, the default unless asked otherwise). Rows without a figure are left out; a role with fewer
+    than two distinct units has no line."""
     limit = SATURATED * (os.cpu_count() or 1 if cores is None else cores)
-    rows = [r for r in rows if r.get("total") is not None and r["total"] <= limit]
+    first = _variant(rows[0]) if rows and all(k in rows[0] for k in VARIANT_KEYS) else None
+    rows = [r for r in rows if r.get("total") is not None and r["total"] <= limit
+            and (first is None or _variant(r) == first)]
 
     def fit(xs: list[float], ys: list[float]) -> dict[str, float] | None:
         if len(set(xs)) < 2:
@@ -205,6 +209,7 @@ def _pct(x: float | None) -> str:
 
 
 Variant = tuple[float, str, str, str]  # share rate, tick phase, tick trigger, compensation
+VARIANT_KEYS = ("share_rate", "tick_phase", "tick_trigger", "compensation")
 
 
 def _variant(row: dict[str, Any]) -> Variant:
@@ -324,7 +329,7 @@ def _write_results(path: Path, rows: list[dict[str, Any]], duration: float) -> N
     """Every row, the cost model and the machine (:func:`zswarm.bench.tools.write_results`)."""
     write_results(path, {"benchmark": "zswarm bench swarm", "duration_s": duration,
                          "budget_cores": BUDGET * (os.cpu_count() or 1), "rows": rows, "cost_model": cost_model(rows),
-                         "cost_model_rule": f"least squares over the rows whose total stayed under {SATURATED:.0%} of "
-                                            "the cores (a saturated row measures what was left, not what is needed); "
-                                            "one agent's cost that of the largest of them",
+                         "cost_model_rule": f"least squares over the first variant's rows whose total stayed under "
+                                            f"{SATURATED:.0%} of the cores (a saturated row measures what was left, "
+                                            "not what is needed); one agent's cost that of the largest of them",
                          "sustained_rule": f"converged (e < {CONVERGED} m over the last 10 s) with zero contacts"})
