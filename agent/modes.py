@@ -24,16 +24,17 @@ TICK_PHASES = ("aligned", "spread")
 COMPENSATIONS = ("auto", "predict", "linear", "none")
 
 # robots up to which ``--compensation auto`` is predict. Its swarm model is local and runs only while the links are
-# slow (zswarm.agent.predictor); while it runs it costs each agent about twice what ``linear`` does (a 2-core AMD
-# EPYC VM of host speed 4.9 ms, zswarm.bench.tools.host_speed_ms: ring-16 at 100 ms one way, 30 ms of jitter and
-# 10 % loss, 5.6 against 3.4 % of a core per agent), and a machine that cannot carry the swarm makes every state
-# old, which switches it on in every agent at once, where there is least CPU to spare. Measured there with
-# ``predict``: ring-16 converged with zero contacts at 100 ms + 30 ms jitter + 10 % loss (the whole swarm 108 % of a
-# core) and at 300 ms (100 %), where ``linear`` held it still; ring-24 converged at 100 ms + 30 ms + 10 % but took
-# 179 % of the 200 % there are; ring-32 took 189 % and did not converge (held for late poses, zero contacts). On
-# slower hosts (10-18 ms) ring-16 by ``predict`` at 100 ms took both cores and did not converge. Beyond 16,
-# ``--compensation predict`` where the machine carries it (``zswarm bench swarm --compensations auto,predict``)
-PREDICT_UP_TO = 16
+# slow (zswarm.agent.predictor); while it runs it costs each agent more than ``linear`` (ring-16 at 100 ms one way,
+# 30 ms of jitter and 10 % loss: 5.6 against 3.4 % of a core per agent, linear holding its robots still), and a
+# machine that cannot carry the swarm makes every state old, which switches it on in every agent at once, where
+# there is least CPU to spare. The scale-delay sweep (experiments/results/scale-delay, docs/experiments.md) has
+# ring-16 by ``predict`` converging in every cell up to 300 ms, with zero contacts, on a fast host; but ring-32 by
+# ``predict``, overloaded, collided in one cell and let the shape grow in others, and a slower host is
+# overloaded by ring-16 already (there it took both cores at 100 ms and did not converge). An overloaded swarm must
+# hold still, never collide, so ``auto`` gives the model only the swarms no machine here was overloaded by, until
+# that defect is found; beyond, ``--compensation predict`` where the machine carries it (``zswarm bench swarm
+# --compensations auto,predict``)
+PREDICT_UP_TO = 8
 
 # what starts a tick: ``clock`` (default), the grid instant k/rate plus tick_offset; ``pose``, the arrival of
 # the robot's pose of the grid instant (at most tick_offset after it) -- zswarm.agent.pose_trigger

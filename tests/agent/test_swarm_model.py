@@ -66,23 +66,21 @@ def test_the_swarm_model_carries_a_300_ms_link_where_the_arcs_cannot(loss: float
     assert err > 0.05
 
 
-def test_ring_16_by_default_carries_100_ms_each_way_and_10_percent_loss() -> None:
-    """The scale regression check, in process (no network, so the machine's speed is out of it): ring-16 on every
-    default, each agent's own poses 0.1 s late and the others' states 0.2 s (100 ms each way), a tenth of them lost.
-    ``auto`` runs the swarm model at 16 robots, which converges with the robots never closer than at their start;
-    the arcs (``linear``, what ``auto`` ran beyond 8 robots before) hold the robots still for slow links instead."""
+def test_ring_16_by_predict_carries_100_ms_each_way_and_10_percent_loss_where_auto_holds() -> None:
+    """The scale regression check, in process (no network, so the machine's speed is out of it): ring-16, each
+    agent's own poses 0.1 s late and the others' states 0.2 s (100 ms each way), a tenth of the states lost on the
+    way to each receiver. ``predict`` converges, the robots never closer than at their start; ``auto`` at 16 robots
+    (``linear``, agent/modes.py PREDICT_UP_TO) holds them still for slow links instead."""
     s = load_scenario("ring-16")
     start = min(np.linalg.norm(a - b) for k, a in enumerate(s.initial_positions) for b in s.initial_positions[k + 1:])
-    assert AgentSettings().resolved(s.n_robots).compensation == "predict"
+    assert AgentSettings().resolved(s.n_robots).compensation == "linear"
     runs = {c: simulate_sampled(s, AgentSettings(compensation=c), duration=15.0, state_delay=0.2, pose_delay=0.1,
-                                state_loss=0.1) for c in ("auto", "linear")}
-    p = s.formation.positions(np.array(s.eta0))
-    e0, e_end = (float(np.sqrt((((q[:, None] - q[None]) - (p[:, None] - p[None])) ** 2).sum(-1).mean()))
-                 for q in (runs["auto"].q[0], runs["auto"].q[-1]))
-    err, dmin = _judge(s, runs["auto"])
-    assert err < CONVERGED and e_end < e0 / 20 and dmin >= start - 1e-3, (err, e_end, e0, dmin, start)
-    held, _ = _judge(s, runs["linear"])
-    assert held > 0.9 * e0, (held, e0)  # (still about where it started)
+                                state_loss=0.1) for c in ("predict", "auto")}
+    e = formation_errors(s, runs["predict"].q, runs["predict"].eta)
+    err, dmin = _judge(s, runs["predict"])
+    assert err < CONVERGED and e[-1] < e[0] / 20 and dmin >= start - 1e-3, (err, e[0], e[-1], dmin, start)
+    held, _ = _judge(s, runs["auto"])
+    assert held > 0.9 * e[0], (held, e[0])  # (still about where it started)
 
 
 def test_the_model_follows_robots_ticking_at_their_own_phases() -> None:

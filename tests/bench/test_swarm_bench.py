@@ -33,6 +33,7 @@ def test_the_cost_model_recovers_the_lines_it_is_fit_to_and_predicts_the_total()
     total = predicted_total(model, 32, 32_000.0)
     assert total == pytest.approx(32 * 0.03 + 0.05 + 0.16 + 0.02 + 0.032 + 0.02 + 0.064)
     assert "world" not in cost_model([_row(8), _row(8)])  # one N: no line
+    assert "router" not in cost_model([_row(8), _row(8, deliveries=8010.0)])  # (nor through deliveries' noise)
     full = {**_row(48), "world": 9.0, "total": 1.95}  # a row that filled the machine: left out of the fit
     assert cost_model([*rows, full], cores=2.0)["world"]["per_unit"] == pytest.approx(0.005)
     assert cost_model([*rows, full], cores=4.0)["world"]["per_unit"] != pytest.approx(0.005)
@@ -42,12 +43,13 @@ def test_the_cost_model_is_the_first_variants_alone() -> None:
     """Rows of another variant run side by side (the pose trigger, say) do not move the default's fit."""
     variant = {"share_rate": 10.0, "tick_phase": "aligned", "compensation": "auto"}
     clock = [_row(n, tick_trigger="clock", **variant) for n in (4, 8, 16, 32)]
-    pose = [_row(n, tick_trigger="pose", agent_cpu_mean=0.04, world=0.2 + 0.01 * n, **variant) for n in (4, 8, 16, 32)]
+    pose = [_row(n, tick_trigger="pose", agent_cpu_mean=0.04, world=0.2 + 0.01 * n, **variant) for n in (4, 8, 16, 48)]
     mixed = [r for pair in zip(clock, pose, strict=True) for r in pair]  # as the benchmark runs them
     model = cost_model(mixed)
-    assert model["agent"]["fixed"] == pytest.approx(0.03)
+    assert model["agent"]["fixed"] == pytest.approx(0.03)  # (the largest N fitted is a clock row's, 32)
     assert model["world"]["fixed"] == pytest.approx(0.05) and model["world"]["per_unit"] == pytest.approx(0.005)
     assert cost_model(pose)["world"]["per_unit"] == pytest.approx(0.01)  # (alone, its own line)
+    assert cost_model([*mixed, _row(64)])["world"]["per_unit"] == pytest.approx(0.005)  # (a row without keys: apart)
 
 
 def test_the_results_file_holds_every_row_and_the_model_and_is_strict_json(tmp_path) -> None:

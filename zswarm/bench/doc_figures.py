@@ -64,11 +64,11 @@ def _source(doc: dict[str, Any], file: str) -> str:
             f"{doc['machine']}{host} (`zswarm/bench/tools.py` `host_speed_ms`).*")
 
 
-def bench_swarm() -> str:
-    """``zswarm bench swarm --results experiments/results/bench-swarm.json``: a row per launch, the cost model."""
+def bench_swarm(file: str = "bench-swarm.json") -> str:
+    """``zswarm bench swarm --results experiments/results/FILE``: a row per launch, the cost model."""
     from zswarm.bench.swarm import BUDGET, expected_deliveries, predicted_total, sustained
 
-    doc = _load("bench-swarm.json")
+    doc = _load(file)
     lines = ["| N | tick trigger | compensation | sustained | contacts | e last 10 s (m) | min distance (m) | missed "
              "ticks worst / mean % | world overruns % | agent CPU mean / max | router | world | launcher + recorder | "
              "all | deliveries/s |", "|" + "---|" * 15]
@@ -101,7 +101,7 @@ def bench_swarm() -> str:
         if total is not None:
             verdict = "within" if total <= budget else "over"
             lines.append(f"| **all, N = {n}** (predicted) | {100 * total:.0f} | {verdict} the budget |")
-    return "\n".join(lines + ["", _source(doc, "bench-swarm.json")]) + "\n"
+    return "\n".join(lines + ["", _source(doc, file)]) + "\n"
 
 
 def bench_latency() -> str:
@@ -236,7 +236,9 @@ def can_frames() -> str:
     return "\n".join(lines) + "\n"
 
 
-BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm, "bench-latency": bench_latency,
+BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm,
+                                        "bench-swarm-triggers": lambda: bench_swarm("bench-swarm-triggers.json"),
+                                        "bench-latency": bench_latency,
                                         "bench-agent": bench_agent, "bench-tick": bench_tick,
                                         "delay-loss-margins": delay_loss_margins, "can-frames": can_frames,
                                         "scale-delay-margins": scale_delay_margins}

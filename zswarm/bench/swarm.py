@@ -165,13 +165,14 @@ def cost_model(rows: list[dict[str, Any]], cores: float | None = None) -> dict[s
     largest swarm fitted (it falls a little with N as more messages share each batch, and ``auto`` runs the
     costlier ``predict`` on small swarms only). Only rows that did not fill the machine (``total`` under
     ``SATURATED`` x ``cores``, default this machine's): a saturated row measures what was left for each role, not
-    what it needs; of several variants (share rate, tick phase, trigger, compensation), the first row's only (the
-    benchmark's first, the default unless asked otherwise). Rows without a figure are left out; a role with fewer
-    than two distinct units has no line."""
+    what it needs; of several variants (share rate, tick phase, trigger, compensation: a key a row lacks counts as
+    one value), the first row's only (the benchmark's first, the default unless asked otherwise), so a first
+    variant saturated at every N has no model. Rows without a figure are left out; a role measured at fewer than
+    two swarm sizes has no line."""
     limit = SATURATED * (os.cpu_count() or 1 if cores is None else cores)
-    first = _variant(rows[0]) if rows and all(k in rows[0] for k in VARIANT_KEYS) else None
+    first = tuple(rows[0].get(k) for k in VARIANT_KEYS) if rows else None
     rows = [r for r in rows if r.get("total") is not None and r["total"] <= limit
-            and (first is None or _variant(r) == first)]
+            and tuple(r.get(k) for k in VARIANT_KEYS) == first]
 
     def fit(xs: list[float], ys: list[float]) -> dict[str, float] | None:
         if len(set(xs)) < 2:
@@ -186,6 +187,8 @@ def cost_model(rows: list[dict[str, Any]], cores: float | None = None) -> dict[s
         out["agent"] = {"fixed": float(largest["agent_cpu_mean"]), "per_unit": 0.0, "unit": "none"}
     for role, unit in (("world", "n"), ("launcher", "n"), ("router", "deliveries")):
         pts = [(float(r[unit]), float(r[role])) for r in rows if r.get(role) is not None]
+        if len({r["n"] for r in rows if r.get(role) is not None}) < 2:
+            continue  # one swarm size: its deliveries differ by noise alone, no line through them
         line = fit([x for x, _ in pts], [y for _, y in pts])
         if line is not None:
             out[role] = {"fixed": line["fixed"], "per_unit": line["per_unit"], "unit": unit}
@@ -312,7 +315,8 @@ def _report(rows: list[dict[str, Any]], best: dict[Variant, int | None], sizes: 
         print(f"largest N sustained in at least one run: {n if n is not None else 'none of these'}")
     model = cost_model(rows)
     if model:
-        print("cost model (least squares over these rows; % of one core):")
+        print("cost model (least squares over the first variant's rows, those under "
+              f"{SATURATED:.0%} of the cores; % of one core):")
         for role, m in model.items():
             unit = {"none": "", "n": " per robot", "deliveries": " per 1,000 deliveries a second"}[str(m["unit"])]
             scale = 1000.0 if m["unit"] == "deliveries" else 1.0

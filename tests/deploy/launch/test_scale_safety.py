@@ -1,13 +1,14 @@
 """At scale, overload and slow links never make robots collide, and the shape never grows past its start.
 
 Swarms are launched as ``zswarm launch`` runs them (secure, recorder on) under two conditions no compensation
-carries: (1) the machine cannot carry the swarm -- ring-24 (about 1.5 cores of work here) while a busy loop at
-SCHED_FIFO 6 (above the agents' loops at 5, below the world's 10) takes one of the two cores, so the swarm's
-processes share the other (ring-16 is not enough: on a fast day one core carried it); (2) ring-16, every agent link
-delayed 500 ms with 30 ms of jitter and 10 % loss (states ~1 s old: ``predict``, ``auto``'s choice at 16 robots,
-holds its robots still past 0.75 s of state age, ``agent/modes.py`` MAX_STATE_AGE; at 300 ms it carried ring-16
-here). Either way: zero contacts, no robot driven into another; over the slow links the shape also stays as it
-started (the robots hold still, as one swarm, and the summary says why). Results come from the world's ground truth.
+carries: (1) the machine cannot carry the swarm -- ring-32 (more than one core of work on every host measured) while
+a busy loop at SCHED_FIFO 6 (above the agents' loops at 5, below the world's 10) takes one of the two cores, so the
+swarm's processes share the other (ring-16, then ring-24, were not enough: a fast host's one core carried them);
+(2) ring-16, every agent link delayed 500 ms with 30 ms of jitter and 10 % loss (states ~1 s old: beyond what any
+compensation carries, ``linear``, ``auto``'s choice at 16 robots, holding its robots still past 0.15 s of state age
+and ``predict`` past 0.75 s, ``agent/modes.py`` MAX_STATE_AGE). Either way: zero contacts, no robot driven into
+another; over the slow links the shape also stays as it started (the robots hold still, as one swarm, and the
+summary says why: slow links). Results come from the world's ground truth.
 """
 
 from __future__ import annotations
@@ -42,22 +43,22 @@ def _contacts(summary) -> int:
                     or not shutil.which("chrt"),
                     reason="needs root (a SCHED_FIFO busy loop, and the swarm's own real-time priorities), taskset "
                            "and chrt (util-linux)")
-def test_ring_24_on_a_machine_that_cannot_carry_it_never_collides(tmp_path) -> None:
+def test_ring_32_on_a_machine_that_cannot_carry_it_never_collides(tmp_path) -> None:
     hog = subprocess.Popen(["taskset", "-c", str((os.cpu_count() or 2) - 1), "chrt", "-f", "6", sys.executable,
                             "-c", "while True: pass"])
     try:
         time.sleep(0.2)
         assert hog.poll() is None, "the busy loop did not start"
-        summary = launch(load_scenario("ring-24"), LaunchOptions(out=tmp_path, duration=DURATION, progress=False,
+        summary = launch(load_scenario("ring-32"), LaunchOptions(out=tmp_path, duration=DURATION, progress=False,
                                                                  reference=False))
     finally:
         hog.kill()
         hog.wait()
     assert _contacts(summary) == 0, summary["contacts"]
     assert summary["min_distance"] > 2 * 0.1, summary["min_distance"]
-    # (not yet asserted, issue 26 section 3: the shape error never past its start. The agents whose poses come late
-    # now hold the swarm with them (LATE_POSES): measured here before, the error grew from 0.24 m to 2.6 m; since,
-    # 0.238 -> 0.238 m in two runs and 0.238 -> 0.253 m in one, CI's: robots drift a little between the holds)
+    # (not yet asserted: the shape error never past its start. The agents whose poses come late now hold the swarm
+    # with them (LATE_POSES): measured with ring-24 on a slower host before, the error grew from 0.24 m to 2.6 m;
+    # since, 0.238 -> 0.238 m in two runs and 0.238 -> 0.253 m in one, CI's: robots drift a little between the holds)
     # it was overloaded: the agents reacted (held for their late poses, the swarm with them), and the summary says so
     assert summary["reactions"], "no reaction: the machine carried the swarm, the test measured nothing"
     assert any("its poses late, the swarm held with it" in r["what"] for r in summary["reactions"]), \
@@ -71,4 +72,8 @@ def test_ring_16_over_links_slower_than_any_compensation_carries_holds_still(tmp
     e = _errors(tmp_path)
     assert _contacts(summary) == 0, summary["contacts"]
     assert e.max() <= e[0] + 0.01, (e[0], e.max())  # held still: the shape as it started
-    assert summary["reactions"], "the robots drove on links that slow: nothing held them"
+    # held for the links: the states' age (slow links) or the own poses', which cross the same delayed link (late
+    # poses: with ``linear`` a pose 0.5 s old is past the pose timeout before the states' age is measured)
+    why = ("its links too slow", "its poses late")
+    assert any(w in r["what"] for r in summary["reactions"] for w in why), \
+        f"the robots drove on links that slow, nothing held them for it: {summary['reactions'][:5]}"
