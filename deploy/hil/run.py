@@ -7,7 +7,8 @@ killed (SIGKILL) and restarted. In the VM, where Python runs some 25 times slowe
 clock runs ``time_scale`` times slower than the wall clock (every rate, timeout and watchdog with it: the same
 closed loop, only slower), and the processes reach the host's router, the only thing outside, through QEMU's
 user-mode network restricted to that one forwarded port. The host then checks the logs
-(:mod:`zswarm.analysis.hil`) and that its own ``eth0`` sent nothing meanwhile.
+(:mod:`zswarm.analysis.hil`) and that nothing of the run could leave the machine: as root its host side runs in
+a network namespace with loopback alone.
 """
 
 from __future__ import annotations
@@ -226,45 +227,83 @@ def _font_cache(cache: Path) -> Path:
 
 
 def in_vm(opts: HilOptions, cache: Path, timeout: float) -> dict[str, Any]:
-    """Boot the VM with the host's router on a forwarded port, run :func:`inside` there, report the boot."""
+    """Boot the VM with the host's router on a forwarded port, run :func:`inside` there, report the boot.
+
+    As root the host's side of the run (the router, QEMU and its socat relays) lives in a network namespace of
+    its own with nothing but loopback, so no packet of the run can leave the machine; without root it runs in
+    the host's namespace and only the machine's transmit counters speak for it (:func:`network_facts`)."""
     from zswarm.deploy.certs.make import make_certs
     from zswarm.deploy.hil import vm
-    from zswarm.deploy.launch.parts import wait_for_port
+    from zswarm.deploy.launch import netns
     from zswarm.deploy.launch.processes import Child, free_port, stop_in_order, zswarm_command
     from zswarm.scenarios.loader import load_scenario
 
     t0 = time.monotonic()
-    assets = vm.prepare(cache)
+    assets = vm.prepare(cache)  # (in the host's namespace: it may fetch packages)
     prepared = time.monotonic() - t0
     n = load_scenario(opts.scenario).n_robots
     certs = opts.out / "certs"
     make_certs(certs, SWARM, n, router_names=[vm.ROUTER_ADDRESS])
     port = free_port()
-    router = Child("router", zswarm_command("router", "--listen", f"tls/127.0.0.1:{port}", "--zenoh-certs",
-                                            str(certs), "--swarm", SWARM, "--robots", str(n)), opts.out / "router.log")
+    no_netns = netns.unavailable_reason()
+    ns = None if no_netns else f"zswarm-hil-{os.getpid()}"
+    wrap = (lambda c: c) if ns is None else (lambda c: netns.wrap(ns, c))
+    router = Child("router", wrap(zswarm_command("router", "--listen", f"tls/127.0.0.1:{port}", "--zenoh-certs",
+                                                 str(certs), "--swarm", SWARM, "--robots", str(n))),
+                   opts.out / "router.log")
     guest = HilOptions(**{**asdict(opts), "router": f"tls/{vm.ROUTER_ADDRESS}:{port}", "certs": certs,
                           "softirq_realtime": VM_SOFTIRQ_REALTIME})
     fonts = _font_cache(cache)
     env = {"HOME": "/tmp", "MPLCONFIGDIR": "/tmp/matplotlib", "PYTHONDONTWRITEBYTECODE": "1",
            "ZSWARM_CERTS_CACHE": "/tmp/zswarm-certs", "PATH": os.environ.get("PATH", "/usr/bin:/bin")}
-    router.start()
+    if ns is not None:
+        netns.make_loopback_only(ns)
     try:
-        if not wait_for_port(port, 30.0):
-            raise HilError(f"the host's router did not listen on 127.0.0.1:{port}: {''.join(router.last_lines())}")
-        before = _tx_packets()
-        script = f"cp -r {shlex.quote(str(fonts))} /tmp/matplotlib\n" + guest_script(guest, env)
-        needs = [Path(__file__).resolve().parents[2], Path(sys.prefix), cache]  # the code, the venv, fonts
-        run = vm.run(assets, opts.out, script, router_port=port, timeout=timeout, needs=needs)
-        after = _tx_packets()
+        router.start()
+        try:
+            if not _router_listens(wrap, port, 30.0):
+                raise HilError(f"the host's router did not listen on 127.0.0.1:{port}: {''.join(router.last_lines())}")
+            router_in_netns = ns is not None and router.proc is not None and netns.holds(ns, router.proc.pid)
+            before = _tx_packets()
+            script = f"cp -r {shlex.quote(str(fonts))} /tmp/matplotlib\n" + guest_script(guest, env)
+            needs = [Path(__file__).resolve().parents[2], Path(sys.prefix), cache]  # the code, the venv, fonts
+            run = vm.run(assets, opts.out, script, router_port=port, timeout=timeout, needs=needs,
+                         prefix=wrap([]))
+            after = _tx_packets()
+        finally:
+            stop_in_order([[router]])
+        network = network_facts(ns, no_netns, before, after, router_in_netns)
     finally:
-        stop_in_order([[router]])
+        if ns is not None:
+            netns.remove(ns)
     leftovers = _leftovers([f"TCP:127.0.0.1:{port}", str(assets.initrd)])
     if run.exit_status != 0:
         tail = "\n".join(run.console.splitlines()[-30:])
         raise HilError(f"the HIL run in the VM {'timed out' if run.timed_out else 'failed'} "
                           f"(guest exit {run.exit_status}; console: {opts.out / 'console.log'}):\n{tail}")
     return {"where": "vm", "prepare_s": prepared, "vm_wall_s": run.wall, "kernel": assets.kernel.name,
-            "tx_before": before, "tx_after": after, "leftovers": leftovers}
+            "network": network, "leftovers": leftovers}
+
+
+def _router_listens(wrap: Any, port: int, timeout: float) -> bool:
+    """The router accepts connections on 127.0.0.1:port of its namespace (asked from inside it)."""
+    probe = ("import sys; from zswarm.deploy.launch.parts import wait_for_port; "
+             f"sys.exit(0 if wait_for_port({port}, {timeout!r}) else 1)")
+    return subprocess.run(wrap([sys.executable, "-c", probe]), timeout=timeout + 30).returncode == 0
+
+
+def network_facts(ns: str | None, no_netns: str | None, before: dict[str, int], after: dict[str, int],
+                  router_in_netns: bool) -> dict[str, Any]:
+    """What shows that the run sent nothing off the machine, for :func:`zswarm.analysis.hil.network_check`:
+    the namespace's interfaces and what each sent (and whether the router lived there), and the machine's own
+    default-route counters (which count every process of the machine, not the run's alone)."""
+    from zswarm.deploy.launch import netns
+
+    out: dict[str, Any] = {"netns": ns, "no_netns": no_netns, "host_tx_before": before, "host_tx_after": after}
+    if ns is not None:
+        out["netns_tx"] = netns.transmitted(ns)
+        out["router_in_netns"] = router_in_netns
+    return out
 
 
 def _leftovers(marks: list[str], grace: float = 5.0) -> list[str]:

@@ -217,15 +217,16 @@ def boot_command(assets: VmAssets, share: Path, *, router_port: int | None, memo
 
 
 def run(assets: VmAssets, share: Path, script: str, *, router_port: int | None = None, timeout: float = 1200.0,
-        cpus: int = 2, memory: str = "2G", needs: list[Path] | None = None) -> VmRun:
+        cpus: int = 2, memory: str = "2G", needs: list[Path] | None = None, prefix: list[str] | None = None) -> VmRun:
     """Boot, run ``script`` (sh) as the guest's ``share/guest.sh``, power off; the console is kept in
     ``share/console.log``. The guest's processes end with it: nothing it started outlives the run.
-    ``needs``: the host folders the script uses (the checkout, the venv, the cache), wherever they are."""
+    ``needs``: the host folders the script uses (the checkout, the venv, the cache), wherever they are;
+    ``prefix``: what QEMU's command runs under (``ip netns exec NAME``)."""
     share = share.resolve()
     (share / "guest.sh").write_text(script, encoding="utf-8")
     (share / "guest.exit").unlink(missing_ok=True)
-    command = boot_command(assets, share, router_port=router_port, cpus=cpus, memory=memory,
-                           keep=hidden_folders(needs or []))
+    command = [*(prefix or []), *boot_command(assets, share, router_port=router_port, cpus=cpus, memory=memory,
+                                              keep=hidden_folders(needs or []))]
     start = time.monotonic()
     with (share / "console.log").open("w", encoding="utf-8") as log:
         proc = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)

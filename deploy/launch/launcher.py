@@ -31,6 +31,7 @@ from zswarm.deploy.launch.processes import Child
 from zswarm.mission.clock import MissionClock
 from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer
+from zswarm.protocol.odrive import HEARTBEAT_PERIOD
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 from zswarm.recording.recorder import Recorder
 from zswarm.records.exits import AgentExit, WorldExit, read_exit
@@ -176,8 +177,11 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
                                               plan.can_config_for("ctl"),
                                               range(1, scenario.n_robots + 1)))
         late = {f.robot_id for f in options.faults if f.kind == "join"}
+        # the world outlives the agents by two heartbeat periods: its axes report the state the agents left them in
+        # (a real axis keeps reporting; a bus log of the run ends with that report, which zswarm hil checks)
+        linger = 2 * HEARTBEAT_PERIOD * scenario.time_scale
         stack.enter_context(ChildGroup([world, *(c for rid, c in agents.items() if rid not in late)],
-                                       [list(agents.values()), [world]]))
+                                       [list(agents.values()), [world]], pause=linger))
         expected = {keys.world_alive: world, **{keys.alive(rid): c for rid, c in agents.items()}}
         missing = wait_until_ready(session, keys, expected, options.ready_timeout, options.stop)
         if missing:

@@ -9,6 +9,7 @@ CAN bus (``zswarm_udp`` with ``@ADDR``) as multicast across the bridge.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -106,3 +107,44 @@ def down(topology: Topology) -> None:
     for ns in topology.namespaces():
         if ns in present:
             subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+
+
+def make_loopback_only(name: str) -> None:
+    """A namespace ``name`` with nothing but its own loopback, up: what runs in it has no way off the machine
+    (``zswarm hil`` runs the host's router, QEMU and its relays there)."""
+    reason = unavailable_reason()
+    if reason:
+        raise NetnsError(reason)
+    _ip("netns", "add", name)
+    try:
+        _ip("-n", name, "link", "set", "lo", "up")
+    except NetnsError:
+        subprocess.run(["ip", "netns", "del", name], capture_output=True)
+        raise
+
+
+def remove(name: str) -> None:
+    """Remove namespace ``name`` if it is there. Safe to repeat."""
+    if name in existing():
+        subprocess.run(["ip", "netns", "del", name], capture_output=True)
+
+
+def wrap(name: str, command: list[str]) -> list[str]:
+    return ["ip", "netns", "exec", name, *command]
+
+
+def transmitted(name: str) -> dict[str, int]:
+    """Interface -> packets it sent, for every interface of namespace ``name`` (``ip -s -j link``)."""
+    result = subprocess.run(["ip", "-n", name, "-s", "-j", "link", "show"], capture_output=True, text=True)
+    if result.returncode != 0:
+        raise NetnsError(f"`ip -n {name} -s -j link show` failed: {result.stderr.strip()}")
+    return {link["ifname"]: int(link.get("stats64", {}).get("tx", {}).get("packets", 0))
+            for link in json.loads(result.stdout)}
+
+
+def holds(name: str, pid: int) -> bool:
+    """Whether process ``pid`` lives in namespace ``name`` (the same namespace inode)."""
+    try:
+        return os.stat(f"/proc/{pid}/ns/net").st_ino == os.stat(f"/run/netns/{name}").st_ino
+    except OSError:
+        return False

@@ -61,10 +61,11 @@ class RouterProcess:
 
 
 class ChildGroup:
-    """Children started in ``start`` order and stopped group by group (``stop_groups``), then any left SIGKILLed."""
+    """Children started in ``start`` order and stopped group by group (``stop_groups``, ``pause`` s apart), then
+    any left SIGKILLed."""
 
-    def __init__(self, start: list[Child], stop_groups: list[list[Child]]) -> None:
-        self.start, self.stop_groups = start, stop_groups
+    def __init__(self, start: list[Child], stop_groups: list[list[Child]], pause: float = 0.0) -> None:
+        self.start, self.stop_groups, self.pause = start, stop_groups, pause
 
     def __enter__(self) -> ChildGroup:
         for child in self.start:
@@ -73,7 +74,7 @@ class ChildGroup:
 
     def __exit__(self, *exc: object) -> None:
         try:
-            stop_in_order(self.stop_groups)
+            stop_in_order(self.stop_groups, pause=self.pause)
         finally:
             for child in {id(c): c for c in [*self.start, *(c for g in self.stop_groups for c in g)]}.values():
                 if child.running:

@@ -103,9 +103,12 @@ class Child:
             return []
 
 
-def stop_in_order(groups: list[list[Child]], timeout: float = 10.0) -> None:
-    """SIGTERM each group and wait for it before the next (agents first: wheels stop first)."""
-    for group in groups:
+def stop_in_order(groups: list[list[Child]], timeout: float = 10.0, pause: float = 0.0) -> None:
+    """SIGTERM each group and wait for it before the next (agents first: wheels stop first), ``pause`` s between
+    one group's end and the next's SIGTERM."""
+    for k, group in enumerate(groups):
+        if k and pause > 0:
+            time.sleep(pause)
         for child in group:
             child.signal(signal.SIGTERM)
         deadline = time.monotonic() + timeout

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import can
 import numpy as np
+import pytest
 
 from zswarm.analysis.hil import (
     KERNEL_CROSSING,
@@ -15,6 +16,7 @@ from zswarm.analysis.hil import (
     _incarnations,
     command_checks,
     delivery_check,
+    network_check,
     rate_check,
     read_candump,
     run_splits,
@@ -184,3 +186,30 @@ def test_the_delivery_check_measures_frames_logged_after_later_stamped_ones() ->
     # across buses the order is candump's reading of separate sockets, no delivery order: not counted
     crossed = sorted(in_order, key=lambda f: (f.bus, f.t))
     assert delivery_check(crossed, SCALE, KERNEL_CROSSING).measured["late_frames"] == 0
+
+
+def _network(**over: object) -> dict:
+    base = {"netns": "zswarm-hil-1", "no_netns": None, "host_tx_before": {"eth0": 10}, "host_tx_after": {"eth0": 11},
+            "netns_tx": {"lo": 4812}, "router_in_netns": True}
+    return {**base, **over}
+
+
+def test_in_its_own_namespace_the_run_passes_whatever_else_the_machine_sent() -> None:
+    check = network_check(_network())
+    assert check.ok, check.detail
+    assert "zswarm-hil-1" in check.detail and "{'eth0': 1}" in check.detail  # (the machine's packet, named)
+
+
+@pytest.mark.parametrize("over, why", [({"netns_tx": {"lo": 4812, "veth0": 3}}, "veth0"),
+                                       ({"netns_tx": {"lo": 0}}, "{'lo': 0}"),
+                                       ({"router_in_netns": False}, "NOT in it")])
+def test_a_namespace_with_a_way_out_an_idle_loopback_or_the_router_outside_fails(over: dict, why: str) -> None:
+    check = network_check(_network(**over))
+    assert not check.ok and why in check.detail
+
+
+def test_without_a_namespace_the_machines_counters_decide_and_the_reason_is_named() -> None:
+    moved = network_check(_network(netns=None, no_netns="network namespaces need root"))
+    assert not moved.ok and "moved: {'eth0': 1}" in moved.detail and "need root" in moved.detail
+    still = network_check(_network(netns=None, no_netns="not root", host_tx_after={"eth0": 10}))
+    assert still.ok and "unchanged" in still.detail

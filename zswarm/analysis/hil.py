@@ -319,7 +319,21 @@ def _closed_loop(run: Path, facts: dict[str, Any], kill: float) -> Check:
                  {"max_error": j.max_error, "contacts": contacts, "undisturbed_time": j.undisturbed_time})
 
 
-def network_check(before: dict[str, int], after: dict[str, int]) -> Check:
-    moved = {dev: after.get(dev, 0) - n for dev, n in before.items() if after.get(dev, 0) != n}
-    return Check("nothing left the machine", not moved, "transmit counters of the default route's interfaces "
-                 f"{'unchanged' if not moved else f'moved: {moved}'} over the run", {"before": before})
+def network_check(network: dict[str, Any]) -> Check:
+    """Nothing of the run left the machine. As root (``network["netns"]``): the host's side of the run lived in a
+    namespace whose only interface is loopback, the router among its processes, and the run's traffic went over
+    that loopback. Without root: the machine's default-route transmit counters did not move (they count every
+    process of the machine, so another's packet fails this check too)."""
+    host = {dev: network["host_tx_after"].get(dev, 0) - n for dev, n in network["host_tx_before"].items()}
+    ns = network.get("netns")
+    if ns:
+        sent = network.get("netns_tx") or {}
+        ok = set(sent) == {"lo"} and sent["lo"] > 0 and bool(network.get("router_in_netns"))
+        return Check("nothing left the machine", ok, f"the router, QEMU and its relays ran in network namespace "
+                     f"{ns}: interfaces {sorted(sent)} (packets sent: {sent}), the router "
+                     f"{'in it' if network.get('router_in_netns') else 'NOT in it'}; (meanwhile the machine's "
+                     f"own default-route interfaces sent {host} packets, not the run's)", network)
+    moved = {dev: d for dev, d in host.items() if d}
+    return Check("nothing left the machine", not moved, f"no namespace of its own ({network.get('no_netns')}): the "
+                 f"machine's default-route transmit counters {'unchanged' if not moved else f'moved: {moved}'} "
+                 "over the run", network)

@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if where == "native":
         if reason is not None:
             raise ZswarmError(f"--where native: {reason}")
-        facts: dict[str, Any] = {"where": "native", "tx_before": {}, "tx_after": {}}  # (as in_vm's, JSON)
+        facts: dict[str, Any] = {"where": "native"}
         inside(opts)
     else:
         print(f"zswarm hil: no vcan here ({reason}): booting the VM", flush=True)
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         facts = in_vm(opts, args.cache.resolve(), args.timeout)
     checks = evaluate(out)
     if where == "vm":
-        checks.append(network_check(facts["tx_before"], facts["tx_after"]))
+        checks.append(network_check(facts["network"]))
         checks.append(Check("every process stopped", not facts["leftovers"], "inside: the guest powered off; "
                             f"outside: QEMU and its relays gone ({', '.join(facts['leftovers']) or 'none left'})"))
     report = {"where": facts, "passed": all(c.ok for c in checks), "checks": [vars(c) for c in checks]}

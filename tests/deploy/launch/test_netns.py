@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -61,3 +62,32 @@ def test_without_root_the_topology_explains_itself(monkeypatch) -> None:
     assert "need root" in netns.unavailable_reason()
     with pytest.raises(netns.NetnsError, match="need root"):
         netns.up(netns.Topology("zx", 1))
+
+
+@pytest.mark.skipif(REASON is not None, reason=REASON or "")
+def test_a_loopback_only_namespace_has_no_way_off_the_machine_and_counts_what_its_processes_send() -> None:
+    name = f"zl{os.getpid() % 10000}"
+    netns.make_loopback_only(name)
+    try:
+        assert subprocess.run(["ip", "-n", name, "route"], capture_output=True, text=True).stdout.strip() == ""
+        echo = ("import socket; s = socket.socket(); s.bind(('127.0.0.1', 0)); s.listen(); "
+                "c = socket.create_connection(s.getsockname()); c.sendall(b'x' * 100); "
+                "import sys; sys.exit(0)")
+        assert subprocess.run(netns.wrap(name, [sys.executable, "-c", echo]), timeout=30).returncode == 0
+        sent = netns.transmitted(name)
+        assert set(sent) == {"lo"} and sent["lo"] >= 3  # (the handshake and the data, over its own loopback)
+        outside = subprocess.run(netns.wrap(name, [sys.executable, "-c", "import socket; socket.create_connection("
+                                                   "('10.0.2.2', 9), timeout=2)"]), capture_output=True, text=True)
+        assert outside.returncode != 0 and "unreachable" in outside.stderr  # no route: refused by its own kernel
+        with subprocess.Popen(netns.wrap(name, ["sleep", "30"])) as inside:
+            try:
+                deadline = time.monotonic() + 10
+                while not netns.holds(name, inside.pid) and time.monotonic() < deadline:
+                    time.sleep(0.02)  # (until `ip netns exec` has entered the namespace)
+                assert netns.holds(name, inside.pid)
+                assert not netns.holds(name, os.getpid())
+            finally:
+                inside.kill()
+    finally:
+        netns.remove(name)
+    assert name not in netns.existing()
