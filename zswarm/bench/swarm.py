@@ -170,9 +170,8 @@ def cost_model(rows: list[dict[str, Any]], cores: float | None = None) -> dict[s
     variant saturated at every N has no model. Rows without a figure are left out; a role measured at fewer than
     two swarm sizes has no line."""
     limit = SATURATED * (os.cpu_count() or 1 if cores is None else cores)
-    first = tuple(rows[0].get(k) for k in VARIANT_KEYS) if rows else None
-    rows = [r for r in rows if r.get("total") is not None and r["total"] <= limit
-            and tuple(r.get(k) for k in VARIANT_KEYS) == first]
+    first = _variant(rows[0]) if rows else None
+    rows = [r for r in rows if r.get("total") is not None and r["total"] <= limit and _variant(r) == first]
 
     def fit(xs: list[float], ys: list[float]) -> dict[str, float] | None:
         if len(set(xs)) < 2:
@@ -211,12 +210,13 @@ def _pct(x: float | None) -> str:
     return "   -" if x is None else f"{100 * x:5.1f}"
 
 
-Variant = tuple[float, str, str, str]  # share rate, tick phase, tick trigger, compensation
+Variant = tuple[Any, ...]  # share rate, tick phase, tick trigger, compensation
 VARIANT_KEYS = ("share_rate", "tick_phase", "tick_trigger", "compensation")
 
 
 def _variant(row: dict[str, Any]) -> Variant:
-    return row["share_rate"], row["tick_phase"], row["tick_trigger"], row["compensation"]
+    """A row's variant (``VARIANT_KEYS``); a key it lacks (a file from before that key was measured) is None."""
+    return tuple(row.get(k) for k in VARIANT_KEYS)
 
 
 def _tag(variant: Variant) -> str:
