@@ -22,7 +22,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -231,7 +231,8 @@ def in_vm(opts: HilOptions, cache: Path, timeout: float) -> dict[str, Any]:
 
     As root the host's side of the run (the router, QEMU and its socat relays) lives in a network namespace of
     its own with nothing but loopback, so no packet of the run can leave the machine; without root it runs in
-    the host's namespace and only the machine's transmit counters speak for it (:func:`network_facts`)."""
+    the host's namespace and only the machine's transmit counters speak for it
+    (:func:`zswarm.analysis.hil.network_check`)."""
     from zswarm.deploy.certs.make import make_certs
     from zswarm.deploy.hil import vm
     from zswarm.deploy.launch import netns
@@ -245,9 +246,8 @@ def in_vm(opts: HilOptions, cache: Path, timeout: float) -> dict[str, Any]:
     certs = opts.out / "certs"
     make_certs(certs, SWARM, n, router_names=[vm.ROUTER_ADDRESS])
     port = free_port()
-    no_netns = netns.unavailable_reason()
-    ns = None if no_netns else f"zswarm-hil-{os.getpid()}"
-    wrap = (lambda c: c) if ns is None else (lambda c: netns.wrap(ns, c))
+    ns, no_netns = _own_namespace()
+    wrap: Callable[[list[str]], list[str]] = (lambda c: c) if ns is None else (lambda c: netns.wrap(ns, c))
     router = Child("router", wrap(zswarm_command("router", "--listen", f"tls/127.0.0.1:{port}", "--zenoh-certs",
                                                  str(certs), "--swarm", SWARM, "--robots", str(n))),
                    opts.out / "router.log")
@@ -256,26 +256,28 @@ def in_vm(opts: HilOptions, cache: Path, timeout: float) -> dict[str, Any]:
     fonts = _font_cache(cache)
     env = {"HOME": "/tmp", "MPLCONFIGDIR": "/tmp/matplotlib", "PYTHONDONTWRITEBYTECODE": "1",
            "ZSWARM_CERTS_CACHE": "/tmp/zswarm-certs", "PATH": os.environ.get("PATH", "/usr/bin:/bin")}
-    if ns is not None:
-        netns.make_loopback_only(ns)
     try:
         router.start()
         try:
-            if not _router_listens(wrap, port, 30.0):
-                raise HilError(f"the host's router did not listen on 127.0.0.1:{port}: {''.join(router.last_lines())}")
+            _wait_for_router(wrap, port, router)
             router_in_netns = ns is not None and router.proc is not None and netns.holds(ns, router.proc.pid)
-            before = _tx_packets()
+            before, ns_before = _tx_packets(), netns.transmitted(ns) if ns else {}
             script = f"cp -r {shlex.quote(str(fonts))} /tmp/matplotlib\n" + guest_script(guest, env)
             needs = [Path(__file__).resolve().parents[2], Path(sys.prefix), cache]  # the code, the venv, fonts
             run = vm.run(assets, opts.out, script, router_port=port, timeout=timeout, needs=needs,
                          prefix=wrap([]))
-            after = _tx_packets()
+            after, ns_after = _tx_packets(), netns.transmitted(ns) if ns else {}
         finally:
             stop_in_order([[router]])
-        network = network_facts(ns, no_netns, before, after, router_in_netns)
+        network = {"netns": ns, "no_netns": no_netns, "host_tx_before": before, "host_tx_after": after,
+                   "router_in_netns": router_in_netns,  # (what the VM's run sent, interface by interface)
+                   "netns_tx": {dev: n - ns_before.get(dev, 0) for dev, n in ns_after.items()}}
     finally:
         if ns is not None:
-            netns.remove(ns)
+            try:
+                netns.remove(ns)
+            except netns.NetnsError as err:  # (left behind, said; the run's own outcome is what is reported)
+                print(f"zswarm hil: the network namespace {ns} could not be removed: {err}", file=sys.stderr)
     leftovers = _leftovers([f"TCP:127.0.0.1:{port}", str(assets.initrd)])
     if run.exit_status != 0:
         tail = "\n".join(run.console.splitlines()[-30:])
@@ -285,25 +287,36 @@ def in_vm(opts: HilOptions, cache: Path, timeout: float) -> dict[str, Any]:
             "network": network, "leftovers": leftovers}
 
 
-def _router_listens(wrap: Any, port: int, timeout: float) -> bool:
-    """The router accepts connections on 127.0.0.1:port of its namespace (asked from inside it)."""
-    probe = ("import sys; from zswarm.deploy.launch.parts import wait_for_port; "
-             f"sys.exit(0 if wait_for_port({port}, {timeout!r}) else 1)")
-    return subprocess.run(wrap([sys.executable, "-c", probe]), timeout=timeout + 30).returncode == 0
-
-
-def network_facts(ns: str | None, no_netns: str | None, before: dict[str, int], after: dict[str, int],
-                  router_in_netns: bool) -> dict[str, Any]:
-    """What shows that the run sent nothing off the machine, for :func:`zswarm.analysis.hil.network_check`:
-    the namespace's interfaces and what each sent (and whether the router lived there), and the machine's own
-    default-route counters (which count every process of the machine, not the run's alone)."""
+def _own_namespace() -> tuple[str | None, str | None]:
+    """A network namespace for the host's side of the run, loopback alone (its name), or why there is none."""
     from zswarm.deploy.launch import netns
 
-    out: dict[str, Any] = {"netns": ns, "no_netns": no_netns, "host_tx_before": before, "host_tx_after": after}
-    if ns is not None:
-        out["netns_tx"] = netns.transmitted(ns)
-        out["router_in_netns"] = router_in_netns
-    return out
+    reason = netns.unavailable_reason()
+    if reason:
+        return None, reason
+    name = f"zswarm-hil-{os.getpid()}"
+    netns.remove(name)  # (one a run killed before its cleanup left, under a pid used again)
+    try:
+        netns.make_loopback_only(name)
+    except netns.NetnsError as err:
+        return None, f"no network namespace could be made ({err})"
+    return name, None
+
+
+def _wait_for_router(wrap: Callable[[list[str]], list[str]], port: int, router: Any, timeout: float = 30.0) -> None:
+    """Until the router accepts connections on 127.0.0.1:port of its namespace, asked from inside it."""
+    probe = (f"import socket, sys, time\nend = time.monotonic() + {timeout!r}\nwhile time.monotonic() < end:\n"
+             f"    with socket.socket() as s:\n        if s.connect_ex(('127.0.0.1', {port})) == 0:\n"
+             "            sys.exit(0)\n    time.sleep(0.05)\nsys.exit(1)\n")
+    try:
+        done = subprocess.run(wrap([sys.executable, "-c", probe]), capture_output=True, text=True,
+                              timeout=timeout + 30.0)
+        ok, said = done.returncode == 0, done.stderr.strip()
+    except subprocess.TimeoutExpired:
+        ok, said = False, f"the probe itself did not end within {timeout + 30.0:g} s"
+    if not ok:
+        raise HilError(f"the host's router did not listen on 127.0.0.1:{port} within {timeout:g} s"
+                       f"{f' ({said})' if said else ''}: {''.join(router.last_lines())}")
 
 
 def _leftovers(marks: list[str], grace: float = 5.0) -> list[str]:

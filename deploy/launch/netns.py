@@ -1,4 +1,5 @@
-"""The multi-host topology on one machine: Linux network namespaces over a bridge (needs root).
+"""The multi-host topology on one machine: Linux network namespaces over a bridge (needs root); and a namespace
+with loopback alone (:func:`make_loopback_only`), where ``zswarm hil`` runs the host's side of a VM run.
 
 One namespace per host -- ``<prefix>-router``, ``<prefix>-world``, ``<prefix>-agent<i>`` and the launcher's
 ``<prefix>-ctl`` -- each with its own address on 10.77.0.0/24, joined by veth pairs to a bridge that
@@ -126,20 +127,26 @@ def make_loopback_only(name: str) -> None:
 def remove(name: str) -> None:
     """Remove namespace ``name`` if it is there. Safe to repeat."""
     if name in existing():
-        subprocess.run(["ip", "netns", "del", name], capture_output=True)
+        _ip("netns", "del", name)
 
 
 def wrap(name: str, command: list[str]) -> list[str]:
+    """``command`` run in namespace ``name``."""
     return ["ip", "netns", "exec", name, *command]
 
 
 def transmitted(name: str) -> dict[str, int]:
-    """Interface -> packets it sent, for every interface of namespace ``name`` (``ip -s -j link``)."""
+    """Interface -> packets it sent, for the interfaces of namespace ``name`` that are up or have sent anything
+    (``ip -s -j link``; a kernel with tunnel modules gives every namespace their fallback devices, down)."""
     result = subprocess.run(["ip", "-n", name, "-s", "-j", "link", "show"], capture_output=True, text=True)
     if result.returncode != 0:
         raise NetnsError(f"`ip -n {name} -s -j link show` failed: {result.stderr.strip()}")
-    return {link["ifname"]: int(link.get("stats64", {}).get("tx", {}).get("packets", 0))
-            for link in json.loads(result.stdout)}
+    out = {}
+    for link in json.loads(result.stdout):
+        sent = int(link.get("stats64", {}).get("tx", {}).get("packets", 0))
+        if sent or "UP" in link.get("flags", []):
+            out[link["ifname"]] = sent
+    return out
 
 
 def holds(name: str, pid: int) -> bool:

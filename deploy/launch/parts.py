@@ -2,7 +2,7 @@
 
 - :class:`RouterProcess`: enter starts ``zswarm router`` and waits until it listens; exit stops it.
 - :class:`ChildGroup`: enter starts the world, then the agents; exit stops the agents first (wheels to
-  zero), then the world, and SIGKILLs what is left.
+  zero), then, a pause later, the world, and SIGKILLs what is left.
 - :class:`Capture`: enter opens the MCAP/live bridge and the CAN log, as asked; exit closes them.
 
 The launcher also enters a Zenoh session (:func:`zswarm.protocol.zenoh_session.open_session`), the

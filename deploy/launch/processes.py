@@ -105,9 +105,9 @@ class Child:
 
 def stop_in_order(groups: list[list[Child]], timeout: float = 10.0, pause: float = 0.0) -> None:
     """SIGTERM each group and wait for it before the next (agents first: wheels stop first), ``pause`` s between
-    one group's end and the next's SIGTERM."""
+    one group's end and the next's SIGTERM (the world's axes report the state the agents left them in)."""
     for k, group in enumerate(groups):
-        if k and pause > 0:
+        if k and pause > 0 and any(c.running for c in group):  # (none to give the time to: no wait)
             time.sleep(pause)
         for child in group:
             child.signal(signal.SIGTERM)

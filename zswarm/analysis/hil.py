@@ -321,16 +321,17 @@ def _closed_loop(run: Path, facts: dict[str, Any], kill: float) -> Check:
 
 def network_check(network: dict[str, Any]) -> Check:
     """Nothing of the run left the machine. As root (``network["netns"]``): the host's side of the run lived in a
-    namespace whose only interface is loopback, the router among its processes, and the run's traffic went over
-    that loopback. Without root: the machine's default-route transmit counters did not move (they count every
-    process of the machine, so another's packet fails this check too)."""
+    namespace whose only interface up is loopback, the router among its processes, and the VM's traffic went over
+    that loopback (``netns_tx``: what each interface sent during the VM's run; QEMU's relays reach the router
+    there, so a QEMU outside it would have had no router). Without root: the machine's default-route transmit
+    counters did not move (they count every process of the machine, so another's packet fails this check too)."""
     host = {dev: network["host_tx_after"].get(dev, 0) - n for dev, n in network["host_tx_before"].items()}
     ns = network.get("netns")
     if ns:
         sent = network.get("netns_tx") or {}
         ok = set(sent) == {"lo"} and sent["lo"] > 0 and bool(network.get("router_in_netns"))
         return Check("nothing left the machine", ok, f"the router, QEMU and its relays ran in network namespace "
-                     f"{ns}: interfaces {sorted(sent)} (packets sent: {sent}), the router "
+                     f"{ns}: interfaces up {sorted(sent)}, packets they sent during the VM's run {sent}, the router "
                      f"{'in it' if network.get('router_in_netns') else 'NOT in it'}; (meanwhile the machine's "
                      f"own default-route interfaces sent {host} packets, not the run's)", network)
     moved = {dev: d for dev, d in host.items() if d}
