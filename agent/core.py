@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from zswarm.agent.guard import RecentMax, blind_limit, govern, guard_horizon, others_in_view
-from zswarm.agent.holds import SLOW_HEARD_WITHIN, Hold, HoldTiming, held_with
+from zswarm.agent.holds import Hold
 from zswarm.agent.law.command import UnicycleCommand, unicycle_command
 from zswarm.agent.law.control import wrap
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
@@ -37,6 +37,14 @@ from zswarm.robot.kinematics import body_pair
 from zswarm.scenarios.model import Scenario
 
 RELEASE = 0.8  # a robot held for slow links drives again once they are under this share of the limit
+# s: a robot heard holding for its own late data (SLOW_LINKS, LATE_POSES) within this holds every agent that hears
+# it (longer than the shares' gap over the slowest link any compensation drives on; an agent gone quiet while so
+# held is then lost, an obstacle, and holds nobody)
+SLOW_HEARD_WITHIN = 1.0
+# s: an agent held for its late poses says so (LATE_POSES, the swarm holds) for at most this long in one episode,
+# then only FAILSAFE: a robot whose poses do not come back (its tracker gone) is a lost robot, an obstacle the
+# others drive around, not a reason to hold the swarm for good (a saturated machine's gaps last well under 1 s)
+LATE_POSES_FOR = 2.0
 __all__ = ["MAX_STATE_AGE", "PREDICT_UP_TO", "AgentCore", "AgentSettings", "TickOutput"]
 @dataclass
 class TickOutput:
@@ -73,7 +81,7 @@ class AgentCore:
         self.odometry = self.predictor.odometry if self.predictor else None
         self.model = self.predictor.model if self.predictor else None
         self.own = OwnPose(self.odometry, settings.compensation == "none", scenario.robot.motor_time_constant)
-        self.timing = HoldTiming()  # when a hold for its own late data stops and releases the robot
+        self._late_since: float | None = None  # when this episode of late own poses began (LATE_POSES_FOR)
         self.guarded = 0  # ticks at which the guard limited the speed
         self.slowed = 0  # of them, ticks at which the age of the information limited it (guard.blind_limit)
         self._ages = RecentMax(settings.guard_settings.blind_window)  # of the information the guard's limit uses
@@ -171,8 +179,10 @@ class AgentCore:
             # fix of a robot that drove on after it is where that robot is not: zswarm.robot.reckoning)
             q_i, theta, _ = self.own.best(self.pose, now)
             eta, _ = self._eta_clock(now)
-            flags = FLAG_FAILSAFE | self.timing.flag(hold.flag, now) if failsafe else 0
-            self.timing.said(flags)
+            flag = hold.flag
+            if flag == FLAG_LATE_POSES and self._late_since is not None and now - self._late_since > LATE_POSES_FOR:
+                flag = 0  # poses gone for good, it seems: a lost robot, no longer a reason for the swarm to hold
+            flags = FLAG_FAILSAFE | flag if failsafe else 0
             state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta), 0.0, 0.0, 0.0, 0.0,
                                eta=eta, flags=flags)
         self.own.commanded(now, 0.0, 0.0)
@@ -184,8 +194,10 @@ class AgentCore:
         if self.pose is None:
             return self.stopped(now, Hold.NO_POSE_YET)
         late = self._pose_late(now)
-        if late is not None and self.timing.stops_now(now, self._release_lead()):
+        if late is not None:
+            self._late_since = now if self._late_since is None else self._late_since
             return self.stopped(now, *late)
+        self._late_since = None
         q_i, theta, vel_i = self._own_motion(now)
         view = self.table.view(now)
         if self.predictor is not None:
@@ -194,16 +206,13 @@ class AgentCore:
         slow = self._too_slow(now)  # (before the mission starts too: the others hold from its first tick)
         if slow:
             return self.stopped(now, Hold.SLOW_LINKS, slow, view)
-        releasing = self.timing.releasing(now, late is not None, self._release_lead)
-        if releasing:
-            return self.stopped(now, Hold.RELEASING, releasing, view)
         if now < 0.0:
             return self.stopped(now, Hold.MISSION_NOT_STARTED, "waiting", view)
         unknown = self._never_heard(now, view)
         if unknown:
             return self.stopped(now, Hold.NEVER_HEARD,
                                 f"waiting for robots {unknown}: never heard, so neither avoidable nor in S", view)
-        held = held_with(self.table.holding, now)
+        held = self._held_with(now)
         if held:
             return self.stopped(now, Hold.SWARM_HELD, held, view)
         eta, eta_dot = self._eta_clock(now)
@@ -224,8 +233,7 @@ class AgentCore:
         self.own.commanded(now, *body_pair(setpoints.omega_right, setpoints.omega_left, s.robot.drive.geometry))
         self.seq = next_seq(self.seq)
         state = AgentState(self.id, self.seq, now, float(q_i[0]), float(q_i[1]), wrap(theta),
-                           float(vel_i[0]), float(vel_i[1]), cmd.s_term, cmd.s_rate, eta=eta,
-                           flags=0 if late is None else FLAG_FAILSAFE | FLAG_LATE_POSES)  # (HoldTiming)
+                           float(vel_i[0]), float(vel_i[1]), cmd.s_term, cmd.s_rate, eta=eta)
         err = math.nan
         if nb:
             diff = q_i - view.positions[nb] - l_nb
@@ -249,7 +257,6 @@ class AgentCore:
         if now < self._pose_held_until:  # back, but not yet on time for pose_resume: still held
             return Hold.POSE_RESUMING, (f"own poses late (beyond {timeout:.2f} s) within the last "
                                         f"{self.settings.pose_resume:g} s")
-        self.timing.on_time()
         return None
 
     def _staleness(self) -> float:
@@ -338,12 +345,21 @@ class AgentCore:
         self._held_slow = False
         return ""
 
-    def _release_lead(self) -> float:
-        """The one-way latency of this robot's links (its graph neighbours' states' latency floor, the largest; at
-        most ``SLOW_HEARD_WITHIN``): how long the others take to hear what it says (:class:`HoldTiming`)."""
-        entries = self.table.entries
-        floors = [f for rid in self._graph_order if (f := entries[rid].floor.value) < math.inf]
-        return min(max(floors, default=0.0), SLOW_HEARD_WITHIN)
+    def _held_with(self, now: float) -> str:
+        """Why this robot holds with others (empty: it does not): a robot heard within ``SLOW_HEARD_WITHIN`` holds
+        for its own late data (its slow links, its late poses). A swarm holds as one: where only the agents whose
+        links crossed the limit held, the rest drove on after the moving reference and the shape came apart
+        (measured: ring-8, ``linear``, every link through a TCP proxy 50 ms each way: 3 of 8 held, the error grew
+        from 0.26 to 11 m; late poses: :mod:`zswarm.agent.holds`). Only the agents whose own data is late say so
+        (SLOW_LINKS, LATE_POSES); those holding with them do not, so the swarm drives again once it is on time."""
+        holding = self.table.holding
+        if not holding:
+            return ""
+        for rid, (stamp, flag) in holding.items():
+            if now - stamp <= SLOW_HEARD_WITHIN:
+                why = "late poses" if flag == FLAG_LATE_POSES else "slow links"
+                return f"robot {rid} holds for its {why}: the swarm holds with it"
+        return ""
 
     def _never_heard(self, now: float, view: View) -> list[int]:
         """The robots to wait for before driving: never heard, within ``join_timeout`` of the first mission tick.

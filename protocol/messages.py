@@ -16,8 +16,7 @@ Header (4 bytes): ``0 u8 magic 0x5A ('Z') | 1 u8 version (4) | 2 u8 type | 3 u8 
 
 Flags: AgentState bit 0 ``FAILSAFE`` (held: wheels commanded to zero), bit 2 ``SLOW_LINKS`` (with FAILSAFE: held
 for its own links being slower than it drives on), bit 3 ``LATE_POSES`` (with FAILSAFE: held for its own poses
-coming late, said at once: the robot stops a link's latency later, when the others hear it and hold with it,
-``zswarm.agent.holds.HoldTiming``); every agent that hears either holds too, at most one of them is set; AgentDiagnostics bit 0
+coming late); every agent that hears either holds too, at most one of them is set; AgentDiagnostics bit 0
 ``FAILSAFE``, bit 1 ``UNREACHABLE`` (no axis heartbeat); RobotPose none yet.
 
 Counters and sequence numbers are u32 and wrap (:func:`next_seq`, :func:`seq_after`: serial-number

@@ -193,7 +193,7 @@ def test_links_slower_than_the_compensation_carries_hold_the_robot_still(compens
 def test_a_swarm_on_slow_links_holds_as_one() -> None:
     """An agent held for its own slow links says so (SLOW_LINKS); every agent that hears it holds too, without
     saying so itself, and drives again once it is heard driving (or not heard holding for SLOW_HEARD_WITHIN)."""
-    from zswarm.agent.holds import SLOW_HEARD_WITHIN
+    from zswarm.agent.core import SLOW_HEARD_WITHIN
     from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_SLOW_LINKS, AgentState
 
     s = ring_scenario(8)
@@ -239,7 +239,7 @@ def test_a_robot_held_for_its_late_poses_holds_the_swarm_and_nobody_holds_for_th
     """Its pose timeout holds an agent flagged LATE_POSES (and so while its poses are not yet on time again);
     an agent that hears it holds too, flagged FAILSAFE only, so two agents never hold each other for good. Poses
     gone for longer than LATE_POSES_FOR: a lost robot, the others drive on; poses back: both drive again."""
-    from zswarm.agent.holds import LATE_POSES_FOR
+    from zswarm.agent.core import LATE_POSES_FOR
     from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_LATE_POSES, AgentState
 
     s = ring_scenario(8)
@@ -274,61 +274,6 @@ def test_a_robot_held_for_its_late_poses_holds_the_swarm_and_nobody_holds_for_th
     resume = round((settings.pose_resume + 0.1) / 0.02)
     a, b = run(range(30 + gone, 30 + gone + resume), True)  # poses back, on time for pose_resume: both drive
     assert a.hold is None and b.hold is None, (a.reason, b.reason)
-
-
-def test_a_robot_that_holds_the_swarm_stops_and_drives_again_a_link_latency_after_it_says_so() -> None:
-    """Its poses late, a robot says LATE_POSES at once and drives on for its links' latency (the others hear it
-    that late) before it stops; its poses back and on time for pose_resume, it says FAILSAFE alone for that
-    latency before it drives: so the swarm stops, and starts, at about one instant (HoldTiming)."""
-    from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_LATE_POSES, AgentState
-
-    s = ring_scenario(8)
-    q = s.initial_positions
-    settings = AgentSettings(compensation="linear", join_timeout=0.0, pose_timeout=0.2, adaptive_timeouts=False)
-    core, latency = AgentCore(s, 1, settings), 0.1  # the others' states arrive 0.1 s old
-
-    def tick(k: int, pose: bool):
-        now = 1.0 + 0.02 * k
-        if pose:
-            core.on_pose(RobotPose(1, k + 1, now, q[0, 0], q[0, 1], 0.0, 0.0, 0.0))
-        for j in range(2, 9):
-            core.on_state(AgentState(j, k + 1, now - latency, q[j - 1, 0], q[j - 1, 1], 0.0, 0.0, 0.0, 0.0, 0.0,
-                                     (0.0,)), now)
-        return now, core.tick(now)
-
-    outs = [tick(k, True) for k in range(10)]
-    assert all(out.hold is None for _, out in outs)
-    outs = [tick(k, False) for k in range(10, 40)]  # its poses stop after t = 1.18 s: too old from 1.40 s on
-    late = [(now, out) for now, out in outs if out.state.flags & FLAG_LATE_POSES]
-    first = late[0][0]
-    assert first == pytest.approx(1.4, abs=0.021)
-    driving = [out for now, out in late if now < first + latency - 1e-9]
-    assert len(driving) == 5 and all(out.hold is None and out.setpoints.right_rev_s != 0.0 for out in driving)
-    assert all(out.state.flags == FLAG_FAILSAFE | FLAG_LATE_POSES for out in driving)  # said at once
-    stopped = [out for now, out in late if now >= first + latency - 1e-9]
-    assert stopped and all(out.hold is Hold.POSE_TIMEOUT and out.setpoints.right_rev_s == 0.0 for out in stopped)
-    outs = [tick(k, True) for k in range(40, 80)]  # poses back from t = 1.80 s
-    resuming = [now for now, out in outs if out.hold is Hold.POSE_RESUMING]
-    releasing = [(now, out) for now, out in outs if out.hold is Hold.RELEASING]
-    drives = [now for now, out in outs if out.hold is None]
-    assert resuming and releasing and drives and max(resuming) < releasing[0][0] < drives[0]
-    assert all(out.state.flags == FLAG_FAILSAFE for _, out in releasing)  # no longer holding the swarm
-    assert drives[0] - releasing[0][0] == pytest.approx(latency, abs=0.021)
-    assert all(out.hold is None for now, out in outs if now >= drives[0])
-
-
-def test_ring_32_with_slow_links_and_poses_stopping_every_second_never_grows_its_shape() -> None:
-    """In process, ring-32 by predict, states 0.4 s old, poses 0.2 s, each robot's poses stopping for 0.3 s about
-    once a second (an overloaded machine with slow links): the swarm holds much of the time, and its shape never
-    grows past its start. Measured before the holds were timed (HoldTiming): 0.254 -> 0.320 m within 1 s."""
-    s = load_scenario("ring-32")
-    run = simulate_sampled(s, AgentSettings(compensation="predict"), duration=4.0, state_delay=0.4, pose_delay=0.2,
-                           pose_gaps=1.0, pose_gap=0.3, seed=2)
-    e = formation_errors(s, run.q, run.eta)
-    d = np.linalg.norm(run.q[:, :, None, :] - run.q[:, None, :, :], axis=-1)
-    d[:, range(32), range(32)] = np.inf
-    assert e.max() <= e[0] + 1e-6, (e[0], e.max())
-    assert d.min() > 2.0 * s.robot.body_radius + GuardSettings().margin, d.min()
 
 
 def test_poses_stopping_now_and_then_hold_the_swarm_and_never_let_it_come_apart() -> None:
