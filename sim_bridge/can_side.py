@@ -121,6 +121,11 @@ class ReadablePorts:
                 out[self._by_fd[fd]] = True
         return out
 
+    def poll(self, now: float, clock: MissionClock | None = None) -> None:
+        """Every port's :meth:`RobotCanPort.poll` at ``now``, reading only the buses that hold frames."""
+        for port, ready in zip(self.ports, self.readable(), strict=True):
+            port.poll(now, clock, readable=ready)
+
     def close(self) -> None:
         if self._epoll is not None:
             self._epoll.close()

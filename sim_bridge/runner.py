@@ -192,13 +192,16 @@ def _steps(world: World, ports: list[RobotCanPort], readable: ReadablePorts, pub
     sim_start = world.time
     hooks = options.hooks
     health = health_file(options.health_file)
+    readable.poll(world.time, clock)
     while not options.stop.is_set() and world.time < duration:
-        for port, ready in zip(ports, readable.readable(), strict=True):
-            port.poll(world.time, clock, readable=ready)
         if hooks.before_step is not None:
             hooks.before_step(world)
         world.step()
         pacer.wait()  # the step's results go out at the time they describe, never ahead of it
+        # the commands that came by this instant, before its heartbeats: an axis told IDLE during the step says so
+        # in the heartbeat at its end, as a real axis (acting on a command within its control cycle) does; taken
+        # before the step instead, that heartbeat reported the state before the command
+        readable.poll(world.time, clock)
         for port in ports:
             port.publish(world.time)
         if round(world.time / world.dt) % pose_every == 0:  # the pose instants j / pose_rate of the mission clock

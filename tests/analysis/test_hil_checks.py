@@ -213,3 +213,15 @@ def test_without_a_namespace_the_machines_counters_decide_and_the_reason_is_name
     assert not moved.ok and "moved: {'eth0': 1}" in moved.detail and "need root" in moved.detail
     still = network_check(_network(netns=None, no_netns="not root", host_tx_after={"eth0": 10}))
     assert still.ok and "unchanged" in still.detail
+
+
+def test_a_failed_check_reports_what_it_measured_and_a_passed_one_does_not() -> None:
+    from zswarm.analysis.hil import Check
+
+    measured = {"right_axis": {"last": [["Set_Input_Vel", 0.0]], "heartbeat_states_after": []}}
+    failed = Check("vcan1 shutdown", False, "per axis: ...", measured).line()
+    assert failed.startswith("FAIL vcan1 shutdown: per axis: ...\n")
+    assert '"heartbeat_states_after":[]' in failed
+    assert Check("vcan1 shutdown", True, "per axis: ...", measured).line() == "ok   vcan1 shutdown: per axis: ..."
+    long = Check("x", False, "d", {"k": "v" * 5000}).line(limit=100)
+    assert long.endswith(" ...") and len(long.splitlines()[1]) < 130

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -223,3 +224,59 @@ def test_the_world_starts_on_the_mission_grid_one_step_before_its_first_deadline
     assert first == pytest.approx(round(first / world.dt) * world.dt, abs=1e-9)  # on the step grid
     assert 7.0137 < first <= 7.0137 + world.dt + 0.5  # the next instant after the start (+ a liveness bound)
     assert pacer.k == 0 and pacer.deadline(1) > pacer.start  # (its deadlines, from the same reading)
+
+
+def test_a_heartbeat_reports_a_command_that_came_during_the_step_before_it(virtual_can) -> None:
+    """An axis told IDLE a little before a heartbeat is due says IDLE in that heartbeat (and CLOSED_LOOP once
+    enabled again): the world takes the commands that came during a step before it sends the step's heartbeats.
+    Each command goes out 2 ms before the step instant of the next heartbeat, inside the world's wait for that
+    instant (a step is 5 ms; the world's steps fall on its mission clock's grid, given here)."""
+    from zswarm.protocol.canbus import recv_frame
+    from zswarm.protocol.odrive import ClearErrors, Heartbeat
+
+    port = free_port()
+    epoch = time.time() + 0.3
+    options = SimOptions(duration=30.0, swarm="hbtest", start_epoch=epoch)
+    dt = 1.0 / options.rate
+    ctrl = open_bus(virtual_can, 1)
+    result: dict = {}
+    runner = threading.Thread(target=lambda: result.update(vars(run_sim(
+        load_scenario("paper-unicycle"), virtual_can, ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",)), options))))
+    fed = [0.0]
+
+    def heartbeats(until: float) -> list[tuple[int, int]]:
+        """(step index, state) of axis 0's heartbeats until then, the axes' watchdogs fed meanwhile."""
+        out = []
+        while (now := time.time()) < until:
+            if now - fed[0] > 0.02:
+                fed[0] = now
+                for node in (0, 1):
+                    ctrl.send(to_message(SetInputVel(node, 0.0)))
+            got = recv_frame(ctrl)
+            if got is None:
+                time.sleep(0.0002)
+            elif isinstance(got[0], Heartbeat) and got[0].node_id == 0:
+                out.append((math.floor((got[1] - epoch) / dt + 0.5), int(got[0].axis_state)))
+        return out
+
+    trials: list[tuple[AxisState, int, list[tuple[int, int]]]] = []
+    try:
+        runner.start()
+        seen = heartbeats(epoch + 1.0)
+        assert len(seen) >= 5, f"the world sent {len(seen)} heartbeats of axis 0 in its first 0.7 s"
+        for state in [AxisState.CLOSED_LOOP_CONTROL, AxisState.IDLE] * 4:
+            due = seen[-1][0] + 3 * round(0.1 / dt)  # three heartbeats on
+            seen = heartbeats(epoch + due * dt - 0.002)
+            frames = [ClearErrors(0), ClearErrors(1), SetControllerMode(0), SetControllerMode(1)] * (
+                state == AxisState.CLOSED_LOOP_CONTROL)
+            for f in [*frames, SetAxisState(0, state), SetAxisState(1, state)]:
+                ctrl.send(to_message(f))
+            seen = heartbeats(epoch + due * dt + 0.05)
+            trials.append((state, due, seen))
+    finally:
+        options.stop.set()
+        runner.join(10)
+        ctrl.shutdown()
+    assert not runner.is_alive() and result, "the world did not stop"
+    for state, due, after in trials:
+        assert after and after[0][1] == int(state), f"told {state.name} before step {due}: heartbeats {after}"

@@ -45,6 +45,14 @@ class Check:
     detail: str
     measured: dict[str, Any] = field(default_factory=dict)
 
+    def line(self, limit: int = 800) -> str:
+        """The check as one report line; a failed one with what it measured (a CI log is all a remote run leaves)."""
+        text = f"{'ok  ' if self.ok else 'FAIL'} {self.name}: {self.detail}"
+        if self.ok or not self.measured:
+            return text
+        measured = json.dumps(self.measured, default=str, separators=(",", ":"))
+        return f"{text}\n     measured: {measured if len(measured) <= limit else measured[:limit] + ' ...'}"
+
 
 def _numbers(signals: Mapping[str, object]) -> dict[str, float]:
     """A frame's signals as floats (decoded without their choices, every one is a number)."""

@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
               "wall_s": time.monotonic() - start, "checks": [vars(x) for x in checks]}
     (out / "containers.json").write_text(json.dumps(report, indent=1, default=str) + "\n", encoding="utf-8")
     for x in checks:
-        print(f"{'ok  ' if x.ok else 'FAIL'} {x.name}: {x.detail}")
+        print(x.line())
     print("zswarm containers: " + ", ".join(f"{k} {v:.0f} s" for k, v in podman.steps.items()))
     failed = [x.name for x in checks if not x.ok]
     print(f"zswarm containers: {len(checks) - len(failed)} of {len(checks)} checks passed; "

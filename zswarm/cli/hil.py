@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     report = {"where": facts, "passed": all(c.ok for c in checks), "checks": [vars(c) for c in checks]}
     (out / "hil.json").write_text(json.dumps(report, indent=1, default=str) + "\n", encoding="utf-8")
     for c in checks:
-        print(f"{'ok  ' if c.ok else 'FAIL'} {c.name}: {c.detail}")
+        print(c.line())
     failed = [c.name for c in checks if not c.ok]
     print(f"zswarm hil: {len(checks) - len(failed)} of {len(checks)} checks passed ({where}); "
           f"report {out / 'hil.json'}")
