@@ -30,7 +30,6 @@ from zswarm.agent.impairment import LINKS, Impairment, Link
 from zswarm.agent.pose_trigger import PoseTrigger
 from zswarm.agent.receive_queues import Queues, ReceiveQueues
 from zswarm.agent.reporting import (
-    MAX_SAMPLES,
     RateLimitedLog,
     TickStats,
     Transitions,
@@ -53,6 +52,7 @@ from zswarm.robot.drive import DriveConfig
 from zswarm.runtime.health import health_file
 from zswarm.runtime.pacer import mission_pacer
 from zswarm.runtime.priority import request_realtime
+from zswarm.runtime.stats import LogHistogram
 from zswarm.scenarios.model import Scenario
 
 log = logging.getLogger("zswarm.agent")
@@ -93,7 +93,8 @@ class AgentProcess:
         self.states_sent = 0
         self.ticks = self.missed = 0
         self.received = Counter[str]()  # samples taken from each receive queue
-        self.stalls: list[list[float]] = []  # [mission time, lateness] of every loop stall over 0.1 s
+        self.stalls: list[list[float]] = []  # [mission time, lateness] of the first loop stalls over 0.1 s
+        self.stall_count = 0  # all of them
         self.last_output: TickOutput | None = None
         self.scheduling = "normal scheduling (the loop never ran)"
         self.clock = AwaitedClock(None if options.start_epoch is None  # (else: the mission's, once adopted)
@@ -103,7 +104,7 @@ class AgentProcess:
                                        options.settings.share_rate)
         self.line: DelayLine | None = None  # delayed puts and CAN frames, when impaired
         self.ages: dict[int, list[float]] = {}  # per sender: [states taken, sum of their ages, largest age]
-        self.command_ages: list[float] = []  # s from the sample time of the pose a command used to its send
+        self.command_ages = LogHistogram()  # s from the sample time of the pose a command used to its send
 
     @property
     def start_epoch(self) -> float | None:
@@ -220,8 +221,8 @@ class AgentProcess:
                                 SetInputVel(drive.left.node_id, sp.left_rev_s)]):
             self._send(bus, [SetInputVel(a.node_id, 0.0) for a in (drive.right, drive.left)])
             self.core.commanded_zero(out.now)  # (what its own pose is carried by)
-        elif out.command is not None and self.core.pose is not None and len(self.command_ages) < MAX_SAMPLES:
-            self.command_ages.append(clock.now() - self.core.pose.stamp)
+        elif out.command is not None and self.core.pose is not None:
+            self.command_ages.add(clock.now() - self.core.pose.stamp)
 
     def _pass_encoders(self, bus: can.BusABC, drive: DriveConfig, passed: bool | None) -> bool:
         """The bus's filters: the axes' heartbeats, and their encoder estimates while predict's odometry runs and
@@ -378,5 +379,6 @@ class AgentProcess:
             pacer.wait()
         self.missed = pacer.overruns
         self.ticks = stats.ticks
-        self.stalls = [[loop_start + since, late] for since, late in pacer.stalls[:1000]]
+        self.stalls = [[loop_start + since, late] for since, late in pacer.stalls]
+        self.stall_count = pacer.stall_count
 

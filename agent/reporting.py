@@ -6,7 +6,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections import Counter
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import zenoh
@@ -18,6 +18,8 @@ from zswarm.agent.impairment import Impairment, Link
 from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_UNREACHABLE, AgentDiagnostics, next_seq, u32
 from zswarm.records.exits import AgentExit
 from zswarm.runtime.health import HealthFile
+from zswarm.runtime.log_limit import LogLimit, held_note
+from zswarm.runtime.stats import LogHistogram
 
 if TYPE_CHECKING:
     from zswarm.agent.process import AgentProcess
@@ -30,47 +32,69 @@ CLOCK_AHEAD = 0.02  # s
 
 
 class RateLimitedLog:
-    def __init__(self, period: float = 1.0) -> None:
-        self.period, self.last = period, Counter[str]()
-        self._last_time: dict[str, float] = {}
+    """Warnings by kind, as many as :class:`~zswarm.runtime.log_limit.LogLimit` lets through (a kind firing every
+    tick for a day writes at most 1,500 lines), each saying how many were held back before it."""
+
+    def __init__(self, limit: LogLimit | None = None, clock: Callable[[], float] = time.monotonic) -> None:
+        self.limit, self.clock = limit or LogLimit(), clock
 
     def warn(self, kind: str, message: str) -> None:
-        now = time.monotonic()
-        if now - self._last_time.get(kind, -math.inf) >= self.period:
-            self._last_time[kind] = now
-            log.warning(message)
+        held = self.limit.allow(kind, self.clock())
+        if held is not None:
+            log.warning("%s%s", message, held_note(held))
 
 
 class Transitions:
-    """Logs the agent entering and leaving fail-safe, and its axes becoming unreachable and back."""
+    """Logs the agent entering and leaving fail-safe, its wheels held for a robot never heard, and its axes
+    becoming unreachable and back. Each kind of change goes through a :class:`LogLimit` on the mission clock: a
+    flag flapping every tick is said at most as often as it lets through, each line the state now and how many
+    changes went unsaid before it; a state held back is said as soon as the limit allows."""
 
-    def __init__(self, robot_id: int, heartbeat_timeout: float) -> None:
+    def __init__(self, robot_id: int, heartbeat_timeout: float, limit: LogLimit | None = None) -> None:
         self.rid, self.timeout = robot_id, heartbeat_timeout
-        self.failsafe, self.unreachable = False, False
-        self.holding, self.said_joined_without = "", False
+        self.limit = limit or LogLimit()
+        self.now: dict[str, object] = {"holding": "", "failsafe": False, "unreachable": False}
+        self.said = dict(self.now)
+        self.said_joined_without = False
+        self.held = 0  # changes unsaid before the line being said
+
+    def _state(self, kind: str, value: object, t: float) -> bool:
+        """Whether to say ``kind``'s state ``value`` now: a change is said when the limit lets it, else counted
+        and its state said as soon as the limit allows; a change back to the state last said is only counted."""
+        changed = value != self.now[kind]
+        self.now[kind] = value
+        if value == self.said[kind]:
+            if changed:
+                self.limit.count(kind, t)
+            return False
+        if not changed and not self.limit.ready(kind, t):
+            return False
+        held = self.limit.allow(kind, t)
+        if held is None:
+            return False
+        self.said[kind], self.held = value, held
+        return True
 
     def update(self, out: TickOutput, unreachable: list[int], joined_without: list[int]) -> None:
+        t = out.now
         holding = out.reason if out.hold is Hold.NEVER_HEARD else ""
-        if holding != self.holding:
+        if self._state("holding", holding, t):
             if holding:
-                log.info("robot %d: wheels held at zero, %s", self.rid, holding)
+                log.info("robot %d: wheels held at zero, %s%s", self.rid, holding, held_note(self.held))
             else:
-                log.info("robot %d: every robot heard: driving", self.rid)
-            self.holding = holding
+                log.info("robot %d: every robot heard: driving%s", self.rid, held_note(self.held))
         if joined_without and not self.said_joined_without:
             log.warning("robot %d: driving without robots %s, never heard within the join timeout: they are "
                         "neither avoided nor in S until their first state arrives", self.rid, joined_without)
             self.said_joined_without = True
-        if out.failsafe != self.failsafe:
+        if self._state("failsafe", out.failsafe, t):
             (log.warning if out.failsafe else log.info)(
-                "robot %d: %s", self.rid, f"FAIL-SAFE, wheels commanded to zero: {out.reason}" if out.failsafe
-                else "own pose is back: resuming the formation")
-            self.failsafe = out.failsafe
-        if bool(unreachable) != self.unreachable:
+                "robot %d: %s%s", self.rid, f"FAIL-SAFE, wheels commanded to zero: {out.reason}" if out.failsafe
+                else "own pose is back: resuming the formation", held_note(self.held))
+        if self._state("unreachable", bool(unreachable), t):
             (log.warning if unreachable else log.info)(
-                "robot %d: %s", self.rid, f"UNREACHABLE: no heartbeat from axes {unreachable} for "
-                f"{self.timeout} s" if unreachable else "axes answer again")
-            self.unreachable = bool(unreachable)
+                "robot %d: %s%s", self.rid, f"UNREACHABLE: no heartbeat from axes {unreachable} for "
+                f"{self.timeout} s" if unreachable else "axes answer again", held_note(self.held))
 
 
 class TickStats:
@@ -123,21 +147,16 @@ class TickStats:
                             self.rid, rid, -lowest)
 
 
-MAX_SAMPLES = 200_000  # latency samples an agent keeps (over an hour at 50 Hz)
-
-
 def age_summary(ages: dict[int, list[float]]) -> dict[str, dict[str, float]]:
     """Each sender's states as taken by the drain: how many, their mean and largest age (s) at that moment."""
     return {str(rid): {"n": int(n), "mean": total / n, "max": top} for rid, (n, total, top) in sorted(ages.items())
             if n}
 
 
-def latency_summary(samples: list[float]) -> dict[str, float] | None:
-    """p50, p99 and the largest of a list of latencies (s), and how many."""
-    if not samples:
-        return None
-    q = sorted(samples)
-    return {"n": len(q), "p50": q[len(q) // 2], "p99": q[min(len(q) - 1, int(0.99 * len(q)))], "max": q[-1]}
+def latency_summary(samples: LogHistogram) -> dict[str, float] | None:
+    """p50, p99 (to the histogram's resolution, 1 %), the largest and the mean of a run's latencies (s), and how
+    many: the whole run's, in constant space (:mod:`zswarm.runtime.stats`)."""
+    return samples.summary()
 
 
 def impairment_summary(imp: Impairment, links: dict[str, Link], line: DelayLine | None) -> dict[str, Any] | None:
@@ -171,4 +190,5 @@ def agent_summary(agent: AgentProcess) -> AgentExit:
                      scheduling=agent.scheduling, ages=age_summary(agent.ages),
                      command_latency=latency_summary(agent.command_ages),
                      compensation=agent.core.compensation_summary(),
+                     stall_count=agent.stall_count,
                      impairment=impairment_summary(agent.options.impairment, agent.links, agent.line))

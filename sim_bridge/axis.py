@@ -31,6 +31,7 @@ from zswarm.protocol.odrive import (
 from zswarm.protocol.odrive_enums import AxisError, AxisState, ControlMode
 from zswarm.robot.drive import AxisConfig
 from zswarm.robot.motor import MotorLag
+from zswarm.runtime.stats import Events
 
 _CLOSED, _VELOCITY = AxisState.CLOSED_LOOP_CONTROL, ControlMode.VELOCITY_CONTROL
 
@@ -54,7 +55,7 @@ class EmulatedAxis:
         self.velocity = 0.0  # rev/s, actual
         self.position = 0.0  # rev
         self.last_command = -math.inf
-        self.watchdog_trips: list[float] = []  # times the watchdog expired (reported by the run)
+        self.watchdog_trips: Events[float] = Events()  # times the watchdog expired (reported by the run)
         # periodic frames from the first step on, as a controller sends them from power-on (also before
         # mission time 0: an agent must see its axes, and re-arm a tripped one, before the mission starts)
         self._next_heartbeat = -math.inf
@@ -95,7 +96,7 @@ class EmulatedAxis:
         if state == _CLOSED and now - self.last_command > self.motor.watchdog_timeout:
             self.error |= AxisError.WATCHDOG_TIMER_EXPIRED
             self.state = state = AxisState.IDLE
-            self.watchdog_trips.append(now)
+            self.watchdog_trips.add(now)
         if state != _CLOSED or self.control_mode != _VELOCITY:
             self.velocity = 0.0
             return

@@ -111,7 +111,7 @@ class _Publisher:
 
     def diagnostics(self, rtf: float, overruns: int) -> None:
         w = self.world
-        recent = tuple((c.a, c.b, c.start, c.peak_impulse) for c in w.log.contacts[-16:])
+        recent = tuple((c.a, c.b, c.start, c.peak_impulse) for c in w.log.contacts.recent)
         self.diag_pub.put(WorldDiagnostics(u32(w.steps), w.time, rtf, u32(w.steps), u32(overruns),
                                            u32(len(w.log.contacts)), recent).encode())
         log.info("t=%.1f s rtf=%.3f overruns=%d contacts=%d", w.time, rtf, overruns, len(w.log.contacts))
@@ -192,6 +192,7 @@ def _steps(world: World, ports: list[RobotCanPort], readable: ReadablePorts, pub
     sim_start = world.time
     hooks = options.hooks
     health = health_file(options.health_file)
+    stalls = 0
     readable.poll(world.time, clock)
     while not options.stop.is_set() and world.time < duration:
         if hooks.before_step is not None:
@@ -207,8 +208,9 @@ def _steps(world: World, ports: list[RobotCanPort], readable: ReadablePorts, pub
         if round(world.time / world.dt) % pose_every == 0:  # the pose instants j / pose_rate of the mission clock
             rows = publisher.poses()
             if truth is not None:
-                if len(truth.stalls) != len(pacer.stalls):
-                    truth.stalls = [(sim_start + since, late) for since, late in pacer.stalls]
+                if stalls != pacer.stall_count and pacer.last_stall is not None:  # (one at most per step)
+                    stalls = pacer.stall_count
+                    truth.stall(sim_start + pacer.last_stall[0], pacer.last_stall[1])
                 truth.poses(rows)
             if hooks.after_poses is not None:
                 hooks.after_poses(world)
@@ -228,10 +230,12 @@ def _summary(world: World, ports: list[RobotCanPort], pacer: Pacer, sim_start: f
         real_time_factor=(world.time - sim_start) / max(wall, 1e-9),
         overruns=pacer.overruns,
         max_lateness=pacer.max_lateness,
-        stalls=[[sim_start + since, late] for since, late in pacer.stalls[:1000]],
-        watchdog_trips={str(r.id): sorted({t for axis in r.axes.values() for t in axis.watchdog_trips})
+        stalls=[[sim_start + since, late] for since, late in pacer.stalls],
+        stall_count=pacer.stall_count,
+        watchdog_trips={str(r.id): sorted({t for axis in r.axes.values() for t in axis.watchdog_trips.first})
                         for r in world.robots},
-        contacts=[dict(vars(c)) for c in world.log.contacts],
+        contacts=[dict(vars(c)) for c in world.log.contacts.first],
+        contact_count=world.log.contacts.count,
         wall_touches=world.log.wall_touches,
         can={f"robot{p.robot.id}": {"received": p.received, "malformed": p.malformed, "foreign": p.foreign,
                                      "sent": p.sent, "bus_dropped": getattr(p.bus, "dropped", 0),

@@ -71,10 +71,8 @@ class TruthRecord(Closing):
         _write_json(folder / META_FILE, self.meta)
         self.log = NpyLog(folder / TRUTH_FILE, TRUTH_DTYPE, FLUSH_PERIOD)
         self._events = (folder / EVENTS_FILE).open("w", encoding="utf-8")
-        self._contacts = self._walls = self._stalls = 0
         self._open: list[Contact] = []
-        self._trips = {(r.id, node): 0 for r in world.robots for node in r.axes}
-        self.stalls: Sequence[tuple[float, float]] = ()  # (mission time, lateness), kept up to date by the runner
+        self._stalls: list[tuple[float, float]] = []  # (mission time, lateness) not yet written
         self.events = 0
 
     def poses(self, rows: Sequence[Row]) -> None:
@@ -83,32 +81,32 @@ class TruthRecord(Closing):
         if self.log.due():
             self.flush()
 
+    def stall(self, t: float, late: float) -> None:
+        """The world's loop stalled at mission time ``t`` for ``late`` s (written with the next flush)."""
+        self._stalls.append((t, late))
+
     def _emit(self, event: dict[str, Any]) -> None:
         self._events.write(json.dumps(event) + "\n")
         self.events += 1
 
     def _poll_events(self) -> None:
         log = self.world.log
-        for c in log.contacts[self._contacts:]:
+        for c in log.contacts.take():
             self._emit({"t": c.start, "event": "contact_begin", "robots": [c.a, c.b]})
             self._open.append(c)
-        self._contacts = len(log.contacts)
         for c in [c for c in self._open if c.end is not None]:
             self._emit({"t": c.end, "event": "contact_end", "robots": [c.a, c.b], "start": c.start,
                         "peak_impulse": c.peak_impulse, "total_impulse": c.total_impulse})
             self._open.remove(c)
-        for robot_id, t in log.walls[self._walls:]:
+        for robot_id, t in log.walls.take():
             self._emit({"t": t, "event": "wall_touch", "robot": robot_id})
-        self._walls = len(log.walls)
         for robot in self.world.robots:
             for node, axis in robot.axes.items():
-                seen = self._trips[(robot.id, node)]
-                for t in axis.watchdog_trips[seen:]:
+                for t in axis.watchdog_trips.take():
                     self._emit({"t": t, "event": "watchdog_trip", "robot": robot.id, "axis": node})
-                self._trips[(robot.id, node)] = len(axis.watchdog_trips)
-        for t, late in self.stalls[self._stalls:]:
+        for t, late in self._stalls:
             self._emit({"t": t, "event": "stall", "late": late})
-        self._stalls = len(self.stalls)
+        self._stalls.clear()
 
     def flush(self) -> None:
         self._poll_events()

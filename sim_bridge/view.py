@@ -33,7 +33,7 @@ class LiveView:
         w, ax = self.world, self.ax
         ax.clear()
         poses = w.poses()
-        touching = {i for c in w.log.contacts if c.end is None for i in (c.a, c.b)}
+        touching = w.log.touching()
         sc = w.scenario
         eta, _ = sc.schedule.eta_at(sc.eta0, sc.gamma, max(w.time, 0.0))
         desired = sc.formation.placed(eta, poses[:, :2].mean(axis=0))

@@ -18,6 +18,7 @@ import numpy as np
 import pymunk
 
 from zswarm.robot.kinematics import body_pair, chord_velocity
+from zswarm.runtime.stats import Events
 from zswarm.scenarios.model import RobotSpec, Scenario
 from zswarm.sim_bridge.axis import EmulatedAxis, MotorModel
 
@@ -39,8 +40,11 @@ class Contact:
 
 @dataclass
 class ContactLog:
-    contacts: list[Contact] = field(default_factory=list)
-    walls: list[tuple[int, float]] = field(default_factory=list)  # (robot, mission time) of every wall touch
+    """The run's contacts and wall touches, in bounded space (:class:`~zswarm.runtime.stats.Events`: the first
+    1000 of each, their count, and those the truth record has not yet written)."""
+
+    contacts: Events[Contact] = field(default_factory=Events)
+    walls: Events[tuple[int, float]] = field(default_factory=Events)  # (robot, mission time) of each wall touch
     _open: dict[tuple[int, int], Contact] = field(default_factory=dict)
 
     def begin(self, a: int, b: int, now: float) -> None:
@@ -48,7 +52,7 @@ class ContactLog:
         if key not in self._open:
             c = Contact(key[0], key[1], now)
             self._open[key] = c
-            self.contacts.append(c)
+            self.contacts.add(c)
 
     def impulse(self, a: int, b: int, value: float) -> None:
         c = self._open.get((min(a, b), max(a, b)))
@@ -62,11 +66,15 @@ class ContactLog:
             c.end = now
 
     def wall(self, robot: int, now: float) -> None:
-        self.walls.append((robot, now))
+        self.walls.add((robot, now))
 
     @property
     def wall_touches(self) -> int:
-        return len(self.walls)
+        return self.walls.count
+
+    def touching(self) -> set[int]:
+        """The robots in a contact now."""
+        return {i for c in self._open.values() for i in (c.a, c.b)}
 
 
 def motor_model(robot: RobotSpec, gear_ratio: float) -> MotorModel:

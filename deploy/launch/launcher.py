@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from zswarm.analysis import disturbances
@@ -33,8 +34,9 @@ from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer
 from zswarm.protocol.odrive import HEARTBEAT_PERIOD
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
-from zswarm.recording.recorder import Recorder
+from zswarm.recording.recorder import STATES_FILE, Recorder
 from zswarm.records.exits import AgentExit, WorldExit, read_exit
+from zswarm.records.npylog import read_log
 from zswarm.results.compute import compute_results
 from zswarm.results.sources import assemble, network_facts, truth_facts
 from zswarm.scenarios.loader import scenario_to_toml
@@ -172,7 +174,8 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
         sup = Supervision(world, agents, router, sorted(options.faults, key=lambda f: f.at))
         session = stack.enter_context(open_session(ZenohSettings(
             mode="client", connect=(plan.endpoint,), certs=plan.certs, identity="operator" if plan.certs else None)))
-        recorder = stack.enter_context(Recorder(session, keys, plan.out, loss=options.recorder_loss))
+        recorder = stack.enter_context(Recorder(session, keys, plan.out, loss=options.recorder_loss,
+                                                robots=scenario.n_robots))
         capture = stack.enter_context(Capture(session, keys, plan.out, options.record, options.live_port,
                                               plan.can_config_for("ctl"),
                                               range(1, scenario.n_robots + 1)))
@@ -215,9 +218,16 @@ def _agent_counts(own: AgentExit | None, recorder: Recorder, rid: int) -> dict[s
     if own is None:
         return {**recorder.agent_counts(rid), "source": "diagnostics"}
     return {"missed_ticks": own.missed, "ticks": own.ticks, "dropped_messages": sum(own.dropped.values()),
-            "dropped": own.dropped, "states_sent": own.states_sent, "stalls": len(own.stalls),
+            "dropped": own.dropped, "states_sent": own.states_sent,
+            "stalls": max(own.stall_count, len(own.stalls)),
             "received": own.received, "scheduling": own.scheduling, "ages": own.ages,
             "impairment": own.impairment, "source": "exit summary"}
+
+
+def _failsafe(out: Path) -> dict[int, list[list[float]]]:
+    """The agents' fail-safe episodes, from the states the recorder wrote (none without its file)."""
+    path = out / STATES_FILE
+    return disturbances.failsafe_episodes(read_log(path)) if path.is_file() else {}
 
 
 def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: Capture,
@@ -237,7 +247,8 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
         "world": None if world_summary is None else {k: getattr(world_summary, k) for k in WORLD_FACTS},
         "disturbances": disturbances.collect(world_truth["stalls"],
                                              {rid: s.stalls for rid, s in agent_summaries.items() if s is not None}),
-        "reactions": disturbances.reactions(world_truth, recorder.failsafe, plan.scenario.robot.watchdog_timeout),
+        "reactions": disturbances.reactions(world_truth, _failsafe(plan.out),
+                                            plan.scenario.robot.watchdog_timeout),
         "agents": agents,
         "overload": _logged(overload_warnings(agents, ws.steps if ws else None, ws.overruns if ws else None)),
         "exit_codes": {"router": None if sup.router is None else sup.router.exit_codes,

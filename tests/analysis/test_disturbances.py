@@ -8,13 +8,15 @@ from zswarm.analysis.disturbances import (
     RECOVERY_TIME,
     collect,
     describe,
+    failsafe_episodes,
     first_settle_time,
     judge,
     reactions,
     undisturbed,
     worst_recovery,
 )
-from zswarm.protocol.messages import FLAG_LATE_POSES, FLAG_SLOW_LINKS
+from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_LATE_POSES, FLAG_SLOW_LINKS
+from zswarm.recording.recorder import STATE_DTYPE
 
 
 def test_only_machine_evidence_is_a_disturbance_and_reactions_are_listed_apart() -> None:
@@ -78,3 +80,21 @@ def test_a_late_disturbance_does_not_move_the_settle_time_but_an_unsettled_run_h
     assert first_settle_time(t, np.full_like(t, 0.02), d) is None
     wobble = np.where(t < 5.0, 0.005, 0.02)  # below early, but it did not stay there
     assert first_settle_time(t, wobble, []) is None
+
+
+def _states(rows: list[tuple[int, float, int]]) -> np.ndarray:
+    out = np.zeros(len(rows), dtype=STATE_DTYPE)
+    for k, (rid, t, flags) in enumerate(rows):
+        out[k] = (100.0 + k, rid, k, t, flags)
+    return out
+
+
+def test_episodes_are_runs_of_failsafe_states_per_robot_with_the_last_hold_said() -> None:
+    F, L, S = FLAG_FAILSAFE, FLAG_LATE_POSES, FLAG_SLOW_LINKS
+    rows = [(1, 0.00, 0), (2, 0.00, F), (1, 0.02, F | S), (2, 0.02, F), (1, 0.06, F), (1, 0.04, F | L),  # (late)
+            (2, 0.04, 0), (1, 0.08, 0), (1, 0.10, F), (1, 0.12, 0), (2, 0.06, F | L)]
+    got = failsafe_episodes(_states(rows))
+    assert got == {1: [[0.02, 0.06, float(L)], [0.10, 0.10, 0.0]],  # the latest time, the last hold said
+                   2: [[0.00, 0.02, 0.0], [0.06, 0.06, float(L)]]}
+    assert failsafe_episodes(_states([(3, 0.0, 0), (3, 0.02, 0)])) == {}
+    assert failsafe_episodes(np.zeros(0, dtype=STATE_DTYPE)) == {}

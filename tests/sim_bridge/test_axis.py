@@ -75,7 +75,7 @@ def test_watchdog_trips_then_needs_clear_errors_and_a_new_state_request() -> Non
     t = _run(axis, t, t + 0.2 + DT)  # no commands for timeout + one step
     assert axis.state == AxisState.IDLE and axis.error & AxisError.WATCHDOG_TIMER_EXPIRED
     assert axis.velocity == 0.0 and t - last_feed <= 0.2 + 2 * DT
-    assert len(axis.watchdog_trips) == 1 and 0.2 < axis.watchdog_trips[0] - last_feed <= 0.2 + 2 * DT
+    assert len(axis.watchdog_trips) == 1 and 0.2 < axis.watchdog_trips.first[0] - last_feed <= 0.2 + 2 * DT
     t = _run(axis, t, t + 0.3, feed=3.0)  # velocity commands alone do not restart it
     assert axis.velocity == 0.0
     axis.handle(SetAxisState(3, AxisState.CLOSED_LOOP_CONTROL), t)

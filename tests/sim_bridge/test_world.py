@@ -139,8 +139,8 @@ def test_two_robots_driven_into_each_other_are_counted_as_a_contact(virtual_can)
         r.enable(2)
         for _ in range(200):
             r.step({1: (10.0, 10.0), 2: (10.0, 10.0)})
-        contacts = r.world.log.contacts
-        assert len(contacts) == 1
+        contacts = r.world.log.contacts.first
+        assert len(contacts) == 1 and r.world.log.contacts.count == 1
         c = contacts[0]
         assert (c.a, c.b) == (1, 2) and 0.3 < c.start < 0.9 and c.peak_impulse > 0
         gap = np.linalg.norm(np.subtract(r.world.robot(1).pose[:2], r.world.robot(2).pose[:2]))

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from zswarm.protocol.messages import FLAG_LATE_POSES
+from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_LATE_POSES, HOLDS_SWARM
 
 RECOVERY_TIME = 1.5  # s after a disturbance ends: the paper-unicycle law settles from rest in about 2.5 s
 
@@ -42,6 +42,29 @@ def collect(world: Sequence[Sequence[float]], agents: Mapping[int, Sequence[Sequ
         for start, late in stalls:
             out.append({"from": start, "to": start + late, "what": f"agent {rid} frozen for {late:.2f} s"})
     return _starts_after_zero(out)
+
+
+def failsafe_episodes(states: np.ndarray) -> dict[int, list[list[float]]]:
+    """Each agent's fail-safe episodes ``[from, to, why]`` (mission times; why: the flag it held the swarm with
+    in the episode, FLAG_SLOW_LINKS or FLAG_LATE_POSES, the last one said, else 0.0) from the states the recorder
+    wrote as they came (``network_states.npy``: robot, mission_time, flags, in receive order): an episode is a run
+    of its states flagged FAILSAFE, to the latest mission time among them. Read from disk at the end, so the
+    launcher holds no list growing with the run."""
+    out: dict[int, list[list[float]]] = {}
+    for rid in np.unique(states["robot"]):
+        mine = states[states["robot"] == rid]
+        on = (mine["flags"] & FLAG_FAILSAFE) != 0
+        if not on.any():
+            continue
+        edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
+        held = (mine["flags"] & HOLDS_SWARM).astype(float)
+        episodes = []
+        for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
+            said = held[a:b][held[a:b] != 0]
+            episodes.append([float(mine["mission_time"][a]), float(mine["mission_time"][a:b].max()),
+                             float(said[-1]) if len(said) else 0.0])
+        out[int(rid)] = episodes
+    return out
 
 
 def reactions(world: Mapping[str, Any] | None, failsafe: Mapping[int, Sequence[Sequence[float]]],

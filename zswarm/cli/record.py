@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 
 from zswarm.cli.options import add_swarm_argument, add_zenoh_arguments
-from zswarm.runtime.arguments import OUT_FOLDER, SECONDS
+from zswarm.runtime.arguments import MAX_ROBOTS, OUT_FOLDER, SECONDS, integer
 
 HELP = "record what reaches this process over Zenoh (poses, states, diagnostics) into a results folder"
 EXTRAS = ()
@@ -23,6 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=SECONDS, default=None, help="stop after this many seconds (default: when "
                         "stopped, SIGINT or SIGTERM)")
     parser.add_argument("--mcap", action="store_true", help="also everything on Zenoh into DIR/recording.mcap")
+    parser.add_argument("--robots", type=integer(1, MAX_ROBOTS, "a robot count"), default=64, metavar="N",
+                        help="the swarm's size at most, which sizes the receive queues (2 s of its traffic; "
+                             "default 64)")
     add_zenoh_arguments(parser, identity="recorder")
 
 
@@ -42,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     args.folder.mkdir(parents=True, exist_ok=True)
     with ExitStack() as stack:
         session = stack.enter_context(open_session(zenoh_settings(args, identity="recorder")))
-        recorder = stack.enter_context(Recorder(session, keys, args.folder))
+        recorder = stack.enter_context(Recorder(session, keys, args.folder, robots=args.robots))
         if args.mcap:
             from zswarm.recording.foxglove import FoxgloveBridge
 

@@ -20,6 +20,7 @@ the results do not depend on what it saw.
 from __future__ import annotations
 
 import json
+import math
 import os
 import random
 import threading
@@ -35,8 +36,6 @@ from zswarm.errors import ProtocolError
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.message_codec import Bytes
 from zswarm.protocol.messages import (
-    FLAG_FAILSAFE,
-    HOLDS_SWARM,
     AgentDiagnostics,
     AgentState,
     RobotPose,
@@ -54,7 +53,13 @@ class _RobotMessage(Protocol[M_co]):
     def decode(self, payload: Bytes, robot_id: int | None = None) -> M_co: ...
 
 
-QUEUE = 1 << 16  # samples per queue: 0.6 s of a 64-robot swarm's poses at 100 Hz
+# Each ring queue holds QUEUE_SECONDS of its swarm's traffic, and no more: Zenoh's ring channel keeps every slot's
+# last sample until the slot is written again, so a queue costs its room times a sample (~250 B) for good once
+# the traffic has gone round it once (a room of 65536 poses made a 4-robot launch grow 16 MB over its first
+# 3 minutes, the states' another 16 MB by 6 minutes). Drained every DRAIN_PERIOD: room for a 2 s stall.
+QUEUE_SECONDS = 2.0
+POSE_HZ, STATE_HZ, DIAG_HZ = 100.0, 50.0, 1.0  # per robot: the world's poses, an agent's states and diagnostics
+MIN_QUEUE = 64
 DRAIN_PERIOD = 0.05  # s
 POSES_FILE, STATES_FILE, COUNTS_FILE = "network_poses.npy", "network_states.npy", "network.json"
 POSE_DTYPE = np.dtype([("rx", "<f8"), ("robot", "<u2"), ("seq", "<u4"), ("stamp", "<f8"), ("x", "<f8"),
@@ -63,29 +68,31 @@ STATE_DTYPE = np.dtype([("rx", "<f8"), ("robot", "<u2"), ("seq", "<u4"), ("missi
 
 
 class Recorder(Closing):
-    def __init__(self, session: zenoh.Session, keys: KeySpace, out: Path, loss: float = 0.0, seed: int = 0) -> None:
+    def __init__(self, session: zenoh.Session, keys: KeySpace, out: Path, loss: float = 0.0, seed: int = 0,
+                 robots: int = 64) -> None:
+        """``robots``: the swarm's size (at most), which sizes the receive queues (:data:`QUEUE_SECONDS`)."""
         if not 0.0 <= loss < 1.0:
             raise ValueError(f"recorder loss {loss!r}: a share in [0, 1)")
+        if robots < 1:
+            raise ValueError(f"recorder for {robots!r} robots: at least 1")
         self.keys, self.out = keys, out
         self.lock = threading.Lock()
         self.agent_diag: dict[int, AgentDiagnostics] = {}
         self.world_diag: WorldDiagnostics | None = None
-        # per agent: [from, to, why] (mission times; why: the flag the agent held the swarm with in the episode,
-        # FLAG_SLOW_LINKS or FLAG_LATE_POSES, the last one said, else 0.0)
-        self.failsafe: dict[int, list[list[float]]] = defaultdict(list)
-        self._in_failsafe: set[int] = set()
         self.malformed: dict[str, int] = defaultdict(int)
         self.loss, self._rng, self.dropped_on_purpose = loss, random.Random(seed), 0
         self.poses_log = NpyLog(out / POSES_FILE, POSE_DTYPE)
         self.states_log = NpyLog(out / STATES_FILE, STATE_DTYPE)
         self._write_counts()
         # ring queues drained every DRAIN_PERIOD by one thread: no Python wake-up per message
-        ring = zenoh.handlers.RingChannel
+        def ring(hz: float) -> zenoh.handlers.RingChannel:
+            return zenoh.handlers.RingChannel(max(MIN_QUEUE, math.ceil(QUEUE_SECONDS * hz * robots)))
+
         self._subs = [
-            (session.declare_subscriber(keys.wildcard("pose"), ring(QUEUE)), self._on_pose),
-            (session.declare_subscriber(keys.wildcard("diag"), ring(QUEUE // 16)), self._on_agent_diag),
-            (session.declare_subscriber(keys.world_diag, ring(64)), self._on_world_diag),
-            (session.declare_subscriber(keys.wildcard("state"), ring(QUEUE)), self._on_state),
+            (session.declare_subscriber(keys.wildcard("pose"), ring(POSE_HZ)), self._on_pose),
+            (session.declare_subscriber(keys.wildcard("diag"), ring(DIAG_HZ)), self._on_agent_diag),
+            (session.declare_subscriber(keys.world_diag, zenoh.handlers.RingChannel(MIN_QUEUE)), self._on_world_diag),
+            (session.declare_subscriber(keys.wildcard("state"), ring(STATE_HZ)), self._on_state),
         ]
         self._stop = threading.Event()
         self._drainer = threading.Thread(target=self._drain_loop, name="recorder", daemon=True)
@@ -149,16 +156,6 @@ class Recorder(Closing):
             return
         rid, st = got
         self.states_log.append((rx, rid, st.seq, st.mission_time, st.flags))
-        if not st.flags & FLAG_FAILSAFE:
-            self._in_failsafe.discard(rid)
-        elif rid in self._in_failsafe:
-            episode = self.failsafe[rid][-1]
-            episode[1] = max(episode[1], st.mission_time)
-            if st.flags & HOLDS_SWARM:
-                episode[2] = float(st.flags & HOLDS_SWARM)
-        else:
-            self._in_failsafe.add(rid)
-            self.failsafe[rid].append([st.mission_time, st.mission_time, float(st.flags & HOLDS_SWARM)])
 
     def _on_agent_diag(self, sample: zenoh.Sample, rx: float) -> None:
         got = self._decode(sample, "diag", AgentDiagnostics)

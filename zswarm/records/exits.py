@@ -66,9 +66,10 @@ class AgentExit:
     joined_without: list[int]  # robots still never heard when the join timeout ran out
     scheduling: str
     ages: dict[str, dict[str, float]]  # per sender: states taken, their mean and largest age (s)
-    command_latency: dict[str, float] | None  # pose sample time to its command's send: n, p50, p99, max (s)
+    command_latency: dict[str, float] | None  # pose sample time to its command's send: n, p50, p99, max, mean (s)
     compensation: dict[str, Any]  # the mode, and what the model and the guard did
     impairment: dict[str, Any] | None  # what an impaired agent applied and its links did (None: not impaired)
+    stall_count: int = 0  # every loop stall over 0.1 s (``stalls`` lists the first 1000)
 
 
 @dataclass
@@ -83,10 +84,12 @@ class WorldExit:
     max_lateness: float  # s
     stalls: list[list[float]]  # [mission time, lateness] of every loop stall over 0.1 s (the first 1000)
     watchdog_trips: dict[str, list[float]]  # per robot: the mission times its axes' watchdogs tripped
-    contacts: list[dict[str, Any]]
+    contacts: list[dict[str, Any]]  # the first 1000 (``contact_count``: all)
     wall_touches: int
     can: dict[str, dict[str, int]]  # per robot's bus: frames received, malformed, foreign, sent, dropped, errors
     scheduling: str = field(default="")
+    contact_count: int = 0
+    stall_count: int = 0  # every loop stall over 0.1 s (``stalls`` lists the first 1000)
 
 
 R = TypeVar("R", bound="DataclassInstance")

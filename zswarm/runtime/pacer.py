@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 
 STALL_THRESHOLD = 0.1  # s late: a stall
+MAX_STALLS = 1000  # stalls a pacer keeps (the first ones; ``stall_count`` counts them all)
 
 
 class Pacer:
@@ -22,7 +23,9 @@ class Pacer:
         """``first``: seconds from now to step 1's deadline, modulo ``period`` (0: one period from now)."""
         self.period, self.clock, self.sleep = period, clock, sleep
         self.stall_threshold = stall_threshold
-        self.stalls: list[tuple[float, float]] = []  # (deadline - start, lateness), one per stall
+        self.stalls: list[tuple[float, float]] = []  # (deadline - start, lateness) of the first MAX_STALLS stalls
+        self.stall_count = 0
+        self.last_stall: tuple[float, float] | None = None
         self.start = clock() + (first % period or period) - period
         self.k = 0
         self.overruns = 0
@@ -44,8 +47,11 @@ class Pacer:
             if late > self.period:
                 self.overruns += 1
             since = due - self.start
-            if late > self.stall_threshold and (not self.stalls or since > sum(self.stalls[-1])):
-                self.stalls.append((since, late))
+            if late > self.stall_threshold and (self.last_stall is None or since > sum(self.last_stall)):
+                self.last_stall = (since, late)
+                self.stall_count += 1
+                if len(self.stalls) < MAX_STALLS:
+                    self.stalls.append(self.last_stall)
 
     def elapsed(self) -> float:
         return self.clock() - self.start
