@@ -53,3 +53,16 @@ def test_a_record_with_a_field_missing_unknown_or_of_another_kind_is_refused(cha
     with pytest.raises(RecordError, match=said):
         parse_record(WorldExit, doc)
     assert parse_record(WorldExit, json.loads(exit_line(_world()))) == _world()
+
+
+def test_lines_are_read_from_the_end_a_block_at_a_time(tmp_path) -> None:
+    from zswarm.records.exits import lines_from_end
+
+    path = tmp_path / "agent1.log"
+    lines = [f"line {k} " + "x" * (k % 37) for k in range(5000)]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    for block in (7, 64, 1 << 18):  # blocks that cut lines anywhere, and one that holds the file
+        assert list(lines_from_end(path, block)) == ["", *reversed(lines)]
+    empty = tmp_path / "empty.log"
+    empty.write_bytes(b"")
+    assert list(lines_from_end(empty)) == [""]

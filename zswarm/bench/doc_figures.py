@@ -219,6 +219,41 @@ def bench_tick() -> str:
     return "\n".join(lines) + "\n"
 
 
+def bench_soak(files: tuple[str, ...] = ("bench-soak.json", "bench-soak-before.json", "bench-soak-ring16.json")
+               ) -> str:
+    """``zswarm bench soak --results experiments/results/bench-soak*.json``: per role, the growth after the
+    warm-up; one table per result file there is."""
+    lines: list[str] = []
+    for file in files:
+        if not (RESULTS / file).is_file():
+            continue
+        doc = _load(file)
+        out = doc["outcome"]
+        lines += [f"`{doc['scenario']}` for {doc['duration_s']:g} s, a sample every {doc['every_s']:g} s, fitted after "
+                  f"{doc['warmup_s']:g} s (the launcher's code: `{' '.join(doc['launcher'][-2:])}`); outcome: shape "
+                  f"error {_num(out.get('final_formation_error'), '.2g')} m at the end, "
+                  f"{out.get('contacts')} contacts, launcher exit {doc['exit_code']}", "",
+                  "| role | RSS after warm-up (MB) | at the end (MB) | fitted growth (MB/hour) "
+                  "| largest departure (MB) | file descriptors | threads |", "|---|---|---|---|---|---|---|"]
+        for role in ("launcher", "router", "world", "agents"):
+            f = doc["roles"].get(role)
+            if f is None:
+                continue
+            name = f"agents (worst of {f['agents']}; mean growth {f['rss_mb_per_hour_mean']:+.2f})" \
+                if role == "agents" else role
+            rate = _num(f["rss_mb_per_hour"], "+.2f")
+            lines.append(f"| {name} | {f['rss_mb_start']:.1f} | {f['rss_mb_end']:.1f} | {rate} | "
+                         f"{f['rss_mb_max_departure']:.2f} | {f['fds'][0]}-{f['fds'][1]} | "
+                         f"{f['threads'][0]}-{f['threads'][1]} |")
+        peak = doc.get("launcher_results_rss_mb_max")
+        if peak is not None:
+            lines.append(f"\nThe launcher while it computed the results after the run: RSS up to {peak:.1f} MB.")
+        lines += ["", _source(doc, file), ""]
+    if not lines:
+        raise DocBlockError(f"none of {', '.join(files)} in {RESULTS}: run zswarm bench soak --results")
+    return "\n".join(lines)
+
+
 def can_frames() -> str:
     """The ODrive CAN Simple frames zswarm uses, from the layouts the DBC is rendered from (``protocol/dbc.py``
     ``LAYOUTS``) and the periods an axis sends at (``protocol/odrive.py``): a table from the code."""
@@ -241,7 +276,7 @@ BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm,
                                         "bench-latency": bench_latency,
                                         "bench-agent": bench_agent, "bench-tick": bench_tick,
                                         "delay-loss-margins": delay_loss_margins, "can-frames": can_frames,
-                                        "scale-delay-margins": scale_delay_margins}
+                                        "scale-delay-margins": scale_delay_margins, "bench-soak": bench_soak}
 
 
 def render(text: str, source: str) -> str:

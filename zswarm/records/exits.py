@@ -13,6 +13,7 @@ import json
 import logging
 import types
 import typing
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
@@ -119,15 +120,30 @@ def parse_record(kind: type[R], obj: object) -> R:
     return kind(**obj)
 
 
+def lines_from_end(path: Path, block: int = 1 << 18) -> Iterator[str]:
+    """The lines of ``path``, last first, read a ``block`` at a time from its end (a service's log of days is
+    never read whole for its last lines). Raises OSError."""
+    with path.open("rb") as fh:
+        pos = fh.seek(0, 2)
+        head = b""
+        while pos > 0:
+            step = min(block, pos)
+            pos -= step
+            fh.seek(pos)
+            lines = (fh.read(step) + head).split(b"\n")
+            head = lines[0]  # (maybe the end of a line that starts in the block before)
+            for line in reversed(lines[1:]):
+                yield line.decode("utf-8", errors="replace")
+        yield head.decode("utf-8", errors="replace")
+
+
 def read_exit(path: Path, kind: type[R]) -> R | None:
     """The last line of ``path`` (a process's log) that is a ``kind`` record; None if there is none (the process
     was killed, or its log cannot be read)."""
     try:
-        lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
-    except OSError:
-        return None
-    for line in reversed(lines):
-        if line.startswith("{"):
+        for line in lines_from_end(path):
+            if not line.startswith("{"):
+                continue
             try:
                 return parse_record(kind, json.loads(line))
             except json.JSONDecodeError:
@@ -135,4 +151,6 @@ def read_exit(path: Path, kind: type[R]) -> R | None:
             except RecordError as err:  # a line of the process's own, not this record: said, then skipped
                 log.warning("%s: %s", path, err)
                 continue
+    except OSError:
+        return None
     return None
