@@ -377,6 +377,9 @@ class AgentProcess:
             if now >= stats.next_diag:
                 stats.report(diag_pub, now, out, unreachable, pacer.overruns, sum(self.dropped.values()))
             pacer.wait()
+        for kind, value in watch.pending().items():  # (changes the log's rate limit still held back: said now)
+            log.info("robot %d: at the end, %s: %s (its last change not logged until now)", opts.robot_id, kind,
+                     value or False)
         self.missed = pacer.overruns
         self.ticks = stats.ticks
         self.stalls = [[loop_start + since, late] for since, late in pacer.stalls]

@@ -32,8 +32,8 @@ CLOCK_AHEAD = 0.02  # s
 
 
 class RateLimitedLog:
-    """Warnings by kind, as many as :class:`~zswarm.runtime.log_limit.LogLimit` lets through (a kind firing every
-    tick for a day writes at most 1,500 lines), each saying how many were held back before it."""
+    """Warnings by kind, as many as :class:`~zswarm.runtime.log_limit.LogLimit` lets through (a kind writes at most
+    ``LogLimit.lines_a_day()`` lines a day, however it fires), each saying how many were held back before it."""
 
     def __init__(self, limit: LogLimit | None = None, clock: Callable[[], float] = time.monotonic) -> None:
         self.limit, self.clock = limit or LogLimit(), clock
@@ -60,7 +60,8 @@ class Transitions:
 
     def _state(self, kind: str, value: object, t: float) -> bool:
         """Whether to say ``kind``'s state ``value`` now: a change is said when the limit lets it, else counted
-        and its state said as soon as the limit allows; a change back to the state last said is only counted."""
+        and its state said as soon as the limit allows; a change back to the state last said is only counted.
+        ``self.held``: the changes not said before this one."""
         changed = value != self.now[kind]
         self.now[kind] = value
         if value == self.said[kind]:
@@ -72,8 +73,13 @@ class Transitions:
         held = self.limit.allow(kind, t)
         if held is None:
             return False
-        self.said[kind], self.held = value, held
+        # (said later than it came: the count held back includes this change itself)
+        self.said[kind], self.held = value, held if changed else held - 1
         return True
+
+    def pending(self) -> dict[str, object]:
+        """The states changed but not yet said (the limit held them back): said at the end by the caller."""
+        return {kind: value for kind, value in self.now.items() if value != self.said[kind]}
 
     def update(self, out: TickOutput, unreachable: list[int], joined_without: list[int]) -> None:
         t = out.now

@@ -199,6 +199,9 @@ def _steps(world: World, ports: list[RobotCanPort], readable: ReadablePorts, pub
             hooks.before_step(world)
         world.step()
         pacer.wait()  # the step's results go out at the time they describe, never ahead of it
+        if truth is not None and stalls != pacer.stall_count and pacer.last_stall is not None:  # (one per wait)
+            stalls = pacer.stall_count
+            truth.stall(sim_start + pacer.last_stall[0], pacer.last_stall[1])
         # the commands that came by this instant, before its heartbeats: an axis told IDLE during the step says so
         # in the heartbeat at its end, as a real axis (acting on a command within its control cycle) does; taken
         # before the step instead, that heartbeat reported the state before the command
@@ -208,9 +211,6 @@ def _steps(world: World, ports: list[RobotCanPort], readable: ReadablePorts, pub
         if round(world.time / world.dt) % pose_every == 0:  # the pose instants j / pose_rate of the mission clock
             rows = publisher.poses()
             if truth is not None:
-                if stalls != pacer.stall_count and pacer.last_stall is not None:  # (one at most per step)
-                    stalls = pacer.stall_count
-                    truth.stall(sim_start + pacer.last_stall[0], pacer.last_stall[1])
                 truth.poses(rows)
             if hooks.after_poses is not None:
                 hooks.after_poses(world)

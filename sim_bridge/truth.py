@@ -119,7 +119,11 @@ class TruthRecord(Closing):
         self.flush()
         self.log.close()
         self._events.close()
-        self.meta.update(closed=True, rows=self.log.rows, events=self.events, mission_time=self.world.time)
+        w = self.world
+        lost = w.log.contacts.lost + w.log.walls.lost + sum(a.watchdog_trips.lost for r in w.robots
+                                                             for a in r.axes.values())
+        self.meta.update(closed=True, rows=self.log.rows, events=self.events, events_lost=lost,
+                         mission_time=self.world.time)
         _write_json(self.folder / META_FILE, self.meta)
 
 

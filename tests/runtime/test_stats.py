@@ -36,7 +36,7 @@ def test_a_million_ticks_keep_the_size_and_give_the_whole_runs_percentiles() -> 
         late = tracemalloc.get_traced_memory()[0]
     finally:
         tracemalloc.stop()
-    assert len(h.counts) == bins and h.n == 1_000_000 and sum(h.counts) == h.n
+    assert len(h.counts) == bins and h.n == 1_000_000 and sum(h.counts) + sum(h.negative) + h.near_zero == h.n
     assert late - early < 64 * 1024, f"{late - early} B more after 990,000 more samples"
     for q in (0.0, 0.01, 0.5, 0.9, 0.99, 0.999, 1.0):
         assert h.quantile(q) == pytest.approx(_exact(samples, q), rel=0.01), q
@@ -46,17 +46,25 @@ def test_a_million_ticks_keep_the_size_and_give_the_whole_runs_percentiles() -> 
     assert summary["mean"] == pytest.approx(samples.mean(), rel=1e-9)
 
 
-@given(st.lists(st.floats(0.0, 500.0), min_size=1, max_size=300), st.floats(0.0, 1.0))
+@given(st.lists(st.floats(-500.0, 500.0), min_size=1, max_size=300), st.floats(0.0, 1.0))
 def test_any_quantile_lies_within_the_resolution_of_the_exact_one(values: list[float], q: float) -> None:
     h = LogHistogram()
     for v in values:
         h.add(v)
     exact = _exact(np.array(values), q)
     got = h.quantile(q)
-    if exact <= h.lo:  # (below the first bin's edge: between the exact smallest and the edge)
-        assert min(values) <= got <= h.lo * (1 + h.resolution)
+    if abs(exact) <= h.lo:  # (within lo of zero: its own bin, good to lo)
+        assert abs(got - exact) <= h.lo
     else:
         assert got == pytest.approx(exact, rel=h.resolution / 2 + 1e-12)
+
+
+def test_negative_samples_keep_their_sign() -> None:
+    h = LogHistogram()
+    for x in (-0.003, -0.002, 0.0, 0.004, 0.005):  # a state stamped ahead of a skewed clock, say
+        h.add(x)
+    assert h.quantile(0.0) == -0.003 and h.quantile(0.2) == pytest.approx(-0.002, rel=0.005)
+    assert h.quantile(0.4) == 0.0 and h.quantile(0.99) == 0.005
 
 
 def test_bad_input_is_refused_by_name() -> None:
@@ -85,4 +93,4 @@ def test_events_keep_the_first_ones_a_count_and_what_the_writer_has_not_taken() 
     assert list(events.recent) == [99_996, 99_997, 99_998, 99_999]
     for k in range(1000):  # a writer that stops taking: the oldest waiting go, still counted
         events.add(k)
-    assert events.take() == list(range(900, 1000)) and events.count == 101_000
+    assert events.take() == list(range(900, 1000)) and events.count == 101_000 and events.lost == 900

@@ -229,8 +229,12 @@ def test_the_world_starts_on_the_mission_grid_one_step_before_its_first_deadline
 def test_a_heartbeat_reports_a_command_that_came_during_the_step_before_it(virtual_can) -> None:
     """An axis told IDLE a little before a heartbeat is due says IDLE in that heartbeat (and CLOSED_LOOP once
     enabled again): the world takes the commands that came during a step before it sends the step's heartbeats.
-    Each command goes out 2 ms before the step instant of the next heartbeat, inside the world's wait for that
-    instant (a step is 5 ms; the world's steps fall on its mission clock's grid, given here)."""
+    Each command goes out from 2 ms before the step instant of the next heartbeat, inside the world's wait for that
+    instant (a step is 5 ms; the world's steps fall on its mission clock's grid, given here). A trial counts only
+    where its last frame went out at least 0.5 ms before the instant and the world sent that heartbeat within the
+    step after it (a command sent late, or a world a step late, would make the trial say nothing). The order
+    before (commands taken before the step) failed every trial here unless the world came to that step more
+    than 3 ms late."""
     from zswarm.protocol.canbus import recv_frame
     from zswarm.protocol.odrive import ClearErrors, Heartbeat
 
@@ -244,8 +248,8 @@ def test_a_heartbeat_reports_a_command_that_came_during_the_step_before_it(virtu
         load_scenario("paper-unicycle"), virtual_can, ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",)), options))))
     fed = [0.0]
 
-    def heartbeats(until: float) -> list[tuple[int, int]]:
-        """(step index, state) of axis 0's heartbeats until then, the axes' watchdogs fed meanwhile."""
+    def heartbeats(until: float) -> list[tuple[int, float, int]]:
+        """(step, s after its instant, state) of axis 0's heartbeats until then, the watchdogs fed meanwhile."""
         out = []
         while (now := time.time()) < until:
             if now - fed[0] > 0.02:
@@ -256,27 +260,38 @@ def test_a_heartbeat_reports_a_command_that_came_during_the_step_before_it(virtu
             if got is None:
                 time.sleep(0.0002)
             elif isinstance(got[0], Heartbeat) and got[0].node_id == 0:
-                out.append((math.floor((got[1] - epoch) / dt + 0.5), int(got[0].axis_state)))
+                step = math.floor((got[1] - epoch) / dt + 1e-6)  # (sent at or after its step's instant)
+                out.append((step, got[1] - (epoch + step * dt), int(got[0].axis_state)))
         return out
 
-    trials: list[tuple[AxisState, int, list[tuple[int, int]]]] = []
+    trials: list[tuple[AxisState, int, tuple[int, float, int]]] = []
     try:
         runner.start()
         seen = heartbeats(epoch + 1.0)
         assert len(seen) >= 5, f"the world sent {len(seen)} heartbeats of axis 0 in its first 0.7 s"
-        for state in [AxisState.CLOSED_LOOP_CONTROL, AxisState.IDLE] * 4:
+        state, attempts = AxisState.CLOSED_LOOP_CONTROL, 0
+        while len(trials) < 8 and attempts < 30:
+            attempts += 1
+            seen = seen or heartbeats(time.time() + 0.3)
+            assert seen, "no heartbeat of axis 0 in 0.3 s"
             due = seen[-1][0] + 3 * round(0.1 / dt)  # three heartbeats on
             seen = heartbeats(epoch + due * dt - 0.002)
             frames = [ClearErrors(0), ClearErrors(1), SetControllerMode(0), SetControllerMode(1)] * (
                 state == AxisState.CLOSED_LOOP_CONTROL)
             for f in [*frames, SetAxisState(0, state), SetAxisState(1, state)]:
                 ctrl.send(to_message(f))
+            sent = time.time()  # (the last frame's send: all of them before the instant, or the trial is void)
             seen = heartbeats(epoch + due * dt + 0.05)
-            trials.append((state, due, seen))
+            first = seen[0] if seen else None
+            if sent < epoch + due * dt - 0.0005 and first is not None and first[0] == due:
+                trials.append((state, due, first))
+            state = AxisState.IDLE if state == AxisState.CLOSED_LOOP_CONTROL else AxisState.CLOSED_LOOP_CONTROL
     finally:
         options.stop.set()
         runner.join(10)
         ctrl.shutdown()
     assert not runner.is_alive() and result, "the world did not stop"
-    for state, due, after in trials:
-        assert after and after[0][1] == int(state), f"told {state.name} before step {due}: heartbeats {after}"
+    assert len(trials) >= 4, f"only {len(trials)} of {attempts} trials sent in time (a loaded machine)"
+    for state, due, (_, late, said) in trials:
+        assert said == int(state), f"told {state.name} before step {due}: its heartbeat ({late * 1e3:.2f} ms " \
+                                   f"after the instant) said {AxisState(said).name}"

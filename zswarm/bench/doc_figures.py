@@ -229,17 +229,17 @@ def bench_soak(files: tuple[str, ...] = ("bench-soak.json", "bench-soak-before.j
             continue
         doc = _load(file)
         out = doc["outcome"]
+        contacts = "--" if out.get("contacts") is None else out["contacts"]
         lines += [f"`{doc['scenario']}` for {doc['duration_s']:g} s, a sample every {doc['every_s']:g} s, fitted after "
-                  f"{doc['warmup_s']:g} s (the launcher's code: `{' '.join(doc['launcher'][-2:])}`); outcome: shape "
-                  f"error {_num(out.get('final_formation_error'), '.2g')} m at the end, "
-                  f"{out.get('contacts')} contacts, launcher exit {doc['exit_code']}", "",
+                  f"{doc['warmup_s']:g} s; outcome: shape error {_num(out.get('final_formation_error'), '.2g')} m "
+                  f"at the end, {contacts} contacts, launcher exit {doc['exit_code']}", "",
                   "| role | RSS after warm-up (MB) | at the end (MB) | fitted growth (MB/hour) "
                   "| largest departure (MB) | file descriptors | threads |", "|---|---|---|---|---|---|---|"]
         for role in ("launcher", "router", "world", "agents"):
             f = doc["roles"].get(role)
             if f is None:
                 continue
-            name = f"agents (worst of {f['agents']}; mean growth {f['rss_mb_per_hour_mean']:+.2f})" \
+            name = f"agents (worst of {f['agents']}; mean growth {_num(f['rss_mb_per_hour_mean'], '+.2f')})" \
                 if role == "agents" else role
             rate = _num(f["rss_mb_per_hour"], "+.2f")
             lines.append(f"| {name} | {f['rss_mb_start']:.1f} | {f['rss_mb_end']:.1f} | {rate} | "

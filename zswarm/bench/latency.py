@@ -189,8 +189,8 @@ def run_bench_latency(duration: float = 40.0, settle: float = 6.0, out_dir: str 
     print("  (includes the wait for the agent's next tick: a kick lands in either of the two 100 Hz pose instants "
           "of a 20 ms tick; and the world's next 5 ms step)")
     print(f"  world ({world.scheduling}): real-time factor {world.real_time_factor:.3f}, "
-          f"{len(world.stalls)} stalls over 0.1 s")
-    row.update(_print_loop_latency(plan), world_stalls=len(world.stalls), world_scheduling=world.scheduling)
+          f"{world.stall_count} stalls over 0.1 s")
+    row.update(_print_loop_latency(plan), world_stalls=world.stall_count, world_scheduling=world.scheduling)
     return 0, row
 
 

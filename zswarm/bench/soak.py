@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import subprocess
@@ -165,11 +166,12 @@ def by_role(fits: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """The launcher, router and world as fitted; the agents as their worst (the largest growth; the largest
     departure and the file descriptors' and threads' range over them all), their mean growth and how many."""
     out: dict[str, dict[str, Any]] = {role: fits[role] for role in ("launcher", "router", "world") if role in fits}
-    agents = [f for role, f in fits.items() if role.startswith("agent") and f["rss_mb_per_hour"] is not None]
+    agents = [f for role, f in fits.items() if role.startswith("agent")]
     if agents:
-        worst = max(agents, key=lambda f: f["rss_mb_per_hour"])
+        rates = [f["rss_mb_per_hour"] for f in agents if f["rss_mb_per_hour"] is not None]
+        worst = max(agents, key=lambda f: -math.inf if f["rss_mb_per_hour"] is None else f["rss_mb_per_hour"])
         out["agents"] = {**worst, "agents": len(agents),
-                         "rss_mb_per_hour_mean": float(np.mean([f["rss_mb_per_hour"] for f in agents])),
+                         "rss_mb_per_hour_mean": float(np.mean(rates)) if rates else None,
                          "rss_mb_max_departure": max(f["rss_mb_max_departure"] for f in agents),
                          "fds": [min(f["fds"][0] for f in agents), max(f["fds"][1] for f in agents)],
                          "threads": [min(f["threads"][0] for f in agents), max(f["threads"][1] for f in agents)]}
@@ -200,28 +202,37 @@ def soak(scenario: str, duration: float, warmup: float, every: float, launcher: 
           f"results folder {out}", flush=True)
     stream = None if results is None else results.with_suffix(results.suffix + ".samples.jsonl")
     samples: list[dict[str, Any]] = []
-    proc = subprocess.Popen([*launcher, "launch", scenario, "--duration", repr(duration), "--out", str(out / "run"),
-                             "--quiet"], stdout=subprocess.DEVNULL, stderr=(out / "launch.log").open("wb"))
-    start = time.monotonic()
-    interrupted = False
-    try:
-        with (open(stream, "w", encoding="utf-8") if stream else open(os.devnull, "w")) as fh:
-            while proc.poll() is None:
-                t = time.monotonic() - start
-                reading = read_tree(proc.pid)
-                if "launcher" in reading:
-                    samples.append({"t": round(t, 3), "processes": reading})
-                    fh.write(json.dumps(samples[-1]) + "\n")
-                    fh.flush()
-                time.sleep(max(0.0, every - (time.monotonic() - start - t)))
-    except KeyboardInterrupt:
-        interrupted = True
-        proc.send_signal(signal.SIGINT)  # the launcher stops its run and writes its results
-    finally:
+    interrupted, failure = False, None
+    with (out / "launch.log").open("wb") as launch_log:
+        proc = subprocess.Popen([*launcher, "launch", scenario, "--duration", repr(duration), "--out",
+                                 str(out / "run"), "--quiet"], stdout=subprocess.DEVNULL, stderr=launch_log)
+        start = time.monotonic()
         try:
-            proc.wait(120)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+            with (open(stream, "w", encoding="utf-8") if stream else open(os.devnull, "w")) as fh:
+                while proc.poll() is None:
+                    t = time.monotonic() - start
+                    reading = read_tree(proc.pid)
+                    if "launcher" in reading:
+                        samples.append({"t": round(t, 3), "processes": reading})
+                        fh.write(json.dumps(samples[-1]) + "\n")
+                        fh.flush()
+                    time.sleep(max(0.0, every - (time.monotonic() - start - t)))
+        except KeyboardInterrupt:
+            interrupted = True
+        except Exception as err:  # (what was measured is still written below, then the error raised)
+            failure = err
+        finally:
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not lose the samples
+            try:
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGINT)  # the launcher stops its run and writes its results
+                try:
+                    proc.wait(120)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+            finally:
+                signal.signal(signal.SIGINT, previous)
     summary_path = out / "run" / "summary.json"
     summary = json.loads(summary_path.read_text(encoding="utf-8")) if summary_path.exists() else {}
     fits = growth(samples, warmup)
@@ -240,4 +251,6 @@ def soak(scenario: str, duration: float, warmup: float, every: float, launcher: 
                                 "roles": roles, "processes": fits,
                                 "launcher_results_rss_mb_max": peak, "outcome": outcome, "samples": samples})
         print(f"results: {results} (samples as taken: {stream})")
+    if failure is not None:
+        raise failure
     return 0 if proc.returncode == 0 and not interrupted else 1

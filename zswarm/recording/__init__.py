@@ -1,7 +1,7 @@
 """Capturing what crossed the network and the buses during a run.
 
 - :mod:`.recorder` -- the network's view: every pose and state received, streamed to ``network_*.npy``,
-  diagnostics, fail-safe episodes (``zswarm launch`` and ``zswarm record``);
+  diagnostics (``zswarm launch`` and ``zswarm record``);
 - :mod:`.foxglove` -- everything on Zenoh as Foxglove topics, into MCAP and/or the live WebSocket
   (the ``record`` extra), and reading such a file back;
 - :mod:`.canlog` -- every robot's CAN bus as a candump log;

@@ -12,7 +12,8 @@ still leaves what it saw:
   ``mission_time``, ``flags``;
 - ``network.json`` -- what it refused (malformed messages, by key kind) and what it dropped on purpose.
 
-From the states it keeps each agent's fail-safe episodes (mission time from, to). ``loss`` drops that
+Each agent's fail-safe episodes are computed from ``network_states.npy`` at the end
+(:func:`zswarm.analysis.disturbances.failsafe_episodes`): it keeps nothing that grows with the run. ``loss`` drops that
 share of every message it receives (seeded), before looking at it: an impaired recorder, to show that
 the results do not depend on what it saw.
 """
@@ -56,7 +57,8 @@ class _RobotMessage(Protocol[M_co]):
 # Each ring queue holds QUEUE_SECONDS of its swarm's traffic, and no more: Zenoh's ring channel keeps every slot's
 # last sample until the slot is written again, so a queue costs its room times a sample (~250 B) for good once
 # the traffic has gone round it once (a room of 65536 poses made a 4-robot launch grow 16 MB over its first
-# 3 minutes, the states' another 16 MB by 6 minutes). Drained every DRAIN_PERIOD: room for a 2 s stall.
+# 3 minutes, the states' another 16 MB by 6 minutes). Drained every DRAIN_PERIOD: room for a 2 s stall at the
+# default rates (a swarm at a higher rate, or larger than ``robots``, has proportionally less).
 QUEUE_SECONDS = 2.0
 POSE_HZ, STATE_HZ, DIAG_HZ = 100.0, 50.0, 1.0  # per robot: the world's poses, an agent's states and diagnostics
 MIN_QUEUE = 64

@@ -1,15 +1,16 @@
 """How often a long-running process may say the same thing (pure; the clock is the caller's).
 
-A warning that fires every tick for a day must write a bounded amount. :class:`LogLimit` lets one line of a
-kind through at once, then at most one per ``period`` (1 s) for the first ``burst`` lines (60) of an episode, then
-one per ``slow_period`` (60 s) while the episode lasts; a kind quiet for ``slow_period`` starts a new episode.
-Each line it lets through carries how many of its kind were held back since the previous one. At most, per kind
-and per day: ``burst`` + 86,400 / ``slow_period`` lines (1,500 with the defaults; under 0.3 MB at 200 B a line),
-whatever the rate of the events themselves.
+A warning that fires every tick for a day must write a bounded amount. :class:`LogLimit` gives each kind of line
+a bucket of ``burst`` tokens (60), one spent per line let through and one back per ``slow_period`` (60 s); a
+line also waits ``period`` (1 s) after the previous one of its kind. So a kind goes out at once, then at most
+once a second while its tokens last, then once a minute; however it fires (steadily, or in bursts with quiet
+between), it writes at most ``burst`` + 86,400 / ``slow_period`` lines a day: 1,500 with the defaults. Each line
+let through carries how many of its kind were held back since the previous one.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 PERIOD, SLOW_PERIOD, BURST = 1.0, 60.0, 60
@@ -17,9 +18,9 @@ PERIOD, SLOW_PERIOD, BURST = 1.0, 60.0, 60
 
 @dataclass
 class _Kind:
-    last: float  # the last line let through
-    seen: float  # the last line, let through or not
-    lines: int = 1  # let through in this episode
+    tokens: float
+    refilled: float  # when the tokens were last topped up
+    last: float = -math.inf  # the last line let through
     held: int = 0  # held back since the last line
 
 
@@ -30,33 +31,41 @@ class LogLimit:
     burst: int = BURST
     _kinds: dict[str, _Kind] = field(default_factory=dict)
 
+    def _kind(self, kind: str, now: float) -> _Kind:
+        k = self._kinds.get(kind)
+        if k is None:
+            k = self._kinds[kind] = _Kind(float(self.burst), now)
+        elif now < k.refilled or now < k.last:  # the clock stepped back: start this kind's timing again from now
+            k.refilled, k.last = now, -math.inf
+        else:
+            k.tokens = min(float(self.burst), k.tokens + (now - k.refilled) / self.slow_period)
+            k.refilled = now
+        return k
+
+    def _open(self, k: _Kind, now: float) -> bool:
+        return k.tokens >= 1.0 and now - k.last >= self.period
+
     def allow(self, kind: str, now: float) -> int | None:
         """None: hold this line back (counted); else let it through: how many of its kind were held back since."""
-        k = self._kinds.get(kind)
-        if k is None or now - k.seen >= self.slow_period:  # the first, or quiet that long: a new episode
-            held = 0 if k is None else k.held
-            self._kinds[kind] = _Kind(now, now)
-            return held
-        k.seen = now
-        if now - k.last < (self.period if k.lines < self.burst else self.slow_period):
+        k = self._kind(kind, now)
+        if not self._open(k, now):
             k.held += 1
             return None
+        k.tokens -= 1.0
         held, k.held, k.last = k.held, 0, now
-        k.lines += 1
         return held
-
 
     def count(self, kind: str, now: float) -> None:
         """One of ``kind`` held back without asking (a change undone before it could be said)."""
-        k = self._kinds.setdefault(kind, _Kind(now, now, held=0))
-        k.held += 1
-        k.seen = now
+        self._kind(kind, now).held += 1
 
     def ready(self, kind: str, now: float) -> bool:
         """Whether :meth:`allow` would let a line of ``kind`` through now (nothing counted)."""
-        k = self._kinds.get(kind)
-        return (k is None or now - k.seen >= self.slow_period
-                or now - k.last >= (self.period if k.lines < self.burst else self.slow_period))
+        return self._open(self._kind(kind, now), now)
+
+    def lines_a_day(self) -> int:
+        """The most lines one kind can let through in a day."""
+        return self.burst + math.ceil(86_400 / self.slow_period)
 
 
 def held_note(held: int) -> str:

@@ -20,9 +20,11 @@ DEFAULT_LO, DEFAULT_HI, DEFAULT_RESOLUTION = 1e-6, 1e3, 0.01  # s: a microsecond
 
 
 class LogHistogram:
-    """Counts of non-negative samples in bins ``[lo (1 + r)^k, lo (1 + r)^(k + 1))``; samples at or below ``lo``
-    count in the first bin, at or above ``hi`` in the last (the exact extremes are kept apart). Its size is fixed
-    at construction (about ``ln(hi / lo) / r`` bins: 2,080 for the defaults)."""
+    """Counts of samples in bins ``[lo (1 + r)^k, lo (1 + r)^(k + 1))`` of their magnitude, positive and negative
+    apart (a latency across two hosts' clocks can come out negative), those within ``lo`` of zero in a bin of
+    their own, those at or past ``hi`` in the last bins (the exact extremes are kept apart). A quantile is good
+    to ``r / 2`` relative, or ``lo`` absolute near zero. Its size is fixed at construction (about
+    ``2 ln(hi / lo) / r`` bins: 4,160 for the defaults)."""
 
     def __init__(self, lo: float = DEFAULT_LO, hi: float = DEFAULT_HI, resolution: float = DEFAULT_RESOLUTION) -> None:
         if not (0.0 < lo < hi and math.isfinite(hi)):
@@ -31,7 +33,8 @@ class LogHistogram:
             raise ValueError(f"histogram resolution {resolution!r}: a relative bin width in (0, 1]")
         self.lo, self.hi, self.resolution = lo, hi, resolution
         self._log_lo, self._log_step = math.log(lo), math.log1p(resolution)
-        self.counts = [0] * (math.ceil((math.log(hi) - self._log_lo) / self._log_step) + 1)
+        bins = math.ceil((math.log(hi) - self._log_lo) / self._log_step) + 1
+        self.counts, self.negative, self.near_zero = [0] * bins, [0] * bins, 0
         self.n, self.total = 0, 0.0
         self.min, self.max = math.inf, -math.inf
 
@@ -45,8 +48,15 @@ class LogHistogram:
             self.min = x
         if x > self.max:
             self.max = x
-        k = 0 if x <= self.lo else int((math.log(x) - self._log_lo) / self._log_step)
-        self.counts[min(k, len(self.counts) - 1)] += 1
+        size = abs(x)
+        if size <= self.lo:
+            self.near_zero += 1
+            return
+        k = min(int((math.log(size) - self._log_lo) / self._log_step), len(self.counts) - 1)
+        (self.counts if x > 0 else self.negative)[k] += 1
+
+    def _middle(self, k: int) -> float:
+        return math.exp(self._log_lo + (k + 0.5) * self._log_step)
 
     def quantile(self, q: float) -> float:
         """The sample of rank ``min(n - 1, floor(q n))`` (0-based, in sorted order) to the bins' resolution."""
@@ -55,12 +65,16 @@ class LogHistogram:
         if not 0.0 <= q <= 1.0:
             raise ValueError(f"quantile {q!r}: in [0, 1]")
         rank = min(self.n - 1, int(q * self.n))
+        if rank in (0, self.n - 1):  # the extremes are kept exactly
+            return self.min if rank == 0 else self.max
+        bins = [(-self._middle(k), c) for k, c in reversed(list(enumerate(self.negative)))]
+        bins.append((0.0, self.near_zero))
+        bins += [(self._middle(k), c) for k, c in enumerate(self.counts)]
         seen = 0
-        for k, c in enumerate(self.counts):
+        for value, c in bins:
             seen += c
             if seen > rank:
-                middle = math.exp(self._log_lo + (k + 0.5) * self._log_step)
-                return min(self.max, max(self.min, middle))
+                return min(self.max, max(self.min, value))
         return self.max  # (not reached: the counts sum to n)
 
     @property
@@ -68,7 +82,8 @@ class LogHistogram:
         return self.total / self.n if self.n else math.nan
 
     def summary(self) -> dict[str, float] | None:
-        """How many, p50, p99 and the largest (None: no samples): an exit summary's latency figures."""
+        """How many, p50, p99, the largest, the mean and the bins' relative resolution (None: no samples): an exit
+        summary's latency figures."""
         if not self.n:
             return None
         return {"n": self.n, "p50": self.quantile(0.5), "p99": self.quantile(0.99), "max": self.max,
@@ -78,7 +93,7 @@ class LogHistogram:
 class Events(Generic[T]):
     """Events of a run (contacts, watchdog trips) in bounded space: the first ``keep`` for a summary (``first``),
     how many in all (``count``, also ``len()``), the last ``recent`` ones, and those a writer has not yet taken
-    (:meth:`take`; at most ``keep`` wait: a writer that never takes them loses the oldest, still counted)."""
+    (:meth:`take`; at most ``keep`` wait: a writer that never takes them loses the oldest, counted in ``lost``)."""
 
     def __init__(self, keep: int = 1000, recent: int = 16) -> None:
         self.keep = keep
@@ -86,9 +101,12 @@ class Events(Generic[T]):
         self.count = 0
         self.recent: deque[T] = deque(maxlen=recent)
         self._fresh: deque[T] = deque(maxlen=keep)
+        self.lost = 0  # waited for a writer that did not take them in time: gone from what it writes (counted)
 
     def add(self, event: T) -> None:
         self.count += 1
+        if len(self._fresh) == self.keep:
+            self.lost += 1
         if len(self.first) < self.keep:
             self.first.append(event)
         self.recent.append(event)
