@@ -22,11 +22,23 @@ def formation_errors(scenario: Scenario, q: np.ndarray, eta: np.ndarray) -> np.n
     return np.array([formation_error(q[k], f.offsets(eta[k]), f.graph.adjacency) for k in range(len(q))])
 
 
-def pair_distances(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(T, P) distances of all unordered pairs and the (P, 2) pair indices."""
+def closest_approach(q: np.ndarray, cells: int = 1 << 20) -> tuple[int, int, int, float]:
+    """The smallest distance between two robots over a run (q (T, N, 2)): (sample, i, j, distance), the first
+    sample where it occurs, i < j (0-based). Computed ``cells`` pair-samples at a time, so a run of hours
+    needs no array of every pair at every sample (with its temporaries, gigabytes an hour at 16 robots)."""
     n = q.shape[1]
+    if n < 2 or len(q) == 0:
+        raise ValueError(f"closest approach of {n} robots over {len(q)} samples: needs two robots and a sample")
     iu = np.triu_indices(n, 1)
-    return np.linalg.norm(q[:, iu[0]] - q[:, iu[1]], axis=-1), np.stack(iu, axis=1)
+    step = max(1, cells // len(iu[0]))
+    best = (0, 0, 0, np.inf)
+    for start in range(0, len(q), step):
+        chunk = q[start:start + step]
+        dist = np.linalg.norm(chunk[:, iu[0]] - chunk[:, iu[1]], axis=-1)
+        k, p = np.unravel_index(int(np.argmin(dist)), dist.shape)
+        if dist[k, p] < best[3]:  # (strictly: the first sample of the smallest, as one argmin over all)
+            best = (start + int(k), int(iu[0][p]), int(iu[1][p]), float(dist[k, p]))
+    return best
 
 
 def settle_time_to_end(t: np.ndarray, e: np.ndarray, threshold: float = SETTLE_THRESHOLD) -> float | None:
@@ -54,18 +66,17 @@ def summarise(
     saturated: np.ndarray,
 ) -> dict[str, Any]:
     e = formation_errors(scenario, q, eta)
-    dist, pairs = pair_distances(q)
-    k, p = np.unravel_index(int(np.argmin(dist)), dist.shape)
+    k, i, j, closest = closest_approach(q)
     dt = np.diff(t, append=t[-1])
     summary: dict[str, Any] = {
         "scenario": scenario.name,
         "model": scenario.model,
         "n_robots": scenario.n_robots,
         "duration": float(t[-1]),
-        "min_distance": float(dist[k, p]),
+        "min_distance": closest,
         "min_distance_time": float(t[k]),
-        "min_distance_pair": [int(pairs[p, 0]) + 1, int(pairs[p, 1]) + 1],
-        "body_clearance": float(dist[k, p] - 2 * scenario.robot.body_radius),
+        "min_distance_pair": [i + 1, j + 1],
+        "body_clearance": closest - 2 * scenario.robot.body_radius,
         "final_formation_error": float(e[-1]),
         "settle_time": settle_time_to_end(t, e),
         "settle_threshold": SETTLE_THRESHOLD,
