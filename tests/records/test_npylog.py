@@ -60,3 +60,21 @@ def test_the_reader_keeps_whole_rows_written_after_the_last_header_and_drops_a_c
 def test_a_dtype_without_a_packed_little_endian_layout_is_refused(dtype) -> None:
     with pytest.raises(TypeError):
         row_struct(dtype)
+
+
+def test_a_log_read_back_survives_its_file_being_written_again(tmp_path) -> None:
+    """read_log maps the file; a new log on the same path is a new file, so what was read stays whole."""
+    import numpy as np
+
+    from zswarm.records.npylog import NpyLog, read_log
+
+    dtype = np.dtype([("t", "<f8"), ("robot", "<u2")])
+    path = tmp_path / "truth.npy"
+    with NpyLog(path, dtype) as log:
+        log.extend([(0.01 * k, k % 4) for k in range(10_000)])
+    first = read_log(path)
+    first["robot"][:3] = 9  # a caller may change what it read: its own pages, never the file
+    with NpyLog(path, dtype) as log:
+        log.extend([(1.0, 1)])
+    assert len(first) == 10_000 and first["t"][-1] == 0.01 * 9999 and list(first["robot"][:4]) == [9, 9, 9, 3]
+    assert len(read_log(path)) == 1

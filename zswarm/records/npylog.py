@@ -67,7 +67,8 @@ class NpyLog(Closing):
         self._pack = row_struct(self.dtype).pack
         self.flush_period, self._clock = flush_period, clock
         path.parent.mkdir(parents=True, exist_ok=True)
-        self._fd: int | None = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        path.unlink(missing_ok=True)  # (a new file, not the old one cut: a reader's map of the old one stays whole)
+        self._fd: int | None = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         os.write(self._fd, _header(self.dtype, 0))
         self._buffer = bytearray()
         self.rows = 0  # rows appended (flushed or not)
@@ -108,7 +109,9 @@ class NpyLog(Closing):
 
 def read_log(path: Path) -> np.ndarray:
     """Every whole row of an :class:`NpyLog` (or any 1-D structured ``.npy``), also rows written after the
-    last header update; a cut last row is left out."""
+    last header update; a cut last row is left out. The rows are mapped from the file copy-on-write, not read
+    into memory: a run of hours is read back in the page cache's clean pages, never as a copy (a caller may
+    still change the array: its own pages then, never the file's)."""
     with path.open("rb") as fh:
         version = np.lib.format.read_magic(fh)
         read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else \
@@ -116,6 +119,8 @@ def read_log(path: Path) -> np.ndarray:
         shape, fortran, dtype = read_header(fh)
         if fortran or len(shape) != 1:
             raise ValueError(f"{path}: not a 1-D record log (shape {shape})")
-        data = fh.read()
-    whole = len(data) // dtype.itemsize
-    return np.frombuffer(data[: whole * dtype.itemsize], dtype=dtype).copy()
+        offset = fh.tell()
+        whole = (os.fstat(fh.fileno()).st_size - offset) // dtype.itemsize
+    if whole == 0:
+        return np.zeros(0, dtype=dtype)
+    return np.memmap(path, dtype=dtype, mode="c", offset=offset, shape=(whole,))
