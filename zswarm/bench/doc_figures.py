@@ -219,8 +219,11 @@ def bench_tick() -> str:
     return "\n".join(lines) + "\n"
 
 
-def bench_soak(files: tuple[str, ...] = ("bench-soak.json", "bench-soak-before.json", "bench-soak-ring16.json")
-               ) -> str:
+SOAKS = {"bench-soak.json": "After", "bench-soak-before.json": "Before",
+         "bench-soak-ring16.json": "Ring-16, after"}  # result file: how its table is introduced
+
+
+def bench_soak(files: tuple[str, ...] = tuple(SOAKS)) -> str:
     """``zswarm bench soak --results experiments/results/bench-soak*.json``: per role, the growth after the
     warm-up; one table per result file there is."""
     lines: list[str] = []
@@ -230,10 +233,11 @@ def bench_soak(files: tuple[str, ...] = ("bench-soak.json", "bench-soak-before.j
         doc = _load(file)
         out = doc["outcome"]
         contacts = "--" if out.get("contacts") is None else out["contacts"]
-        lines += [f"`{doc['scenario']}` for {doc['duration_s']:g} s, a sample every {doc['every_s']:g} s, fitted after "
-                  f"{doc['warmup_s']:g} s; outcome: shape error {_num(out.get('final_formation_error'), '.2g')} m "
-                  f"at the end, {contacts} contacts, launcher exit {doc['exit_code']}", "",
-                  "| role | RSS after warm-up (MB) | at the end (MB) | fitted growth (MB/hour) "
+        error = _num(out.get("final_formation_error"), ".2g")
+        lines += [f"**{SOAKS.get(file, file)}** (commit {doc.get('commit') or '?'}): `{doc['scenario']}` for "
+                  f"{doc['duration_s']:g} s, a sample every {doc['every_s']:g} s, fitted after {doc['warmup_s']:g} s; "
+                  f"outcome: shape error {error} m at the end, {contacts} contacts, launcher exit {doc['exit_code']}",
+                  "", "| role | RSS after warm-up (MB) | at the end (MB) | fitted growth (MB/hour) "
                   "| largest departure (MB) | file descriptors | threads |", "|---|---|---|---|---|---|---|"]
         for role in ("launcher", "router", "world", "agents"):
             f = doc["roles"].get(role)
