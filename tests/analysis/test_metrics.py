@@ -29,3 +29,10 @@ def test_a_run_without_two_robots_or_a_sample_is_refused_by_name() -> None:
         closest_approach(np.zeros((10, 1, 2)))
     with pytest.raises(ValueError, match="needs two robots and a sample"):
         closest_approach(np.zeros((0, 3, 2)))
+
+
+def test_a_missing_position_is_reported_as_one_argmin_would() -> None:
+    q = np.random.default_rng(4).normal(size=(300, 4, 2))
+    q[200, 2] = np.nan
+    k, i, j, d = closest_approach(q, cells=60)
+    assert np.isnan(d) and (k, i, j) == _everything_at_once(q)[:3]

@@ -36,6 +36,8 @@ def closest_approach(q: np.ndarray, cells: int = 1 << 20) -> tuple[int, int, int
         chunk = q[start:start + step]
         dist = np.linalg.norm(chunk[:, iu[0]] - chunk[:, iu[1]], axis=-1)
         k, p = np.unravel_index(int(np.argmin(dist)), dist.shape)
+        if np.isnan(dist[k, p]):  # (a missing position: as one argmin over everything, the first NaN)
+            return start + int(k), int(iu[0][p]), int(iu[1][p]), float("nan")
         if dist[k, p] < best[3]:  # (strictly: the first sample of the smallest, as one argmin over all)
             best = (start + int(k), int(iu[0][p]), int(iu[1][p]), float(dist[k, p]))
     return best

@@ -67,9 +67,13 @@ class NpyLog(Closing):
         self._pack = row_struct(self.dtype).pack
         self.flush_period, self._clock = flush_period, clock
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.unlink(missing_ok=True)  # (a new file, not the old one cut: a reader's map of the old one stays whole)
-        self._fd: int | None = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        # a new file put in the old one's place, never the old one cut: a reader's map of the old one stays whole,
+        # and a reader always finds a file with a header there
+        fresh = path.with_name(path.name + ".new")
+        fresh.unlink(missing_ok=True)
+        self._fd: int | None = os.open(fresh, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         os.write(self._fd, _header(self.dtype, 0))
+        os.replace(fresh, path)
         self._buffer = bytearray()
         self.rows = 0  # rows appended (flushed or not)
         self.flushed_rows = 0
@@ -111,7 +115,8 @@ def read_log(path: Path) -> np.ndarray:
     """Every whole row of an :class:`NpyLog` (or any 1-D structured ``.npy``), also rows written after the
     last header update; a cut last row is left out. The rows are mapped from the file copy-on-write, not read
     into memory: a run of hours is read back in the page cache's clean pages, never as a copy (a caller may
-    still change the array: its own pages then, never the file's)."""
+    still change the array: its own pages then, never the file's). NpyLog replaces a file, never cuts it; a
+    file cut in place by something else while mapped would end this process with SIGBUS."""
     with path.open("rb") as fh:
         version = np.lib.format.read_magic(fh)
         read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else \
@@ -121,6 +126,7 @@ def read_log(path: Path) -> np.ndarray:
             raise ValueError(f"{path}: not a 1-D record log (shape {shape})")
         offset = fh.tell()
         whole = (os.fstat(fh.fileno()).st_size - offset) // dtype.itemsize
-    if whole == 0:
-        return np.zeros(0, dtype=dtype)
-    return np.memmap(path, dtype=dtype, mode="c", offset=offset, shape=(whole,))
+        if whole == 0:
+            return np.zeros(0, dtype=dtype)
+        # (the file measured is the file mapped: the open one, whatever replaces its name meanwhile)
+        return np.memmap(fh, dtype=dtype, mode="c", offset=offset, shape=(whole,)).view(np.ndarray)
