@@ -377,11 +377,7 @@ class AgentProcess:
             if now >= stats.next_diag:
                 stats.report(diag_pub, now, out, unreachable, pacer.overruns, sum(self.dropped.values()))
             pacer.wait()
-        for kind, value in watch.pending().items():  # (changes the log's rate limit still held back: said now)
-            log.info("robot %d: at the end, %s: %s (its last change not logged until now)", opts.robot_id, kind,
-                     value or False)
-        self.missed = pacer.overruns
-        self.ticks = stats.ticks
+        watch.say_pending()
+        self.missed, self.ticks, self.stall_count = pacer.overruns, stats.ticks, pacer.stall_count
         self.stalls = [[loop_start + since, late] for since, late in pacer.stalls]
-        self.stall_count = pacer.stall_count
 

@@ -78,8 +78,14 @@ class Transitions:
         return True
 
     def pending(self) -> dict[str, object]:
-        """The states changed but not yet said (the limit held them back): said at the end by the caller."""
+        """The states changed but not yet said (the limit held them back)."""
         return {kind: value for kind, value in self.now.items() if value != self.said[kind]}
+
+    def say_pending(self) -> None:
+        """At the loop's end: the states the limit still held back, said now."""
+        for kind, value in self.pending().items():
+            log.info("robot %d: at the end, %s: %s (its last change not logged until now)", self.rid, kind,
+                     value or False)
 
     def update(self, out: TickOutput, unreachable: list[int], joined_without: list[int]) -> None:
         t = out.now

@@ -38,7 +38,7 @@ import numpy as np
 
 from zswarm.bench.tools import machine_line, write_results
 from zswarm.deploy.launch import cpu
-from zswarm.runtime.arguments import OUT_FILE, SECONDS, integer
+from zswarm.runtime.arguments import IN_FILE, OUT_FILE, SECONDS, TEXT, integer
 
 HELP = "a long launch: every process's memory, file descriptors and threads over time, and their growth per hour"
 EXTRAS = ("sim",)
@@ -46,23 +46,23 @@ ROLES = ("launcher", "router", "world", "agents")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scenario", default=None, help="what to launch (default: paper-unicycle, or ring-N with "
-                        "--robots N)")
+    parser.add_argument("--scenario", type=TEXT, default=None,
+                        help="what to launch (default: paper-unicycle, or ring-N with --robots N)")
     parser.add_argument("--robots", type=integer(2, 1024, "a robot count"), default=None, metavar="N",
                         help="launch ring-N")
     parser.add_argument("--duration", type=SECONDS, default=600.0, help="mission seconds (default 600)")
     parser.add_argument("--warmup", type=SECONDS, default=60.0, help="wall seconds before the fit starts "
                         "(default 60)")
     parser.add_argument("--every", type=SECONDS, default=10.0, help="wall seconds between samples (default 10)")
-    parser.add_argument("--zswarm", default=None, metavar="EXE", help="the zswarm executable to launch with "
-                        "(default: this installation's)")
+    parser.add_argument("--zswarm", type=IN_FILE, default=None, metavar="EXE",
+                        help="the zswarm executable to launch with (default: this installation's)")
     parser.add_argument("--results", type=OUT_FILE, default=None, metavar="FILE",
                         help="write the samples, the fits and the machine as JSON to FILE")
 
 
 def run(args: argparse.Namespace) -> int:
     scenario = args.scenario or (f"ring-{args.robots}" if args.robots else "paper-unicycle")
-    launcher = [args.zswarm] if args.zswarm else [sys.executable, "-m", "zswarm.cli"]
+    launcher = [str(args.zswarm)] if args.zswarm else [sys.executable, "-m", "zswarm.cli"]
     return soak(scenario, args.duration, args.warmup, args.every, launcher, args.results)
 
 
