@@ -11,6 +11,7 @@ the router, ``egress`` what the router sends to it. Under the swarm's prefix ``P
 | ``world`` | ``P/robot/*/pose``, ``P/diag/world``, token ``P/world/alive``; asks for the mission | the mission |
 | ``operator`` (mission, launcher) | ``P/mission`` (put and its queryable) | everything under ``P`` |
 | ``recorder`` | nothing | everything under ``P`` |
+| ``ros2`` (the bridge, ROS 2 nodes) | on ROS domain ``d`` only: ``d/**`` (topics, services), tokens ``@ros2_lv/d/**`` | everything under ``P``; ``d/**`` and its tokens |
 
 A put outside its grant is dropped by the router (silently, Zenoh's behaviour): it never reaches a
 subscriber. A declared publisher sends only once it knows someone listens, so every identity that
@@ -37,7 +38,7 @@ from typing import Any
 
 from zswarm.protocol.keys import KeySpace
 
-ROLES = ("router", "world", "operator", "recorder")
+ROLES = ("router", "world", "operator", "recorder", "ros2")
 # bytes: the largest message the router passes (the largest we send, a mission with its scenario, is ~2 KB)
 MAX_PAYLOAD = 16384
 # Hz per agent and key, on shares and diagnostics (never states: see the module docstring); agents share their state
@@ -57,7 +58,20 @@ def _rule(rule_id: str, flows: str, messages: tuple[str, ...], key_exprs: list[s
             "key_exprs": key_exprs}
 
 
-def _grants(keys: KeySpace, role: str, robot_id: int = 0) -> list[dict[str, Any]]:
+def _ros2_grants(domain: int) -> list[dict[str, Any]]:
+    """A ROS 2 graph on domain ``domain`` as rmw_zenoh makes one: topics and services on ``d/**``, and the
+    liveliness tokens of its nodes and endpoints under ``@ros2_lv/d/**`` (``@`` chunks match no wildcard)."""
+    data, tokens = [f"{domain}/**"], [f"@ros2_lv/{domain}/**"]
+    return [
+        _rule("ros2-graph-send", "ingress", ("put", "delete", *SUB, "declare_queryable", "query", "reply"), data),
+        _rule("ros2-graph-tokens", "ingress", ("liveliness_token", "declare_liveliness_subscriber", "liveliness_query"),
+              tokens),
+        _rule("ros2-graph-hear", "egress", ("put", "delete", *SUB, "declare_queryable", "query", "reply"), data),
+        _rule("ros2-graph-hear-tokens", "egress", ("liveliness_token",), tokens),
+    ]
+
+
+def _grants(keys: KeySpace, role: str, robot_id: int = 0, ros_domain: int = 0) -> list[dict[str, Any]]:
     """The allow rules of one identity (module docstring's table)."""
     p = keys.prefix
     tag = role if not robot_id else f"robot{robot_id}"
@@ -95,6 +109,8 @@ def _grants(keys: KeySpace, role: str, robot_id: int = 0) -> list[dict[str, Any]
     ]
     if role == "recorder":
         return read
+    if role == "ros2":
+        return [*read, *_ros2_grants(ros_domain)]
     if role == "operator":
         return [*read,
                 _rule("operator-put", "ingress", ("put", "declare_queryable", "reply"), [keys.mission]),
@@ -103,14 +119,15 @@ def _grants(keys: KeySpace, role: str, robot_id: int = 0) -> list[dict[str, Any]
     raise ValueError(f"no grants for role {role!r} (one of {', '.join(ROLES[1:])} or a robot)")
 
 
-def access_control(keys: KeySpace, n_robots: int) -> dict[str, Any]:
-    """Zenoh's ``access_control`` section for a swarm of ``n_robots``: default deny, each identity's grants."""
+def access_control(keys: KeySpace, n_robots: int, ros_domain: int = 0) -> dict[str, Any]:
+    """Zenoh's ``access_control`` section for a swarm of ``n_robots``: default deny, each identity's grants
+    (the ``ros2`` identity's on ROS domain ``ros_domain``)."""
     rules: list[dict[str, Any]] = []
     subjects: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
     members = [(role, 0) for role in ROLES[1:]] + [(robot_identity(i), i) for i in range(1, n_robots + 1)]
     for name, rid in members:
-        grants = _grants(keys, name, rid)
+        grants = _grants(keys, name, rid, ros_domain)
         rules += grants
         subjects.append({"id": name, "cert_common_names": [name]})
         policies.append({"id": f"{name}-policy", "rules": [g["id"] for g in grants], "subjects": [name]})

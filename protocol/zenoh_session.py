@@ -63,6 +63,7 @@ class ZenohSettings:
     identity: str | None = None
     # a router's access control and flood limits for (swarm, robots) (zswarm.protocol.access)
     access: tuple[str, int] | None = None
+    ros_domain: int = 0  # with ``access``: the ROS domain whose topics and tokens the ``ros2`` identity may use
     flood_limits: bool = True  # with ``access``: the router's size and rate limits (off: to measure their cost)
 
     def __post_init__(self) -> None:
@@ -102,12 +103,12 @@ def zenoh_settings(cli: argparse.Namespace | None = None, env: Mapping[str, str]
     )
 
 
-def _insert_access(conf: zenoh.Config, swarm: str, n_robots: int, limits: bool = True) -> None:
+def _insert_access(conf: zenoh.Config, swarm: str, n_robots: int, limits: bool = True, ros_domain: int = 0) -> None:
     from zswarm.protocol.access import access_control, flood_limits
     from zswarm.protocol.keys import KeySpace
 
     keys = KeySpace(swarm)
-    conf.insert_json5("access_control", json.dumps(access_control(keys, n_robots)))
+    conf.insert_json5("access_control", json.dumps(access_control(keys, n_robots, ros_domain)))
     for key, value in (flood_limits(keys) if limits else {}).items():
         conf.insert_json5(key, json.dumps(value))
 
@@ -149,7 +150,7 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
     if settings.secure:
         _insert_tls(conf, settings)
     if settings.access is not None:
-        _insert_access(conf, *settings.access, limits=settings.flood_limits)
+        _insert_access(conf, *settings.access, limits=settings.flood_limits, ros_domain=settings.ros_domain)
     try:
         if settings.mode is not None:
             conf.insert_json5("mode", json.dumps(settings.mode))

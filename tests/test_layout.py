@@ -31,7 +31,8 @@ TIERS = [
     ["zswarm.agent.law", "zswarm.protocol"],
     ["zswarm.scenarios"],
     ["zswarm.mission"],
-    ["zswarm.agent", "zswarm.sim_bridge", "zswarm.analysis", "zswarm.recording"],  # (the agent and the world: peers)
+    ["zswarm.agent", "zswarm.sim_bridge", "zswarm.analysis", "zswarm.recording",  # (the agent and the world: peers)
+     "zswarm.ros2"],
     ["zswarm.reference"],
     ["zswarm.results"],
     ["zswarm.deploy"],

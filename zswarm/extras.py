@@ -8,6 +8,7 @@ runs: ``zswarm agent``, ``router``, ``mission``, ``netns``. The rest comes in ex
 | ``sim`` | pymunk, scipy, tqdm | the world (``zswarm sim``), the reference, the launcher |
 | ``viz`` | matplotlib | figures of every results folder, the world's window |
 | ``record`` | foxglove, mcap | MCAP recordings, ``zswarm replay``, the Foxglove live view |
+| ``ros2`` | rosbags, xxhash | the swarm in a ROS 2 graph (``zswarm ros2``, ``zswarm launch --ros2``) |
 | ``all`` | all of the above | what ``make`` installs |
 """
 
@@ -21,6 +22,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "sim": ("pymunk", "scipy", "tqdm"),
     "viz": ("matplotlib",),
     "record": ("foxglove", "mcap"),
+    "ros2": ("rosbags", "xxhash"),
 }
 
 

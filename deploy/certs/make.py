@@ -181,7 +181,8 @@ def make_certs(directory: Path, swarm: str, n_robots: int, router_names: Sequenc
     return Issued(directory, tuple(created), tuple(kept))
 
 
-def router_config(directory: Path, swarm: str, n_robots: int, listen: Sequence[str]) -> dict[str, Any]:
+def router_config(directory: Path, swarm: str, n_robots: int, listen: Sequence[str],
+                  ros_domain: int = 0) -> dict[str, Any]:
     """The router's Zenoh config: listening on ``listen`` with mutual TLS as ``router``, the swarm's access
     control and flood limits (what ``zswarm router --zenoh-certs DIR --swarm S --robots N`` builds)."""
     d = directory.resolve()
@@ -192,7 +193,7 @@ def router_config(directory: Path, swarm: str, n_robots: int, listen: Sequence[s
     return {"mode": "router", "listen": {"endpoints": list(listen)},
             "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
             "transport": {"link": {"tls": tls}},
-            "access_control": access_control(keys, n_robots), **flood_limits(keys)}
+            "access_control": access_control(keys, n_robots, ros_domain), **flood_limits(keys)}
 
 
 def write_router_config(directory: Path, swarm: str, n_robots: int, listen: Sequence[str]) -> Path:

@@ -65,6 +65,7 @@ class Supervision:
     agents: dict[int, Child]
     router: Child | None  # None: a router the launch did not start (--router)
     pending: list[Fault]
+    ros2: Child | None = None  # the ROS 2 bridge (--ros2)
     crashes: list[Crash] = field(default_factory=list)
     events: list[str] = field(default_factory=list)
     end_time: float = 0.0
@@ -75,8 +76,9 @@ class Supervision:
 
     def _pids(self) -> dict[str, int | None]:
         children = {"world": self.world, **{f"agent{r}": c for r, c in self.agents.items()}}
-        if self.router is not None:
-            children["router"] = self.router
+        for name, child in (("router", self.router), ("ros2", self.ros2)):
+            if child is not None:
+                children[name] = child
         pids = {name: c.proc.pid if c.proc is not None and c.running else None for name, c in children.items()}
         return {**pids, "launcher": os.getpid()}
 
@@ -165,13 +167,14 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
     _prepare(plan)
     world = Child("world", plan.world_command(), plan.logs / "world.log")
     agents = {rid: Child(f"agent{rid}", plan.agent_command(rid), plan.logs / f"agent{rid}.log") for rid in plan.agents}
+    bridge = None if options.ros2 is None else Child("ros2", plan.ros2_command(), plan.logs / "ros2.log")
     keys = plan.keys
     with ExitStack() as stack:
         router = None
         if options.router is None:
             router = stack.enter_context(RouterProcess(plan.router_command(), plan.router_host, plan.port,
                                                        plan.logs / "router.log")).child
-        sup = Supervision(world, agents, router, sorted(options.faults, key=lambda f: f.at))
+        sup = Supervision(world, agents, router, sorted(options.faults, key=lambda f: f.at), ros2=bridge)
         session = stack.enter_context(open_session(ZenohSettings(
             mode="client", connect=(plan.endpoint,), certs=plan.certs, identity="operator" if plan.certs else None)))
         recorder = stack.enter_context(Recorder(session, keys, plan.out, loss=options.recorder_loss,
@@ -183,8 +186,9 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
         # the world outlives the agents by two heartbeat periods: its axes report the state the agents left them in
         # (a real axis keeps reporting; a bus log of the run ends with that report, which zswarm hil checks)
         linger = 2 * HEARTBEAT_PERIOD * scenario.time_scale
-        stack.enter_context(ChildGroup([world, *(c for rid, c in agents.items() if rid not in late)],
-                                       [list(agents.values()), [world]], pause=linger))
+        extra = [] if bridge is None else [bridge]
+        stack.enter_context(ChildGroup([world, *(c for rid, c in agents.items() if rid not in late), *extra],
+                                       [list(agents.values()) + extra, [world]], pause=linger))
         expected = {keys.world_alive: world, **{keys.alive(rid): c for rid, c in agents.items()}}
         missing = wait_until_ready(session, keys, expected, options.ready_timeout, options.stop)
         if missing:
@@ -252,6 +256,7 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
         "agents": agents,
         "overload": _logged(overload_warnings(agents, ws.steps if ws else None, ws.overruns if ws else None)),
         "exit_codes": {"router": None if sup.router is None else sup.router.exit_codes,
+                       **({} if sup.ros2 is None else {"ros2": sup.ros2.exit_codes}),
                        "world": sup.world.exit_codes,
                        **{f"agent{rid}": c.exit_codes for rid, c in sup.agents.items()}},
         "crashes": [vars(c) for c in sup.crashes],

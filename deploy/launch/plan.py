@@ -17,6 +17,7 @@ from zswarm.errors import ZswarmError
 from zswarm.protocol.access import robot_identity
 from zswarm.protocol.canbus import CanConfig
 from zswarm.protocol.keys import KeySpace
+from zswarm.ros2.options import Ros2Options
 from zswarm.runtime.priority import AGENT_REALTIME, WORLD_REALTIME
 from zswarm.scenarios.model import Scenario
 
@@ -67,6 +68,7 @@ class LaunchOptions:
     can_channel: str | None = None  # its channel template ({id}: the robot); None: the interface's default
     recorder_loss: float = 0.0  # share of what the recorder receives that it drops (seeded): an impaired view
     impair: list[str] = field(default_factory=list)  # the agents' link impairment specs (zswarm.agent.impairment)
+    ros2: Ros2Options | None = None  # the swarm as a ROS 2 node: a ``zswarm ros2`` child (None: none)
     # mutual TLS and the router's access control (default); True: plain TCP, anyone on loopback may put anything
     insecure: bool = False
     certs: Path | None = None  # a zswarm certs directory to use (default: made in the cache, zswarm.deploy.certs.make)
@@ -185,7 +187,8 @@ class LaunchPlan:
                 *(() if (channel := self.can_channel_for(role)) is None else ("--can-channel", channel))]
 
     def router_command(self) -> list[str]:
-        access = [] if self.certs is None else ["--swarm", self.swarm, "--robots", str(self.scenario.n_robots)]
+        ros = [] if self.options.ros2 is None else ["--ros-domain", str(self.options.ros2.domain)]
+        access = [] if self.certs is None else ["--swarm", self.swarm, "--robots", str(self.scenario.n_robots), *ros]
         return self.place("router", zswarm_command("router", "--listen", self.endpoint, *self.zenoh_args("router"),
                                                    *access))
 
@@ -202,3 +205,10 @@ class LaunchPlan:
                                                *(x for spec in self.options.impair for x in ("--impair", spec)),
                                                *self._client_args(role, robot_identity(robot_id)),
                                                *self.options.agent_args))
+
+    def ros2_command(self) -> list[str]:
+        """The ROS 2 bridge (``--ros2``), as identity ``ros2``, where the launcher runs (``ctl`` with ``--netns``)."""
+        assert self.options.ros2 is not None
+        return zswarm_command("ros2", "--swarm", self.swarm, "--robots", str(self.scenario.n_robots),
+                              *self.options.ros2.cli_args(), "--zenoh-mode", "client", "--zenoh-connect",
+                              self.endpoint, *self.zenoh_args("ros2"))

@@ -10,6 +10,7 @@ from zswarm.cli.options import (
     add_can_arguments,
     add_control_arguments,
     add_logging_arguments,
+    add_ros2_arguments,
     add_scenario_argument,
     add_swarm_argument,
 )
@@ -64,6 +65,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="wait this long for every process to be ready before the mission starts (default "
                              f"{LaunchOptions.ready_timeout:g})")
     add_can_arguments(parser)
+    parser.add_argument("--ros2", action="store_true",
+                        help="the swarm as a ROS 2 node (rmw_zenoh): each robot's pose, odometry and wheels, /tf and "
+                             "/diagnostics, from a zswarm ros2 child (docs/ros2.md)")
+    add_ros2_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_logging_arguments(parser, default="warning")
 
@@ -73,7 +78,7 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, LaunchOptions]:
     options go to every agent, so they are checked as an agent checks them (:func:`zswarm.cli.agent.prepare`)."""
     from zswarm.agent.impairment import check_specs
     from zswarm.cli import build_parser, command_module
-    from zswarm.cli.options import control_args
+    from zswarm.cli.options import control_args, ros2_options
     from zswarm.deploy.launch.plan import Fault, LaunchOptions, check_router
     from zswarm.protocol.canbus import can_config
     from zswarm.runtime.arguments import UsageError
@@ -89,6 +94,11 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, LaunchOptions]:
     command_module("agent").prepare(build_parser("agent").parse_args(["agent", "--id", "1", args.scenario,
                                                                       *agent_args]))
     can = can_config(args)
+    ros2 = ros2_options(args)
+    if not args.ros2:
+        for name, value in vars(ros2).items():
+            if value != getattr(type(ros2)(), name):
+                raise UsageError(f"--ros-{name}", "goes with --ros2 (the swarm as a ROS 2 node)")
     faults = [Fault.parse(kind, f) for kind, given in (("kill", args.kill_agent), ("restart", args.restart_agent),
                                                        ("join", args.join_agent)) for f in given]
     options = LaunchOptions(out=args.out, duration=args.duration,
@@ -98,7 +108,8 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, LaunchOptions]:
                             progress=not args.quiet, record=args.record, view=args.view, netns=args.netns,
                             live_port=args.live, recorder_loss=args.recorder_loss, insecure=args.insecure,
                             certs=args.certs, router=args.router, ready_timeout=args.ready_timeout,
-                            can_interface=can.interface, can_channel=can.channel)
+                            can_interface=can.interface, can_channel=can.channel,
+                            ros2=ros2 if args.ros2 else None)
     if options.router is not None:
         check_router(options)
     return scenario, options
@@ -112,6 +123,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.record or args.live is not None:
         require("zswarm launch --record/--live", "record")
+    if args.ros2:
+        require("zswarm launch --ros2", "ros2")
     setup_logging(args)
     scenario, options = prepare(args)
     options.stop = stop_on_signals()

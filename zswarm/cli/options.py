@@ -11,10 +11,13 @@ import argparse
 import logging
 import os
 import threading
+from collections.abc import Callable
 
 from zswarm.protocol.canbus import INTERFACES
 from zswarm.protocol.keys import valid_swarm_name
+from zswarm.protocol.ros2_wire import DISTROS, check_name, check_node
 from zswarm.protocol.zenoh_session import MODES, PORT
+from zswarm.ros2.options import Ros2Options
 from zswarm.runtime.arguments import (
     AGENT_HZ,
     OUT_FILE,
@@ -24,11 +27,27 @@ from zswarm.runtime.arguments import (
     TEXT,
     TICK_OFFSET,
     Value,
+    integer,
 )
 
 LOG_LEVELS = ("debug", "info", "warning", "error")
 CAN_INTERFACE = Value(f"one of python-can's interfaces ({', '.join(INTERFACES)})", str, lambda name: name in INTERFACES)
 SWARM = Value("a swarm name (one key chunk: letters, digits, '_', '-', '.'; at most 255)", str, valid_swarm_name)
+
+
+def _ros(check: Callable[..., object], what: str) -> Callable[[str], bool]:
+    """True if ROS name ``check`` accepts the text (a ProtocolError, which is a ValueError, otherwise)."""
+    def ok(text: str) -> bool:
+        check(text, what)
+        return True
+    return ok
+
+
+ROS_DOMAIN = integer(0, 232, "a ROS domain id")
+ROS_DISTRO = Value("a ROS 2 distribution (humble, jazzy, kilted)", str, lambda v: v in DISTROS)
+ROS_NAMESPACE = Value("a ROS namespace ('/', or '/' then names of letters, digits, '_' joined by '/')", str,
+                      _ros(check_name, "namespace"))
+ROS_NODE = Value("a ROS node name (letters, digits, '_'; not starting with a digit)", str, _ros(check_node, "node"))
 
 
 def add_scenario_argument(parser: argparse.ArgumentParser, help_suffix: str = "") -> None:
@@ -62,6 +81,24 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, *, router: bool = False
     default = f" (default tcp/127.0.0.1:{PORT} unless the config file or env names some)" if router else ""
     group.add_argument(*listen, dest="zenoh_listen", type=TEXT, default=None,
                        help="endpoints to listen on, comma-separated" + default)
+
+
+def add_ros2_arguments(parser: argparse.ArgumentParser) -> None:
+    """Where the swarm appears in ROS 2 (``zswarm ros2``, ``zswarm launch --ros2``): domain, distribution, node."""
+    group = parser.add_argument_group("ROS 2 (rmw_zenoh's wire format; docs/ros2.md)")
+    group.add_argument("--ros-domain", type=ROS_DOMAIN, default=0, metavar="N",
+                       help="ROS_DOMAIN_ID of the graph the swarm appears in (default 0)")
+    group.add_argument("--ros-distro", type=ROS_DISTRO, default="jazzy",
+                       help="whose type hashes the topics carry: humble (none), jazzy or kilted (default jazzy)")
+    group.add_argument("--ros-namespace", type=ROS_NAMESPACE, default="/", help="the node's namespace (default /)")
+    group.add_argument("--ros-node", type=ROS_NODE, default="zswarm", help="the node's name (default zswarm)")
+    group.add_argument("--ros-rate", type=AGENT_HZ, default=20.0,
+                       help="Hz at which each robot's pose, odometry, wheels and /tf go out (default 20)")
+
+
+def ros2_options(args: argparse.Namespace) -> Ros2Options:
+    """The :class:`~zswarm.ros2.options.Ros2Options` of :func:`add_ros2_arguments`' options."""
+    return Ros2Options(args.ros_domain, args.ros_distro, args.ros_namespace, args.ros_node, args.ros_rate)
 
 
 def add_can_arguments(parser: argparse.ArgumentParser) -> None:

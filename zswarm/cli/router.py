@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from zswarm.cli.options import SWARM, add_zenoh_arguments
+from zswarm.cli.options import ROS_DOMAIN, SWARM, add_zenoh_arguments
 from zswarm.protocol.zenoh_session import PORT
 from zswarm.runtime.arguments import ROBOTS
 
@@ -19,6 +19,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--swarm", type=SWARM, default=None, help="the swarm whose access control the router enforces")
     group.add_argument("--robots", type=ROBOTS, default=None,
                        help="its robots: agent i may publish only its own keys (docs/security.md)")
+    group.add_argument("--ros-domain", type=ROS_DOMAIN, default=0, metavar="N",
+                       help="the ROS domain whose topics and tokens identity ros2 may use (default 0; docs/ros2.md)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     if args.robots is not None:
         if not settings.secure:
             raise ZswarmError("--swarm/--robots need --zenoh-certs: the access control keys on certificates")
-        settings = dataclasses.replace(settings, access=(args.swarm, args.robots))
+        settings = dataclasses.replace(settings, access=(args.swarm, args.robots), ros_domain=args.ros_domain)
     elif settings.secure and settings.config_file is None:
         raise ZswarmError("a secure router needs the access control of its swarm: --swarm NAME --robots N "
                           "(or a --zenoh-config with access_control, as zswarm certs writes)")

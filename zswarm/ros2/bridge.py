@@ -1,0 +1,211 @@
+"""The ROS 2 bridge: the swarm as one ROS 2 node (rmw_zenoh's wire format), beside the swarm on its router.
+
+A process like the recorder: it reads the swarm's own keys and publishes, as node ``/<namespace>/<node>``
+(:class:`~zswarm.ros2.node.Ros2Options`):
+
+| topic | type | from | rate |
+|---|---|---|---|
+| ``robot<i>/pose`` | geometry_msgs/msg/PoseStamped | the robot's pose (``robot/<i>/pose``) | ``rate`` |
+| ``robot<i>/odom`` | nav_msgs/msg/Odometry | the pose and its body speeds (v, r) | ``rate`` |
+| ``robot<i>/joint_states`` | sensor_msgs/msg/JointState | the wheel speeds the body speeds give, eq. (15) | ``rate`` |
+| ``/tf`` | tf2_msgs/msg/TFMessage | ``world`` -> ``robot<i>/base_link``, every robot with a new pose | ``rate`` |
+| ``/diagnostics`` | diagnostic_msgs/msg/DiagnosticArray | each agent's and the world's diagnostics | 1 Hz |
+
+Stamps are Unix times: the pose's mission time on the mission's clock (start epoch, time scale), so the
+bridge waits for the swarm's mission before it publishes poses. Relative names are in the node's namespace.
+The bridge drains its queues every ``1 / rate`` s and publishes each robot's newest pose of that period: it
+costs the rate, not the swarm's pose rate. A malformed message is counted and dropped.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import Counter
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from zswarm.errors import ProtocolError
+from zswarm.mission.gate import MissionGate
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.messages import (
+    FLAG_FAILSAFE,
+    FLAG_UNREACHABLE,
+    AgentDiagnostics,
+    Mission,
+    RobotPose,
+    WorldDiagnostics,
+)
+from zswarm.protocol.mission_service import fetch_mission
+from zswarm.protocol.ros2_messages import ERROR, OK, WARN, unix_ns
+from zswarm.protocol.ros2_wire import Qos
+from zswarm.robot.kinematics import WheelGeometry, body_to_wheels
+from zswarm.ros2.node import Node
+from zswarm.ros2.options import Ros2Options
+from zswarm.runtime.closing import Closing
+from zswarm.scenarios.model import Scenario
+
+DIAG_PERIOD = 1.0  # s
+MISSION_POLL = 0.5  # s between asks while the bridge has no mission
+TF_QOS = Qos(depth=100)  # tf2's listeners keep 100
+MISSED_WARN = 0.01  # an agent that missed more than this share of its ticks is WARN
+
+
+class Ros2Bridge(Closing):
+    def __init__(self, session: zenoh.Session, keys: KeySpace, options: Ros2Options, robots: int = 64) -> None:
+        self.keys, self.options = keys, options
+        self.node = Node(session, options)
+        self.session = session
+        self.lock = threading.Lock()
+        self.malformed: Counter[str] = Counter()
+        self.errors, self.last_error = 0, ""
+        self.scenario: Scenario | None = None
+        self.epoch, self.time_scale = 0.0, 1.0
+        self._gate = MissionGate(keys.swarm)
+        self._latest: dict[int, RobotPose] = {}
+        self._agent_diag: dict[int, AgentDiagnostics] = {}
+        self._world_diag: WorldDiagnostics | None = None
+        room = max(64, 2 * robots)
+        self._poses = session.declare_subscriber(keys.wildcard("pose"), zenoh.handlers.RingChannel(room))
+        self._diags = session.declare_subscriber(keys.wildcard("diag"), zenoh.handlers.RingChannel(room))
+        self._world = session.declare_subscriber(keys.world_diag, zenoh.handlers.RingChannel(4))
+        self._missions = session.declare_subscriber(keys.mission, zenoh.handlers.RingChannel(4))
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="ros2-bridge", daemon=True)
+        self._thread.start()
+
+    # the swarm's side
+
+    def _offer(self, mission: Mission) -> None:
+        verdict = self._gate.offer(mission)
+        if verdict.scenario is not None:
+            self.scenario = verdict.scenario
+            self.epoch, self.time_scale = mission.start_epoch, verdict.scenario.time_scale
+
+    def _take_mission(self, next_ask: float) -> float:
+        while (sample := self._missions.try_recv()) is not None:
+            try:
+                self._offer(Mission.decode(sample.payload.to_bytes()))
+            except ProtocolError:
+                self.malformed["mission"] += 1
+        if self.scenario is None and time.monotonic() >= next_ask:
+            result = fetch_mission(self.session, self.keys, timeout=MISSION_POLL)
+            if result.malformed:
+                self.malformed["mission"] += result.malformed
+            if result.mission is not None:
+                self._offer(result.mission)
+            return time.monotonic() + MISSION_POLL
+        return next_ask
+
+    def _robot_message(self, sample: zenoh.Sample, kind: str, cls: Any) -> Any:
+        try:
+            rid = self.keys.robot_id_of(str(sample.key_expr), kind)
+            return cls.decode(sample.payload.to_bytes(), robot_id=rid)
+        except ProtocolError:
+            self.malformed[kind] += 1
+            return None
+
+    def drain(self) -> None:
+        """Take what the queues hold: each robot's newest pose, the newest diagnostics."""
+        while (sample := self._poses.try_recv()) is not None:
+            pose = self._robot_message(sample, "pose", RobotPose)
+            if pose is not None:
+                self._latest[pose.robot_id] = pose
+        while (sample := self._diags.try_recv()) is not None:
+            diag = self._robot_message(sample, "diag", AgentDiagnostics)
+            if diag is not None:
+                self._agent_diag[diag.robot_id] = diag
+        while (sample := self._world.try_recv()) is not None:
+            try:
+                self._world_diag = WorldDiagnostics.decode(sample.payload.to_bytes())
+            except ProtocolError:
+                self.malformed["world-diag"] += 1
+
+    # the ROS 2 side
+
+    def unix(self, mission_time: float) -> float:
+        return self.epoch + mission_time * self.time_scale
+
+    def publish_poses(self) -> int:
+        """Publish each robot's pose, odometry, wheel speeds and its /tf transform; how many robots."""
+        if self.scenario is None or not self._latest:
+            return 0
+        types, node = self.node.types, self.node
+        geometry: WheelGeometry = self.scenario.robot.geometry
+        transforms = []
+        for rid, p in sorted(self._latest.items()):
+            unix = self.unix(p.stamp)
+            ns = unix_ns(unix)
+            node.publisher(f"robot{rid}/pose", "geometry_msgs/msg/PoseStamped").publish(
+                types.pose_stamped(unix, p.x, p.y, p.theta), ns)
+            node.publisher(f"robot{rid}/odom", "nav_msgs/msg/Odometry").publish(
+                types.odometry(unix, rid, p.x, p.y, p.theta, p.v, p.r), ns)
+            right, left = body_to_wheels(np.array(p.v), np.array(p.r), geometry)
+            node.publisher(f"robot{rid}/joint_states", "sensor_msgs/msg/JointState").publish(
+                types.joint_state(unix, rid, float(left), float(right)), ns)
+            transforms.append(types.transform(unix, rid, p.x, p.y, p.theta))
+        node.publisher("/tf", "tf2_msgs/msg/TFMessage", TF_QOS).publish(types.tf(transforms))
+        n = len(self._latest)
+        self._latest.clear()
+        return n
+
+    def publish_diagnostics(self) -> None:
+        types = self.node.types
+        statuses = [self._agent_status(d) for _, d in sorted(self._agent_diag.items())]
+        w = self._world_diag
+        if w is not None:
+            level = WARN if w.contacts else OK
+            statuses.append(types.status(level, "zswarm/world", f"{w.contacts} contacts" if w.contacts else "running",
+                                         "world", {"mission_time": f"{w.mission_time:.3f}",
+                                                   "real_time_factor": f"{w.real_time_factor:.4f}",
+                                                   "steps": str(w.steps), "overruns": str(w.overruns),
+                                                   "contacts": str(w.contacts)}))
+        if statuses:
+            self.node.publisher("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray").publish(
+                types.diagnostics(time.time(), statuses))
+
+    def _agent_status(self, d: AgentDiagnostics) -> Any:
+        if d.flags & FLAG_UNREACHABLE:
+            level, message = ERROR, "unreachable: no pose of its own"
+        elif d.flags & FLAG_FAILSAFE:
+            level, message = WARN, "fail-safe: holding still"
+        elif d.ticks and d.missed > MISSED_WARN * d.ticks:
+            level, message = WARN, f"missed {d.missed} of {d.ticks} ticks"
+        else:
+            level, message = OK, "running"
+        return self.node.types.status(level, f"zswarm/agent{d.robot_id}", message, f"robot{d.robot_id}", {
+            "mission_time": f"{d.mission_time:.3f}", "ticks": str(d.ticks), "missed_ticks": str(d.missed),
+            "dropped_messages": str(d.dropped), "tick_mean_s": f"{d.tick_mean:.6f}", "tick_max_s": f"{d.tick_max:.6f}",
+            "formation_error_m": f"{d.formation_error:.6f}"})
+
+    def _loop(self) -> None:
+        period = 1.0 / self.options.rate
+        next_ask, next_diag = 0.0, time.monotonic() + DIAG_PERIOD
+        while not self._stop.wait(period):
+            with self.lock:
+                try:
+                    next_ask = self._take_mission(next_ask)
+                    self.drain()
+                    self.publish_poses()
+                    if time.monotonic() >= next_diag:
+                        next_diag += DIAG_PERIOD
+                        self.publish_diagnostics()
+                except Exception as err:  # a fault in one period (a bug) must not end the bridge: counted, said
+                    self.errors += 1
+                    self.last_error = f"{type(err).__name__}: {err}"
+
+    def counts(self) -> dict[str, Any]:
+        """What it published (samples per topic) and what it refused (malformed, by key kind)."""
+        with self.lock:
+            return {"published": {t: p.seq for t, p in sorted(self.node.publishers.items())},
+                    "malformed": dict(sorted(self.malformed.items())), "errors": self.errors,
+                    "last_error": self.last_error}
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        for sub in (self._poses, self._diags, self._world, self._missions):
+            sub.undeclare()
+        self.node.close()
