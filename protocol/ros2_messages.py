@@ -53,6 +53,11 @@ class Ros2Types:
             raise ProtocolError(f"ROS 2 distribution {self.distro!r}: one of {', '.join(DISTROS)}")
         self._store = get_typestore(STORES[self.distro])
 
+    @property
+    def store(self) -> Any:
+        """rosbags' typestore of this distribution (message classes, definitions, hashes)."""
+        return self._store
+
     def type_hash(self, ros_type: str) -> str:
         """REP-2011's RIHS01 hash of ``ros_type`` in this distribution (Humble's rmw_zenoh: no hash)."""
         if self.distro == "humble":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from zswarm.cli.options import ROS_DISTRO
 from zswarm.runtime.arguments import IN_FOLDER, OUT_FOLDER
 
 HELP = "recompute a results folder's summary and figures from the world's ground truth"
@@ -15,6 +16,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a results folder: zswarm launch --out, or zswarm sim --out (truth.npy; "
                              "without one, recording.mcap)")
     parser.add_argument("--out", type=OUT_FOLDER, default=None, help="write there instead of into the folder")
+    parser.add_argument("--rosbag", action="store_true",
+                        help="also the run as a rosbag2 (MCAP storage, ROS 2 types) in OUT/rosbag, which ros2 bag "
+                             "play replays (docs/ros2.md)")
+    parser.add_argument("--ros-distro", type=ROS_DISTRO, default="jazzy",
+                        help="with --rosbag: whose type hashes the bag records (default jazzy)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -22,6 +28,16 @@ def run(args: argparse.Namespace) -> int:
     from zswarm.results.replot import plot_results
 
     out = args.out or args.folder
+    if args.rosbag:
+        from zswarm.extras import require
+
+        require("zswarm plot --rosbag", "ros2")
     summary = plot_results(args.folder, out)
     print(describe_launch(summary, out))
+    if args.rosbag:
+        from zswarm.results.rosbag import BAG_FOLDER, export_rosbag
+
+        counts = export_rosbag(args.folder, out / BAG_FOLDER, args.ros_distro)
+        print(f"rosbag2: {out / BAG_FOLDER} ({sum(counts.values())} messages on {len(counts)} topics; "
+              f"ros2 bag play {out / BAG_FOLDER})")
     return 0
