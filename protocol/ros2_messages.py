@@ -24,6 +24,7 @@ WORLD_FRAME = "world"
 STORES = {"humble": Stores.ROS2_HUMBLE, "jazzy": Stores.ROS2_JAZZY, "kilted": Stores.ROS2_KILTED}
 # diagnostic_msgs/DiagnosticStatus levels
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
+ARROW, SPHERE_LIST = 0, 7  # visualization_msgs/Marker types
 
 
 def unix_ns(unix_time: float) -> int:
@@ -136,3 +137,36 @@ class Ros2Types:
 
     def string(self, text: str) -> Any:
         return self["std_msgs/msg/String"](data=text)
+
+    def float64(self, value: float) -> Any:
+        return self["std_msgs/msg/Float64"](data=float(value))
+
+    def float64_array(self, values: np.ndarray) -> Any:
+        layout = self["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0)
+        return self["std_msgs/msg/Float64MultiArray"](layout=layout, data=np.asarray(values, dtype=np.float64))
+
+    def spots(self, unix_time: float, points: np.ndarray, diameter: float, heading: float) -> Any:
+        """The desired formation as one marker: a sphere of ``diameter`` at each spot, in ``world``, and an
+        arrow along u_d (``heading``) at their centroid (MarkerArray, namespace ``formation``)."""
+        marker, point, vec = self["visualization_msgs/msg/Marker"], self["geometry_msgs/msg/Point"], \
+            self["geometry_msgs/msg/Vector3"]
+        color = self["std_msgs/msg/ColorRGBA"]
+        duration = self["builtin_interfaces/msg/Duration"](sec=0, nanosec=0)  # 0: until replaced
+
+        def one(ident: int, kind: int, pose: Any, scale: Any, pts: list[Any]) -> Any:
+            return marker(
+                header=self.header(unix_time, WORLD_FRAME), ns="formation", id=ident, type=kind, action=0,
+                pose=pose, scale=scale, color=color(r=0.6, g=0.6, b=0.6, a=0.6), lifetime=duration,
+                frame_locked=False, points=pts, colors=[], texture_resource="",
+                texture=self["sensor_msgs/msg/CompressedImage"](header=self.header(0.0, ""), format="",
+                                                                data=np.zeros(0, dtype=np.uint8)),
+                uv_coordinates=[], text="", mesh_resource="",
+                mesh_file=self["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, dtype=np.uint8)),
+                mesh_use_embedded_materials=False)
+
+        centre = np.mean(points, axis=0)
+        spheres = one(0, SPHERE_LIST, self.pose(0.0, 0.0, 0.0), vec(x=diameter, y=diameter, z=diameter),
+                      [point(x=float(x), y=float(y), z=0.0) for x, y in points])
+        arrow = one(1, ARROW, self.pose(float(centre[0]), float(centre[1]), heading),
+                    vec(x=2 * diameter, y=diameter / 4, z=diameter / 4), [])
+        return self["visualization_msgs/msg/MarkerArray"](markers=[spheres, arrow])

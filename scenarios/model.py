@@ -5,6 +5,7 @@ from __future__ import annotations
 import bisect
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -207,6 +208,15 @@ class Scenario:
 
     def mission(self) -> MissionFunctions:
         return MissionFunctions(u_d=self.u_d.at, u_d_dot=self.u_d.rate, eta_f=self.schedule.at)
+
+    def desired(self, t: float, centroid: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """Where the formation wants the robots at mission time ``t`` (clipped at 0): (eta(t), the spots p_i(eta)
+        placed at ``centroid`` (N, 2), the heading of u_d(t)). The law fixes only the shape (every term is
+        relative, Def. 1), so a view draws it at the robots' centroid."""
+        t = max(t, 0.0)
+        eta, _ = self.schedule.eta_at(self.eta0, self.gamma, t)
+        u = self.u_d.at(t)
+        return eta, self.formation.placed(eta, np.asarray(centroid, dtype=float)), math.atan2(float(u[1]), float(u[0]))
 
     def eta_path(self) -> np.ndarray:
         return self.schedule.eta_path(self.eta0, self.gamma, self.duration)

@@ -35,8 +35,7 @@ class LiveView:
         poses = w.poses()
         touching = w.log.touching()
         sc = w.scenario
-        eta, _ = sc.schedule.eta_at(sc.eta0, sc.gamma, max(w.time, 0.0))
-        desired = sc.formation.placed(eta, poses[:, :2].mean(axis=0))
+        _, desired, _ = sc.desired(w.time, poses[:, :2].mean(axis=0))
         ax.plot(desired[:, 0], desired[:, 1], "x", color="0.5", label="desired formation")
         radius = w.scenario.robot.body_radius
         for robot, (x, y, th) in zip(w.robots, poses, strict=True):

@@ -55,11 +55,33 @@ DEFINITIONS = {
         "string name\nstring message\nstring hardware_id\ndiagnostic_msgs/KeyValue[] values" + SEP +
         "MSG: diagnostic_msgs/KeyValue\nstring key\nstring value"),
 }
+DEFINITIONS["std_msgs/msg/Float64"] = "float64 data"
+DEFINITIONS["std_msgs/msg/Float64MultiArray"] = (
+    "std_msgs/MultiArrayLayout layout\nfloat64[] data" + SEP +
+    "MSG: std_msgs/MultiArrayLayout\nstd_msgs/MultiArrayDimension[] dim\nuint32 data_offset" + SEP +
+    "MSG: std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride")
+DEFINITIONS["visualization_msgs/msg/MarkerArray"] = (  # Jazzy's Marker, textures and meshes included
+    "visualization_msgs/Marker[] markers" + SEP +
+    "MSG: visualization_msgs/Marker\nint32 ARROW=0\nint32 SPHERE_LIST=7\nstd_msgs/Header header\nstring ns\n"
+    "int32 id\nint32 type\nint32 action\ngeometry_msgs/Pose pose\ngeometry_msgs/Vector3 scale\n"
+    "std_msgs/ColorRGBA color\nbuiltin_interfaces/Duration lifetime\nbool frame_locked\n"
+    "geometry_msgs/Point[] points\nstd_msgs/ColorRGBA[] colors\nstring texture_resource\n"
+    "sensor_msgs/CompressedImage texture\nvisualization_msgs/UVCoordinate[] uv_coordinates\nstring text\n"
+    "string mesh_resource\nvisualization_msgs/MeshFile mesh_file\nbool mesh_use_embedded_materials" + SEP +
+    HEADER + SEP + POSE + SEP + VECTOR + SEP +
+    "MSG: std_msgs/ColorRGBA\nfloat32 r\nfloat32 g\nfloat32 b\nfloat32 a" + SEP +
+    "MSG: builtin_interfaces/Duration\nint32 sec\nuint32 nanosec" + SEP +
+    "MSG: sensor_msgs/CompressedImage\nstd_msgs/Header header\nstring format\nuint8[] data" + SEP +
+    "MSG: visualization_msgs/UVCoordinate\nfloat32 u\nfloat32 v" + SEP +
+    "MSG: visualization_msgs/MeshFile\nstring filename\nuint8[] data")
 DDS = {"geometry_msgs::msg::dds_::PoseStamped_": "geometry_msgs/msg/PoseStamped",
        "nav_msgs::msg::dds_::Odometry_": "nav_msgs/msg/Odometry",
        "sensor_msgs::msg::dds_::JointState_": "sensor_msgs/msg/JointState",
        "tf2_msgs::msg::dds_::TFMessage_": "tf2_msgs/msg/TFMessage",
-       "diagnostic_msgs::msg::dds_::DiagnosticArray_": "diagnostic_msgs/msg/DiagnosticArray"}
+       "diagnostic_msgs::msg::dds_::DiagnosticArray_": "diagnostic_msgs/msg/DiagnosticArray",
+       "std_msgs::msg::dds_::Float64_": "std_msgs/msg/Float64",
+       "std_msgs::msg::dds_::Float64MultiArray_": "std_msgs/msg/Float64MultiArray",
+       "visualization_msgs::msg::dds_::MarkerArray_": "visualization_msgs/msg/MarkerArray"}
 
 
 def decoder(ros_type: str):
@@ -118,7 +140,7 @@ def bridged():
                       if r.ok is not None]
             counts = bridge.counts()
     return {"got": dict(got), "sent": sent, "epoch": epoch, "tokens": tokens, "counts": counts,
-            "geometry": scenario.robot.geometry}
+            "geometry": scenario.robot.geometry, "scenario": scenario}
 
 
 def samples(bridged, topic: str):
@@ -197,7 +219,8 @@ def test_liveliness_tokens_declare_the_node_and_each_publisher(bridged) -> None:
     assert [(t.node, t.namespace) for t in nodes] == [("zswarm", "/")]
     pubs = {t.topic: t for t in tokens if t.kind == "MP"}
     data_keys = {k for k in bridged["got"]}
-    assert len(pubs) == len(data_keys) == 4 * 3 + 2  # pose, odom, joint_states per robot; /tf, /diagnostics
+    assert len(pubs) == len(data_keys) == 4 * 3 + 2 + 3  # pose, odom, joint_states per robot; /tf, /diagnostics;
+    # the formation's desired spots, error and eta
     for topic, token in pubs.items():
         key = f"0{topic}/{token.ros_type.replace('/msg/', '::msg::dds_::')}_/{token.type_hash}"
         assert key in data_keys, topic
@@ -210,3 +233,30 @@ def test_a_malformed_pose_is_counted_and_dropped(bridged) -> None:
     assert bridged["counts"]["malformed"] == {"pose": 1}
     assert (bridged["counts"]["errors"], bridged["counts"]["last_error"]) == (0, "")
     assert bridged["counts"]["published"]["/robot2/pose"] == len(samples(bridged, "/robot2/pose"))
+
+
+def test_the_formation_is_drawn_where_the_scenario_wants_it_and_its_error_measured(bridged) -> None:
+    sc = bridged["scenario"]
+    markers = samples(bridged, "/formation/desired")
+    errors = {a[1]: m.data for _, m, a in samples(bridged, "/formation/error")}  # by source stamp
+    etas = {a[1]: list(m.data) for _, m, a in samples(bridged, "/formation/eta")}
+    assert len(markers) >= 20 and set(errors) == set(etas) == {a[1] for *_, a in markers}
+    for _, msg, (_, stamp_ns, _) in markers:
+        spheres, arrow = msg.markers
+        assert (spheres.type, arrow.type, spheres.header.frame_id) == (7, 0, "world")
+        t = round(stamp_ns * 1e-9 - bridged["epoch"], 2)  # the newest pose's mission time
+        newest = [bridged["sent"][(rid, t)] for rid in range(1, 5)]
+        q = [(p.x, p.y) for p in newest]
+        centroid = [sum(x for x, _ in q) / 4, sum(y for _, y in q) / 4]
+        eta, spots, heading = sc.desired(t, centroid)
+        assert [c for p in spheres.points for c in (p.x, p.y, p.z)] == \
+            pytest.approx([c for x, y in spots for c in (x, y, 0.0)], abs=1e-12)
+        assert spheres.scale.x == 2 * sc.robot.body_radius
+        assert yaw(arrow.pose.orientation) == pytest.approx(heading, abs=1e-12)
+        assert etas[stamp_ns] == pytest.approx(list(eta), abs=1e-12)
+        f = sc.formation
+        pairs = [(i, j) for i in range(4) for j in range(4) if f.graph.adjacency[i][j]]
+        offsets = f.offsets(eta)
+        expected = math.sqrt(sum((q[i][0] - q[j][0] - offsets[i][j][0]) ** 2 +
+                                 (q[i][1] - q[j][1] - offsets[i][j][1]) ** 2 for i, j in pairs) / len(pairs))
+        assert errors[stamp_ns] == pytest.approx(expected, rel=1e-12)

@@ -22,3 +22,5 @@ def test_the_rviz_config_names_the_bridges_frame_and_topics() -> None:
     assert odometry == [f"/robot{i}/odom" for i in range(1, 5)]
     published = set(re.findall(r'publisher\(f?"([^"]+)"', BRIDGE.read_text(encoding="utf-8")))
     assert "robot{rid}/odom" in published and "/tf" in published  # (the bridge's node is in namespace /)
+    markers = [d["Topic"]["Value"] for d in config["Displays"] if d["Class"] == "rviz_default_plugins/MarkerArray"]
+    assert markers == ["/formation/desired"] and "formation/desired" in published

@@ -182,13 +182,9 @@ class FoxgloveBridge(Closing):
         poses = [p for i in range(1, sc.n_robots + 1) if (p := self._latest.get(i)) is not None]
         if len(poses) < sc.n_robots:
             return
-        t = max(last.stamp, 0.0)
-        eta, _ = sc.schedule.eta_at(sc.eta0, sc.gamma, t)
         centroid = [sum(p.x for p in poses) / len(poses), sum(p.y for p in poses) / len(poses)]
-        u = sc.u_d.at(t)
-        half = math.atan2(float(u[1]), float(u[0])) / 2
-        rot = Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half))
-        desired = sc.formation.placed(eta, centroid)
+        _, desired, heading = sc.desired(last.stamp, centroid)
+        rot = Quaternion(x=0.0, y=0.0, z=math.sin(heading / 2), w=math.cos(heading / 2))
         self._desired.log(PosesInFrame(timestamp=ts, frame_id="world", poses=[
             Pose(position=Vector3(x=float(x), y=float(y), z=0.0), orientation=rot) for x, y in desired]),
             log_time=now_ns)

@@ -9,6 +9,9 @@ A process like the recorder: it reads the swarm's own keys and publishes, as nod
 | ``robot<i>/odom`` | nav_msgs/msg/Odometry | the pose and its body speeds (v, r) | ``rate`` |
 | ``robot<i>/joint_states`` | sensor_msgs/msg/JointState | the wheel speeds the body speeds give, eq. (15) | ``rate`` |
 | ``/tf`` | tf2_msgs/msg/TFMessage | ``world`` -> ``robot<i>/base_link``, every robot with a new pose | ``rate`` |
+| ``formation/desired`` | visualization_msgs/msg/MarkerArray | p_i(eta(t)) at the robots' centroid | ``rate`` |
+| ``formation/error`` | std_msgs/msg/Float64 | the shape error over the graph's edges (m) | ``rate`` |
+| ``formation/eta`` | std_msgs/msg/Float64MultiArray | eta(t) of the mission's schedule | ``rate`` |
 | ``/diagnostics`` | diagnostic_msgs/msg/DiagnosticArray | each agent's and the world's diagnostics | 1 Hz |
 
 Stamps are Unix times: the pose's mission time on the mission's clock (start epoch, time scale), so the
@@ -27,6 +30,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from zswarm.agent.law.formation import formation_error
 from zswarm.errors import ProtocolError
 from zswarm.mission.gate import MissionGate
 from zswarm.protocol.keys import KeySpace
@@ -64,7 +68,8 @@ class Ros2Bridge(Closing):
         self.scenario: Scenario | None = None
         self.epoch, self.time_scale = 0.0, 1.0
         self._gate = MissionGate(keys.swarm)
-        self._latest: dict[int, RobotPose] = {}
+        self._latest: dict[int, RobotPose] = {}  # each robot's newest pose of this period
+        self._newest: dict[int, RobotPose] = {}  # ... and of the run
         self._agent_diag: dict[int, AgentDiagnostics] = {}
         self._world_diag: WorldDiagnostics | None = None
         room = max(64, 2 * robots)
@@ -112,7 +117,7 @@ class Ros2Bridge(Closing):
         while (sample := self._poses.try_recv()) is not None:
             pose = self._robot_message(sample, "pose", RobotPose)
             if pose is not None:
-                self._latest[pose.robot_id] = pose
+                self._latest[pose.robot_id] = self._newest[pose.robot_id] = pose
         while (sample := self._diags.try_recv()) is not None:
             diag = self._robot_message(sample, "diag", AgentDiagnostics)
             if diag is not None:
@@ -149,7 +154,28 @@ class Ros2Bridge(Closing):
         node.publisher("/tf", "tf2_msgs/msg/TFMessage", TF_QOS).publish(types.tf(transforms))
         n = len(self._latest)
         self._latest.clear()
+        self.publish_formation()
         return n
+
+    def publish_formation(self) -> None:
+        """The desired formation, the shape error and eta, from a whole round of poses: every robot's newest pose of
+        one instant (a period whose drain cut a round in two draws none)."""
+        sc = self.scenario
+        if sc is None or any(rid not in self._newest for rid in range(1, sc.n_robots + 1)):
+            return
+        poses = [self._newest[rid] for rid in range(1, sc.n_robots + 1)]
+        t = poses[0].stamp
+        if any(p.stamp != t for p in poses):
+            return
+        q = np.array([(p.x, p.y) for p in poses])
+        eta, spots, heading = sc.desired(t, q.mean(axis=0))
+        unix, types, node = self.unix(t), self.node.types, self.node
+        ns = unix_ns(unix)
+        node.publisher("formation/desired", "visualization_msgs/msg/MarkerArray").publish(
+            types.spots(unix, spots, 2 * sc.robot.body_radius, heading), ns)
+        error = formation_error(q, sc.formation.offsets(eta), sc.formation.graph.adjacency)
+        node.publisher("formation/error", "std_msgs/msg/Float64").publish(types.float64(error), ns)
+        node.publisher("formation/eta", "std_msgs/msg/Float64MultiArray").publish(types.float64_array(eta), ns)
 
     def publish_diagnostics(self) -> None:
         types = self.node.types
