@@ -11,7 +11,7 @@ the router, ``egress`` what the router sends to it. Under the swarm's prefix ``P
 | ``world`` | ``P/robot/*/pose``, ``P/diag/world``, token ``P/world/alive``; asks for the mission | the mission |
 | ``operator`` (mission, launcher) | ``P/mission`` (put and its queryable) | everything under ``P`` |
 | ``recorder`` | nothing | everything under ``P`` |
-| ``ros2`` (the bridge, ROS 2 nodes) | on ROS domain ``d`` only: ``d/**`` (topics, services), tokens ``@ros2_lv/d/**`` | everything under ``P``; ``d/**`` and its tokens |
+| ``ros2`` (the bridge, ROS 2 nodes) | ``P/mission`` (put and its queryable); on ROS domain ``d`` only: ``d/**`` (topics, services), tokens ``@ros2_lv/d/**`` | everything under ``P``; ``d/**`` and its tokens |
 
 A put outside its grant is dropped by the router (silently, Zenoh's behaviour): it never reaches a
 subscriber. A declared publisher sends only once it knows someone listens, so every identity that
@@ -109,8 +109,10 @@ def _grants(keys: KeySpace, role: str, robot_id: int = 0, ros_domain: int = 0) -
     ]
     if role == "recorder":
         return read
-    if role == "ros2":
-        return [*read, *_ros2_grants(ros_domain)]
+    if role == "ros2":  # and it may hold the mission a ROS 2 node asks for (zswarm.ros2.missions)
+        return [*read, *_ros2_grants(ros_domain),
+                _rule("ros2-mission", "ingress", ("put", "declare_queryable", "reply"), [keys.mission]),
+                _rule("ros2-mission-asked", "egress", ("query",), [keys.mission])]
     if role == "operator":
         return [*read,
                 _rule("operator-put", "ingress", ("put", "declare_queryable", "reply"), [keys.mission]),

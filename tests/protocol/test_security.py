@@ -233,7 +233,7 @@ def test_the_access_control_grants_every_role_and_robot() -> None:
     ros2 = access_control(KEYS, 4, ros_domain=7)["rules"]
     writes = {k for r in ros2 if r["id"].startswith("ros2") and r["flows"] == ["ingress"]
               and {"put", "liveliness_token"} & set(r["messages"]) for k in r["key_exprs"]}
-    assert writes == {"7/**", "@ros2_lv/7/**"}  # on its ROS domain, and nothing of the swarm
+    assert writes == {"7/**", "@ros2_lv/7/**", KEYS.mission}  # its ROS domain, and of the swarm only the mission
     cfg = router_config(Path("/etc/zswarm/certs"), SWARM, 4, ["tls/0.0.0.0:7447"])
     zenoh.Config.from_json5(json.dumps(cfg))  # Zenoh takes it as written
 
@@ -241,8 +241,8 @@ def test_the_access_control_grants_every_role_and_robot() -> None:
 def test_the_ros2_identity_speaks_on_its_ros_domain_only_and_reads_the_swarm(router: str, certs: Path,
                                                                               wait_for) -> None:
     """Identity ros2 (the bridge, and ROS 2 nodes pointed at the router) may use ROS domain 0 (the router's
-    ``ros_domain``): topics on ``0/**`` and tokens under ``@ros2_lv/0/**``; it reads the swarm and writes none of it.
-    No other identity reaches the ROS graph."""
+    ``ros_domain``): topics on ``0/**`` and tokens under ``@ros2_lv/0/**``; it reads the swarm and writes nothing of
+    it but the mission a ROS 2 node asks for. No other identity reaches the ROS graph."""
     topic, other_domain = "0/chatter/std_msgs::msg::dds_::String_/RIHS01_x", "1/chatter/std_msgs::msg::dds_::String_/x"
     with ExitStack() as stack:
         s = {name: stack.enter_context(client(router, certs, name))
@@ -253,8 +253,9 @@ def test_the_ros2_identity_speaks_on_its_ros_domain_only_and_reads_the_swarm(rou
         _until_heard(wait_for, s["ros2"].put, ros_heard, topic)
         _until_heard(wait_for, s["world"].put, swarm_heard, KEYS.pose(1))  # it reads the swarm
         s["ros2"].put(other_domain, b"on another domain")
-        s["ros2"].put(KEYS.mission, b"a mission from the bridge")
         s["ros2"].put(KEYS.pose(2), b"a pose from the bridge")
+        s["ros2"].put(KEYS.state(1), b"a state from the bridge")
+        s["ros2"].put(KEYS.mission, b"a mission from the bridge")
         s["robot-1"].put(topic, b"an agent on the ROS graph")
         own = stack.enter_context(s["ros2"].liveliness().declare_token("@ros2_lv/0/z/0/0/NN/%/%/zswarm"))
         stray = stack.enter_context(s["robot-1"].liveliness().declare_token("@ros2_lv/0/z/0/0/NN/%/%/agent"))
@@ -265,6 +266,7 @@ def test_the_ros2_identity_speaks_on_its_ros_domain_only_and_reads_the_swarm(rou
                                                                                            b"marker"), timeout=20)
         assert ros_heard.payloads(topic) == [b"marker"]
         assert domain1.samples == []
-        assert operator_heard.payloads(KEYS.mission) == [] and operator_heard.payloads(KEYS.pose(2)) == []
+        assert operator_heard.payloads(KEYS.pose(2)) == [] and operator_heard.payloads(KEYS.state(1)) == []
+        assert wait_for(lambda: operator_heard.payloads(KEYS.mission) == [b"a mission from the bridge"], timeout=20)
         tokens = {str(r.ok.key_expr) for r in node.liveliness().get("@ros2_lv/0/**", timeout=2.0) if r.ok}
         assert tokens == {"@ros2_lv/0/z/0/0/NN/%/%/zswarm"}

@@ -13,6 +13,7 @@ A process like the recorder: it reads the swarm's own keys and publishes, as nod
 | ``formation/error`` | std_msgs/msg/Float64 | the shape error over the graph's edges (m) | ``rate`` |
 | ``formation/eta`` | std_msgs/msg/Float64MultiArray | eta(t) of the mission's schedule | ``rate`` |
 | ``/diagnostics`` | diagnostic_msgs/msg/DiagnosticArray | each agent's and the world's diagnostics | 1 Hz |
+| ``mission/status`` | std_msgs/msg/String | the verdict on each ``mission/request`` (:mod:`.missions`) | each |
 
 Stamps are Unix times: the pose's mission time on the mission's clock (start epoch, time scale), so the
 bridge waits for the swarm's mission before it publishes poses. Relative names are in the node's namespace.
@@ -42,10 +43,11 @@ from zswarm.protocol.messages import (
     RobotPose,
     WorldDiagnostics,
 )
-from zswarm.protocol.mission_service import fetch_mission
+from zswarm.protocol.mission_service import MissionServer, fetch_mission
 from zswarm.protocol.ros2_messages import ERROR, OK, WARN, unix_ns
 from zswarm.protocol.ros2_wire import Qos
 from zswarm.robot.kinematics import WheelGeometry, body_to_wheels
+from zswarm.ros2.missions import REQUEST, STATUS, decide, status_text
 from zswarm.ros2.node import Node
 from zswarm.ros2.options import Ros2Options
 from zswarm.runtime.closing import Closing
@@ -58,8 +60,10 @@ MISSED_WARN = 0.01  # an agent that missed more than this share of its ticks is 
 
 
 class Ros2Bridge(Closing):
-    def __init__(self, session: zenoh.Session, keys: KeySpace, options: Ros2Options, robots: int = 64) -> None:
-        self.keys, self.options = keys, options
+    def __init__(self, session: zenoh.Session, keys: KeySpace, options: Ros2Options, robots: int = 64,
+                 lead: float = 5.0) -> None:
+        """``lead``: seconds from an accepted ROS 2 mission request to its t = 0."""
+        self.keys, self.options, self.lead = keys, options, lead
         self.node = Node(session, options)
         self.session = session
         self.lock = threading.Lock()
@@ -77,6 +81,8 @@ class Ros2Bridge(Closing):
         self._diags = session.declare_subscriber(keys.wildcard("diag"), zenoh.handlers.RingChannel(room))
         self._world = session.declare_subscriber(keys.world_diag, zenoh.handlers.RingChannel(4))
         self._missions = session.declare_subscriber(keys.mission, zenoh.handlers.RingChannel(4))
+        self._requests = self.node.subscription(REQUEST, "std_msgs/msg/String")
+        self._server: MissionServer | None = None  # the mission a ROS 2 request started, held while the bridge runs
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="ros2-bridge", daemon=True)
         self._thread.start()
@@ -86,8 +92,11 @@ class Ros2Bridge(Closing):
     def _offer(self, mission: Mission) -> None:
         verdict = self._gate.offer(mission)
         if verdict.scenario is not None:
-            self.scenario = verdict.scenario
-            self.epoch, self.time_scale = mission.start_epoch, verdict.scenario.time_scale
+            self._adopt(mission, verdict.scenario)
+
+    def _adopt(self, mission: Mission, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.epoch, self.time_scale = mission.start_epoch, scenario.time_scale
 
     def _take_mission(self, next_ask: float) -> float:
         while (sample := self._missions.try_recv()) is not None:
@@ -103,6 +112,22 @@ class Ros2Bridge(Closing):
                 self._offer(result.mission)
             return time.monotonic() + MISSION_POLL
         return next_ask
+
+    def take_requests(self) -> None:
+        """Decide each ROS 2 mission request (:mod:`.missions`) and say the verdict on ``mission/status``."""
+        while (sample := self._requests.take()) is not None:
+            attachment = sample.attachment.to_bytes() if sample.attachment is not None else None
+            try:
+                text = self.node.types.decode(sample.payload.to_bytes(), "std_msgs/msg/String").data
+            except ProtocolError as err:
+                self.malformed["mission-request"] += 1
+                text, why = None, str(err)
+            decision = decide(text, attachment, self._gate, self.keys, self.lead) if text is not None else None
+            if decision is not None and decision.mission is not None and decision.scenario is not None:
+                self._server = MissionServer(self.session, self.keys, decision.mission)
+                self._adopt(decision.mission, decision.scenario)
+            status = decision.status if decision is not None else {"accepted": False, "reason": why}
+            self.node.publisher(STATUS, "std_msgs/msg/String").publish(self.node.types.string(status_text(status)))
 
     def _robot_message(self, sample: zenoh.Sample, kind: str, cls: Any) -> Any:
         try:
@@ -213,6 +238,7 @@ class Ros2Bridge(Closing):
             with self.lock:
                 try:
                     next_ask = self._take_mission(next_ask)
+                    self.take_requests()
                     self.drain()
                     self.publish_poses()
                     if time.monotonic() >= next_diag:
@@ -234,4 +260,6 @@ class Ros2Bridge(Closing):
         self._thread.join()
         for sub in (self._poses, self._diags, self._world, self._missions):
             sub.undeclare()
+        if self._server is not None:
+            self._server.close()
         self.node.close()

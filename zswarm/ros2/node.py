@@ -41,8 +41,27 @@ class Publisher:
         self._pub.undeclare()
 
 
+class Subscription:
+    """One ROS 2 subscription of a node: a Zenoh subscriber on its topic's key (a ring of ``depth`` samples)."""
+
+    def __init__(self, session: zenoh.Session, token: Token) -> None:
+        assert token.topic is not None and token.ros_type is not None and token.type_hash is not None
+        assert token.qos is not None
+        self.topic, self.ros_type = token.topic, token.ros_type
+        self.key = topic_key(token.domain, token.topic, token.ros_type, token.type_hash)
+        self._sub = session.declare_subscriber(self.key, zenoh.handlers.RingChannel(max(1, token.qos.depth)))
+        self._token = session.liveliness().declare_token(token.key())
+
+    def take(self) -> zenoh.Sample | None:
+        return self._sub.try_recv()
+
+    def close(self) -> None:
+        self._token.undeclare()
+        self._sub.undeclare()
+
+
 class Node(Closing):
-    """A ROS 2 node: its ``NN`` token and its publishers (entity ids 1, 2, ... in the order they are made)."""
+    """A ROS 2 node: its ``NN`` token, its publishers and subscriptions (entity ids 1, 2, ... as they are made)."""
 
     def __init__(self, session: zenoh.Session, options: Ros2Options) -> None:
         self.session, self.options = session, options
@@ -51,6 +70,8 @@ class Node(Closing):
         self.token = self._token(0, "NN")
         self._node_token = session.liveliness().declare_token(self.token.key())
         self.publishers: dict[str, Publisher] = {}
+        self.subscriptions: dict[str, Subscription] = {}
+        self._entities = 0
 
     def _token(self, entity_id: int, kind: str, topic: str | None = None, ros_type: str | None = None,
                qos: Qos | None = None) -> Token:
@@ -63,14 +84,28 @@ class Node(Closing):
         topic = self.options.topic(name)
         pub = self.publishers.get(topic)
         if pub is None:
-            token = self._token(len(self.publishers) + 1, "MP", topic, ros_type, qos or Qos(depth=10))
+            self._entities += 1
+            token = self._token(self._entities, "MP", topic, ros_type, qos or Qos(depth=10))
             pub = self.publishers[topic] = Publisher(self.session, token, self.types)
         elif pub.ros_type != ros_type:
             raise ProtocolError(f"topic {topic} carries {pub.ros_type}, not {ros_type}")
         return pub
 
+    def subscription(self, name: str, ros_type: str, qos: Qos | None = None) -> Subscription:
+        """A subscription of the node on topic ``name`` (made once)."""
+        topic = self.options.topic(name)
+        if topic in self.subscriptions:
+            return self.subscriptions[topic]
+        self._entities += 1
+        token = self._token(self._entities, "MS", topic, ros_type, qos or Qos(depth=10))
+        sub = self.subscriptions[topic] = Subscription(self.session, token)
+        return sub
+
     def close(self) -> None:
         for pub in self.publishers.values():
             pub.close()
+        for sub in self.subscriptions.values():
+            sub.close()
         self.publishers.clear()
+        self.subscriptions.clear()
         self._node_token.undeclare()

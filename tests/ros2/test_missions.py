@@ -1,0 +1,99 @@
+"""A mission from ROS 2: the same checks as zswarm mission, a verdict the caller reads, the swarm takes it."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import pytest
+from mcap.records import Schema
+from mcap_ros2.decoder import DecoderFactory
+
+from zswarm.deploy.launch.processes import free_port
+from zswarm.mission.gate import MissionGate
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.mission_service import wait_for_mission
+from zswarm.protocol.ros2_messages import Ros2Types
+from zswarm.protocol.ros2_wire import Qos, Token, encode_attachment, topic_key
+from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.ros2.bridge import Ros2Bridge
+from zswarm.ros2.missions import decide
+from zswarm.ros2.options import Ros2Options
+from zswarm.scenarios.loader import load_scenario, parse_scenario_text, scenario_to_toml
+
+KEYS = KeySpace("rosmission")
+
+
+def test_a_preset_is_accepted_once_then_the_running_mission_is_kept() -> None:
+    gate = MissionGate(KEYS.swarm)
+    first = decide("paper-unicycle", encode_attachment(7, 0, bytes(16)), gate, KEYS, lead=5.0, now=1000.0)
+    assert first.mission is not None and first.status["accepted"] and first.status["request"] == 7
+    assert first.mission.start_epoch == first.status["start_epoch"] == 1005.0
+    assert parse_scenario_text(first.mission.scenario_toml, "m").name == "paper-unicycle"
+    again = decide("square-constant", None, gate, KEYS, lead=5.0)
+    assert again.mission is None and not again.status["accepted"]
+    assert "runs mission 1" in again.status["reason"] and "new launch" in again.status["reason"]
+
+
+def _broken_toml() -> str:
+    text = scenario_to_toml(load_scenario("square-constant"))
+    return text.replace("    [\n        -0.3,\n        0.15,\n    ],", "    [\n        0.1,\n        0.2,\n    ],")
+
+
+@pytest.mark.parametrize("text, says", [
+    ("no-such-preset", "neither a preset"),
+    ("/etc/hostname", "not valid TOML"),  # a path is text, never a file the bridge would read
+    ("name = 'x'", "the ROS 2 mission request"),
+    (None, "theorem's conditions"),  # two robots starting on one spot
+    ("x" * 20000, "at most 16384"),
+])
+def test_a_bad_request_is_refused_with_its_reason(text, says) -> None:
+    gate = MissionGate(KEYS.swarm)
+    decision = decide(_broken_toml() if text is None else text, b"junk", gate, KEYS, lead=5.0)
+    assert decision.mission is None and says in decision.status["reason"], decision.status
+    assert decision.status["request"] is None and gate.running is None  # (a malformed attachment: no number)
+
+
+def test_a_ros2_node_starts_the_mission_a_waiting_swarm_takes() -> None:
+    """A request in CDR built with rosbags, put where a ROS 2 publisher puts it; the verdicts decoded with a
+    second decoder; an agent waiting for its mission (the real wait and gate) takes the accepted one."""
+    port = free_port()
+    types = Ros2Types("jazzy")
+    string = "std_msgs/msg/String"
+    request_key = topic_key(0, "/mission/request", string, types.type_hash(string))
+    status_key = topic_key(0, "/mission/status", string, types.type_hash(string))
+    decode = DecoderFactory().decoder_for("cdr", Schema(id=1, name=string, encoding="ros2msg", data=b"string data"))
+    verdicts: list[dict] = []
+    taken: list = []
+    with open_session(ZenohSettings(listen=(f"tcp/127.0.0.1:{port}",))) as swarm:
+        swarm.declare_subscriber(status_key, lambda s: verdicts.append(json.loads(decode(s.payload.to_bytes()).data)))
+        stop = threading.Event()
+        gate = MissionGate(KEYS.swarm, robot_id=1)
+        agent = threading.Thread(target=wait_for_mission, args=(swarm, KEYS, stop, lambda m: bool(
+            gate.offer(m).scenario) and not taken.append(m)), daemon=True)
+        agent.start()
+        with open_session(ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",))) as side, \
+                Ros2Bridge(side, KEYS, Ros2Options(rate=50.0), robots=4, lead=3.0) as bridge, \
+                open_session(ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",))) as ros:
+            me = Token(0, str(ros.info.zid()), 0, 1, "MP", "/", "/", "operator_node", "/mission/request", string,
+                       types.type_hash(string), Qos(depth=10))
+            publisher = ros.declare_publisher(request_key)
+            deadline = time.monotonic() + 20
+            while not publisher.matching_status.matching and time.monotonic() < deadline:
+                time.sleep(0.05)
+            for seq, text in enumerate(["not-a-preset", "paper-unicycle", "square-constant"], start=1):
+                publisher.put(types.encode(types.string(text)), attachment=encode_attachment(seq, time.time_ns(),
+                                                                                           me.gid()))
+                deadline = time.monotonic() + 20
+                while len(verdicts) < seq and time.monotonic() < deadline:
+                    time.sleep(0.05)
+            agent.join(timeout=20)
+            stop.set()
+            counts = bridge.counts()
+    assert [v["request"] for v in verdicts] == [1, 2, 3]
+    assert [v["accepted"] for v in verdicts] == [False, True, False]
+    assert "neither a preset" in verdicts[0]["reason"] and "new launch" in verdicts[2]["reason"]
+    assert len(taken) == 1 and taken[0].start_epoch == verdicts[1]["start_epoch"]
+    assert parse_scenario_text(taken[0].scenario_toml, "m").name == "paper-unicycle"
+    assert counts["errors"] == 0

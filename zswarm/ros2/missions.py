@@ -1,0 +1,89 @@
+"""A mission from ROS 2: a request on a topic, the same checks as ``zswarm mission``, the verdict on another.
+
+A ROS 2 node publishes a ``std_msgs/msg/String`` on ``mission/request`` (in the bridge's namespace): a preset
+name (``paper-unicycle``), a generated ring (``ring-8``) or a whole scenario in TOML (what a scenario file
+holds). The bridge decides, then says so on ``mission/status`` (``std_msgs/msg/String``, a JSON object:
+``request`` (the request's sequence number in its attachment), ``accepted``, ``reason`` or ``mission_seq`` and
+``start_epoch``):
+
+- the scenario must parse and pass the theorem's conditions (:func:`zswarm.scenarios.loader.parse_scenario_text`),
+  the check every agent makes of a mission it is given;
+- the swarm must have no mission yet: one that runs is never replaced under way (the agents' gate,
+  :class:`zswarm.mission.gate.MissionGate`, refuses a different one: a new mission needs a new launch);
+- accepted, the bridge holds it as ``zswarm mission`` does (put, and a queryable that answers it), starting
+  ``lead`` seconds later; the world and the agents waiting for a mission take it.
+
+A request never reads the bridge's files: a name is a preset or ``ring-N``, anything else is TOML text.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from zswarm.errors import ConditionError, ProtocolError, ScenarioError
+from zswarm.mission.gate import MissionGate
+from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.messages import Mission
+from zswarm.protocol.ros2_wire import decode_attachment
+from zswarm.scenarios.loader import GENERATED, load_scenario, parse_scenario_text, preset_names, scenario_to_toml
+from zswarm.scenarios.model import Scenario
+
+REQUEST, STATUS = "mission/request", "mission/status"
+_NAME = re.compile(r"[a-z0-9][a-z0-9-]*")
+MAX_REQUEST = 16384  # bytes of TOML: the router's message size limit
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What became of one request: the mission to hold and its scenario (None: refused), the status to publish."""
+
+    mission: Mission | None
+    status: dict[str, Any]
+    scenario: Scenario | None = None
+
+
+def scenario_of(text: str) -> Scenario:
+    """The scenario a request names or holds (ScenarioError saying why not)."""
+    name = text.strip()
+    if _NAME.fullmatch(name):
+        if name in preset_names() or GENERATED.match(name):
+            return load_scenario(name)
+        raise ScenarioError(f"{name!r}: neither a preset ({', '.join(preset_names())}) nor ring-N")
+    return parse_scenario_text(text, "the ROS 2 mission request")
+
+
+def decide(text: str, attachment: bytes | None, gate: MissionGate, keys: KeySpace, lead: float,
+           now: float | None = None) -> Decision:
+    """The verdict on one request (pure but for the clock): the gate sees an accepted mission as the swarm's."""
+    try:
+        request = decode_attachment(attachment)[0] if attachment is not None else None
+    except ProtocolError:
+        request = None
+
+    def refused(reason: str) -> Decision:
+        return Decision(None, {"request": request, "accepted": False, "reason": reason})
+
+    if len(text.encode()) > MAX_REQUEST:
+        return refused(f"the request is {len(text.encode())} bytes; a mission is at most {MAX_REQUEST}")
+    if gate.running is not None:
+        return refused(f"this swarm runs mission {gate.running.mission_seq} (start epoch "
+                       f"{gate.running.start_epoch:.3f}); a new mission needs a new launch")
+    try:
+        scenario = scenario_of(text)
+    except (ScenarioError, ConditionError) as err:
+        return refused(str(err))
+    epoch = (time.time() if now is None else now) + lead * scenario.time_scale
+    mission = Mission(epoch, 1, scenario_to_toml(scenario), keys.swarm)
+    verdict = gate.offer(mission)
+    if verdict.scenario is None:
+        return refused(verdict.refused or "refused")
+    return Decision(mission, {"request": request, "accepted": True, "mission_seq": 1, "scenario": scenario.name,
+                              "robots": scenario.n_robots, "start_epoch": epoch}, verdict.scenario)
+
+
+def status_text(status: dict[str, Any]) -> str:
+    return json.dumps(status, sort_keys=True)
