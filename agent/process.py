@@ -23,6 +23,7 @@ import can
 import zenoh
 
 from zswarm.agent.axes import AxisMonitor, enable_frames, heartbeat_filters
+from zswarm.agent.command_report import CommandReport
 from zswarm.agent.core import AgentCore, AgentSettings, TickOutput
 from zswarm.agent.holds import Hold
 from zswarm.agent.impaired import DelayLine, ImpairedPublisher, Publisher
@@ -105,6 +106,7 @@ class AgentProcess:
         self.line: DelayLine | None = None  # delayed puts and CAN frames, when impaired
         self.ages: dict[int, list[float]] = {}  # per sender: [states taken, sum of their ages, largest age]
         self.command_ages = LogHistogram()  # s from the sample time of the pose a command used to its send
+        self.commands: CommandReport | None = None  # each tick's command, while someone listens
 
     @property
     def start_epoch(self) -> float | None:
@@ -223,6 +225,8 @@ class AgentProcess:
             self.core.commanded_zero(out.now)  # (what its own pose is carried by)
         elif out.command is not None and self.core.pose is not None:
             self.command_ages.add(clock.now() - self.core.pose.stamp)
+        if self.commands is not None:
+            self.commands.report(out)
 
     def _pass_encoders(self, bus: can.BusABC, drive: DriveConfig, passed: bool | None) -> bool:
         """The bus's filters: the axes' heartbeats, and their encoder estimates while predict's odometry runs and
@@ -278,6 +282,7 @@ class AgentProcess:
                 pubs = (ImpairedPublisher(state_pub, self.links["out"], line),
                         ImpairedPublisher(share_pub, self.links["out"], line))
             diag_pub = session.declare_publisher(keys.agent_diag(rid))
+            self.commands = CommandReport(session, keys.key("command", rid), rid)
             clock = self.clock.known or self._wait_for_mission(session)
             if clock is None:
                 return 0  # stopped while waiting

@@ -7,7 +7,7 @@ the router, ``egress`` what the router sends to it. Under the swarm's prefix ``P
 
 | identity | may send | receives |
 |---|---|---|
-| ``robot-<i>`` (agent i) | ``P/agent/i/{state,share}``, ``P/diag/agent/i``, token ``P/agent/i/alive``; asks for the mission | its own pose ``P/robot/i/pose``, every agent's state and share, the mission, every agent's token |
+| ``robot-<i>`` (agent i) | ``P/agent/i/{state,share,command}``, ``P/diag/agent/i``, token ``P/agent/i/alive``; asks for the mission | its own pose ``P/robot/i/pose``, every agent's state and share, the mission, every agent's token |
 | ``world`` | ``P/robot/*/pose``, ``P/diag/world``, token ``P/world/alive``; asks for the mission | the mission |
 | ``operator`` (mission, launcher) | ``P/mission`` (put and its queryable) | everything under ``P`` |
 | ``recorder`` | nothing | everything under ``P`` |
@@ -76,7 +76,7 @@ def _grants(keys: KeySpace, role: str, robot_id: int = 0, ros_domain: int = 0) -
     p = keys.prefix
     tag = role if not robot_id else f"robot{robot_id}"
     if robot_id:
-        own = [keys.state(robot_id), keys.share(robot_id), keys.agent_diag(robot_id)]
+        own = [keys.state(robot_id), keys.share(robot_id), keys.agent_diag(robot_id), keys.key("command", robot_id)]
         heard = [keys.pose(robot_id), keys.wildcard("state"), keys.wildcard("share"), keys.mission]
         return [
             _rule(f"{tag}-put", "ingress", ("put",), own),

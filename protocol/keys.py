@@ -8,6 +8,7 @@
 | ``zswarm/<swarm>/robot/<id>/pose`` | the robot's localisation (the world) | :class:`~zswarm.protocol.messages.RobotPose` | ground truth / mocap / odometry |
 | ``zswarm/<swarm>/mission`` | the launcher (put + queryable) | :class:`~zswarm.protocol.messages.Mission` | scenario, schedule, u_d, start epoch |
 | ``zswarm/<swarm>/diag/agent/<id>`` | agent ``id`` | :class:`~zswarm.protocol.messages.AgentDiagnostics` | tick statistics |
+| ``zswarm/<swarm>/agent/<id>/command`` | agent ``id``, while someone listens | :class:`~zswarm.protocol.command_message.AgentCommand` | the law's (v, r) and the wheels' commands |
 | ``zswarm/<swarm>/diag/world`` | the world | :class:`~zswarm.protocol.messages.WorldDiagnostics` | contacts, real-time factor |
 
 Robot ids are 1-based (as in files and outputs). Each agent publishes only under its own
@@ -54,6 +55,7 @@ PER_ROBOT = {
     "alive": "agent/{id}/alive",
     "pose": "robot/{id}/pose",
     "diag": "diag/agent/{id}",
+    "command": "agent/{id}/command",  # every tick while someone listens (the ROS 2 bridge's cmd_vel)
 }
 # The swarm-wide keys, below the prefix; each is an attribute of a KeySpace (``keys.mission``).
 SWARM_WIDE = {"mission": "mission", "world_alive": "world/alive", "world_diag": "diag/world", "everything": "**"}

@@ -13,6 +13,7 @@ Header (4 bytes): ``0 u8 magic 0x5A ('Z') | 1 u8 version (4) | 2 u8 type | 3 u8 
 | 3 | Mission | 0 f64 start_epoch (Unix s), 8 u32 mission_seq, 12 u8 s, 13 u32 n, 17 u8[s] swarm (ASCII key chunk), 17+s u8[n] scenario TOML (UTF-8) | 21 + s + n |
 | 4 | AgentDiagnostics | 0 u16 robot_id, 2 u32 seq, 6 f64 mission_time, 14 f64 tick_mean, 22 f64 tick_max (s), 30 u32 ticks, 34 u32 missed, 38 u32 dropped, 42 f64 formation_error, 50 u8 flags, 51 u8 k, 52 {u16 id, f64 age, f64 min_age}[k] (s; -1: never heard) | 56 + 18k |
 | 5 | WorldDiagnostics | 0 u32 seq, 4 f64 mission_time, 12 f64 real_time_factor, 20 u32 steps, 24 u32 overruns, 28 u32 contacts, 32 u8 k, 33 {u16 a, u16 b, f64 t, f64 impulse}[k] | 37 + 20k |
+| 6 | AgentCommand | :mod:`zswarm.protocol.command_message` (the command an agent gave its robot) | 51 |
 
 Flags: AgentState bit 0 ``FAILSAFE`` (held: wheels commanded to zero), bit 2 ``SLOW_LINKS`` (with FAILSAFE: held
 for its own links being slower than it drives on), bit 3 ``LATE_POSES`` (with FAILSAFE: held for its own poses
@@ -32,6 +33,7 @@ from dataclasses import dataclass, field, fields
 from typing import ClassVar
 
 from zswarm.errors import ProtocolError
+from zswarm.protocol.command_message import AgentCommand
 from zswarm.protocol.keys import valid_swarm_name
 from zswarm.protocol.message_codec import (
     HEADER,
@@ -355,9 +357,9 @@ class WorldDiagnostics:
         return cls(seq, t, rtf, steps, overruns, contacts, recent)
 
 
-AnyMessage = AgentState | RobotPose | Mission | AgentDiagnostics | WorldDiagnostics
+AnyMessage = AgentState | RobotPose | Mission | AgentDiagnostics | WorldDiagnostics | AgentCommand
 MESSAGE_TYPES: dict[int, type[AnyMessage]] = {
-    cls.TYPE: cls for cls in (AgentState, RobotPose, Mission, AgentDiagnostics, WorldDiagnostics)}
+    cls.TYPE: cls for cls in (AgentState, RobotPose, Mission, AgentDiagnostics, WorldDiagnostics, AgentCommand)}
 
 
 def message_type(payload: Bytes) -> type[AnyMessage]:

@@ -67,6 +67,14 @@ FIELDS: dict[str, dict[str, dict[str, Any]]] = {
                            "seen in s (negative: the sender's clock is ahead)] per neighbour; -1: never heard",
                            "items": {"type": "array", "items": {"type": "number"}}},
     },
+    "AgentCommand": {
+        "robot_id": _ROBOT_ID, "seq": _SEQ, "mission_time": _MISSION_TIME,
+        "v": _num("the law's linear speed command in m/s, eq. (19) (0 with NO_LAW)"),
+        "r": _num("the law's turn rate command in rad/s, eq. (19) (0 with NO_LAW)"),
+        "omega_right": _num("the right wheel's commanded speed in rad/s: after the guard, fail-safe, saturation"),
+        "omega_left": _num("the left wheel's commanded speed in rad/s: after the guard, fail-safe, saturation"),
+        "flags": _int("bit 0: FAILSAFE (wheels commanded to zero), bit 4: NO_LAW (the law gave no command)"),
+    },
     "WorldDiagnostics": {
         "seq": _SEQ, "mission_time": _MISSION_TIME,
         "real_time_factor": _num("simulated s per wall s since the world started (1 = real time)"),

@@ -15,6 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from zswarm.errors import ProtocolError
+from zswarm.protocol.command_message import AgentCommand
 from zswarm.protocol.messages import AgentDiagnostics, AgentState, Mission, RobotPose, WorldDiagnostics
 from zswarm.protocol.udp_bus import decode_datagram, encode_datagram
 
@@ -50,7 +51,11 @@ def _world() -> st.SearchStrategy[WorldDiagnostics]:
     return st.builds(WorldDiagnostics, ints, floats, floats, ints, ints, ints, recent_contacts=contacts)
 
 
-MESSAGES = st.one_of(_state(), _pose(), _mission(), _diag(), _world())
+def _command() -> st.SearchStrategy[AgentCommand]:
+    return st.builds(AgentCommand, ints, ints, floats, floats, floats, floats, floats, flags=ints)
+
+
+MESSAGES = st.one_of(_state(), _pose(), _mission(), _diag(), _world(), _command())
 
 
 def _decode(cls, raw: bytes):
@@ -74,7 +79,8 @@ def _valid() -> list[bytes]:
             RobotPose(1, 2, 3.0, 4, 5, 6, 7, 8).encode(),
             Mission(1.7e9, 3, 'name = "x"\n', "alpha").encode(),
             AgentDiagnostics(1, 2, 3, 4, 5, 6, 7, 8, 9, 3, ((2, 0.5, 0.25), (3, -1.0, -1.0))).encode(),
-            WorldDiagnostics(1, 2, 3, 4, 5, 6, ((1, 2, 3.0, 4.0),)).encode()]
+            WorldDiagnostics(1, 2, 3, 4, 5, 6, ((1, 2, 3.0, 4.0),)).encode(),
+            AgentCommand(3, 4, 5.0, 0.5, -0.25, 12.5, 7.5, 0x11).encode()]
 
 
 @settings(max_examples=1500)
@@ -85,7 +91,7 @@ def test_whatever_decodes_encodes_back_to_the_same_bytes(raw: bytes, flips, cut:
     for pos, value in flips:
         data[pos % len(data)] = value
     data = data[:cut] if cut < 0 else data + bytes(cut)
-    for cls in (AgentState, RobotPose, Mission, AgentDiagnostics, WorldDiagnostics):
+    for cls in (AgentState, RobotPose, Mission, AgentDiagnostics, WorldDiagnostics, AgentCommand):
         try:
             msg = cls.decode(bytes(data))
         except ProtocolError:

@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from zswarm.errors import ProtocolError, ScenarioError
+from zswarm.protocol.command_message import AgentCommand
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import (
     AgentDiagnostics,
@@ -43,7 +44,11 @@ def _decode_any(payload: bytes) -> object:
     return cls.decode(payload)
 
 
-@given(st.one_of(states, poses, agent_diags, world_diags))
+commands = st.builds(AgentCommand, rid, u32, finite, finite, finite, finite, finite,
+                     flags=st.sampled_from([0, 1, 16, 17]))
+
+
+@given(st.one_of(states, poses, agent_diags, world_diags, commands))
 def test_round_trip(msg) -> None:
     assert type(msg).decode(msg.encode()) == msg
 
@@ -149,3 +154,18 @@ def test_mutated_valid_messages_decode_or_raise_protocol_error(raw: bytes, flips
     for decode in DECODERS:
         with contextlib.suppress(ProtocolError):
             decode(bytes(data))
+
+
+def test_a_command_is_refused_when_malformed_and_says_why() -> None:
+    good = AgentCommand(2, 7, 1.25, 0.5, -0.25, 12.5, 7.5, 0x10)
+    raw = good.encode()
+    assert len(raw) == 4 + 47 and message_type(raw) is AgentCommand
+    assert AgentCommand.decode(raw, robot_id=2) == good
+    for bad, says in [(raw[:-1], "expected 47"), (raw[:-1] + b"\x02", "reserved flag"),
+                      (raw[:10] + struct.pack("<d", math.nan) + raw[18:], "finite")]:
+        with pytest.raises(ProtocolError, match=says):
+            AgentCommand.decode(bad)
+    with pytest.raises(ProtocolError, match="disagrees"):
+        AgentCommand.decode(raw, robot_id=3)
+    with pytest.raises(ProtocolError, match="finite"):
+        AgentCommand(1, 1, 0.0, math.inf, 0.0, 0.0, 0.0).encode()

@@ -17,6 +17,7 @@ from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 
 from zswarm.deploy.launch.processes import free_port
+from zswarm.protocol.command_message import COMMAND_FAILSAFE, AgentCommand
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import FLAG_FAILSAFE, AgentDiagnostics, Mission, RobotPose, WorldDiagnostics
 from zswarm.protocol.mission_service import MissionServer
@@ -55,6 +56,7 @@ DEFINITIONS = {
         "string name\nstring message\nstring hardware_id\ndiagnostic_msgs/KeyValue[] values" + SEP +
         "MSG: diagnostic_msgs/KeyValue\nstring key\nstring value"),
 }
+DEFINITIONS["geometry_msgs/msg/Twist"] = "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular" + SEP + VECTOR
 DEFINITIONS["std_msgs/msg/Float64"] = "float64 data"
 DEFINITIONS["std_msgs/msg/Float64MultiArray"] = (
     "std_msgs/MultiArrayLayout layout\nfloat64[] data" + SEP +
@@ -80,6 +82,7 @@ DDS = {"geometry_msgs::msg::dds_::PoseStamped_": "geometry_msgs/msg/PoseStamped"
        "tf2_msgs::msg::dds_::TFMessage_": "tf2_msgs/msg/TFMessage",
        "diagnostic_msgs::msg::dds_::DiagnosticArray_": "diagnostic_msgs/msg/DiagnosticArray",
        "std_msgs::msg::dds_::Float64_": "std_msgs/msg/Float64",
+       "geometry_msgs::msg::dds_::Twist_": "geometry_msgs/msg/Twist",
        "std_msgs::msg::dds_::Float64MultiArray_": "std_msgs/msg/Float64MultiArray",
        "visualization_msgs::msg::dds_::MarkerArray_": "visualization_msgs/msg/MarkerArray"}
 
@@ -119,6 +122,7 @@ def bridged():
             MissionServer(swarm, keys, Mission(epoch, 1, scenario_to_toml(scenario), keys.swarm)):
         swarm.declare_subscriber("0/**", keep)
         pubs = {rid: swarm.declare_publisher(keys.pose(rid)) for rid in range(1, 5)}
+        commands = {rid: swarm.declare_publisher(keys.key("command", rid)) for rid in range(1, 5)}
         with open_session(ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",))) as side, \
                 Ros2Bridge(side, keys, Ros2Options(rate=50.0), robots=4) as bridge:
             time.sleep(0.5)  # the bridge has asked for the mission and declared its subscribers
@@ -129,6 +133,9 @@ def bridged():
                     pose = pose_at(k, rid)
                     sent[(rid, round(pose.stamp, 2))] = pose
                     pub.put(pose.encode())
+                    command = AgentCommand(rid, k + 1, pose.stamp, 0.1 * rid, -0.05 * rid, 10.0 + rid, 9.0 - rid,
+                                           COMMAND_FAILSAFE if rid == 4 else 0)
+                    commands[rid].put(command.encode())
                 if k % 50 == 0:
                     swarm.put(keys.agent_diag(1), AgentDiagnostics(1, k, 10.0, 1e-4, 2e-3, 100, 0, 0, 0.25,
                                                                    FLAG_FAILSAFE).encode())
@@ -219,8 +226,8 @@ def test_liveliness_tokens_declare_the_node_and_each_publisher(bridged) -> None:
     assert [(t.node, t.namespace) for t in nodes] == [("zswarm", "/")]
     pubs = {t.topic: t for t in tokens if t.kind == "MP"}
     data_keys = {k for k in bridged["got"]}
-    assert len(pubs) == len(data_keys) == 4 * 3 + 2 + 3  # pose, odom, joint_states per robot; /tf, /diagnostics;
-    # the formation's desired spots, error and eta
+    assert len(pubs) == len(data_keys) == 4 * 5 + 2 + 3  # pose, odom, joint_states, cmd_vel, cmd_vel_sent per robot;
+    # /tf, /diagnostics; the formation's desired spots, error and eta
     for topic, token in pubs.items():
         key = f"0{topic}/{token.ros_type.replace('/msg/', '::msg::dds_::')}_/{token.type_hash}"
         assert key in data_keys, topic
@@ -260,3 +267,17 @@ def test_the_formation_is_drawn_where_the_scenario_wants_it_and_its_error_measur
         expected = math.sqrt(sum((q[i][0] - q[j][0] - offsets[i][j][0]) ** 2 +
                                  (q[i][1] - q[j][1] - offsets[i][j][1]) ** 2 for i, j in pairs) / len(pairs))
         assert errors[stamp_ns] == pytest.approx(expected, rel=1e-12)
+
+
+def test_cmd_vel_is_the_laws_command_and_cmd_vel_sent_what_the_wheels_were_given(bridged) -> None:
+    g = bridged["geometry"]
+    for rid in range(1, 5):
+        law, sent = samples(bridged, f"/robot{rid}/cmd_vel"), samples(bridged, f"/robot{rid}/cmd_vel_sent")
+        assert len(law) >= 20 and len(law) == len(sent), rid
+        for _, msg, (_, stamp_ns, _) in law:
+            assert (msg.linear.x, msg.linear.y, msg.angular.z) == (0.1 * rid, 0.0, -0.05 * rid)
+            assert round(stamp_ns * 1e-9 - bridged["epoch"], 2) in {t for r, t in bridged["sent"] if r == rid}
+        w_right, w_left = 10.0 + rid, 9.0 - rid  # eq. (14): v = R (w1 + w2) / 2, r = R (w1 - w2) / (2 b)
+        for _, msg, _ in sent:
+            assert msg.linear.x == pytest.approx(g.wheel_radius * (w_right + w_left) / 2, rel=1e-12)
+            assert msg.angular.z == pytest.approx(g.wheel_radius * (w_right - w_left) / (2 * g.half_axle), rel=1e-12)

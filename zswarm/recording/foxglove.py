@@ -9,6 +9,7 @@ live WebSocket server on 127.0.0.1, which the Foxglove app opens with "Open conn
 - ``/formation/desired`` (``foxglove.PosesInFrame``): p_i(eta(t)) of the mission's scenario placed at the
   robots' centroid, headings along u_d, once per complete set of poses;
 - decoded into typed JSON fields: ``/robot<i>/pose_raw``, ``/agent<i>/state``, ``/agent<i>/diagnostics``,
+  ``/agent<i>/command`` (while recorded: an agent sends its commands only while someone listens),
   ``/world/diagnostics`` (with the contacts) and ``/mission``. Each JSON channel has a JSON Schema named
   after its message (``zswarm.AgentState``, ...; :mod:`zswarm.protocol.schemas`) that gives every field
   its unit, and carries its Zenoh key and message type in its metadata, which is what ``zswarm replay``
@@ -36,6 +37,7 @@ from foxglove.mcap import MCAPWriteOptions
 from foxglove.messages import FrameTransform, Pose, PoseInFrame, PosesInFrame, Quaternion, Timestamp, Vector3
 
 from zswarm.errors import ProtocolError, ScenarioError, ZswarmError
+from zswarm.protocol.command_message import AgentCommand
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import MESSAGE_TYPES, AgentDiagnostics, AgentState, Mission, RobotPose, message_type
 from zswarm.protocol.schemas import json_schema_bytes, schema_name
@@ -55,6 +57,12 @@ def _stamp(seconds: float) -> Timestamp:
 
 def _fields(msg: Any) -> dict[str, Any]:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(msg).items()}
+
+
+# the per-robot messages: their key kind and JSON topic
+PER_ROBOT_TOPICS: dict[type, tuple[str, str]] = {
+    RobotPose: ("pose", "/robot{}/pose_raw"), AgentState: ("state", "/agent{}/state"),
+    AgentDiagnostics: ("diag", "/agent{}/diagnostics"), AgentCommand: ("command", "/agent{}/command")}
 
 
 class FoxgloveBridge(Closing):
@@ -116,18 +124,11 @@ class FoxgloveBridge(Closing):
         now_ns = time.time_ns()
         try:
             cls = message_type(payload)
-            if cls is RobotPose:
-                rid = self.keys.robot_id_of(key, "pose")
-                msg: Any = RobotPose.decode(payload, rid)
-                topic = f"/robot{rid}/pose_raw"
-            elif cls is AgentState:
-                rid = self.keys.robot_id_of(key, "state")
-                msg = AgentState.decode(payload, rid)
-                topic = f"/agent{rid}/state"
-            elif cls is AgentDiagnostics:
-                rid = self.keys.robot_id_of(key, "diag")
-                msg = AgentDiagnostics.decode(payload, rid)
-                topic = f"/agent{rid}/diagnostics"
+            if cls in PER_ROBOT_TOPICS:
+                kind, topic_of = PER_ROBOT_TOPICS[cls]
+                rid = self.keys.robot_id_of(key, kind)
+                msg: Any = cls.decode(payload, rid)  # type: ignore[call-arg]
+                topic = topic_of.format(rid)
             elif cls is Mission:
                 msg = Mission.decode(payload)
                 topic = "/mission"

@@ -8,6 +8,8 @@ A process like the recorder: it reads the swarm's own keys and publishes, as nod
 | ``robot<i>/pose`` | geometry_msgs/msg/PoseStamped | the robot's pose (``robot/<i>/pose``) | ``rate`` |
 | ``robot<i>/odom`` | nav_msgs/msg/Odometry | the pose and its body speeds (v, r) | ``rate`` |
 | ``robot<i>/joint_states`` | sensor_msgs/msg/JointState | the wheel speeds the body speeds give, eq. (15) | ``rate`` |
+| ``robot<i>/cmd_vel`` | geometry_msgs/msg/Twist | the law's (v, r), eq. (19) (``agent/<i>/command``) | ``rate`` |
+| ``robot<i>/cmd_vel_sent`` | geometry_msgs/msg/Twist | what the wheels were given (guard, fail-safe) | ``rate`` |
 | ``/tf`` | tf2_msgs/msg/TFMessage | ``world`` -> ``robot<i>/base_link``, every robot with a new pose | ``rate`` |
 | ``formation/desired`` | visualization_msgs/msg/MarkerArray | p_i(eta(t)) at the robots' centroid | ``rate`` |
 | ``formation/error`` | std_msgs/msg/Float64 | the shape error over the graph's edges (m) | ``rate`` |
@@ -34,6 +36,7 @@ import zenoh
 from zswarm.agent.law.formation import formation_error
 from zswarm.errors import ProtocolError
 from zswarm.mission.gate import MissionGate
+from zswarm.protocol.command_message import AgentCommand
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import (
     FLAG_FAILSAFE,
@@ -46,7 +49,7 @@ from zswarm.protocol.messages import (
 from zswarm.protocol.mission_service import MissionServer, fetch_mission
 from zswarm.protocol.ros2_messages import ERROR, OK, WARN, unix_ns
 from zswarm.protocol.ros2_wire import Qos
-from zswarm.robot.kinematics import WheelGeometry, body_to_wheels
+from zswarm.robot.kinematics import WheelGeometry, body_to_wheels, wheels_to_body
 from zswarm.ros2.missions import REQUEST, STATUS, decide, status_text
 from zswarm.ros2.node import Node
 from zswarm.ros2.options import Ros2Options
@@ -79,6 +82,8 @@ class Ros2Bridge(Closing):
         room = max(64, 2 * robots)
         self._poses = session.declare_subscriber(keys.wildcard("pose"), zenoh.handlers.RingChannel(room))
         self._diags = session.declare_subscriber(keys.wildcard("diag"), zenoh.handlers.RingChannel(room))
+        self._commands = session.declare_subscriber(keys.wildcard("command"), zenoh.handlers.RingChannel(4 * room))
+        self._command: dict[int, AgentCommand] = {}  # each robot's newest command of this period
         self._world = session.declare_subscriber(keys.world_diag, zenoh.handlers.RingChannel(4))
         self._missions = session.declare_subscriber(keys.mission, zenoh.handlers.RingChannel(4))
         self._requests = self.node.subscription(REQUEST, "std_msgs/msg/String")
@@ -143,6 +148,10 @@ class Ros2Bridge(Closing):
             pose = self._robot_message(sample, "pose", RobotPose)
             if pose is not None:
                 self._latest[pose.robot_id] = self._newest[pose.robot_id] = pose
+        while (sample := self._commands.try_recv()) is not None:
+            command = self._robot_message(sample, "command", AgentCommand)
+            if command is not None:
+                self._command[command.robot_id] = command
         while (sample := self._diags.try_recv()) is not None:
             diag = self._robot_message(sample, "diag", AgentDiagnostics)
             if diag is not None:
@@ -180,7 +189,19 @@ class Ros2Bridge(Closing):
         n = len(self._latest)
         self._latest.clear()
         self.publish_formation()
+        self.publish_commands(geometry)
         return n
+
+    def publish_commands(self, geometry: WheelGeometry) -> None:
+        """Each robot's newest command of the period: the law's (v, r) and what its wheels were given."""
+        types, node = self.node.types, self.node
+        for rid, c in sorted(self._command.items()):
+            ns = unix_ns(self.unix(c.mission_time))
+            node.publisher(f"robot{rid}/cmd_vel", "geometry_msgs/msg/Twist").publish(types.twist(c.v, c.r), ns)
+            v, r = wheels_to_body(np.array([c.omega_right, c.omega_left]), geometry)
+            node.publisher(f"robot{rid}/cmd_vel_sent", "geometry_msgs/msg/Twist").publish(
+                types.twist(float(v), float(r)), ns)
+        self._command.clear()
 
     def publish_formation(self) -> None:
         """The desired formation, the shape error and eta, from a whole round of poses: every robot's newest pose of
@@ -258,7 +279,7 @@ class Ros2Bridge(Closing):
     def close(self) -> None:
         self._stop.set()
         self._thread.join()
-        for sub in (self._poses, self._diags, self._world, self._missions):
+        for sub in (self._poses, self._diags, self._commands, self._world, self._missions):
             sub.undeclare()
         if self._server is not None:
             self._server.close()

@@ -1,0 +1,45 @@
+"""The command an agent gave its robot, on Zenoh for whoever watches (adapter; the ROS 2 bridge's ``cmd_vel``).
+
+Each tick's :class:`~zswarm.protocol.command_message.AgentCommand` goes on ``agent/<id>/command`` only while a
+subscriber matches the key (Zenoh's matching status, looked at once a second): the swarm itself never needs it,
+and an agent nobody watches pays one clock read a tick for it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import zenoh
+
+from zswarm.agent.core import TickOutput
+from zswarm.protocol.command_message import COMMAND_FAILSAFE, COMMAND_NO_LAW, AgentCommand
+from zswarm.protocol.messages import next_seq
+
+RECHECK = 1.0  # s between looks at the publisher's matching status
+
+
+class CommandReport:
+    def __init__(self, session: zenoh.Session, key: str, robot_id: int) -> None:
+        self.robot_id = robot_id
+        self._pub = session.declare_publisher(key, express=False)
+        self._wanted, self._next_look, self.seq, self.sent = False, 0.0, 0, 0
+
+    def report(self, out: TickOutput) -> None:
+        """Publish the tick's command if anyone listens."""
+        now = time.monotonic()
+        if now >= self._next_look:
+            # (zenoh's stub says bool; it returns a MatchingStatus, whose .matching is the bool)
+            self._wanted, self._next_look = self._pub.matching_status.matching, now + RECHECK  # type: ignore[attr-defined]
+        if not self._wanted:
+            return
+        c, sp = out.command, out.setpoints
+        flags = (COMMAND_FAILSAFE if out.failsafe else 0) | (COMMAND_NO_LAW if c is None else 0)
+        v, r = (0.0, 0.0) if c is None or not (math.isfinite(c.v) and math.isfinite(c.r)) else (c.v, c.r)
+        self.seq = next_seq(self.seq)
+        self._pub.put(AgentCommand(self.robot_id, self.seq, out.now, v, r, sp.omega_right, sp.omega_left,
+                                   flags).encode())
+        self.sent += 1
+
+    def close(self) -> None:
+        self._pub.undeclare()
