@@ -105,8 +105,9 @@ def measure(n: int, duration: float, out: Path, share_rate: float = 10.0, tick_p
 
 
 def measure_launch(scenario_name: str, duration: float, out: Path, agent_args: list[str] | None = None,
-                   insecure: bool = False) -> dict[str, Any]:
-    """One launch as ``zswarm launch`` runs it (secure unless ``insecure``), and what it cost."""
+                   insecure: bool = False, ros2: Any = None) -> dict[str, Any]:
+    """One launch as ``zswarm launch`` runs it (secure unless ``insecure``; ``ros2``: its Ros2Options, a ROS 2
+    bridge beside it), and what it cost."""
     from zswarm.deploy.launch.launcher import launch
     from zswarm.deploy.launch.plan import LaunchOptions
     from zswarm.scenarios.loader import load_scenario
@@ -114,7 +115,7 @@ def measure_launch(scenario_name: str, duration: float, out: Path, agent_args: l
     scenario = load_scenario(scenario_name)
     n = scenario.n_robots
     s = launch(scenario, LaunchOptions(out=out, duration=duration, progress=False, reference=False,
-                                       agent_args=agent_args or [], insecure=insecure))
+                                       agent_args=agent_args or [], insecure=insecure, ros2=ros2))
     agents = s["agents"].values()
     missed = [100.0 * a["missed_ticks"] / a["ticks"] if a["ticks"] else float("inf") for a in agents]
     world = s["world"] or {}
@@ -136,6 +137,7 @@ def measure_launch(scenario_name: str, duration: float, out: Path, agent_args: l
         "late_error": float(late.max()) if len(late) else float("inf"),
         "agent_cpu_mean": cost.get("agent_cpu_mean"), "agent_cpu_max": cost.get("agent_cpu_max"),
         "router": cores.get("router"), "world": cores.get("world"), "launcher": cores.get("launcher"),
+        "ros2": cores.get("ros2"),
         "total": cost.get("total_cpu"), "deliveries": taken / max(s["end_time"] + LEAD, 1e-9),
         "pss": cost.get("agent_pss_mb_mean"),
         # what the scheduler granted (SCHED_FIFO needs root or CAP_SYS_NICE): the world, and the agents' loops

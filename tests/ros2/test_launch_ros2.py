@@ -1,0 +1,84 @@
+"""zswarm launch --ros2 under the secure default: a ROS 2 node with the ros2 identity sees the swarm on its domain.
+
+A client as a ROS 2 node joins the launch's router with the ``ros2`` certificate (what docs/ros2.md tells a
+ROS 2 user to do), listens on ROS domain 7 and asks for a mission, which the launch, holding its own, refuses.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections import defaultdict
+
+import pytest
+
+from zswarm.deploy.certs.make import make_certs
+from zswarm.deploy.launch.launcher import launch
+from zswarm.deploy.launch.plan import LaunchOptions
+from zswarm.deploy.launch.processes import free_port
+from zswarm.protocol.ros2_messages import Ros2Types
+from zswarm.protocol.ros2_wire import Token, topic_key
+from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.ros2.options import Ros2Options
+from zswarm.scenarios.loader import load_scenario
+
+DOMAIN = 7
+
+
+def test_a_secure_launch_with_ros2_shows_the_swarm_to_a_ros2_node(tmp_path) -> None:
+    scenario = load_scenario("square-constant")
+    certs = make_certs(tmp_path / "certs", "ros", scenario.n_robots).directory
+    port = free_port()
+    options = LaunchOptions(out=tmp_path / "run", duration=5.0, progress=False, reference=False, router_port=port,
+                            swarm="rosrun", certs=certs, ros2=Ros2Options(domain=DOMAIN, rate=20.0))
+    result: dict = {}
+    runner = threading.Thread(target=lambda: result.update(summary=launch(scenario, options)))
+    runner.start()
+    types, string = Ros2Types("jazzy"), "std_msgs/msg/String"
+    heard: dict[str, int] = defaultdict(int)
+    statuses: list[dict] = []
+    tokens: set[str] = set()
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                cm = open_session(ZenohSettings(mode="client", connect=(f"tls/127.0.0.1:{port}",), certs=certs,
+                                                identity="ros2"))
+                node = cm.__enter__()
+                break
+            except Exception:  # the router is not up yet
+                if time.monotonic() > deadline:
+                    pytest.fail("could not join the launch's router as ros2")
+                time.sleep(0.2)
+        try:
+            status_key = topic_key(DOMAIN, "/mission/status", string, types.type_hash(string))
+            node.declare_subscriber(f"{DOMAIN}/**", lambda s: heard.__setitem__(str(s.key_expr),
+                                                                                heard[str(s.key_expr)] + 1))
+            node.declare_subscriber(status_key, lambda s: statuses.append(
+                json.loads(types.decode(s.payload.to_bytes(), string).data)))
+            request = node.declare_publisher(topic_key(DOMAIN, "/mission/request", string, types.type_hash(string)))
+            while time.monotonic() < deadline and not any("/tf/" in k for k in heard):
+                time.sleep(0.1)
+            while time.monotonic() < deadline and not statuses:
+                request.put(types.encode(types.string("paper-unicycle")))
+                time.sleep(0.5)
+            tokens = {str(r.ok.key_expr) for r in node.liveliness().get(f"@ros2_lv/{DOMAIN}/**", timeout=2.0)
+                      if r.ok is not None}
+        finally:
+            cm.__exit__(None, None, None)
+    finally:
+        runner.join(timeout=120)
+    summary = result["summary"]
+    topics = {"/" + "/".join(k.split("/")[1:-2]) for k in heard}
+    for rid in range(1, scenario.n_robots + 1):
+        for kind in ("pose", "odom", "joint_states", "cmd_vel", "cmd_vel_sent"):
+            assert f"/robot{rid}/{kind}" in topics, (rid, kind, sorted(topics))
+    assert {"/tf", "/formation/desired", "/formation/error", "/formation/eta"} <= topics
+    assert statuses and not statuses[0]["accepted"] and "new launch" in statuses[0]["reason"]
+    nodes = [Token.parse(k) for k in tokens if "/NN/" in k]
+    assert [(t.node, t.domain) for t in nodes] == [("zswarm", DOMAIN)]
+    assert summary["exit_codes"]["ros2"] == [0]
+    assert summary["cost"] is not None and summary["cost"]["cpu_cores"]["ros2"] is not None  # its share, measured
+    log = (tmp_path / "run" / "logs" / "ros2.log").read_text()
+    assert "0 errors" in log and "0 malformed dropped" in log, log[-2000:]
