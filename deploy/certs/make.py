@@ -204,6 +204,28 @@ def write_router_config(directory: Path, swarm: str, n_robots: int, listen: Sequ
     return path
 
 
+def ros2_session_config(endpoint: str, certs: Path | None) -> dict[str, Any]:
+    """A ROS 2 node's Zenoh session config (rmw_zenoh reads it from ``ZENOH_SESSION_CONFIG_URI``): a client of the
+    swarm's router at ``endpoint``, as identity ``ros2`` with the certificates in ``certs`` (None: plain TCP).
+    Client mode: every sample goes through the router, whose access control applies (a peer would open links
+    to other peers that bypass it)."""
+    conf: dict[str, Any] = {"mode": "client", "connect": {"endpoints": [endpoint]},
+                            "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}}}
+    if certs is not None:
+        d = certs.resolve()
+        conf["transport"] = {"link": {"tls": {
+            "root_ca_certificate": str(d / "ca.pem"), "connect_certificate": str(cert_path(d, "ros2")),
+            "connect_private_key": str(key_path(d, "ros2")), "enable_mtls": True}}}
+    return conf
+
+
+def write_ros2_session_config(path: Path, endpoint: str, certs: Path | None) -> Path:
+    text = json.dumps(ros2_session_config(endpoint, certs), indent=2)
+    _write_public(path, (f"// a ROS 2 node (rmw_zenoh) joining the swarm's router at {endpoint}, written by zswarm:\n"
+                         f"// export ZENOH_SESSION_CONFIG_URI={path.resolve()}\n{text}\n").encode())
+    return path
+
+
 def cache_directory(env: Mapping[str, str] | None = None) -> Path:
     """Where ``zswarm launch`` keeps the certificates it makes for its runs (reused from run to run):
     ``$ZSWARM_CERTS_CACHE``, else ``$XDG_CACHE_HOME/zswarm/launch-certs`` (``~/.cache`` by default)."""

@@ -45,6 +45,7 @@ from zswarm.sim_bridge.truth import read_truth
 
 log = logging.getLogger("zswarm.launch")
 BAR_FORMAT = "{l_bar}{bar}| {n:.1f}/{total:.1f} s mission [{elapsed}<{remaining}]"
+ROS2_SESSION_FILE = "ros2-session.json5"  # with --ros2: a ROS 2 node's Zenoh config for this run's router
 
 
 @dataclass(frozen=True)
@@ -156,6 +157,10 @@ def _supervise(sup: Supervision, clock: MissionClock, plan: LaunchPlan) -> None:
 
 def _prepare(plan: LaunchPlan) -> None:
     plan.out.mkdir(parents=True, exist_ok=True)
+    if plan.options.ros2 is not None:  # where a ROS 2 node joins this run (docs/ros2.md)
+        from zswarm.deploy.certs.make import write_ros2_session_config
+
+        write_ros2_session_config(plan.out / ROS2_SESSION_FILE, plan.endpoint, plan.certs)
     for old in plan.logs.glob("*.log"):  # a reused results folder starts with fresh logs (a restart appends)
         old.unlink()
     write_scenario(plan.scenario_file, plan.scenario)

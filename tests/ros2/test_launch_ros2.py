@@ -1,7 +1,9 @@
 """zswarm launch --ros2 under the secure default: a ROS 2 node with the ros2 identity sees the swarm on its domain.
 
-A client as a ROS 2 node joins the launch's router with the ``ros2`` certificate (what docs/ros2.md tells a
-ROS 2 user to do), listens on ROS domain 7 and asks for a mission, which the launch, holding its own, refuses.
+A client as a ROS 2 node joins the launch's router with the session config the launch writes for one
+(``ros2-session.json5``: the ``ros2`` certificate, what docs/ros2.md tells a ROS 2 user to point
+``ZENOH_SESSION_CONFIG_URI`` at), listens on ROS domain 7 and asks for a mission, which the launch, holding its
+own, refuses.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from collections import defaultdict
 import pytest
 
 from zswarm.deploy.certs.make import make_certs
-from zswarm.deploy.launch.launcher import launch
+from zswarm.deploy.launch.launcher import ROS2_SESSION_FILE, launch
 from zswarm.deploy.launch.plan import LaunchOptions
 from zswarm.deploy.launch.processes import free_port
 from zswarm.protocol.ros2_messages import Ros2Types
@@ -43,8 +45,7 @@ def test_a_secure_launch_with_ros2_shows_the_swarm_to_a_ros2_node(tmp_path) -> N
         deadline = time.monotonic() + 60
         while True:
             try:
-                cm = open_session(ZenohSettings(mode="client", connect=(f"tls/127.0.0.1:{port}",), certs=certs,
-                                                identity="ros2"))
+                cm = open_session(ZenohSettings(config_file=tmp_path / "run" / ROS2_SESSION_FILE))
                 node = cm.__enter__()
                 break
             except Exception:  # the router is not up yet

@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from zswarm.deploy.certs.make import make_certs, write_router_config
+    from zswarm.deploy.certs.make import make_certs, write_ros2_session_config, write_router_config
     from zswarm.errors import ZswarmError
     from zswarm.protocol.keys import KeySpace
 
@@ -37,7 +37,11 @@ def run(args: argparse.Namespace) -> int:
         raise ZswarmError(f"--robots must be >= 1, got {args.robots}")
     directory = Path(args.directory)
     issued = make_certs(directory, args.swarm, args.robots, args.router_name, rotate=args.rotate)
-    config = write_router_config(directory, args.swarm, args.robots, [e.strip() for e in args.listen.split(",")])
+    listen = [e.strip() for e in args.listen.split(",")]
+    config = write_router_config(directory, args.swarm, args.robots, listen)
+    local = listen[0].replace("0.0.0.0", "127.0.0.1").replace("[::]", "127.0.0.1")
+    ros2 = write_ros2_session_config(directory / "ros2-session.json5", local, directory)
     print(f"zswarm certs: {directory}: issued {', '.join(issued.created) or 'none'}; "
-          f"kept {len(issued.kept)} still good; router config {config}", flush=True)
+          f"kept {len(issued.kept)} still good; router config {config}; a ROS 2 node's session config {ros2}",
+          flush=True)
     return 0
