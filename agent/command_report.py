@@ -13,6 +13,7 @@ import time
 import zenoh
 
 from zswarm.agent.core import TickOutput
+from zswarm.errors import ProtocolError
 from zswarm.protocol.command_message import COMMAND_FAILSAFE, COMMAND_NO_LAW, AgentCommand
 from zswarm.protocol.messages import next_seq
 
@@ -23,7 +24,8 @@ class CommandReport:
     def __init__(self, session: zenoh.Session, key: str, robot_id: int) -> None:
         self.robot_id = robot_id
         self._pub = session.declare_publisher(key, express=False)
-        self._wanted, self._next_look, self.seq, self.sent = False, 0.0, 0, 0
+        self._wanted, self._next_look, self.seq, self.sent, self.failed = False, 0.0, 0, 0, 0
+        self.last_error = ""
 
     def report(self, out: TickOutput) -> None:
         """Publish the tick's command if anyone listens."""
@@ -37,8 +39,13 @@ class CommandReport:
         flags = (COMMAND_FAILSAFE if out.failsafe else 0) | (COMMAND_NO_LAW if c is None else 0)
         v, r = (0.0, 0.0) if c is None or not (math.isfinite(c.v) and math.isfinite(c.r)) else (c.v, c.r)
         self.seq = next_seq(self.seq)
-        self._pub.put(AgentCommand(self.robot_id, self.seq, out.now, v, r, sp.omega_right, sp.omega_left,
-                                   flags).encode())
+        try:
+            self._pub.put(AgentCommand(self.robot_id, self.seq, out.now, v, r, sp.omega_right, sp.omega_left,
+                                       flags).encode())
+        except (ProtocolError, zenoh.ZError) as err:  # (a non-finite setpoint, a closed session): counted, never
+            self.failed += 1                          # the tick's concern
+            self.last_error = str(err)
+            return
         self.sent += 1
 
     def close(self) -> None:

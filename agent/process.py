@@ -283,6 +283,7 @@ class AgentProcess:
                         ImpairedPublisher(share_pub, self.links["out"], line))
             diag_pub = session.declare_publisher(keys.agent_diag(rid))
             self.commands = CommandReport(session, keys.key("command", rid), rid)
+            stack.callback(self.commands.close)
             clock = self.clock.known or self._wait_for_mission(session)
             if clock is None:
                 return 0  # stopped while waiting

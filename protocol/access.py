@@ -11,7 +11,8 @@ the router, ``egress`` what the router sends to it. Under the swarm's prefix ``P
 | ``world`` | ``P/robot/*/pose``, ``P/diag/world``, token ``P/world/alive``; asks for the mission | the mission |
 | ``operator`` (mission, launcher) | ``P/mission`` (put and its queryable) | everything under ``P`` |
 | ``recorder`` | nothing | everything under ``P`` |
-| ``ros2`` (the bridge, ROS 2 nodes) | ``P/mission`` (put and its queryable); on ROS domain ``d`` only: ``d/**`` (topics, services), tokens ``@ros2_lv/d/**`` | everything under ``P``; ``d/**`` and its tokens |
+| ``ros2`` (ROS 2 nodes) | on ROS domain ``d`` only: ``d/**`` (topics, services, rmw_zenoh's ``@adv`` caches), tokens ``@ros2_lv/d/**`` | everything under ``P``; ``d/**`` and its tokens |
+| ``ros2-bridge`` (``zswarm ros2``) | what ``ros2`` may, and ``P/mission`` (put and its queryable: a mission a ROS 2 node asked for) | as ``ros2`` |
 
 A put outside its grant is dropped by the router (silently, Zenoh's behaviour): it never reaches a
 subscriber. A declared publisher sends only once it knows someone listens, so every identity that
@@ -38,7 +39,7 @@ from typing import Any
 
 from zswarm.protocol.keys import KeySpace
 
-ROLES = ("router", "world", "operator", "recorder", "ros2")
+ROLES = ("router", "world", "operator", "recorder", "ros2", "ros2-bridge")
 # bytes: the largest message the router passes (the largest we send, a mission with its scenario, is ~2 KB)
 MAX_PAYLOAD = 16384
 # Hz per agent and key, on shares and diagnostics (never states: see the module docstring); agents share their state
@@ -58,16 +59,19 @@ def _rule(rule_id: str, flows: str, messages: tuple[str, ...], key_exprs: list[s
             "key_exprs": key_exprs}
 
 
-def _ros2_grants(domain: int) -> list[dict[str, Any]]:
-    """A ROS 2 graph on domain ``domain`` as rmw_zenoh makes one: topics and services on ``d/**``, and the
-    liveliness tokens of its nodes and endpoints under ``@ros2_lv/d/**`` (``@`` chunks match no wildcard)."""
-    data, tokens = [f"{domain}/**"], [f"@ros2_lv/{domain}/**"]
+def _ros2_grants(domain: int, tag: str) -> list[dict[str, Any]]:
+    """A ROS 2 graph on domain ``domain`` as rmw_zenoh makes one: topics and services on ``d/**``; the caches its
+    advanced publishers keep for late joiners (a queryable and a token under ``<topic key>/@adv/**``); the
+    liveliness tokens of its nodes and endpoints under ``@ros2_lv/d/**``. (A ``@`` chunk is matched by no
+    wildcard, so each is named.) ``tag``: the identity's rule prefix."""
+    data, tokens = [f"{domain}/**", f"{domain}/**/@adv/**"], [f"@ros2_lv/{domain}/**", f"{domain}/**/@adv/**"]
+    said = ("put", "delete", *SUB, "declare_queryable", "query", "reply")
     return [
-        _rule("ros2-graph-send", "ingress", ("put", "delete", *SUB, "declare_queryable", "query", "reply"), data),
-        _rule("ros2-graph-tokens", "ingress", ("liveliness_token", "declare_liveliness_subscriber", "liveliness_query"),
-              tokens),
-        _rule("ros2-graph-hear", "egress", ("put", "delete", *SUB, "declare_queryable", "query", "reply"), data),
-        _rule("ros2-graph-hear-tokens", "egress", ("liveliness_token",), tokens),
+        _rule(f"{tag}-graph-send", "ingress", said, data),
+        _rule(f"{tag}-graph-tokens", "ingress",
+              ("liveliness_token", "declare_liveliness_subscriber", "liveliness_query"), tokens),
+        _rule(f"{tag}-graph-hear", "egress", said, data),
+        _rule(f"{tag}-graph-hear-tokens", "egress", ("liveliness_token",), tokens),
     ]
 
 
@@ -109,10 +113,12 @@ def _grants(keys: KeySpace, role: str, robot_id: int = 0, ros_domain: int = 0) -
     ]
     if role == "recorder":
         return read
-    if role == "ros2":  # and it may hold the mission a ROS 2 node asks for (zswarm.ros2.missions)
-        return [*read, *_ros2_grants(ros_domain),
-                _rule("ros2-mission", "ingress", ("put", "declare_queryable", "reply"), [keys.mission]),
-                _rule("ros2-mission-asked", "egress", ("query",), [keys.mission])]
+    if role == "ros2":
+        return [*read, *_ros2_grants(ros_domain, tag)]
+    if role == "ros2-bridge":  # and it may hold the mission a ROS 2 node asks for (zswarm.ros2.missions)
+        return [*read, *_ros2_grants(ros_domain, tag),
+                _rule(f"{tag}-mission", "ingress", ("put", "declare_queryable", "reply"), [keys.mission]),
+                _rule(f"{tag}-mission-asked", "egress", ("query",), [keys.mission])]
     if role == "operator":
         return [*read,
                 _rule("operator-put", "ingress", ("put", "declare_queryable", "reply"), [keys.mission]),

@@ -213,10 +213,14 @@ class Token:
                 or (len(parts) == 9) != (parts[5] == "NN"):
             raise ProtocolError(f"liveliness token {key!r}: expected {ADMIN_SPACE}/<domain>/<zid>/<node id>/"
                                 "<entity id>/<kind>/<enclave>/<namespace>/<node>[/<topic>/<type>/<hash>/<qos>]")
+        if not all(p.isascii() and p.isdigit() for p in (parts[1], parts[3], parts[4])) or not all(parts):
+            raise ProtocolError(f"liveliness token {key!r}: the domain and ids must be decimal numbers, and no part "
+                                "empty")
+        domain, node_id, entity_id = int(parts[1]), int(parts[3]), int(parts[4])
         try:
-            domain, node_id, entity_id = int(parts[1]), int(parts[3]), int(parts[4])
-        except ValueError as err:
-            raise ProtocolError(f"liveliness token {key!r}: domain and ids must be integers") from err
+            check_domain(domain)
+        except ProtocolError as err:
+            raise ProtocolError(f"liveliness token {key!r}: {err}") from err
         head = (domain, parts[2], node_id, entity_id, parts[5], demangle(parts[6]), demangle(parts[7]),
                 demangle(parts[8]))
         if len(parts) == 9:

@@ -207,8 +207,9 @@ class LaunchPlan:
                                                *self.options.agent_args))
 
     def ros2_command(self) -> list[str]:
-        """The ROS 2 bridge (``--ros2``), as identity ``ros2``, where the launcher runs (``ctl`` with ``--netns``)."""
+        """The ROS 2 bridge (``--ros2``), as identity ``ros2-bridge``, where the launcher runs (``ctl`` with
+        ``--netns``)."""
         assert self.options.ros2 is not None
         return zswarm_command("ros2", "--swarm", self.swarm, "--robots", str(self.scenario.n_robots),
                               *self.options.ros2.cli_args(), "--zenoh-mode", "client", "--zenoh-connect",
-                              self.endpoint, *self.zenoh_args("ros2"))
+                              self.endpoint, *self.zenoh_args("ros2-bridge"))

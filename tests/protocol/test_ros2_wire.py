@@ -91,7 +91,8 @@ def test_every_qos_round_trips(rel, dur, hist, depth, deadline) -> None:
     assert Qos.decode(qos.encode()) == qos
 
 
-@pytest.mark.parametrize("bad, says", [("::,10:,:,:", "expected"), ("::,x:,:,:,,", "'x'"), ("9::,:,:,:,,", "9"),
+@pytest.mark.parametrize("bad, says", [("::,10:,:,:", "expected"), ("::,x:,:,:,,", "'x'"),
+                                       ("9::,:,:,:,,", "not a valid Reliability"),
                                        ("::,-1:,:,:,,", "'-1'")])
 def test_a_bad_qos_says_what(bad: str, says: str) -> None:
     with pytest.raises(ProtocolError, match=says):
@@ -99,7 +100,9 @@ def test_a_bad_qos_says_what(bad: str, says: str) -> None:
 
 
 @pytest.mark.parametrize("bad", ["@ros2_lv/0/z/0/0/NN/%/%", "@other/0/z/0/0/NN/%/%/n", "@ros2_lv/0/z/0/0/XX/%/%/n",
-                                 "@ros2_lv/x/z/0/0/NN/%/%/n", "@ros2_lv/0/z/0/1/MP/%/%/n"])
+                                 "@ros2_lv/x/z/0/0/NN/%/%/n", "@ros2_lv/0/z/0/1/MP/%/%/n", "@ros2_lv/-5/z/0/0/NN/%/%/n",
+                                 "@ros2_lv/1_0/z/0/0/NN/%/%/n", "@ros2_lv/0//0/0/NN/%/%/n", "@ros2_lv/0/z/0/0/NN/%/%/",
+                                 "@ros2_lv/300/z/0/0/NN/%/%/n"])
 def test_a_malformed_token_is_refused(bad: str) -> None:
     with pytest.raises(ProtocolError, match="liveliness token"):
         Token.parse(bad)
@@ -146,8 +149,9 @@ def test_the_gid_is_the_tokens_xxh3_128_low_half_first() -> None:
 # - std_msgs/msg/String: rmw_zenoh's design document (the chatter key above), on Jazzy;
 # - the others: `ros2 topic info --verbose` ("Topic type hash:") on ROS 2 Jazzy: geometry_msgs/msg/Twist from
 #   a cmd_vel publisher, sensor_msgs/msg/JointState from joint_state_broadcaster, tf2_msgs/msg/TFMessage from
-#   robot_state_publisher, nav_msgs/msg/Odometry from an /odom publisher; the rest as rmw_zenoh put them in data
-#   keys (`0/<topic>/<type>/<hash>`) seen on a Jazzy router.
+#   robot_state_publisher, nav_msgs/msg/Odometry from an /odom publisher;
+# - the rest as tables of hashes captured from ROS 2 Jazzy installs (its type description files) list them.
+# Kilted's message definitions of these types are Jazzy's, so are their hashes (each is asserted for both).
 PUBLISHED = {
     "std_msgs/msg/String": STRING,
     "geometry_msgs/msg/Twist": "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a",
@@ -157,6 +161,8 @@ PUBLISHED = {
     "geometry_msgs/msg/PoseStamped": "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8",
     "diagnostic_msgs/msg/DiagnosticArray": "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e",
     "visualization_msgs/msg/MarkerArray": "RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf",
+    "std_msgs/msg/Float64": "RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a",
+    "std_msgs/msg/Float64MultiArray": "RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f",
 }
 
 

@@ -226,47 +226,59 @@ def test_a_burst_of_states_passes_the_router_whole_and_an_oversized_one_does_not
 def test_the_access_control_grants_every_role_and_robot() -> None:
     acl = access_control(KEYS, 4)
     assert acl["default_permission"] == "deny"
-    assert {s["id"] for s in acl["subjects"]} == {"world", "operator", "recorder", "ros2", "robot-1", "robot-2",
-                                                  "robot-3", "robot-4"}
+    assert {s["id"] for s in acl["subjects"]} == {"world", "operator", "recorder", "ros2", "ros2-bridge", "robot-1",
+                                                  "robot-2", "robot-3", "robot-4"}
     recorder = [r for r in acl["rules"] if r["id"].startswith("recorder")]
     assert not any("put" in r["messages"] and r["flows"] == ["ingress"] for r in recorder)  # it never writes
-    ros2 = access_control(KEYS, 4, ros_domain=7)["rules"]
-    writes = {k for r in ros2 if r["id"].startswith("ros2") and r["flows"] == ["ingress"]
-              and {"put", "liveliness_token"} & set(r["messages"]) for k in r["key_exprs"]}
-    assert writes == {"7/**", "@ros2_lv/7/**", KEYS.mission}  # its ROS domain, and of the swarm only the mission
+    acl = access_control(KEYS, 4, ros_domain=7)
+    rules = {r["id"]: r for r in acl["rules"]}
+
+    def writes(identity: str) -> set[str]:
+        policy = next(p for p in acl["policies"] if p["subjects"] == [identity])
+        return {k for rid in policy["rules"] if (r := rules[rid])["flows"] == ["ingress"]
+                and {"put", "liveliness_token"} & set(r["messages"]) for k in r["key_exprs"]}
+    graph = {"7/**", "7/**/@adv/**", "@ros2_lv/7/**"}
+    assert writes("ros2") == graph  # its ROS domain only
+    assert writes("ros2-bridge") == graph | {KEYS.mission}  # and of the swarm only the mission
     cfg = router_config(Path("/etc/zswarm/certs"), SWARM, 4, ["tls/0.0.0.0:7447"])
     zenoh.Config.from_json5(json.dumps(cfg))  # Zenoh takes it as written
 
 
-def test_the_ros2_identity_speaks_on_its_ros_domain_only_and_reads_the_swarm(router: str, certs: Path,
-                                                                              wait_for) -> None:
-    """Identity ros2 (the bridge, and ROS 2 nodes pointed at the router) may use ROS domain 0 (the router's
-    ``ros_domain``): topics on ``0/**`` and tokens under ``@ros2_lv/0/**``; it reads the swarm and writes nothing of
-    it but the mission a ROS 2 node asks for. No other identity reaches the ROS graph."""
+def test_the_ros2_identities_speak_on_their_ros_domain_only_and_read_the_swarm(router: str, certs: Path,
+                                                                               wait_for) -> None:
+    """Identities ros2 (ROS 2 nodes pointed at the router) and ros2-bridge (zswarm ros2) may use ROS domain 0 (the
+    router's ``ros_domain``): topics on ``0/**``, rmw_zenoh's ``@adv`` caches, tokens under ``@ros2_lv/0/**``; they
+    read the swarm; of it the bridge writes only the mission a ROS 2 node asked for, a node nothing. No other
+    identity reaches the ROS graph."""
     topic, other_domain = "0/chatter/std_msgs::msg::dds_::String_/RIHS01_x", "1/chatter/std_msgs::msg::dds_::String_/x"
+    cache_token = topic + "/@adv/pub/z/1/_"  # an advanced publisher's cache, as rmw_zenoh declares it
     with ExitStack() as stack:
         s = {name: stack.enter_context(client(router, certs, name))
-             for name in ("ros2", "operator", "world", "robot-1")}
-        node = stack.enter_context(client(router, certs, "ros2"))  # a ROS 2 node, as docs/ros2.md sets one up
+             for name in ("ros2-bridge", "ros2", "operator", "world", "robot-1")}
+        bridge, node = s["ros2-bridge"], s["ros2"]
         ros_heard, domain1 = Heard(node, "0/**"), Heard(node, "1/**")
-        swarm_heard, operator_heard = Heard(s["ros2"], f"{KEYS.prefix}/**"), Heard(s["operator"], f"{KEYS.prefix}/**")
-        _until_heard(wait_for, s["ros2"].put, ros_heard, topic)
+        swarm_heard, operator_heard = Heard(bridge, f"{KEYS.prefix}/**"), Heard(s["operator"], f"{KEYS.prefix}/**")
+        _until_heard(wait_for, bridge.put, ros_heard, topic)
         _until_heard(wait_for, s["world"].put, swarm_heard, KEYS.pose(1))  # it reads the swarm
-        s["ros2"].put(other_domain, b"on another domain")
-        s["ros2"].put(KEYS.pose(2), b"a pose from the bridge")
-        s["ros2"].put(KEYS.state(1), b"a state from the bridge")
-        s["ros2"].put(KEYS.mission, b"a mission from the bridge")
+        bridge.put(other_domain, b"on another domain")
+        bridge.put(KEYS.pose(2), b"a pose from the bridge")
+        bridge.put(KEYS.state(1), b"a state from the bridge")
+        node.put(KEYS.mission, b"a mission from a node")
+        bridge.put(KEYS.mission, b"a mission from the bridge")
         s["robot-1"].put(topic, b"an agent on the ROS graph")
-        own = stack.enter_context(s["ros2"].liveliness().declare_token("@ros2_lv/0/z/0/0/NN/%/%/zswarm"))
-        stray = stack.enter_context(s["robot-1"].liveliness().declare_token("@ros2_lv/0/z/0/0/NN/%/%/agent"))
-        assert own is not None and stray is not None
-        s["ros2"].put(topic, b"marker")
+        stack.enter_context(bridge.liveliness().declare_token("@ros2_lv/0/z/0/0/NN/%/%/zswarm"))
+        stack.enter_context(node.liveliness().declare_token(cache_token))
+        stack.enter_context(s["robot-1"].liveliness().declare_token("@ros2_lv/0/z/0/0/NN/%/%/agent"))
+        bridge.put(topic, b"marker")
+        node.put(KEYS.agent_diag(9), b"marker")  # (refused too: a marker only for the order on node's link)
         s["robot-1"].put(KEYS.agent_diag(1), b"marker")
         assert wait_for(lambda: ros_heard.heard(topic, b"marker") and operator_heard.heard(KEYS.agent_diag(1),
                                                                                            b"marker"), timeout=20)
         assert ros_heard.payloads(topic) == [b"marker"]
-        assert domain1.samples == []
+        assert domain1.samples == []  # (a subscription on another domain is refused, as is a put there)
         assert operator_heard.payloads(KEYS.pose(2)) == [] and operator_heard.payloads(KEYS.state(1)) == []
         assert wait_for(lambda: operator_heard.payloads(KEYS.mission) == [b"a mission from the bridge"], timeout=20)
         tokens = {str(r.ok.key_expr) for r in node.liveliness().get("@ros2_lv/0/**", timeout=2.0) if r.ok}
         assert tokens == {"@ros2_lv/0/z/0/0/NN/%/%/zswarm"}
+        caches = {str(r.ok.key_expr) for r in bridge.liveliness().get("0/**/@adv/**", timeout=2.0) if r.ok}
+        assert caches == {cache_token}

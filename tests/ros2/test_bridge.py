@@ -125,7 +125,11 @@ def bridged():
         commands = {rid: swarm.declare_publisher(keys.key("command", rid)) for rid in range(1, 5)}
         with open_session(ZenohSettings(connect=(f"tcp/127.0.0.1:{port}",))) as side, \
                 Ros2Bridge(side, keys, Ros2Options(rate=50.0), robots=4) as bridge:
-            time.sleep(0.5)  # the bridge has asked for the mission and declared its subscribers
+            deadline = time.monotonic() + 20  # the bridge's subscriptions are known here (it also asks for the mission)
+            while not all(p.matching_status.matching for p in [*pubs.values(), *commands.values()]):
+                assert time.monotonic() < deadline, "the bridge's subscriptions never reached the swarm's side"
+                time.sleep(0.02)
+            started_ns = time.time_ns()
             swarm.put(keys.pose(2), b"\x5a\x01\x02\x00short")  # malformed: counted, dropped
             sent: dict[tuple[int, float], RobotPose] = {}
             for k in range(150):
@@ -146,7 +150,9 @@ def bridged():
             tokens = [str(r.ok.key_expr) for r in swarm.liveliness().get("@ros2_lv/0/**", timeout=1.0)
                       if r.ok is not None]
             counts = bridge.counts()
-    return {"got": dict(got), "sent": sent, "epoch": epoch, "tokens": tokens, "counts": counts,
+            ended_ns = time.time_ns()
+    return {"published_between": (started_ns, ended_ns), "got": dict(got), "sent": sent, "epoch": epoch,
+            "tokens": tokens, "counts": counts,
             "geometry": scenario.robot.geometry, "scenario": scenario}
 
 
@@ -173,7 +179,8 @@ def test_poses_reach_ros2_with_the_values_and_stamps_the_swarm_sent(bridged) -> 
             assert msg.header.frame_id == "world"
             assert (msg.pose.position.x, msg.pose.position.y, msg.pose.position.z) == (sent.x, sent.y, 0.0)
             assert yaw(msg.pose.orientation) == pytest.approx(sent.theta, abs=1e-12)
-            assert stamp_ns == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            start, end = bridged["published_between"]
+            assert start <= stamp_ns <= end  # the source timestamp: when the bridge published it
         assert [s for *_, (s, _, _) in got] == list(range(1, len(got) + 1))  # rmw_zenoh's sequence numbers
 
 
@@ -224,7 +231,9 @@ def test_liveliness_tokens_declare_the_node_and_each_publisher(bridged) -> None:
     tokens = [Token.parse(k) for k in bridged["tokens"]]
     nodes = [t for t in tokens if t.kind == "NN"]
     assert [(t.node, t.namespace) for t in nodes] == [("zswarm", "/")]
-    pubs = {t.topic: t for t in tokens if t.kind == "MP"}
+    pubs = {t.topic: t for t in tokens if t.kind == "MP" and t.topic != "/mission/status"}  # (no verdict yet)
+    assert [t.topic for t in tokens if t.kind == "MS"] == ["/mission/request"]
+    assert sum(t.kind == "MP" and t.topic == "/mission/status" for t in tokens) == 1
     data_keys = {k for k in bridged["got"]}
     assert len(pubs) == len(data_keys) == 4 * 5 + 2 + 3  # pose, odom, joint_states, cmd_vel, cmd_vel_sent per robot;
     # /tf, /diagnostics; the formation's desired spots, error and eta
@@ -245,13 +254,14 @@ def test_a_malformed_pose_is_counted_and_dropped(bridged) -> None:
 def test_the_formation_is_drawn_where_the_scenario_wants_it_and_its_error_measured(bridged) -> None:
     sc = bridged["scenario"]
     markers = samples(bridged, "/formation/desired")
-    errors = {a[1]: m.data for _, m, a in samples(bridged, "/formation/error")}  # by source stamp
-    etas = {a[1]: list(m.data) for _, m, a in samples(bridged, "/formation/eta")}
-    assert len(markers) >= 20 and set(errors) == set(etas) == {a[1] for *_, a in markers}
-    for _, msg, (_, stamp_ns, _) in markers:
+    errors = [m.data for _, m, _ in samples(bridged, "/formation/error")]  # one of each per round drawn, in order
+    etas = [list(m.data) for _, m, _ in samples(bridged, "/formation/eta")]
+    assert len(markers) >= 20 and len(errors) == len(etas) == len(markers)
+    for (_, msg, _), error, eta_sent in zip(markers, errors, etas, strict=True):
         spheres, arrow = msg.markers
         assert (spheres.type, arrow.type, spheres.header.frame_id) == (7, 0, "world")
-        t = round(stamp_ns * 1e-9 - bridged["epoch"], 2)  # the newest pose's mission time
+        stamp = spheres.header.stamp
+        t = round(stamp.sec + stamp.nanosec * 1e-9 - bridged["epoch"], 2)  # the round's mission time
         newest = [bridged["sent"][(rid, t)] for rid in range(1, 5)]
         q = [(p.x, p.y) for p in newest]
         centroid = [sum(x for x, _ in q) / 4, sum(y for _, y in q) / 4]
@@ -260,13 +270,13 @@ def test_the_formation_is_drawn_where_the_scenario_wants_it_and_its_error_measur
             pytest.approx([c for x, y in spots for c in (x, y, 0.0)], abs=1e-12)
         assert spheres.scale.x == 2 * sc.robot.body_radius
         assert yaw(arrow.pose.orientation) == pytest.approx(heading, abs=1e-12)
-        assert etas[stamp_ns] == pytest.approx(list(eta), abs=1e-12)
+        assert eta_sent == pytest.approx(list(eta), abs=1e-12)
         f = sc.formation
         pairs = [(i, j) for i in range(4) for j in range(4) if f.graph.adjacency[i][j]]
         offsets = f.offsets(eta)
         expected = math.sqrt(sum((q[i][0] - q[j][0] - offsets[i][j][0]) ** 2 +
                                  (q[i][1] - q[j][1] - offsets[i][j][1]) ** 2 for i, j in pairs) / len(pairs))
-        assert errors[stamp_ns] == pytest.approx(expected, rel=1e-12)
+        assert error == pytest.approx(expected, rel=1e-12)
 
 
 def test_cmd_vel_is_the_laws_command_and_cmd_vel_sent_what_the_wheels_were_given(bridged) -> None:
@@ -274,9 +284,8 @@ def test_cmd_vel_is_the_laws_command_and_cmd_vel_sent_what_the_wheels_were_given
     for rid in range(1, 5):
         law, sent = samples(bridged, f"/robot{rid}/cmd_vel"), samples(bridged, f"/robot{rid}/cmd_vel_sent")
         assert len(law) >= 20 and len(law) == len(sent), rid
-        for _, msg, (_, stamp_ns, _) in law:
+        for _, msg, _ in law:
             assert (msg.linear.x, msg.linear.y, msg.angular.z) == (0.1 * rid, 0.0, -0.05 * rid)
-            assert round(stamp_ns * 1e-9 - bridged["epoch"], 2) in {t for r, t in bridged["sent"] if r == rid}
         w_right, w_left = 10.0 + rid, 9.0 - rid  # eq. (14): v = R (w1 + w2) / 2, r = R (w1 - w2) / (2 b)
         for _, msg, _ in sent:
             assert msg.linear.x == pytest.approx(g.wheel_radius * (w_right + w_left) / 2, rel=1e-12)

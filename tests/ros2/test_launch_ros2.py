@@ -9,6 +9,7 @@ own, refuses.
 from __future__ import annotations
 
 import json
+import re
 import threading
 import time
 from collections import defaultdict
@@ -82,4 +83,4 @@ def test_a_secure_launch_with_ros2_shows_the_swarm_to_a_ros2_node(tmp_path) -> N
     assert summary["exit_codes"]["ros2"] == [0]
     assert summary["cost"] is not None and summary["cost"]["cpu_cores"]["ros2"] is not None  # its share, measured
     log = (tmp_path / "run" / "logs" / "ros2.log").read_text()
-    assert "0 errors" in log and "0 malformed dropped" in log, log[-2000:]
+    assert re.search(r"\b0 malformed dropped, 0 errors\b", log), log[-2000:]

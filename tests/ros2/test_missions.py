@@ -97,3 +97,12 @@ def test_a_ros2_node_starts_the_mission_a_waiting_swarm_takes() -> None:
     assert len(taken) == 1 and taken[0].start_epoch == verdicts[1]["start_epoch"]
     assert parse_scenario_text(taken[0].scenario_toml, "m").name == "paper-unicycle"
     assert counts["errors"] == 0
+
+
+def test_a_mission_the_swarm_or_its_router_cannot_carry_is_refused() -> None:
+    gate = MissionGate(KEYS.swarm)
+    small = decide("ring-8", None, gate, KEYS, lead=5.0, robots=4)
+    assert small.mission is None and "8 robots; this swarm has at most 4" in small.status["reason"]
+    large = decide("ring-80", None, gate, KEYS, lead=5.0)  # its scenario TOML alone is over 16 KiB
+    assert large.mission is None and "the router passes at most 16384" in large.status["reason"]
+    assert gate.running is None

@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seconds from an accepted ROS 2 mission request to its t = 0 (default 5)")
     parser.add_argument("--duration", type=SECONDS, default=None,
                         help="stop after this many seconds (default: when stopped, SIGINT or SIGTERM)")
-    add_zenoh_arguments(parser, identity="ros2")
+    add_zenoh_arguments(parser, identity="ros2-bridge")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
 
     stop = stop_on_signals()
     options = ros2_options(args)
-    with open_session(zenoh_settings(args, identity="ros2")) as session, \
+    with open_session(zenoh_settings(args, identity="ros2-bridge")) as session, \
             Ros2Bridge(session, KeySpace(args.swarm), options, robots=args.robots, lead=args.lead) as bridge:
         print(f"zswarm ros2: swarm {args.swarm!r} as node {options.topic(options.node)} on ROS domain "
               f"{options.domain} ({options.distro})", flush=True)

@@ -17,8 +17,9 @@ A process like the recorder: it reads the swarm's own keys and publishes, as nod
 | ``/diagnostics`` | diagnostic_msgs/msg/DiagnosticArray | each agent's and the world's diagnostics | 1 Hz |
 | ``mission/status`` | std_msgs/msg/String | the verdict on each ``mission/request`` (:mod:`.missions`) | each |
 
-Stamps are Unix times: the pose's mission time on the mission's clock (start epoch, time scale), so the
-bridge waits for the swarm's mission before it publishes poses. Relative names are in the node's namespace.
+Header stamps are Unix times: the pose's mission time on the mission's clock (start epoch, time scale), so the
+bridge waits for the swarm's mission before it publishes poses; each sample's source timestamp (its attachment) is
+when it was published, as rmw_zenoh sets it. Relative names are in the node's namespace.
 The bridge drains its queues every ``1 / rate`` s and publishes each robot's newest pose of that period: it
 costs the rate, not the swarm's pose rate. A malformed message is counted and dropped.
 """
@@ -47,7 +48,7 @@ from zswarm.protocol.messages import (
     WorldDiagnostics,
 )
 from zswarm.protocol.mission_service import MissionServer, fetch_mission
-from zswarm.protocol.ros2_messages import ERROR, OK, WARN, unix_ns
+from zswarm.protocol.ros2_messages import ERROR, OK, STALE, WARN
 from zswarm.protocol.ros2_wire import Qos
 from zswarm.robot.kinematics import WheelGeometry, body_to_wheels, wheels_to_body
 from zswarm.ros2.missions import REQUEST, STATUS, decide, status_text
@@ -60,6 +61,7 @@ DIAG_PERIOD = 1.0  # s
 MISSION_POLL = 0.5  # s between asks while the bridge has no mission
 TF_QOS = Qos(depth=100)  # tf2's listeners keep 100
 MISSED_WARN = 0.01  # an agent that missed more than this share of its ticks is WARN
+STALE_AFTER = 3 * DIAG_PERIOD  # s without an agent's diagnostics (it sends one a second): its status is STALE
 
 
 class Ros2Bridge(Closing):
@@ -77,7 +79,7 @@ class Ros2Bridge(Closing):
         self._gate = MissionGate(keys.swarm)
         self._latest: dict[int, RobotPose] = {}  # each robot's newest pose of this period
         self._newest: dict[int, RobotPose] = {}  # ... and of the run
-        self._agent_diag: dict[int, AgentDiagnostics] = {}
+        self._agent_diag: dict[int, tuple[float, AgentDiagnostics]] = {}  # (received, monotonic s; the newest)
         self._world_diag: WorldDiagnostics | None = None
         room = max(64, 2 * robots)
         self._poses = session.declare_subscriber(keys.wildcard("pose"), zenoh.handlers.RingChannel(room))
@@ -87,6 +89,8 @@ class Ros2Bridge(Closing):
         self._world = session.declare_subscriber(keys.world_diag, zenoh.handlers.RingChannel(4))
         self._missions = session.declare_subscriber(keys.mission, zenoh.handlers.RingChannel(4))
         self._requests = self.node.subscription(REQUEST, "std_msgs/msg/String")
+        self._status = self.node.publisher(STATUS, "std_msgs/msg/String")  # (declared now: listed, and matched)
+        self.robots = robots
         self._server: MissionServer | None = None  # the mission a ROS 2 request started, held while the bridge runs
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="ros2-bridge", daemon=True)
@@ -127,12 +131,25 @@ class Ros2Bridge(Closing):
             except ProtocolError as err:
                 self.malformed["mission-request"] += 1
                 text, why = None, str(err)
-            decision = decide(text, attachment, self._gate, self.keys, self.lead) if text is not None else None
-            if decision is not None and decision.mission is not None and decision.scenario is not None:
-                self._server = MissionServer(self.session, self.keys, decision.mission)
-                self._adopt(decision.mission, decision.scenario)
-            status = decision.status if decision is not None else {"accepted": False, "reason": why}
-            self.node.publisher(STATUS, "std_msgs/msg/String").publish(self.node.types.string(status_text(status)))
+            if text is None:
+                status = {"request": None, "accepted": False, "reason": why}
+            else:
+                decision = decide(text, attachment, self._gate, self.keys, self.lead, robots=self.robots)
+                status = decision.status
+                if decision.mission is not None and decision.scenario is not None:
+                    status = self._hold(decision.mission, decision.scenario, status)
+            self._status.publish(self.node.types.string(status_text(status)))
+
+    def _hold(self, mission: Mission, scenario: Scenario, status: dict[str, Any]) -> dict[str, Any]:
+        """Serve an accepted mission; if that fails, the swarm has no mission after all (the refusal says why)."""
+        try:
+            self._server = MissionServer(self.session, self.keys, mission)
+        except Exception as err:  # (zenoh's own errors): the gate must not keep a mission nobody holds
+            self._gate.running = None
+            return {"request": status.get("request"), "accepted": False,
+                    "reason": f"could not hold the mission on the swarm's router: {err}"}
+        self._adopt(mission, scenario)
+        return status
 
     def _robot_message(self, sample: zenoh.Sample, kind: str, cls: Any) -> Any:
         try:
@@ -155,7 +172,7 @@ class Ros2Bridge(Closing):
         while (sample := self._diags.try_recv()) is not None:
             diag = self._robot_message(sample, "diag", AgentDiagnostics)
             if diag is not None:
-                self._agent_diag[diag.robot_id] = diag
+                self._agent_diag[diag.robot_id] = (time.monotonic(), diag)
         while (sample := self._world.try_recv()) is not None:
             try:
                 self._world_diag = WorldDiagnostics.decode(sample.payload.to_bytes())
@@ -176,14 +193,13 @@ class Ros2Bridge(Closing):
         transforms = []
         for rid, p in sorted(self._latest.items()):
             unix = self.unix(p.stamp)
-            ns = unix_ns(unix)
             node.publisher(f"robot{rid}/pose", "geometry_msgs/msg/PoseStamped").publish(
-                types.pose_stamped(unix, p.x, p.y, p.theta), ns)
+                types.pose_stamped(unix, p.x, p.y, p.theta))
             node.publisher(f"robot{rid}/odom", "nav_msgs/msg/Odometry").publish(
-                types.odometry(unix, rid, p.x, p.y, p.theta, p.v, p.r), ns)
+                types.odometry(unix, rid, p.x, p.y, p.theta, p.v, p.r))
             right, left = body_to_wheels(np.array(p.v), np.array(p.r), geometry)
             node.publisher(f"robot{rid}/joint_states", "sensor_msgs/msg/JointState").publish(
-                types.joint_state(unix, rid, float(left), float(right)), ns)
+                types.joint_state(unix, rid, float(left), float(right)))
             transforms.append(types.transform(unix, rid, p.x, p.y, p.theta))
         node.publisher("/tf", "tf2_msgs/msg/TFMessage", TF_QOS).publish(types.tf(transforms))
         n = len(self._latest)
@@ -196,11 +212,10 @@ class Ros2Bridge(Closing):
         """Each robot's newest command of the period: the law's (v, r) and what its wheels were given."""
         types, node = self.node.types, self.node
         for rid, c in sorted(self._command.items()):
-            ns = unix_ns(self.unix(c.mission_time))
-            node.publisher(f"robot{rid}/cmd_vel", "geometry_msgs/msg/Twist").publish(types.twist(c.v, c.r), ns)
+            node.publisher(f"robot{rid}/cmd_vel", "geometry_msgs/msg/Twist").publish(types.twist(c.v, c.r))
             v, r = wheels_to_body(np.array([c.omega_right, c.omega_left]), geometry)
             node.publisher(f"robot{rid}/cmd_vel_sent", "geometry_msgs/msg/Twist").publish(
-                types.twist(float(v), float(r)), ns)
+                types.twist(float(v), float(r)))
         self._command.clear()
 
     def publish_formation(self) -> None:
@@ -216,16 +231,16 @@ class Ros2Bridge(Closing):
         q = np.array([(p.x, p.y) for p in poses])
         eta, spots, heading = sc.desired(t, q.mean(axis=0))
         unix, types, node = self.unix(t), self.node.types, self.node
-        ns = unix_ns(unix)
         node.publisher("formation/desired", "visualization_msgs/msg/MarkerArray").publish(
-            types.spots(unix, spots, 2 * sc.robot.body_radius, heading), ns)
+            types.spots(unix, spots, 2 * sc.robot.body_radius, heading))
         error = formation_error(q, sc.formation.offsets(eta), sc.formation.graph.adjacency)
-        node.publisher("formation/error", "std_msgs/msg/Float64").publish(types.float64(error), ns)
-        node.publisher("formation/eta", "std_msgs/msg/Float64MultiArray").publish(types.float64_array(eta), ns)
+        node.publisher("formation/error", "std_msgs/msg/Float64").publish(types.float64(error))
+        node.publisher("formation/eta", "std_msgs/msg/Float64MultiArray").publish(types.float64_array(eta))
 
     def publish_diagnostics(self) -> None:
         types = self.node.types
-        statuses = [self._agent_status(d) for _, d in sorted(self._agent_diag.items())]
+        now = time.monotonic()
+        statuses = [self._agent_status(d, now - at) for _, (at, d) in sorted(self._agent_diag.items())]
         w = self._world_diag
         if w is not None:
             level = WARN if w.contacts else OK
@@ -238,8 +253,10 @@ class Ros2Bridge(Closing):
             self.node.publisher("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray").publish(
                 types.diagnostics(time.time(), statuses))
 
-    def _agent_status(self, d: AgentDiagnostics) -> Any:
-        if d.flags & FLAG_UNREACHABLE:
+    def _agent_status(self, d: AgentDiagnostics, age: float) -> Any:
+        if age > STALE_AFTER:
+            level, message = STALE, f"no diagnostics for {age:.0f} s"
+        elif d.flags & FLAG_UNREACHABLE:
             level, message = ERROR, "unreachable: no pose of its own"
         elif d.flags & FLAG_FAILSAFE:
             level, message = WARN, "fail-safe: holding still"

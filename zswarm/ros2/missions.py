@@ -10,8 +10,9 @@ holds). The bridge decides, then says so on ``mission/status`` (``std_msgs/msg/S
   the check every agent makes of a mission it is given;
 - the swarm must have no mission yet: one that runs is never replaced under way (the agents' gate,
   :class:`zswarm.mission.gate.MissionGate`, refuses a different one: a new mission needs a new launch);
+- it must fit the swarm: at most the bridge's ``--robots``, and as a message within the router's size limit;
 - accepted, the bridge holds it as ``zswarm mission`` does (put, and a queryable that answers it), starting
-  ``lead`` seconds later; the world and the agents waiting for a mission take it.
+  ``lead`` wall seconds later; the world and the agents waiting for a mission take it.
 
 A request never reads the bridge's files: a name is a preset or ``ring-N``, anything else is TOML text.
 """
@@ -26,6 +27,7 @@ from typing import Any
 
 from zswarm.errors import ConditionError, ProtocolError, ScenarioError
 from zswarm.mission.gate import MissionGate
+from zswarm.protocol.access import MAX_PAYLOAD
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import Mission
 from zswarm.protocol.ros2_wire import decode_attachment
@@ -34,7 +36,6 @@ from zswarm.scenarios.model import Scenario
 
 REQUEST, STATUS = "mission/request", "mission/status"
 _NAME = re.compile(r"[a-z0-9][a-z0-9-]*")
-MAX_REQUEST = 16384  # bytes of TOML: the router's message size limit
 
 
 @dataclass(frozen=True)
@@ -57,8 +58,10 @@ def scenario_of(text: str) -> Scenario:
 
 
 def decide(text: str, attachment: bytes | None, gate: MissionGate, keys: KeySpace, lead: float,
-           now: float | None = None) -> Decision:
-    """The verdict on one request (pure but for the clock): the gate sees an accepted mission as the swarm's."""
+           now: float | None = None, robots: int | None = None) -> Decision:
+    """The verdict on one request (pure but for the clock): the gate sees an accepted mission as the swarm's.
+    ``lead``: wall seconds from now to its t = 0 (as ``zswarm mission --lead``); ``robots``: the most the swarm
+    has (the bridge's ``--robots``)."""
     try:
         request = decode_attachment(attachment)[0] if attachment is not None else None
     except ProtocolError:
@@ -67,8 +70,8 @@ def decide(text: str, attachment: bytes | None, gate: MissionGate, keys: KeySpac
     def refused(reason: str) -> Decision:
         return Decision(None, {"request": request, "accepted": False, "reason": reason})
 
-    if len(text.encode()) > MAX_REQUEST:
-        return refused(f"the request is {len(text.encode())} bytes; a mission is at most {MAX_REQUEST}")
+    if len(text.encode()) > MAX_PAYLOAD:
+        return refused(f"the request is {len(text.encode())} bytes; a mission is at most {MAX_PAYLOAD}")
     if gate.running is not None:
         return refused(f"this swarm runs mission {gate.running.mission_seq} (start epoch "
                        f"{gate.running.start_epoch:.3f}); a new mission needs a new launch")
@@ -76,8 +79,12 @@ def decide(text: str, attachment: bytes | None, gate: MissionGate, keys: KeySpac
         scenario = scenario_of(text)
     except (ScenarioError, ConditionError) as err:
         return refused(str(err))
-    epoch = (time.time() if now is None else now) + lead * scenario.time_scale
+    if robots is not None and scenario.n_robots > robots:
+        return refused(f"{scenario.name} has {scenario.n_robots} robots; this swarm has at most {robots}")
+    epoch = (time.time() if now is None else now) + lead
     mission = Mission(epoch, 1, scenario_to_toml(scenario), keys.swarm)
+    if len(size := mission.encode()) > MAX_PAYLOAD:
+        return refused(f"{scenario.name} as a mission is {len(size)} bytes; the router passes at most {MAX_PAYLOAD}")
     verdict = gate.offer(mission)
     if verdict.scenario is None:
         return refused(verdict.refused or "refused")

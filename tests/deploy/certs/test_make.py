@@ -20,7 +20,8 @@ SWARM = "sec"
 
 def test_certs_are_private_and_kept_on_a_second_run(tmp_path: Path) -> None:
     first = make_certs(tmp_path / "c", SWARM, 2)
-    assert set(first.created) == {"router", "world", "operator", "recorder", "ros2", "robot-1", "robot-2"}
+    assert set(first.created) == {"router", "world", "operator", "recorder", "ros2", "ros2-bridge",
+                                 "robot-1", "robot-2"}
     assert stat.S_IMODE(os.stat(tmp_path / "c").st_mode) == 0o700
     for key in (tmp_path / "c").glob("*-key.pem"):
         assert stat.S_IMODE(key.stat().st_mode) == 0o600, key
@@ -29,7 +30,7 @@ def test_certs_are_private_and_kept_on_a_second_run(tmp_path: Path) -> None:
     assert again.created == ("router", "robot-3")  # a new router name and a new robot; the rest kept
     assert (tmp_path / "c" / "robot-1.pem").read_bytes() == before
     rotated = make_certs(tmp_path / "c", SWARM, 3, rotate=True)
-    assert len(rotated.created) == 8 and (tmp_path / "c" / "robot-1.pem").read_bytes() != before
+    assert len(rotated.created) == 9 and (tmp_path / "c" / "robot-1.pem").read_bytes() != before
     assert check_identity(TlsIdentity.in_directory(tmp_path / "c", "robot-1")) == "robot-1"
 
 
@@ -38,7 +39,7 @@ def test_the_certs_command_writes_a_router_config_zenoh_takes(tmp_path: Path, ca
 
     assert main(["certs", str(tmp_path / "c"), "--swarm", "field", "--robots", "2", "--router-name", "10.0.0.2",
                  "--listen", "tls/0.0.0.0:7447"]) == 0
-    assert "issued router, world, operator, recorder, ros2, robot-1, robot-2" in capsys.readouterr().out
+    assert "issued router, world, operator, recorder, ros2, ros2-bridge, robot-1, robot-2" in capsys.readouterr().out
     text = (tmp_path / "c" / "router.json5").read_text()
     config = json.loads(text.split("\n", 2)[2])  # after its two comment lines
     assert config["listen"]["endpoints"] == ["tls/0.0.0.0:7447"] and config["access_control"]["enabled"]
