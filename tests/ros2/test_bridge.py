@@ -19,11 +19,18 @@ from mcap_ros2.decoder import DecoderFactory
 from zswarm.deploy.launch.processes import free_port
 from zswarm.protocol.command_message import COMMAND_FAILSAFE, AgentCommand
 from zswarm.protocol.keys import KeySpace
-from zswarm.protocol.messages import FLAG_FAILSAFE, AgentDiagnostics, Mission, RobotPose, WorldDiagnostics
+from zswarm.protocol.messages import (
+    FLAG_FAILSAFE,
+    FLAG_UNREACHABLE,
+    AgentDiagnostics,
+    Mission,
+    RobotPose,
+    WorldDiagnostics,
+)
 from zswarm.protocol.mission_service import MissionServer
 from zswarm.protocol.ros2_wire import Token, decode_attachment
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
-from zswarm.ros2.bridge import Ros2Bridge
+from zswarm.ros2.bridge import Ros2Bridge, agent_level
 from zswarm.ros2.options import Ros2Options
 from zswarm.scenarios.loader import load_scenario, scenario_to_toml
 
@@ -290,3 +297,14 @@ def test_cmd_vel_is_the_laws_command_and_cmd_vel_sent_what_the_wheels_were_given
         for _, msg, _ in sent:
             assert msg.linear.x == pytest.approx(g.wheel_radius * (w_right + w_left) / 2, rel=1e-12)
             assert msg.angular.z == pytest.approx(g.wheel_radius * (w_right - w_left) / (2 * g.half_axle), rel=1e-12)
+
+
+def test_an_agents_level_says_the_worst_of_what_its_diagnostics_say() -> None:
+    def diag(flags: int = 0, missed: int = 0) -> AgentDiagnostics:
+        return AgentDiagnostics(3, 1, 5.0, 1e-4, 1e-3, 1000, missed, 0, 0.1, flags)
+
+    assert agent_level(diag(), 0.5) == (0, "running")
+    assert agent_level(diag(missed=11), 0.5)[0] == 1 and agent_level(diag(missed=10), 0.5)[0] == 0  # over 1 %
+    assert agent_level(diag(FLAG_FAILSAFE), 0.5) == (1, "fail-safe: holding still")
+    assert agent_level(diag(FLAG_FAILSAFE | FLAG_UNREACHABLE), 0.5)[0] == 2
+    assert agent_level(diag(FLAG_UNREACHABLE), 3.5) == (3, "no diagnostics for 4 s")  # STALE: its last word is old

@@ -64,6 +64,19 @@ MISSED_WARN = 0.01  # an agent that missed more than this share of its ticks is 
 STALE_AFTER = 3 * DIAG_PERIOD  # s without an agent's diagnostics (it sends one a second): its status is STALE
 
 
+def agent_level(d: AgentDiagnostics, age: float) -> tuple[int, str]:
+    """An agent's diagnostic level and message from its newest diagnostics, received ``age`` s ago."""
+    if age > STALE_AFTER:
+        return STALE, f"no diagnostics for {age:.0f} s"
+    if d.flags & FLAG_UNREACHABLE:
+        return ERROR, "unreachable: no heartbeat from its axes"
+    if d.flags & FLAG_FAILSAFE:
+        return WARN, "fail-safe: holding still"
+    if d.ticks and d.missed > MISSED_WARN * d.ticks:
+        return WARN, f"missed {d.missed} of {d.ticks} ticks"
+    return OK, "running"
+
+
 class Ros2Bridge(Closing):
     def __init__(self, session: zenoh.Session, keys: KeySpace, options: Ros2Options, robots: int = 64,
                  lead: float = 5.0) -> None:
@@ -254,16 +267,7 @@ class Ros2Bridge(Closing):
                 types.diagnostics(time.time(), statuses))
 
     def _agent_status(self, d: AgentDiagnostics, age: float) -> Any:
-        if age > STALE_AFTER:
-            level, message = STALE, f"no diagnostics for {age:.0f} s"
-        elif d.flags & FLAG_UNREACHABLE:
-            level, message = ERROR, "unreachable: no pose of its own"
-        elif d.flags & FLAG_FAILSAFE:
-            level, message = WARN, "fail-safe: holding still"
-        elif d.ticks and d.missed > MISSED_WARN * d.ticks:
-            level, message = WARN, f"missed {d.missed} of {d.ticks} ticks"
-        else:
-            level, message = OK, "running"
+        level, message = agent_level(d, age)
         return self.node.types.status(level, f"zswarm/agent{d.robot_id}", message, f"robot{d.robot_id}", {
             "mission_time": f"{d.mission_time:.3f}", "ticks": str(d.ticks), "missed_ticks": str(d.missed),
             "dropped_messages": str(d.dropped), "tick_mean_s": f"{d.tick_mean:.6f}", "tick_max_s": f"{d.tick_max:.6f}",
