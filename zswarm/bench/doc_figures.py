@@ -28,7 +28,7 @@ from zswarm.errors import ZswarmError
 
 REPO = Path(__file__).resolve().parents[2]
 RESULTS = REPO / "experiments" / "results"
-DOCS = ("README.md", "docs/performance.md", "docs/experiments.md", "docs/can.md")
+DOCS = ("README.md", "docs/performance.md", "docs/experiments.md", "docs/can.md", "docs/ros2.md")
 BLOCK = re.compile(r"(<!-- results: (?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(<!-- results: end -->)", re.S)
 
 
@@ -258,6 +258,20 @@ def bench_soak(files: tuple[str, ...] = tuple(SOAKS)) -> str:
     return "\n".join(lines)
 
 
+def bench_ros2(file: str = "bench-ros2.json") -> str:
+    """``zswarm bench ros2 --results experiments/results/FILE``: the bridge's CPU, the swarm's with it and without."""
+    doc = _load(file)
+    lines = [f"Each launch {doc['duration_s']:g} mission seconds, secure default; CPU in % of one core (CPU time "
+             "from /proc); sustained = converged with zero contacts.", "",
+             "| robots | --ros2 | bridge | bridge per robot | whole swarm | shape error, last 10 s (m) | contacts "
+             "| sustained |", "|---|---|---|---|---|---|---|---|"]
+    for r in doc["rows"]:
+        lines.append(f"| {r['n']} | {'on' if r['with_ros2'] else 'off'} | {_pct(r['ros2'])} | "
+                     f"{_pct(r['ros2_per_robot'], 2)} | {_pct(r['total'])} | {_num(r['late_error'], '.2g')} | "
+                     f"{r['contacts']} | {'yes' if r['sustained'] else 'no'} |")
+    return "\n".join([*lines, "", _source(doc, file), ""])
+
+
 def can_frames() -> str:
     """The ODrive CAN Simple frames zswarm uses, from the layouts the DBC is rendered from (``protocol/dbc.py``
     ``LAYOUTS``) and the periods an axis sends at (``protocol/odrive.py``): a table from the code."""
@@ -280,7 +294,8 @@ BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm,
                                         "bench-latency": bench_latency,
                                         "bench-agent": bench_agent, "bench-tick": bench_tick,
                                         "delay-loss-margins": delay_loss_margins, "can-frames": can_frames,
-                                        "scale-delay-margins": scale_delay_margins, "bench-soak": bench_soak}
+                                        "scale-delay-margins": scale_delay_margins, "bench-soak": bench_soak,
+                                        "bench-ros2": bench_ros2}
 
 
 def render(text: str, source: str) -> str:
