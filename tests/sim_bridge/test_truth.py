@@ -22,6 +22,7 @@ from zswarm.protocol.messages import RobotPose
 from zswarm.protocol.odrive import SetAxisState, SetControllerMode, SetInputVel
 from zswarm.protocol.odrive_enums import AxisState
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
+from zswarm.runtime.pacer import STALL_THRESHOLD
 from zswarm.scenarios.generate import ring_scenario
 from zswarm.sim_bridge.runner import SimHooks, SimOptions, run_sim
 from zswarm.sim_bridge.truth import EVENTS_FILE, META_FILE, TRUTH_FILE, read_truth
@@ -110,7 +111,12 @@ def test_the_truth_is_what_the_world_published_and_what_happened(tmp_path, virtu
     late = {rid for rid in (2, 3) if len(sent[rid]) > 1 and float(np.diff(sent[rid]).max()) > timeout}
     assert {(e["robot"], e["axis"]) for e in trips} == {(rid, axis) for rid in {1} | late for axis in (0, 1)}, \
         (trips, {rid: float(np.diff(t).max()) for rid, t in sent.items() if len(t) > 1})
-    assert [e["late"] > 0.2 for e in truth.of_kind("stall")] == [True]
+    # the injected 0.25 s freeze is a stall; any other is the machine's, and only when this process lost time too
+    # (its feeder held up past the stall threshold: the witness, as for the trips above)
+    stalls = truth.of_kind("stall")
+    held_up = max(float(np.diff(t).max()) for rid, t in sent.items() if rid != 1 and len(t) > 1) > STALL_THRESHOLD
+    assert sum(e["late"] > 0.2 for e in stalls) >= 1, stalls
+    assert held_up or [e["late"] > 0.2 for e in stalls] == [True], stalls
     assert len(result["contacts"]) == len(contacts) and result["wall_touches"] == len(truth.of_kind("wall_touch"))
     meta = json.loads((tmp_path / META_FILE).read_text())
     assert meta["closed"] is True and meta["robots"] == [1, 2, 3] and meta["swarm"] == "truthtest"
