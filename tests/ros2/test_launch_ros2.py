@@ -29,16 +29,25 @@ from zswarm.scenarios.loader import load_scenario
 DOMAIN = 7
 
 
+def topics_of(heard: dict[str, int]) -> set[str]:
+    """The topics of the data keys heard (``<domain>/<topic>/<type>/<hash>``)."""
+    return {"/" + "/".join(k.split("/")[1:-2]) for k in list(heard)}
+
+
 def test_a_secure_launch_with_ros2_shows_the_swarm_to_a_ros2_node(tmp_path) -> None:
     scenario = load_scenario("square-constant")
     certs = make_certs(tmp_path / "certs", "ros", scenario.n_robots).directory
     port = free_port()
-    options = LaunchOptions(out=tmp_path / "run", duration=5.0, progress=False, reference=False, router_port=port,
+    options = LaunchOptions(out=tmp_path / "run", duration=8.0, progress=False, reference=False, router_port=port,
                             swarm="rosrun", certs=certs, ros2=Ros2Options(domain=DOMAIN, rate=20.0))
     result: dict = {}
     runner = threading.Thread(target=lambda: result.update(summary=launch(scenario, options)))
     runner.start()
     types, string = Ros2Types("jazzy"), "std_msgs/msg/String"
+    expected = {f"/robot{rid}/{kind}" for rid in range(1, scenario.n_robots + 1)
+                for kind in ("pose", "odom", "joint_states", "cmd_vel", "cmd_vel_sent")}
+    expected |= {"/tf", "/formation/desired", "/formation/error", "/formation/eta", "/mission/status"}  # (status:
+    # after the request)
     heard: dict[str, int] = defaultdict(int)
     statuses: list[dict] = []
     tokens: set[str] = set()
@@ -60,11 +69,13 @@ def test_a_secure_launch_with_ros2_shows_the_swarm_to_a_ros2_node(tmp_path) -> N
             node.declare_subscriber(status_key, lambda s: statuses.append(
                 json.loads(types.decode(s.payload.to_bytes(), string).data)))
             request = node.declare_publisher(topic_key(DOMAIN, "/mission/request", string, types.type_hash(string)))
-            while time.monotonic() < deadline and not any("/tf/" in k for k in heard):
+            while time.monotonic() < deadline and "/tf" not in topics_of(heard):  # the bridge publishes
                 time.sleep(0.1)
             while time.monotonic() < deadline and not statuses:
                 request.put(types.encode(types.string("paper-unicycle")))
                 time.sleep(0.5)
+            while time.monotonic() < deadline and not expected <= topics_of(heard):  # (the agents look for a
+                time.sleep(0.1)                                                   # listener once a second)
             tokens = {str(r.ok.key_expr) for r in node.liveliness().get(f"@ros2_lv/{DOMAIN}/**", timeout=2.0)
                       if r.ok is not None}
         finally:
@@ -72,11 +83,7 @@ def test_a_secure_launch_with_ros2_shows_the_swarm_to_a_ros2_node(tmp_path) -> N
     finally:
         runner.join(timeout=120)
     summary = result["summary"]
-    topics = {"/" + "/".join(k.split("/")[1:-2]) for k in heard}
-    for rid in range(1, scenario.n_robots + 1):
-        for kind in ("pose", "odom", "joint_states", "cmd_vel", "cmd_vel_sent"):
-            assert f"/robot{rid}/{kind}" in topics, (rid, kind, sorted(topics))
-    assert {"/tf", "/formation/desired", "/formation/error", "/formation/eta"} <= topics
+    assert expected <= topics_of(heard), sorted(expected - topics_of(heard))
     assert statuses and not statuses[0]["accepted"] and "new launch" in statuses[0]["reason"]
     nodes = [Token.parse(k) for k in tokens if "/NN/" in k]
     assert [(t.node, t.domain) for t in nodes] == [("zswarm", DOMAIN)]
