@@ -1,13 +1,21 @@
 """An agent's impaired links (adapter: zenoh): the real messages of the real process, held or lost.
 
 Where it sits: at message level, in the agent's own receive and send paths (each agent process carries
-its own impairment; the world, the router and the other agents are untouched). A sample is stamped on
-arrival (in Zenoh's callback), given to its :class:`~zswarm.agent.impairment.Link`, and the tick's drain
-takes only what has been released by then; an outgoing state is handed to Zenoh when its link releases
-it. So delay, jitter, reordering, loss and outages act per message, as on a lossy datagram link, and a
-stalled outage flushes its messages in order when it ends, as a TCP stream does (without TCP's
-retransmission timing: a message is never lost and resent, only held). With every knob at zero the
-agent takes none of these paths: its ring queues and publishers are Zenoh's own.
+its own impairment; the world, the router and the other agents are untouched). A received sample waits in
+Zenoh's ring channel, as an unimpaired one does, and no Python runs as it arrives; each drain before a tick
+gives every sample that came since to its :class:`~zswarm.agent.impairment.Link` at the instant it arrived
+(:class:`LinkArrivals`), and takes only what has been released by then. The instant a sample arrived is its
+Zenoh timestamp: the router stamps every sample it routes, by its clock, which is this machine's (or, where
+the publisher's session stamps, the put's); a sample without one (peers, neither side stamping) counts as
+arriving at the drain that finds it, at most a tick late, and the links count those (``unstamped``). An
+outgoing state is handed to Zenoh when its link releases it (:class:`DelayLine`). So delay, jitter,
+reordering, loss and outages act per message, as on a lossy datagram link, and a stalled outage flushes its
+messages in order when it ends, as a TCP stream does (without TCP's retransmission timing: a message is
+never lost and resent, only held). With every knob at zero the agent takes none of these paths: its ring
+queues and publishers are Zenoh's own.
+
+(A Python callback per sample, stamping its arrival, cost an agent of ring-32 about as much as its own
+receive path: a thread woken and the interpreter's lock taken for each of its ~600 samples a second.)
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ import heapq
 import itertools
 import threading
 from collections.abc import Callable
+from operator import itemgetter
 from typing import Protocol
 
 import zenoh
@@ -23,48 +32,80 @@ import zenoh
 from zswarm.agent.impairment import Link
 from zswarm.mission.clock import AwaitedClock
 
+_ARRIVAL = itemgetter(0, 1)  # (arrival instant, order found)
+
+
+class LinkArrivals:
+    """The receive side of one impaired link: every queue on it (:class:`ImpairedInbox`), whose new samples a
+    :meth:`pump` gives the link in the order they arrived, as one stream, before a drain takes them."""
+
+    def __init__(self, link: Link, clock: AwaitedClock) -> None:
+        self.link, self.clock = link, clock
+        self.inboxes: list[ImpairedInbox] = []
+        self.unstamped = 0  # samples without a Zenoh timestamp: taken to arrive at the drain that found them
+        self._count = itertools.count()
+
+    def inbox(self, session: zenoh.Session, key: str, room: int,
+              allowed_origin: zenoh.Locality | None = None) -> ImpairedInbox:
+        """A receive queue on ``key`` behind this link (``room`` samples wait in its ring between drains)."""
+        inbox = ImpairedInbox(self, session, key, room, allowed_origin)
+        self.inboxes.append(inbox)
+        return inbox
+
+    def pump(self) -> None:
+        """Every sample the queues received since the last pump, admitted to the link at its arrival (its
+        Zenoh timestamp, never after now), in arrival order; before the mission clock is known they wait in
+        their rings, and cross the link from their arrival once it is (a message never comes out sooner than
+        the link's delay after it arrived: a latency floor learnt from one would hold the agent fail-safe)."""
+        known = self.clock.known
+        if known is None:
+            return
+        now, arrived = known.now(), []
+        for inbox in self.inboxes:
+            ring = inbox.ring
+            while (sample := ring.try_recv()) is not None:
+                stamp = sample.timestamp
+                if stamp is None:
+                    self.unstamped += 1
+                    t = now
+                else:
+                    t = min(now, known.at(stamp.get_time_as_ntp64().as_secs_f64()))
+                arrived.append((t, next(self._count), inbox, sample))
+        if len(arrived) > 1:
+            arrived.sort(key=_ARRIVAL)
+        admit = self.link.admit
+        for t, n, inbox, sample in arrived:
+            release = admit(t)
+            if release is not None:  # (None: lost on the link)
+                heapq.heappush(inbox.held, (release, n, sample))
+
+    def undeclare(self, inbox: ImpairedInbox) -> None:
+        if inbox in self.inboxes:
+            self.inboxes.remove(inbox)
+
 
 class ImpairedInbox:
-    """A subscriber whose samples are released by a :class:`Link`; ``try_recv`` as a Zenoh ring channel's."""
+    """A subscriber whose samples its link releases (:class:`LinkArrivals`); ``try_recv`` as a Zenoh ring channel's,
+    on the loop's thread, after the link's :meth:`~LinkArrivals.pump`."""
 
-    def __init__(self, session: zenoh.Session, key: str, link: Link, clock: AwaitedClock,
+    def __init__(self, arrivals: LinkArrivals, session: zenoh.Session, key: str, room: int,
                  allowed_origin: zenoh.Locality | None = None) -> None:
-        self.link, self.clock = link, clock
-        self._heap: list[tuple[float, int, zenoh.Sample]] = []
-        self._count = itertools.count()
-        self._lock = threading.Lock()
-        self._early: list[zenoh.Sample] = []
+        self.arrivals = arrivals
+        self.held: list[tuple[float, int, zenoh.Sample]] = []  # (release, arrival order, sample): a heap
         kwargs = {} if allowed_origin is None else {"allowed_origin": allowed_origin}
-        self._sub = session.declare_subscriber(key, self._on_sample, **kwargs)
-
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        now = self.clock()
-        with self._lock:
-            if now is None:  # before the mission's clock is known: held, and admitted once it is
-                self._early.append(sample)
-                return
-            self._admit(now, sample)
-
-    def _admit(self, now: float, sample: zenoh.Sample) -> None:
-        release = self.link.admit(now)
-        if release is not None:  # (None: lost on the link)
-            heapq.heappush(self._heap, (release, next(self._count), sample))
+        self.ring = session.declare_subscriber(key, zenoh.handlers.RingChannel(room), **kwargs)
 
     def try_recv(self) -> zenoh.Sample | None:
-        now = self.clock()
-        if now is None:
-            return None
-        with self._lock:
-            if self._early:  # what came before the clock crosses the link now, no sooner: a message never
-                for sample in self._early:  # arrives faster than the link's delay (a latency floor learnt
-                    self._admit(now, sample)  # from one would hold the agent fail-safe)
-                self._early.clear()
-            if self._heap and self._heap[0][0] <= now:
-                return heapq.heappop(self._heap)[2]
+        held = self.held
+        if held:
+            now = self.arrivals.clock()
+            if now is not None and held[0][0] <= now:
+                return heapq.heappop(held)[2]
         return None
 
     def undeclare(self) -> None:
-        self._sub.undeclare()
+        self.arrivals.undeclare(self)
+        self.ring.undeclare()
 
 
 class DelayLine:

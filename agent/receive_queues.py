@@ -14,7 +14,7 @@ from typing import Any
 
 import zenoh
 
-from zswarm.agent.impaired import ImpairedInbox, Inbox
+from zswarm.agent.impaired import ImpairedInbox, Inbox, LinkArrivals
 from zswarm.agent.impairment import Impairment, Link
 from zswarm.agent.pose_trigger import PoseTrigger
 from zswarm.errors import ProtocolError
@@ -39,6 +39,7 @@ class ReceiveQueues:
         self.poses: Inbox | None = None  # its robot's poses (a PoseTrigger when a pose's arrival starts the tick)
         self.queues: list[Kind] = []
         self._states: tuple[tuple[frozenset[int], int, bool], list[Inbox]] | None = None  # (graph, n, sharing), subs
+        self.arrivals: dict[str, LinkArrivals] = {}  # the impaired links' receive sides, by link
 
     def subscribe_poses(self, session: zenoh.Session, trigger: bool) -> Inbox:
         """Its robot's pose key: a :class:`PoseTrigger` when ``trigger`` (and the pose link is not impaired)."""
@@ -79,7 +80,9 @@ class ReceiveQueues:
                   origin: zenoh.Locality | None = None) -> Inbox:
         """A receive queue on ``key``: Zenoh's ring channel, or an impaired inbox when ``link`` is impaired."""
         if self.impairment.on(link):
-            return ImpairedInbox(session, key, self.links[link], self.clock, origin)
+            if link not in self.arrivals:
+                self.arrivals[link] = LinkArrivals(self.links[link], self.clock)
+            return self.arrivals[link].inbox(session, key, room, origin)
         kwargs = {} if origin is None else {"allowed_origin": origin}
         return session.declare_subscriber(key, zenoh.handlers.RingChannel(room), **kwargs)
 
@@ -92,6 +95,9 @@ class ReceiveQueues:
         process). Each queue comes with its ``sender``: the one robot whose key it subscribes to (its own pose, a
         graph neighbour's state), whose id the decoder checks without the key being read, or None (the shares'
         wildcard)."""
+        if self.arrivals:  # what the impaired links received since the last drain, given to them as it arrived
+            for arrivals in {queue.arrivals for queue, _ in queues if isinstance(queue, ImpairedInbox)}:
+                arrivals.pump()
         n = 0
         own, robot_id_of = self.robot_id, self.keys.robot_id_of
         decode = cls.decode

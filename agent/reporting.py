@@ -13,7 +13,7 @@ import zenoh
 
 from zswarm.agent.core import TickOutput
 from zswarm.agent.holds import Hold
-from zswarm.agent.impaired import DelayLine
+from zswarm.agent.impaired import DelayLine, LinkArrivals
 from zswarm.agent.impairment import Impairment, Link
 from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_UNREACHABLE, AgentDiagnostics, next_seq, u32
 from zswarm.records.exits import AgentExit
@@ -171,12 +171,15 @@ def latency_summary(samples: LogHistogram) -> dict[str, float] | None:
     return samples.summary()
 
 
-def impairment_summary(imp: Impairment, links: dict[str, Link], line: DelayLine | None) -> dict[str, Any] | None:
-    """What an impaired agent applied and what its links did (None: not impaired)."""
+def impairment_summary(imp: Impairment, links: dict[str, Link], line: DelayLine | None,
+                       arrivals: dict[str, LinkArrivals]) -> dict[str, Any] | None:
+    """What an impaired agent applied and what its links did (None: not impaired); a receiving link also counts
+    its samples that came without a Zenoh timestamp (``unstamped``: taken to arrive at the drain that found them)."""
     if not imp.active:
         return None
-    return {"applied": imp.describe(), "links": {k: v.counts() for k, v in links.items()},
-            "delay_line_errors": line.errors if line else 0}
+    counts = {k: v.counts() | ({"unstamped": arrivals[k].unstamped} if k in arrivals else {})
+              for k, v in links.items()}
+    return {"applied": imp.describe(), "links": counts, "delay_line_errors": line.errors if line else 0}
 
 
 def count_ages(ages: dict[int, list[float]], states: list, now: float) -> None:
@@ -203,4 +206,5 @@ def agent_summary(agent: AgentProcess) -> AgentExit:
                      command_latency=latency_summary(agent.command_ages),
                      compensation=agent.core.compensation_summary(),
                      stall_count=agent.stall_count,
-                     impairment=impairment_summary(agent.options.impairment, agent.links, agent.line))
+                     impairment=impairment_summary(agent.options.impairment, agent.links, agent.line,
+                                                    agent.receiving.arrivals))

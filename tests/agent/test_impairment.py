@@ -6,12 +6,16 @@ import math
 import re
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
+import zenoh
 
-from zswarm.agent.impaired import DelayLine, ImpairedInbox, ImpairedPublisher
+from zswarm.agent.impaired import DelayLine, ImpairedInbox, ImpairedPublisher, LinkArrivals
 from zswarm.agent.impairment import Impairment, ImpairmentError, Link, check_specs, for_robot, parse_items
+from zswarm.deploy.launch.processes import free_port
 from zswarm.mission.clock import AwaitedClock, MissionClock
 from zswarm.protocol.zenoh_session import ZenohSettings, open_session
 
@@ -102,34 +106,110 @@ def test_each_robot_and_link_draws_its_own_seeded_stream() -> None:
     assert a != [other.admit(k * 0.02) for k in range(200)]
 
 
-def test_an_impaired_inbox_releases_real_samples_when_their_link_does() -> None:
+@contextmanager
+def _routed() -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
+    """A router on loopback and two clients of it: (publisher's session, subscriber's)."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with open_session(ZenohSettings(mode="router", listen=(endpoint,))), \
+            open_session(ZenohSettings(mode="client", connect=(endpoint,))) as pub, \
+            open_session(ZenohSettings(mode="client", connect=(endpoint,))) as sub:
+        yield pub, sub
+
+
+def _linked(pub: zenoh.Session, inboxes: list[ImpairedInbox], wait_for) -> None:
+    """Once each inbox's subscription has crossed the router: a warm-up put until its ring holds one, then an end
+    marker after them, read through (its ring empty again, nothing given to the link)."""
+    for inbox in inboxes:
+        ring, key = inbox.ring, str(inbox.ring.key_expr)
+        assert wait_for(lambda r=ring, k=key: (pub.put(k, b"warm"), r.try_recv() is not None)[1], timeout=10)
+        pub.put(key, b"end")
+        assert wait_for(lambda r=ring: (s := r.try_recv()) is not None and s.payload.to_bytes() == b"end")
+
+
+def _until_released(arrivals: LinkArrivals, inbox: ImpairedInbox) -> zenoh.Sample:
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        arrivals.pump()
+        if (sample := inbox.try_recv()) is not None:
+            return sample
+        time.sleep(0.005)
+    raise AssertionError("the impaired inbox never released its sample")
+
+
+def test_an_impaired_inbox_releases_a_routed_sample_its_link_delay_after_it_arrived(wait_for) -> None:
+    """The router stamps what it routes: a sample's arrival is that stamp, not the drain that finds it (no
+    Python runs per sample as it arrives), so a drain that comes late does not lengthen the link's delay."""
+    clock = AwaitedClock(MissionClock(time.time()))
+    with _routed() as (pub, sub):
+        arrivals = LinkArrivals(Link(parse_items("delay=150ms"), 1, "state"), clock)
+        inbox = arrivals.inbox(sub, "imptest/x", 8)
+        _linked(pub, [inbox], wait_for)
+        pub.put("imptest/x", b"one")
+        sent = clock()
+        time.sleep(0.1)  # it has arrived; its drain comes 0.1 s later
+        sample = _until_released(arrivals, inbox)
+        took = clock() - sent
+        assert sample.payload.to_bytes() == b"one" and 0.15 <= took < 0.15 + 0.05, took
+        assert arrivals.unstamped == 0 and arrivals.link.counts()["admitted"] == 1
+        inbox.undeclare()
+        assert arrivals.inboxes == []
+
+
+def test_samples_on_one_link_cross_it_in_the_order_they_arrived(wait_for) -> None:
+    """Two queues on one link (two robots' states), jittered as a stream (order=keep): a later arrival never comes
+    out at an earlier drain than an earlier one, whichever queue a drain reads first."""
+    clock = AwaitedClock(MissionClock(time.time()))
+    with _routed() as (pub, sub):
+        arrivals = LinkArrivals(Link(parse_items("delay=50ms,jitter=40ms,seed=3"), 1, "state"), clock)
+        first, second = arrivals.inbox(sub, "imptest/a", 64), arrivals.inbox(sub, "imptest/b", 64)
+        _linked(pub, [first, second], wait_for)
+        for k in range(40):
+            pub.put("imptest/b" if k % 2 else "imptest/a", str(k).encode())
+            time.sleep(0.001)
+        drain_of: dict[int, int] = {}
+        deadline, drain = time.monotonic() + 10, 0
+        while len(drain_of) < 40 and time.monotonic() < deadline:
+            drain += 1
+            arrivals.pump()
+            for inbox in (second, first):  # the later key first: its samples must still wait for the earlier ones
+                while (sample := inbox.try_recv()) is not None:
+                    drain_of[int(sample.payload.to_bytes())] = drain
+            time.sleep(0.003)
+        drains = [drain_of.get(k) for k in range(40)]
+        assert None not in drains and drains == sorted(drains) and len(set(drains)) > 3, drains
+
+
+def test_an_unstamped_sample_arrives_at_the_drain_that_finds_it() -> None:
+    """Peers with no router and no timestamping: counted, and crossing the link from the drain."""
     clock = AwaitedClock(MissionClock(time.time()))
     with open_session(ZenohSettings()) as session:
-        inbox = ImpairedInbox(session, "imptest/x", Link(parse_items("delay=150ms"), 1, "state"), clock)
-        session.put("imptest/x", b"one")  # a local subscriber has it at once: stamped now, released +150 ms
-        sent = clock()
-        assert inbox.try_recv() is None
-        while (sample := inbox.try_recv()) is None:
-            time.sleep(0.005)
-        took = clock() - sent
-        assert sample.payload.to_bytes() == b"one" and 0.15 <= took < 0.15 + 0.1, took
+        arrivals = LinkArrivals(Link(parse_items("delay=150ms"), 1, "state"), clock)
+        inbox = arrivals.inbox(session, "imptest/x", 8)
+        session.put("imptest/x", b"one")  # a local subscriber has it at once
+        time.sleep(0.05)
+        found = clock()
+        sample = _until_released(arrivals, inbox)
+        assert sample.payload.to_bytes() == b"one" and clock() - found >= 0.15 and arrivals.unstamped == 1
         inbox.undeclare()
 
 
-def test_a_sample_from_before_the_mission_clock_still_crosses_the_link_delay(wait_for) -> None:
-    """Poses arrive before an agent knows its mission's epoch; passed at once they would teach its adaptive
-    timeouts a latency floor the link does not have (seen: agents fail-safe at the start of a 300 ms run)."""
+def test_a_sample_from_before_the_mission_clock_still_crosses_the_link_delay() -> None:
+    """Poses arrive before an agent knows its mission's epoch: they wait in their ring, and cross the link from
+    their arrival once the clock is known -- never sooner than the delay after it (passed at once they would
+    teach its adaptive timeouts a latency floor the link does not have: agents fail-safe at a 300 ms start)."""
     clock = AwaitedClock()
-    with open_session(ZenohSettings()) as session:
-        inbox = ImpairedInbox(session, "imptest/early", Link(parse_items("delay=150ms"), 1, "pose"), clock)
-        session.put("imptest/early", b"early")
-        assert wait_for(lambda: len(inbox._early) == 1, timeout=10)  # it arrived ...
-        assert inbox.try_recv() is None  # ... and, no clock yet, is held
+    with _routed() as (pub, sub):
+        arrivals = LinkArrivals(Link(parse_items("delay=150ms"), 1, "pose"), clock)
+        inbox = arrivals.inbox(sub, "imptest/early", 8)
+        time.sleep(0.3)
+        pub.put("imptest/early", b"early")
+        arrived = time.time()
+        time.sleep(0.05)
+        arrivals.pump()
+        assert inbox.try_recv() is None and arrivals.link.counts()["admitted"] == 0  # no clock: it waits
         clock.start(MissionClock(time.time()))
-        known = clock()
-        while (sample := inbox.try_recv()) is None:
-            time.sleep(0.005)
-        assert known is not None and sample.payload.to_bytes() == b"early" and clock() - known >= 0.15
+        sample = _until_released(arrivals, inbox)
+        assert sample.payload.to_bytes() == b"early" and time.time() - arrived >= 0.15
         inbox.undeclare()
 
 
