@@ -8,6 +8,7 @@ reported beside them (``network``), never used in their place.
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 from typing import Any
 
@@ -15,85 +16,143 @@ import numpy as np
 
 from zswarm.analysis import figures
 from zswarm.analysis.disturbances import first_settle_time
-from zswarm.analysis.metrics import formation_errors, summarise
-from zswarm.analysis.outputs import write_scenario, write_summary, write_trajectory_csv
+from zswarm.analysis.metrics import formation_errors
+from zswarm.analysis.outputs import trajectory_header, trajectory_table, write_scenario, write_summary
 from zswarm.errors import ZswarmError
-from zswarm.reference.integrate import sample_times
+from zswarm.reference.integrate import SAMPLE_DT, sample_times
 from zswarm.reference.run import reference_summary
+from zswarm.results.stream import CHUNK, FigureSamples, Resampler, RunMetrics, resample_chunk
 from zswarm.robot.kinematics import body_to_wheels, saturate_wheels
 from zswarm.scenarios.model import Scenario
 
 Poses = dict[int, np.ndarray]  # per robot, rows (t, x, y, theta, v, r)
+REFERENCE_SPAN = 600.0  # s of a run compared with the reference: integrating it for a day's run would take hours
 
 
-def resample(poses: Poses, n: int, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Poses (t, x, y, theta, v, r) per robot -> (q (T, N, 2), theta (T, N), speeds (T, N, 2)) on ``t``."""
-    q = np.full((len(t), n, 2), np.nan)
-    th = np.full((len(t), n), np.nan)
-    vr = np.full((len(t), n, 2), np.nan)
-    for rid in range(1, n + 1):
-        a = np.asarray(poses.get(rid, np.empty((0, 6))), dtype=float).reshape(-1, 6)
-        if len(a) < 2:
-            continue
-        a = a[np.argsort(a[:, 0], kind="stable")]
-        stamps = a[:, 0]
-        inside = (t >= stamps[0]) & (t <= stamps[-1])
-        for k, col in ((0, 1), (1, 2)):
-            q[inside, rid - 1, k] = np.interp(t[inside], stamps, a[:, col])
-        th[inside, rid - 1] = np.interp(t[inside], stamps, np.unwrap(a[:, 3]))
-        vr[inside, rid - 1, 0] = np.interp(t[inside], stamps, a[:, 4])
-        vr[inside, rid - 1, 1] = np.interp(t[inside], stamps, a[:, 5])
-    return q, th, vr
+class _Samples:
+    """What the figures and the comparison keep of a run's samples, bounded: the run's (t, e) in a file mapped
+    beside the results (pages the kernel may drop), the first ``span`` samples' positions, and the figures'."""
+
+    def __init__(self, out: Path, total: int, span: int) -> None:
+        self.path = out / ".formation_error.npy.tmp"
+        self.te = np.lib.format.open_memmap(self.path, mode="w+", dtype=float, shape=(max(total, 1), 2))
+        self.n, self.span = 0, span
+        self.first_q: list[np.ndarray] = []
+        self.figures = FigureSamples(total)
+
+    def add(self, t: np.ndarray, q: np.ndarray, theta: np.ndarray, vr: np.ndarray, e: np.ndarray) -> None:
+        self.te[self.n:self.n + len(t), 0], self.te[self.n:self.n + len(t), 1] = t, e
+        kept = sum(len(a) for a in self.first_q)
+        if kept < self.span:
+            self.first_q.append(q[:self.span - kept].copy())
+        self.figures.add(t=t, q=q, theta=theta, vr=vr, e=e)
+        self.n += len(t)
+
+    def close(self) -> None:
+        del self.te
+        self.path.unlink(missing_ok=True)
+
+
+def _chunks(out: Path, scenario: Scenario, poses: Poses, t_all: np.ndarray, samples: _Samples, chunk: int,
+            metrics: RunMetrics) -> None:
+    """Every chunk of the run's samples: resampled, measured, written to trajectory.csv (renamed into place
+    once whole) and kept as :class:`_Samples` keeps them. Samples where a robot's pose is missing are left out."""
+    n, robot = scenario.n_robots, scenario.robot
+    robots = [Resampler(poses.get(rid, np.empty((0, 6)))) for rid in range(1, n + 1)]
+    tmp = out / "trajectory.csv.tmp"
+    with tmp.open("w", encoding="utf-8") as csv:
+        csv.write(",".join(trajectory_header(scenario)) + "\n")
+        for start in range(0, len(t_all), chunk):
+            t = t_all[start:start + chunk]
+            q, theta, vr = resample_chunk(robots, t)
+            valid = ~np.isnan(q).any(axis=(1, 2)) & ~np.isnan(theta).any(axis=1)
+            t, q, theta, vr = t[valid], q[valid], theta[valid], vr[valid]
+            if not len(t):
+                continue
+            eta = np.array([scenario.schedule.eta_at(scenario.eta0, scenario.gamma, float(x))[0] for x in t])
+            eta = eta.reshape(len(t), -1)
+            _, sat = saturate_wheels(body_to_wheels(vr[..., 0], vr[..., 1], robot.geometry),
+                                     robot.wheel_speed_limit * 0.999)
+            e = formation_errors(scenario, q, eta)
+            metrics.add(t, q, eta, theta, sat, e)
+            samples.add(t, q, theta, vr, e)
+            np.savetxt(csv, trajectory_table(t, q, eta, theta), delimiter=",", fmt="%.10g")
+    if metrics.samples:
+        os.replace(tmp, out / "trajectory.csv")
+    else:
+        tmp.unlink()
 
 
 def compute_results(out: Path, scenario: Scenario, poses: Poses, end_time: float,
-                    extra: dict[str, Any], reference: bool = True) -> dict[str, Any]:
-    """Results of ``poses`` up to ``end_time``, with ``extra`` (the run's facts) added to the summary as given."""
-    n = scenario.n_robots
-    t = sample_times(max(end_time, 0.01))
-    q, theta, vr = resample(poses, n, t)
-    valid = ~np.isnan(q).any(axis=(1, 2)) & ~np.isnan(theta).any(axis=1)
-    if not valid.any():
-        raise ZswarmError(f"no complete pose set of the {n} robots was recorded; see the logs in {out}/logs")
-    t, q, theta, vr = t[valid], q[valid], theta[valid], vr[valid]
-    eta = np.array([scenario.schedule.eta_at(scenario.eta0, scenario.gamma, float(x))[0] for x in t])
-    eta = eta.reshape(len(t), -1)
-    robot = scenario.robot
-    _, sat = saturate_wheels(body_to_wheels(vr[..., 0], vr[..., 1], robot.geometry), robot.wheel_speed_limit * 0.999)
-    summary = summarise(scenario, t, q, eta, theta, sat)
-    summary["saturated_note"] = "time with a wheel at its speed limit (from the world's measured speeds)"
-    summary.update(extra)
-    e = formation_errors(scenario, q, eta)
-    if extra.get("disturbances") is not None:  # when it first settled, not moved by later disturbances
-        summary["settle_time_undisturbed"] = first_settle_time(t, e, extra["disturbances"], summary["settle_threshold"])
-    curves = {"networked run": (t, e)}
-    if reference:
-        ref_s = dataclasses.replace(scenario, duration=float(t[-1]))
-        from zswarm.reference.integrate import integrate_reference
+                    extra: dict[str, Any], reference: bool = True, chunk: int = CHUNK) -> dict[str, Any]:
+    """Results of ``poses`` up to ``end_time``, with ``extra`` (the run's facts) added to the summary as given.
 
-        ref = integrate_reference(ref_s, robot_limits=True)
-        rs = reference_summary(ref_s, ref, robot_limits=True)
-        curves["reference with robot limits"] = (ref.t, formation_errors(ref_s, ref.q, ref.eta))
-        k = min(len(ref.t), len(t))
-        deviation = np.linalg.norm(q[:k] - ref.q[:k], axis=-1)
-        centroid = np.linalg.norm(q[:k].mean(axis=1) - ref.q[:k].mean(axis=1), axis=-1)
-        summary["comparison"] = {
-            "reference": "zswarm reference --robot-limits (continuous, same scenario and duration)",
-            "settle_time": {"run": summary["settle_time"], "reference": rs["settle_time"]},
-            "min_distance": {"run": summary["min_distance"], "reference": rs["min_distance"]},
-            "final_formation_error": {"run": summary["final_formation_error"],
-                                      "reference": rs["final_formation_error"]},
-            "final_heading_error_max": {"run": summary.get("final_heading_error_max"),
-                                        "reference": rs.get("final_heading_error_max")},
-            "info_max_position_deviation": float(deviation.max()),
-            "info_final_centroid_offset": float(centroid[-1]),
-        }
+    A chunk of samples at a time (:mod:`zswarm.results.stream`): the memory it takes is bounded whatever the run's
+    length (the figures draw at most ``FIGURE_SAMPLES`` samples of it; the comparison with the reference covers
+    the first ``REFERENCE_SPAN`` seconds)."""
+    t_all = sample_times(max(end_time, 0.01))
     out.mkdir(parents=True, exist_ok=True)
-    write_trajectory_csv(out / "trajectory.csv", scenario, t, q, eta, theta)
+    metrics = RunMetrics(scenario)
+    samples = _Samples(out, len(t_all), round(REFERENCE_SPAN / SAMPLE_DT) + 1)
+    try:
+        _chunks(out, scenario, poses, t_all, samples, chunk, metrics)
+        if not metrics.samples:
+            raise ZswarmError(f"no complete pose set of the {scenario.n_robots} robots was recorded; see the logs "
+                              f"in {out}/logs")
+        t, e = samples.te[:samples.n, 0], samples.te[:samples.n, 1]
+        summary = metrics.summary()
+        summary["saturated_note"] = "time with a wheel at its speed limit (from the world's measured speeds)"
+        summary.update(extra)
+        if extra.get("disturbances") is not None:  # when it first settled, not moved by later disturbances
+            summary["settle_time_undisturbed"] = first_settle_time(t, e, extra["disturbances"],
+                                                                   summary["settle_threshold"])
+        np.savetxt(out / "formation_error.csv.tmp", samples.te[:samples.n], delimiter=",",
+                   header="t,formation_error", comments="", fmt="%.10g")
+        os.replace(out / "formation_error.csv.tmp", out / "formation_error.csv")
+        figs = samples.figures
+        curves = {"networked run": (figs.get("t"), figs.get("e"))}
+        if reference:
+            summary["comparison"] = _comparison(scenario, summary, np.concatenate(samples.first_q), curves)
+    finally:
+        samples.close()
     write_summary(out / "summary.json", summary)
     write_scenario(out / "scenario.toml", scenario)
-    np.savetxt(out / "formation_error.csv", np.column_stack([t, e]), delimiter=",", header="t,formation_error",
-               comments="", fmt="%.10g")
+    _figures(out, scenario, figs, curves)
+    return summary
+
+
+def _comparison(scenario: Scenario, summary: dict[str, Any], q: np.ndarray,
+                curves: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, Any]:
+    """The run against the reference with robot limits over its first ``REFERENCE_SPAN`` s (``q``: the run's
+    positions there); the reference's formation error joins ``curves``."""
+    span = min(summary["duration"], REFERENCE_SPAN)
+    ref_s = dataclasses.replace(scenario, duration=float(span))
+    from zswarm.reference.integrate import integrate_reference
+
+    ref = integrate_reference(ref_s, robot_limits=True)
+    rs = reference_summary(ref_s, ref, robot_limits=True)
+    curves["reference with robot limits"] = (ref.t, formation_errors(ref_s, ref.q, ref.eta))
+    k = min(len(ref.t), len(q))
+    deviation = np.linalg.norm(q[:k] - ref.q[:k], axis=-1)
+    centroid = np.linalg.norm(q[:k].mean(axis=1) - ref.q[:k].mean(axis=1), axis=-1)
+    clipped = summary["duration"] > REFERENCE_SPAN
+    return {
+        "reference": "zswarm reference --robot-limits (continuous, same scenario and duration)" if not clipped else
+                     f"zswarm reference --robot-limits (continuous, same scenario; the first {REFERENCE_SPAN:g} s, "
+                     "the reference and the run there)",
+        "settle_time": {"run": summary["settle_time"], "reference": rs["settle_time"]},
+        "min_distance": {"run": summary["min_distance"], "reference": rs["min_distance"]},
+        "final_formation_error": {"run": summary["final_formation_error"], "reference": rs["final_formation_error"]},
+        "final_heading_error_max": {"run": summary.get("final_heading_error_max"),
+                                    "reference": rs.get("final_heading_error_max")},
+        "info_max_position_deviation": float(deviation.max()),
+        "info_final_centroid_offset": float(centroid[-1]),
+    }
+
+
+def _figures(out: Path, scenario: Scenario, figs: FigureSamples,
+             curves: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+    t, q, theta, vr = figs.get("t"), figs.get("q"), figs.get("theta"), figs.get("vr")
     u = np.stack([np.cos(theta), np.sin(theta)], axis=-1) * vr[..., :1]
     figures.plot_paths(out / "paths.png", scenario, t, q, theta, title=f"{scenario.name}: networked run")
     figures.plot_control(out / "control.png", scenario, t, u, vr[..., 0], vr[..., 1])
@@ -101,4 +160,3 @@ def compute_results(out: Path, scenario: Scenario, poses: Poses, end_time: float
     if scenario.unicycle:
         figures.plot_headings(out / "headings.png", scenario, t, theta)
     figures.plot_formation_error(out / "formation_error.png", scenario, curves)
-    return summary

@@ -1,0 +1,115 @@
+"""A run's results computed a chunk of samples at a time are the results over the whole arrays."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from zswarm.analysis.metrics import formation_errors, summarise
+from zswarm.errors import ZswarmError
+from zswarm.reference.integrate import sample_times
+from zswarm.results.compute import compute_results
+from zswarm.results.stream import FIGURE_SAMPLES, FigureSamples, Resampler
+from zswarm.robot.kinematics import body_to_wheels, saturate_wheels
+from zswarm.scenarios.loader import load_scenario
+
+END = 12.0
+
+
+def _poses(scenario) -> dict[int, np.ndarray]:
+    """Robots in the formation about a centre circling (headings past +-pi, so unwrapping matters), off their spots
+    by an error that decays, comes back at t = 6 s and decays again (the settle threshold crossed more than once),
+    speeding past the wheel limit now and then; robot 2's poses start late (samples before are left out), every
+    robot's at its own irregular stamps."""
+    rng = np.random.default_rng(5)
+    poses = {}
+    for i in range(1, scenario.n_robots + 1):
+        t = np.sort(np.concatenate([np.arange(0.0 if i != 2 else 0.73, END + 0.05, 0.01), rng.uniform(0, END, 50)]))
+        eta = [scenario.schedule.eta_at(scenario.eta0, scenario.gamma, float(x))[0] for x in t]
+        spot = np.array([scenario.formation.positions(np.atleast_1d(h))[i - 1] for h in eta])
+        angle = 0.9 * t
+        off = 0.3 * i * (np.exp(-2.0 * t) + np.exp(-4.0 * np.abs(t - 6.0)) * (t > 5.0)) * np.array([[1.0, -0.5]]).T
+        x, y = 2.0 * np.cos(angle) + spot[:, 0] + off[0], 2.0 * np.sin(angle) + spot[:, 1] + off[1]
+        v = 0.9 + 9.0 * (np.sin(2.0 * t + i) > 0.97)
+        heading = np.angle(np.exp(1j * (angle + np.pi / 2)))
+        poses[i] = np.column_stack([t, x, y, heading, v, np.full_like(t, 0.9)])
+    return poses
+
+
+def _whole(scenario, poses):
+    """The summary over the whole arrays, from np.interp over every robot's whole rows (independently)."""
+    t = sample_times(END)
+    n = scenario.n_robots
+    q, th, vr = np.full((len(t), n, 2), np.nan), np.full((len(t), n), np.nan), np.full((len(t), n, 2), np.nan)
+    for i in range(n):
+        a = poses[i + 1]
+        inside = (t >= a[0, 0]) & (t <= a[-1, 0])
+        for k, col in ((0, 1), (1, 2)):
+            q[inside, i, k] = np.interp(t[inside], a[:, 0], a[:, col])
+        th[inside, i] = np.interp(t[inside], a[:, 0], np.unwrap(a[:, 3]))
+        vr[inside, i, 0], vr[inside, i, 1] = np.interp(t[inside], a[:, 0], a[:, 4]), np.interp(t[inside], a[:, 0],
+                                                                                                a[:, 5])
+    valid = ~np.isnan(q).any(axis=(1, 2))
+    t, q, th, vr = t[valid], q[valid], th[valid], vr[valid]
+    eta = np.array([scenario.schedule.eta_at(scenario.eta0, scenario.gamma, float(x))[0] for x in t]).reshape(len(t),
+                                                                                                           -1)
+    r = scenario.robot
+    _, sat = saturate_wheels(body_to_wheels(vr[..., 0], vr[..., 1], r.geometry), r.wheel_speed_limit * 0.999)
+    return summarise(scenario, t, q, eta, th, sat), t, q, th, formation_errors(scenario, q, eta)
+
+
+@pytest.mark.parametrize("chunk", [37, 500, 100_000])
+def test_results_a_chunk_at_a_time_are_those_of_the_whole_run(tmp_path: Path, chunk: int) -> None:
+    scenario = load_scenario("paper-unicycle")
+    poses = _poses(scenario)
+    want, t, q, theta, e = _whole(scenario, poses)
+    assert 0 < want["saturated_time"] < END and want["settle_time"] is not None  # (the case tests something)
+    assert (e >= 0.01).any() and (e < 0.01).any()
+    got = compute_results(tmp_path, scenario, poses, END, {"disturbances": []}, reference=False, chunk=chunk)
+    for key, value in want.items():
+        assert got[key] == (value if isinstance(value, str | None) else pytest.approx(value, rel=1e-12, abs=1e-12)), \
+            key
+    table = np.loadtxt(tmp_path / "trajectory.csv", delimiter=",", skiprows=1)
+    assert table.shape[0] == len(t)
+    np.testing.assert_allclose(table[:, 0], t, atol=1e-9)
+    np.testing.assert_allclose(table[:, 2::3], q[..., 0], atol=1e-8)  # (columns t, eta, then x, y, theta each)
+    np.testing.assert_allclose(table[:, 4::3], theta, atol=1e-8)  # the headings unwrapped across chunks as whole
+    errors = np.loadtxt(tmp_path / "formation_error.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(errors[:, 1], e, rtol=1e-9, atol=1e-12)
+    assert sorted(p.name for p in tmp_path.iterdir() if "tmp" in p.name) == []  # nothing half written left
+
+
+def test_a_run_without_one_complete_pose_set_is_refused_and_leaves_nothing(tmp_path: Path) -> None:
+    scenario = load_scenario("paper-unicycle")
+    poses = _poses(scenario)
+    poses[3] = poses[3][:1]  # robot 3: one pose, no interval
+    with pytest.raises(ZswarmError, match="no complete pose set"):
+        compute_results(tmp_path, scenario, poses, END, {}, reference=False, chunk=100)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_resampler_gives_np_interp_over_the_whole_rows_chunk_by_chunk() -> None:
+    rows = _poses(load_scenario("paper-unicycle"))[1]
+    t = sample_times(END)
+    r = Resampler(rows)
+    parts = [r.at(t[k:k + 123]) for k in range(0, len(t), 123)]
+    theta = np.concatenate([p[2] for p in parts])
+    np.testing.assert_allclose(theta, np.interp(t, rows[:, 0], np.unwrap(rows[:, 3])), atol=1e-9)
+    assert float(np.ptp(theta)) > 3 * np.pi  # (it wrapped, more than once)
+
+
+def test_figures_keep_every_kth_sample_and_the_last_whatever_the_run_length() -> None:
+    total = 3 * FIGURE_SAMPLES + 7
+    figs = FigureSamples(total)
+    t = np.arange(total, dtype=float)
+    for k in range(0, total, 1000):
+        figs.add(t=t[k:k + 1000])
+    kept = figs.get("t")
+    assert figs.stride == 4 and len(kept) <= FIGURE_SAMPLES + 1
+    every = t[::4]
+    np.testing.assert_array_equal(kept, every if every[-1] == t[-1] else np.append(every, t[-1]))
+    short = FigureSamples(10)
+    short.add(t=t[:10])
+    np.testing.assert_array_equal(short.get("t"), t[:10])  # a short run: every sample
