@@ -39,6 +39,7 @@ from zswarm.records.exits import AgentExit, WorldExit, read_exit
 from zswarm.records.npylog import read_log
 from zswarm.results.compute import compute_results
 from zswarm.results.sources import assemble, network_facts, truth_facts
+from zswarm.results.stream import poses_on_disk
 from zswarm.scenarios.loader import scenario_to_toml
 from zswarm.scenarios.model import Scenario
 from zswarm.sim_bridge.truth import read_truth
@@ -208,8 +209,9 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
     facts = truth_facts(truth)
     launch_facts = _run_facts(plan, sup, recorder, capture, facts)
     network = network_facts(plan.out, truth, sup.end_time, launch_facts["agents"])
-    return compute_results(plan.out, scenario, truth.poses(), sup.end_time, assemble(facts, launch_facts, network),
-                           reference=options.reference)
+    with poses_on_disk(truth.rows, plan.out) as poses:
+        return compute_results(plan.out, scenario, poses, sup.end_time, assemble(facts, launch_facts, network),
+                               reference=options.reference)
 
 
 WORLD_FACTS = ("real_time_factor", "overruns", "steps", "max_lateness", "scheduling")  # its summary's

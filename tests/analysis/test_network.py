@@ -78,3 +78,55 @@ def test_states_lost_are_counted_per_start_against_the_agents_own_count() -> Non
                            "duplicates": 0}
     without_own = state_report(states, {}, [1])
     assert without_own["1"]["sent"] == 100 and without_own["1"]["sent_source"] == "highest number received"
+
+
+def _random_case(rng: np.random.Generator, pubs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Three robots' truth, the poses received with runs lost, replays, forged values and unknown numbers; states
+    of three agents with losses, duplicates and restarts, in order of receipt."""
+    rows = np.zeros(3 * pubs, dtype=TRUTH_DTYPE)
+    rows["seq"] = np.repeat(np.arange(1, pubs + 1), 3)
+    rows["t"] = rows["seq"] * 0.01
+    rows["robot"] = np.tile([1, 2, 3], pubs)
+    rows["x"] = rng.normal(size=len(rows))
+    rec = _received(rows)
+    lost = rng.random(len(rec)) < 0.05
+    lost |= (rec["robot"] == 2) & (rec["seq"] > pubs // 3) & (rec["seq"] < pubs // 3 + 40)  # a long run
+    rec = rec[~lost]
+    extra = rec[rng.integers(0, len(rec), 30)].copy()  # replays
+    forged = rec[rng.integers(0, len(rec), 20)].copy()
+    forged["x"] += 1.0
+    unknown = rec[rng.integers(0, len(rec), 10)].copy()
+    unknown["seq"] += 10**6
+    received = np.concatenate([rec, extra, forged, unknown])
+    received = received[np.argsort(received["rx"] + rng.uniform(0, 0.05, len(received)), kind="stable")]
+    seqs = []
+    for robot in (1, 2, 3):
+        numbers = [s for s in range(1, pubs + 1) if rng.random() > 0.03]
+        for k in sorted(rng.integers(0, len(numbers) - 5, 15).tolist(), reverse=True):
+            numbers.insert(k + 3, numbers[k])  # a duplicate, a few states later
+        if robot == 2:
+            numbers += list(range(1, pubs // 2))  # a restart
+        one = _states(robot, numbers)
+        one["rx"] += robot * 0.001
+        seqs.append(one)
+    states = np.concatenate(seqs)
+    return rows, received, states[np.argsort(states["rx"], kind="stable")]
+
+
+def test_the_reports_a_chunk_at_a_time_are_the_whole_arrays_reports(monkeypatch) -> None:
+    """Long runs are reported a chunk of rows at a time: the same report as over the whole arrays, whichever
+    chunk a gap, a restart or a duplicate falls across."""
+    from zswarm.analysis import network_chunks
+    rng = np.random.default_rng(11)
+    for size in (1, 7, 64, 1 << 16):
+        monkeypatch.setattr(network_chunks, "CHUNK", size)
+        truth, received, states = _random_case(rng, 600)
+        for until in (3.0, 100.0):
+            want = pose_report(truth, received, EPOCH, until, 100.0)
+            assert network_chunks.pose_report_chunked(truth, received, EPOCH, until, 100.0) == want
+            assert want["poses"]["duplicates"] > 0 and want["foreign_poses"]["count"] == 30
+        sent = {1: 600, 2: None}
+        want_states = state_report(states, sent, [1, 2, 3, 4])
+        assert network_chunks.state_report_chunked(states, sent, [1, 2, 3, 4]) == want_states
+        assert want_states["2"]["starts"] == 2 and want_states["1"]["starts"] == 1  # (what there is to follow)
+        assert all(want_states[r]["duplicates"] == 15 and want_states[r]["lost"] > 0 for r in "123")

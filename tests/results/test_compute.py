@@ -11,9 +11,10 @@ from zswarm.analysis.metrics import formation_errors, summarise
 from zswarm.errors import ZswarmError
 from zswarm.reference.integrate import sample_times
 from zswarm.results.compute import compute_results
-from zswarm.results.stream import FIGURE_SAMPLES, FigureSamples, Resampler
+from zswarm.results.stream import FIGURE_SAMPLES, FigureSamples, Resampler, poses_on_disk
 from zswarm.robot.kinematics import body_to_wheels, saturate_wheels
 from zswarm.scenarios.loader import load_scenario
+from zswarm.sim_bridge.truth import TRUTH_DTYPE, Truth
 
 END = 12.0
 
@@ -113,3 +114,20 @@ def test_figures_keep_every_kth_sample_and_the_last_whatever_the_run_length() ->
     short = FigureSamples(10)
     short.add(t=t[:10])
     np.testing.assert_array_equal(short.get("t"), t[:10])  # a short run: every sample
+
+
+def test_a_runs_poses_copied_to_files_are_the_truths_and_leave_nothing(tmp_path: Path) -> None:
+
+
+    rows = np.zeros(3 * 40 + 5, dtype=TRUTH_DTYPE)  # robots 1-3 at every instant, robot 2's five rows more at the end
+    rows["robot"] = np.concatenate([np.tile([1, 2, 3], 40), [2] * 5])
+    rows["t"] = np.concatenate([np.repeat(np.arange(40) * 0.01, 3), 0.4 + np.arange(5) * 0.01])
+    for name in ("x", "y", "theta", "v", "r"):
+        rows[name] = np.random.default_rng(1).normal(size=len(rows))
+    want = Truth(rows, [], {}).poses()
+    with poses_on_disk(rows, tmp_path) as got:
+        assert sorted(got) == sorted(want) == [1, 2, 3]
+        for rid in want:
+            np.testing.assert_array_equal(got[rid], want[rid])
+        assert all(isinstance(a, np.memmap) for a in got.values())  # mapped from a file, not in memory
+    assert list(tmp_path.iterdir()) == []

@@ -24,6 +24,7 @@ from zswarm.errors import ZswarmError
 from zswarm.recording.foxglove import message_of, read_mcap
 from zswarm.results.compute import compute_results
 from zswarm.results.sources import assemble, network_facts, truth_facts
+from zswarm.results.stream import poses_on_disk
 from zswarm.scenarios.loader import load_scenario, parse_scenario_text
 from zswarm.scenarios.model import Scenario
 from zswarm.sim_bridge.truth import META_FILE, TRUTH_FILE, has_truth, read_truth
@@ -85,7 +86,10 @@ def plot_results(folder: Path, out: Path | None = None) -> dict[str, Any]:
         launch.setdefault("end_time", float(truth.rows["t"][-1]))
         end = float(launch["end_time"])
         extra = assemble(truth_facts(truth), launch, network_facts(folder, truth, end, launch.get("agents")))
-        poses = truth.poses()
+        reference = "comparison" in previous or not previous  # as the run itself did
+        out.mkdir(parents=True, exist_ok=True)
+        with poses_on_disk(truth.rows, out) as poses:
+            return compute_results(out, scenario, poses, end, extra, reference=reference)
     elif (folder / "recording.mcap").is_file():
         poses, facts, world = _from_mcap(folder / "recording.mcap")
         if not poses:

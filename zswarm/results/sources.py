@@ -10,7 +10,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from zswarm.analysis.network import pose_report, state_report
+from zswarm.analysis.network_chunks import pose_report_chunked, state_report_chunked
 from zswarm.recording.recorder import COUNTS_FILE, POSES_FILE, STATES_FILE
 from zswarm.records.npylog import read_log
 from zswarm.sim_bridge.truth import TRUTH_FILE, Truth
@@ -52,11 +52,11 @@ def network_facts(folder: Path, truth: Truth, until: float, agents: dict[str, An
     counts: dict[str, Any] = {}
     if (folder / COUNTS_FILE).is_file():
         counts = json.loads((folder / COUNTS_FILE).read_text(encoding="utf-8"))
-    report = pose_report(truth.rows, read_log(folder / POSES_FILE), float(truth.meta["start_epoch"]), until,
+    report = pose_report_chunked(truth.rows, read_log(folder / POSES_FILE), float(truth.meta["start_epoch"]), until,
                          float(truth.meta.get("pose_rate", 100.0)))
     robots = [int(r) for r in truth.meta.get("robots", truth.robots)]
     if (folder / STATES_FILE).is_file():
-        report["states"] = state_report(read_log(folder / STATES_FILE), states_sent(agents), robots)
+        report["states"] = state_report_chunked(read_log(folder / STATES_FILE), states_sent(agents), robots)
     report["recorder"] = {"malformed": counts.get("malformed", {}), "loss": counts.get("loss", 0.0),
                           "dropped_on_purpose": counts.get("dropped_on_purpose", 0)}
     return report

@@ -10,6 +10,9 @@ arrays), and what the figures draw kept at most :data:`FIGURE_SAMPLES` samples l
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,8 +31,8 @@ class Resampler:
     over them), from the few rows around the chunk."""
 
     def __init__(self, rows: np.ndarray) -> None:
-        a = np.asarray(rows, dtype=float).reshape(-1, 6)
-        if len(a) > 1 and not bool((np.diff(a[:, 0]) >= 0).all()):
+        a = np.asarray(rows, dtype=float).reshape(-1, 6)  # (a mapped file's rows stay mapped)
+        if not all(bool((np.diff(a[k:k + CHUNK + 1, 0]) >= 0).all()) for k in range(0, len(a), CHUNK)):
             a = a[np.argsort(a[:, 0], kind="stable")]  # (not the world's order: sorted, a copy)
         self.rows = a
         self._start, self._win = 0, a[:1, 3].copy()  # the headings unwrapped, rows _start.. of the last window
@@ -166,3 +169,37 @@ class FigureSamples:
         if kept != self._seen - 1:  # the last sample too, so that a curve reaches the run's end
             parts = [*parts, self._last[name]]
         return np.concatenate(parts)
+
+
+POSE_COLUMNS = ("t", "x", "y", "theta", "v", "r")
+
+
+@contextmanager
+def poses_on_disk(rows: np.ndarray, folder: Path) -> Iterator[dict[int, np.ndarray]]:
+    """Per robot, an array (T, 6) of (t, x, y, theta, v, r) in time order from the truth's ``rows`` (by time, then
+    robot), as :meth:`zswarm.sim_bridge.truth.Truth.poses` gives them, but each in a file in ``folder`` mapped, and
+    removed on leaving: the copy of a run's truth takes no anonymous memory (an hour of ring-32 is half a gigabyte)."""
+    counts: dict[int, int] = {}
+    for s in range(0, len(rows), CHUNK):
+        ids, n = np.unique(rows["robot"][s:s + CHUNK], return_counts=True)
+        for rid, k in zip(ids.tolist(), n.tolist(), strict=True):
+            counts[rid] = counts.get(rid, 0) + k
+    paths = {rid: folder / f".poses-{rid}.npy.tmp" for rid in sorted(counts)}
+    out: dict[int, np.ndarray] = {}
+    try:
+        for rid, path in paths.items():
+            out[rid] = np.lib.format.open_memmap(path, mode="w+", dtype=float, shape=(counts[rid], 6))
+        filled = dict.fromkeys(counts, 0)
+        for s in range(0, len(rows), CHUNK):
+            chunk = rows[s:s + CHUNK]
+            for rid in np.unique(chunk["robot"]).tolist():
+                mine = chunk[chunk["robot"] == rid]
+                dst = out[rid][filled[rid]:filled[rid] + len(mine)]
+                for c, name in enumerate(POSE_COLUMNS):
+                    dst[:, c] = mine[name]
+                filled[rid] += len(mine)
+        yield out
+    finally:
+        out.clear()
+        for path in paths.values():
+            path.unlink(missing_ok=True)
