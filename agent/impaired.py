@@ -5,9 +5,11 @@ its own impairment; the world, the router and the other agents are untouched). A
 Zenoh's ring channel, as an unimpaired one does, and no Python runs as it arrives; each drain before a tick
 gives every sample that came since to its :class:`~zswarm.agent.impairment.Link` at the instant it arrived
 (:class:`LinkArrivals`), and takes only what has been released by then. The instant a sample arrived is its
-Zenoh timestamp: the router stamps every sample it routes, by its clock, which is this machine's (or, where
-the publisher's session stamps, the put's); a sample without one (peers, neither side stamping) counts as
-arriving at the drain that finds it, at most a tick late, and the links count those (``unstamped``). An
+Zenoh timestamp: the router stamps every sample it routes, by its clock (this machine's, with ``zswarm
+launch``; or, where the publisher's session stamps, the put's), held between the drain before and this one, so
+another machine's clock moves it by at most a drain; so the router-to-agent hop is within the link's delay,
+not added to it. A sample without one (peers, neither side stamping) counts as arriving at the drain that
+finds it, at most a tick late, and the links count those (``unstamped``). An
 outgoing state is handed to Zenoh when its link releases it (:class:`DelayLine`). So delay, jitter,
 reordering, loss and outages act per message, as on a lossy datagram link, and a stalled outage flushes its
 messages in order when it ends, as a TCP stream does (without TCP's retransmission timing: a message is
@@ -22,6 +24,7 @@ from __future__ import annotations
 
 import heapq
 import itertools
+import math
 import threading
 from collections.abc import Callable
 from operator import itemgetter
@@ -44,6 +47,7 @@ class LinkArrivals:
         self.inboxes: list[ImpairedInbox] = []
         self.unstamped = 0  # samples without a Zenoh timestamp: taken to arrive at the drain that found them
         self._count = itertools.count()
+        self._pumped = -math.inf  # mission time of the last pump: what it did not find came after it
 
     def inbox(self, session: zenoh.Session, key: str, room: int,
               allowed_origin: zenoh.Locality | None = None) -> ImpairedInbox:
@@ -53,14 +57,17 @@ class LinkArrivals:
         return inbox
 
     def pump(self) -> None:
-        """Every sample the queues received since the last pump, admitted to the link at its arrival (its
-        Zenoh timestamp, never after now), in arrival order; before the mission clock is known they wait in
-        their rings, and cross the link from their arrival once it is (a message never comes out sooner than
-        the link's delay after it arrived: a latency floor learnt from one would hold the agent fail-safe)."""
+        """Every sample the queues received since the last pump, admitted to the link at its arrival, in arrival
+        order: its Zenoh timestamp, held between the last pump and now (what the last pump did not find arrived
+        after it: so a router whose clock is another machine's moves an arrival by at most a drain). Before the
+        mission clock is known the samples wait in their rings (the newest ``room`` of them), and cross the link
+        from their arrival once it is (a message never comes out sooner than the link's delay after it arrived:
+        a latency floor learnt from one would hold the agent fail-safe)."""
         known = self.clock.known
         if known is None:
             return
         now, arrived = known.now(), []
+        after, self._pumped = self._pumped, now
         for inbox in self.inboxes:
             ring = inbox.ring
             while (sample := ring.try_recv()) is not None:
@@ -69,7 +76,7 @@ class LinkArrivals:
                     self.unstamped += 1
                     t = now
                 else:
-                    t = min(now, known.at(stamp.get_time_as_ntp64().as_secs_f64()))
+                    t = min(now, max(after, known.at(stamp.get_time_as_ntp64().as_secs_f64())))
                 arrived.append((t, next(self._count), inbox, sample))
         if len(arrived) > 1:
             arrived.sort(key=_ARRIVAL)

@@ -8,6 +8,7 @@ import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -144,8 +145,8 @@ def test_an_impaired_inbox_releases_a_routed_sample_its_link_delay_after_it_arri
         arrivals = LinkArrivals(Link(parse_items("delay=150ms"), 1, "state"), clock)
         inbox = arrivals.inbox(sub, "imptest/x", 8)
         _linked(pub, [inbox], wait_for)
-        pub.put("imptest/x", b"one")
         sent = clock()
+        pub.put("imptest/x", b"one")
         time.sleep(0.1)  # it has arrived; its drain comes 0.1 s later
         sample = _until_released(arrivals, inbox)
         took = clock() - sent
@@ -193,24 +194,49 @@ def test_an_unstamped_sample_arrives_at_the_drain_that_finds_it() -> None:
         inbox.undeclare()
 
 
-def test_a_sample_from_before_the_mission_clock_still_crosses_the_link_delay() -> None:
+def test_a_sample_from_before_the_mission_clock_crosses_the_link_from_its_arrival(wait_for) -> None:
     """Poses arrive before an agent knows its mission's epoch: they wait in their ring, and cross the link from
     their arrival once the clock is known -- never sooner than the delay after it (passed at once they would
-    teach its adaptive timeouts a latency floor the link does not have: agents fail-safe at a 300 ms start)."""
+    teach its adaptive timeouts a latency floor the link does not have: agents fail-safe at a 300 ms start), nor
+    later (from the clock's start, they would be a wait too old)."""
     clock = AwaitedClock()
     with _routed() as (pub, sub):
         arrivals = LinkArrivals(Link(parse_items("delay=150ms"), 1, "pose"), clock)
         inbox = arrivals.inbox(sub, "imptest/early", 8)
-        time.sleep(0.3)
+        _linked(pub, [inbox], wait_for)
+        before = time.time()
         pub.put("imptest/early", b"early")
-        arrived = time.time()
-        time.sleep(0.05)
+        time.sleep(0.1)
         arrivals.pump()
         assert inbox.try_recv() is None and arrivals.link.counts()["admitted"] == 0  # no clock: it waits
         clock.start(MissionClock(time.time()))
         sample = _until_released(arrivals, inbox)
-        assert sample.payload.to_bytes() == b"early" and time.time() - arrived >= 0.15
+        took = time.time() - before
+        assert sample.payload.to_bytes() == b"early" and 0.15 <= took < 0.15 + 0.08, took
         inbox.undeclare()
+
+
+@dataclass(frozen=True)
+class _Ahead(MissionClock):
+    """This agent's clock a second ahead of the router's."""
+
+    def now(self) -> float:
+        return super().now() + 1.0
+
+
+def test_a_router_clock_behind_the_agents_does_not_shorten_the_delay(wait_for) -> None:
+    """Stamped a second before the drain that found it came, a sample still arrived after the drain before: the
+    delay counts from there, not from the stamp (which would have passed it at once)."""
+    clock = AwaitedClock(_Ahead(time.time()))
+    with _routed() as (pub, sub):
+        arrivals = LinkArrivals(Link(parse_items("delay=150ms"), 1, "state"), clock)
+        inbox = arrivals.inbox(sub, "imptest/x", 8)
+        _linked(pub, [inbox], wait_for)
+        arrivals.pump()
+        sent = time.monotonic()
+        pub.put("imptest/x", b"one")
+        sample = _until_released(arrivals, inbox)
+        assert sample.payload.to_bytes() == b"one" and time.monotonic() - sent >= 0.15 - 0.01
 
 
 def test_a_delay_line_runs_calls_at_their_time_in_order_and_flushes_on_close() -> None:

@@ -130,3 +130,31 @@ def test_the_reports_a_chunk_at_a_time_are_the_whole_arrays_reports(monkeypatch)
         assert network_chunks.state_report_chunked(states, sent, [1, 2, 3, 4]) == want_states
         assert want_states["2"]["starts"] == 2 and want_states["1"]["starts"] == 1  # (what there is to follow)
         assert all(want_states[r]["duplicates"] == 15 and want_states[r]["lost"] > 0 for r in "123")
+
+
+def test_a_state_number_far_from_the_rest_costs_no_memory() -> None:
+    """A forged or corrupt number near 2**32 among an agent's states: counted as the whole-array report counts it,
+    without a bit for every number up to it (that took half a gigabyte)."""
+    import tracemalloc
+
+    from zswarm.analysis.network_chunks import state_report_chunked
+
+    states = _states(1, [1, 2, 4_000_000_000, 3, 3, 4])
+    tracemalloc.start()
+    try:
+        got = state_report_chunked(states, {}, [1])
+        peak = tracemalloc.get_traced_memory()[1]  # (numpy's arrays are traced)
+    finally:
+        tracemalloc.stop()
+    assert peak < 20_000_000 and got == state_report(states, {}, [1])
+
+
+def test_rows_in_another_order_are_reported_by_the_whole_array_definitions() -> None:
+    from zswarm.analysis.network_chunks import pose_report_chunked, state_report_chunked
+
+    truth = _truth()
+    rec = _received(truth)
+    shuffled = truth[::-1]  # (not the world's order)
+    assert pose_report_chunked(shuffled, rec, EPOCH, 10.0, 100.0) == pose_report(shuffled, rec, EPOCH, 10.0, 100.0)
+    states = _states(1, list(range(1, 50)))[::-1]
+    assert state_report_chunked(states, {}, [1]) == state_report(states, {}, [1])

@@ -32,6 +32,7 @@ def _base(command: str, tmp: Path) -> list[str]:
         "plot": [str(tmp)], "replay": [str(mcap)], "mission": ["paper-unicycle"], "netns": ["up"],
         "experiment": [str(ROOT / "experiments" / "delay-loss.toml")],
         "certs": [str(tmp / "certs"), "--swarm", "s", "--robots", "4"],
+        "bench results": [str(tmp)],
     }.get(command, [])
 
 
@@ -111,7 +112,7 @@ def test_a_hostile_value_is_one_line_naming_the_option_or_taken(case: tuple[str,
     base = _base(words[0], tmp_path)
     for value in HOSTILE:
         given = f"{option}={value}"  # (one word: a value that looks like a flag is still the option's)
-        argv = [*words, *base, given] if words[0] != "bench" else [*words, given]
+        argv = [*words, *base, given] if words[0] != "bench" else [*words, *_base(" ".join(words), tmp_path), given]
         try:
             outcome, said = _try(argv)
         except ZswarmError as err:  # a deliberate error of a later check: main() prints it as one line

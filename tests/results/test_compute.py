@@ -10,6 +10,7 @@ import pytest
 from zswarm.analysis.metrics import formation_errors, summarise
 from zswarm.errors import ZswarmError
 from zswarm.reference.integrate import sample_times
+from zswarm.results import compute, stream
 from zswarm.results.compute import compute_results
 from zswarm.results.stream import FIGURE_SAMPLES, FigureSamples, Resampler, poses_on_disk
 from zswarm.robot.kinematics import body_to_wheels, saturate_wheels
@@ -105,8 +106,8 @@ def test_figures_keep_every_kth_sample_and_the_last_whatever_the_run_length() ->
     total = 3 * FIGURE_SAMPLES + 7
     figs = FigureSamples(total)
     t = np.arange(total, dtype=float)
-    for k in range(0, total, 1000):
-        figs.add(t=t[k:k + 1000])
+    for k in range(0, total, 997):  # (chunk edges off the stride: the carry from one chunk to the next)
+        figs.add(t=t[k:k + 997])
     kept = figs.get("t")
     assert figs.stride == 4 and len(kept) <= FIGURE_SAMPLES + 1
     every = t[::4]
@@ -116,9 +117,10 @@ def test_figures_keep_every_kth_sample_and_the_last_whatever_the_run_length() ->
     np.testing.assert_array_equal(short.get("t"), t[:10])  # a short run: every sample
 
 
-def test_a_runs_poses_copied_to_files_are_the_truths_and_leave_nothing(tmp_path: Path) -> None:
-
-
+@pytest.mark.parametrize("chunk", [1, 7, 6000])
+def test_a_runs_poses_copied_to_files_are_the_truths_and_leave_nothing(tmp_path: Path, monkeypatch,
+                                                                     chunk: int) -> None:
+    monkeypatch.setattr(stream, "CHUNK", chunk)
     rows = np.zeros(3 * 40 + 5, dtype=TRUTH_DTYPE)  # robots 1-3 at every instant, robot 2's five rows more at the end
     rows["robot"] = np.concatenate([np.tile([1, 2, 3], 40), [2] * 5])
     rows["t"] = np.concatenate([np.repeat(np.arange(40) * 0.01, 3), 0.4 + np.arange(5) * 0.01])
@@ -130,4 +132,58 @@ def test_a_runs_poses_copied_to_files_are_the_truths_and_leave_nothing(tmp_path:
         for rid in want:
             np.testing.assert_array_equal(got[rid], want[rid])
         assert all(isinstance(a, np.memmap) for a in got.values())  # mapped from a file, not in memory
-    assert list(tmp_path.iterdir()) == []
+        assert list(tmp_path.iterdir()) == []  # (unlinked at once: nothing left, whatever ends the process)
+
+
+def test_the_reference_comparison_of_a_long_run_covers_its_first_span_run_and_reference_alike(
+        tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setattr(compute, "REFERENCE_SPAN", 4.0)
+    scenario = load_scenario("paper-unicycle")
+    poses = _poses(scenario)
+    whole, t, q, _, _ = _whole(scenario, poses)
+    first = summarise(scenario, t[t <= 4.0], q[t <= 4.0], *_eta_sat(scenario, t[t <= 4.0], poses))
+    got = compute_results(tmp_path, scenario, poses, END, {}, reference=True, chunk=250)
+    c = got["comparison"]
+    assert "the first 4 s" in c["reference"] and got["duration"] == whole["duration"] > 4.0
+    assert c["settle_time"]["run"] == first["settle_time"] != whole["settle_time"]  # the run there, not the whole
+    assert c["final_formation_error"]["run"] == pytest.approx(first["final_formation_error"], rel=1e-12)
+    assert c["min_distance"]["run"] == pytest.approx(first["min_distance"], rel=1e-12)
+    assert c["settle_time"]["reference"] is not None and c["info_max_position_deviation"] > 0.0
+
+
+def _eta_sat(scenario, t: np.ndarray, poses: dict[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(eta, theta, saturated) on ``t`` (every robot's poses cover it), as the whole-array summary takes them."""
+    eta = np.array([scenario.schedule.eta_at(scenario.eta0, scenario.gamma, float(x))[0] for x in t]).reshape(len(t),
+                                                                                                           -1)
+    theta = np.column_stack([np.interp(t, a[:, 0], np.unwrap(a[:, 3])) for _, a in sorted(poses.items())])
+    v = np.column_stack([np.interp(t, a[:, 0], a[:, 4]) for _, a in sorted(poses.items())])
+    r = np.column_stack([np.interp(t, a[:, 0], a[:, 5]) for _, a in sorted(poses.items())])
+    robot = scenario.robot
+    _, sat = saturate_wheels(body_to_wheels(v, r, robot.geometry), robot.wheel_speed_limit * 0.999)
+    return eta, theta, sat
+
+
+def test_an_interrupted_computation_leaves_the_folder_as_it_was(tmp_path: Path, monkeypatch) -> None:
+    scenario = load_scenario("paper-unicycle")
+    (tmp_path / "trajectory.csv").write_text("the last run's\n")
+    calls = []
+
+    def interrupted(*args):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return formation_errors(*args)
+
+    monkeypatch.setattr(compute, "formation_errors", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        compute_results(tmp_path, scenario, _poses(scenario), END, {}, reference=False, chunk=100)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["trajectory.csv"]
+    assert (tmp_path / "trajectory.csv").read_text() == "the last run's\n"
+
+
+@pytest.mark.parametrize("end", [0.0, 0.005, 12.0, 12.004, 3599.995, 86400.0])
+def test_the_sample_times_a_chunk_at_a_time_are_the_references(end: float) -> None:
+    whole = sample_times(max(end, 0.01))
+    n = compute._sample_count(end)
+    got = np.concatenate([compute._sample_times(end, k, 100_003) for k in range(0, n, 100_003)])
+    np.testing.assert_array_equal(got, whole)

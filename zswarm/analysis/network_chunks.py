@@ -19,6 +19,7 @@ from zswarm.analysis.network import pose_report, state_report
 from zswarm.protocol.messages import RESTART_DROP
 
 CHUNK = 1 << 16  # rows a chunk
+BIT_SPAN = 1 << 27  # state numbers an agent's start is followed over in bits (16 MB at most: 31 days at 50 Hz)
 _VALUES = (("t", "stamp"), ("seq", "seq"), ("robot", "robot"), ("x", "x"), ("y", "y"), ("theta", "theta"),
            ("v", "v"), ("r", "r"))
 
@@ -154,7 +155,9 @@ class _Starts:
         self.done: list[tuple[int, int]] = []  # (distinct, highest) of each start before the current one
         self.rows = 0
         self._top = -1
-        self._bits = np.zeros(0, dtype=np.uint8)
+        self._bits = np.zeros(0, dtype=np.uint8)  # a bit per number from _base, as far as numbers came
+        self._base: int | None = None
+        self._far: set[int] = set()  # numbers outside the bits' span
         self._distinct = 0
         self._started = False
 
@@ -175,17 +178,25 @@ class _Starts:
         if not len(part):
             return
         numbers = np.unique(part.astype(np.int64))
-        if int(numbers[-1]) >> 3 >= len(self._bits):
-            self._bits = np.concatenate([self._bits, np.zeros((int(numbers[-1]) >> 3) + 1 - len(self._bits),
+        if self._base is None:
+            self._base = max(int(numbers[0]) - BIT_SPAN // 2, 0)  # the bits cover BIT_SPAN numbers from here
+        inside = (numbers >= self._base) & (numbers < self._base + BIT_SPAN)
+        for number in numbers[~inside].tolist():  # (far from the rest: a forged or corrupt number, kept apart)
+            if number not in self._far:
+                self._far.add(number)
+                self._distinct += 1
+        k = numbers[inside] - self._base
+        if len(k) and int(k[-1]) >> 3 >= len(self._bits):
+            self._bits = np.concatenate([self._bits, np.zeros((int(k[-1]) >> 3) + 1 - len(self._bits),
                                                               dtype=np.uint8)])
-        byte, bit = numbers >> 3, (1 << (numbers & 7)).astype(np.uint8)
+        byte, bit = k >> 3, (1 << (k & 7)).astype(np.uint8)
         self._distinct += int(((self._bits[byte] & bit) == 0).sum())
         np.bitwise_or.at(self._bits, byte, bit)
         self._top = max(self._top, int(numbers[-1]))
 
     def _end(self) -> None:
         self.done.append((self._distinct, self._top))
-        self._bits, self._distinct = np.zeros(0, dtype=np.uint8), 0
+        self._bits, self._distinct, self._base, self._far = np.zeros(0, dtype=np.uint8), 0, None, set()
 
     def parts(self) -> list[tuple[int, int]]:
         return self.done + ([(self._distinct, self._top)] if self._started else [])

@@ -272,6 +272,23 @@ def bench_ros2(file: str = "bench-ros2.json") -> str:
     return "\n".join([*lines, "", _source(doc, file), ""])
 
 
+def bench_results(file: str = "bench-results.json") -> str:
+    """``zswarm bench results DIR --zswarm EXE --rounds N``: the memory and CPU of computing one run's results,
+    per code, taking turns."""
+    doc = _load(file)
+    run = doc["run"]
+    lines = [f"`{run['scenario']}`, {run['robots']} robots, {run['mission_s']:.0f} s of mission "
+             f"({run['truth_rows']:,} rows of truth), `zswarm plot` of its folder:", "",
+             "| code (commit) | round | anonymous peak (MB) | file-backed peak (MB) | CPU (s) | final shape error (m) "
+             "| min distance (m) |", "|---|---|---|---|---|---|---|"]
+    for r in doc["runs"]:
+        s = r.get("summary") or {}
+        lines.append(f"| {r['zswarm']} | {r['round']} | {r['peak_anon_mb']:.1f} | {r['peak_file_backed_mb']:.1f} | "
+                     f"{r['cpu_s']:.1f} | {_num(s.get('final_formation_error'), '.2g')} | "
+                     f"{_num(s.get('min_distance'), '.6f')} |")
+    return "\n".join(lines + ["", _source(doc, file)]) + "\n"
+
+
 def can_frames() -> str:
     """The ODrive CAN Simple frames zswarm uses, from the layouts the DBC is rendered from (``protocol/dbc.py``
     ``LAYOUTS``) and the periods an axis sends at (``protocol/odrive.py``): a table from the code."""
@@ -295,7 +312,7 @@ BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm,
                                         "bench-agent": bench_agent, "bench-tick": bench_tick,
                                         "delay-loss-margins": delay_loss_margins, "can-frames": can_frames,
                                         "scale-delay-margins": scale_delay_margins, "bench-soak": bench_soak,
-                                        "bench-ros2": bench_ros2}
+                                        "bench-ros2": bench_ros2, "bench-results": bench_results}
 
 
 def render(text: str, source: str) -> str:

@@ -41,11 +41,12 @@ def host_speed_ms(rounds: int = 7) -> float:
     return statistics.median(work() for _ in range(rounds))
 
 
-def source_commit() -> str | None:
-    """The commit of the source checkout this code runs from (``+dirty`` with uncommitted changes to it), if any."""
+def source_commit(root: Path | None = None) -> str | None:
+    """The commit of the source checkout this code runs from (or of ``root``; ``+dirty`` with uncommitted changes
+    to it), if any."""
     import subprocess
 
-    root = Path(__file__).resolve().parents[2]
+    root = Path(__file__).resolve().parents[2] if root is None else root
     if not (root / ".git").exists():
         return None
     try:

@@ -79,6 +79,7 @@ def plot_results(folder: Path, out: Path | None = None) -> dict[str, Any]:
     if (folder / "summary.json").is_file():
         previous = json.loads((folder / "summary.json").read_text())
     launch = _launch_facts(folder, previous)
+    reference = "comparison" in previous or not previous  # as the run itself did
     if has_truth(folder):
         truth = read_truth(folder)
         if not len(truth.rows):
@@ -86,7 +87,6 @@ def plot_results(folder: Path, out: Path | None = None) -> dict[str, Any]:
         launch.setdefault("end_time", float(truth.rows["t"][-1]))
         end = float(launch["end_time"])
         extra = assemble(truth_facts(truth), launch, network_facts(folder, truth, end, launch.get("agents")))
-        reference = "comparison" in previous or not previous  # as the run itself did
         out.mkdir(parents=True, exist_ok=True)
         with poses_on_disk(truth.rows, out) as poses:
             return compute_results(out, scenario, poses, end, extra, reference=reference)
@@ -103,5 +103,4 @@ def plot_results(folder: Path, out: Path | None = None) -> dict[str, Any]:
                  "contacts_total": None if world is None else world["contacts"], **launch}
     else:
         raise ZswarmError(f"{folder}: neither a ground truth ({TRUTH_FILE}) nor recording.mcap to plot from")
-    reference = "comparison" in previous or not previous  # as the run itself did
     return compute_results(out, scenario, poses, end, extra, reference=reference)

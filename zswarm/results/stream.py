@@ -59,7 +59,7 @@ class Resampler:
         if not len(x):
             return inside, np.empty((0, 2)), np.empty(0), np.empty((0, 2))
         lo = max(int(np.searchsorted(stamps, x[0], side="right")) - 1, 0)
-        hi = min(int(np.searchsorted(stamps, x[-1], side="left")), len(a) - 1)
+        hi = min(int(np.searchsorted(stamps, x[-1], side="right")), len(a) - 1)
         s = stamps[lo:hi + 1]
         win = a[lo:hi + 1]
         q = np.column_stack([np.interp(x, s, win[:, 1]), np.interp(x, s, win[:, 2])])
@@ -178,17 +178,19 @@ POSE_COLUMNS = ("t", "x", "y", "theta", "v", "r")
 def poses_on_disk(rows: np.ndarray, folder: Path) -> Iterator[dict[int, np.ndarray]]:
     """Per robot, an array (T, 6) of (t, x, y, theta, v, r) in time order from the truth's ``rows`` (by time, then
     robot), as :meth:`zswarm.sim_bridge.truth.Truth.poses` gives them, but each in a file in ``folder`` mapped, and
-    removed on leaving: the copy of a run's truth takes no anonymous memory (an hour of ring-32 is half a gigabyte)."""
+    unlinked at once: the copy of a run's truth takes no anonymous memory (an hour of ring-32 is half a gigabyte),
+    only that much room on the folder's disk while the results are computed."""
     counts: dict[int, int] = {}
     for s in range(0, len(rows), CHUNK):
         ids, n = np.unique(rows["robot"][s:s + CHUNK], return_counts=True)
         for rid, k in zip(ids.tolist(), n.tolist(), strict=True):
             counts[rid] = counts.get(rid, 0) + k
-    paths = {rid: folder / f".poses-{rid}.npy.tmp" for rid in sorted(counts)}
     out: dict[int, np.ndarray] = {}
     try:
-        for rid, path in paths.items():
+        for rid in sorted(counts):
+            path = folder / f".poses-{rid}.npy.tmp"
             out[rid] = np.lib.format.open_memmap(path, mode="w+", dtype=float, shape=(counts[rid], 6))
+            path.unlink()  # (the mapping stays, and nothing is left behind, whatever ends the process)
         filled = dict.fromkeys(counts, 0)
         for s in range(0, len(rows), CHUNK):
             chunk = rows[s:s + CHUNK]
@@ -201,5 +203,3 @@ def poses_on_disk(rows: np.ndarray, folder: Path) -> Iterator[dict[int, np.ndarr
         yield out
     finally:
         out.clear()
-        for path in paths.values():
-            path.unlink(missing_ok=True)
