@@ -187,3 +187,30 @@ def test_the_sample_times_a_chunk_at_a_time_are_the_references(end: float) -> No
     n = compute._sample_count(end)
     got = np.concatenate([compute._sample_times(end, k, 100_003) for k in range(0, n, 100_003)])
     np.testing.assert_array_equal(got, whole)
+
+
+def test_scratch_goes_where_a_file_can_be_mapped_and_leaves_nothing(tmp_path: Path, monkeypatch) -> None:
+    """The HIL VM sees the results folder over 9p, where a file cannot be mapped for writing (EINVAL): the scratch
+    array goes to the temporary folder then, or, where neither maps, into memory."""
+    results, temp = tmp_path / "results", tmp_path / "temp"
+    results.mkdir()
+    temp.mkdir()
+    monkeypatch.setattr(stream.tempfile, "gettempdir", lambda: str(temp))
+    real = np.lib.format.open_memmap
+    where: list[str] = []
+
+    def only_in(allowed: Path):
+        def open_memmap(name, *args, **kwargs):
+            if Path(name).parent != allowed:
+                raise OSError(22, "Invalid argument")
+            where.append(str(Path(name).parent))
+            return real(name, *args, **kwargs)
+        return open_memmap
+
+    monkeypatch.setattr(np.lib.format, "open_memmap", only_in(temp))
+    a = stream.scratch(results, (5, 2))
+    assert isinstance(a, np.memmap) and where == [str(temp)] and a.shape == (5, 2)
+    monkeypatch.setattr(np.lib.format, "open_memmap", only_in(tmp_path / "nowhere"))
+    b = stream.scratch(results, (3,))
+    assert not isinstance(b, np.memmap) and (b == 0).all()
+    assert list(results.iterdir()) == [] and list(temp.iterdir()) == []

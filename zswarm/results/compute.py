@@ -22,7 +22,7 @@ from zswarm.analysis.outputs import trajectory_header, trajectory_table, write_s
 from zswarm.errors import ZswarmError
 from zswarm.reference.integrate import SAMPLE_DT
 from zswarm.reference.run import reference_summary
-from zswarm.results.stream import CHUNK, FigureSamples, Resampler, RunMetrics, resample_chunk
+from zswarm.results.stream import CHUNK, FigureSamples, Resampler, RunMetrics, resample_chunk, scratch
 from zswarm.robot.kinematics import body_to_wheels, saturate_wheels
 from zswarm.scenarios.model import Scenario
 
@@ -36,9 +36,7 @@ class _Samples:
     seconds' positions and measures, and the figures' samples."""
 
     def __init__(self, out: Path, scenario: Scenario, total: int) -> None:
-        path = out / ".formation_error.npy.tmp"
-        self.te = np.lib.format.open_memmap(path, mode="w+", dtype=float, shape=(max(total, 1), 2))
-        path.unlink()  # (the mapping stays)
+        self.te = scratch(out, (max(total, 1), 2))
         self.n = 0
         self.first_q: list[np.ndarray] = []  # the positions of the samples up to REFERENCE_SPAN
         self.first = RunMetrics(scenario)  # the run's measures up to REFERENCE_SPAN, beside the reference's

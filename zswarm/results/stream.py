@@ -10,6 +10,8 @@ arrays), and what the figures draw kept at most :data:`FIGURE_SAMPLES` samples l
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -188,9 +190,7 @@ def poses_on_disk(rows: np.ndarray, folder: Path) -> Iterator[dict[int, np.ndarr
     out: dict[int, np.ndarray] = {}
     try:
         for rid in sorted(counts):
-            path = folder / f".poses-{rid}.npy.tmp"
-            out[rid] = np.lib.format.open_memmap(path, mode="w+", dtype=float, shape=(counts[rid], 6))
-            path.unlink()  # (the mapping stays, and nothing is left behind, whatever ends the process)
+            out[rid] = scratch(folder, (counts[rid], 6))
         filled = dict.fromkeys(counts, 0)
         for s in range(0, len(rows), CHUNK):
             chunk = rows[s:s + CHUNK]
@@ -203,3 +203,22 @@ def poses_on_disk(rows: np.ndarray, folder: Path) -> Iterator[dict[int, np.ndarr
         yield out
     finally:
         out.clear()
+
+
+def scratch(folder: Path, shape: tuple[int, ...]) -> np.ndarray:
+    """A float array in a file mapped and unlinked at once (nothing is left behind, whatever ends the process): in
+    ``folder``, or where it cannot be mapped for writing (a 9p share, such as the HIL VM's view of the host), in
+    the system's temporary folder (``TMPDIR``); where neither can, in memory."""
+    for place in (folder, Path(tempfile.gettempdir())):
+        try:
+            fd, name = tempfile.mkstemp(prefix=".zswarm-scratch-", suffix=".npy.tmp", dir=place)
+        except OSError:
+            continue
+        os.close(fd)
+        try:
+            return np.lib.format.open_memmap(name, mode="w+", dtype=float, shape=shape)
+        except OSError:
+            continue
+        finally:
+            os.unlink(name)
+    return np.zeros(shape)
