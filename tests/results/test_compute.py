@@ -9,7 +9,7 @@ import pytest
 
 from zswarm.analysis.metrics import formation_errors, summarise
 from zswarm.errors import ZswarmError
-from zswarm.reference.integrate import sample_times
+from zswarm.reference.integrate import SAMPLE_DT, sample_count, sample_times
 from zswarm.results import compute, stream
 from zswarm.results.compute import compute_results
 from zswarm.results.stream import FIGURE_SAMPLES, FigureSamples, Resampler, poses_on_disk
@@ -181,11 +181,13 @@ def test_an_interrupted_computation_leaves_the_folder_as_it_was(tmp_path: Path, 
     assert (tmp_path / "trajectory.csv").read_text() == "the last run's\n"
 
 
-@pytest.mark.parametrize("end", [0.0, 0.005, 12.0, 12.004, 3599.995, 86400.0])
-def test_the_sample_times_a_chunk_at_a_time_are_the_references(end: float) -> None:
-    whole = sample_times(max(end, 0.01))
-    n = compute._sample_count(end)
-    got = np.concatenate([compute._sample_times(end, k, 100_003) for k in range(0, n, 100_003)])
+@pytest.mark.parametrize("end", [0.0, 0.005, 0.01, 12.0, 12.004, 3599.995, 86400.0])
+def test_the_sample_times_a_chunk_at_a_time_are_the_whole_ones(end: float) -> None:
+    """A chunk at a time, the values of one arange from 0 to the end inclusive, rounded as the reference's."""
+    whole = np.round(np.arange(0.0, end + SAMPLE_DT / 2, SAMPLE_DT), 10)
+    assert sample_count(end) == len(whole)
+    np.testing.assert_array_equal(sample_times(end), whole)
+    got = np.concatenate([sample_times(end, k, 100_003) for k in range(0, sample_count(end), 100_003)])
     np.testing.assert_array_equal(got, whole)
 
 

@@ -17,6 +17,12 @@ from zswarm.scenarios.model import Scenario
 SETTLE_THRESHOLD = 1e-2  # m
 
 
+def nondecreasing(a: np.ndarray, chunk: int = 1 << 16) -> bool:
+    """Whether ``a`` (1-D) never decreases, ``chunk`` values at a time (each chunk's first against the one before's
+    last), so a mapped log of hours is checked without an array of its differences."""
+    return all(bool((np.diff(a[s:s + chunk + 1]) >= 0).all()) for s in range(0, len(a), chunk))
+
+
 def formation_errors(scenario: Scenario, q: np.ndarray, eta: np.ndarray) -> np.ndarray:
     f = scenario.formation
     return np.array([formation_error(q[k], f.offsets(eta[k]), f.graph.adjacency) for k in range(len(q))])

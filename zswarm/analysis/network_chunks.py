@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from zswarm.analysis.metrics import nondecreasing
 from zswarm.analysis.network import pose_report, state_report
 from zswarm.protocol.messages import RESTART_DROP
 
@@ -26,11 +27,6 @@ _VALUES = (("t", "stamp"), ("seq", "seq"), ("robot", "robot"), ("x", "x"), ("y",
 
 def _chunks(n: int) -> range:
     return range(0, n, CHUNK)
-
-
-def _nondecreasing(a: np.ndarray) -> bool:
-    """Whether ``a`` never decreases, a chunk at a time (each chunk's first against the last one's last)."""
-    return all(bool((np.diff(a[s:s + CHUNK + 1]) >= 0).all()) for s in _chunks(len(a)))
 
 
 def _match(truth: np.ndarray, t: np.ndarray, received: np.ndarray) -> np.ndarray:
@@ -100,7 +96,7 @@ def pose_report_chunked(truth: np.ndarray, received: np.ndarray, start_epoch: fl
                         pose_rate: float) -> dict[str, Any]:
     """:func:`~zswarm.analysis.network.pose_report`, a chunk at a time (module docstring)."""
     t = truth["t"]
-    if not _nondecreasing(t):
+    if not nondecreasing(t, CHUNK):
         return pose_report(truth, received, start_epoch, until, pose_rate)
     seen = np.zeros((len(truth) + 7) // 8, dtype=np.uint8)  # a bit per published pose: received
     duplicates = foreign = 0
@@ -204,7 +200,7 @@ class _Starts:
 
 def state_report_chunked(states: np.ndarray, sent: dict[int, int | None], robots: list[int]) -> dict[str, Any]:
     """:func:`~zswarm.analysis.network.state_report`, a chunk at a time (module docstring)."""
-    if not _nondecreasing(states["rx"]):
+    if not nondecreasing(states["rx"], CHUNK):
         return state_report(states, sent, robots)
     starts = {rid: _Starts() for rid in robots}
     for s in _chunks(len(states)):

@@ -8,6 +8,7 @@ wheel speed limit (both wheels scaled together) and its first-order motor lag.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,8 +65,17 @@ def initial_state(scenario: Scenario, robot_limits: bool) -> np.ndarray:
     return np.concatenate(parts)
 
 
-def sample_times(duration: float) -> np.ndarray:
-    return np.round(np.arange(0.0, duration + SAMPLE_DT / 2, SAMPLE_DT), 10)
+def sample_count(duration: float) -> int:
+    """How many samples, ``SAMPLE_DT`` apart from 0, a run of ``duration`` s has (its end the last)."""
+    return max(math.ceil((duration + SAMPLE_DT / 2) / SAMPLE_DT), 0)
+
+
+def sample_times(duration: float, start: int = 0, count: int | None = None) -> np.ndarray:
+    """The sample times of a run of ``duration`` s, or ``count`` of them from sample ``start`` (the same values a
+    chunk at a time)."""
+    total = sample_count(duration)
+    stop = total if count is None else min(start + count, total)
+    return np.round(np.arange(start, stop) * SAMPLE_DT, 10)
 
 
 def integrate_states(scenario: Scenario, robot_limits: bool = False, progress: bool = False,

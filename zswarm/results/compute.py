@@ -8,7 +8,6 @@ reported beside them (``network``), never used in their place.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 from pathlib import Path
 from typing import Any, TextIO
@@ -20,7 +19,7 @@ from zswarm.analysis.disturbances import first_settle_time
 from zswarm.analysis.metrics import formation_errors
 from zswarm.analysis.outputs import trajectory_header, trajectory_table, write_scenario, write_summary
 from zswarm.errors import ZswarmError
-from zswarm.reference.integrate import SAMPLE_DT
+from zswarm.reference.integrate import SAMPLE_DT, sample_count, sample_times
 from zswarm.reference.run import reference_summary
 from zswarm.results.stream import CHUNK, FigureSamples, Resampler, RunMetrics, resample_chunk, scratch
 from zswarm.robot.kinematics import body_to_wheels, saturate_wheels
@@ -54,15 +53,9 @@ class _Samples:
         self.n += len(t)
 
 
-def _sample_times(end_time: float, start: int, count: int) -> np.ndarray:
-    """Samples ``start`` to ``start + count`` of :func:`~zswarm.reference.integrate.sample_times` (the same
-    values, a chunk at a time)."""
-    total = _sample_count(end_time)
-    return np.round(np.arange(start, min(start + count, total)) * SAMPLE_DT, 10)
-
-
-def _sample_count(end_time: float) -> int:
-    return math.ceil((max(end_time, 0.01) + SAMPLE_DT / 2) / SAMPLE_DT)
+def _span(end_time: float) -> float:
+    """The span the run's samples cover (at least one step past the start)."""
+    return max(end_time, SAMPLE_DT)
 
 
 def _chunks(csv: TextIO, scenario: Scenario, poses: Poses, end_time: float, samples: _Samples, chunk: int,
@@ -72,8 +65,8 @@ def _chunks(csv: TextIO, scenario: Scenario, poses: Poses, end_time: float, samp
     n, robot = scenario.n_robots, scenario.robot
     robots = [Resampler(poses.get(rid, np.empty((0, 6)))) for rid in range(1, n + 1)]
     csv.write(",".join(trajectory_header(scenario)) + "\n")
-    for start in range(0, _sample_count(end_time), chunk):
-        t = _sample_times(end_time, start, chunk)
+    for start in range(0, sample_count(_span(end_time)), chunk):
+        t = sample_times(_span(end_time), start, chunk)
         q, theta, vr = resample_chunk(robots, t)
         valid = ~np.isnan(q).any(axis=(1, 2)) & ~np.isnan(theta).any(axis=1)
         t, q, theta, vr = t[valid], q[valid], theta[valid], vr[valid]
@@ -99,7 +92,7 @@ def compute_results(out: Path, scenario: Scenario, poses: Poses, end_time: float
     together at the end: an error or an interrupt leaves the folder as it was."""
     out.mkdir(parents=True, exist_ok=True)
     metrics = RunMetrics(scenario)
-    samples = _Samples(out, scenario, _sample_count(end_time))
+    samples = _Samples(out, scenario, sample_count(_span(end_time)))
     tmp = {name: out / f"{name}.tmp" for name in ("trajectory.csv", "formation_error.csv")}
     try:
         with tmp["trajectory.csv"].open("w", encoding="utf-8") as csv:

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from zswarm.agent.law.control import wrap
-from zswarm.analysis.metrics import SETTLE_THRESHOLD, closest_approach, theta_d_of
+from zswarm.analysis.metrics import SETTLE_THRESHOLD, closest_approach, nondecreasing, theta_d_of
 from zswarm.scenarios.model import Scenario
 
 CHUNK = 6000  # samples a chunk (60 s at the reference's 0.01 s)
@@ -34,7 +34,7 @@ class Resampler:
 
     def __init__(self, rows: np.ndarray) -> None:
         a = np.asarray(rows, dtype=float).reshape(-1, 6)  # (a mapped file's rows stay mapped)
-        if not all(bool((np.diff(a[k:k + CHUNK + 1, 0]) >= 0).all()) for k in range(0, len(a), CHUNK)):
+        if not nondecreasing(a[:, 0], CHUNK):
             a = a[np.argsort(a[:, 0], kind="stable")]  # (not the world's order: sorted, a copy)
         self.rows = a
         self._start, self._win = 0, a[:1, 3].copy()  # the headings unwrapped, rows _start.. of the last window
