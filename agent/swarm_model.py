@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -50,9 +51,9 @@ RESYNC_EVERY = 0.2  # s: at most one run again in this time (the innovations car
 STAMP_EARLY = 0.25  # of a period: how much before its tick's instant a state's stamp may be (SwarmModel._instant)
 
 
-@dataclass(frozen=True)
-class Heard:
-    """A robot's last state and its turn rate (from its successive headings)."""
+class Heard(NamedTuple):
+    """A robot's last state and its turn rate (from its successive headings). (A tuple: the predictor makes one
+    for every robot heard at every tick.)"""
 
     state: AgentState
     turn: float
@@ -221,13 +222,14 @@ class SwarmModel:
             if s <= self._taken.get(i, -math.inf):
                 continue  # nothing new of robot i
             k = i - 1
-            x, y, th, v, r = self._sample(s, k)
+            j = int(np.searchsorted(times, s - 1e-9))  # the first instant at or after the stamp
+            x, y, th, v, r = self._sample(s, k, j)
             st = heard[i].state
-            d = np.array([st.x - x, st.y - y, wrap(st.theta - th), math.hypot(st.vx, st.vy) - v, heard[i].turn - r])
-            jump = math.hypot(d[0], d[1])
-            if (jump > RESYNC or abs(d[2]) > RESYNC_HEADING) and self._resync_slot(now):
+            dx, dy, dth = st.x - x, st.y - y, wrap(st.theta - th)
+            jump = math.hypot(dx, dy)
+            if (jump > RESYNC or abs(dth) > RESYNC_HEADING) and self._resync_slot(now):
                 return False
-            self._rows[int(np.searchsorted(times, s - 1e-9)):, k] += d  # the innovation, from the stamp on
+            self._rows[j:, k] += (dx, dy, dth, math.hypot(st.vx, st.vy) - v, heard[i].turn - r)  # from the stamp on
             if k not in self._active:  # a boundary robot holds what it last shared
                 self._held[k] = (math.hypot(st.vx, st.vy), heard[i].turn)
             self.innovation = max(self.innovation, jump)
@@ -241,9 +243,12 @@ class SwarmModel:
         return now - self._resynced >= RESYNC_EVERY - 0.5 * self.dt and \
             round(now / self.dt) % slots == self.own % slots
 
-    def _sample(self, t: float, k: int) -> tuple[float, float, float, float, float]:
-        """Robot k of the model at ``t``: the last model instant at or before ``t``, along its arc."""
-        j = max(int(np.searchsorted(self._times, t, side="right")) - 1, 0)
+    def _sample(self, t: float, k: int, after: int) -> tuple[float, float, float, float, float]:
+        """Robot k of the model at ``t``: the last model instant at or before ``t``, along its arc (``after``: the
+        first instant at or after ``t - 1e-9``)."""
+        times = self._times
+        j = after if after < len(times) and times[after] <= t else after - 1  # (the last at or before t)
+        j = max(j, 0)
         x, y, theta, v, r = self._rows[j, k].tolist()
         dt = t - float(self._times[j])
         dx, dy = arc_displacement(theta, v, r, dt)
@@ -360,34 +365,39 @@ class SwarmModel:
         factor as the drive does); every robot holds its command over the step, through the motor lag (exact
         for a held command), along the arc of its mean speeds (16)."""
         due = [i for i in self._lawful if self._due(i, t)]
+        held = self._held
+        rows = row.tolist()
         if due and t < -1e-9:  # before the mission's start every agent holds its wheels at zero
             for i in due:
-                self._held[i] = (0.0, 0.0)
+                held[i] = (0.0, 0.0)
         elif due:
             v_cmd, r_cmd, o, o_dot = self._law(t, row)
             self._terms = (t, o, o_dot)
-            rows = row.tolist()
-            where = [(x, y) for x, y, *_ in rows]
+            v_list, r_list = v_cmd.tolist(), r_cmd.tolist()
+            present = self._present_ids
             geo, limit = self.geometry, self.wheel_limit
             for i in due:
-                v_c = float(v_cmd[i])
+                v_c = v_list[i]
                 if self.guard is not None:
                     x, y, theta = rows[i][:3]
-                    others = [where[j] for j in self._present_ids if j != i]
+                    others = [(rows[j][0], rows[j][1]) for j in present if j != i]
                     v_c = govern(v_c, x, y, theta, others, self._contact, self._horizon, self.guard.margin)
-                w1, w2 = wheel_pair(v_c, float(r_cmd[i]), geo)
+                w1, w2 = wheel_pair(v_c, r_list[i], geo)
                 peak = max(abs(w1), abs(w2))
                 if peak > limit:
                     w1, w2 = w1 * (limit / peak), w2 * (limit / peak)
-                self._held[i] = body_pair(w1, w2, geo)
+                held[i] = body_pair(w1, w2, geo)
         g = 1.0 - math.exp(-dt / self.tau)
         mean = 1.0 - self.tau / dt * g  # the share of the gap the mean speed over dt closes
-        rows = row.tolist()
+        moved = []
         for i in self._moving_ids:
-            v_c, r_c = self._held[i]
+            v_c, r_c = held[i]
             x, y, theta, v, r = rows[i]
-            dx, dy = arc_displacement(theta, v + mean * (v_c - v), r + mean * (r_c - r), dt)
-            row[i] = (x + dx, y + dy, theta + (r + mean * (r_c - r)) * dt, v + g * (v_c - v), r + g * (r_c - r))
+            v_m, r_m = v + mean * (v_c - v), r + mean * (r_c - r)
+            dx, dy = arc_displacement(theta, v_m, r_m, dt)
+            moved.append((x + dx, y + dy, theta + r_m * dt, v + g * (v_c - v), r + g * (r_c - r)))
+        if moved:
+            row[self._moving_ids] = moved
 
     def _output(self, now: float, ids: tuple[int, ...]) -> Predicted:
         """The robots at ``now``; their |O_j|^2 from the last step's law carried over the rest of the step by
