@@ -360,6 +360,7 @@ class AgentProcess:
             if now >= next_can:
                 self._drain_can(bus, monitor, now, clock)
                 next_can = now + (0.0 if encoders else CAN_POLL)  # odometry: every tick
+            self.receiving.pump()
             for kind, cls, queues in self.receiving.queues:
                 self._drain(queues, kind, cls, now)
             out = self._tick(now)

@@ -14,7 +14,7 @@ from typing import Any
 
 import zenoh
 
-from zswarm.agent.impaired import ImpairedInbox, Inbox, LinkArrivals
+from zswarm.agent.impaired import Inbox, LinkArrivals
 from zswarm.agent.impairment import Impairment, Link
 from zswarm.agent.pose_trigger import PoseTrigger
 from zswarm.errors import ProtocolError
@@ -86,6 +86,12 @@ class ReceiveQueues:
         kwargs = {} if origin is None else {"allowed_origin": origin}
         return session.declare_subscriber(key, zenoh.handlers.RingChannel(room), **kwargs)
 
+    def pump(self) -> None:
+        """What each impaired link received since the last drain, given to it as it arrived (once a drain, before
+        the queues are collected: :meth:`LinkArrivals.pump <zswarm.agent.impaired.LinkArrivals.pump>`)."""
+        for arrivals in self.arrivals.values():
+            arrivals.pump()
+
     def collect(self, queues: Queues, kind: str, cls: type[RobotPose] | type[AgentState], graph: frozenset[int],
                 drop: Callable[[str, Exception], None]) -> tuple[int, list[Any]]:
         """Everything receive queues of one kind hold, on the loop's thread: (how many samples they held, the
@@ -95,9 +101,6 @@ class ReceiveQueues:
         process). Each queue comes with its ``sender``: the one robot whose key it subscribes to (its own pose, a
         graph neighbour's state), whose id the decoder checks without the key being read, or None (the shares'
         wildcard)."""
-        if self.arrivals:  # what the impaired links received since the last drain, given to them as it arrived
-            for arrivals in {queue.arrivals for queue, _ in queues if isinstance(queue, ImpairedInbox)}:
-                arrivals.pump()
         n = 0
         own, robot_id_of = self.robot_id, self.keys.robot_id_of
         decode = cls.decode

@@ -3,6 +3,7 @@ README and docs/performance.md state no figure outside them."""
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -61,3 +62,21 @@ def test_a_result_file_without_a_figure_is_named_not_a_traceback(monkeypatch, tm
     monkeypatch.setattr(doc_blocks, "RESULTS", tmp_path)
     with pytest.raises(DocBlockError, match=r"t\.md: block 'bench-latency': its result file lacks .*KeyError"):
         render("<!-- results: bench-latency -->\n<!-- results: end -->", "t.md")
+
+
+def test_a_sweeps_runs_are_rendered_beside_its_margins_and_a_garbled_record_is_named(monkeypatch, tmp_path) -> None:
+    sweep = tmp_path / "scale-delay"
+    sweep.mkdir()
+    (sweep / "results.csv").write_text((REPO / "experiments/results/scale-delay/results.csv").read_text())
+    monkeypatch.setattr(doc_blocks, "RESULTS", tmp_path)
+    assert "cells run at commit" not in doc_blocks.scale_delay_margins()  # no runs.json: a folder from before
+    run = {"commit": "abc", "machine": "machine: m", "started": "2026-12-24 20:33 UTC", "cells": 80,
+           "host_speed_ms_start": 11.76, "finished": "2026-12-24 21:32 UTC", "host_speed_ms_end": 9.04}
+    (sweep / "runs.json").write_text(json.dumps([run, {**run, "cells": 0}]))
+    out = doc_blocks.scale_delay_margins()
+    assert out.count("cells run at commit") == 1  # (a run that ran no cell is left out)
+    assert ("*80 cells run at commit abc, 2026-12-24 20:33 UTC to 2026-12-24 21:32 UTC; machine: m; the host's "
+            "speed 11.8 ms at the start, 9.0 ms at the end") in out
+    (sweep / "runs.json").write_text('{"not": "a list"}')
+    with pytest.raises(DocBlockError, match=r"runs\.json: not a list of runs"):
+        doc_blocks.scale_delay_margins()

@@ -254,6 +254,7 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
     world_truth = {"stalls": truth["world_stalls"], "watchdog_trips": truth["watchdog_trips"]}
     agents = {str(rid): {"exit_codes": c.exit_codes, **_agent_counts(agent_summaries[rid], recorder, rid)}
               for rid, c in sup.agents.items()}
+    cost = cpu.report(sup.cost_first, sup.cost_last, sup.memories)
     return {
         "world": None if world_summary is None else {k: getattr(world_summary, k) for k in WORLD_FACTS},
         "disturbances": disturbances.collect(world_truth["stalls"],
@@ -261,7 +262,8 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
         "reactions": disturbances.reactions(world_truth, _failsafe(plan.out),
                                             plan.scenario.robot.watchdog_timeout),
         "agents": agents,
-        "overload": _logged(overload_warnings(agents, ws.steps if ws else None, ws.overruns if ws else None)),
+        "overload": _logged(overload_warnings(agents, ws.steps if ws else None, ws.overruns if ws else None,
+                                              cost["total_cpu"] if cost else None, os.cpu_count())),
         "exit_codes": {"router": None if sup.router is None else sup.router.exit_codes,
                        **({} if sup.ros2 is None else {"ros2": sup.ros2.exit_codes}),
                        "world": sup.world.exit_codes,
@@ -273,6 +275,6 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
         "impairment": plan.options.impair,
         "can": {"interface": plan.options.can_interface, "channel": plan.can_channel_for("world")},
         "recording": capture.summary(),
-        "cost": cpu.report(sup.cost_first, sup.cost_last, sup.memories),
+        "cost": cost,
         "end_time": sup.end_time,
     }

@@ -12,7 +12,7 @@ import pytest
 from zswarm.agent.modes import COMPENSATIONS
 from zswarm.experiments.report import margins
 from zswarm.experiments.spec import ExperimentError, load_spec
-from zswarm.experiments.sweep import CellVerdict, finished, run_sweep, write_csv
+from zswarm.experiments.sweep import CellVerdict, finished, read_runs, run_sweep, write_csv
 from zswarm.records.exits import RecordError
 
 REPO = Path(__file__).resolve().parents[2]
@@ -125,6 +125,10 @@ def test_a_short_sweep_judges_from_the_truth_and_a_stopped_one_resumes(tmp_path)
         assert 0.600 <= rows["300ms", comp]["mean_state_age"] <= 0.600 + 0.020 + 0.015
         assert rows["0ms", comp]["mean_state_age"] <= 0.020 + 0.015
     assert (out / "results.csv").read_text().count("\n") == 5 and (out / "report.md").exists()
+    # the run is recorded: its cells, the machine, the host's speed at its start and its end
+    [run] = read_runs(out)
+    assert run["cells"] == 4 and run["machine"].startswith("machine: ") and "commit" in run
+    assert run["host_speed_ms_start"] > 0 and run["host_speed_ms_end"] > 0 and run["finished"] >= run["started"]
     # stopped while running the last cell: its cell.json was never written; the others are not run again
     cells = {(c.delay, c.compensation): out / "cells" / c.name for c in spec.cells()}
     last = spec.cells()[-1]
@@ -136,3 +140,6 @@ def test_a_short_sweep_judges_from_the_truth_and_a_stopped_one_resumes(tmp_path)
     assert all(again[key] == rows[key] for key in done)
     assert json.loads((cells[last.delay, last.compensation] / "cell.json").read_text())["verdict"] == \
         rows[last.delay, last.compensation]["verdict"]
+    assert [r["cells"] for r in read_runs(out)] == [4, 1]  # the resumed run ran one cell
+    run_sweep(spec, out, progress=False)
+    assert [r["cells"] for r in read_runs(out)] == [4, 1]  # nothing to run: no run recorded

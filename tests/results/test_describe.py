@@ -35,6 +35,17 @@ def test_an_overloaded_unsettled_run_with_crashes_says_so() -> None:
     assert "missed ticks per agent: {'1': 90, '2': 3}" in text
 
 
+def test_a_swarm_that_filled_the_machine_is_said_overloaded_though_no_tick_was_missed() -> None:
+    """The agents' loops and the world run at real-time priority: a saturated machine starves what runs below
+    them (the router) before a tick is missed, so the swarm's CPU over the cores says it too."""
+    agents = {"1": {"missed_ticks": 0, "ticks": 1500}}
+    assert overload_warnings(agents, 6000, 0, total_cpu=1.79, cores=2) == []  # 90 %: not more than SATURATED
+    assert overload_warnings(agents, 6000, 0, total_cpu=None, cores=2) == []  # not measured
+    said = overload_warnings(agents, 6000, 0, total_cpu=1.91, cores=2)
+    assert len(said) == 1 and said[0].startswith("the swarm's processes took 1.91 of this machine's 2 cores (96%)")
+    assert "OVERLOADED: the swarm's processes took 1.91" in describe_launch(_summary(overload=said), Path("out"))
+
+
 def test_the_network_line_counts_gaps_losses_and_foreign_poses() -> None:
     network = {"poses": {"received": 990, "published": 1000, "gaps": 2,
                          "largest_gap": {"poses": 5, "seconds": 0.05, "robot": 3}},

@@ -166,12 +166,27 @@ def _sweep_rows(name: str) -> list[dict[str, Any]]:
     return rows
 
 
-def scale_delay_margins() -> str:
-    """The margins of ``experiments/results/scale-delay/`` per swarm size: for each N, jitter and loss, the largest
-    one-way delay every seed converged at with zero contacts, the first at which one did not, and the contacts."""
+def _sweep_runs(name: str) -> list[str]:
+    """Each run ``experiments/results/NAME/runs.json`` records: its cells, commit, machine, time and host speed."""
+    from zswarm.experiments.sweep import read_runs
+
+    try:
+        runs = read_runs(RESULTS / name)
+    except ValueError as err:
+        raise DocBlockError(str(err)) from err
+    return [f"*{r['cells']} cells run at commit {r['commit']}, {r['started']} to {r.get('finished', '--')}; "
+            f"{r['machine']}; the host's speed {r['host_speed_ms_start']:.1f} ms at the start, "
+            f"{r['host_speed_ms_end']:.1f} ms at the end (`zswarm/bench/tools.py` `host_speed_ms`).*"
+            for r in runs if r.get("cells")]
+
+
+def scale_delay_margins(name: str = "scale-delay") -> str:
+    """The margins of ``experiments/results/NAME/`` (a run of ``experiments/scale-delay.toml``) per swarm size: for
+    each N, jitter and loss, the largest one-way delay every seed converged at with zero contacts, the first at
+    which one did not, and the contacts; then the runs that made its cells, where it records them."""
     from zswarm.experiments.report import margins
 
-    rows = _sweep_rows("scale-delay")
+    rows = _sweep_rows(name)
     contacts: dict[tuple[str, str, float], int] = {}
     for r in rows:
         key = (r["scenario"], r["jitter"], r["loss"])
@@ -184,7 +199,9 @@ def scale_delay_margins() -> str:
         margin = "--" if m["margin"] is None else f"{1e3 * m['margin']:.0f}"
         lines.append(f"| {m['scenario']} | {m['compensation']} | {m['jitter']} | {m['loss']:g} | {margin} | {first} | "
                      f"{contacts[m['scenario'], m['jitter'], m['loss']]} |")
-    return "\n".join(lines + ["", f"*{len(rows)} cells, `experiments/results/scale-delay/results.csv`.*"]) + "\n"
+    lines += ["", f"*{len(rows)} cells, `experiments/results/{name}/results.csv`.*"]
+    runs = _sweep_runs(name)
+    return "\n".join(lines + ([""] + runs if runs else [])) + "\n"
 
 
 def delay_loss_margins() -> str:
@@ -311,7 +328,9 @@ BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm,
                                         "bench-latency": bench_latency,
                                         "bench-agent": bench_agent, "bench-tick": bench_tick,
                                         "delay-loss-margins": delay_loss_margins, "can-frames": can_frames,
-                                        "scale-delay-margins": scale_delay_margins, "bench-soak": bench_soak,
+                                        "scale-delay-margins": scale_delay_margins,
+                                        "scale-delay-16-32-margins": lambda: scale_delay_margins("scale-delay-16-32"),
+                                        "bench-soak": bench_soak,
                                         "bench-ros2": bench_ros2, "bench-results": bench_results}
 
 

@@ -43,13 +43,13 @@ import numpy as np
 
 from zswarm.agent.modes import COMPENSATIONS, TICK_PHASES, TICK_TRIGGERS
 from zswarm.analysis.disturbances import CONVERGED
+from zswarm.analysis.overload import SATURATED
 from zswarm.bench.tools import machine_line, write_results
 from zswarm.runtime.arguments import COUNT, OUT_FILE, RING, SECONDS, choice_list, number, number_list
 
 HELP = "the swarm sizes this machine sustains (converged, zero contacts), and each role's CPU, as the swarm grows"
 EXTRAS = ("sim", "viz")
 SIZES = (4, 8, 16, 24, 32, 48, 64)
-SATURATED = 0.9  # of the cores: a row above this filled the machine (cost_model leaves it out)
 BUDGET = 0.8  # of the machine's cores: what the whole swarm may take (1.6 cores of 2), room for a machine's noise
 LEAD = 2.0  # s: the launch's lead from the mission's publication to t = 0 (agents take samples from then on)
 

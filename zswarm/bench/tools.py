@@ -61,11 +61,16 @@ def source_commit(root: Path | None = None) -> str | None:
     return head + ("+dirty" if dirty else "")
 
 
+def utc_now() -> str:
+    """Now, as the result files write it (to the minute, UTC)."""
+    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+
+
 def write_results(path: Path, doc: dict[str, Any]) -> None:
     """A benchmark's result file: ``doc`` with the machine and the time added, as JSON, written whole to a
     temporary file then renamed (a crash leaves the previous file or the new one, never half of one). The
     docs quote these files (:mod:`zswarm.bench.doc_figures`), never numbers typed by hand."""
-    doc = {**doc, "machine": machine_line(), "written": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+    doc = {**doc, "machine": machine_line(), "written": utc_now(),
            "host_speed_ms": round(host_speed_ms(), 2), "commit": source_commit()}
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")

@@ -5,7 +5,9 @@ in ``OUT/cells/<name>/``, judged from the world's ground truth with the end-to-e
 (:func:`zswarm.analysis.disturbances.judge`: the formation error over the last 10 s outside the machine's
 own disturbances, which are reported, never hidden). A finished cell leaves ``cell.json``; a sweep started
 again skips those and runs the rest. ``results.csv`` and ``report.md`` (with figures, when matplotlib is
-installed) are written after every cell from every ``cell.json`` there is.
+installed) are written after every cell from every ``cell.json`` there is, and ``runs.json`` records each run that
+made cells: the commit, the machine, when, and the host's speed at its start and end (a shared machine's speed
+varies, and a loaded swarm's outcome with it).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from zswarm.analysis.disturbances import CONVERGED
 from zswarm.experiments.spec import Cell, ExperimentSpec
 from zswarm.records.exits import RecordError, parse_record
 
+RUNS_FILE = "runs.json"  # each time the sweep ran in its folder: the code, the machine, when, the host's speed
 BOUND = CONVERGED  # m: converged means the shape error stays under this over the last JUDGED seconds, no contact
 JUDGED = 10.0  # s
 VERDICTS = ("converged", "not converged", "contact", "disturbed")
@@ -151,15 +154,56 @@ def run_sweep(spec: ExperimentSpec, out: Path, progress: bool = True) -> list[di
             rows[cell.name] = done
         else:
             todo.append(cell)
+    run = _Run(out) if todo else None
     with tqdm(total=len(cells), initial=len(rows), unit="cell", desc=spec.name, disable=not progress) as bar:
         for cell in todo:
             bar.set_postfix_str(cell.name)
             rows[cell.name] = run_cell(cell, spec, out / "cells" / cell.name)
+            assert run is not None
+            run.cell_done()
             write_report(spec, out, [rows[c.name] for c in cells if c.name in rows])
             bar.update(1)
     ordered = [rows[c.name] for c in cells]
     write_report(spec, out, ordered)
     return ordered
+
+
+class _Run:
+    """This run of a sweep in ``RUNS_FILE`` (a resumed sweep's cells come from several): the commit, the machine,
+    when it started and when its last cell ended, the host's speed then (``zswarm.bench.tools.host_speed_ms``: a
+    shared machine's speed varies, and a swarm's outcome with it), and how many cells it ran. Rewritten after every
+    cell, so an interrupted run is recorded too."""
+
+    def __init__(self, out: Path) -> None:
+        from zswarm.bench.tools import host_speed_ms, machine_line, source_commit, utc_now
+
+        self.path = out / RUNS_FILE
+        self.runs = read_runs(out)
+        self.entry: dict[str, Any] = {"commit": source_commit(), "machine": machine_line(), "started": utc_now(),
+                                      "host_speed_ms_start": round(host_speed_ms(), 2), "cells": 0}
+        self.runs.append(self.entry)
+
+    def cell_done(self) -> None:
+        from zswarm.bench.tools import host_speed_ms, utc_now
+
+        self.entry.update(cells=self.entry["cells"] + 1, finished=utc_now(),
+                          host_speed_ms_end=round(host_speed_ms(), 2))
+        tmp = self.path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(self.runs, indent=1) + "\n", encoding="utf-8")
+        tmp.replace(self.path)
+
+
+def read_runs(out: Path) -> list[dict[str, Any]]:
+    """The runs ``RUNS_FILE`` records of the sweep in ``out`` (none: a folder from before it was kept)."""
+    try:
+        runs = json.loads((out / RUNS_FILE).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return []
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{out / RUNS_FILE}: not a list of runs: {err}") from err
+    if not isinstance(runs, list) or not all(isinstance(r, dict) for r in runs):
+        raise ValueError(f"{out / RUNS_FILE}: not a list of runs")
+    return runs
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
