@@ -123,6 +123,12 @@ class AgentProcess:
         self.dropped[kind] += 1
         self.limited.warn(kind, f"dropped a {kind} message ({self.dropped[kind]} so far): {err}")
 
+    def _drain_all(self, now: float) -> None:
+        """Every receive queue, before the tick: each impaired link given what it received first, once."""
+        self.receiving.pump()
+        for kind, cls, queues in self.receiving.queues:
+            self._drain(queues, kind, cls, now)
+
     def _drain(self, queues: Queues, kind: str, cls: type[RobotPose] | type[AgentState],
                now: float) -> int:
         """Everything receive queues of one kind hold, on the loop's thread, before the tick: decoded strictly
@@ -360,9 +366,7 @@ class AgentProcess:
             if now >= next_can:
                 self._drain_can(bus, monitor, now, clock)
                 next_can = now + (0.0 if encoders else CAN_POLL)  # odometry: every tick
-            self.receiving.pump()
-            for kind, cls, queues in self.receiving.queues:
-                self._drain(queues, kind, cls, now)
+            self._drain_all(now)
             out = self._tick(now)
             self._command(bus, drive, out, tick_log, clock)
             encoders = self._pass_encoders(bus, drive, encoders)

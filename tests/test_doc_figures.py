@@ -76,7 +76,9 @@ def test_a_sweeps_runs_are_rendered_beside_its_margins_and_a_garbled_record_is_n
     out = doc_blocks.scale_delay_margins()
     assert out.count("cells run at commit") == 1  # (a run that ran no cell is left out)
     assert ("*80 cells run at commit abc, 2026-12-24 20:33 UTC to 2026-12-24 21:32 UTC; machine: m; the host's "
-            "speed 11.8 ms at the start, 9.0 ms at the end") in out
+            "speed 11.8 ms at the start, 9.0 ms at the end (`zswarm/runtime/machine.py` `host_speed_ms`).*") in out
+    (sweep / "runs.json").write_text(json.dumps([{**run, "note": "its first cell before x"}]))
+    assert "`host_speed_ms`); its first cell before x.*" in doc_blocks.scale_delay_margins()  # what the run adds
     (sweep / "runs.json").write_text('{"not": "a list"}')
     with pytest.raises(DocBlockError, match=r"runs\.json: not a list of runs"):
         doc_blocks.scale_delay_margins()

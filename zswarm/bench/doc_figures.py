@@ -61,7 +61,7 @@ def _source(doc: dict[str, Any], file: str) -> str:
     host = f"; the host's speed then: {speed:.1f} ms for the reference workload" if speed else ""
     code = f" at commit {commit}" if commit else ""
     return (f"*`experiments/results/{file}`, written {doc.get('written', 'before dates were kept')}{code}; "
-            f"{doc['machine']}{host} (`zswarm/bench/tools.py` `host_speed_ms`).*")
+            f"{doc['machine']}{host} (`zswarm/runtime/machine.py` `host_speed_ms`).*")
 
 
 def bench_swarm(file: str = "bench-swarm.json") -> str:
@@ -176,7 +176,8 @@ def _sweep_runs(name: str) -> list[str]:
         raise DocBlockError(str(err)) from err
     return [f"*{r['cells']} cells run at commit {r['commit']}, {r['started']} to {r.get('finished', '--')}; "
             f"{r['machine']}; the host's speed {r['host_speed_ms_start']:.1f} ms at the start, "
-            f"{r['host_speed_ms_end']:.1f} ms at the end (`zswarm/bench/tools.py` `host_speed_ms`).*"
+            f"{r['host_speed_ms_end']:.1f} ms at the end (`zswarm/runtime/machine.py` `host_speed_ms`)"
+            f"{'; ' + r['note'] if r.get('note') else ''}.*"
             for r in runs if r.get("cells")]
 
 

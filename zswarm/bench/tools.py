@@ -1,69 +1,20 @@
-"""Shared helpers of the ``zswarm bench`` commands: the machine line, result files and interleaved timing."""
+"""Shared helpers of the ``zswarm bench`` commands: result files and interleaved timing (the machine line, the
+host's speed and the commit: :mod:`zswarm.runtime.machine`)."""
 
 from __future__ import annotations
 
 import json
 import math
-import os
-import platform
 import statistics
 import time
 from collections.abc import Callable
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from zswarm.runtime.machine import cpu_model, host_speed_ms, machine_line, source_commit, utc_now
 
-def cpu_model() -> str:
-    """The processor's model name (``/proc/cpuinfo``), or the platform's word for it."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace").splitlines():
-            if line.startswith("model name"):
-                return line.partition(":")[2].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown processor"
-
-
-def machine_line() -> str:
-    return f"machine: {platform.machine()} {os.cpu_count()} cpus, {cpu_model()}, Python {platform.python_version()}"
-
-
-def host_speed_ms(rounds: int = 7) -> float:
-    """CPU milliseconds (this thread's clock) of a fixed pure-Python workload, the median of ``rounds``: the
-    host's speed when a result was measured. A shared machine's speed varies (seen here: 1.6x within an hour),
-    so figures of two result files compare only with their host speeds beside them."""
-    def work() -> float:
-        start, acc = time.thread_time(), 0.0
-        for k in range(100_000):
-            acc += (k * 0.5) % 7.0
-        return (time.thread_time() - start) * 1e3
-    return statistics.median(work() for _ in range(rounds))
-
-
-def source_commit(root: Path | None = None) -> str | None:
-    """The commit of the source checkout this code runs from (or of ``root``; ``+dirty`` with uncommitted changes
-    to it), if any."""
-    import subprocess
-
-    root = Path(__file__).resolve().parents[2] if root is None else root
-    if not (root / ".git").exists():
-        return None
-    try:
-        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"], capture_output=True,
-                              text=True, timeout=10, check=True).stdout.strip()
-        # (the benchmarks' own outputs, rewritten as they run, do not make the code dirty)
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no", "--", ".",
-                                ":!experiments/results", ":!docs/*.png"],
-                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return head + ("+dirty" if dirty else "")
-
-
-def utc_now() -> str:
-    """Now, as the result files write it (to the minute, UTC)."""
-    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+__all__ = ["cpu_model", "host_speed_ms", "jsonable", "machine_line", "per_call_us", "side_by_side", "source_commit",
+           "utc_now", "write_results"]
 
 
 def write_results(path: Path, doc: dict[str, Any]) -> None:

@@ -26,6 +26,7 @@ import numpy as np
 from zswarm.analysis.disturbances import CONVERGED
 from zswarm.experiments.spec import Cell, ExperimentSpec
 from zswarm.records.exits import RecordError, parse_record
+from zswarm.runtime.machine import host_speed_ms, machine_line, source_commit, utc_now
 
 RUNS_FILE = "runs.json"  # each time the sweep ran in its folder: the code, the machine, when, the host's speed
 BOUND = CONVERGED  # m: converged means the shape error stays under this over the last JUDGED seconds, no contact
@@ -170,13 +171,11 @@ def run_sweep(spec: ExperimentSpec, out: Path, progress: bool = True) -> list[di
 
 class _Run:
     """This run of a sweep in ``RUNS_FILE`` (a resumed sweep's cells come from several): the commit, the machine,
-    when it started and when its last cell ended, the host's speed then (``zswarm.bench.tools.host_speed_ms``: a
+    when it started and when its last cell ended, the host's speed then (``zswarm.runtime.machine.host_speed_ms``: a
     shared machine's speed varies, and a swarm's outcome with it), and how many cells it ran. Rewritten after every
     cell, so an interrupted run is recorded too."""
 
     def __init__(self, out: Path) -> None:
-        from zswarm.bench.tools import host_speed_ms, machine_line, source_commit, utc_now
-
         self.path = out / RUNS_FILE
         self.runs = read_runs(out)
         self.entry: dict[str, Any] = {"commit": source_commit(), "machine": machine_line(), "started": utc_now(),
@@ -184,8 +183,6 @@ class _Run:
         self.runs.append(self.entry)
 
     def cell_done(self) -> None:
-        from zswarm.bench.tools import host_speed_ms, utc_now
-
         self.entry.update(cells=self.entry["cells"] + 1, finished=utc_now(),
                           host_speed_ms_end=round(host_speed_ms(), 2))
         tmp = self.path.with_suffix(".tmp")
