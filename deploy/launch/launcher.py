@@ -40,6 +40,7 @@ from zswarm.records.npylog import read_log
 from zswarm.results.compute import compute_results
 from zswarm.results.sources import assemble, network_facts, truth_facts
 from zswarm.results.stream import poses_on_disk
+from zswarm.runtime.machine import usable_cores
 from zswarm.scenarios.loader import scenario_to_toml
 from zswarm.scenarios.model import Scenario
 from zswarm.sim_bridge.truth import read_truth
@@ -263,7 +264,7 @@ def _run_facts(plan: LaunchPlan, sup: Supervision, recorder: Recorder, capture: 
                                             plan.scenario.robot.watchdog_timeout),
         "agents": agents,
         "overload": _logged(overload_warnings(agents, ws.steps if ws else None, ws.overruns if ws else None,
-                                              cost["total_cpu"] if cost else None, os.cpu_count())),
+                                              cost["total_cpu"] if cost else None, usable_cores())),
         "exit_codes": {"router": None if sup.router is None else sup.router.exit_codes,
                        **({} if sup.ros2 is None else {"ros2": sup.ros2.exit_codes}),
                        "world": sup.world.exit_codes,

@@ -141,5 +141,12 @@ def test_a_short_sweep_judges_from_the_truth_and_a_stopped_one_resumes(tmp_path)
     assert json.loads((cells[last.delay, last.compensation] / "cell.json").read_text())["verdict"] == \
         rows[last.delay, last.compensation]["verdict"]
     assert [r["cells"] for r in read_runs(out)] == [4, 1]  # the resumed run ran one cell
+    assert read_runs(out)[0]["cell_names"] == [c.name for c in spec.cells()]
+    assert read_runs(out)[1]["cell_names"] == [last.name]
     run_sweep(spec, out, progress=False)
     assert [r["cells"] for r in read_runs(out)] == [4, 1]  # nothing to run: no run recorded
+    (out / "runs.json").write_text("{")  # a damaged record: named, and the sweep refuses to run a cell over it
+    (cells[last.delay, last.compensation] / "cell.json").unlink()
+    with pytest.raises(ExperimentError, match=r"runs\.json: not a list of runs"):
+        run_sweep(spec, out, progress=False)
+    assert not (cells[last.delay, last.compensation] / "cell.json").exists()

@@ -201,8 +201,9 @@ def scale_delay_margins(name: str = "scale-delay") -> str:
         lines.append(f"| {m['scenario']} | {m['compensation']} | {m['jitter']} | {m['loss']:g} | {margin} | {first} | "
                      f"{contacts[m['scenario'], m['jitter'], m['loss']]} |")
     lines += ["", f"*{len(rows)} cells, `experiments/results/{name}/results.csv`.*"]
-    runs = _sweep_runs(name)
-    return "\n".join(lines + ([""] + runs if runs else [])) + "\n"
+    for run in _sweep_runs(name):
+        lines += ["", run]
+    return "\n".join(lines) + "\n"
 
 
 def delay_loss_margins() -> str:

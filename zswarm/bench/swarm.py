@@ -34,7 +34,6 @@ docs quote: ``experiments/results/bench-swarm.json``).
 from __future__ import annotations
 
 import argparse
-import os
 import tempfile
 from pathlib import Path
 from typing import Any, TypedDict
@@ -46,6 +45,7 @@ from zswarm.analysis.disturbances import CONVERGED
 from zswarm.analysis.overload import SATURATED
 from zswarm.bench.tools import machine_line, write_results
 from zswarm.runtime.arguments import COUNT, OUT_FILE, RING, SECONDS, choice_list, number, number_list
+from zswarm.runtime.machine import usable_cores
 
 HELP = "the swarm sizes this machine sustains (converged, zero contacts), and each role's CPU, as the swarm grows"
 EXTRAS = ("sim", "viz")
@@ -171,7 +171,7 @@ def cost_model(rows: list[dict[str, Any]], cores: float | None = None) -> dict[s
     one value), the first row's only (the benchmark's first, the default unless asked otherwise), so a first
     variant saturated at every N has no model. Rows without a figure are left out; a role measured at fewer than
     two swarm sizes has no line."""
-    limit = SATURATED * (os.cpu_count() or 1 if cores is None else cores)
+    limit = SATURATED * (usable_cores() if cores is None else cores)
     first = _variant(rows[0]) if rows else None
     rows = [r for r in rows if r.get("total") is not None and r["total"] <= limit and _variant(r) == first]
 
@@ -263,7 +263,7 @@ def run_bench_swarm(sizes: tuple[int, ...] = SIZES, duration: float = 30.0, figu
                     tick_triggers: tuple[str, ...] = ("clock",), compensations: tuple[str, ...] = ("auto",),
                     repeats: int = 1, results: Path | None = None) -> int:
     print(machine_line())
-    cores = os.cpu_count() or 1
+    cores = usable_cores()
     print(f"budget: the whole swarm within {100 * BUDGET * cores:.0f} % of one core ({BUDGET:.0%} of {cores} cores); "
           f"sustained = converged (e < {CONVERGED} m over the last 10 s) with zero contacts")
     print("CPU in % of one core (CPU time from /proc); deliveries: samples subscribers took per second")
@@ -334,7 +334,7 @@ def _report(rows: list[dict[str, Any]], best: dict[Variant, int | None], sizes: 
 def _write_results(path: Path, rows: list[dict[str, Any]], duration: float) -> None:
     """Every row, the cost model and the machine (:func:`zswarm.bench.tools.write_results`)."""
     write_results(path, {"benchmark": "zswarm bench swarm", "duration_s": duration,
-                         "budget_cores": BUDGET * (os.cpu_count() or 1), "rows": rows, "cost_model": cost_model(rows),
+                         "budget_cores": BUDGET * usable_cores(), "rows": rows, "cost_model": cost_model(rows),
                          "cost_model_rule": f"least squares over the first variant's rows whose total stayed under "
                                             f"{SATURATED:.0%} of the cores (a saturated row measures what was left, "
                                             "not what is needed); one agent's cost that of the largest of them",

@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from zswarm.analysis.disturbances import CONVERGED
-from zswarm.experiments.spec import Cell, ExperimentSpec
+from zswarm.experiments.spec import Cell, ExperimentError, ExperimentSpec
 from zswarm.records.exits import RecordError, parse_record
 from zswarm.runtime.machine import host_speed_ms, machine_line, source_commit, utc_now
 
@@ -161,7 +161,7 @@ def run_sweep(spec: ExperimentSpec, out: Path, progress: bool = True) -> list[di
             bar.set_postfix_str(cell.name)
             rows[cell.name] = run_cell(cell, spec, out / "cells" / cell.name)
             assert run is not None
-            run.cell_done()
+            run.cell_done(cell.name)
             write_report(spec, out, [rows[c.name] for c in cells if c.name in rows])
             bar.update(1)
     ordered = [rows[c.name] for c in cells]
@@ -172,18 +172,20 @@ def run_sweep(spec: ExperimentSpec, out: Path, progress: bool = True) -> list[di
 class _Run:
     """This run of a sweep in ``RUNS_FILE`` (a resumed sweep's cells come from several): the commit, the machine,
     when it started and when its last cell ended, the host's speed then (``zswarm.runtime.machine.host_speed_ms``: a
-    shared machine's speed varies, and a swarm's outcome with it), and how many cells it ran. Rewritten after every
-    cell, so an interrupted run is recorded too."""
+    shared machine's speed varies, and a swarm's outcome with it), and the cells it ran (their count and names).
+    Rewritten after every cell, so an interrupted run is recorded too."""
 
     def __init__(self, out: Path) -> None:
         self.path = out / RUNS_FILE
         self.runs = read_runs(out)
         self.entry: dict[str, Any] = {"commit": source_commit(), "machine": machine_line(), "started": utc_now(),
-                                      "host_speed_ms_start": round(host_speed_ms(), 2), "cells": 0}
+                                      "host_speed_ms_start": round(host_speed_ms(), 2), "cells": 0,
+                                      "cell_names": []}
         self.runs.append(self.entry)
 
-    def cell_done(self) -> None:
-        self.entry.update(cells=self.entry["cells"] + 1, finished=utc_now(),
+    def cell_done(self, name: str) -> None:
+        self.entry["cell_names"].append(name)
+        self.entry.update(cells=len(self.entry["cell_names"]), finished=utc_now(),
                           host_speed_ms_end=round(host_speed_ms(), 2))
         tmp = self.path.with_suffix(".tmp")
         tmp.write_text(json.dumps(self.runs, indent=1) + "\n", encoding="utf-8")
@@ -191,15 +193,16 @@ class _Run:
 
 
 def read_runs(out: Path) -> list[dict[str, Any]]:
-    """The runs ``RUNS_FILE`` records of the sweep in ``out`` (none: a folder from before it was kept)."""
+    """The runs ``RUNS_FILE`` records of the sweep in ``out`` (none: a folder from before it was kept); a file that
+    is not a list of runs is an :class:`ExperimentError` naming it (move it aside to run the sweep on)."""
     try:
         runs = json.loads((out / RUNS_FILE).read_text(encoding="utf-8"))
     except FileNotFoundError:
         return []
     except (OSError, ValueError) as err:
-        raise ValueError(f"{out / RUNS_FILE}: not a list of runs: {err}") from err
+        raise ExperimentError(f"{out / RUNS_FILE}: not a list of runs: {err}") from err
     if not isinstance(runs, list) or not all(isinstance(r, dict) for r in runs):
-        raise ValueError(f"{out / RUNS_FILE}: not a list of runs")
+        raise ExperimentError(f"{out / RUNS_FILE}: not a list of runs")
     return runs
 
 

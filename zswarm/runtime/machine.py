@@ -6,6 +6,7 @@ Every result file the benchmarks and the sweeps write carries them (:mod:`zswarm
 
 from __future__ import annotations
 
+import math
 import os
 import platform
 import statistics
@@ -23,6 +24,22 @@ def cpu_model() -> str:
     except OSError:
         pass
     return platform.processor() or "unknown processor"
+
+
+def usable_cores(cgroup: Path = Path("/sys/fs/cgroup/cpu.max")) -> int:
+    """The cores this process may use: its CPU affinity (a container or ``taskset`` may give it fewer than the
+    machine has), within the CPU quota of its cgroup (``cpu.max``: quota and period, or ``max``) where one is set."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # (no affinity on this platform)
+        n = os.cpu_count() or 1
+    try:
+        quota, period = cgroup.read_text(encoding="ascii").split()[:2]
+        if quota != "max":
+            n = min(n, max(1, math.ceil(int(quota) / int(period))))
+    except (OSError, ValueError):
+        pass  # (no cgroup v2 quota here)
+    return n
 
 
 def machine_line() -> str:

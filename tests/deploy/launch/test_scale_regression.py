@@ -13,12 +13,13 @@ within the scale budget (``zswarm.bench.swarm.BUDGET``, 80 % of the cores): wher
 processes took more than 90 % of the cores) or the swarm took more than the budget, the convergence check skips,
 naming why. A slower machine does not carry 32 Python agent processes on two cores (a host at half this one's
 speed was saturated by ring-16 by ``predict``, and its shape then grew: ``experiments/results/scale-delay-16-32``);
-what an overloaded swarm must do (never collide) is ``test_scale_safety.py``'s.
+what an overloaded swarm must do (never collide) is ``test_scale_safety.py``'s. So this check catches a change that
+breaks the law, the model, the transport or the guard at scale (the failure it was written for: ring-32 diverging
+with robots colliding), not one that only makes the swarm dearer: what it costs is ``zswarm bench swarm``'s to
+measure, side by side with the code before.
 """
 
 from __future__ import annotations
-
-import os
 
 import numpy as np
 import pytest
@@ -27,6 +28,7 @@ from zswarm.analysis.disturbances import CONVERGED
 from zswarm.bench.swarm import BUDGET
 from zswarm.deploy.launch.launcher import launch
 from zswarm.deploy.launch.plan import LaunchOptions
+from zswarm.runtime.machine import usable_cores
 from zswarm.scenarios.loader import load_scenario
 
 DURATION = 25.0  # mission s
@@ -37,11 +39,16 @@ def _judge(out, summary) -> float:
     """The largest shape error over the mission's last JUDGED seconds, after asserting zero contacts (always) and
     skipping where the launch says the machine could not carry the swarm."""
     contacts = summary["contacts"]
+    assert contacts is not None, "the world left no summary: its contacts are unknown"
     assert (len(contacts) if isinstance(contacts, list) else int(contacts)) == 0, contacts
     if summary["overload"]:
         pytest.skip(f"this machine did not carry the swarm, so its convergence measures the machine: "
                     f"{summary['overload'][0]}")
-    cores, used = os.cpu_count() or 1, summary["cost"]["total_cpu"]
+    cost = summary["cost"]
+    if not cost or not cost["total_cpu"]:
+        pytest.skip("the launch measured no CPU (no /proc here, or no window to measure it in): whether the machine "
+                    "carried the swarm is unknown")
+    cores, used = usable_cores(), cost["total_cpu"]
     if used > BUDGET * cores:
         pytest.skip(f"the swarm took {used:.2f} of this machine's {cores} cores, more than the budget of "
                     f"{BUDGET:.0%}: its convergence would measure the machine")
