@@ -114,12 +114,34 @@ def test_a_killed_and_restarted_agent_passes_every_check(tmp_path: Path) -> None
     logged = read_tick_log(_log(tmp_path / "ticks.csv", [rows1, rows2]))
     runs = _incarnations(agent, run_splits(logged, EPOCH, SCALE))
     assert len(runs) == 2
-    checks = [*command_checks("vcan2", runs, logged, ROBOT), shutdown_check("vcan2", runs[-1], axes, ROBOT),
+    checks = [*command_checks("vcan2", runs, logged, ROBOT),
+              shutdown_check("vcan2", runs[-1], axes, ROBOT, SCALE, 0.015),
               *watchdog_check("vcan2", runs, axes, SCALE, ROBOT, 0.1, 0.015)]
     assert all(c.ok for c in checks), [(c.name, c.detail, c.measured) for c in checks if not c.ok]
     vel = [f for f in runs[0] if f.node == R and f.name == "Set_Input_Vel"]
     assert rate_check("rate", vel, RATE, SCALE, 0.03).ok
     assert not rate_check("rate", vel[::2], RATE, SCALE, 0.03).ok  # half the frames: 25 Hz is caught
+
+
+def _shutdown(tmp_path: Path, heartbeats: list[tuple[float, int]]) -> object:
+    """The shutdown check of a run stopped at t = 1 whose axes then send these (time, state) heartbeats."""
+    frames, _ = _run(0.0, 1.0, shutdown=True)
+    beats = [(t, Heartbeat(n, 0, state)) for t, state in heartbeats for n in (R, L)]
+    _write(tmp_path / "candump.log", frames + beats)
+    agent, axes = split_frames(read_candump(tmp_path / "candump.log")[0])["vcan2"]
+    return shutdown_check("vcan2", agent, axes, ROBOT, SCALE, 0.015)
+
+
+def test_a_heartbeat_sent_for_the_instant_before_the_idle_command_passes_and_a_late_or_relapsing_one_fails(
+        tmp_path: Path) -> None:
+    closed, idle = AxisState.CLOSED_LOOP_CONTROL, AxisState.IDLE
+    # the axis's heartbeat for the physics instant before the command, on the bus 2 ms after it (make hil saw it)
+    assert _shutdown(tmp_path, [(1.002, closed), (1.1, idle), (1.2, idle)]).ok
+    late = _shutdown(tmp_path, [(1.05, closed), (1.1, idle)])  # 50 ms on: the axis ignored the command
+    assert not late.ok and late.measured["right_axis"]["before_idle"] == [[50.0, closed]]
+    assert not _shutdown(tmp_path, [(1.1, idle), (1.2, closed)]).ok  # back to closed loop after IDLE
+    assert not _shutdown(tmp_path, [(1.002, closed)]).ok  # never IDLE
+    assert not _shutdown(tmp_path, []).ok  # no heartbeat after it
 
 
 def test_a_wheel_speed_two_float32_steps_off_is_caught(tmp_path: Path) -> None:

@@ -158,18 +158,30 @@ def command_checks(bus: str, runs: list[list[BusFrame]], logged: list[list[tuple
     return checks
 
 
-def shutdown_check(bus: str, agent: list[BusFrame], axes: list[BusFrame], robot: dict[str, Any]) -> Check:
-    """A stopped agent's last frames per axis: Set_Input_Vel 0 then Set_Axis_State IDLE; then heartbeats say IDLE."""
+def shutdown_check(bus: str, agent: list[BusFrame], axes: list[BusFrame], robot: dict[str, Any], scale: float,
+                   slack: float) -> Check:
+    """A stopped agent's last frames per axis: Set_Input_Vel 0 then Set_Axis_State IDLE; then heartbeats say IDLE.
+
+    A heartbeat describes its axis at the physics instant it is sent for; a command that crossed the kernel after
+    that instant takes effect at the next one, so a heartbeat on the bus up to ``slack`` (mission seconds: one
+    physics step and the kernel's crossing) after the IDLE command may still report the state before it, as a real
+    axis's heartbeat queued while the command was on the wire does. Beyond it, and after the first IDLE, only IDLE.
+    """
     ok, seen = True, {}
     for side in ("right_axis", "left_axis"):
         node = robot[side]["node_id"]
         last = [f for f in agent if f.node == node][-2:]
         names = [(f.name, f.signals.get("Input_Vel", f.signals.get("Axis_Requested_State"))) for f in last]
-        after = [f.signals["Axis_State"] for f in axes if f.node == node and f.name == "Heartbeat"
-                 and last and f.t > last[-1].t]
-        seen[side] = {"last": names, "heartbeat_states_after": sorted(set(after))}
-        ok &= names == [("Set_Input_Vel", 0.0), ("Set_Axis_State", IDLE)] and bool(after) and set(after) == {IDLE}
-    return Check(f"{bus} shutdown", ok, "per axis: Set_Input_Vel 0, Set_Axis_State IDLE, then heartbeats IDLE", seen)
+        after = [((f.t - last[-1].t) / scale, f.signals["Axis_State"]) for f in axes
+                 if f.node == node and f.name == "Heartbeat" and last and f.t > last[-1].t]
+        first_idle = next((k for k, (_, state) in enumerate(after) if state == IDLE), len(after))
+        stale = after[:first_idle]
+        seen[side] = {"last": names, "heartbeat_states_after": sorted({state for _, state in after}),
+                      "before_idle": [[round(dt * 1e3, 3), state] for dt, state in stale[:5]]}
+        ok &= (names == [("Set_Input_Vel", 0.0), ("Set_Axis_State", IDLE)] and first_idle < len(after)
+               and all(state == IDLE for _, state in after[first_idle:]) and all(dt <= slack for dt, _ in stale))
+    return Check(f"{bus} shutdown", ok, "per axis: Set_Input_Vel 0, Set_Axis_State IDLE, then heartbeats IDLE "
+                 f"(the state before it only within {slack * 1e3:g} ms of it)", seen)
 
 
 def rate_check(name: str, frames: list[BusFrame], nominal: float, scale: float, tolerance: float) -> Check:
@@ -250,11 +262,11 @@ def split_frames(frames: list[BusFrame]) -> dict[str, tuple[list[BusFrame], list
 
 # Tolerances, in mission time. Rates: each sender paces on absolute deadlines, so its median gap is its period
 # but for the clock's resolution and the stamping jitter; 3 % leaves room for an emulated machine's.
-# Watchdog and restart: one physics step (5 ms, when the world sees the missing command or takes the new ones)
-# plus 10 ms for the frame to cross the kernel to the sockets; the delivery check holds the kernel to that.
+# Watchdog, restart and shutdown: one physics step (5 ms, when the world sees the missing command or takes the new
+# ones) plus 10 ms for the frame to cross the kernel to the sockets; the delivery check holds the kernel to that.
 RATE_TOLERANCE = 0.03
 PHYSICS_STEP, KERNEL_CROSSING = 0.005, 0.010
-WATCHDOG_SLACK = PHYSICS_STEP + KERNEL_CROSSING
+AXIS_SLACK = PHYSICS_STEP + KERNEL_CROSSING
 SETTLED_AFTER, BOUND = 10.0, CONVERGED  # converged: shape error under BOUND from t = SETTLED_AFTER, no contact
 
 
@@ -285,7 +297,7 @@ def evaluate(out: Path, agent_rate: float = 50.0) -> list[Check]:
         checks.append(Check(f"{bus} agent runs", len(logged) == expected, f"{len(logged)} in the agent's tick log "
                             f"(expected {expected})"))
         checks += command_checks(bus, runs, logged, robot)
-        checks.append(shutdown_check(bus, runs[-1], axes, robot))
+        checks.append(shutdown_check(bus, runs[-1], axes, robot, scale, AXIS_SLACK))
         for side in ("right_axis", "left_axis"):
             node = robot[side]["node_id"]
             for k, run in enumerate(runs):
@@ -296,7 +308,7 @@ def evaluate(out: Path, agent_rate: float = 50.0) -> list[Check]:
                 mine = [f for f in axes if f.node == node and f.name == name]
                 checks.append(rate_check(f"{bus} {side} {name}", mine, 1.0 / period, scale, RATE_TOLERANCE))
         if bus == killed:
-            checks += watchdog_check(bus, runs, axes, scale, robot, HEARTBEAT_PERIOD, WATCHDOG_SLACK)
+            checks += watchdog_check(bus, runs, axes, scale, robot, HEARTBEAT_PERIOD, AXIS_SLACK)
     checks.append(_closed_loop(out / "run", facts, float(opts["kill"])))
     summary = json.loads((out / "run" / "summary.json").read_text(encoding="utf-8"))
     checks.append(rejoin_check(summary.get("agents") or {}, int(opts["killed"])))
