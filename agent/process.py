@@ -94,6 +94,7 @@ class AgentProcess:
         self.states_sent = 0
         self.ticks = self.missed = 0
         self.received = Counter[str]()  # samples taken from each receive queue
+        self.held = Counter[str]()  # ticks whose wheels were held at zero, by Hold (agent.holds) name
         self.stalls: list[list[float]] = []  # [mission time, lateness] of the first loop stalls over 0.1 s
         self.stall_count = 0  # all of them
         self.last_output: TickOutput | None = None
@@ -314,6 +315,8 @@ class AgentProcess:
                 self.limited.warn("tick-error", f"tick failed ({self.dropped['tick-error']} so far), "
                                                 f"wheels to zero: {type(err).__name__}: {err}")
                 out = self.core.stopped(now, Hold.TICK_FAILED, f"the tick failed: {type(err).__name__}: {err}")
+        if out.hold is not None:
+            self.held[out.hold.name.lower()] += 1
         self.last_output = out
         return out
 

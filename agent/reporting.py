@@ -205,6 +205,6 @@ def agent_summary(agent: AgentProcess) -> AgentExit:
                      scheduling=agent.scheduling, ages=age_summary(agent.ages),
                      command_latency=latency_summary(agent.command_ages),
                      compensation=agent.core.compensation_summary(),
-                     stall_count=agent.stall_count,
+                     stall_count=agent.stall_count, held=dict(sorted(agent.held.items())),
                      impairment=impairment_summary(agent.options.impairment, agent.links, agent.line,
                                                     agent.receiving.arrivals))

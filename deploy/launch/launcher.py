@@ -231,7 +231,7 @@ def _agent_counts(own: AgentExit | None, recorder: Recorder, rid: int) -> dict[s
         return {**recorder.agent_counts(rid), "source": "diagnostics"}
     return {"missed_ticks": own.missed, "ticks": own.ticks, "dropped_messages": sum(own.dropped.values()),
             "dropped": own.dropped, "states_sent": own.states_sent,
-            "stalls": max(own.stall_count, len(own.stalls)),
+            "stalls": max(own.stall_count, len(own.stalls)), "held": own.held,
             "received": own.received, "scheduling": own.scheduling, "ages": own.ages,
             "impairment": own.impairment, "source": "exit summary"}
 

@@ -53,3 +53,15 @@ def test_the_network_line_counts_gaps_losses_and_foreign_poses() -> None:
                "states": {"1": {"sent": 100, "lost": 1}, "2": {"sent": 100, "lost": 2}}}
     assert describe_network(network) == ("990/1000 poses received (2 gaps, largest 5 poses = 0.05 s, robot 3); "
                                          "states lost 3/200; FOREIGN poses 4 (first at t=12.50 s), not used")
+
+
+def test_why_the_robots_held_still_is_said_from_the_agents_own_hold_counts() -> None:
+    agents = {"1": {"missed_ticks": 0, "ticks": 1000, "held": {"pose_timeout": 100, "mission_not_started": 50}},
+              "2": {"missed_ticks": 0, "ticks": 1000, "held": {"swarm_held": 300, "pose_timeout": 10}},
+              "3": {"missed_ticks": 0, "ticks": 500, "source": "diagnostics"}}  # killed: no counts, not in the share
+    line = next(x for x in describe_launch(_summary(agents=agents), Path("o")).splitlines() if "held still" in x)
+    assert line == ("  held still (fail-safe) 20.5% of the agents' ticks: held with a robot whose own data comes too "
+                    "late 15.0%, its own pose too old 5.5%")  # (waiting for the start is no fail-safe: not counted)
+    waiting = {"1": {"missed_ticks": 0, "ticks": 1000, "held": {"mission_not_started": 50}}}
+    assert "held still" not in describe_launch(_summary(agents=waiting), Path("o"))
+    assert "held still" not in describe_launch(_summary(), Path("o"))  # (no counts at all)

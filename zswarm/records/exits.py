@@ -71,6 +71,7 @@ class AgentExit:
     compensation: dict[str, Any]  # the mode, and what the model and the guard did
     impairment: dict[str, Any] | None  # what an impaired agent applied and its links did (None: not impaired)
     stall_count: int = 0  # every loop stall over 0.1 s (``stalls`` lists the first 1000)
+    held: dict[str, int] = field(default_factory=dict)  # ticks held at zero, by hold (agent.holds.Hold, lower case)
 
 
 @dataclass

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from zswarm.agent.holds import Hold
 from zswarm.analysis import disturbances
 
 
@@ -30,6 +32,9 @@ def describe_launch(summary: dict[str, Any], out: Path) -> str:
         lines.append(f"  zenoh: {security}")
     for text in summary.get("overload") or ():
         lines.append(f"  OVERLOADED: {text}")
+    held = describe_holds(summary.get("agents", {}))
+    if held:
+        lines.append(f"  {held}")
     network = summary.get("network")
     if network:
         lines.append(f"  network: {describe_network(network)}")
@@ -62,3 +67,20 @@ def describe_network(network: dict[str, Any]) -> str:
     if f["count"]:
         text += f"; FOREIGN poses {f['count']} (first at t={f['first_time']:.2f} s), not used"
     return text
+
+
+def describe_holds(agents: dict[str, Any]) -> str:
+    """Why the robots held still, from the agents' exit summaries (``held``: ticks by hold): the fail-safe holds
+    as shares of all their ticks, largest first, each in its words (:class:`zswarm.agent.holds.Hold`); empty when
+    no agent held for a fail-safe reason (waiting for the mission's start or for robots never heard is not one)."""
+    ticks = sum(int(a.get("ticks") or 0) for a in agents.values() if "held" in a)
+    held: Counter[str] = Counter()
+    for a in agents.values():
+        held.update(a.get("held") or {})
+    known = {h.name.lower(): h for h in Hold}
+    failsafe = {name: n for name, n in held.items() if name not in known or known[name].failsafe}
+    if not ticks or not failsafe:
+        return ""
+    parts = [f"{known[name].what if name in known else name} {n / ticks:.1%}"
+             for name, n in sorted(failsafe.items(), key=lambda kv: (-kv[1], kv[0]))]
+    return f"held still (fail-safe) {sum(failsafe.values()) / ticks:.1%} of the agents' ticks: {', '.join(parts)}"
