@@ -106,6 +106,16 @@ class AgentCore:
         self.joined_without: list[int] = []  # robots still never heard when the join timeout ran out
         self._joined = False
 
+    def revise(self, scenario: Scenario) -> None:
+        """Adopt a revision of the running mission (:mod:`zswarm.mission.revision`): what evaluates eta(t) takes
+        the revised schedule; the table, the own pose and the floors go on (a rebuilt core would hold the robot)."""
+        self.scenario = scenario
+        self._eta_clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
+        if self.limits is not None:
+            self.limits = self.table.limits = Limits.of(scenario)
+        if self.predictor is not None:
+            self.predictor.model.revise(scenario)
+
     @property
     def phase(self) -> float:
         """Seconds into each period at which this agent ticks (:meth:`AgentSettings.phase_of`)."""

@@ -186,6 +186,12 @@ class AgentProcess:
                 return
             if verdict.scenario is None:
                 return  # the running mission again
+            if verdict.revised_at is not None:  # (zswarm.mission.revision: the core goes on, its eta_f revised)
+                with self.lock:
+                    self.core.revise(verdict.scenario)
+                log.info("mission %d revises the running one: eta_f from t = %.3f s on", mission.mission_seq,
+                         verdict.revised_at)
+                return
             core = AgentCore(verdict.scenario, self.options.robot_id, self.options.settings)
             with self.lock:
                 for rid, alive in self._alive.items():

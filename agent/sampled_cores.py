@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,13 +89,23 @@ def _localise(cores: list[AgentCore], poses: deque[tuple[float, RobotPose]], t: 
             cores[fix.robot_id - 1].on_pose(fix)
 
 
+def _revised(revisions: deque[tuple[float, Scenario]], cores: list[AgentCore], t: float, now: Scenario) -> Scenario:
+    """The mission's revisions received by ``t``, taken by every agent (:meth:`AgentCore.revise`); the newest."""
+    while revisions and revisions[0][0] <= t + 1e-12:
+        now = revisions.popleft()[1]
+        for core in cores:
+            core.revise(now)
+    return now
+
+
 def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: float | None = None,
                      state_delay: float = 0.0, pose_rate: float = 100.0, pose_delay: float = 0.0,
                      state_loss: float = 0.0, pose_gaps: float = 0.0, pose_gap: float = 0.3,
-                     seed: int = 1) -> SampledRun:
+                     seed: int = 1, revisions: Sequence[tuple[float, Scenario]] = ()) -> SampledRun:
     """``state_delay``/``pose_delay``: the states' and poses' transport delay (s); ``state_loss``: the share of
     states lost on the way to each receiver (independently, seeded by ``seed``); ``pose_gaps``: how often (per robot
-    and second, seeded) its poses stop for ``pose_gap`` s, as on a machine that cannot carry the swarm."""
+    and second, seeded) its poses stop for ``pose_gap`` s, as on a machine that cannot carry the swarm;
+    ``revisions``: (mission time received, revised scenario: zswarm.mission.revision), each taken by every agent."""
     n = scenario.n_robots
     duration = scenario.duration if duration is None else duration
     cores = [AgentCore(scenario, i + 1, settings) for i in range(n)]
@@ -109,12 +120,10 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
     pose_every = round(1.0 / (pose_rate * PLANT_DT))
     sample_every = 10
     pending: Pending = deque()
-    rng = np.random.default_rng(seed)
+    rng, gaps = np.random.default_rng(seed), _Gaps(n, pose_gaps, pose_gap)
     poses: deque[tuple[float, RobotPose]] = deque()  # (due, pose) over the localisation link
     ts, qs, ths, etas, sats = [], [], [], [], []
-    steps = round(duration / PLANT_DT)
-    seq = 1
-    gaps = _Gaps(n, pose_gaps, pose_gap)
+    steps, seq, revised, mission = round(duration / PLANT_DT), 1, deque(sorted(revisions, key=lambda r: r[0])), scenario
     # before t = 0 the agents tick holding their wheels (waiting for the mission), long enough for every
     # one to hear every other one over the delays -- as a launch's agents do before its mission starts
     pre = 2.0 / settings.rate + 2.0 * state_delay + pose_delay
@@ -126,6 +135,7 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
             seq = next_seq(seq)
             _sense(cores, pose, omega, robot.drive, seq, t, poses, pose_delay)
         _localise(cores, poses, t, gaps.at(t, rng) if pose_gaps else None)
+        mission = _revised(revised, cores, t, mission)
         _deliver(pending, cores, t, state_loss, rng)
         for i, core in enumerate(cores):
             j, due = divmod(k - offsets[i], tick_every)  # this agent's tick j is at k = offset + j * tick_every
@@ -140,7 +150,7 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
             ts.append(t)
             qs.append(pose[:, :2].copy())
             ths.append(pose[:, 2].copy())
-            etas.append(scenario.schedule.eta_at(scenario.eta0, scenario.gamma, t)[0])
+            etas.append(mission.schedule.eta_at(mission.eta0, mission.gamma, t)[0])
             sats.append(sat.copy())
         omega = motor.step(omega, cmd, PLANT_DT)
         v, r = wheels_to_body(omega, robot.geometry)

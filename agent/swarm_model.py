@@ -113,6 +113,13 @@ class SwarmModel:
         self._terms: tuple[float, np.ndarray, np.ndarray] | None = None  # (t, O, dO/dt) of the last evaluation
         self._offsets_at: tuple[tuple[float, ...], np.ndarray] | None = None
 
+    def revise(self, scenario: Scenario) -> None:
+        """The running mission revised (:mod:`zswarm.mission.revision`: its eta_f schedule from an instant on):
+        the law's eta(t) from the revised schedule; the track is run again from the states."""
+        self.scenario, self.clock, self._offsets_at = scenario, scenario.schedule.clock(scenario.eta0,
+                                                                                         scenario.gamma), None
+        self.reset()
+
     def reset(self) -> None:
         """Forget the model's track (the next prediction runs it again from the states)."""
         self._times = np.zeros(0)

@@ -359,3 +359,24 @@ def test_one_mission_brought_twice_at_once_is_adopted_once_and_the_state_sequenc
         t.join()
     assert len({id(c) for c in cores}) == 1  # one rebuilt core, whoever came first
     assert agent.core.seq == 7 and agent.start_epoch == mission.start_epoch
+
+
+def test_a_revision_of_the_running_mission_is_taken_in_place_and_any_other_mission_is_refused() -> None:
+    """The core goes on (its neighbour table, its state sequence), only its eta_f schedule revised; a different
+    mission is counted as a dropped mission message and changes nothing."""
+    from zswarm.mission.revision import revise
+    from zswarm.protocol.messages import Mission
+    from zswarm.scenarios.loader import scenario_to_toml
+
+    scenario = load_scenario("paper-unicycle")
+    agent = AgentProcess(scenario, AgentOptions(robot_id=2, swarm="revise"), CanConfig("virtual", "revise{id}"),
+                         ZenohSettings())
+    epoch = time.time() + 5.0
+    agent._adopt(Mission(epoch, 1, scenario_to_toml(scenario), "revise"))
+    core, before = agent.core, agent.core._eta_clock(20.0)
+    agent._adopt(Mission(epoch, 2, scenario_to_toml(revise(scenario, 10.0, [0.5])), "revise"))
+    assert agent.core is core and agent.gate.running.mission_seq == 2 and agent.dropped["mission"] == 0
+    assert core.scenario.schedule.times.tolist() == [0.0, 10.0] and before[0] == (0.0,)
+    assert core._eta_clock(5.0)[0] == (0.0,) and core._eta_clock(20.0)[0][0] > 0.49  # eta(t) from the revision
+    agent._adopt(Mission(epoch + 1.0, 3, scenario_to_toml(scenario), "revise"))  # another start: a new mission
+    assert agent.core is core and agent.gate.running.mission_seq == 2 and agent.dropped["mission"] == 1
