@@ -29,6 +29,7 @@ from zswarm.deploy.launch import cpu
 from zswarm.deploy.launch.parts import Capture, ChildGroup, RouterProcess, wait_until_ready
 from zswarm.deploy.launch.plan import Fault, LaunchOptions, LaunchPlan
 from zswarm.deploy.launch.processes import Child
+from zswarm.deploy.launch.revisions import RevisionFollower
 from zswarm.mission.clock import MissionClock
 from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer
@@ -203,12 +204,16 @@ def launch(scenario: Scenario, options: LaunchOptions) -> dict[str, Any]:
                       f"{options.ready_timeout:g} s")
             log.warning(sup.events[-1])
         clock = MissionClock(time.time() + options.lead * scenario.time_scale, scenario.time_scale)
-        stack.enter_context(MissionServer(session, keys, Mission(clock.epoch, 1, scenario_to_toml(scenario),
-                                                                 plan.swarm)))
+        mission = Mission(clock.epoch, 1, scenario_to_toml(scenario), plan.swarm)
+        server = stack.enter_context(MissionServer(session, keys, mission))
+        follower = stack.enter_context(RevisionFollower(session, keys, server, mission, scenario))
         _supervise(sup, clock, plan)
+    if follower.revisions:  # the run's results on its newest revision (its schedule's past is the run's)
+        scenario = follower.scenario
+        write_scenario(plan.scenario_file, scenario)
     truth = read_truth(plan.out)  # the world's own record of the run, once every process has stopped
     facts = truth_facts(truth)
-    launch_facts = _run_facts(plan, sup, recorder, capture, facts)
+    launch_facts = {**_run_facts(plan, sup, recorder, capture, facts), "revisions": follower.revisions}
     network = network_facts(plan.out, truth, sup.end_time, launch_facts["agents"])
     with poses_on_disk(truth.rows, plan.out) as poses:
         return compute_results(plan.out, scenario, poses, sup.end_time, assemble(facts, launch_facts, network),

@@ -29,7 +29,8 @@ def _base(command: str, tmp: Path) -> list[str]:
     return {
         "agent": ["--id", "1", "paper-unicycle"], "sim": ["paper-unicycle"], "launch": ["paper-unicycle"],
         "reference": ["paper-unicycle", "--out", str(tmp / "ref")], "record": [str(tmp / "rec")],
-        "plot": [str(tmp)], "replay": [str(mcap)], "mission": ["paper-unicycle"], "netns": ["up"],
+        "plot": [str(tmp)], "replay": [str(mcap)], "mission": ["paper-unicycle"], "revise": ["--eta-f", "0.5"],
+        "netns": ["up"],
         "experiment": [str(ROOT / "experiments" / "delay-loss.toml")],
         "certs": [str(tmp / "certs"), "--swarm", "s", "--robots", "4"],
         "bench results": [str(tmp)],

@@ -3,7 +3,7 @@
 A client as a ROS 2 node joins the launch's router with the session config the launch writes for one
 (``ros2-session.json5``: the ``ros2`` certificate, what docs/ros2.md tells a ROS 2 user to point
 ``ZENOH_SESSION_CONFIG_URI`` at), listens on ROS domain 7 and asks for a mission, which the launch, holding its
-own, refuses.
+own, refuses; then for a revision of the running one (a new eta_f), which every agent takes under way.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def test_a_secure_launch_with_ros2_shows_the_swarm_to_a_ros2_node(tmp_path) -> N
     scenario = load_scenario("square-constant")
     certs = make_certs(tmp_path / "certs", "ros", scenario.n_robots).directory
     port = free_port()
-    options = LaunchOptions(out=tmp_path / "run", duration=8.0, progress=False, reference=False, router_port=port,
+    options = LaunchOptions(out=tmp_path / "run", duration=14.0, progress=False, reference=False, router_port=port,
                             swarm="rosrun", certs=certs, ros2=Ros2Options(domain=DOMAIN, rate=20.0))
     result: dict = {}
     runner = threading.Thread(target=lambda: result.update(summary=launch(scenario, options)))
@@ -74,6 +74,11 @@ def test_a_secure_launch_with_ros2_shows_the_swarm_to_a_ros2_node(tmp_path) -> N
             while time.monotonic() < deadline and not statuses:
                 request.put(types.encode(types.string("paper-unicycle")))
                 time.sleep(0.5)
+            while time.monotonic() < deadline and not statuses[-1].get("accepted"):  # (until the bridge has the
+                asked = len(statuses)                                                # launch's mission to revise)
+                request.put(types.encode(types.string("[revision]\neta_f = [0.6]")))
+                while time.monotonic() < deadline and len(statuses) == asked:
+                    time.sleep(0.05)
             while time.monotonic() < deadline and not expected <= topics_of(heard):  # (the agents look for a
                 time.sleep(0.1)                                                   # listener once a second)
             tokens = {str(r.ok.key_expr) for r in node.liveliness().get(f"@ros2_lv/{DOMAIN}/**", timeout=2.0)
@@ -85,6 +90,14 @@ def test_a_secure_launch_with_ros2_shows_the_swarm_to_a_ros2_node(tmp_path) -> N
     summary = result["summary"]
     assert expected <= topics_of(heard), sorted(expected - topics_of(heard))
     assert statuses and not statuses[0]["accepted"] and "new launch" in statuses[0]["reason"]
+    # the revision the ROS 2 node asked for: every agent took it, the launch followed it, the shape is the new one
+    revised = statuses[-1]
+    assert revised["accepted"] and revised["mission_seq"] == 2 and revised["eta_f"] == [0.6], statuses
+    assert summary["revisions"] == [{"mission_seq": 2, "at": revised["revised_at"], "eta_f": [0.6]}]
+    assert load_scenario(str(tmp_path / "run" / "scenario.toml")).schedule.eta_f.ravel().tolist() == [0.0, 0.6]
+    assert summary["final_formation_error"] < 0.01 and summary["contacts"] == [], summary["final_formation_error"]
+    for rid in range(1, scenario.n_robots + 1):
+        assert "mission 2 revises the running one" in (tmp_path / "run" / "logs" / f"agent{rid}.log").read_text()
     nodes = [Token.parse(k) for k in tokens if "/NN/" in k]
     assert [(t.node, t.domain) for t in nodes] == [("zswarm", DOMAIN)]
     assert summary["exit_codes"]["ros2"] == [0]

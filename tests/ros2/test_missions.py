@@ -13,6 +13,7 @@ from mcap_ros2.decoder import DecoderFactory
 from zswarm.deploy.launch.processes import free_port
 from zswarm.mission.gate import MissionGate
 from zswarm.protocol.keys import KeySpace
+from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import wait_for_mission
 from zswarm.protocol.ros2_messages import Ros2Types
 from zswarm.protocol.ros2_wire import Qos, Token, encode_attachment, topic_key
@@ -57,7 +58,8 @@ def test_a_bad_request_is_refused_with_its_reason(text, says) -> None:
 
 def test_a_ros2_node_starts_the_mission_a_waiting_swarm_takes() -> None:
     """A request in CDR built with rosbags, put where a ROS 2 publisher puts it; the verdicts decoded with a
-    second decoder; an agent waiting for its mission (the real wait and gate) takes the accepted one."""
+    second decoder; an agent waiting for its mission (the real wait and gate) takes the accepted one, then the
+    revision a later request asks for (a new eta_f of the running mission)."""
     port = free_port()
     types = Ros2Types("jazzy")
     string = "std_msgs/msg/String"
@@ -82,7 +84,10 @@ def test_a_ros2_node_starts_the_mission_a_waiting_swarm_takes() -> None:
             deadline = time.monotonic() + 20
             while not publisher.matching_status.matching and time.monotonic() < deadline:
                 time.sleep(0.05)
-            for seq, text in enumerate(["not-a-preset", "paper-unicycle", "square-constant"], start=1):
+            heard: list[Mission] = []  # what the swarm's mission key carries (the agent takes the first, then any)
+            swarm.declare_subscriber(KEYS.mission, lambda s: heard.append(Mission.decode(s.payload.to_bytes())))
+            for seq, text in enumerate(["not-a-preset", "paper-unicycle", "square-constant",
+                                        "[revision]\neta_f = [0.5]"], start=1):
                 publisher.put(types.encode(types.string(text)), attachment=encode_attachment(seq, time.time_ns(),
                                                                                            me.gid()))
                 deadline = time.monotonic() + 20
@@ -91,8 +96,10 @@ def test_a_ros2_node_starts_the_mission_a_waiting_swarm_takes() -> None:
             agent.join(timeout=20)
             stop.set()
             counts = bridge.counts()
-    assert [v["request"] for v in verdicts] == [1, 2, 3]
-    assert [v["accepted"] for v in verdicts] == [False, True, False]
+    assert [v["request"] for v in verdicts] == [1, 2, 3, 4]
+    assert [v["accepted"] for v in verdicts] == [False, True, False, True]
+    revision = next(m for m in heard if m.mission_seq == 2)  # the running mission changed under way, from ROS 2
+    assert gate.offer(revision).revised_at == verdicts[3]["revised_at"] and gate.running == revision
     assert "neither a preset" in verdicts[0]["reason"] and "new launch" in verdicts[2]["reason"]
     assert len(taken) == 1 and taken[0].start_epoch == verdicts[1]["start_epoch"]
     assert parse_scenario_text(taken[0].scenario_toml, "m").name == "paper-unicycle"
@@ -106,3 +113,24 @@ def test_a_mission_the_swarm_or_its_router_cannot_carry_is_refused() -> None:
     large = decide("ring-80", None, gate, KEYS, lead=5.0)  # its scenario TOML alone is over 16 KiB
     assert large.mission is None and "the router passes at most 16384" in large.status["reason"]
     assert gate.running is None
+
+
+def test_a_revision_request_gives_the_running_mission_a_new_eta_f_at_least_the_lead_ahead() -> None:
+    gate = MissionGate(KEYS.swarm)
+    assert "no mission runs to revise" in decide("[revision]\neta_f = [0.5]", None, gate, KEYS, lead=2.0,
+                                                 now=1000.0).status["reason"]
+    first = decide("paper-unicycle", None, gate, KEYS, lead=5.0, now=1000.0)  # t = 0 at 1005
+    assert first.mission is not None
+    soon = decide("[revision]\neta_f = [0.5]\nat = 6.0", None, gate, KEYS, lead=2.0, now=1010.0)  # t = 5 now
+    assert not soon.status["accepted"] and "at least the lead (2 s) ahead, so at or after t = 7.000 s" in \
+        soon.status["reason"]
+    for text, why in (("[revision]\neta_f = 'x'", "eta_f = 'x' is not a list of numbers"),
+                      ("[revision]\neta_f = [0.5]\nwhen = 3", "[revision] takes eta_f"),
+                      ("[revision]\neta_f = [-2.0]", "theorem's conditions fail"),
+                      ("[revision]\neta_f = [0.5, 1.0]", "must be 1 finite number(s)")):
+        assert why in decide(text, None, gate, KEYS, lead=2.0, now=1010.0).status["reason"], text
+    ok = decide("[revision]\neta_f = [0.5]", encode_attachment(9, 0, bytes(16)), gate, KEYS, lead=2.0, now=1010.0)
+    assert ok.status["accepted"] and ok.status["request"] == 9 and ok.status["revised_at"] == 7.0
+    assert ok.mission.mission_seq == 2 and ok.mission.start_epoch == 1005.0 and gate.running == ok.mission
+    assert ok.scenario.schedule.times.tolist() == [0.0, 7.0] and ok.status["eta_f"] == [0.5]
+    assert "new launch (or a revision" in decide("ring-8", None, gate, KEYS, lead=2.0).status["reason"]

@@ -16,7 +16,7 @@ from types import ModuleType
 from typing import NoReturn
 
 COMMANDS = ("demo", "reference", "sim", "agent", "router", "launch", "record", "plot", "live", "replay", "mission",
-            "netns", "experiment", "certs", "hil", "containers", "bench", "ros2")
+            "revise", "netns", "experiment", "certs", "hil", "containers", "bench", "ros2")
 
 
 class Parser(argparse.ArgumentParser):

@@ -18,14 +18,17 @@ sequence number and the revised scenario, which must pass the theorem's conditio
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import tomllib
 from collections.abc import Sequence
 
-import tomli_w
+import numpy as np
 
 from zswarm.errors import ScenarioError
-from zswarm.scenarios.loader import parse_scenario_text, scenario_to_dict
-from zswarm.scenarios.model import Scenario
+from zswarm.protocol.messages import Mission
+from zswarm.scenarios.loader import parse_scenario_text, scenario_to_dict, scenario_to_toml
+from zswarm.scenarios.model import EtaSchedule, Scenario
 
 
 def revise(scenario: Scenario, at: float, eta_f: Sequence[float]) -> Scenario:
@@ -40,10 +43,11 @@ def revise(scenario: Scenario, at: float, eta_f: Sequence[float]) -> Scenario:
     if len(values) != m or not all(math.isfinite(e) for e in values):
         raise ScenarioError(f"revision of {scenario.name}: eta_f = {list(eta_f)!r} must be {m} finite number(s) "
                             f"(its formation's eta: {', '.join(scenario.formation.eta_kinds)})")
-    data = scenario_to_dict(scenario)
-    kept = [e for e in data["formation"]["schedule"] if e["t"] < at]
-    data["formation"]["schedule"] = [*kept, {"t": float(at), "eta_f": values}]
-    return parse_scenario_text(tomli_w.dumps(data), f"revision of {scenario.name} at t = {at:g} s")
+    kept = scenario.schedule.times < at
+    schedule = EtaSchedule(np.append(scenario.schedule.times[kept], at),
+                           np.vstack([scenario.schedule.eta_f[kept], [values]]))
+    revised = dataclasses.replace(scenario, schedule=schedule)  # (checked as a mission is: parsed from its TOML)
+    return parse_scenario_text(scenario_to_toml(revised), f"revision of {scenario.name} at t = {at:g} s")
 
 
 def revision_at(running: Scenario, offered: Scenario) -> float:
@@ -69,3 +73,45 @@ def revision_at(running: Scenario, offered: Scenario) -> float:
         raise ScenarioError(f"not a revision of the running {running.name}: it drops the schedule's entry at "
                             f"t = {old[k]['t']:g} s, before its own first change at t = {at:g} s")
     return at
+
+
+def revision_mission(running: Mission, scenario: Scenario, eta_f: Sequence[float], at: float | None, lead: float,
+                     now: float) -> Mission:
+    """The mission an issuer sends to revise ``running`` (whose scenario is ``scenario``): eta_f = ``eta_f`` from
+    mission time ``at`` (None: ``lead`` wall seconds from ``now``, a Unix time), the same swarm and start epoch, the
+    next sequence number. ScenarioError if ``at`` is less than ``lead`` ahead (a revision must reach every agent
+    before its instant) or the revision is refused by :func:`revise`."""
+    earliest = (now + lead - running.start_epoch) / scenario.time_scale
+    if at is None:
+        at = earliest
+    elif not at >= earliest:
+        raise ScenarioError(f"revision at t = {at:g} s: it must be at least the lead ({lead:g} s) ahead, so at or "
+                            f"after t = {earliest:.3f} s of mission {running.mission_seq}")
+    revised = revise(scenario, at, eta_f)
+    return Mission(running.start_epoch, running.mission_seq + 1, scenario_to_toml(revised), running.swarm)
+
+
+def revision_request(text: str) -> tuple[list[float], float | None] | None:
+    """A revision asked for in TOML text (``[revision]`` with ``eta_f`` and, optionally, ``at`` in mission
+    seconds): (eta_f, at); None if the text is no such request (a scenario, a name). ScenarioError naming a bad
+    key or value."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError:
+        return None
+    if set(data) != {"revision"}:
+        return None
+    table = data["revision"]
+    if not isinstance(table, dict) or not set(table) <= {"eta_f", "at"} or "eta_f" not in table:
+        raise ScenarioError(f"revision request: [revision] takes eta_f (a list of numbers) and, optionally, at "
+                            f"(mission seconds); got {table!r}")
+    eta_f, at = table["eta_f"], table.get("at")
+    if not isinstance(eta_f, list) or not all(_number(e) for e in eta_f):
+        raise ScenarioError(f"revision request: eta_f = {eta_f!r} is not a list of numbers")
+    if at is not None and not _number(at):
+        raise ScenarioError(f"revision request: at = {at!r} is not a number of mission seconds")
+    return [float(e) for e in eta_f], None if at is None else float(at)
+
+
+def _number(x: object) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)

@@ -30,7 +30,8 @@ from zswarm.scenarios.model import Scenario
 from zswarm.sim_bridge.truth import META_FILE, TRUTH_FILE, has_truth, read_truth
 
 LAUNCH_ONLY = ("world", "disturbances", "reactions", "agents", "overload", "exit_codes", "crashes", "events",
-               "interrupted", "zenoh", "impairment", "can", "recording", "cost", "end_time")
+               "interrupted", "zenoh", "impairment", "can", "recording", "cost", "end_time",
+               "revisions")
 NETWORK_VIEW = "network view (recording.mcap): this folder has no ground truth (run the world with --out)"
 
 

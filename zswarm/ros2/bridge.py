@@ -156,7 +156,10 @@ class Ros2Bridge(Closing):
     def _hold(self, mission: Mission, scenario: Scenario, status: dict[str, Any]) -> dict[str, Any]:
         """Serve an accepted mission; if that fails, the swarm has no mission after all (the refusal says why)."""
         try:
-            self._server = MissionServer(self.session, self.keys, mission)
+            if self._server is not None:  # a revision of the mission this bridge holds: held in its place
+                self._server.update(mission)
+            else:
+                self._server = MissionServer(self.session, self.keys, mission)
         except Exception as err:  # (zenoh's own errors): the gate must not keep a mission nobody holds
             self._gate.running = None
             return {"request": status.get("request"), "accepted": False,

@@ -10,6 +10,9 @@ holds). The bridge decides, then says so on ``mission/status`` (``std_msgs/msg/S
   the check every agent makes of a mission it is given;
 - the swarm must have no mission yet: one that runs is never replaced under way (the agents' gate,
   :class:`zswarm.mission.gate.MissionGate`, refuses a different one: a new mission needs a new launch);
+  but it may be *revised* (:mod:`zswarm.mission.revision`): a request ``[revision]`` with ``eta_f = [...]`` and,
+  optionally, ``at = t`` (mission seconds, at least the lead ahead; default: the lead ahead) gives the running
+  mission a new eta_f from that instant on, checked as a mission is, held as the newest mission;
 - it must fit the swarm: at most the bridge's ``--robots``, and as a message within the router's size limit;
 - accepted, the bridge holds it as ``zswarm mission`` does (put, and a queryable that answers it), starting
   ``lead`` wall seconds later; the world and the agents waiting for a mission take it.
@@ -27,6 +30,7 @@ from typing import Any
 
 from zswarm.errors import ConditionError, ProtocolError, ScenarioError
 from zswarm.mission.gate import MissionGate
+from zswarm.mission.revision import revision_mission, revision_request
 from zswarm.protocol.access import MAX_PAYLOAD
 from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import Mission
@@ -72,9 +76,16 @@ def decide(text: str, attachment: bytes | None, gate: MissionGate, keys: KeySpac
 
     if len(text.encode()) > MAX_PAYLOAD:
         return refused(f"the request is {len(text.encode())} bytes; a mission is at most {MAX_PAYLOAD}")
+    try:
+        asked = revision_request(text)
+    except ScenarioError as err:
+        return refused(str(err))
+    if asked is not None:
+        return _revision(asked, request, gate, lead, time.time() if now is None else now)
     if gate.running is not None:
         return refused(f"this swarm runs mission {gate.running.mission_seq} (start epoch "
-                       f"{gate.running.start_epoch:.3f}); a new mission needs a new launch")
+                       f"{gate.running.start_epoch:.3f}); a new mission needs a new launch (or a revision: "
+                       "[revision] eta_f = [...], at = t)")
     try:
         scenario = scenario_of(text)
     except (ScenarioError, ConditionError) as err:
@@ -90,6 +101,28 @@ def decide(text: str, attachment: bytes | None, gate: MissionGate, keys: KeySpac
         return refused(verdict.refused or "refused")
     return Decision(mission, {"request": request, "accepted": True, "mission_seq": 1, "scenario": scenario.name,
                               "robots": scenario.n_robots, "start_epoch": epoch}, verdict.scenario)
+
+
+def _revision(asked: tuple[list[float], float | None], request: int | None, gate: MissionGate, lead: float,
+              now: float) -> Decision:
+    """A revision of the running mission (:mod:`zswarm.mission.revision`) as the gate takes it, or why not."""
+    running, scenario = gate.running, gate.scenario
+    if running is None or scenario is None:
+        return Decision(None, {"request": request, "accepted": False, "reason": "no mission runs to revise"})
+    try:
+        mission = revision_mission(running, scenario, asked[0], asked[1], lead, now)
+    except ScenarioError as err:
+        return Decision(None, {"request": request, "accepted": False, "reason": str(err)})
+    if len(mission.encode()) > MAX_PAYLOAD:
+        return Decision(None, {"request": request, "accepted": False,
+                               "reason": f"the revision as a mission is over the router's {MAX_PAYLOAD} bytes"})
+    verdict = gate.offer(mission)
+    if verdict.scenario is None or verdict.revised_at is None:
+        return Decision(None, {"request": request, "accepted": False, "reason": verdict.refused or "refused"})
+    return Decision(mission, {"request": request, "accepted": True, "mission_seq": mission.mission_seq,
+                              "scenario": verdict.scenario.name, "robots": verdict.scenario.n_robots,
+                              "start_epoch": mission.start_epoch, "revised_at": verdict.revised_at,
+                              "eta_f": asked[0]}, verdict.scenario)
 
 
 def status_text(status: dict[str, Any]) -> str:
