@@ -57,6 +57,7 @@ from zswarm.runtime.stats import LogHistogram
 from zswarm.scenarios.model import Scenario
 
 log = logging.getLogger("zswarm.agent")
+LATE = " (taken after that instant: this robot ran the old eta_f until now, its states refused meanwhile)"
 CAN_POLL = 0.1  # s between reads of the axes' heartbeats (10 Hz per axis; the heartbeat timeout is 0.5 s)
 
 
@@ -174,7 +175,8 @@ class AgentProcess:
         self._adopt(mission)
 
     def _adopt(self, mission: Mission) -> None:
-        """Offer a mission to the gate; an accepted one rebuilds the core (graph, table, drive) from its scenario."""
+        """Offer a mission to the gate; an accepted one rebuilds the core (graph, table, drive) from its scenario, a
+        revision of the running one revises it in place."""
         if self.options.start_epoch is not None:
             self._drop("mission", ProtocolError(f"mission {mission.mission_seq} ignored: this agent runs its "
                                                 "file's scenario from --start-epoch"))
@@ -189,8 +191,9 @@ class AgentProcess:
             if verdict.revised_at is not None:  # (zswarm.mission.revision: the core goes on, its eta_f revised)
                 with self.lock:
                     self.core.revise(verdict.scenario)
-                log.info("mission %d revises the running one: eta_f from t = %.3f s on", mission.mission_seq,
-                         verdict.revised_at)
+                late = self.clock.known is not None and self.clock.known.now() > verdict.revised_at
+                (log.warning if late else log.info)("mission %d revises the running one: eta_f from t = %.3f s on%s",
+                                                    mission.mission_seq, verdict.revised_at, LATE if late else "")
                 return
             core = AgentCore(verdict.scenario, self.options.robot_id, self.options.settings)
             with self.lock:

@@ -116,8 +116,8 @@ class SwarmModel:
     def revise(self, scenario: Scenario) -> None:
         """The running mission revised (:mod:`zswarm.mission.revision`: its eta_f schedule from an instant on):
         the law's eta(t) from the revised schedule; the track is run again from the states."""
-        self.scenario, self.clock, self._offsets_at = scenario, scenario.schedule.clock(scenario.eta0,
-                                                                                         scenario.gamma), None
+        self.scenario, self._offsets_at, self._terms = scenario, None, None
+        self.clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
         self.reset()
 
     def reset(self) -> None:

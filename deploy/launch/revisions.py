@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from typing import Any
 
 import zenoh
@@ -19,6 +20,7 @@ from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import Mission
 from zswarm.protocol.mission_service import MissionServer
 from zswarm.runtime.closing import Closing
+from zswarm.runtime.log_limit import LogLimit, held_note
 from zswarm.scenarios.model import Scenario
 
 log = logging.getLogger("zswarm.launch")
@@ -34,7 +36,7 @@ class RevisionFollower(Closing):
         self.scenario, self.server = scenario, server
         self.revisions: list[dict[str, Any]] = []  # each taken: its sequence number, instant and eta_f
         self.refused = 0
-        self._lock = threading.Lock()
+        self._lock, self._limit = threading.Lock(), LogLimit()
         self._sub = session.declare_subscriber(keys.mission, self._on_mission)
 
     def _on_mission(self, sample: zenoh.Sample) -> None:
@@ -47,17 +49,19 @@ class RevisionFollower(Closing):
             verdict = self.gate.offer(mission)
             if verdict.refused is not None:
                 self.refused += 1
-                log.warning("a mission message refused: %s", verdict.refused)
+                if (held := self._limit.allow("mission", time.monotonic())) is not None:
+                    log.warning("a mission message refused: %s%s", verdict.refused, held_note(held))
                 return
             if verdict.scenario is None or verdict.revised_at is None:
                 return
             self.scenario = verdict.scenario
             self.server.update(mission)
             k = int((verdict.scenario.schedule.times < verdict.revised_at + 1e-12).sum()) - 1
-            self.revisions.append({"mission_seq": mission.mission_seq, "at": verdict.revised_at,
-                                   "eta_f": verdict.scenario.schedule.eta_f[k].tolist()})
-        log.info("mission %d revises the launch's: eta_f %s from t = %.3f s", mission.mission_seq,
-                 self.revisions[-1]["eta_f"], verdict.revised_at)
+            taken = {"mission_seq": mission.mission_seq, "at": verdict.revised_at,
+                     "eta_f": verdict.scenario.schedule.eta_f[k].tolist()}
+            self.revisions.append(taken)
+        log.info("mission %d revises the launch's: eta_f %s from t = %.3f s", mission.mission_seq, taken["eta_f"],
+                 taken["at"])
 
     def close(self) -> None:
         self._sub.undeclare()

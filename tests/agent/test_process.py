@@ -157,13 +157,13 @@ def test_an_agent_ticks_on_the_mission_clock_grid(rig, wait_for) -> None:
 def test_losing_its_own_pose_stops_the_wheels_then_resumes(rig, wait_for) -> None:
     _wait_until_ticking(rig, wait_for)
     _frames(rig.listener, 0.5)
-    before = rig.agent.summary().held.get("pose_timeout", 0)
+    before = rig.agent.held["pose_timeout"]  # (what its exit summary reports; read here while the loop runs)
     rig.feeder.poses.clear()
     frames = _frames(rig.listener, 0.8)
     vel = [f for f in frames if isinstance(f, SetInputVel)]
     assert vel[-1].velocity == 0.0 and vel[-2].velocity == 0.0
     assert rig.states[-1].flags & FLAG_FAILSAFE
-    assert rig.agent.summary().held.get("pose_timeout", 0) > before  # its exit summary counts the held ticks
+    assert rig.agent.held["pose_timeout"] > before  # the held ticks counted
     rig.feeder.poses.set()
     frames = _frames(rig.listener, 1.2)  # (held until the poses have been on time for pose_resume, 0.5 s)
     assert [f for f in frames if isinstance(f, SetInputVel)][-1].velocity != 0.0

@@ -139,6 +139,9 @@ def test_a_heartbeat_sent_for_the_instant_before_the_idle_command_passes_and_a_l
     assert _shutdown(tmp_path, [(1.002, closed), (1.1, idle), (1.2, idle)]).ok
     late = _shutdown(tmp_path, [(1.05, closed), (1.1, idle)])  # 50 ms on: the axis ignored the command
     assert not late.ok and late.measured["right_axis"]["before_idle"] == [[50.0, closed]]
+    assert _shutdown(tmp_path, [(1.014, closed), (1.1, idle)]).ok  # within the 15 ms
+    assert not _shutdown(tmp_path, [(1.016, closed), (1.1, idle)]).ok  # past them
+    assert not _shutdown(tmp_path, [(1.002, closed), (1.004, closed), (1.1, idle)]).ok  # only one may be stale
     assert not _shutdown(tmp_path, [(1.1, idle), (1.2, closed)]).ok  # back to closed loop after IDLE
     assert not _shutdown(tmp_path, [(1.002, closed)]).ok  # never IDLE
     assert not _shutdown(tmp_path, []).ok  # no heartbeat after it

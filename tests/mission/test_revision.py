@@ -26,9 +26,18 @@ def test_a_revision_keeps_the_schedule_before_its_instant_and_drops_what_came_af
     twice = revise(once, 6.0, [1.0])  # before the first revision's instant: that entry is dropped
     assert twice.schedule.times.tolist() == [0.0, 6.0] and twice.schedule.eta_f.ravel().tolist() == [0.0, 1.0]
     assert revision_at(PAPER, once) == 10.0 and revision_at(once, twice) == 6.0
-    for t in (0.0, 3.0, 9.99):  # before its instant every agent's eta(t) is the running mission's, to the bit
-        assert once.schedule.clock(once.eta0, once.gamma)(t) == PAPER.schedule.clock(PAPER.eta0, PAPER.gamma)(t)
-    assert once.schedule.clock(once.eta0, once.gamma).eta(20.0)[0] > 0.4  # after it, eta heads for 0.5
+
+
+@pytest.mark.parametrize("at", [3.0, 4.5, 8.0])  # before, at and after paper-linear's own switch to eta_f = 3
+def test_until_its_instant_a_revisions_eta_is_the_running_missions_to_the_bit(at: float) -> None:
+    linear = load_scenario("paper-linear")  # eta_f 0 from t = 0, 3 from t = 4.5: eta moves before the revision
+    revised = revise(linear, at, [1.0])
+    old, new = (s.schedule.clock(s.eta0, s.gamma) for s in (linear, revised))
+    grid = np.linspace(0.0, at, 2001)[:-1]
+    assert all(old(t) == new(t) for t in grid), at  # every agent's eta(t) and rate agree, revised yet or not
+    assert old.eta(at) == new.eta(at) and old(at)[1] != new(at)[1]  # at its instant: eta still, its rate revised
+    assert new.eta(at + 5.0)[0] != old.eta(at + 5.0)[0] and abs(new.eta(40.0)[0] - 1.0) < 1e-3
+    assert revision_at(linear, revised) == at
 
 
 @pytest.mark.parametrize("at, eta_f, why", [

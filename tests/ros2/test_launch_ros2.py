@@ -38,7 +38,7 @@ def test_a_secure_launch_with_ros2_shows_the_swarm_to_a_ros2_node(tmp_path) -> N
     scenario = load_scenario("square-constant")
     certs = make_certs(tmp_path / "certs", "ros", scenario.n_robots).directory
     port = free_port()
-    options = LaunchOptions(out=tmp_path / "run", duration=14.0, progress=False, reference=False, router_port=port,
+    options = LaunchOptions(out=tmp_path / "run", duration=16.0, progress=False, reference=False, router_port=port,
                             swarm="rosrun", certs=certs, ros2=Ros2Options(domain=DOMAIN, rate=20.0))
     result: dict = {}
     runner = threading.Thread(target=lambda: result.update(summary=launch(scenario, options)))
@@ -95,6 +95,7 @@ def test_a_secure_launch_with_ros2_shows_the_swarm_to_a_ros2_node(tmp_path) -> N
     assert revised["accepted"] and revised["mission_seq"] == 2 and revised["eta_f"] == [0.6], statuses
     assert summary["revisions"] == [{"mission_seq": 2, "at": revised["revised_at"], "eta_f": [0.6]}]
     assert load_scenario(str(tmp_path / "run" / "scenario.toml")).schedule.eta_f.ravel().tolist() == [0.0, 0.6]
+    assert revised["revised_at"] < 10.0, revised  # (the lead's 5 s after the request: the shape had 6 s to change)
     assert summary["final_formation_error"] < 0.01 and summary["contacts"] == [], summary["final_formation_error"]
     for rid in range(1, scenario.n_robots + 1):
         assert "mission 2 revises the running one" in (tmp_path / "run" / "logs" / f"agent{rid}.log").read_text()

@@ -124,13 +124,18 @@ def test_a_revision_request_gives_the_running_mission_a_new_eta_f_at_least_the_l
     soon = decide("[revision]\neta_f = [0.5]\nat = 6.0", None, gate, KEYS, lead=2.0, now=1010.0)  # t = 5 now
     assert not soon.status["accepted"] and "at least the lead (2 s) ahead, so at or after t = 7.000 s" in \
         soon.status["reason"]
-    for text, why in (("[revision]\neta_f = 'x'", "eta_f = 'x' is not a list of numbers"),
+    for text, why in (("[revision]\neta_f = 'x'", "eta_f = 'x' is not a list of finite numbers"),
                       ("[revision]\neta_f = [0.5]\nwhen = 3", "[revision] takes eta_f"),
                       ("[revision]\neta_f = [-2.0]", "theorem's conditions fail"),
-                      ("[revision]\neta_f = [0.5, 1.0]", "must be 1 finite number(s)")):
+                      ("[revision]\neta_f = [0.5, 1.0]", "must be 1 finite number(s)"),
+                      ("[revision]\neta_f = [1" + "0" * 400 + "]", "is not a list of finite numbers"),  # (no float)
+                      ("[revision]\neta_f = [inf]", "is not a list of finite numbers"),
+                      ("[revision]\neta_f = [0.5]\nat = nan", "at = nan is not a finite number")):
         assert why in decide(text, None, gate, KEYS, lead=2.0, now=1010.0).status["reason"], text
     ok = decide("[revision]\neta_f = [0.5]", encode_attachment(9, 0, bytes(16)), gate, KEYS, lead=2.0, now=1010.0)
     assert ok.status["accepted"] and ok.status["request"] == 9 and ok.status["revised_at"] == 7.0
     assert ok.mission.mission_seq == 2 and ok.mission.start_epoch == 1005.0 and gate.running == ok.mission
     assert ok.scenario.schedule.times.tolist() == [0.0, 7.0] and ok.status["eta_f"] == [0.5]
     assert "new launch (or a revision" in decide("ring-8", None, gate, KEYS, lead=2.0).status["reason"]
+    at_once = decide("[revision]\neta_f = [0.2]", None, gate, KEYS, lead=0.0, now=1010.0)  # a lead of 0 is 0.5 s
+    assert at_once.status["accepted"] and at_once.status["revised_at"] == 5.5 and at_once.mission.mission_seq == 3

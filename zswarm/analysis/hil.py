@@ -162,10 +162,12 @@ def shutdown_check(bus: str, agent: list[BusFrame], axes: list[BusFrame], robot:
                    slack: float) -> Check:
     """A stopped agent's last frames per axis: Set_Input_Vel 0 then Set_Axis_State IDLE; then heartbeats say IDLE.
 
-    A heartbeat describes its axis at the physics instant it is sent for; a command that crossed the kernel after
-    that instant takes effect at the next one, so a heartbeat on the bus up to ``slack`` (mission seconds: one
-    physics step and the kernel's crossing) after the IDLE command may still report the state before it, as a real
-    axis's heartbeat queued while the command was on the wire does. Beyond it, and after the first IDLE, only IDLE.
+    The world reads its buses just before it sends the heartbeats due at a physics instant; a command that
+    reaches its socket between that read and the send takes effect at the next instant, so one heartbeat on the
+    bus up to ``slack`` (mission seconds: that window is well inside one physics step plus the kernel's crossing)
+    after the IDLE command may still report the state before it, as a real axis's heartbeat queued while the
+    command was on the wire does. Only one (the heartbeat period is far longer); beyond it, and after the first
+    IDLE, only IDLE.
     """
     ok, seen = True, {}
     for side in ("right_axis", "left_axis"):
@@ -179,7 +181,8 @@ def shutdown_check(bus: str, agent: list[BusFrame], axes: list[BusFrame], robot:
         seen[side] = {"last": names, "heartbeat_states_after": sorted({state for _, state in after}),
                       "before_idle": [[round(dt * 1e3, 3), state] for dt, state in stale[:5]]}
         ok &= (names == [("Set_Input_Vel", 0.0), ("Set_Axis_State", IDLE)] and first_idle < len(after)
-               and all(state == IDLE for _, state in after[first_idle:]) and all(dt <= slack for dt, _ in stale))
+               and all(state == IDLE for _, state in after[first_idle:]) and len(stale) <= 1
+               and all(dt <= slack for dt, _ in stale))
     return Check(f"{bus} shutdown", ok, "per axis: Set_Input_Vel 0, Set_Axis_State IDLE, then heartbeats IDLE "
                  f"(the state before it only within {slack * 1e3:g} ms of it)", seen)
 

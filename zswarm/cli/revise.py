@@ -18,7 +18,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--at", type=SECONDS, default=None, metavar="T",
                         help="mission time it takes effect (at least --lead ahead; default: --lead ahead)")
     parser.add_argument("--lead", type=SECONDS_OR_ZERO, default=2.0,
-                        help="wall seconds a revision must be ahead of now, to reach every agent first (default 2)")
+                        help="wall seconds a revision must be ahead of now, to reach every agent first "
+                             "(default 2; never under 0.5: zswarm.mission.revision.MIN_LEAD)")
     add_swarm_argument(parser)
     add_zenoh_arguments(parser, identity="operator")
 

@@ -7,8 +7,8 @@ constant in time) gains an entry from an instant ``at`` on, and every entry at o
 schedule on the shared mission clock, is the same for every agent until ``at`` whether it has the revision yet
 or not: a revision that reaches every agent before ``at`` changes every robot's law at that one instant. One that
 reaches an agent later still gives it the eta(t) the others run (the closed form, not an integration), from
-where it adopts it; the issuers (``zswarm mission --revise``, the ROS 2 bridge) refuse a revision less than
-their lead ahead, so none is sent late.
+where it adopts it (the agent says so); the issuers (``zswarm revise``, the ROS 2 bridge) refuse a revision less
+than their lead ahead, and that lead is never under ``MIN_LEAD``, so none is sent late on a working network.
 
 A revision is a :class:`~zswarm.protocol.messages.Mission` of the same swarm and start epoch with a higher
 sequence number and the revised scenario, which must pass the theorem's conditions as every mission does
@@ -29,6 +29,8 @@ from zswarm.errors import ScenarioError
 from zswarm.protocol.messages import Mission
 from zswarm.scenarios.loader import parse_scenario_text, scenario_to_dict, scenario_to_toml
 from zswarm.scenarios.model import EtaSchedule, Scenario
+
+MIN_LEAD = 0.5  # s: the least an issuer's lead is taken as for a revision (a revision sent for "now" arrives late)
 
 
 def revise(scenario: Scenario, at: float, eta_f: Sequence[float]) -> Scenario:
@@ -79,8 +81,9 @@ def revision_mission(running: Mission, scenario: Scenario, eta_f: Sequence[float
                      now: float) -> Mission:
     """The mission an issuer sends to revise ``running`` (whose scenario is ``scenario``): eta_f = ``eta_f`` from
     mission time ``at`` (None: ``lead`` wall seconds from ``now``, a Unix time), the same swarm and start epoch, the
-    next sequence number. ScenarioError if ``at`` is less than ``lead`` ahead (a revision must reach every agent
-    before its instant) or the revision is refused by :func:`revise`."""
+    next sequence number. ScenarioError if ``at`` is less than ``lead`` (at least ``MIN_LEAD``) ahead (a revision
+    must reach every agent before its instant) or the revision is refused by :func:`revise`."""
+    lead = max(lead, MIN_LEAD)
     earliest = (now + lead - running.start_epoch) / scenario.time_scale
     if at is None:
         at = earliest
@@ -107,11 +110,17 @@ def revision_request(text: str) -> tuple[list[float], float | None] | None:
                             f"(mission seconds); got {table!r}")
     eta_f, at = table["eta_f"], table.get("at")
     if not isinstance(eta_f, list) or not all(_number(e) for e in eta_f):
-        raise ScenarioError(f"revision request: eta_f = {eta_f!r} is not a list of numbers")
+        raise ScenarioError(f"revision request: eta_f = {eta_f!r} is not a list of finite numbers")
     if at is not None and not _number(at):
-        raise ScenarioError(f"revision request: at = {at!r} is not a number of mission seconds")
+        raise ScenarioError(f"revision request: at = {at!r} is not a finite number of mission seconds")
     return [float(e) for e in eta_f], None if at is None else float(at)
 
 
 def _number(x: object) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool)
+    """A finite TOML number (an integer too large for a float is not one)."""
+    if not isinstance(x, int | float) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:
+        return False

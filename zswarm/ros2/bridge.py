@@ -114,6 +114,8 @@ class Ros2Bridge(Closing):
     def _offer(self, mission: Mission) -> None:
         verdict = self._gate.offer(mission)
         if verdict.scenario is not None:
+            if verdict.revised_at is not None and self._server is not None:  # revised elsewhere: serve the newest
+                self._server.update(mission)
             self._adopt(mission, verdict.scenario)
 
     def _adopt(self, mission: Mission, scenario: Scenario) -> None:
@@ -147,21 +149,23 @@ class Ros2Bridge(Closing):
             if text is None:
                 status = {"request": None, "accepted": False, "reason": why}
             else:
+                before = (self._gate.running, self._gate.scenario)  # (kept again if an accepted one cannot be held)
                 decision = decide(text, attachment, self._gate, self.keys, self.lead, robots=self.robots)
                 status = decision.status
                 if decision.mission is not None and decision.scenario is not None:
-                    status = self._hold(decision.mission, decision.scenario, status)
+                    status = self._hold(decision.mission, decision.scenario, status, before)
             self._status.publish(self.node.types.string(status_text(status)))
 
-    def _hold(self, mission: Mission, scenario: Scenario, status: dict[str, Any]) -> dict[str, Any]:
-        """Serve an accepted mission; if that fails, the swarm has no mission after all (the refusal says why)."""
+    def _hold(self, mission: Mission, scenario: Scenario, status: dict[str, Any],
+              before: tuple[Mission | None, Scenario | None]) -> dict[str, Any]:
+        """Serve an accepted mission; if that fails, the gate has what it had ``before`` (the refusal says why)."""
         try:
             if self._server is not None:  # a revision of the mission this bridge holds: held in its place
                 self._server.update(mission)
             else:
                 self._server = MissionServer(self.session, self.keys, mission)
         except Exception as err:  # (zenoh's own errors): the gate must not keep a mission nobody holds
-            self._gate.running = None
+            self._gate.running, self._gate.scenario = before
             return {"request": status.get("request"), "accepted": False,
                     "reason": f"could not hold the mission on the swarm's router: {err}"}
         self._adopt(mission, scenario)
