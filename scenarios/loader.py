@@ -80,7 +80,7 @@ def parse_scenario_text(text: str, source: str, *, check: bool = True) -> Scenar
     """A scenario from TOML text (a file's, or a mission's); ``source`` names it in every error."""
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
+    except ValueError as err:  # TOMLDecodeError, or an integer past Python's 4300 digits
         raise ScenarioError(f"{source}: not valid TOML: {err}") from err
     return parse_scenario(data, source, check=check)
 

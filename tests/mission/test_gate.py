@@ -23,3 +23,11 @@ def test_the_gate_takes_one_mission_and_refuses_every_other() -> None:
     assert "a new mission needs a new launch" in gate.offer(Mission(2.0, 2, preset_text("paper-unicycle"), "s")).refused
     assert "for swarm 'other'" in gate.offer(Mission(1.0, 3, preset_text("paper-unicycle"), "other")).refused
     assert gate.running == first and gate.refusals == 2
+
+
+def test_a_mission_whose_toml_python_cannot_read_is_refused_not_raised() -> None:
+    """tomllib raises a plain ValueError for an integer past Python's 4300 digits, not its TOMLDecodeError: a
+    mission carrying one reached the agent's callback as an exception instead of a refusal."""
+    gate = MissionGate("s")
+    verdict = gate.offer(Mission(1.0, 1, "duration = " + "9" * 5000, "s"))
+    assert verdict.refused is not None and "not valid TOML" in verdict.refused and gate.refusals == 1

@@ -130,6 +130,7 @@ def test_a_revision_request_gives_the_running_mission_a_new_eta_f_at_least_the_l
                       ("[revision]\neta_f = [0.5, 1.0]", "must be 1 finite number(s)"),
                       ("[revision]\neta_f = [1" + "0" * 400 + "]", "is not a list of finite numbers"),  # (no float)
                       ("[revision]\neta_f = [inf]", "is not a list of finite numbers"),
+                      ("[revision]\neta_f = [" + "9" * 5000 + "]", "not readable TOML"),  # (past Python's digits)
                       ("[revision]\neta_f = [0.5]\nat = nan", "at = nan is not a finite number")):
         assert why in decide(text, None, gate, KEYS, lead=2.0, now=1010.0).status["reason"], text
     ok = decide("[revision]\neta_f = [0.5]", encode_attachment(9, 0, bytes(16)), gate, KEYS, lead=2.0, now=1010.0)

@@ -130,7 +130,7 @@ def load_spec(path: Path) -> ExperimentSpec:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as err:
         raise ExperimentError(f"{path}: cannot read: {err}") from err
-    except tomllib.TOMLDecodeError as err:
+    except ValueError as err:  # TOMLDecodeError, or an integer past Python's 4300 digits
         raise ExperimentError(f"{path}: not TOML: {err}") from err
     _known(path, "", raw, ("experiment", "grid"))
     exp, grids_raw = raw.get("experiment", {}), raw.get("grid", {})

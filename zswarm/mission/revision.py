@@ -100,8 +100,10 @@ def revision_request(text: str) -> tuple[list[float], float | None] | None:
     key or value."""
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError:
+    except tomllib.TOMLDecodeError:  # a name, not TOML
         return None
+    except ValueError as err:  # TOML that Python cannot read (an integer past its 4300 digits)
+        raise ScenarioError(f"the request is not readable TOML: {err}") from err
     if set(data) != {"revision"}:
         return None
     table = data["revision"]
