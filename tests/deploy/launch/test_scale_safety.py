@@ -24,6 +24,7 @@ import pytest
 
 from zswarm.deploy.launch.launcher import launch
 from zswarm.deploy.launch.plan import LaunchOptions
+from zswarm.results.describe import describe_launch
 from zswarm.scenarios.loader import load_scenario
 
 DURATION = 15.0  # mission s
@@ -59,10 +60,16 @@ def test_ring_32_on_a_machine_that_cannot_carry_it_never_collides(tmp_path) -> N
     # (not yet asserted: the shape error never past its start. The agents whose poses come late now hold the swarm
     # with them (LATE_POSES): measured with ring-24 on a slower host before, the error grew from 0.24 m to 2.6 m;
     # since, 0.238 -> 0.238 m in two runs and 0.238 -> 0.253 m in one, CI's: robots drift a little between the holds)
-    # it was overloaded: the agents reacted (held for their late poses, the swarm with them), and the summary says so
+    # it was overloaded: the agents reacted (held for their late data, the swarm with them), and the summary says so.
+    # Counted by the agents themselves (their exit summaries' held ticks), not read off the recorder's states: the
+    # recorder runs below the agents' real-time loops and, starved, lost every LATE_POSES-flagged state of one CI run
+    # (its reactions then said only "fail-safe", though the agents held for their poses as ever)
     assert summary["reactions"], "no reaction: the machine carried the swarm, the test measured nothing"
-    assert any("its poses late, the swarm held with it" in r["what"] for r in summary["reactions"]), \
-        summary["reactions"][:5]
+    held = [a.get("held") or {} for a in summary["agents"].values()]
+    late = sum(h.get("pose_timeout", 0) + h.get("pose_resuming", 0) + h.get("slow_links", 0) for h in held)
+    assert late > 0, f"no agent held for its own late data (its poses, its links): {held[:4]}"
+    said = describe_launch(summary, tmp_path)
+    assert "held still (fail-safe)" in said and ("its own pose too old" in said or "its links too slow" in said), said
 
 
 def test_ring_16_over_links_slower_than_any_compensation_carries_holds_still(tmp_path) -> None:
