@@ -35,7 +35,7 @@ import zenoh
 from zswarm.agent.impairment import Link
 from zswarm.mission.clock import AwaitedClock
 
-_ARRIVAL = itemgetter(0, 1)  # (arrival instant, order found)
+_ARRIVAL = itemgetter(0, 1, 2)  # (arrival instant, stamp, order found)
 
 
 class LinkArrivals:
@@ -74,14 +74,17 @@ class LinkArrivals:
                 stamp = sample.timestamp
                 if stamp is None:
                     self.unstamped += 1
-                    t = now
+                    t = stamped = now
                 else:
-                    t = min(now, max(after, known.at(stamp.get_time_as_ntp64().as_secs_f64())))
-                arrived.append((t, next(self._count), inbox, sample))
+                    stamped = known.at(stamp.get_time_as_ntp64().as_secs_f64())
+                    t = min(now, max(after, stamped))
+                # ties (all that the last pump missed arrive at it) go by their stamps, not by which ring was read
+                # first: read so, one stream's later sample overtook an earlier one (CI, a loaded machine)
+                arrived.append((t, stamped, next(self._count), inbox, sample))
         if len(arrived) > 1:
             arrived.sort(key=_ARRIVAL)
         admit = self.link.admit
-        for t, n, inbox, sample in arrived:
+        for t, _, n, inbox, sample in arrived:
             release = admit(t)
             if release is not None:  # (None: lost on the link)
                 heapq.heappush(inbox.held, (release, n, sample))
