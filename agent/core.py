@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from zswarm.agent.guard import RecentMax, blind_limit, govern, guard_horizon, others_in_view
-from zswarm.agent.holds import Hold
+from zswarm.agent.holds import LATE_POSES_FOR, Hold, SlowLinks, held_with
 from zswarm.agent.law.command import UnicycleCommand, unicycle_command
 from zswarm.agent.law.control import wrap
 from zswarm.agent.law.potential import obstacle_gradient, obstacle_gradient_rate
@@ -36,15 +36,6 @@ from zswarm.robot.drive import WheelSetpoints, wheel_setpoints
 from zswarm.robot.kinematics import body_pair
 from zswarm.scenarios.model import Scenario
 
-RELEASE = 0.8  # a robot held for slow links drives again once they are under this share of the limit
-# s: a robot heard holding for its own late data (SLOW_LINKS, LATE_POSES) within this holds every agent that hears
-# it (longer than the shares' gap over the slowest link any compensation drives on; an agent gone quiet while so
-# held is then lost, an obstacle, and holds nobody)
-SLOW_HEARD_WITHIN = 1.0
-# s: an agent held for its late poses says so (LATE_POSES, the swarm holds) for at most this long in one episode,
-# then only FAILSAFE: a robot whose poses do not come back (its tracker gone) is a lost robot, an obstacle the
-# others drive around, not a reason to hold the swarm for good (a saturated machine's gaps last well under 1 s)
-LATE_POSES_FOR = 2.0
 __all__ = ["MAX_STATE_AGE", "PREDICT_UP_TO", "AgentCore", "AgentSettings", "TickOutput"]
 @dataclass
 class TickOutput:
@@ -92,14 +83,14 @@ class AgentCore:
         self._pose_floor_stamp = -math.inf
         self._pose_held_until = -math.inf  # held for late own poses until then (settings.pose_resume)
         self._graph = {int(j) + 1 for j in scenario.formation.graph.neighbours(robot_id - 1)}
-        # the latency floors: of the graph neighbours (_staleness, _too_slow), of every robot with adaptive timeouts
+        # the latency floors: of the graph neighbours (_staleness, SlowLinks), of every robot with adaptive timeouts
         self.table = NeighbourTable(robot_id, scenario.n_robots, policy, self.limits, frozenset(self._graph))
         self.pose: RobotPose | None = None
         self.seq = 0
         self._alpha_dot = NumericalAlphaDot(settings.alpha_filter)
         self.graph_ids = frozenset(self._graph)  # the robots whose every state this agent needs
         self._graph_order = sorted(self._graph)
-        self._held_slow = False  # held by the slow-link limit (released only below RELEASE x the limit)
+        self._slow_links = SlowLinks()  # the slow-link limit (released only below RELEASE x the limit)
         self._eta_clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
         self._offsets = DesiredOffsets(scenario.formation, robot_id - 1).offsets
         self._join_from: float | None = None  # mission time of the first tick that could have driven
@@ -213,7 +204,8 @@ class AgentCore:
         if self.predictor is not None:
             self.predictor.switch(self._staleness(), self._pose_floor.value)
             self.predictor.carry(now, (float(q_i[0]), float(q_i[1]), theta, *self.own.vr), view, self.table.entries)
-        slow = self._too_slow(now)  # (before the mission starts too: the others hold from its first tick)
+        # (before the mission starts too: the others hold from its first tick)
+        slow = self._slow_links.reason(self.table, self._graph_order, now, self.settings.max_state_age)
         if slow:
             return self.stopped(now, Hold.SLOW_LINKS, slow, view)
         if now < 0.0:
@@ -222,7 +214,7 @@ class AgentCore:
         if unknown:
             return self.stopped(now, Hold.NEVER_HEARD,
                                 f"waiting for robots {unknown}: never heard, so neither avoidable nor in S", view)
-        held = self._held_with(now)
+        held = held_with(self.table.holding, now)
         if held:
             return self.stopped(now, Hold.SWARM_HELD, held, view)
         eta, eta_dot = self._eta_clock(now)
@@ -323,53 +315,6 @@ class AgentCore:
         if self.settings.guard:
             out["guard"] = {"limited_ticks": self.guarded, "slowed_for_age_ticks": self.slowed}
         return out
-
-    def _too_slow(self, now: float) -> str:
-        """Why the links are too slow to drive on (empty: they are not): a graph neighbour's states are, on
-        average over the last 2 s, older than ``max_state_age`` when used -- their typical age at the first
-        tick that holds them plus half the mean gap between them (:attr:`LatencyFloor.staleness`: jitter
-        raises the first, loss the second). Not the link's minimum, which lets a jittered link through
-        (measured: ``none`` at 50 ms with 30 ms jitter drove between holds and collided), nor each tick's
-        age at use, which jumps with every burst of losses and held robots on and off. Past the limit each
-        compensation was measured to let robots collide (``MAX_STATE_AGE``), so the robot holds still,
-        flagged fail-safe, as it does without a pose; the others see the flag and avoid it as a lost robot.
-        Once held it drives again only below ``RELEASE`` x the limit (no stop-and-go at the edge). Lost
-        neighbours count too (how their states arrived says how slow the link is), but not a silent one -- no
-        liveliness token, or nothing new within its floor's window: its staleness stopped where it was, and
-        would hold this robot, and the swarm with it (SLOW_LINKS), for good."""
-        limit = self.settings.max_state_age
-        if not limit:
-            return ""
-        bound = limit * RELEASE if self._held_slow else limit
-        entries = self.table.entries
-        for rid in self._graph_order:  # lost ones too: a neighbour held for the same reason is flagged lost
-            entry = entries[rid]
-            floor, state = entry.floor, entry.state
-            if state is None or not entry.alive or now - state.mission_time > floor.window:
-                continue  # never heard, or silent: nothing says how slow its link is now
-            stale = floor.staleness
-            if bound < stale < math.inf:
-                self._held_slow = True
-                return (f"robot {rid}'s states are {stale:.2f} s old on average when used, beyond the {limit:g} s "
-                        f"the agent drives on (held until under {limit * RELEASE:g} s)")
-        self._held_slow = False
-        return ""
-
-    def _held_with(self, now: float) -> str:
-        """Why this robot holds with others (empty: it does not): a robot heard within ``SLOW_HEARD_WITHIN`` holds
-        for its own late data (its slow links, its late poses). A swarm holds as one: where only the agents whose
-        links crossed the limit held, the rest drove on after the moving reference and the shape came apart
-        (measured: ring-8, ``linear``, every link through a TCP proxy 50 ms each way: 3 of 8 held, the error grew
-        from 0.26 to 11 m; late poses: :mod:`zswarm.agent.holds`). Only the agents whose own data is late say so
-        (SLOW_LINKS, LATE_POSES); those holding with them do not, so the swarm drives again once it is on time."""
-        holding = self.table.holding
-        if not holding:
-            return ""
-        for rid, (stamp, flag) in holding.items():
-            if now - stamp <= SLOW_HEARD_WITHIN:
-                why = "late poses" if flag == FLAG_LATE_POSES else "slow links"
-                return f"robot {rid} holds for its {why}: the swarm holds with it"
-        return ""
 
     def _never_heard(self, now: float, view: View) -> list[int]:
         """The robots to wait for before driving: never heard, within ``join_timeout`` of the first mission tick.

@@ -15,19 +15,18 @@ import time
 from collections import Counter
 from collections.abc import Iterable
 from contextlib import ExitStack
-from dataclasses import dataclass, field
 from functools import partial
-from pathlib import Path
 
 import can
 import zenoh
 
 from zswarm.agent.axes import AxisMonitor, enable_frames, heartbeat_filters
 from zswarm.agent.command_report import CommandReport
-from zswarm.agent.core import AgentCore, AgentSettings, TickOutput
+from zswarm.agent.core import AgentCore, TickOutput
 from zswarm.agent.holds import Hold
 from zswarm.agent.impaired import DelayLine, ImpairedPublisher, Publisher
-from zswarm.agent.impairment import LINKS, Impairment, Link
+from zswarm.agent.impairment import LINKS, Link
+from zswarm.agent.options import AgentOptions
 from zswarm.agent.pose_trigger import PoseTrigger
 from zswarm.agent.receive_queues import Queues, ReceiveQueues
 from zswarm.agent.reporting import (
@@ -59,23 +58,6 @@ from zswarm.scenarios.model import Scenario
 log = logging.getLogger("zswarm.agent")
 LATE = " (taken after that instant: this robot ran the old eta_f until now, its states refused meanwhile)"
 CAN_POLL = 0.1  # s between reads of the axes' heartbeats (10 Hz per axis; the heartbeat timeout is 0.5 s)
-
-
-@dataclass
-class AgentOptions:
-    robot_id: int
-    swarm: str = "default"
-    start_epoch: float | None = None  # None: take it from the mission on Zenoh
-    settings: AgentSettings = field(default_factory=AgentSettings)
-    diag_period: float = 1.0
-    log_period: float = 5.0
-    heartbeat_timeout: float = 0.5
-    duration: float | None = None  # mission seconds after which the agent stops (None: run until stopped)
-    realtime: int = 0  # SCHED_FIFO priority of the loop's thread (zswarm.runtime.priority); 0: normal scheduling
-    impairment: Impairment = field(default_factory=Impairment)  # its links, for experiments (inactive: none)
-    tick_log: Path | None = None  # a line per tick: the law's (v, r), the setpoints sent (zswarm/records/tick_log.py)
-    health_file: Path | None = None  # rewritten with the diagnostics every diag_period (zswarm/runtime/health.py)
-    stop: threading.Event = field(default_factory=threading.Event)
 
 
 class AgentProcess:

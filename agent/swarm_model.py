@@ -38,8 +38,10 @@ import numpy as np
 from zswarm.agent.guard import GuardSettings, govern, guard_horizon
 from zswarm.agent.law.control import s_rate, s_term, unicycle_velocity, wrap
 from zswarm.agent.law.swarm import PairLaw
+from zswarm.agent.tick_grid import next_tick, tick_instant, ticks_at
 from zswarm.protocol.messages import AgentState
 from zswarm.robot.kinematics import arc_displacement, arc_poses, body_pair, wheel_pair
+from zswarm.robot.reckoning import lag_shares, lagged_arc
 from zswarm.scenarios.model import Scenario
 
 KEEP = 2.0  # s of the own track and the model's kept: longer than any age the model starts from
@@ -48,7 +50,6 @@ KEEP_NEAR = 1.25  # a robot taken in for being within ``near`` stays in until th
 RESYNC = 0.02  # m: an innovation larger than this runs the model again from the states
 RESYNC_HEADING = 0.05  # rad: likewise for a heading
 RESYNC_EVERY = 0.2  # s: at most one run again in this time (the innovations carry the model in between)
-STAMP_EARLY = 0.25  # of a period: how much before its tick's instant a state's stamp may be (SwarmModel._instant)
 
 
 class Heard(NamedTuple):
@@ -349,29 +350,19 @@ class SwarmModel:
                    self.scenario.u_d.rate(t), self._s_outside(t))
 
     def _instant(self, i: int, stamp: float) -> float:
-        """The instant of robot i's tick that stamped a state ``stamp``: the last of its instants at most
-        ``STAMP_EARLY`` of a period after the stamp (a tick runs at or a little after its instant; a stamp a
-        little before it is a clock rounded to a plant step)."""
-        p, dt = self._phase[i], self.dt
-        return p + dt * math.floor((stamp - p) / dt + STAMP_EARLY)
-
-    def _due(self, i: int, t: float) -> bool:
-        """Whether robot i ticks at ``t`` (within 0.1 ms of one of its instants)."""
-        off = (t - self._phase[i]) % self.dt
-        return off < 1e-4 or self.dt - off < 1e-4
+        """The instant of the tick of robot i that stamped ``stamp`` (:func:`~zswarm.agent.tick_grid.tick_instant`)."""
+        return tick_instant(self._phase[i], self.dt, stamp)
 
     def _next_instant(self, t: float) -> float:
         """The first instant after ``t`` at which a modelled robot ticks."""
-        dt = self.dt
-        return min((p + dt * math.floor((t - p) / dt + 1e-6 / dt) + dt for p in
-                    (self._phase[i] for i in self._lawful)), default=t + dt)
+        return next_tick((self._phase[i] for i in self._lawful), self.dt, t)
 
     def _step(self, t: float, dt: float, row: np.ndarray) -> None:
         """Every modelled robot over ``dt`` from ``t``, in place. A robot that ticks at ``t`` takes its command
         by the law (through the guard, when the swarm runs one, and the wheel limit, both wheels scaled by one
         factor as the drive does); every robot holds its command over the step, through the motor lag (exact
         for a held command), along the arc of its mean speeds (16)."""
-        due = [i for i in self._lawful if self._due(i, t)]
+        due = [i for i in self._lawful if ticks_at(self._phase[i], self.dt, t)]
         held = self._held
         rows = row.tolist()
         if due and t < -1e-9:  # before the mission's start every agent holds its wheels at zero
@@ -394,15 +385,11 @@ class SwarmModel:
                 if peak > limit:
                     w1, w2 = w1 * (limit / peak), w2 * (limit / peak)
                 held[i] = body_pair(w1, w2, geo)
-        g = 1.0 - math.exp(-dt / self.tau)
-        mean = 1.0 - self.tau / dt * g  # the share of the gap the mean speed over dt closes
+        g, mean = lag_shares(dt, self.tau)
         moved = []
         for i in self._moving_ids:
-            v_c, r_c = held[i]
             x, y, theta, v, r = rows[i]
-            v_m, r_m = v + mean * (v_c - v), r + mean * (r_c - r)
-            dx, dy = arc_displacement(theta, v_m, r_m, dt)
-            moved.append((x + dx, y + dy, theta + r_m * dt, v + g * (v_c - v), r + g * (r_c - r)))
+            moved.append(lagged_arc(x, y, theta, v, r, *held[i], dt, g, mean))
         if moved:
             row[self._moving_ids] = moved
 

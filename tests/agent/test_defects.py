@@ -11,8 +11,9 @@ import pytest
 
 from zswarm.agent.core import AgentCore, AgentSettings
 from zswarm.agent.holds import Hold
+from zswarm.agent.options import AgentOptions
 from zswarm.agent.plausibility import Limits
-from zswarm.agent.process import AgentOptions, AgentProcess
+from zswarm.agent.process import AgentProcess
 from zswarm.cli import main
 from zswarm.errors import ScenarioError
 from zswarm.mission.clock import MissionClock

@@ -19,7 +19,8 @@ import zenoh
 
 from zswarm.agent.core import AgentSettings
 from zswarm.agent.law.command import unicycle_command
-from zswarm.agent.process import AgentOptions, AgentProcess
+from zswarm.agent.options import AgentOptions
+from zswarm.agent.process import AgentProcess
 from zswarm.deploy.launch.processes import free_port
 from zswarm.protocol.canbus import CanConfig, from_message, open_bus
 from zswarm.protocol.keys import KeySpace

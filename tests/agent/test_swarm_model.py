@@ -193,7 +193,7 @@ def test_links_slower_than_the_compensation_carries_hold_the_robot_still(compens
 def test_a_swarm_on_slow_links_holds_as_one() -> None:
     """An agent held for its own slow links says so (SLOW_LINKS); every agent that hears it holds too, without
     saying so itself, and drives again once it is heard driving (or not heard holding for SLOW_HEARD_WITHIN)."""
-    from zswarm.agent.core import SLOW_HEARD_WITHIN
+    from zswarm.agent.holds import SLOW_HEARD_WITHIN
     from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_SLOW_LINKS, AgentState
 
     s = ring_scenario(8)
@@ -239,7 +239,7 @@ def test_a_robot_held_for_its_late_poses_holds_the_swarm_and_nobody_holds_for_th
     """Its pose timeout holds an agent flagged LATE_POSES (and so while its poses are not yet on time again);
     an agent that hears it holds too, flagged FAILSAFE only, so two agents never hold each other for good. Poses
     gone for longer than LATE_POSES_FOR: a lost robot, the others drive on; poses back: both drive again."""
-    from zswarm.agent.core import LATE_POSES_FOR
+    from zswarm.agent.holds import LATE_POSES_FOR
     from zswarm.protocol.messages import FLAG_FAILSAFE, FLAG_LATE_POSES, AgentState
 
     s = ring_scenario(8)

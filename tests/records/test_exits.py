@@ -6,7 +6,8 @@ import json
 
 import pytest
 
-from zswarm.agent.process import AgentOptions, AgentProcess
+from zswarm.agent.options import AgentOptions
+from zswarm.agent.process import AgentProcess
 from zswarm.protocol.canbus import CanConfig
 from zswarm.protocol.zenoh_session import ZenohSettings
 from zswarm.records.exits import AgentExit, RecordError, WorldExit, exit_line, parse_record, read_exit

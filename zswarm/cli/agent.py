@@ -22,7 +22,7 @@ from zswarm.runtime.arguments import CHILD_SECONDS, OUT_FILE, ROBOT_ID, SECONDS,
 from zswarm.runtime.priority import AGENT_REALTIME
 
 if TYPE_CHECKING:
-    from zswarm.agent.process import AgentOptions
+    from zswarm.agent.options import AgentOptions
     from zswarm.protocol.canbus import CanConfig
     from zswarm.protocol.zenoh_session import ZenohSettings
     from zswarm.scenarios.model import Scenario
@@ -71,7 +71,7 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, AgentOptions, CanConfig
     option fuzz of the tests calls this alone). A setting out of range names its option."""
     from zswarm.agent.impairment import for_robot
     from zswarm.agent.neighbours import NeighbourPolicy
-    from zswarm.agent.process import AgentOptions
+    from zswarm.agent.options import AgentOptions
     from zswarm.agent.settings import SettingsError
     from zswarm.protocol.access import robot_identity
     from zswarm.protocol.canbus import can_config

@@ -25,6 +25,27 @@ Command = tuple[float, float, float]  # (t, v, r): body speeds commanded from mi
 Motion = tuple[float, float, float, float, float]  # x, y, theta, v, r
 
 
+def lag_shares(dt: float, tau: float) -> tuple[float, float]:
+    """``(g, mean)`` over ``dt`` through the motor lag of time constant ``tau`` (s; 0: none) under a held command:
+    the share of the gap to the command the speeds close (``1 - exp(-dt / tau)``), and the share their mean over
+    ``dt`` closes (``1 - tau / dt * g``)."""
+    if tau <= 0.0:
+        return 1.0, 1.0
+    g = 1.0 - math.exp(-dt / tau)
+    return g, 1.0 - tau / dt * g
+
+
+def lagged_arc(x: float, y: float, theta: float, v: float, r: float, v_c: float, r_c: float, dt: float,
+               g: float, mean: float) -> Motion:
+    """A robot at ``(x, y, theta)`` with body speeds ``(v, r)`` over ``dt`` under the held command ``(v_c, r_c)``
+    (``g, mean``: :func:`lag_shares` of ``dt``): exact for the lag, along the arc (16) of the mean speeds (exact
+    for a straight line, second order in ``dt`` otherwise). Dead reckoning and the swarm model's step both move a
+    robot so."""
+    v_m, r_m = v + mean * (v_c - v), r + mean * (r_c - r)
+    dx, dy = arc_displacement(theta, v_m, r_m, dt)
+    return x + dx, y + dy, theta + r_m * dt, v + g * (v_c - v), r + g * (r_c - r)
+
+
 def reckon(fix: Motion, t0: float, commands: Sequence[Command], t1: float, tau: float) -> Motion:
     """The robot of pose and speeds ``fix`` at ``t0`` carried to ``t1`` by ``commands`` (ascending times, each
     in force until the next; none in force at ``t0``: the fix's speeds are held until the first) through
@@ -45,14 +66,10 @@ def reckon(fix: Motion, t0: float, commands: Sequence[Command], t1: float, tau: 
             if target is None:
                 dx, dy = arc_displacement(theta, v, r, dt)
                 theta += r * dt
+                x, y, t = x + dx, y + dy, until
             else:
-                g = 1.0 - math.exp(-dt / tau) if tau > 0.0 else 1.0
-                mean = 1.0 - tau / dt * g if tau > 0.0 else 1.0  # the share of the gap the mean speed closes
-                vm, rm = v + mean * (target[0] - v), r + mean * (target[1] - r)
-                dx, dy = arc_displacement(theta, vm, rm, dt)
-                theta += rm * dt
-                v, r = v + g * (target[0] - v), r + g * (target[1] - r)
-            x, y, t = x + dx, y + dy, until
+                x, y, theta, v, r = lagged_arc(x, y, theta, v, r, *target, dt, *lag_shares(dt, tau))
+                t = until
         if following is not None:
             target = following
     return x, y, theta, v, r
