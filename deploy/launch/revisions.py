@@ -56,9 +56,8 @@ class RevisionFollower(Closing):
                 return
             self.scenario = verdict.scenario
             self.server.update(mission)
-            k = int((verdict.scenario.schedule.times < verdict.revised_at + 1e-12).sum()) - 1
             taken = {"mission_seq": mission.mission_seq, "at": verdict.revised_at,
-                     "eta_f": verdict.scenario.schedule.eta_f[k].tolist()}
+                     "eta_f": verdict.scenario.schedule.at(verdict.revised_at).tolist()}
             self.revisions.append(taken)
         log.info("mission %d revises the launch's: eta_f %s from t = %.3f s", mission.mission_seq, taken["eta_f"],
                  taken["at"])
