@@ -90,7 +90,7 @@ class AgentCore:
         self._alpha_dot = NumericalAlphaDot(settings.alpha_filter)
         self.graph_ids = frozenset(self._graph)  # the robots whose every state this agent needs
         self._graph_order = sorted(self._graph)
-        self._slow_links = SlowLinks()  # the slow-link limit (released only below RELEASE x the limit)
+        self._slow_links = SlowLinks()  # the slow-link limit (released only below holds.RELEASE x it)
         self._eta_clock = scenario.schedule.clock(scenario.eta0, scenario.gamma)
         self._offsets = DesiredOffsets(scenario.formation, robot_id - 1).offsets
         self._join_from: float | None = None  # mission time of the first tick that could have driven

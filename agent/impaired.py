@@ -143,7 +143,10 @@ class DelayLine:
                     now = self.clock()
                     if self._heap and now is not None and self._heap[0][0] <= now:
                         break
-                    wait = None if not self._heap or now is None else self._heap[0][0] - now
+                    known = self.clock.known
+                    # (the wait in wall seconds: a mission clock slower than the wall's, time_scale, waits longer)
+                    wait = None if not self._heap or now is None or known is None else \
+                        known.wall(self._heap[0][0] - now)
                     self._cv.wait(0.05 if wait is None else min(wait, 0.05))
                 if self._closed:
                     return

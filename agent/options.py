@@ -1,6 +1,6 @@
 """What one agent process is given besides its scenario and its buses' and session's settings (``zswarm agent``'s
-options, :class:`zswarm.agent.process.AgentProcess`): a module without Zenoh or python-can, so the command line
-builds it without loading them."""
+options, :class:`zswarm.agent.process.AgentProcess`), apart from the process that runs them (this module imports
+neither Zenoh nor python-can)."""
 
 from __future__ import annotations
 

@@ -58,7 +58,7 @@ MAX_ETA = 8
 FLAG_FAILSAFE = 0x01
 FLAG_UNREACHABLE = 0x02  # (AgentDiagnostics)
 # (AgentState, with FAILSAFE) the agent holds its robot because its own links are slower than it drives on: every
-# agent that hears it holds too (zswarm.agent.core), so a swarm on slow links holds as one
+# agent that hears it holds too (zswarm.agent.holds.held_with), so a swarm on slow links holds as one
 FLAG_SLOW_LINKS = 0x04
 # (AgentState, with FAILSAFE) the agent holds its robot because its own poses come late (its pose timeout, or
 # not yet on time again): every agent that hears it holds too, so a saturated machine holds the swarm as one

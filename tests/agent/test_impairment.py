@@ -255,6 +255,34 @@ def test_a_delay_line_runs_calls_at_their_time_in_order_and_flushes_on_close() -
     assert [k for k, _ in out] == ["a", "b", "late"] and line.errors == 1  # what it still held went out
 
 
+class _CountingClock(AwaitedClock):
+    """An awaited clock that counts how often it is read (each read of a delay line is one of its wake-ups)."""
+
+    def __init__(self, known: MissionClock) -> None:
+        super().__init__(known)
+        self.reads = 0
+
+    def __call__(self, unix: float | None = None) -> float | None:
+        self.reads += 1
+        return super().__call__(unix)
+
+
+def test_a_delay_line_on_a_slow_mission_clock_waits_in_wall_seconds() -> None:
+    """On a mission clock three times slower than the wall's (time_scale), a call due 0.04 mission s ahead runs
+    0.12 wall s later, after a few wake-ups -- not after one that shrinks its wait by the scale each time."""
+    clock = _CountingClock(MissionClock(time.time(), time_scale=3.0))
+    line = DelayLine(clock)
+    ran = threading.Event()
+    try:
+        start = time.monotonic()
+        line.call_at(clock() + 0.04, ran.set)
+        assert ran.wait(5)
+        assert time.monotonic() - start >= 0.12 - 0.005
+        assert clock.reads <= 8, clock.reads  # (0.05 s at most between wake-ups: 3 or 4 for 0.12 s)
+    finally:
+        line.close()
+
+
 def test_an_impaired_publisher_puts_what_its_link_releases() -> None:
     clock = AwaitedClock(MissionClock(time.time()))
     got: list[float] = []

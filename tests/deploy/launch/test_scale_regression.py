@@ -16,8 +16,10 @@ their convergence measured the machine and was not asserted. At a third of the r
 has room (on this machine with its host at its slowest, host_speed_ms 11-13: ring-32 took 1.20 cores, ring-16 by
 ``predict`` 1.07-1.10; ring-8 side by side 0.92 in real time, 0.35 at a third), and the check asserts what it
 is for: that the law, the model, the transport and the guard still carry 32 robots, and 16 by the model over slow
-links. What they cost in real time, and the largest swarm a machine sustains, is ``zswarm bench
-swarm``'s to measure, side by side with the code before; what an overloaded swarm must do (never collide) is
+links. What runs on the wall clock -- the router's hops, the scheduler, the GIL, a tick's own compute -- counts a
+third as much in mission time, so a change that only adds such latency, or makes the ticks dearer, passes here:
+what they cost in real time, and the largest swarm a machine sustains, is ``zswarm bench swarm``'s to measure,
+side by side with the code before; what an overloaded swarm must do (never collide) is
 ``test_scale_safety.py``'s, in real time.
 
 Zero contacts is asserted whatever the machine. Convergence is asserted only where the machine carried the swarm
