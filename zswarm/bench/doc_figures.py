@@ -88,8 +88,11 @@ def bench_swarm(file: str = "bench-swarm.json") -> str:
     lines += ["", f"CPU in % of one core (from /proc, over the mission after its first 2 s); sustained: "
                   f"{doc['sustained_rule']}. Scheduling granted (the world; the agents' loops): "
                   f"{', '.join(granted)}. The cost model, {doc.get('cost_model_rule', 'least squares over the rows')}"
-                  f", against the budget of {100 * budget:.0f} % ({BUDGET:.0%} of the cores):", "",
-              "| role | fixed | per unit |", "|---|---|---|"]
+                  f", against the budget of {100 * budget:.0f} % ({BUDGET:.0%} of the cores):", ""]
+    if not model:  # (every row saturated: nothing to fit)
+        lines[-2] += " none: no row stayed under 90% of the cores."
+        return "\n".join(lines + [_source(doc, file)]) + "\n"
+    lines += ["| role | fixed | per unit |", "|---|---|---|"]
     units = {"none": "(one agent)", "n": "per robot", "deliveries": "per 1,000 deliveries a second"}
     for role, m in model.items():
         scale = 1000.0 if m["unit"] == "deliveries" else 1.0
@@ -327,6 +330,7 @@ def can_frames() -> str:
 
 BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm,
                                         "bench-swarm-triggers": lambda: bench_swarm("bench-swarm-triggers.json"),
+                                        "bench-swarm-32x5": lambda: bench_swarm("bench-swarm-32x5.json"),
                                         "bench-latency": bench_latency,
                                         "bench-agent": bench_agent, "bench-tick": bench_tick,
                                         "delay-loss-margins": delay_loss_margins, "can-frames": can_frames,
