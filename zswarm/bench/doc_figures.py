@@ -336,6 +336,7 @@ BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm,
                                         "delay-loss-margins": delay_loss_margins, "can-frames": can_frames,
                                         "scale-delay-margins": scale_delay_margins,
                                         "scale-delay-16-32-margins": lambda: scale_delay_margins("scale-delay-16-32"),
+                                        "scale-delay-8-margins": lambda: scale_delay_margins("scale-delay-8"),
                                         "bench-soak": bench_soak,
                                         "bench-ros2": bench_ros2, "bench-results": bench_results}
 
