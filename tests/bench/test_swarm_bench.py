@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from zswarm.bench.swarm import _write_results, cost_model, predicted_total, sustained
+from zswarm.bench.swarm import _write_results, cost_model, predicted_total, run_folder, sustained
 
 
 def _row(n: int, **kw) -> dict:
@@ -59,3 +59,13 @@ def test_the_results_file_holds_every_row_and_the_model_and_is_strict_json(tmp_p
     assert [r["n"] for r in doc["rows"]] == [4, 8] and doc["rows"][1]["worst_missed"] is None
     assert doc["cost_model"]["world"]["per_unit"] == pytest.approx(0.005) and "machine" in doc
     assert not list(tmp_path.glob("sub/*.tmp"))
+
+
+def test_kept_launch_folders_are_one_per_run_and_name_their_cell(tmp_path) -> None:
+    runs = [(32, (10.0, "aligned", "clock", "auto"))] * 2 + [(16, (0.0, "spread", "pose", "predict"))]
+    folders = [run_folder(tmp_path, k, n, v) for k, (n, v) in enumerate(runs, 1)]
+    assert len(set(folders)) == 3  # repeats of one cell do not share a folder
+    assert [f.name for f in folders] == ["01-ring-32-share-10Hz-aligned-clock-auto",
+                                         "02-ring-32-share-10Hz-aligned-clock-auto",
+                                         "03-ring-16-all-to-all-spread-pose-predict"]
+    assert all(f.parent == tmp_path for f in folders)

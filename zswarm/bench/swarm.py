@@ -28,7 +28,8 @@ The cost model is refit on the rows: per role, a least-squares line in N (agents
 and the launcher: fixed + per robot; the router: fixed + per delivery a second), printed beside the budget
 (``BUDGET``: the share of this machine's cores the whole swarm may take, so that a shared machine's noise has
 room). ``--results FILE`` writes every row, the fit and the machine as JSON (the repository keeps the file the
-docs quote: ``experiments/results/bench-swarm.json``).
+docs quote: ``experiments/results/bench-swarm.json``). ``--keep DIR`` keeps each launch's folder (its recording,
+logs and exit summaries) under DIR, to look into a run afterwards (:func:`run_folder` names them).
 """
 
 from __future__ import annotations
@@ -73,13 +74,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="launches per cell (default 1): the outcome at a machine's edge varies from run to run")
     parser.add_argument("--results", type=OUT_FILE, default=None,
                         help="write every row, the cost model and the machine to this JSON file")
+    parser.add_argument("--keep", type=Path, default=None, metavar="DIR",
+                        help="keep every launch's folder (recording, logs, summary) under DIR, one per run, "
+                             "to look into a run afterwards (default: each in a temporary folder, removed)")
 
 
 def run(args: argparse.Namespace) -> int:
     return run_bench_swarm(sizes=args.sizes, duration=args.duration, figure=args.figure,
                            share_rates=args.share_rates, tick_phases=args.tick_phases,
                            tick_triggers=args.tick_triggers, compensations=args.compensations,
-                           repeats=args.repeats, results=args.results)
+                           repeats=args.repeats, results=args.results, keep=args.keep)
 
 
 def expected_deliveries(n: int, share_rate: float = 10.0, rate: float = 50.0, pose_rate: float = 100.0,
@@ -221,6 +225,13 @@ def _variant(row: dict[str, Any]) -> Variant:
     return tuple(row.get(k) for k in VARIANT_KEYS)
 
 
+def run_folder(keep: Path, k: int, n: int, variant: Variant) -> Path:
+    """Where ``--keep`` puts the ``k``-th launch (1-based, in the order run): its number, N and variant, e.g.
+    ``03-ring-32-share-10Hz-aligned-clock-auto`` (one folder per launch: repeats of a cell do not share one)."""
+    rate, phase, trigger, compensation = variant
+    return keep / f"{k:02d}-ring-{n}-{f'share-{rate:g}Hz' if rate else 'all-to-all'}-{phase}-{trigger}-{compensation}"
+
+
 def _tag(variant: Variant) -> str:
     rate, phase, trigger, compensation = variant
     return f"{f'share {rate:g} Hz' if rate else 'all-to-all'}, {phase}, {trigger}, {compensation}"
@@ -261,7 +272,7 @@ def draw(rows: list[dict[str, Any]], path: Path, machine: str) -> None:
 def run_bench_swarm(sizes: tuple[int, ...] = SIZES, duration: float = 30.0, figure: Path | None = None,
                     share_rates: tuple[float, ...] = (10.0,), tick_phases: tuple[str, ...] = ("aligned",),
                     tick_triggers: tuple[str, ...] = ("clock",), compensations: tuple[str, ...] = ("auto",),
-                    repeats: int = 1, results: Path | None = None) -> int:
+                    repeats: int = 1, results: Path | None = None, keep: Path | None = None) -> int:
     print(machine_line())
     cores = usable_cores()
     print(f"budget: the whole swarm within {100 * BUDGET * cores:.0f} % of one core ({BUDGET:.0%} of {cores} cores); "
@@ -277,10 +288,15 @@ def run_bench_swarm(sizes: tuple[int, ...] = SIZES, duration: float = 30.0, figu
     best: dict[Variant, int | None] = dict.fromkeys(variants)
     rows = []
     runs = [(n, variant) for n in sizes for _ in range(repeats) for variant in variants]  # side by side
-    for n, variant in runs:
+    for k, (n, variant) in enumerate(runs, 1):
         rate, phase, trig, comp = variant
-        with tempfile.TemporaryDirectory() as tmp:
-            row = measure(n, duration, Path(tmp), rate, phase, trig, comp)
+        if keep is not None:
+            out = run_folder(keep, k, n, variant)
+            row = measure(n, duration, out, rate, phase, trig, comp)
+            row["folder"] = str(out)
+        else:
+            with tempfile.TemporaryDirectory() as tmp:
+                row = measure(n, duration, Path(tmp), rate, phase, trig, comp)
         rows.append(row)
         if results is not None:  # after every launch: an interrupted benchmark keeps what it measured
             _write_results(results, rows, duration)
