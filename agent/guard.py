@@ -36,8 +36,9 @@ from dataclasses import dataclass
 class GuardSettings:
     margin: float = 0.03  # m kept between the bodies
     # m a robot may cover on what it knows (``blind_limit``): its speed at most blind / (horizon + the age of its
-    # graph neighbours' states and its own pose, the largest over the last ``blind_window`` s); 0: no such limit
-    blind: float = 0.4
+    # graph neighbours' states and its own pose, the largest over the last ``blind_window`` s); 0 (the default):
+    # no such limit -- a cap by each robot's own age pulls a swarm apart whose robots' ages differ (blind_limit)
+    blind: float = 0.0
     blind_window: float = 1.0  # s
 
     def __post_init__(self) -> None:
@@ -95,9 +96,23 @@ def blind_limit(v: float, r: float, age: float, horizon: float, blind: float) ->
     Both v and r are scaled: the robot slows down along the arc the law asked for (curvature r / v kept).
     Scaling v alone turns it more sharply than asked: paper-unicycle starts faster than the limit, and its
     robots 3 and 4 then came from 0.36 to 0.21 m apart (contact at 0.2 m) where the law keeps them 0.36 m.
-    On fresh data (a tick's age and the pose's, ~25 ms, with the 80 ms horizon) the limit is 0.4 / 0.105 =
+    On fresh data (a tick's age and the pose's, ~25 ms, with the 80 ms horizon) the limit at 0.4 m is 0.4 / 0.105 =
     3.8 m/s: above circle-8's and ring-32's peaks (3.2, 2.4 m/s), below paper-unicycle's first second (its
-    wheels reach 5 m/s); at 0.3 s it is 1 m/s."""
+    wheels reach 5 m/s); at 0.3 s it is 1 m/s.
+
+    Off by default (``GuardSettings.blind`` 0). Each robot's cap follows its own information's age, and on a
+    saturated machine those differ from robot to robot (some agents get their poses later than others). Capped
+    robots drive at their caps whatever the formation terms ask, so robots with different ages move at different
+    speeds along u_d; the shape grows, S with it, the law asks for more, and every robot stays at its cap: a
+    runaway. Measured: ring-32 launched on a saturated 2-core machine grew from 0.21 to 0.32 m in one second of
+    driving, its robots at 1.2-1.6 m/s, their caps, where the law (by the true S) asked 2-2.9 m/s; in the sampled
+    loop (states 0.1 s late, each robot's poses 0.06-0.18 s) it came apart under the cap and converged without it
+    (``tests/agent/test_core.py``). Judging the cap on the swarm's nominal speed |u_d| S instead of the robot's
+    own did not help (from the scenario's start it came apart too). What an old link needs is covered elsewhere:
+    :func:`govern` counts the ages toward every robot in view, and a swarm whose links are too slow, or whose
+    poses are late, holds as one (:mod:`zswarm.agent.holds`). In launches, ring-32 five times with the cap and five
+    times without, one after the other with the host at half speed: ``experiments/results/bench-swarm-32x5-capped``
+    and ``bench-swarm-32x5.json`` (``docs/experiments.md``)."""
     if not blind or v == 0.0:
         return 1.0
     top = blind / (horizon + max(age, 0.0))

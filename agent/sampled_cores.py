@@ -52,13 +52,13 @@ def _deliver(pending: Pending, cores: list[AgentCore], t: float, loss: float, rn
 
 
 def _sense(cores: list[AgentCore], pose: np.ndarray, omega: np.ndarray, drive: DriveConfig, seq: int, t: float,
-           poses: deque[tuple[float, RobotPose]], pose_delay: float) -> None:
-    """Every robot's pose of instant ``t`` onto the localisation link (``pose_delay`` late), and its axes'
+           poses: list[deque[tuple[float, RobotPose]]], pose_delays: Sequence[float]) -> None:
+    """Every robot's pose of instant ``t`` onto its localisation link (``pose_delays[i]`` late), and its axes'
     encoder estimates straight to its agent (the robot's local bus has no such delay)."""
     v, r = wheels_to_body(omega, drive.geometry)
     for i, core in enumerate(cores):
         x, y, theta = pose[i]
-        poses.append((t + pose_delay, RobotPose(i + 1, seq, t, x, y, theta, float(v[i]), float(r[i]))))
+        poses[i].append((t + pose_delays[i], RobotPose(i + 1, seq, t, x, y, theta, float(v[i]), float(r[i]))))
         core.on_encoder(drive.right.node_id, t, drive.right.to_motor(float(omega[i, 0])))
         core.on_encoder(drive.left.node_id, t, drive.left.to_motor(float(omega[i, 1])))
 
@@ -80,13 +80,14 @@ class _Gaps:
         return self.until
 
 
-def _localise(cores: list[AgentCore], poses: deque[tuple[float, RobotPose]], t: float,
+def _localise(cores: list[AgentCore], poses: list[deque[tuple[float, RobotPose]]], t: float,
               gaps: list[float] | None) -> None:
     """The poses due by ``t`` to their agents, but those of a robot within its gap (``gaps``: until when)."""
-    while poses and poses[0][0] <= t + 1e-12:
-        fix = poses.popleft()[1]
-        if gaps is None or t >= gaps[fix.robot_id - 1]:
-            cores[fix.robot_id - 1].on_pose(fix)
+    for link in poses:  # (one per robot: each in the order sent, whatever the others' delays)
+        while link and link[0][0] <= t + 1e-12:
+            fix = link.popleft()[1]
+            if gaps is None or t >= gaps[fix.robot_id - 1]:
+                cores[fix.robot_id - 1].on_pose(fix)
 
 
 def _revised(revisions: deque[tuple[float, Scenario]], cores: list[AgentCore], t: float, now: Scenario) -> Scenario:
@@ -98,21 +99,29 @@ def _revised(revisions: deque[tuple[float, Scenario]], cores: list[AgentCore], t
     return now
 
 
+def _per_robot(pose_delay: float | Sequence[float], n: int) -> list[float]:
+    """``pose_delay`` as each robot's own (one for all, or one per robot, checked)."""
+    delays = [float(pose_delay)] * n if isinstance(pose_delay, (int, float)) else [float(d) for d in pose_delay]
+    if len(delays) != n:
+        raise ValueError(f"pose_delay: {len(delays)} delays given for {n} robots")
+    return delays
+
+
 def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: float | None = None,
-                     state_delay: float = 0.0, pose_rate: float = 100.0, pose_delay: float = 0.0,
+                     state_delay: float = 0.0, pose_rate: float = 100.0, pose_delay: float | Sequence[float] = 0.0,
                      state_loss: float = 0.0, pose_gaps: float = 0.0, pose_gap: float = 0.3,
                      seed: int = 1, revisions: Sequence[tuple[float, Scenario]] = ()) -> SampledRun:
-    """``state_delay``/``pose_delay``: the states' and poses' transport delay (s); ``state_loss``: the share of
-    states lost on the way to each receiver (independently, seeded by ``seed``); ``pose_gaps``: how often (per robot
-    and second, seeded) its poses stop for ``pose_gap`` s, as on a machine that cannot carry the swarm;
-    ``revisions``: (mission time received, revised scenario: zswarm.mission.revision), each taken by every agent."""
+    """``state_delay``/``pose_delay``: the states' and poses' transport delay (s; ``pose_delay`` one for every
+    robot, or each robot's own: on a saturated machine some agents get their poses later than others);
+    ``state_loss``: the share of states lost on the way to each receiver (independently, seeded by ``seed``);
+    ``pose_gaps``: how often (per robot and second, seeded) its poses stop for ``pose_gap`` s, as on a machine that
+    cannot carry the swarm; ``revisions``: (mission time received, revised scenario: zswarm.mission.revision),
+    each taken by every agent."""
     n = scenario.n_robots
     duration = scenario.duration if duration is None else duration
     cores = [AgentCore(scenario, i + 1, settings) for i in range(n)]
     pose = np.column_stack([scenario.initial_positions, scenario.initial_headings]).astype(float)
-    omega = np.zeros((n, 2))  # actual wheel speeds, rad/s
-    cmd = np.zeros((n, 2))
-    sat = np.zeros(n, dtype=bool)
+    omega, cmd, sat = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n, dtype=bool)  # (omega: the wheels' rad/s)
     robot = scenario.robot
     motor = MotorLag(robot.motor_time_constant)  # the shared wheel model: zswarm.robot.motor
     tick_every = round(1.0 / (settings.rate * PLANT_DT))
@@ -120,20 +129,20 @@ def simulate_sampled(scenario: Scenario, settings: AgentSettings, duration: floa
     pose_every = round(1.0 / (pose_rate * PLANT_DT))
     sample_every = 10
     pending: Pending = deque()
-    rng, gaps = np.random.default_rng(seed), _Gaps(n, pose_gaps, pose_gap)
-    poses: deque[tuple[float, RobotPose]] = deque()  # (due, pose) over the localisation link
+    rng, gaps, pose_delays = np.random.default_rng(seed), _Gaps(n, pose_gaps, pose_gap), _per_robot(pose_delay, n)
+    poses: list[deque[tuple[float, RobotPose]]] = [deque() for _ in range(n)]  # (due, pose) per localisation link
     ts, qs, ths, etas, sats = [], [], [], [], []
     steps, seq, revised, mission = round(duration / PLANT_DT), 1, deque(sorted(revisions, key=lambda r: r[0])), scenario
     # before t = 0 the agents tick holding their wheels (waiting for the mission), long enough for every
     # one to hear every other one over the delays -- as a launch's agents do before its mission starts
-    pre = 2.0 / settings.rate + 2.0 * state_delay + pose_delay
+    pre = 2.0 / settings.rate + 2.0 * state_delay + max(pose_delays)
     lcm = math.lcm(tick_every, pose_every)
     k0 = -lcm * math.ceil(pre / PLANT_DT / lcm)
     for k in range(k0, steps + 1):
         t = k * PLANT_DT
         if k % pose_every == 0:
             seq = next_seq(seq)
-            _sense(cores, pose, omega, robot.drive, seq, t, poses, pose_delay)
+            _sense(cores, pose, omega, robot.drive, seq, t, poses, pose_delays)
         _localise(cores, poses, t, gaps.at(t, rng) if pose_gaps else None)
         mission = _revised(revised, cores, t, mission)
         _deliver(pending, cores, t, state_loss, rng)

@@ -274,10 +274,32 @@ def test_slowing_for_old_information_keeps_the_path_the_law_asked_for() -> None:
         return closest, float(np.linalg.norm(np.diff(q, axis=0), axis=2).max() / 0.01)
 
     start = min(float(np.linalg.norm(a - b)) for a, b in itertools.combinations(s.initial_positions, 2))
-    (closest, peak), (free_closest, free_peak) = run(GuardSettings().blind), run(0.0)
+    (closest, peak), (free_closest, free_peak) = run(0.4), run(0.0)  # (the limit is off by default)
     # the limit bound: 0.4 m over the 0.08 s horizon and at least a tick's age (20 ms) of the states
-    assert free_peak > 4.0 and peak <= GuardSettings().blind / (0.08 + 0.02)
+    assert free_peak > 4.0 and peak <= 0.4 / (0.08 + 0.02)
     assert closest >= start - 1e-9 and free_closest >= start - 1e-9  # and no pair came closer than it started
+
+
+def test_robots_whose_poses_come_at_different_ages_keep_their_shape() -> None:
+    """On a saturated machine some agents get their poses later than others. A speed cap by each robot's own
+    information age (the blind limit, ``GuardSettings.blind``) then holds the robots at different speeds along
+    u_d whatever their formation terms ask, the shape grows, S with it, and the law asks for more than any cap
+    allows: a runaway (measured: ring-32 launched on a saturated machine grew from 0.21 to 0.32 m in a second while
+    its robots ran at their caps, 1.2-1.6 m/s). So the cap is off by default; here, with the states 0.1 s late and each
+    robot's poses 0.06-0.18 s, the default converges and the cap pulls the shape apart."""
+    s = load_scenario("ring-32")
+    delays = np.random.default_rng(7).uniform(0.06, 0.18, s.n_robots).tolist()
+
+    def errors(settings: AgentSettings) -> np.ndarray:
+        run = simulate_sampled(s, settings, duration=10.0, state_delay=0.1, pose_delay=delays)
+        return formation_errors(s, run.q, run.eta)
+
+    e = errors(AgentSettings(compensation="linear"))
+    assert e.max() <= e[0] + 1e-9 and e[-1] < 0.05, (e[0], e.max(), e[-1])
+    capped = errors(AgentSettings(compensation="linear", guard_settings=GuardSettings(blind=0.4)))
+    assert capped[-1] > capped[0], (capped[0], capped[-1])  # the shape came apart under the cap
+    with pytest.raises(ValueError, match="pose_delay: 2 delays given for 32 robots"):
+        simulate_sampled(s, AgentSettings(), duration=0.1, pose_delay=[0.1, 0.2])
 
 
 def test_a_held_robot_off_the_graph_is_avoided() -> None:

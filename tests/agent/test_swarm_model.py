@@ -294,7 +294,8 @@ def test_poses_stopping_now_and_then_hold_the_swarm_and_never_let_it_come_apart(
 def test_the_speed_allowed_falls_as_the_information_ages_and_the_path_is_kept() -> None:
     from zswarm.agent.guard import GuardSettings, RecentMax, blind_limit
 
-    horizon, blind = guard_horizon(50.0, 0.02), GuardSettings().blind
+    horizon, blind = guard_horizon(50.0, 0.02), 0.4
+    assert GuardSettings().blind == 0.0  # off by default (blind_limit: a per-robot cap pulls a swarm apart)
     assert blind_limit(5.0, 2.0, 0.0, horizon, 0.0) == 1.0  # off
     fresh = blind_limit(5.0, 2.0, 0.025, horizon, blind)  # a tick's age, and the pose's
     assert 5.0 * fresh == pytest.approx(blind / (horizon + 0.025)) and 5.0 * fresh > 3.19  # above circle-8's peak

@@ -331,6 +331,7 @@ def can_frames() -> str:
 BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm,
                                         "bench-swarm-triggers": lambda: bench_swarm("bench-swarm-triggers.json"),
                                         "bench-swarm-32x5": lambda: bench_swarm("bench-swarm-32x5.json"),
+                                        "bench-swarm-32x5-capped": lambda: bench_swarm("bench-swarm-32x5-capped.json"),
                                         "bench-latency": bench_latency,
                                         "bench-agent": bench_agent, "bench-tick": bench_tick,
                                         "delay-loss-margins": delay_loss_margins, "can-frames": can_frames,
