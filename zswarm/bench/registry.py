@@ -35,8 +35,8 @@ class Benchmark:
 
 
 BENCHMARKS = tuple(Benchmark(name, name.replace("-", "_")) for name in (
-    "law", "reference", "protocol", "world", "agent", "tick", "alpha-dot", "latency", "swarm", "soak", "ros2",
-    "results"))
+    "law", "reference", "protocol", "world", "agent", "tick", "alpha-dot", "compensation", "latency", "swarm",
+    "soak", "ros2", "results"))
 
 
 def by_name(name: str) -> Benchmark:
