@@ -269,8 +269,8 @@ class AgentCore:
     def _guard(self, now: float, v: float, r: float, q_i: tuple[float, float], theta: float,
                view: View) -> tuple[float, float]:
         """The law's ``(v, r)`` through the collision guard (:mod:`zswarm.agent.guard`): both scaled by the blind
-        limit, then ``v`` governed against every robot in view and every lost one's last position (turning is
-        not limited by it: a robot can always turn away). The guard is a safety layer, not the law: it always
+        limit (off by default: ``GuardSettings.blind``), then ``v`` governed against every robot in view and every
+        lost one's last position (turning is not limited by it: a robot can always turn away). The guard is a safety layer, not the law: it always
         takes the robots where they are by then -- with ``none`` (whose law is fed the messages as received) it
         carries each other along its shared velocity over its age, and this robot's fix by the commands given
         since, as ``linear`` does for the law too (measured: with the raw own pose, 25 ms one way at 50 % loss,

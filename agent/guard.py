@@ -9,7 +9,8 @@ between the bodies, less a ``margin``, no faster than it can stop -- within one 
 time constants (``horizon``). Half, because the other robot may be closing the same gap at the same
 time under the same rule (measured: with the whole gap each, two robots starting 0.35 m apart could
 together close it within the horizon and touch). Speed away from a robot, and turning, are never
-limited by it, so a robot can always escape (:func:`blind_limit`, a separate rule, slows the whole command).
+limited by it, so a robot can always escape (:func:`blind_limit`, a separate rule off by default, slows the whole
+command).
 
 Information has an age. A robot seen through a state ``a`` seconds old may have been closing the gap for
 those ``a`` seconds, unseen, and this robot's own position is as old as its pose fix: so the time within
@@ -110,9 +111,11 @@ def blind_limit(v: float, r: float, age: float, horizon: float, blind: float) ->
     (``tests/agent/test_core.py``). Judging the cap on the swarm's nominal speed |u_d| S instead of the robot's
     own did not help (from the scenario's start it came apart too). What an old link needs is covered elsewhere:
     :func:`govern` counts the ages toward every robot in view, and a swarm whose links are too slow, or whose
-    poses are late, holds as one (:mod:`zswarm.agent.holds`). In launches, ring-32 five times with the cap and five
-    times without, one after the other with the host at half speed: ``experiments/results/bench-swarm-32x5-capped``
-    and ``bench-swarm-32x5.json`` (``docs/experiments.md``)."""
+    poses are late, holds as one (:mod:`zswarm.agent.holds`). Launched, ring-32 with the cap and without, one after
+    the other with the host at half speed (``experiments/results/bench-swarm-32x5-capped.json``,
+    ``bench-swarm-32x5.json``, ``bench-swarm-32x5-b.json``): no contacts either way, the shape error over the last
+    10 s 0.19-0.35 m with it and 0.03-0.21 m without (0.25 m at the start); the sets overlap at their edges, and an
+    overloaded swarm mostly holds still (``docs/experiments.md``)."""
     if not blind or v == 0.0:
         return 1.0
     top = blind / (horizon + max(age, 0.0))

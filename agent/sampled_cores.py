@@ -100,10 +100,15 @@ def _revised(revisions: deque[tuple[float, Scenario]], cores: list[AgentCore], t
 
 
 def _per_robot(pose_delay: float | Sequence[float], n: int) -> list[float]:
-    """``pose_delay`` as each robot's own (one for all, or one per robot, checked)."""
-    delays = [float(pose_delay)] * n if isinstance(pose_delay, (int, float)) else [float(d) for d in pose_delay]
+    """``pose_delay`` as each robot's own (one for all, or one per robot), each a finite number >= 0 s. (Each is
+    constant, so each link delivers in the order sent: a per-link FIFO, no jitter.)"""
+    values = np.atleast_1d(np.asarray(pose_delay, dtype=np.float64))
+    delays = [float(values[0])] * n if np.ndim(pose_delay) == 0 else [float(d) for d in values.ravel()]
     if len(delays) != n:
         raise ValueError(f"pose_delay: {len(delays)} delays given for {n} robots")
+    for i, d in enumerate(delays, 1):
+        if not (math.isfinite(d) and d >= 0.0):
+            raise ValueError(f"pose_delay of robot {i}: must be a finite number >= 0 s, got {d!r}")
     return delays
 
 

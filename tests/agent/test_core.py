@@ -286,20 +286,26 @@ def test_robots_whose_poses_come_at_different_ages_keep_their_shape() -> None:
     u_d whatever their formation terms ask, the shape grows, S with it, and the law asks for more than any cap
     allows: a runaway (measured: ring-32 launched on a saturated machine grew from 0.21 to 0.32 m in a second while
     its robots ran at their caps, 1.2-1.6 m/s). So the cap is off by default; here, with the states 0.1 s late and each
-    robot's poses 0.06-0.18 s, the default converges and the cap pulls the shape apart."""
+    robot's poses 0.06-0.18 s, the default converges and the cap pulls the shape apart; with every robot's poses
+    equally late (the same cap for all) it converges under the cap too: the ages' spread is what breaks it."""
     s = load_scenario("ring-32")
     delays = np.random.default_rng(7).uniform(0.06, 0.18, s.n_robots).tolist()
 
-    def errors(settings: AgentSettings) -> np.ndarray:
-        run = simulate_sampled(s, settings, duration=10.0, state_delay=0.1, pose_delay=delays)
+    def errors(settings: AgentSettings, pose_delay: float | list[float] = delays) -> np.ndarray:
+        run = simulate_sampled(s, settings, duration=10.0, state_delay=0.1, pose_delay=pose_delay)
         return formation_errors(s, run.q, run.eta)
 
     e = errors(AgentSettings(compensation="linear"))
     assert e.max() <= e[0] + 1e-9 and e[-1] < 0.05, (e[0], e.max(), e[-1])
-    capped = errors(AgentSettings(compensation="linear", guard_settings=GuardSettings(blind=0.4)))
+    capped_settings = AgentSettings(compensation="linear", guard_settings=GuardSettings(blind=0.4))
+    capped = errors(capped_settings)
     assert capped[-1] > capped[0], (capped[0], capped[-1])  # the shape came apart under the cap
+    same = errors(capped_settings, 0.12)  # every robot's poses equally late: the same cap for all, and it converges
+    assert same.max() <= same[0] + 1e-9 and same[-1] < 0.05, (same[0], same.max(), same[-1])
     with pytest.raises(ValueError, match="pose_delay: 2 delays given for 32 robots"):
         simulate_sampled(s, AgentSettings(), duration=0.1, pose_delay=[0.1, 0.2])
+    with pytest.raises(ValueError, match=r"pose_delay of robot 3: must be a finite number >= 0 s, got nan"):
+        simulate_sampled(s, AgentSettings(), duration=0.1, pose_delay=[0.1, 0.1, float("nan")] + [0.1] * 29)
 
 
 def test_a_held_robot_off_the_graph_is_avoided() -> None:

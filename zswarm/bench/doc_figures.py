@@ -228,24 +228,11 @@ def delay_loss_margins() -> str:
 
 def bench_compensation() -> str:
     """``zswarm bench compensation --results experiments/results/bench-compensation.json``: a row per delay and
-    loss, a column per compensation."""
+    loss, a column per compensation (:func:`zswarm.bench.compensation.table`)."""
+    from zswarm.bench.compensation import table
+
     doc = _load("bench-compensation.json")
-    variants = list(dict.fromkeys(r["variant"] for r in doc["rows"]))
-    cells: dict[tuple[float, float], dict[str, str]] = {}
-    for r in doc["rows"]:
-        what = (f"{r['late_error']:.1e} m, " + (f"**contact** ({r['min_distance']:.3f} m)" if r["contact"]
-                                                 else f"{r['min_distance']:.3f} m"))
-        cells.setdefault((r["delay_s"], r["loss"]), {})[r["variant"]] = what if r["moved"] else "held still"
-    lines = ["| one-way delay D | loss | " + " | ".join(f"`{v}`" for v in variants) + " |",
-             "|---|---|" + "---|" * len(variants)]
-    for (delay, loss), row in cells.items():
-        lines.append(f"| {1e3 * delay:.0f} ms | {loss:g} | " + " | ".join(row.get(v, "") for v in variants) + " |")
-    start = doc["rows"][0]["start_distance"]
-    lines += ["", f"{doc['scenario']}, {doc['duration_s']:g} s in process: the largest shape error over the last "
-              f"half, then the smallest distance between centres (the start's: {start:.3f} m); held still: no robot "
-              "moved (the agents' pose timeout or slow-link limit held them).", "",
-              _source(doc, "bench-compensation.json")]
-    return "\n".join(lines) + "\n"
+    return "\n".join([*table(doc), "", _source(doc, "bench-compensation.json")]) + "\n"
 
 
 def bench_tick() -> str:
@@ -353,6 +340,7 @@ def can_frames() -> str:
 BLOCKS: dict[str, Callable[[], str]] = {"bench-swarm": bench_swarm,
                                         "bench-swarm-triggers": lambda: bench_swarm("bench-swarm-triggers.json"),
                                         "bench-swarm-32x5": lambda: bench_swarm("bench-swarm-32x5.json"),
+                                        "bench-swarm-32x5-b": lambda: bench_swarm("bench-swarm-32x5-b.json"),
                                         "bench-swarm-32x5-capped": lambda: bench_swarm("bench-swarm-32x5-capped.json"),
                                         "bench-latency": bench_latency,
                                         "bench-agent": bench_agent, "bench-tick": bench_tick,

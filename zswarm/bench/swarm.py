@@ -45,7 +45,7 @@ from zswarm.agent.modes import COMPENSATIONS, TICK_PHASES, TICK_TRIGGERS
 from zswarm.analysis.disturbances import CONVERGED
 from zswarm.analysis.overload import SATURATED
 from zswarm.bench.tools import machine_line, write_results
-from zswarm.runtime.arguments import COUNT, OUT_FILE, RING, SECONDS, choice_list, number, number_list
+from zswarm.runtime.arguments import COUNT, OUT_FILE, OUT_FOLDER, RING, SECONDS, choice_list, number, number_list
 from zswarm.runtime.machine import usable_cores
 
 HELP = "the swarm sizes this machine sustains (converged, zero contacts), and each role's CPU, as the swarm grows"
@@ -74,7 +74,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="launches per cell (default 1): the outcome at a machine's edge varies from run to run")
     parser.add_argument("--results", type=OUT_FILE, default=None,
                         help="write every row, the cost model and the machine to this JSON file")
-    parser.add_argument("--keep", type=Path, default=None, metavar="DIR",
+    parser.add_argument("--keep", type=OUT_FOLDER, default=None, metavar="DIR",
                         help="keep every launch's folder (recording, logs, summary) under DIR, one per run, "
                              "to look into a run afterwards (default: each in a temporary folder, removed)")
 
@@ -292,8 +292,11 @@ def run_bench_swarm(sizes: tuple[int, ...] = SIZES, duration: float = 30.0, figu
         rate, phase, trig, comp = variant
         if keep is not None:
             out = run_folder(keep, k, n, variant)
+            if out.exists() and any(out.iterdir()):
+                raise SystemExit(f"--keep {keep}: {out.name} already holds a launch's files (keep each benchmark's "
+                                 "launches in a folder of their own)")
             row = measure(n, duration, out, rate, phase, trig, comp)
-            row["folder"] = str(out)
+            row["folder"] = out.name
         else:
             with tempfile.TemporaryDirectory() as tmp:
                 row = measure(n, duration, Path(tmp), rate, phase, trig, comp)
