@@ -270,11 +270,11 @@ class AgentCore:
                view: View) -> tuple[float, float]:
         """The law's ``(v, r)`` through the collision guard (:mod:`zswarm.agent.guard`): both scaled by the blind
         limit (off by default: ``GuardSettings.blind``), then ``v`` governed against every robot in view and every
-        lost one's last position (turning is not limited by it: a robot can always turn away). The guard is a safety layer, not the law: it always
-        takes the robots where they are by then -- with ``none`` (whose law is fed the messages as received) it
-        carries each other along its shared velocity over its age, and this robot's fix by the commands given
-        since, as ``linear`` does for the law too (measured: with the raw own pose, 25 ms one way at 50 % loss,
-        the guard limited 200-260 ticks per agent and robots still touched)."""
+        lost one's last position (turning is not limited by it: a robot can always turn away). The guard is a
+        safety layer, not the law: it always takes the robots where they are by then -- with ``none`` (whose law
+        is fed the messages as received) it carries each other along its shared velocity over its age, and this
+        robot's fix by the commands given since, as ``linear`` does for the law too (measured: with the raw own
+        pose, 25 ms one way at 50 % loss, the guard limited 200-260 ticks per agent and robots still touched)."""
         x, y = float(q_i[0]), float(q_i[1])
         # predict: the model has carried the states of the robots around this one to now and governs them as if
         # fresh, so this agent's guard does too (one governor for every robot the model runs); every other
