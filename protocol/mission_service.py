@@ -18,18 +18,34 @@ from zswarm.protocol.keys import KeySpace
 from zswarm.protocol.messages import Mission
 from zswarm.runtime.closing import Closing
 
+QUERIES = 64  # queries waiting for an answer (a whole swarm's agents asking at their start)
+
 
 class MissionServer(Closing):
-    """Holds the current mission: ``update`` re-publishes; the queryable always answers the latest."""
+    """Holds the current mission: ``update`` re-publishes; the queryable always answers the latest.
+
+    Its queries wait in a channel that a thread of this server answers, so no Python callback lives inside
+    Zenoh: Zenoh lets go of an undeclared callback later, on a thread of its own, and dropping a Python callable
+    takes the GIL -- which, while the interpreter is exiting, ends that thread under Rust's frames and aborts the
+    process (seen once: the ROS 2 bridge, which undeclares its server and exits at once, exited -6 with "FATAL:
+    exception not rethrown"). ``close`` undeclares the queryable, which ends the channel, and joins the thread."""
 
     def __init__(self, session: zenoh.Session, keys: KeySpace, mission: Mission) -> None:
         self._session, self._key = session, keys.mission
         self._payload = mission.encode()
-        self._queryable = session.declare_queryable(self._key, self._answer)
+        self._queryable = session.declare_queryable(self._key, zenoh.handlers.FifoChannel(QUERIES))
+        self._answering = threading.Thread(target=self._answer_all, name="mission-server", daemon=True)
+        self._answering.start()
         session.put(self._key, self._payload)
 
-    def _answer(self, query: zenoh.Query) -> None:
-        query.reply(self._key, self._payload)
+    def _answer_all(self) -> None:
+        for query in self._queryable:  # (until undeclared: the channel then ends)
+            try:
+                query.reply(self._key, self._payload)
+            except zenoh.ZError:  # the asker gone, or the session closing: nothing to answer
+                pass
+            finally:
+                query.drop()  # the query's end: its asker's get returns now, not at its timeout
 
     def update(self, mission: Mission) -> None:
         self._payload = mission.encode()
@@ -37,7 +53,7 @@ class MissionServer(Closing):
 
     def close(self) -> None:
         self._queryable.undeclare()
-
+        self._answering.join()
 
 
 @dataclass

@@ -66,7 +66,12 @@ def test_a_late_process_gets_the_current_mission(tmp_path) -> None:
             assert parse_scenario_text(result.mission.scenario_toml, "mission").name == "paper-unicycle"
             # another swarm on the same peers sees nothing
             assert fetch_mission(late, KeySpace("other"), timeout=0.3).mission is None
+            # answered, a get ends with the answer, not at its timeout (each query is finished once replied to)
+            started = time.monotonic()
+            assert fetch_mission(late, keys, timeout=10.0).mission is not None
+            assert time.monotonic() - started < 5.0
         server.close()
+        assert not server._answering.is_alive()  # the thread that answered is gone: no callback left inside Zenoh
 
 
 def test_a_malformed_mission_reply_is_counted_not_raised() -> None:

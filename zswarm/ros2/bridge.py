@@ -105,6 +105,7 @@ class Ros2Bridge(Closing):
         self._status = self.node.publisher(STATUS, "std_msgs/msg/String")  # (declared now: listed, and matched)
         self.robots = robots
         self._server: MissionServer | None = None  # the mission a ROS 2 request started, held while the bridge runs
+        self._final: dict[str, Any] | None = None  # the counts when it closed (its node's publishers are gone then)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="ros2-bridge", daemon=True)
         self._thread.start()
@@ -298,7 +299,10 @@ class Ros2Bridge(Closing):
                     self.last_error = f"{type(err).__name__}: {err}"
 
     def counts(self) -> dict[str, Any]:
-        """What it published (samples per topic) and what it refused (malformed, by key kind)."""
+        """What it published (samples per topic) and what it refused (malformed, by key kind); once closed, what it
+        had when it closed."""
+        if self._final is not None:
+            return self._final
         with self.lock:
             return {"published": {t: p.seq for t, p in sorted(self.node.publishers.items())},
                     "malformed": dict(sorted(self.malformed.items())), "errors": self.errors,
@@ -307,6 +311,7 @@ class Ros2Bridge(Closing):
     def close(self) -> None:
         self._stop.set()
         self._thread.join()
+        self._final = self.counts()
         for sub in (self._poses, self._diags, self._commands, self._world, self._missions):
             sub.undeclare()
         if self._server is not None:
